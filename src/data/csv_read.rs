@@ -1,0 +1,501 @@
+//! The parcel CSV reader.
+//!
+//! Columns are found by name, case-insensitively, with aliases: `length|length_cm|length_mm|l`,
+//! `width|width_cm|width_mm|w`, `height|height_cm|height_mm|h` (a `_mm` column is in millimetres,
+//! a `_cm` one in centimetres, a bare one in `--units`), and optionally `id`,
+//! `qty|quantity|pick_qty_cases` (a row of quantity q is q identical consecutive parcels),
+//! `batch|order|po_number`, `grasp_x`, `grasp_y` (on the top face, from the parcel's corner, in
+//! the same units as the bare dimension columns) and `weight|weight_kg|gross_weight_kg`.
+//! Dimensions are rounded up to the grid. A bad row is an error naming file, line and column.
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::parcel::{Dims, Origin, Parcel};
+
+/// Units of dimension columns that carry no `_cm`/`_mm` suffix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Units {
+    #[default]
+    Cm,
+    Mm,
+}
+
+impl std::str::FromStr for Units {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "cm" => Ok(Units::Cm),
+            "mm" => Ok(Units::Mm),
+            _ => Err(format!("unknown units `{s}`; expected cm or mm")),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReadOptions {
+    pub units: Units,
+    /// Grid cell edge in centimetres (1.0 by default).
+    pub cell_cm: f64,
+    /// Count and report bad rows instead of failing on the first.
+    pub skip_bad_rows: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        ReadOptions {
+            units: Units::Cm,
+            cell_cm: 1.0,
+            skip_bad_rows: false,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    #[error("{file}: {message}")]
+    Io { file: String, message: String },
+    #[error("{file}: no {what} column (looked for {aliases}); the header has: {found}")]
+    MissingColumn {
+        file: String,
+        what: &'static str,
+        aliases: &'static str,
+        found: String,
+    },
+    #[error("{file}:{line}: column `{column}`: {message}")]
+    Field {
+        file: String,
+        line: u64,
+        column: String,
+        message: String,
+    },
+    #[error("{file}:{line}: {message}")]
+    Row {
+        file: String,
+        line: u64,
+        message: String,
+    },
+}
+
+/// What a read produced: the parcels, and the rows skipped with `skip_bad_rows`.
+#[derive(Debug, Default)]
+pub struct ReadReport {
+    pub parcels: Vec<Parcel>,
+    pub skipped: Vec<DataError>,
+    /// Number of CSV data rows read (before quantity expansion).
+    pub rows: usize,
+}
+
+struct Columns {
+    l: (usize, f64),
+    w: (usize, f64),
+    h: (usize, f64),
+    id: Option<usize>,
+    qty: Option<usize>,
+    batch: Option<usize>,
+    grasp: Option<(usize, usize)>,
+    weight: Option<usize>,
+    /// cm per unit of the bare columns (grasp points).
+    bare_scale: f64,
+}
+
+fn find(headers: &[String], names: &[&str]) -> Option<usize> {
+    names
+        .iter()
+        .find_map(|n| headers.iter().position(|h| h == n))
+}
+
+fn dim_column(
+    file: &str,
+    headers: &[String],
+    base: &'static str,
+    short: &'static str,
+    aliases: &'static str,
+    bare_scale: f64,
+) -> Result<(usize, f64), DataError> {
+    let cm = format!("{base}_cm");
+    let mm = format!("{base}_mm");
+    if let Some(i) = headers.iter().position(|h| *h == base || *h == short) {
+        return Ok((i, bare_scale));
+    }
+    if let Some(i) = headers.iter().position(|h| *h == cm) {
+        return Ok((i, 1.0));
+    }
+    if let Some(i) = headers.iter().position(|h| *h == mm) {
+        return Ok((i, 0.1));
+    }
+    Err(DataError::MissingColumn {
+        file: file.to_string(),
+        what: base,
+        aliases,
+        found: headers.join(", "),
+    })
+}
+
+impl Columns {
+    fn from_headers(file: &str, headers: &[String], units: Units) -> Result<Self, DataError> {
+        let bare_scale = match units {
+            Units::Cm => 1.0,
+            Units::Mm => 0.1,
+        };
+        let l = dim_column(
+            file,
+            headers,
+            "length",
+            "l",
+            "length|length_cm|length_mm|l",
+            bare_scale,
+        )?;
+        let w = dim_column(
+            file,
+            headers,
+            "width",
+            "w",
+            "width|width_cm|width_mm|w",
+            bare_scale,
+        )?;
+        let h = dim_column(
+            file,
+            headers,
+            "height",
+            "h",
+            "height|height_cm|height_mm|h",
+            bare_scale,
+        )?;
+        let gx = find(headers, &["grasp_x"]);
+        let gy = find(headers, &["grasp_y"]);
+        Ok(Columns {
+            l,
+            w,
+            h,
+            id: find(headers, &["id"]),
+            qty: find(headers, &["qty", "quantity", "pick_qty_cases"]),
+            batch: find(headers, &["batch", "order", "po_number"]),
+            grasp: gx.zip(gy),
+            weight: find(headers, &["weight", "weight_kg", "gross_weight_kg"]),
+            bare_scale,
+        })
+    }
+}
+
+/// Reads a parcel CSV file.
+pub fn read_parcels(path: &Path, opts: &ReadOptions) -> Result<ReadReport, DataError> {
+    let name = path.display().to_string();
+    let f = std::fs::File::open(path).map_err(|e| DataError::Io {
+        file: name.clone(),
+        message: e.to_string(),
+    })?;
+    read_parcels_from(f, &name, opts)
+}
+
+/// Reads parcel CSV from any reader; `name` is used in error messages.
+pub fn read_parcels_from<R: Read>(
+    reader: R,
+    name: &str,
+    opts: &ReadOptions,
+) -> Result<ReadReport, DataError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let headers: Vec<String> = rdr
+        .headers()
+        .map_err(|e| DataError::Io {
+            file: name.to_string(),
+            message: format!("cannot read the header: {e}"),
+        })?
+        .iter()
+        .map(|h| h.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
+        .collect();
+    let cols = Columns::from_headers(name, &headers, opts.units)?;
+    let mut report = ReadReport::default();
+    let mut record = csv::StringRecord::new();
+    loop {
+        let line = rdr.position().line() + 1;
+        match rdr.read_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                let line = e.position().map(|p| p.line()).unwrap_or(line);
+                let err = DataError::Row {
+                    file: name.to_string(),
+                    line,
+                    message: format!("malformed CSV: {e}"),
+                };
+                if opts.skip_bad_rows {
+                    report.skipped.push(err);
+                    continue;
+                }
+                return Err(err);
+            }
+        }
+        let line = record.position().map(|p| p.line()).unwrap_or(line);
+        report.rows += 1;
+        match parse_row(
+            &record,
+            &headers,
+            &cols,
+            name,
+            line,
+            opts,
+            report.parcels.len(),
+        ) {
+            Ok(mut ps) => report.parcels.append(&mut ps),
+            Err(e) if opts.skip_bad_rows => report.skipped.push(e),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(report)
+}
+
+fn parse_row(
+    rec: &csv::StringRecord,
+    headers: &[String],
+    cols: &Columns,
+    file: &str,
+    line: u64,
+    opts: &ReadOptions,
+    first_seq: usize,
+) -> Result<Vec<Parcel>, DataError> {
+    let field_err = |col: usize, message: String| DataError::Field {
+        file: file.to_string(),
+        line,
+        column: headers.get(col).cloned().unwrap_or_default(),
+        message,
+    };
+    if rec.iter().all(|f| f.is_empty()) {
+        return Err(DataError::Row {
+            file: file.to_string(),
+            line,
+            message: "empty row".into(),
+        });
+    }
+    let get = |col: usize| -> Result<&str, DataError> {
+        match rec.get(col) {
+            Some(s) if !s.is_empty() => Ok(s),
+            _ => Err(field_err(col, "missing value".into())),
+        }
+    };
+    let number = |col: usize| -> Result<f64, DataError> {
+        let s = get(col)?;
+        let v: f64 = s
+            .parse()
+            .map_err(|_| field_err(col, format!("`{s}` is not a number")))?;
+        if !v.is_finite() {
+            return Err(field_err(col, format!("`{s}` is not a finite number")));
+        }
+        Ok(v)
+    };
+    let dim = |(col, scale): (usize, f64)| -> Result<(u16, f64), DataError> {
+        let v = number(col)?;
+        if v <= 0.0 {
+            return Err(field_err(
+                col,
+                format!("dimension must be positive, got {v}"),
+            ));
+        }
+        let cells = (v * scale / opts.cell_cm - 1e-9).ceil();
+        if cells > u16::MAX as f64 {
+            return Err(field_err(
+                col,
+                format!("dimension {v} is too large for the grid"),
+            ));
+        }
+        Ok((cells.max(1.0) as u16, v * scale / opts.cell_cm))
+    };
+    let (l, _) = dim(cols.l)?;
+    let (w, _) = dim(cols.w)?;
+    let (h, _) = dim(cols.h)?;
+    let qty = match cols.qty {
+        Some(c) => {
+            let s = get(c)?;
+            let q: u64 = s
+                .parse()
+                .map_err(|_| field_err(c, format!("`{s}` is not a whole number of parcels")))?;
+            if q == 0 {
+                return Err(field_err(c, "quantity must be at least 1".into()));
+            }
+            if q > 100_000 {
+                return Err(field_err(c, format!("quantity {q} is implausibly large")));
+            }
+            q
+        }
+        None => 1,
+    };
+    let grasp = match cols.grasp {
+        Some((cx, cy)) => {
+            let gx = number(cx)? * cols.bare_scale / opts.cell_cm;
+            let gy = number(cy)? * cols.bare_scale / opts.cell_cm;
+            if gx < 0.0 || gx > l as f64 {
+                return Err(field_err(
+                    cx,
+                    format!("grasp point {gx:.1} lies outside the parcel's length {l}"),
+                ));
+            }
+            if gy < 0.0 || gy > w as f64 {
+                return Err(field_err(
+                    cy,
+                    format!("grasp point {gy:.1} lies outside the parcel's width {w}"),
+                ));
+            }
+            Some([gx as f32, gy as f32])
+        }
+        None => None,
+    };
+    let weight = match cols.weight {
+        Some(c) if rec.get(c).is_some_and(|s| !s.is_empty()) => {
+            let v = number(c)?;
+            if v < 0.0 {
+                return Err(field_err(
+                    c,
+                    format!("weight must not be negative, got {v}"),
+                ));
+            }
+            Some(v as f32)
+        }
+        _ => None,
+    };
+    let id = cols.id.and_then(|c| rec.get(c)).filter(|s| !s.is_empty());
+    let batch = cols
+        .batch
+        .and_then(|c| rec.get(c))
+        .filter(|s| !s.is_empty())
+        .map(str::to_string);
+    let out = (0..qty)
+        .map(|k| {
+            let seq = (first_seq + k as usize) as u32;
+            Parcel {
+                seq,
+                id: match (id, qty) {
+                    (Some(id), 1) => id.to_string(),
+                    (Some(id), _) => format!("{id}.{}", k + 1),
+                    (None, _) => seq.to_string(),
+                },
+                dims: Dims::new(l, w, h),
+                grasp,
+                weight_kg: weight,
+                batch: batch.clone(),
+                origin: Origin {
+                    file: file.to_string(),
+                    line,
+                },
+            }
+        })
+        .collect();
+    Ok(out)
+}
+
+/// The parcels that fit nowhere, as errors naming file and line (`fits` says whether a parcel of
+/// these dimensions fits the empty bin in some allowed orientation).
+pub fn oversized(parcels: &[Parcel], fits: impl Fn(Dims) -> bool) -> Vec<DataError> {
+    parcels
+        .iter()
+        .filter(|p| !fits(p.dims))
+        .map(|p| DataError::Row {
+            file: p.origin.file.clone(),
+            line: p.origin.line,
+            message: format!(
+                "parcel {} ({} cells) does not fit the bin in any allowed orientation",
+                p.id, p.dims
+            ),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(s: &str) -> Result<ReadReport, DataError> {
+        read_parcels_from(s.as_bytes(), "t.csv", &ReadOptions::default())
+    }
+
+    #[test]
+    fn aliases_units_quantity_and_rounding() {
+        let r = read("L,Width_cm,height_mm,qty,id\n10.2,5,45,2,a\n").unwrap();
+        assert_eq!(r.parcels.len(), 2);
+        assert_eq!(r.parcels[0].dims, Dims::new(11, 5, 5));
+        assert_eq!(r.parcels[1].id, "a.2");
+        assert_eq!(r.parcels[1].seq, 1);
+        let mm = read_parcels_from(
+            "length,width,height\n600,400,220\n".as_bytes(),
+            "m.csv",
+            &ReadOptions {
+                units: Units::Mm,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(mm.parcels[0].dims, Dims::new(60, 40, 22));
+    }
+
+    #[test]
+    fn quoted_fields_with_commas() {
+        let r = read("t,length,width,height\n\"2022/06/09, 00:21:39\",3,4,5\n").unwrap();
+        assert_eq!(r.parcels[0].dims, Dims::new(3, 4, 5));
+    }
+
+    #[test]
+    fn bad_rows_name_file_line_and_column() {
+        let e = read("length,width,height\n1,2,3\n1,x,3\n")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "t.csv:3: column `width`: `x` is not a number");
+        let e = read("length,width,height\n1,0,3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.csv:2: column `width`: dimension must be positive"),
+            "{e}"
+        );
+        let e = read("length,width,height\n1,-2,3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("column `width`") && e.contains("positive"),
+            "{e}"
+        );
+        let e = read("length,width,height\n1,2\n").unwrap_err().to_string();
+        assert_eq!(e, "t.csv:2: column `height`: missing value");
+        let e = read("length,width,height,qty\n1,2,3,0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("column `qty`"), "{e}");
+        let e = read("len,width,height\n1,2,3\n").unwrap_err().to_string();
+        assert!(e.contains("no length column"), "{e}");
+        let e = read("length,width,height\n1,2,NaN\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn skip_bad_rows_counts_them() {
+        let opts = ReadOptions {
+            skip_bad_rows: true,
+            ..Default::default()
+        };
+        let r = read_parcels_from(
+            "length,width,height\n1,2,3\n1,x,3\n\n4,5,6\n".as_bytes(),
+            "t.csv",
+            &opts,
+        )
+        .unwrap();
+        assert_eq!(r.parcels.len(), 2);
+        assert_eq!(r.skipped.len(), 1);
+        assert_eq!(r.parcels[1].seq, 1);
+    }
+
+    #[test]
+    fn oversized_parcels_are_reported() {
+        let r = read("length,width,height\n1,2,3\n100,2,3\n").unwrap();
+        let bad = oversized(&r.parcels, |d| d.l <= 10);
+        assert_eq!(bad.len(), 1);
+        assert!(
+            bad[0].to_string().starts_with("t.csv:3: parcel 1"),
+            "{}",
+            bad[0]
+        );
+    }
+}

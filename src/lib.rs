@@ -1,0 +1,8 @@
+//! packline: the planner and terminal operator console for robotic parcel-packing lines.
+//!
+//! Modules follow the data flow of `DESIGN.md`: `data` reads and generates parcel streams,
+//! `packing` is the engine every planner and the verifier stand on.
+
+pub mod data;
+pub mod packing;
+pub mod parcel;

@@ -1,0 +1,807 @@
+//! The bin: height map, placed boxes, empty maximal spaces, candidates and placement.
+
+use serde::{Deserialize, Serialize};
+
+use super::config::{PackConfig, Setting, StabilityRule};
+use super::ems::{Ems, subtract_column};
+use super::envelope::{grasp_in, gripper_cells, wall_shift};
+use super::geometry::Rect;
+use super::stability::{Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_under};
+use crate::packing::BinSpec;
+use crate::parcel::{Dims, Parcel};
+
+/// A box in the bin: which parcel, where its min corner is, and its oriented size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlacedBox {
+    /// The parcel's `seq` in its stream.
+    pub parcel: u32,
+    pub x: u16,
+    pub y: u16,
+    pub z: u16,
+    pub dx: u16,
+    pub dy: u16,
+    pub dz: u16,
+}
+
+impl PlacedBox {
+    pub fn top(&self) -> u16 {
+        self.z + self.dz
+    }
+    pub fn volume(&self) -> u64 {
+        self.dx as u64 * self.dy as u64 * self.dz as u64
+    }
+    pub fn footprint(&self) -> Rect {
+        Rect::new(
+            self.x as i32,
+            self.y as i32,
+            (self.x + self.dx) as i32,
+            (self.y + self.dy) as i32,
+        )
+    }
+}
+
+/// One feasible way to place a parcel: min corner, oriented size and orientation id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Placement {
+    pub x: u16,
+    pub y: u16,
+    pub z: u16,
+    pub dx: u16,
+    pub dy: u16,
+    pub dz: u16,
+    /// Index into [`crate::packing::OrientationSet::of`] for the parcel.
+    pub orientation: u8,
+    /// The safety offset applied in the Realistic setting (0, 0 when none was needed).
+    pub offset: [i16; 2],
+}
+
+impl Placement {
+    pub fn sort_key(&self) -> (u16, u16, u16, u8) {
+        (self.z, self.y, self.x, self.orientation)
+    }
+    pub fn footprint(&self) -> Rect {
+        Rect::new(
+            self.x as i32,
+            self.y as i32,
+            (self.x + self.dx) as i32,
+            (self.y + self.dy) as i32,
+        )
+    }
+    pub fn volume(&self) -> u64 {
+        self.dx as u64 * self.dy as u64 * self.dz as u64
+    }
+}
+
+/// Why a placement is not valid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error, Serialize, Deserialize)]
+pub enum Infeasible {
+    #[error("orientation {0} is not allowed for this parcel")]
+    BadOrientation(u8),
+    #[error("the parcel would stick out of the bin's sides")]
+    OutOfBounds,
+    #[error("the parcel would stick out of the bin's top")]
+    TooTall,
+    #[error("the parcel would not be stable")]
+    Unstable,
+    #[error("the gripper would leave the cage's safety envelope")]
+    GripperOutsideCage,
+    #[error("the gripper would hit a taller neighbouring stack")]
+    GripperHitsNeighbour,
+}
+
+/// The rewards of one placement, as fractions of the bin's volume.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct Rewards {
+    /// Placed volume / bin volume.
+    pub volume: f64,
+    /// Wasted-space penalty R_p: the volume between the parcel's bottom and the height map under
+    /// its footprint (unreachable from above from now on) / bin volume.
+    pub waste: f64,
+}
+
+/// The feasible placements of one parcel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CandidateSet {
+    /// Sorted by (z, y, x, orientation); at most `candidate_cap` of them.
+    pub placements: Vec<Placement>,
+    /// How many feasible placements there were before the cap.
+    pub feasible: usize,
+    /// True when the cap dropped some (`feasible > placements.len()`).
+    pub truncated: bool,
+}
+
+impl CandidateSet {
+    pub fn is_empty(&self) -> bool {
+        self.placements.is_empty()
+    }
+    pub fn len(&self) -> usize {
+        self.placements.len()
+    }
+}
+
+/// One cage: height map, the boxes in it and its empty maximal spaces.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bin {
+    spec: BinSpec,
+    /// Height of the pile at each cell, row-major: `heights[y * l + x]`.
+    heights: Vec<u16>,
+    boxes: Vec<PlacedBox>,
+    ems: Vec<Ems>,
+    support: SupportGraph,
+    packed_volume: u64,
+}
+
+impl Bin {
+    pub fn new(spec: BinSpec) -> Self {
+        Bin {
+            spec,
+            heights: vec![0; spec.l as usize * spec.w as usize],
+            boxes: Vec::new(),
+            ems: vec![Ems {
+                x0: 0,
+                y0: 0,
+                z0: 0,
+                x1: spec.l,
+                y1: spec.w,
+                z1: spec.h,
+            }],
+            support: SupportGraph::default(),
+            packed_volume: 0,
+        }
+    }
+
+    pub fn spec(&self) -> BinSpec {
+        self.spec
+    }
+    /// The height map, row-major (`[y * l + x]`).
+    pub fn heights(&self) -> &[u16] {
+        &self.heights
+    }
+    pub fn height_at(&self, x: u16, y: u16) -> u16 {
+        self.heights[y as usize * self.spec.l as usize + x as usize]
+    }
+    pub fn boxes(&self) -> &[PlacedBox] {
+        &self.boxes
+    }
+    pub fn ems(&self) -> &[Ems] {
+        &self.ems
+    }
+    pub fn packed_volume(&self) -> u64 {
+        self.packed_volume
+    }
+    pub fn utilization(&self) -> f64 {
+        self.packed_volume as f64 / self.spec.volume() as f64
+    }
+    /// Height of the tallest stack.
+    pub fn pile_height(&self) -> u16 {
+        self.boxes.iter().map(|b| b.top()).max().unwrap_or(0)
+    }
+
+    /// The highest cell under the rectangle `[x, x+dx) × [y, y+dy)`: where a box dropped there lands.
+    pub fn max_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
+        let l = self.spec.l as usize;
+        let (x, dx) = (x as usize, dx as usize);
+        let mut m = 0u16;
+        for row in y as usize..(y + dy) as usize {
+            let s = &self.heights[row * l + x..row * l + x + dx];
+            m = m.max(s.iter().fold(0u16, |a, &b| a.max(b)));
+        }
+        m
+    }
+
+    /// Wasted-space penalty of a box with footprint `fp` landing at `z` (in cells, not normalised).
+    fn waste_cells(&self, fp: &Rect, z: u16) -> u64 {
+        let l = self.spec.l as usize;
+        let mut sum = 0u64;
+        for row in fp.y0 as usize..fp.y1 as usize {
+            let s = &self.heights[row * l + fp.x0 as usize..row * l + fp.x1 as usize];
+            sum += s.iter().map(|&h| (z - h) as u64).sum::<u64>();
+        }
+        sum
+    }
+
+    /// The rewards `placement` would earn, without placing it.
+    pub fn rewards(&self, p: &Placement) -> Rewards {
+        let v = self.spec.volume() as f64;
+        Rewards {
+            volume: p.volume() as f64 / v,
+            waste: self.waste_cells(&p.footprint(), p.z) as f64 / v,
+        }
+    }
+
+    /// All feasible placements of `parcel`: the 4 bottom corners of every EMS it fits in, for each
+    /// allowed orientation, deduplicated, checked in full (and moved by the safety offset in the
+    /// Realistic setting). At most `cfg.candidate_cap`, keeping the first by (z, y, x).
+    pub fn candidates(&self, parcel: &Parcel, cfg: &PackConfig) -> CandidateSet {
+        let sizes = cfg.orientations.of(parcel.dims);
+        let mut raw: Vec<(u8, u16, u16)> =
+            Vec::with_capacity(self.ems.len() * 4 * sizes.as_slice().len());
+        for e in &self.ems {
+            let [ex, ey, ez] = e.size();
+            for (o, d) in sizes.iter().enumerate() {
+                if d.l > ex || d.w > ey || d.h > ez {
+                    continue;
+                }
+                let (xa, xb) = (e.x0, e.x1 - d.l);
+                let (ya, yb) = (e.y0, e.y1 - d.w);
+                for (x, y) in [(xa, ya), (xb, ya), (xa, yb), (xb, yb)] {
+                    raw.push((o as u8, x, y));
+                }
+            }
+        }
+        raw.sort_unstable();
+        raw.dedup();
+        let mut scratch = Scratch::default();
+        let mut out: Vec<Placement> = Vec::with_capacity(raw.len());
+        for &(o, x, y) in &raw {
+            if let Ok(p) = self.evaluate(
+                parcel,
+                sizes.as_slice()[o as usize],
+                o,
+                x,
+                y,
+                cfg,
+                &mut scratch,
+            ) {
+                out.push(p);
+            }
+        }
+        out.sort_unstable_by_key(|p| p.sort_key());
+        // A safety offset can move two corners onto the same spot: keep one. Equal (x, y,
+        // orientation) means equal z, so duplicates are neighbours in this order.
+        out.dedup_by_key(|p| (p.x, p.y, p.orientation));
+        let feasible = out.len();
+        let truncated = feasible > cfg.candidate_cap;
+        out.truncate(cfg.candidate_cap);
+        CandidateSet {
+            placements: out,
+            feasible,
+            truncated,
+        }
+    }
+
+    /// Checks one placement of `parcel` with its min corner at `(x, y)` in `orientation`, as a
+    /// top-down drop; in the Realistic setting it may come back moved by the safety offset.
+    pub fn check(
+        &self,
+        parcel: &Parcel,
+        x: u16,
+        y: u16,
+        orientation: u8,
+        cfg: &PackConfig,
+    ) -> Result<Placement, Infeasible> {
+        let sizes = cfg.orientations.of(parcel.dims);
+        let d = *sizes
+            .as_slice()
+            .get(orientation as usize)
+            .ok_or(Infeasible::BadOrientation(orientation))?;
+        self.evaluate(parcel, d, orientation, x, y, cfg, &mut Scratch::default())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        &self,
+        parcel: &Parcel,
+        d: Dims,
+        orientation: u8,
+        mut x: u16,
+        mut y: u16,
+        cfg: &PackConfig,
+        scratch: &mut Scratch,
+    ) -> Result<Placement, Infeasible> {
+        let spec = self.spec;
+        if x as u32 + d.l as u32 > spec.l as u32 || y as u32 + d.w as u32 > spec.w as u32 {
+            return Err(Infeasible::OutOfBounds);
+        }
+        let mut offset = [0i16; 2];
+        let grasp = grasp_in(parcel, d);
+        if cfg.setting == Setting::Realistic {
+            let shift = wall_shift(x, y, grasp, &cfg.gripper, &spec)
+                .ok_or(Infeasible::GripperOutsideCage)?;
+            if shift != [0, 0] {
+                let nx = x as i32 + shift[0];
+                let ny = y as i32 + shift[1];
+                if nx < 0
+                    || ny < 0
+                    || nx + d.l as i32 > spec.l as i32
+                    || ny + d.w as i32 > spec.w as i32
+                {
+                    return Err(Infeasible::GripperOutsideCage);
+                }
+                x = nx as u16;
+                y = ny as u16;
+                offset = [shift[0] as i16, shift[1] as i16];
+            }
+        }
+        let z = self.max_height(x, y, d.l, d.w);
+        if z as u32 + d.h as u32 > spec.h as u32 {
+            return Err(Infeasible::TooTall);
+        }
+        let p = Placement {
+            x,
+            y,
+            z,
+            dx: d.l,
+            dy: d.w,
+            dz: d.h,
+            orientation,
+            offset,
+        };
+        if cfg.setting == Setting::Realistic && !self.gripper_clear(&p, grasp, cfg) {
+            return Err(Infeasible::GripperHitsNeighbour);
+        }
+        if !self.stable(&p, cfg.stability, scratch) {
+            return Err(Infeasible::Unstable);
+        }
+        Ok(p)
+    }
+
+    /// No cell under the gripper, outside the parcel's own footprint, stands above its top.
+    fn gripper_clear(&self, p: &Placement, grasp: [f32; 2], cfg: &PackConfig) -> bool {
+        let g = gripper_cells(p.x, p.y, grasp, &cfg.gripper, &self.spec);
+        let fp = p.footprint();
+        let top = p.z + p.dz;
+        let l = self.spec.l as usize;
+        for row in g.y0..g.y1 {
+            let inside_rows = row >= fp.y0 && row < fp.y1;
+            let line = &self.heights[row as usize * l..(row as usize + 1) * l];
+            for col in g.x0..g.x1 {
+                if inside_rows && col >= fp.x0 && col < fp.x1 {
+                    continue;
+                }
+                if line[col as usize] > top {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn stable(&self, p: &Placement, rule: StabilityRule, scratch: &mut Scratch) -> bool {
+        if p.z == 0 {
+            return true;
+        }
+        match rule {
+            StabilityRule::None => true,
+            StabilityRule::AreaCorners => {
+                let l = self.spec.l as usize;
+                let mut supported = 0u32;
+                for row in p.y as usize..(p.y + p.dy) as usize {
+                    let s = &self.heights[row * l + p.x as usize..row * l + (p.x + p.dx) as usize];
+                    supported += s.iter().filter(|&&h| h == p.z).count() as u32;
+                }
+                let (x1, y1) = (p.x + p.dx - 1, p.y + p.dy - 1);
+                let corners = [(p.x, p.y), (x1, p.y), (p.x, y1), (x1, y1)]
+                    .iter()
+                    .filter(|&&(cx, cy)| self.height_at(cx, cy) == p.z)
+                    .count() as u32;
+                area_corners_stable(supported, p.dx as u32 * p.dy as u32, corners)
+            }
+            StabilityRule::SupportPolygon => {
+                contacts_under(&self.boxes, p.footprint(), p.z, &mut scratch.contacts);
+                self.support.check(
+                    &self.boxes,
+                    p.footprint(),
+                    p.volume() as f64,
+                    &scratch.contacts,
+                    &mut scratch.deltas,
+                )
+            }
+        }
+    }
+
+    /// Places `parcel` as `p` (a placement from [`Bin::candidates`] or [`Bin::check`]) and returns
+    /// the rewards it earned.
+    pub fn place(&mut self, parcel: &Parcel, p: &Placement) -> Rewards {
+        let rewards = self.rewards(p);
+        let placed = PlacedBox {
+            parcel: parcel.seq,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            dx: p.dx,
+            dy: p.dy,
+            dz: p.dz,
+        };
+        let mut scratch = Scratch::default();
+        contacts_under(&self.boxes, placed.footprint(), p.z, &mut scratch.contacts);
+        // Commit the load this box passes down (computed the same way the rule checks it).
+        self.support.check(
+            &self.boxes,
+            placed.footprint(),
+            placed.volume() as f64,
+            &scratch.contacts,
+            &mut scratch.deltas,
+        );
+        self.support
+            .push(&placed, &scratch.contacts, &scratch.deltas);
+        let l = self.spec.l as usize;
+        let top = placed.top();
+        for row in p.y as usize..(p.y + p.dy) as usize {
+            self.heights[row * l + p.x as usize..row * l + (p.x + p.dx) as usize].fill(top);
+        }
+        subtract_column(&mut self.ems, p.x, p.y, p.x + p.dx, p.y + p.dy, top);
+        self.boxes.push(placed);
+        self.packed_volume += placed.volume();
+        rewards
+    }
+
+    /// Validates and places; the error says why the placement is not valid.
+    pub fn try_place(
+        &mut self,
+        parcel: &Parcel,
+        x: u16,
+        y: u16,
+        orientation: u8,
+        cfg: &PackConfig,
+    ) -> Result<(Placement, Rewards), Infeasible> {
+        let p = self.check(parcel, x, y, orientation, cfg)?;
+        let r = self.place(parcel, &p);
+        Ok((p, r))
+    }
+}
+
+#[derive(Default)]
+struct Scratch {
+    contacts: Vec<Contact>,
+    deltas: Vec<LoadDelta>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::packing::{Gripper, OrientationSet, verify};
+
+    fn cfg(bin: BinSpec, rule: StabilityRule) -> PackConfig {
+        PackConfig {
+            stability: rule,
+            ..PackConfig::for_bin(bin)
+        }
+    }
+
+    fn parcel(seq: u32, l: u16, w: u16, h: u16) -> Parcel {
+        Parcel::new(seq, Dims::new(l, w, h))
+    }
+
+    const B20: BinSpec = BinSpec {
+        l: 20,
+        w: 10,
+        h: 20,
+    };
+
+    /// Places boxes at fixed spots, checking each placement is valid.
+    fn build(c: &PackConfig, boxes: &[(u16, u16, u16, u16, u16)]) -> (Bin, Vec<Parcel>) {
+        let mut bin = Bin::new(c.bin);
+        let mut ps = Vec::new();
+        for (i, &(x, y, l, w, h)) in boxes.iter().enumerate() {
+            let p = parcel(i as u32, l, w, h);
+            bin.try_place(&p, x, y, 0, c)
+                .unwrap_or_else(|e| panic!("box {i}: {e}"));
+            ps.push(p);
+        }
+        (bin, ps)
+    }
+
+    #[test]
+    fn bridge_over_two_equal_stacks_is_stable() {
+        for rule in [StabilityRule::SupportPolygon, StabilityRule::AreaCorners] {
+            let c = cfg(B20, rule);
+            let (bin, _) = build(&c, &[(0, 0, 4, 10, 5), (6, 0, 4, 10, 5)]);
+            let p = bin
+                .check(&parcel(9, 10, 10, 3), 0, 0, 0, &c)
+                .expect("bridge is stable");
+            assert_eq!(p.z, 5);
+        }
+    }
+
+    #[test]
+    fn overhang_tips() {
+        for rule in [StabilityRule::SupportPolygon, StabilityRule::AreaCorners] {
+            let c = cfg(B20, rule);
+            let (bin, _) = build(&c, &[(0, 0, 4, 10, 5)]);
+            assert_eq!(
+                bin.check(&parcel(9, 10, 10, 3), 0, 0, 0, &c),
+                Err(Infeasible::Unstable),
+                "{rule}"
+            );
+        }
+        // Without a rule the same overhang is allowed.
+        let c = cfg(B20, StabilityRule::None);
+        let (bin, _) = build(&c, &[(0, 0, 4, 10, 5)]);
+        assert!(bin.check(&parcel(9, 10, 10, 3), 0, 0, 0, &c).is_ok());
+    }
+
+    #[test]
+    fn load_on_an_edge_tips_the_stack_below() {
+        let c = cfg(B20, StabilityRule::SupportPolygon);
+        // A on the floor, B overhangs A's right edge but its own centre (x = 9) is inside A's
+        // shrunk contact patch [4.3, 9.7].
+        let (bin, _) = build(&c, &[(0, 0, 10, 10, 2), (4, 0, 10, 10, 2)]);
+        // C rests on B alone, far right: C itself is stable on B ...
+        let top = parcel(2, 5, 10, 2);
+        let r = bin.check(&top, 9, 0, 0, &c);
+        // ... but B with C's load has its centre of mass at x = 9.83, outside [4.3, 9.7].
+        assert_eq!(r, Err(Infeasible::Unstable));
+        // The area rule looks only at C's own support, so it accepts it.
+        let ca = cfg(B20, StabilityRule::AreaCorners);
+        assert!(bin.check(&top, 9, 0, 0, &ca).is_ok());
+        // A lighter box nearer B's centre keeps the stack up.
+        let small = parcel(2, 2, 10, 1);
+        assert!(bin.check(&small, 8, 0, 0, &c).is_ok());
+    }
+
+    fn realistic() -> PackConfig {
+        PackConfig {
+            setting: Setting::Realistic,
+            ..PackConfig::default()
+        }
+    }
+
+    #[test]
+    fn gripper_at_the_wall_is_moved_by_the_minimal_offset() {
+        let c = realistic();
+        let bin = Bin::new(c.bin);
+        let p = parcel(0, 10, 10, 10);
+        // Grasp at the centre (5, 5): the 20×20 gripper spans [-5, 15); it must start at 5.
+        let placed = bin.check(&p, 0, 0, 0, &c).unwrap();
+        assert_eq!((placed.x, placed.y, placed.offset), (10, 10, [10, 10]));
+        // One cell less would not do, and the far wall shifts the other way.
+        assert!(bin.check(&p, 10, 10, 0, &c).unwrap().offset == [0, 0]);
+        let far = bin.check(&p, 84, 70, 0, &c).unwrap();
+        assert_eq!((far.x, far.y, far.offset), (74, 60, [-10, -10]));
+        // An off-centre grasp point moves the gripper with it.
+        let mut q = p.clone();
+        q.grasp = Some([2.0, 5.0]);
+        assert_eq!(bin.check(&q, 0, 10, 0, &c).unwrap().x, 13);
+        // The offset is re-checked in full: landing height follows the new spot.
+        let mut bin2 = Bin::new(c.bin);
+        bin2.try_place(&parcel(1, 30, 30, 7), 10, 10, 0, &c)
+            .unwrap();
+        let moved = bin2.check(&p, 0, 0, 0, &c).unwrap();
+        assert_eq!((moved.x, moved.y, moved.z), (10, 10, 7));
+    }
+
+    #[test]
+    fn gripper_that_would_hit_a_taller_neighbour_is_rejected() {
+        let c = realistic();
+        let mut bin = Bin::new(c.bin);
+        bin.try_place(&parcel(0, 10, 10, 50), 30, 30, 0, &c)
+            .unwrap();
+        let small = parcel(1, 10, 10, 10);
+        // Gripper centred at (45, 35) covers x in [35, 55): over the 50-high stack at [30, 40).
+        assert_eq!(
+            bin.check(&small, 40, 30, 0, &c),
+            Err(Infeasible::GripperHitsNeighbour)
+        );
+        // Far enough away it is fine.
+        assert!(bin.check(&small, 46, 30, 0, &c).is_ok());
+        // A parcel as tall as the neighbour clears it.
+        assert!(bin.check(&parcel(2, 10, 10, 50), 40, 30, 0, &c).is_ok());
+    }
+
+    #[test]
+    fn candidates_are_sorted_capped_and_valid() {
+        let mut c = PackConfig::default();
+        c.candidate_cap = 5;
+        let mut bin = Bin::new(c.bin);
+        bin.try_place(&parcel(0, 30, 20, 10), 0, 0, 0, &c).unwrap();
+        let set = bin.candidates(&parcel(1, 20, 10, 5), &c);
+        assert!(set.truncated && set.feasible > 5 && set.len() == 5);
+        let keys: Vec<_> = set.placements.iter().map(|p| p.sort_key()).collect();
+        let mut sorted = keys.clone();
+        sorted.sort();
+        assert_eq!(keys, sorted);
+        assert_eq!(set.placements[0].z, 0);
+    }
+
+    #[test]
+    fn rewards_measure_volume_and_wasted_space() {
+        let c = cfg(
+            BinSpec {
+                l: 10,
+                w: 10,
+                h: 10,
+            },
+            StabilityRule::None,
+        );
+        let mut bin = Bin::new(c.bin);
+        bin.try_place(&parcel(0, 5, 10, 4), 0, 0, 0, &c).unwrap();
+        // A 10×10×1 slab on top of it leaves 5×10×4 = 200 cells unreachable below it.
+        let (_, r) = bin.try_place(&parcel(1, 10, 10, 1), 0, 0, 0, &c).unwrap();
+        assert!((r.volume - 0.1).abs() < 1e-12);
+        assert!((r.waste - 0.2).abs() < 1e-12);
+        assert!((bin.utilization() - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn six_orientations_reach_more_placements() {
+        let bin_spec = BinSpec { l: 10, w: 10, h: 3 };
+        let mut c = cfg(bin_spec, StabilityRule::None);
+        let tall = parcel(0, 2, 2, 8);
+        assert!(Bin::new(bin_spec).candidates(&tall, &c).is_empty());
+        c.orientations = OrientationSet::All;
+        let set = Bin::new(bin_spec).candidates(&tall, &c);
+        assert!(!set.is_empty() && set.placements.iter().all(|p| p.dz <= 3));
+    }
+
+    #[test]
+    fn verifier_catches_what_the_engine_forbids() {
+        let c = cfg(B20, StabilityRule::SupportPolygon);
+        let a = parcel(0, 4, 10, 5);
+        let top = parcel(1, 10, 10, 3);
+        let overhang = [
+            (
+                PlacedBox {
+                    parcel: 0,
+                    x: 0,
+                    y: 0,
+                    z: 0,
+                    dx: 4,
+                    dy: 10,
+                    dz: 5,
+                },
+                &a,
+            ),
+            (
+                PlacedBox {
+                    parcel: 1,
+                    x: 0,
+                    y: 0,
+                    z: 5,
+                    dx: 10,
+                    dy: 10,
+                    dz: 3,
+                },
+                &top,
+            ),
+        ];
+        let r = verify(&c, &overhang);
+        assert_eq!(r.violations.len(), 1);
+        assert_eq!(r.violations[0].rule, "stability");
+        let floating = [(
+            PlacedBox {
+                parcel: 1,
+                x: 0,
+                y: 0,
+                z: 2,
+                dx: 10,
+                dy: 10,
+                dz: 3,
+            },
+            &top,
+        )];
+        assert_eq!(verify(&c, &floating).violations[0].rule, "support");
+        let overlap = [
+            (
+                PlacedBox {
+                    parcel: 0,
+                    x: 0,
+                    y: 0,
+                    z: 0,
+                    dx: 4,
+                    dy: 10,
+                    dz: 5,
+                },
+                &a,
+            ),
+            (
+                PlacedBox {
+                    parcel: 0,
+                    x: 2,
+                    y: 0,
+                    z: 0,
+                    dx: 4,
+                    dy: 10,
+                    dz: 5,
+                },
+                &a,
+            ),
+        ];
+        assert!(
+            verify(&c, &overlap)
+                .violations
+                .iter()
+                .any(|v| v.rule == "overlap")
+        );
+        let wrong_size = [(
+            PlacedBox {
+                parcel: 0,
+                x: 0,
+                y: 0,
+                z: 0,
+                dx: 5,
+                dy: 10,
+                dz: 4,
+            },
+            &a,
+        )];
+        assert!(
+            verify(&c, &wrong_size)
+                .violations
+                .iter()
+                .any(|v| v.rule == "orientation")
+        );
+        let outside = [(
+            PlacedBox {
+                parcel: 0,
+                x: 18,
+                y: 0,
+                z: 0,
+                dx: 4,
+                dy: 10,
+                dz: 5,
+            },
+            &a,
+        )];
+        assert!(
+            verify(&c, &outside)
+                .violations
+                .iter()
+                .any(|v| v.rule == "bounds")
+        );
+        // Load passing: the edge-load case from above.
+        let (b0, b1, b2) = (
+            parcel(0, 10, 10, 2),
+            parcel(1, 10, 10, 2),
+            parcel(2, 5, 10, 2),
+        );
+        let tipping = [
+            (
+                PlacedBox {
+                    parcel: 0,
+                    x: 0,
+                    y: 0,
+                    z: 0,
+                    dx: 10,
+                    dy: 10,
+                    dz: 2,
+                },
+                &b0,
+            ),
+            (
+                PlacedBox {
+                    parcel: 1,
+                    x: 4,
+                    y: 0,
+                    z: 2,
+                    dx: 10,
+                    dy: 10,
+                    dz: 2,
+                },
+                &b1,
+            ),
+            (
+                PlacedBox {
+                    parcel: 2,
+                    x: 9,
+                    y: 0,
+                    z: 4,
+                    dx: 5,
+                    dy: 10,
+                    dz: 2,
+                },
+                &b2,
+            ),
+        ];
+        let r = verify(&c, &tipping);
+        assert_eq!(r.violations.len(), 1, "{:?}", r.violations);
+        assert!(r.violations[0].detail.contains("tips box 1"));
+        // Realistic envelope.
+        let rc = realistic();
+        let small = parcel(0, 10, 10, 10);
+        let at_wall = [(
+            PlacedBox {
+                parcel: 0,
+                x: 0,
+                y: 0,
+                z: 0,
+                dx: 10,
+                dy: 10,
+                dz: 10,
+            },
+            &small,
+        )];
+        assert_eq!(verify(&rc, &at_wall).violations[0].rule, "envelope");
+        let _ = Gripper::default();
+    }
+}

@@ -1,0 +1,205 @@
+//! Stability rules and the support graph they need.
+//!
+//! For `support-polygon`, every placed box keeps a node: its own mass (uniform density, so its
+//! volume), the load resting on it (mass and first moments), the boxes it rests on (contact patch
+//! area and centroid) and its support polygon (the convex hull of its contact patches, shrunk 10%
+//! towards the hull's centroid). A new parcel's mass is split among the boxes under it in
+//! proportion to contact area, applied at each patch's centroid; each of those boxes must keep its
+//! combined centre of mass (own + everything resting on it) inside its own support polygon, and
+//! passes the increment on to the boxes under it in the same way, down to the floor.
+
+use std::ops::Range;
+
+use super::bin::PlacedBox;
+use super::geometry::{Rect, support_polygon};
+
+/// The share of a support polygon removed towards its centroid (PCT Setting 1 uses 10%).
+pub const HULL_SHRINK: f64 = 0.1;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Contact {
+    pub below: u32,
+    pub patch: Rect,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct SupportNode {
+    pub own_mass: f64,
+    pub centre: [f64; 2],
+    pub load_mass: f64,
+    pub load_moment: [f64; 2],
+    pub contacts: Range<u32>,
+    pub contact_area: f64,
+    /// Support polygon; empty when the box stands on the floor.
+    pub hull: Range<u32>,
+}
+
+/// The support graph of a bin: one node per placed box, in placement order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct SupportGraph {
+    nodes: Vec<SupportNode>,
+    contacts: Vec<Contact>,
+    hull_points: Vec<[f64; 2]>,
+}
+
+/// A load increment on one box: mass and its first moments about the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct LoadDelta {
+    pub node: u32,
+    pub mass: f64,
+    pub moment: [f64; 2],
+}
+
+/// Boxes whose top is at `z` and that overlap `footprint`, with the overlap as contact patch.
+pub(crate) fn contacts_under(boxes: &[PlacedBox], footprint: Rect, z: u16, out: &mut Vec<Contact>) {
+    out.clear();
+    if z == 0 {
+        return;
+    }
+    for (i, b) in boxes.iter().enumerate() {
+        if b.z + b.dz != z {
+            continue;
+        }
+        let patch = b.footprint().intersect(&footprint);
+        if !patch.is_empty() {
+            out.push(Contact {
+                below: i as u32,
+                patch,
+            });
+        }
+    }
+}
+
+fn patch_moment(mass: f64, patch: &Rect) -> [f64; 2] {
+    let c = patch.centre();
+    [mass * c[0], mass * c[1]]
+}
+
+impl SupportGraph {
+    fn hull_contains(&self, node: &SupportNode, q: [f64; 2]) -> bool {
+        let pts = &self.hull_points[node.hull.start as usize..node.hull.end as usize];
+        let n = pts.len();
+        if n < 3 {
+            return false;
+        }
+        (0..n).all(|i| {
+            let a = pts[i];
+            let b = pts[(i + 1) % n];
+            (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0]) >= -1e-9
+        })
+    }
+
+    /// Checks the support-polygon rule for a new box of `mass` over `footprint`, resting on
+    /// `contacts`. Returns the load increments to commit, or `None` when something would tip.
+    pub fn check(
+        &self,
+        boxes: &[PlacedBox],
+        footprint: Rect,
+        mass: f64,
+        contacts: &[Contact],
+        deltas: &mut Vec<LoadDelta>,
+    ) -> bool {
+        deltas.clear();
+        if contacts.is_empty() {
+            return true; // on the floor
+        }
+        let patches: Vec<Rect> = contacts.iter().map(|c| c.patch).collect();
+        let poly = support_polygon(&patches, HULL_SHRINK);
+        if !poly.contains(footprint.centre()) {
+            return false;
+        }
+        let total: f64 = contacts.iter().map(|c| c.patch.area() as f64).sum();
+        let mut pending: Vec<LoadDelta> = contacts
+            .iter()
+            .map(|c| {
+                let m = mass * c.patch.area() as f64 / total;
+                LoadDelta {
+                    node: c.below,
+                    mass: m,
+                    moment: patch_moment(m, &c.patch),
+                }
+            })
+            .collect();
+        // Boxes higher up pass their load down first, so take the highest pending box each time.
+        while !pending.is_empty() {
+            let (pos, _) = pending
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, d)| (boxes[d.node as usize].top(), d.node))
+                .expect("pending is not empty");
+            let idx = pending[pos].node;
+            let mut d = LoadDelta {
+                node: idx,
+                mass: 0.0,
+                moment: [0.0, 0.0],
+            };
+            pending.retain(|p| {
+                if p.node == idx {
+                    d.mass += p.mass;
+                    d.moment[0] += p.moment[0];
+                    d.moment[1] += p.moment[1];
+                    false
+                } else {
+                    true
+                }
+            });
+            let node = &self.nodes[idx as usize];
+            deltas.push(d);
+            if node.contacts.is_empty() {
+                continue; // on the floor
+            }
+            let m = node.own_mass + node.load_mass + d.mass;
+            let com = [
+                (node.own_mass * node.centre[0] + node.load_moment[0] + d.moment[0]) / m,
+                (node.own_mass * node.centre[1] + node.load_moment[1] + d.moment[1]) / m,
+            ];
+            if !self.hull_contains(node, com) {
+                return false;
+            }
+            for c in &self.contacts[node.contacts.start as usize..node.contacts.end as usize] {
+                let share = d.mass * c.patch.area() as f64 / node.contact_area;
+                pending.push(LoadDelta {
+                    node: c.below,
+                    mass: share,
+                    moment: patch_moment(share, &c.patch),
+                });
+            }
+        }
+        true
+    }
+
+    /// Adds the node of a newly placed box and commits the load it passes down.
+    pub fn push(&mut self, placed: &PlacedBox, contacts: &[Contact], deltas: &[LoadDelta]) {
+        let fp = placed.footprint();
+        let c0 = self.contacts.len() as u32;
+        self.contacts.extend_from_slice(contacts);
+        let h0 = self.hull_points.len() as u32;
+        if !contacts.is_empty() {
+            let patches: Vec<Rect> = contacts.iter().map(|c| c.patch).collect();
+            self.hull_points
+                .extend(support_polygon(&patches, HULL_SHRINK).points);
+        }
+        self.nodes.push(SupportNode {
+            own_mass: placed.volume() as f64,
+            centre: fp.centre(),
+            load_mass: 0.0,
+            load_moment: [0.0, 0.0],
+            contacts: c0..self.contacts.len() as u32,
+            contact_area: contacts.iter().map(|c| c.patch.area() as f64).sum(),
+            hull: h0..self.hull_points.len() as u32,
+        });
+        for d in deltas {
+            let n = &mut self.nodes[d.node as usize];
+            n.load_mass += d.mass;
+            n.load_moment[0] += d.moment[0];
+            n.load_moment[1] += d.moment[1];
+        }
+    }
+}
+
+/// Zhao et al. (AAAI 2021) as implemented: with `supported` cells at the landing height out of
+/// `area`, and `corners` of the 4 footprint corner cells at that height.
+pub(crate) fn area_corners_stable(supported: u32, area: u32, corners: u32) -> bool {
+    let share = supported as f64 / area as f64;
+    share > 0.95 || (corners == 3 && share > 0.85) || (corners == 4 && share > 0.5)
+}
