@@ -1,1 +1,233 @@
-fn main() {}
+//! The `packline` command line: parses arguments and wires library pieces together.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+
+use packline::data::{self, GenOptions, Preset, ReadOptions, Units};
+use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
+
+#[derive(Parser)]
+#[command(
+    name = "packline",
+    version,
+    about = "Planner and operator console for robotic parcel-packing lines (MPC-3D-BP)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The operator console (the default with no subcommand).
+    Console,
+    /// Replay an MCAP log in the console.
+    Replay { log: PathBuf },
+    /// Run one line headless.
+    Run,
+    /// Evaluate planners with the paper's protocol.
+    Eval,
+    /// Train the learned policy and critic.
+    Train,
+    /// Generate a synthetic parcel stream as CSV on stdout.
+    Gen(GenArgs),
+    /// Summarise an MCAP log.
+    Inspect { log: PathBuf },
+    /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
+    Check(CheckArgs),
+}
+
+/// Options shared by every command that packs.
+#[derive(Args, Clone, Debug)]
+struct PackArgs {
+    /// Bin size in grid cells, LxWxH.
+    #[arg(long, default_value = "94x80x160")]
+    bin: BinSpec,
+    /// virtual or realistic (adds the gripper's safety envelope).
+    #[arg(long, default_value = "virtual")]
+    setting: Setting,
+    /// Stability rule: support-polygon, area-corners or none.
+    #[arg(long, default_value = "support-polygon")]
+    stability: StabilityRule,
+    /// Allowed orientations: 2 (horizontal rotations) or 6.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=6))]
+    orientations: u8,
+    /// Gripper footprint in grid cells, XxY (Realistic setting).
+    #[arg(long, default_value = "20x20")]
+    gripper: String,
+    /// Safety margin between the gripper and the cage walls, in grid cells (Realistic setting).
+    #[arg(long, default_value_t = 5)]
+    margin: u16,
+    /// At most this many candidate placements per decision.
+    #[arg(long, default_value_t = 120)]
+    candidate_cap: usize,
+}
+
+impl PackArgs {
+    fn config(&self) -> Result<PackConfig> {
+        if self.orientations != 2 && self.orientations != 6 {
+            bail!("--orientations must be 2 or 6, got {}", self.orientations);
+        }
+        let (gx, gy) = self
+            .gripper
+            .split_once(['x', 'X'])
+            .and_then(|(a, b)| Some((a.trim().parse::<u16>().ok()?, b.trim().parse::<u16>().ok()?)))
+            .filter(|&(a, b)| a > 0 && b > 0)
+            .with_context(|| {
+                format!(
+                    "--gripper `{}`: expected XxY with two positive integers, e.g. 20x20",
+                    self.gripper
+                )
+            })?;
+        let cfg = PackConfig {
+            bin: self.bin,
+            orientations: if self.orientations == 6 {
+                OrientationSet::All
+            } else {
+                OrientationSet::Horizontal
+            },
+            stability: self.stability,
+            setting: self.setting,
+            gripper: Gripper {
+                size_x: gx,
+                size_y: gy,
+                margin: self.margin,
+            },
+            candidate_cap: self.candidate_cap.max(1),
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Options for reading parcel CSV.
+#[derive(Args, Clone, Debug)]
+struct ReadArgs {
+    /// Units of dimension columns without a _cm/_mm suffix.
+    #[arg(long, default_value = "cm")]
+    units: Units,
+    /// Grid cell edge in cm.
+    #[arg(long, default_value_t = 1.0)]
+    cell_cm: f64,
+    /// Count and report bad rows (and parcels too large for the bin) instead of stopping.
+    #[arg(long)]
+    skip_bad_rows: bool,
+}
+
+impl ReadArgs {
+    fn options(&self) -> Result<ReadOptions> {
+        if !(self.cell_cm.is_finite() && self.cell_cm > 0.0) {
+            bail!("--cell-cm must be a positive number, got {}", self.cell_cm);
+        }
+        Ok(ReadOptions {
+            units: self.units,
+            cell_cm: self.cell_cm,
+            skip_bad_rows: self.skip_bad_rows,
+        })
+    }
+}
+
+#[derive(Args)]
+struct GenArgs {
+    /// jd-like, pct-discrete, zhao-rs or br.
+    #[arg(long)]
+    preset: Preset,
+    /// Number of parcels.
+    #[arg(long, default_value_t = 1000)]
+    n: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Independent draws from the long-term mixture (a training pool) instead of batches.
+    #[arg(long)]
+    iid: bool,
+    /// The Bischoff–Ratcliff instances, for `--preset br`.
+    #[arg(long, default_value = "../shared/data/br-instances.csv")]
+    br_file: PathBuf,
+}
+
+#[derive(Args)]
+struct CheckArgs {
+    /// The parcel CSV.
+    #[arg(long)]
+    stream: PathBuf,
+    #[command(flatten)]
+    read: ReadArgs,
+    #[command(flatten)]
+    pack: PackArgs,
+}
+
+fn not_yet(what: &str, issue: u32) -> Result<ExitCode> {
+    eprintln!(
+        "packline {what}: not built yet (issue #{issue}); see README.md for what works today"
+    );
+    Ok(ExitCode::from(2))
+}
+
+fn main() -> ExitCode {
+    // Behave like a Unix tool when the reader of stdout goes away (`packline gen | head`).
+    // SAFETY: called first thing, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    match run(Cli::parse()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("packline: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command.unwrap_or(Command::Console) {
+        Command::Console => not_yet("console", 7),
+        Command::Replay { .. } => not_yet("replay", 7),
+        Command::Run => not_yet("run", 6),
+        Command::Eval => not_yet("eval", 3),
+        Command::Train => not_yet("train", 4),
+        Command::Inspect { .. } => not_yet("inspect", 6),
+        Command::Gen(a) => {
+            let opts = GenOptions {
+                n: a.n,
+                seed: a.seed,
+                iid: a.iid,
+                br_file: a.br_file,
+            };
+            let parcels = data::generate(a.preset, &opts)?;
+            let stdout = std::io::stdout();
+            let mut lock = stdout.lock();
+            match data::write_csv(&parcels, &mut lock).and_then(|_| lock.flush()) {
+                Ok(()) => Ok(ExitCode::SUCCESS),
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+                Err(e) => Err(e).context("writing the stream to stdout"),
+            }
+        }
+        Command::Check(a) => {
+            let cfg = a.pack.config()?;
+            let report = data::read_parcels(&a.stream, &a.read.options()?)?;
+            let oversized =
+                data::oversized(&report.parcels, |d| cfg.bin.admits(d, cfg.orientations));
+            println!(
+                "{}: {} rows, {} parcels, {} bad rows, {} parcels too large for a {} bin",
+                a.stream.display(),
+                report.rows,
+                report.parcels.len(),
+                report.skipped.len(),
+                oversized.len(),
+                cfg.bin
+            );
+            for e in report.skipped.iter().chain(&oversized) {
+                println!("  {e}");
+            }
+            Ok(if oversized.is_empty() || a.read.skip_bad_rows {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+    }
+}

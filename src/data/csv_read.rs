@@ -190,15 +190,30 @@ pub fn read_parcels(path: &Path, opts: &ReadOptions) -> Result<ReadReport, DataE
 
 /// Reads parcel CSV from any reader; `name` is used in error messages.
 pub fn read_parcels_from<R: Read>(
-    reader: R,
+    mut reader: R,
     name: &str,
     opts: &ReadOptions,
 ) -> Result<ReadReport, DataError> {
+    // Line numbers come from byte offsets: the csv crate's own line counter can be off by one
+    // depending on how its buffer meets the header.
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes).map_err(|e| DataError::Io {
+        file: name.to_string(),
+        message: e.to_string(),
+    })?;
+    let newlines: Vec<u64> = bytes
+        .iter()
+        .enumerate()
+        .filter(|&(_, &b)| b == b'\n')
+        .map(|(i, _)| i as u64)
+        .collect();
+    // The reported byte is either the record's first byte or the newline just before it.
+    let line_of = |byte: u64| newlines.partition_point(|&n| n <= byte) as u64 + 1;
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(&bytes[..]);
     let headers: Vec<String> = rdr
         .headers()
         .map_err(|e| DataError::Io {
@@ -212,12 +227,12 @@ pub fn read_parcels_from<R: Read>(
     let mut report = ReadReport::default();
     let mut record = csv::StringRecord::new();
     loop {
-        let line = rdr.position().line() + 1;
+        let line = line_of(rdr.position().byte());
         match rdr.read_record(&mut record) {
             Ok(false) => break,
             Ok(true) => {}
             Err(e) => {
-                let line = e.position().map(|p| p.line()).unwrap_or(line);
+                let line = e.position().map(|p| line_of(p.byte())).unwrap_or(line);
                 let err = DataError::Row {
                     file: name.to_string(),
                     line,
@@ -230,7 +245,7 @@ pub fn read_parcels_from<R: Read>(
                 return Err(err);
             }
         }
-        let line = record.position().map(|p| p.line()).unwrap_or(line);
+        let line = record.position().map(|p| line_of(p.byte())).unwrap_or(line);
         report.rows += 1;
         match parse_row(
             &record,

@@ -3,9 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::{PackConfig, Setting, StabilityRule};
-use super::ems::{Ems, subtract_column};
+use super::ems::{Ems, EmsList};
 use super::envelope::{grasp_in, gripper_cells, wall_shift};
-use super::geometry::Rect;
+use super::geometry::{Polygon, Rect};
 use super::stability::{Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_under};
 use crate::packing::BinSpec;
 use crate::parcel::{Dims, Parcel};
@@ -126,7 +126,7 @@ pub struct Bin {
     /// Height of the pile at each cell, row-major: `heights[y * l + x]`.
     heights: Vec<u16>,
     boxes: Vec<PlacedBox>,
-    ems: Vec<Ems>,
+    ems: EmsList,
     support: SupportGraph,
     packed_volume: u64,
 }
@@ -137,14 +137,7 @@ impl Bin {
             spec,
             heights: vec![0; spec.l as usize * spec.w as usize],
             boxes: Vec::new(),
-            ems: vec![Ems {
-                x0: 0,
-                y0: 0,
-                z0: 0,
-                x1: spec.l,
-                y1: spec.w,
-                z1: spec.h,
-            }],
+            ems: EmsList::new(spec.l, spec.w, spec.h),
             support: SupportGraph::default(),
             packed_volume: 0,
         }
@@ -163,8 +156,13 @@ impl Bin {
     pub fn boxes(&self) -> &[PlacedBox] {
         &self.boxes
     }
-    pub fn ems(&self) -> &[Ems] {
-        &self.ems
+    /// The empty maximal spaces (in no particular order).
+    pub fn ems_count(&self) -> usize {
+        self.ems.len()
+    }
+
+    pub fn ems(&self) -> impl Iterator<Item = Ems> + '_ {
+        self.ems.iter()
     }
     pub fn packed_volume(&self) -> u64 {
         self.packed_volume
@@ -216,7 +214,7 @@ impl Bin {
         let sizes = cfg.orientations.of(parcel.dims);
         let mut raw: Vec<(u8, u16, u16)> =
             Vec::with_capacity(self.ems.len() * 4 * sizes.as_slice().len());
-        for e in &self.ems {
+        for e in self.ems.iter() {
             let [ex, ey, ez] = e.size();
             for (o, d) in sizes.iter().enumerate() {
                 if d.l > ex || d.w > ey || d.h > ez {
@@ -384,6 +382,7 @@ impl Bin {
                     p.footprint(),
                     p.volume() as f64,
                     &scratch.contacts,
+                    &mut scratch.hull,
                     &mut scratch.deltas,
                 )
             }
@@ -411,16 +410,18 @@ impl Bin {
             placed.footprint(),
             placed.volume() as f64,
             &scratch.contacts,
+            &mut scratch.hull,
             &mut scratch.deltas,
         );
         self.support
-            .push(&placed, &scratch.contacts, &scratch.deltas);
+            .push(&placed, &scratch.contacts, &scratch.hull, &scratch.deltas);
         let l = self.spec.l as usize;
         let top = placed.top();
         for row in p.y as usize..(p.y + p.dy) as usize {
             self.heights[row * l + p.x as usize..row * l + (p.x + p.dx) as usize].fill(top);
         }
-        subtract_column(&mut self.ems, p.x, p.y, p.x + p.dx, p.y + p.dy, top);
+        self.ems
+            .subtract_column(p.x, p.y, p.x + p.dx, p.y + p.dy, top);
         self.boxes.push(placed);
         self.packed_volume += placed.volume();
         rewards
@@ -444,6 +445,7 @@ impl Bin {
 #[derive(Default)]
 struct Scratch {
     contacts: Vec<Contact>,
+    hull: Polygon,
     deltas: Vec<LoadDelta>,
 }
 
@@ -581,8 +583,7 @@ mod tests {
 
     #[test]
     fn candidates_are_sorted_capped_and_valid() {
-        let mut c = PackConfig::default();
-        c.candidate_cap = 5;
+        let c = PackConfig { candidate_cap: 5, ..Default::default() };
         let mut bin = Bin::new(c.bin);
         bin.try_place(&parcel(0, 30, 20, 10), 0, 0, 0, &c).unwrap();
         let set = bin.candidates(&parcel(1, 20, 10, 5), &c);

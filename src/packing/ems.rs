@@ -30,77 +30,154 @@ impl Ems {
         [self.x1 - self.x0, self.y1 - self.y0, self.z1 - self.z0]
     }
 
-    fn contains(&self, o: &Ems) -> bool {
-        self.x0 <= o.x0
-            && self.y0 <= o.y0
-            && self.z0 <= o.z0
-            && self.x1 >= o.x1
-            && self.y1 >= o.y1
-            && self.z1 >= o.z1
-    }
-
     fn is_empty(&self) -> bool {
         self.x1 <= self.x0 || self.y1 <= self.y0 || self.z1 <= self.z0
     }
 }
 
-/// Cuts the column `[x0, x1) × [y0, y1) × [0, top)` out of the EMS list.
-pub(crate) fn subtract_column(list: &mut Vec<Ems>, x0: u16, y0: u16, x1: u16, y1: u16, top: u16) {
-    let mut pieces: Vec<Ems> = Vec::new();
-    let mut i = 0;
-    while i < list.len() {
-        let e = list[i];
-        let cuts = e.x0 < x1 && x0 < e.x1 && e.y0 < y1 && y0 < e.y1 && e.z0 < top;
-        if !cuts {
-            i += 1;
-            continue;
+/// The EMS of one bin, stored as columns so the maximality scan vectorises. Every EMS reaches
+/// the ceiling, so only `z0` is stored.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct EmsList {
+    ceiling: u16,
+    x0: Vec<u16>,
+    y0: Vec<u16>,
+    z0: Vec<u16>,
+    x1: Vec<u16>,
+    y1: Vec<u16>,
+}
+
+impl EmsList {
+    /// The EMS list of an empty bin: the whole bin.
+    pub fn new(l: u16, w: u16, h: u16) -> Self {
+        EmsList {
+            ceiling: h,
+            x0: vec![0],
+            y0: vec![0],
+            z0: vec![0],
+            x1: vec![l],
+            y1: vec![w],
         }
-        list.swap_remove(i);
-        let candidates = [
-            Ems { x1: x0, ..e },
-            Ems { x0: x1, ..e },
-            Ems { y1: y0, ..e },
-            Ems { y0: y1, ..e },
-            Ems { z0: top, ..e },
-        ];
-        for p in candidates {
-            if !p.is_empty() {
-                pieces.push(p);
+    }
+
+    pub fn len(&self) -> usize {
+        self.x0.len()
+    }
+
+    pub fn get(&self, i: usize) -> Ems {
+        Ems {
+            x0: self.x0[i],
+            y0: self.y0[i],
+            z0: self.z0[i],
+            x1: self.x1[i],
+            y1: self.y1[i],
+            z1: self.ceiling,
+        }
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = Ems> + '_ {
+        (0..self.len()).map(|i| self.get(i))
+    }
+
+    fn push(&mut self, e: Ems) {
+        self.x0.push(e.x0);
+        self.y0.push(e.y0);
+        self.z0.push(e.z0);
+        self.x1.push(e.x1);
+        self.y1.push(e.y1);
+    }
+
+    fn swap_remove(&mut self, i: usize) {
+        self.x0.swap_remove(i);
+        self.y0.swap_remove(i);
+        self.z0.swap_remove(i);
+        self.x1.swap_remove(i);
+        self.y1.swap_remove(i);
+    }
+
+    /// Whether some EMS in the list contains `p` (branch-free over columns, so it vectorises).
+    fn covers(&self, p: &Ems) -> bool {
+        const LANES: usize = 32;
+        let n = self.len();
+        let (x0, y0, z0) = (&self.x0[..n], &self.y0[..n], &self.z0[..n]);
+        let (x1, y1) = (&self.x1[..n], &self.y1[..n]);
+        let mut start = 0;
+        while start < n {
+            let end = (start + LANES).min(n);
+            let hit = x0[start..end]
+                .iter()
+                .zip(&y0[start..end])
+                .zip(&z0[start..end])
+                .zip(&x1[start..end])
+                .zip(&y1[start..end])
+                .fold(false, |acc, ((((&a, &b), &c), &d), &e)| {
+                    acc | ((a <= p.x0) & (b <= p.y0) & (c <= p.z0) & (d >= p.x1) & (e >= p.y1))
+                });
+            if hit {
+                return true;
+            }
+            start = end;
+        }
+        false
+    }
+
+    /// Cuts the column `[x0, x1) × [y0, y1) × [0, top)` out of the list.
+    pub fn subtract_column(&mut self, x0: u16, y0: u16, x1: u16, y1: u16, top: u16) {
+        let mut pieces: Vec<Ems> = Vec::new();
+        let mut i = 0;
+        while i < self.len() {
+            let cuts = (self.x0[i] < x1)
+                & (x0 < self.x1[i])
+                & (self.y0[i] < y1)
+                & (y0 < self.y1[i])
+                & (self.z0[i] < top);
+            if !cuts {
+                i += 1;
+                continue;
+            }
+            let e = self.get(i);
+            self.swap_remove(i);
+            for p in [
+                Ems { x1: x0, ..e },
+                Ems { x0: x1, ..e },
+                Ems { y1: y0, ..e },
+                Ems { y0: y1, ..e },
+                Ems { z0: top, ..e },
+            ] {
+                if !p.is_empty() {
+                    pieces.push(p);
+                }
+            }
+        }
+        // A new piece is a part of a removed EMS, so no surviving old EMS can lie inside it; only
+        // the new pieces need the maximality test, against each other and the survivors. Larger
+        // pieces go first, so a piece inside another is caught by it.
+        pieces.sort_unstable_by_key(|p| std::cmp::Reverse(p.volume()));
+        pieces.dedup();
+        for p in pieces {
+            if !self.covers(&p) {
+                self.push(p);
             }
         }
     }
-    // A new piece is a part of a removed EMS, so no surviving old EMS can lie inside it; only the
-    // new pieces need the maximality test, against each other and against the survivors.
-    pieces.sort_unstable_by_key(|p| std::cmp::Reverse(p.volume()));
-    pieces.dedup();
-    let survivors = list.len();
-    for p in pieces {
-        let covered = list.iter().any(|o| o.contains(&p));
-        if !covered {
-            list.push(p);
-        }
-    }
-    debug_assert!(list[..survivors].iter().all(|e| !e.is_empty()));
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn sorted(l: &EmsList) -> Vec<Ems> {
+        let mut v: Vec<Ems> = l.iter().collect();
+        v.sort();
+        v
+    }
+
     #[test]
     fn corner_box_leaves_three_spaces() {
-        let mut l = vec![Ems {
-            x0: 0,
-            y0: 0,
-            z0: 0,
-            x1: 10,
-            y1: 10,
-            z1: 10,
-        }];
-        subtract_column(&mut l, 0, 0, 4, 3, 2);
-        l.sort();
+        let mut l = EmsList::new(10, 10, 10);
+        l.subtract_column(0, 0, 4, 3, 2);
         assert_eq!(
-            l,
+            sorted(&l),
             vec![
                 Ems {
                     x0: 0,
@@ -132,17 +209,10 @@ mod tests {
 
     #[test]
     fn full_floor_leaves_one_space() {
-        let mut l = vec![Ems {
-            x0: 0,
-            y0: 0,
-            z0: 0,
-            x1: 10,
-            y1: 10,
-            z1: 10,
-        }];
-        subtract_column(&mut l, 0, 0, 10, 10, 4);
+        let mut l = EmsList::new(10, 10, 10);
+        l.subtract_column(0, 0, 10, 10, 4);
         assert_eq!(
-            l,
+            sorted(&l),
             vec![Ems {
                 x0: 0,
                 y0: 0,
@@ -152,7 +222,55 @@ mod tests {
                 z1: 10
             }]
         );
-        subtract_column(&mut l, 0, 0, 10, 10, 10);
-        assert!(l.is_empty());
+        l.subtract_column(0, 0, 10, 10, 10);
+        assert_eq!(l.len(), 0);
+    }
+
+    #[test]
+    fn spaces_stay_maximal_and_free() {
+        // Brute force on a small grid: every EMS is free above the height map, and none lies
+        // inside another.
+        let mut l = EmsList::new(8, 6, 9);
+        let mut h = [[0u16; 6]; 8];
+        let cols = [
+            (0, 0, 3, 2, 4),
+            (3, 0, 5, 3, 2),
+            (1, 2, 4, 6, 6),
+            (5, 3, 8, 6, 1),
+            (6, 0, 8, 3, 7),
+        ];
+        for &(x0, y0, x1, y1, dz) in &cols {
+            let mut top = 0;
+            for row in h.iter().take(x1 as usize).skip(x0 as usize) {
+                for &v in row.iter().take(y1 as usize).skip(y0 as usize) {
+                    top = top.max(v);
+                }
+            }
+            let top = top + dz;
+            for row in h.iter_mut().take(x1 as usize).skip(x0 as usize) {
+                for v in row.iter_mut().take(y1 as usize).skip(y0 as usize) {
+                    *v = top;
+                }
+            }
+            l.subtract_column(x0, y0, x1, y1, top);
+            let all: Vec<Ems> = l.iter().collect();
+            for e in &all {
+                let floor = (e.x0..e.x1)
+                    .flat_map(|x| (e.y0..e.y1).map(move |y| (x, y)))
+                    .map(|(x, y)| h[x as usize][y as usize])
+                    .max()
+                    .unwrap();
+                assert_eq!(floor, e.z0, "{e:?} must sit on the height map");
+                for o in &all {
+                    let inside = o != e
+                        && o.x0 <= e.x0
+                        && o.y0 <= e.y0
+                        && o.z0 <= e.z0
+                        && o.x1 >= e.x1
+                        && o.y1 >= e.y1;
+                    assert!(!inside, "{e:?} lies inside {o:?}");
+                }
+            }
+        }
     }
 }

@@ -92,7 +92,7 @@ pub fn convex_hull(points: &mut Vec<[i32; 2]>) -> Vec<[i32; 2]> {
 }
 
 /// A convex polygon in f64, counter-clockwise.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Polygon {
     pub points: Vec<[f64; 2]>,
 }

@@ -11,7 +11,7 @@
 use std::ops::Range;
 
 use super::bin::PlacedBox;
-use super::geometry::{Rect, support_polygon};
+use super::geometry::{Polygon, Rect, support_polygon};
 
 /// The share of a support polygon removed towards its centroid (PCT Setting 1 uses 10%).
 pub const HULL_SHRINK: f64 = 0.1;
@@ -90,22 +90,25 @@ impl SupportGraph {
     }
 
     /// Checks the support-polygon rule for a new box of `mass` over `footprint`, resting on
-    /// `contacts`. Returns the load increments to commit, or `None` when something would tip.
+    /// `contacts`: fills `hull` with the box's own support polygon and `deltas` with the load
+    /// increments to commit, and says whether everything stays up.
     pub fn check(
         &self,
         boxes: &[PlacedBox],
         footprint: Rect,
         mass: f64,
         contacts: &[Contact],
+        hull: &mut Polygon,
         deltas: &mut Vec<LoadDelta>,
     ) -> bool {
         deltas.clear();
+        hull.points.clear();
         if contacts.is_empty() {
             return true; // on the floor
         }
         let patches: Vec<Rect> = contacts.iter().map(|c| c.patch).collect();
-        let poly = support_polygon(&patches, HULL_SHRINK);
-        if !poly.contains(footprint.centre()) {
+        *hull = support_polygon(&patches, HULL_SHRINK);
+        if !hull.contains(footprint.centre()) {
             return false;
         }
         let total: f64 = contacts.iter().map(|c| c.patch.area() as f64).sum();
@@ -169,16 +172,19 @@ impl SupportGraph {
     }
 
     /// Adds the node of a newly placed box and commits the load it passes down.
-    pub fn push(&mut self, placed: &PlacedBox, contacts: &[Contact], deltas: &[LoadDelta]) {
+    /// `hull` and `deltas` are what [`SupportGraph::check`] gave for this box.
+    pub fn push(
+        &mut self,
+        placed: &PlacedBox,
+        contacts: &[Contact],
+        hull: &Polygon,
+        deltas: &[LoadDelta],
+    ) {
         let fp = placed.footprint();
         let c0 = self.contacts.len() as u32;
         self.contacts.extend_from_slice(contacts);
         let h0 = self.hull_points.len() as u32;
-        if !contacts.is_empty() {
-            let patches: Vec<Rect> = contacts.iter().map(|c| c.patch).collect();
-            self.hull_points
-                .extend(support_polygon(&patches, HULL_SHRINK).points);
-        }
+        self.hull_points.extend_from_slice(&hull.points);
         self.nodes.push(SupportNode {
             own_mass: placed.volume() as f64,
             centre: fp.centre(),
