@@ -4,5 +4,8 @@
 //! `packing` is the engine every planner and the verifier stand on.
 
 pub mod data;
+pub mod eval;
 pub mod packing;
 pub mod parcel;
+pub mod planner;
+pub mod policy;

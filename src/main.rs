@@ -30,7 +30,7 @@ enum Command {
     /// Run one line headless.
     Run,
     /// Evaluate planners with the paper's protocol.
-    Eval,
+    Eval(EvalArgs),
     /// Train the learned policy and critic.
     Train,
     /// Generate a synthetic parcel stream as CSV on stdout.
@@ -150,6 +150,51 @@ struct GenArgs {
 }
 
 #[derive(Args)]
+struct EvalArgs {
+    /// The parcel stream (CSV).
+    #[arg(long)]
+    stream: PathBuf,
+    /// The training stream whose item types define Shift (default: the stream itself).
+    #[arg(long)]
+    train: Option<PathBuf>,
+    /// Comma-separated planner names.
+    #[arg(long, value_delimiter = ',', required = true)]
+    methods: Vec<String>,
+    /// Parcels per window (one bin per window).
+    #[arg(long, default_value_t = 100)]
+    window: usize,
+    #[arg(long, default_value_t = 1)]
+    stride: usize,
+    /// Evaluate this many evenly spaced windows.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Lookahead queue length N (the current parcel included).
+    #[arg(long, default_value_t = 4)]
+    lookahead: usize,
+    /// Search trials per decision.
+    #[arg(long)]
+    trials: Option<u32>,
+    /// Wall-time budget per decision, in ms.
+    #[arg(long)]
+    budget_ms: Option<f64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the report as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Write DIR/METHOD.csv with every placement.
+    #[arg(long)]
+    placements: Option<PathBuf>,
+    /// Worker threads (default: all cores). The numbers do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    #[command(flatten)]
+    read: ReadArgs,
+    #[command(flatten)]
+    pack: PackArgs,
+}
+
+#[derive(Args)]
 struct CheckArgs {
     /// The parcel CSV.
     #[arg(long)]
@@ -187,7 +232,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Console => not_yet("console", 7),
         Command::Replay { .. } => not_yet("replay", 7),
         Command::Run => not_yet("run", 6),
-        Command::Eval => not_yet("eval", 3),
+        Command::Eval(a) => eval(a),
         Command::Train => not_yet("train", 4),
         Command::Inspect { .. } => not_yet("inspect", 6),
         Command::Gen(a) => {
@@ -230,4 +275,106 @@ fn run(cli: Cli) -> Result<ExitCode> {
             })
         }
     }
+}
+
+/// Reads a stream and refuses parcels that fit the bin in no orientation (or, with
+/// `--skip-bad-rows`, drops and reports them); `seq` is renumbered to the stream position.
+fn load_stream(
+    path: &std::path::Path,
+    read: &ReadArgs,
+    cfg: &PackConfig,
+) -> Result<Vec<packline::parcel::Parcel>> {
+    let report = data::read_parcels(path, &read.options()?)?;
+    for e in &report.skipped {
+        eprintln!("skipped: {e}");
+    }
+    let oversized = data::oversized(&report.parcels, |d| cfg.bin.admits(d, cfg.orientations));
+    if !oversized.is_empty() {
+        if !read.skip_bad_rows {
+            bail!(
+                "{} (and {} more such parcels; --skip-bad-rows drops them)",
+                oversized[0],
+                oversized.len() - 1
+            );
+        }
+        for e in &oversized {
+            eprintln!("skipped: {e}");
+        }
+    }
+    if !report.skipped.is_empty() || !oversized.is_empty() {
+        eprintln!(
+            "{}: {} bad rows and {} oversized parcels skipped",
+            path.display(),
+            report.skipped.len(),
+            oversized.len()
+        );
+    }
+    let mut parcels: Vec<_> = report
+        .parcels
+        .into_iter()
+        .filter(|p| cfg.bin.admits(p.dims, cfg.orientations))
+        .collect();
+    for (i, p) in parcels.iter_mut().enumerate() {
+        p.seq = i as u32;
+    }
+    if parcels.is_empty() {
+        bail!("{}: no parcels", path.display());
+    }
+    Ok(parcels)
+}
+
+fn eval(a: EvalArgs) -> Result<ExitCode> {
+    use packline::eval::{EvalConfig, evaluate, render_table, write_json, write_placements};
+    let pack = a.pack.config()?;
+    let stream = load_stream(&a.stream, &a.read, &pack)?;
+    let train = match &a.train {
+        Some(t) => load_stream(t, &a.read, &pack)?,
+        None => stream.clone(),
+    };
+    if a.window == 0 {
+        bail!("--window must be at least 1");
+    }
+    let budget = packline::planner::Budget {
+        trials: a.trials,
+        time: match a.budget_ms {
+            Some(ms) if ms.is_finite() && ms > 0.0 => {
+                Some(std::time::Duration::from_secs_f64(ms / 1e3))
+            }
+            Some(ms) => bail!("--budget-ms must be a positive number, got {ms}"),
+            None => None,
+        },
+    };
+    let cfg = EvalConfig {
+        pack,
+        window: a.window,
+        stride: a.stride,
+        limit: a.limit,
+        lookahead: a.lookahead.max(1),
+        budget,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let run = || evaluate(&stream, &train, &a.methods, &cfg);
+    let report = match a.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .context("starting worker threads")?
+            .install(run)?,
+        None => run()?,
+    };
+    print!("{}", render_table(&report));
+    if let Some(path) = &a.json {
+        write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(dir) = &a.placements {
+        write_placements(&report, &stream, dir)
+            .with_context(|| format!("writing placements to {}", dir.display()))?;
+    }
+    let violations: usize = report.methods.iter().map(|m| m.violations).sum();
+    if violations > 0 {
+        eprintln!("packline eval: the verifier found {violations} violations");
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -583,7 +583,10 @@ mod tests {
 
     #[test]
     fn candidates_are_sorted_capped_and_valid() {
-        let c = PackConfig { candidate_cap: 5, ..Default::default() };
+        let c = PackConfig {
+            candidate_cap: 5,
+            ..Default::default()
+        };
         let mut bin = Bin::new(c.bin);
         bin.try_place(&parcel(0, 30, 20, 10), 0, 0, 0, &c).unwrap();
         let set = bin.candidates(&parcel(1, 20, 10, 5), &c);

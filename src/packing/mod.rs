@@ -13,6 +13,7 @@ mod config;
 mod ems;
 mod envelope;
 pub mod geometry;
+mod positions;
 mod stability;
 mod verify;
 
@@ -21,4 +22,5 @@ pub use config::{
     BinSpec, ConfigError, Gripper, OrientationSet, PackConfig, Setting, StabilityRule,
 };
 pub use ems::Ems;
+pub use positions::{EmsPlacement, Position};
 pub use verify::{VerifyReport, Violation, verify};

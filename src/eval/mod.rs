@@ -1,0 +1,375 @@
+//! The paper's evaluation protocol: sliding windows over a parcel stream, one bin per window,
+//! packed in arrival order until the current parcel has no valid action; Overall (all windows)
+//! and Shift (the 20% of windows least likely under the training item-type table).
+
+mod report;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use report::{render_table, write_placements};
+
+use crate::data::ItemTypes;
+use crate::packing::{Bin, PackConfig, PlacedBox, verify};
+use crate::parcel::{Dims, Parcel};
+use crate::planner::{self, Budget, PlannerContext, PlannerError};
+
+/// How to evaluate.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    pub pack: PackConfig,
+    pub window: usize,
+    pub stride: usize,
+    /// Take this many evenly spaced windows (all when `None`).
+    pub limit: Option<usize>,
+    /// Length of the lookahead queue, the current parcel included.
+    pub lookahead: usize,
+    pub budget: Budget,
+    pub seed: u64,
+    /// Share of windows in the Shift split (0.2).
+    pub shift_share: f64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            pack: PackConfig::default(),
+            window: 100,
+            stride: 1,
+            limit: None,
+            lookahead: 4,
+            budget: Budget::default(),
+            seed: 0,
+            shift_share: 0.2,
+        }
+    }
+}
+
+/// Start of every window the protocol evaluates.
+pub fn window_starts(len: usize, window: usize, stride: usize, limit: Option<usize>) -> Vec<usize> {
+    let stride = stride.max(1);
+    let all: Vec<usize> = if len <= window {
+        vec![0]
+    } else {
+        (0..=len - window).step_by(stride).collect()
+    };
+    match limit {
+        Some(k) if k < all.len() => {
+            if k <= 1 {
+                return all.into_iter().take(k).collect();
+            }
+            (0..k).map(|i| all[i * (all.len() - 1) / (k - 1)]).collect()
+        }
+        _ => all,
+    }
+}
+
+/// The result of one method on one window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WindowResult {
+    pub start: usize,
+    pub utilization: f64,
+    pub items: usize,
+    /// Largest prefix of the window whose volume fits, as a share of the bin.
+    pub bound: f64,
+    pub decision_ms: Vec<f64>,
+    pub violations: usize,
+    pub boxes: Vec<PlacedBox>,
+}
+
+/// Utilization, items and share of the upper bound over a set of windows.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Split {
+    pub utilization: f64,
+    pub items: f64,
+    pub bins: usize,
+    /// Mean over windows of utilization / upper bound.
+    pub bound_share: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Timing {
+    pub median: f64,
+    pub p99: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MethodReport {
+    pub name: String,
+    pub overall: Split,
+    pub shift: Split,
+    pub ms_per_decision: Timing,
+    pub decisions: usize,
+    pub violations: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EvalReport {
+    pub setting: String,
+    pub stability: String,
+    pub bin: [u16; 3],
+    pub window: usize,
+    pub stride: usize,
+    pub lookahead: usize,
+    pub windows: usize,
+    pub shift_windows: usize,
+    /// Mean upper bound over all windows and over the Shift windows.
+    pub bound: [f64; 2],
+    pub methods: Vec<MethodReport>,
+    #[serde(skip)]
+    pub per_window: Vec<Vec<WindowResult>>,
+}
+
+/// The item types of the training stream, and its most frequent sizes (for `br-rule`).
+pub fn training_tables(train: &[Parcel], cfg: &PackConfig) -> (ItemTypes, Vec<Dims>) {
+    let bucket = ItemTypes::default_bucket(cfg.bin.l.min(cfg.bin.w).min(cfg.bin.h));
+    let types = ItemTypes::from_parcels(train, bucket);
+    let mut freq: HashMap<Dims, usize> = HashMap::new();
+    for p in train {
+        *freq.entry(p.dims).or_default() += 1;
+    }
+    let mut known: Vec<(Dims, usize)> = freq.into_iter().collect();
+    known.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    (types, known.into_iter().take(64).map(|(d, _)| d).collect())
+}
+
+/// The windows of the Shift split: the `share` with the lowest mean log-probability.
+pub fn shift_windows(
+    stream: &[Parcel],
+    starts: &[usize],
+    window: usize,
+    types: &ItemTypes,
+    share: f64,
+) -> Vec<bool> {
+    let mut scored: Vec<(f64, usize)> = starts
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| {
+            (
+                types.mean_log_prob(&stream[s..(s + window).min(stream.len())]),
+                i,
+            )
+        })
+        .collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let n = ((starts.len() as f64 * share).round() as usize).clamp(1, starts.len().max(1));
+    let mut out = vec![false; starts.len()];
+    for &(_, i) in scored.iter().take(n) {
+        out[i] = true;
+    }
+    out
+}
+
+fn upper_bound(window: &[Parcel], bin_volume: u64) -> f64 {
+    let mut v = 0u64;
+    for p in window {
+        if v + p.dims.volume() > bin_volume {
+            break;
+        }
+        v += p.dims.volume();
+    }
+    v as f64 / bin_volume as f64
+}
+
+/// Packs one window with one planner.
+fn run_window(
+    name: &str,
+    ctx: &PlannerContext,
+    stream: &[Parcel],
+    start: usize,
+    cfg: &EvalConfig,
+) -> Result<WindowResult, PlannerError> {
+    let end = (start + cfg.window).min(stream.len());
+    let window = &stream[start..end];
+    let mut planner = planner::build(name, ctx)?;
+    planner.new_bin();
+    let mut bin = Bin::new(cfg.pack.bin);
+    let mut decision_ms = Vec::with_capacity(window.len());
+    for t in 0..window.len() {
+        let queue = &window[t..(t + cfg.lookahead.max(1)).min(window.len())];
+        let t0 = Instant::now();
+        let d = planner.decide(&bin, queue, &cfg.budget);
+        decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        match d.placement {
+            Some(p) => {
+                bin.place(&window[t], &p);
+            }
+            None => break,
+        }
+    }
+    let placed: Vec<(PlacedBox, &Parcel)> =
+        bin.boxes().iter().copied().zip(window.iter()).collect();
+    let report = verify(&cfg.pack, &placed);
+    Ok(WindowResult {
+        start,
+        utilization: report.utilization,
+        items: bin.boxes().len(),
+        bound: upper_bound(window, cfg.pack.bin.volume()),
+        decision_ms,
+        violations: report.violations.len(),
+        boxes: bin.boxes().to_vec(),
+    })
+}
+
+fn split(results: &[&WindowResult]) -> Split {
+    let n = results.len().max(1) as f64;
+    Split {
+        utilization: results.iter().map(|r| r.utilization).sum::<f64>() / n,
+        items: results.iter().map(|r| r.items as f64).sum::<f64>() / n,
+        bins: results.len(),
+        bound_share: results
+            .iter()
+            .map(|r| {
+                if r.bound > 0.0 {
+                    r.utilization / r.bound
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f64>()
+            / n,
+    }
+}
+
+/// The value below which `q` of the sorted samples lie (nearest rank).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+/// Runs every method on every window. Windows run in parallel; each gets its own planner seeded
+/// from `cfg.seed` and the window's start, so the numbers do not depend on the thread count.
+pub fn evaluate(
+    stream: &[Parcel],
+    train: &[Parcel],
+    methods: &[String],
+    cfg: &EvalConfig,
+) -> Result<EvalReport, PlannerError> {
+    let starts = window_starts(stream.len(), cfg.window, cfg.stride, cfg.limit);
+    let (types, known) = training_tables(train, &cfg.pack);
+    let shift = shift_windows(stream, &starts, cfg.window, &types, cfg.shift_share);
+    // Fail on an unknown name before any work.
+    let probe = PlannerContext {
+        cfg: cfg.pack,
+        seed: cfg.seed,
+        known_items: known.clone(),
+    };
+    for m in methods {
+        planner::build(m, &probe)?;
+    }
+    let mut per_method = Vec::with_capacity(methods.len());
+    for m in methods {
+        let results: Result<Vec<WindowResult>, PlannerError> = starts
+            .par_iter()
+            .map(|&s| {
+                let ctx = PlannerContext {
+                    cfg: cfg.pack,
+                    seed: cfg.seed ^ (s as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+                    known_items: known.clone(),
+                };
+                run_window(m, &ctx, stream, s, cfg)
+            })
+            .collect();
+        per_method.push(results?);
+    }
+    let methods_out = methods
+        .iter()
+        .zip(&per_method)
+        .map(|(name, results)| {
+            let all: Vec<&WindowResult> = results.iter().collect();
+            let sh: Vec<&WindowResult> = results
+                .iter()
+                .zip(&shift)
+                .filter(|(_, s)| **s)
+                .map(|(r, _)| r)
+                .collect();
+            let mut ms: Vec<f64> = results
+                .iter()
+                .flat_map(|r| r.decision_ms.iter().copied())
+                .collect();
+            ms.sort_by(f64::total_cmp);
+            MethodReport {
+                name: name.clone(),
+                overall: split(&all),
+                shift: split(&sh),
+                ms_per_decision: Timing {
+                    median: quantile(&ms, 0.5),
+                    p99: quantile(&ms, 0.99),
+                },
+                decisions: ms.len(),
+                violations: results.iter().map(|r| r.violations).sum(),
+            }
+        })
+        .collect();
+    let bounds = |pick: &dyn Fn(usize) -> bool| {
+        let b: Vec<f64> = starts
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| pick(*i))
+            .map(|(_, &s)| {
+                upper_bound(
+                    &stream[s..(s + cfg.window).min(stream.len())],
+                    cfg.pack.bin.volume(),
+                )
+            })
+            .collect();
+        b.iter().sum::<f64>() / b.len().max(1) as f64
+    };
+    Ok(EvalReport {
+        setting: cfg.pack.setting.to_string(),
+        stability: cfg.pack.stability.to_string(),
+        bin: cfg.pack.bin.as_array(),
+        window: cfg.window,
+        stride: cfg.stride,
+        lookahead: cfg.lookahead,
+        windows: starts.len(),
+        shift_windows: shift.iter().filter(|s| **s).count(),
+        bound: [bounds(&|_| true), bounds(&|i| shift[i])],
+        methods: methods_out,
+        per_window: per_method,
+    })
+}
+
+/// Writes the report as JSON.
+pub fn write_json(report: &EvalReport, path: &Path) -> std::io::Result<()> {
+    let f = std::fs::File::create(path)?;
+    serde_json::to_writer_pretty(std::io::BufWriter::new(f), report)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_slide_and_limit_evenly() {
+        assert_eq!(window_starts(10, 4, 1, None), vec![0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(window_starts(10, 4, 3, None), vec![0, 3, 6]);
+        assert_eq!(window_starts(10, 4, 1, Some(3)), vec![0, 3, 6]);
+        assert_eq!(window_starts(3, 4, 1, None), vec![0]);
+        assert_eq!(window_starts(300, 150, 150, None), vec![0, 150]);
+    }
+
+    #[test]
+    fn quantiles_use_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(|i| i as f64).collect();
+        assert_eq!(quantile(&v, 0.5), 50.0);
+        assert_eq!(quantile(&v, 0.99), 99.0);
+        assert_eq!(quantile(&[3.0], 0.99), 3.0);
+    }
+
+    #[test]
+    fn upper_bound_is_the_largest_fitting_prefix() {
+        let ps: Vec<Parcel> = (0..5)
+            .map(|i| Parcel::new(i, Dims::new(10, 10, 3)))
+            .collect();
+        assert!((upper_bound(&ps, 1000) - 0.9).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,76 @@
+//! Tables and files an evaluation writes.
+
+use std::io::Write;
+use std::path::Path;
+
+use super::EvalReport;
+use crate::parcel::Parcel;
+
+/// The report as a plain-text table.
+pub fn render_table(r: &EvalReport) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "setting {} ({}), bin {}x{}x{}, window {} stride {}, lookahead {}: {} windows, {} in Shift; upper bound {:.4} overall, {:.4} shift\n",
+        r.setting, r.stability, r.bin[0], r.bin[1], r.bin[2], r.window, r.stride, r.lookahead, r.windows, r.shift_windows, r.bound[0], r.bound[1]
+    ));
+    s.push_str(&format!(
+        "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>5}\n",
+        "method",
+        "util",
+        "items",
+        "%bound",
+        "S.util",
+        "S.items",
+        "%bound",
+        "ms med",
+        "ms p99",
+        "viol"
+    ));
+    s.push_str(&format!("{}\n", "-".repeat(104)));
+    for m in &r.methods {
+        s.push_str(&format!(
+            "{:<16} {:>8.4} {:>7.2} {:>6.1}% | {:>8.4} {:>7.2} {:>6.1}% | {:>9.4} {:>9.4} {:>5}\n",
+            m.name,
+            m.overall.utilization,
+            m.overall.items,
+            m.overall.bound_share * 100.0,
+            m.shift.utilization,
+            m.shift.items,
+            m.shift.bound_share * 100.0,
+            m.ms_per_decision.median,
+            m.ms_per_decision.p99,
+            m.violations
+        ));
+    }
+    s
+}
+
+/// Writes `DIR/METHOD.csv`: one row per placed parcel, `window,parcel_id,x,y,z,dx,dy,dz`.
+pub fn write_placements(r: &EvalReport, stream: &[Parcel], dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    for (m, results) in r.methods.iter().zip(&r.per_window) {
+        let f = std::fs::File::create(dir.join(format!("{}.csv", m.name)))?;
+        let mut w = std::io::BufWriter::new(f);
+        writeln!(w, "window,parcel_id,x,y,z,dx,dy,dz")?;
+        for res in results {
+            for b in &res.boxes {
+                let id = stream
+                    .get(b.parcel as usize)
+                    .map(|p| p.id.as_str())
+                    .unwrap_or("?");
+                let id = if id.contains([',', '"']) {
+                    format!("\"{}\"", id.replace('"', "\"\""))
+                } else {
+                    id.to_string()
+                };
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{},{},{}",
+                    res.start, id, b.x, b.y, b.z, b.dx, b.dy, b.dz
+                )?;
+            }
+        }
+        w.flush()?;
+    }
+    Ok(())
+}

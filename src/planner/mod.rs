@@ -1,0 +1,110 @@
+//! Planners: what decides where a parcel goes. A line, `eval` and the console call them through
+//! the [`Planner`] trait; a line switches mode by swapping one boxed planner.
+
+mod greedy;
+
+use std::time::Duration;
+
+use serde::Serialize;
+
+pub use greedy::Greedy;
+
+use crate::packing::{Bin, PackConfig, Placement};
+use crate::parcel::{Dims, Parcel};
+use crate::policy::{Heuristic, HeuristicKind};
+
+/// How much a decision may spend: a number of search trials, a wall-time budget, or both
+/// (whichever runs out first). Greedy planners ignore it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Budget {
+    pub trials: Option<u32>,
+    pub time: Option<Duration>,
+}
+
+/// One action of a trajectory: which parcel goes where.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Action {
+    pub parcel: u32,
+    pub placement: Placement,
+}
+
+/// A root-to-leaf path the planner considered (a single action for greedy planners).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Trajectory {
+    pub actions: Vec<Action>,
+    pub visits: u32,
+    /// Mean backed-up value (for greedy planners: the rule's score).
+    pub q: f64,
+    /// Prior of the first action (for greedy planners: its probability or normalised rank).
+    pub prior: f64,
+}
+
+/// Why a decision came out as it did; the console shows it and the recorder logs it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Explanation {
+    /// Familiarity α of the window starting at each queued parcel (empty when unused).
+    pub alpha: Vec<f64>,
+    /// The best trajectories, best first.
+    pub trajectories: Vec<Trajectory>,
+    /// Index into `trajectories` of the executed one.
+    pub chosen: Option<usize>,
+    pub trials: u32,
+    /// The search tree was carried over from the previous decision.
+    pub reused: bool,
+    /// Search had nothing in time and the policy's move was taken instead.
+    pub fell_back: bool,
+}
+
+/// A planner's answer for the first parcel of the queue.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Decision {
+    /// `None` when the parcel has no valid placement: the bin is done.
+    pub placement: Option<Placement>,
+    pub explanation: Explanation,
+    #[serde(serialize_with = "ser_ms")]
+    pub elapsed: Duration,
+}
+
+fn ser_ms<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_f64(d.as_secs_f64() * 1e3)
+}
+
+/// Decides where the first parcel of the lookahead queue goes.
+pub trait Planner: Send {
+    fn name(&self) -> &str;
+    /// `queue[0]` is the parcel to place; the rest is what the scanner has seen behind it.
+    fn decide(&mut self, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision;
+    /// A new, empty bin starts: forget anything tied to the old one.
+    fn new_bin(&mut self) {}
+}
+
+/// What building a planner may need.
+#[derive(Clone, Debug)]
+pub struct PlannerContext {
+    pub cfg: PackConfig,
+    pub seed: u64,
+    /// Sizes of the item types known from training data, most frequent first.
+    pub known_items: Vec<Dims>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlannerError {
+    #[error("unknown planner `{0}`; known: {known}", known = names().join(", "))]
+    Unknown(String),
+}
+
+/// The names [`build`] accepts.
+pub fn names() -> Vec<&'static str> {
+    HeuristicKind::ALL.iter().map(|k| k.name()).collect()
+}
+
+/// Builds a planner by name.
+pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, PlannerError> {
+    if let Ok(kind) = name.parse::<HeuristicKind>() {
+        return Ok(Box::new(Greedy::new(
+            Heuristic::new(kind, ctx.seed, ctx.known_items.clone()),
+            ctx.cfg,
+        )));
+    }
+    Err(PlannerError::Unknown(name.to_string()))
+}
