@@ -134,7 +134,7 @@ pub fn training_tables(train: &[Parcel], cfg: &PackConfig) -> (ItemTypes, Vec<Di
     }
     let mut known: Vec<(Dims, usize)> = freq.into_iter().collect();
     known.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-    (types, known.into_iter().take(64).map(|(d, _)| d).collect())
+    (types, known.into_iter().take(256).map(|(d, _)| d).collect())
 }
 
 /// The windows of the Shift split: the `share` with the lowest mean log-probability.

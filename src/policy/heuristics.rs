@@ -7,7 +7,7 @@ use std::str::FromStr;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::packing::{Bin, Ems, PackConfig, Placement, Position};
+use crate::packing::{Bin, PackConfig, Placement, Position};
 use crate::parcel::{Dims, Parcel};
 
 /// A placement with the score a rule gave it.
@@ -130,15 +130,22 @@ impl Heuristic {
             }
             HeuristicKind::BrRule => br_rule(bin, parcel, cfg, &self.known, k),
             HeuristicKind::Random => {
-                let set = bin.candidates(parcel, &uncapped);
-                if set.is_empty() {
-                    return Vec::new();
+                // Uniform over every valid grid position: visit the positions in a seeded random
+                // order (a lazy Fisher–Yates shuffle) and take the first valid one.
+                let mut pos = bin.positions(parcel, cfg);
+                let n = pos.len();
+                for i in 0..n {
+                    let j = self.rng.gen_range(i..n);
+                    pos.swap(i, j);
+                    let p = pos[i];
+                    if let Ok(pl) = bin.check(parcel, p.x, p.y, p.orientation, cfg) {
+                        return vec![Scored {
+                            placement: pl,
+                            score: 0.0,
+                        }];
+                    }
                 }
-                let i = self.rng.gen_range(0..set.len());
-                vec![Scored {
-                    placement: set.placements[i],
-                    score: 1.0 / set.len() as f64,
-                }]
+                Vec::new()
             }
             HeuristicKind::FirstFit => {
                 let set = bin.candidates(parcel, cfg);
@@ -183,9 +190,10 @@ fn best_of<K: Ord>(
 
 /// LSAH (Hu et al. 2017, least surface area): over the bottom-left corner of every EMS and each
 /// orientation, minimise dX·dY + z_top·(dX + dY), where dX, dY are the x and y extents of the
-/// packed boxes plus the candidate and z_top is the candidate's top; ties go to the tightest
-/// (smallest) EMS. PCT's code caps this score at a constant, which makes many candidates tie in
-/// a bin that is already wide; we keep the score uncapped.
+/// packed boxes plus the candidate and z_top is the candidate's top; ties go to the tightest EMS
+/// (least slack along its tightest axis, as PCT's code breaks them). PCT's code starts the search
+/// from a cap (L·W + W·H + H·L) and finds nothing once every score exceeds it, which ends its
+/// episodes early; we keep the score uncapped.
 fn lsah(bin: &Bin, parcel: &Parcel, cfg: &PackConfig, k: usize) -> Vec<Scored> {
     let (mut x0, mut y0, mut x1, mut y1) = (u16::MAX, u16::MAX, 0u16, 0u16);
     for b in bin.boxes() {
@@ -229,60 +237,37 @@ fn onlinebph(bin: &Bin, parcel: &Parcel, cfg: &PackConfig) -> Vec<Scored> {
     out
 }
 
-/// BR rule: over EMS corners, maximise the EMS's volume (as a share of the bin) plus the share of
-/// known item types (from the training data) that still fit in some part of that EMS left
-/// free by the placement. Bischoff & Ratcliff rank spaces by volume; the item-type term follows
-/// PCT's "BR" baseline, which favours spaces that keep room for what usually comes.
+/// BR (the rule of Zhao et al. 2021's baseline as PCT implements it): over the bottom-left corner
+/// of every EMS and each orientation, maximise the EMS's volume (in cells) plus the number of
+/// known item types (the training data's sizes) that fit in that EMS, plus 10 when all of them
+/// do. The volume term dominates, so the rule fills the largest space first.
 fn br_rule(bin: &Bin, parcel: &Parcel, cfg: &PackConfig, known: &[Dims], k: usize) -> Vec<Scored> {
-    let vol = cfg.bin.volume() as f64;
     let mut all: Vec<Scored> = Vec::new();
-    bin.ems_placements(parcel, cfg, true, false, |ep| {
-        let e = ep.ems;
-        let p = ep.placement;
-        let rest = residual(&e, &p);
+    bin.ems_placements(parcel, cfg, true, true, |ep| {
+        let [ex, ey, ez] = ep.ems.size();
         let fits = known
             .iter()
             .filter(|d| {
-                cfg.orientations.of(**d).iter().any(|o| {
-                    rest.iter()
-                        .any(|r| o.l <= r[0] && o.w <= r[1] && o.h <= r[2])
-                })
+                cfg.orientations
+                    .of(**d)
+                    .iter()
+                    .any(|o| o.l <= ex && o.w <= ey && o.h <= ez)
             })
             .count();
-        let share = if known.is_empty() {
-            0.0
+        let bonus = if !known.is_empty() && fits == known.len() {
+            10.0
         } else {
-            fits as f64 / known.len() as f64
+            0.0
         };
         all.push(Scored {
-            placement: p,
-            score: e.volume() as f64 / vol + share,
+            placement: ep.placement,
+            score: ep.ems.volume() as f64 + fits as f64 + bonus,
         });
         true
     });
     let mut idx: Vec<usize> = (0..all.len()).collect();
     idx.sort_by(|&a, &b| all[b].score.total_cmp(&all[a].score).then(a.cmp(&b)));
     dedup_spots(idx.into_iter().map(|i| all[i]), k)
-}
-
-/// Sizes of the parts of EMS `e` left free around placement `p` (the difference process on one EMS).
-fn residual(e: &Ems, p: &Placement) -> Vec<[u16; 3]> {
-    let h = e.z1;
-    let top = p.z + p.dz;
-    let mut out = Vec::with_capacity(5);
-    let pieces = [
-        (p.x.saturating_sub(e.x0), e.y1 - e.y0, h - e.z0),
-        (e.x1.saturating_sub(p.x + p.dx), e.y1 - e.y0, h - e.z0),
-        (e.x1 - e.x0, p.y.saturating_sub(e.y0), h - e.z0),
-        (e.x1 - e.x0, e.y1.saturating_sub(p.y + p.dy), h - e.z0),
-        (e.x1 - e.x0, e.y1 - e.y0, h.saturating_sub(top.max(e.z0))),
-    ];
-    for (a, b, c) in pieces {
-        if a > 0 && b > 0 && c > 0 {
-            out.push([a, b, c]);
-        }
-    }
-    out
 }
 
 /// Keeps the first occurrence of each spot, up to `k`.
@@ -329,8 +314,7 @@ fn largest_empty_rect(
         }
         // Largest rectangle in the histogram ending at row y.
         stack.clear();
-        for x in 0..=l {
-            let hx = if x < l { hist[x] } else { 0 };
+        for (x, &hx) in hist.iter().chain(std::iter::once(&0)).enumerate() {
             let mut start = x;
             while let Some(&(s, hs)) = stack.last() {
                 if hs < hx {
