@@ -79,7 +79,11 @@ impl Bin {
                     let x = if corner % 2 == 0 { e.x0 } else { e.x1 - d.l };
                     let y = if corner < 2 { e.y0 } else { e.y1 - d.w };
                     if let Ok(p) = self.check(parcel, x, y, o as u8, cfg)
-                        && !visit(&EmsPlacement { ems: e, corner, placement: p })
+                        && !visit(&EmsPlacement {
+                            ems: e,
+                            corner,
+                            placement: p,
+                        })
                     {
                         return;
                     }

@@ -1,0 +1,242 @@
+//! `packline gen` and `packline eval` as a user runs them.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn packline(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(args)
+        .output()
+        .expect("packline runs")
+}
+
+fn gen_stream(dir: &Path, preset: &str, n: usize, seed: u64) -> PathBuf {
+    let out = packline(&[
+        "gen",
+        "--preset",
+        preset,
+        "--n",
+        &n.to_string(),
+        "--seed",
+        &seed.to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let path = dir.join(format!("{preset}-{seed}.csv"));
+    std::fs::write(&path, &out.stdout).unwrap();
+    path
+}
+
+fn json_without_timing(path: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    for m in v["methods"].as_array_mut().unwrap() {
+        m.as_object_mut().unwrap().remove("ms_per_decision");
+    }
+    v
+}
+
+const HEURISTICS: &str = "lsah,onlinebph,macs,dbl,hm,br-rule,random,first-fit";
+
+#[test]
+fn gen_is_deterministic() {
+    let a = packline(&["gen", "--preset", "jd-like", "--n", "300", "--seed", "4"]);
+    let b = packline(&["gen", "--preset", "jd-like", "--n", "300", "--seed", "4"]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    assert_eq!(String::from_utf8_lossy(&a.stdout).lines().count(), 301);
+}
+
+#[test]
+fn eval_gives_identical_json_with_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = gen_stream(dir.path(), "jd-like", 400, 9);
+    for setting in ["virtual", "realistic"] {
+        let mut runs = Vec::new();
+        for threads in ["1", "2"] {
+            let json = dir.path().join(format!("{setting}-{threads}.json"));
+            let out = packline(&[
+                "eval",
+                "--stream",
+                stream.to_str().unwrap(),
+                "--methods",
+                HEURISTICS,
+                "--window",
+                "60",
+                "--stride",
+                "7",
+                "--setting",
+                setting,
+                "--seed",
+                "3",
+                "--threads",
+                threads,
+                "--json",
+                json.to_str().unwrap(),
+            ]);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            runs.push(json_without_timing(&json));
+        }
+        assert_eq!(runs[0], runs[1], "{setting}");
+        let v = &runs[0];
+        assert_eq!(v["setting"], setting);
+        assert_eq!(v["bin"], serde_json::json!([94, 80, 160]));
+        let methods = v["methods"].as_array().unwrap();
+        assert_eq!(methods.len(), 8);
+        for m in methods {
+            assert_eq!(m["violations"], 0, "{}", m["name"]);
+            let u = m["overall"]["utilization"].as_f64().unwrap();
+            assert!(u > 0.1 && u < 1.0, "{} {u}", m["name"]);
+            assert!(m["shift"]["bins"].as_u64().unwrap() >= 1);
+        }
+    }
+}
+
+#[test]
+fn placements_files_let_anyone_check_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = gen_stream(dir.path(), "pct-discrete", 600, 2);
+    let places = dir.path().join("placements");
+    let out = packline(&[
+        "eval",
+        "--stream",
+        stream.to_str().unwrap(),
+        "--methods",
+        HEURISTICS,
+        "--bin",
+        "10x10x10",
+        "--window",
+        "150",
+        "--stride",
+        "150",
+        "--placements",
+        places.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("4 windows"), "{table}");
+    for name in HEURISTICS.split(',') {
+        let csv = std::fs::read_to_string(places.join(format!("{name}.csv"))).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(lines.next(), Some("window,parcel_id,x,y,z,dx,dy,dz"));
+        // Our own check, from the file alone: boxes of one window stay in the bin and never overlap.
+        let mut by_window: std::collections::BTreeMap<u32, Vec<[u32; 6]>> = Default::default();
+        for l in lines {
+            let f: Vec<u32> = l.split(',').map(|s| s.parse().unwrap()).collect();
+            by_window
+                .entry(f[0])
+                .or_default()
+                .push([f[2], f[3], f[4], f[5], f[6], f[7]]);
+        }
+        assert_eq!(by_window.len(), 4, "{name}");
+        for boxes in by_window.values() {
+            for (i, a) in boxes.iter().enumerate() {
+                assert!(a[0] + a[3] <= 10 && a[1] + a[4] <= 10 && a[2] + a[5] <= 10);
+                for b in &boxes[..i] {
+                    let apart = (0..3).any(|k| a[k] + a[k + 3] <= b[k] || b[k] + b[k + 3] <= a[k]);
+                    assert!(apart, "{name}: {a:?} overlaps {b:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "length,width,height\n10,10,10\n10,abc,10\n").unwrap();
+    let out = packline(&[
+        "eval",
+        "--stream",
+        bad.to_str().unwrap(),
+        "--methods",
+        "dbl",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.csv:3: column `width`: `abc` is not a number"),
+        "{err}"
+    );
+
+    std::fs::write(&bad, "length,width,height\n10,10,10\n200,10,10\n").unwrap();
+    let out = packline(&[
+        "eval",
+        "--stream",
+        bad.to_str().unwrap(),
+        "--methods",
+        "dbl",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.csv:3: parcel 1 (200x10x10 cells) does not fit the bin"),
+        "{err}"
+    );
+    // With --skip-bad-rows it is reported and the rest is evaluated.
+    let out = packline(&[
+        "eval",
+        "--stream",
+        bad.to_str().unwrap(),
+        "--methods",
+        "dbl",
+        "--skip-bad-rows",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 oversized parcels skipped"));
+
+    let good = gen_stream(dir.path(), "pct-discrete", 50, 1);
+    let out = packline(&[
+        "eval",
+        "--stream",
+        good.to_str().unwrap(),
+        "--methods",
+        "dbl,nope",
+        "--bin",
+        "10x10x10",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown planner `nope`"));
+    let out = packline(&[
+        "eval",
+        "--stream",
+        good.to_str().unwrap(),
+        "--methods",
+        "dbl",
+        "--bin",
+        "10x0x10",
+    ]);
+    assert!(!out.status.success());
+    let out = packline(&["eval", "--stream", "/nonexistent.csv", "--methods", "dbl"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.csv"));
+    // The Realistic setting needs room for the gripper.
+    let out = packline(&[
+        "eval",
+        "--stream",
+        good.to_str().unwrap(),
+        "--methods",
+        "dbl",
+        "--bin",
+        "10x10x10",
+        "--setting",
+        "realistic",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("gripper"));
+}
