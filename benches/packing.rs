@@ -3,7 +3,7 @@
 
 use criterion::{BatchSize, Criterion, black_box, criterion_group, criterion_main};
 use packline::data::{GenOptions, Preset, generate};
-use packline::packing::{Bin, PackConfig, Setting};
+use packline::packing::{Bin, PackConfig, Placement, Setting};
 use packline::parcel::Parcel;
 
 /// Packs a jd-like stream lowest-first (skipping parcels that fit nowhere) until the cage is
@@ -63,19 +63,19 @@ fn engine(c: &mut Criterion) {
                 black_box(bin.candidates(black_box(probe[k]), &cfg))
             })
         });
-        let next = rest
+        // One placement each of the probe parcels (their first candidate), in turn.
+        let moves: Vec<(Parcel, Placement)> = probe
             .iter()
-            .find_map(|p| {
-                bin.candidates(p, &cfg)
-                    .placements
-                    .first()
-                    .map(|pl| (p.clone(), *pl))
-            })
-            .expect("something fits");
+            .map(|p| ((*p).clone(), bin.candidates(p, &cfg).placements[0]))
+            .collect();
         c.bench_function(&format!("place/{setting}/half-full-cage"), |b| {
+            let mut k = 0;
             b.iter_batched_ref(
-                || bin.clone(),
-                |bin| black_box(bin.place(&next.0, &next.1)),
+                || {
+                    k = (k + 1) % moves.len();
+                    (bin.clone(), k)
+                },
+                |(bin, k)| black_box(bin.place(&moves[*k].0, &moves[*k].1)),
                 BatchSize::SmallInput,
             )
         });

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{PackConfig, Setting, StabilityRule};
 use super::ems::{Ems, EmsList};
 use super::envelope::{grasp_in, gripper_cells, wall_shift};
-use super::geometry::{Polygon, Rect};
+use super::geometry::{HullScratch, Polygon, Rect};
 use super::stability::{Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_under};
 use crate::packing::BinSpec;
 use crate::parcel::{Dims, Parcel};
@@ -383,6 +383,7 @@ impl Bin {
                     p.volume() as f64,
                     &scratch.contacts,
                     &mut scratch.hull,
+                    &mut scratch.hull_scratch,
                     &mut scratch.deltas,
                 )
             }
@@ -411,6 +412,7 @@ impl Bin {
             placed.volume() as f64,
             &scratch.contacts,
             &mut scratch.hull,
+            &mut scratch.hull_scratch,
             &mut scratch.deltas,
         );
         self.support
@@ -446,6 +448,7 @@ impl Bin {
 struct Scratch {
     contacts: Vec<Contact>,
     hull: Polygon,
+    hull_scratch: HullScratch,
     deltas: Vec<LoadDelta>,
 }
 

@@ -64,31 +64,38 @@ fn cross(o: [i64; 2], a: [i64; 2], b: [i64; 2]) -> i64 {
 /// Convex hull of integer points, counter-clockwise, without collinear points (Andrew's monotone
 /// chain). `points` is sorted and deduplicated in place.
 pub fn convex_hull(points: &mut Vec<[i32; 2]>) -> Vec<[i32; 2]> {
+    let mut hull = Vec::with_capacity(points.len() + 1);
+    convex_hull_into(points, &mut hull);
+    hull
+}
+
+/// [`convex_hull`] into a reusable buffer.
+pub fn convex_hull_into(points: &mut Vec<[i32; 2]>, hull: &mut Vec<[i32; 2]>) {
     points.sort_unstable();
     points.dedup();
+    hull.clear();
     if points.len() < 3 {
-        return points.clone();
+        hull.extend_from_slice(points);
+        return;
     }
     let p = |i: &[i32; 2]| [i[0] as i64, i[1] as i64];
-    let mut hull: Vec<[i32; 2]> = Vec::with_capacity(points.len() + 1);
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[i32; 2]>> = if pass == 0 {
-            Box::new(points.iter())
-        } else {
-            Box::new(points.iter().rev())
-        };
-        for pt in iter {
-            while hull.len() >= start + 2
-                && cross(p(&hull[hull.len() - 2]), p(&hull[hull.len() - 1]), p(pt)) <= 0
-            {
-                hull.pop();
-            }
-            hull.push(*pt);
+    let push = |hull: &mut Vec<[i32; 2]>, start: usize, pt: &[i32; 2]| {
+        while hull.len() >= start + 2
+            && cross(p(&hull[hull.len() - 2]), p(&hull[hull.len() - 1]), p(pt)) <= 0
+        {
+            hull.pop();
         }
-        hull.pop();
+        hull.push(*pt);
+    };
+    for pt in points.iter() {
+        push(hull, 0, pt);
     }
-    hull
+    hull.pop();
+    let start = hull.len();
+    for pt in points.iter().rev() {
+        push(hull, start, pt);
+    }
+    hull.pop();
 }
 
 /// A convex polygon in f64, counter-clockwise.
@@ -149,12 +156,43 @@ impl Polygon {
 
 /// The convex hull of a set of rectangles, shrunk by `shrink` (0.1 = 10%) towards its centroid.
 pub fn support_polygon(patches: &[Rect], shrink: f64) -> Polygon {
-    let mut pts: Vec<[i32; 2]> = patches.iter().flat_map(|r| r.corners()).collect();
-    let hull = convex_hull(&mut pts);
-    Polygon {
-        points: hull.iter().map(|p| [p[0] as f64, p[1] as f64]).collect(),
+    let mut out = Polygon::default();
+    support_polygon_into(
+        patches.iter().copied(),
+        shrink,
+        &mut HullScratch::default(),
+        &mut out,
+    );
+    out
+}
+
+/// Buffers for [`support_polygon_into`].
+#[derive(Clone, Debug, Default)]
+pub struct HullScratch {
+    points: Vec<[i32; 2]>,
+    hull: Vec<[i32; 2]>,
+}
+
+/// [`support_polygon`] into reusable buffers.
+pub fn support_polygon_into(
+    patches: impl Iterator<Item = Rect>,
+    shrink: f64,
+    scratch: &mut HullScratch,
+    out: &mut Polygon,
+) {
+    scratch.points.clear();
+    for r in patches {
+        scratch.points.extend_from_slice(&r.corners());
     }
-    .scaled(1.0 - shrink)
+    convex_hull_into(&mut scratch.points, &mut scratch.hull);
+    out.points.clear();
+    out.points
+        .extend(scratch.hull.iter().map(|p| [p[0] as f64, p[1] as f64]));
+    let c = out.centroid();
+    let f = 1.0 - shrink;
+    for p in out.points.iter_mut() {
+        *p = [c[0] + f * (p[0] - c[0]), c[1] + f * (p[1] - c[1])];
+    }
 }
 
 #[cfg(test)]

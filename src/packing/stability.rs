@@ -11,7 +11,7 @@
 use std::ops::Range;
 
 use super::bin::PlacedBox;
-use super::geometry::{Polygon, Rect, support_polygon};
+use super::geometry::{HullScratch, Polygon, Rect, support_polygon_into};
 
 /// The share of a support polygon removed towards its centroid (PCT Setting 1 uses 10%).
 pub const HULL_SHRINK: f64 = 0.1;
@@ -99,6 +99,7 @@ impl SupportGraph {
         mass: f64,
         contacts: &[Contact],
         hull: &mut Polygon,
+        hull_scratch: &mut HullScratch,
         deltas: &mut Vec<LoadDelta>,
     ) -> bool {
         deltas.clear();
@@ -106,8 +107,12 @@ impl SupportGraph {
         if contacts.is_empty() {
             return true; // on the floor
         }
-        let patches: Vec<Rect> = contacts.iter().map(|c| c.patch).collect();
-        *hull = support_polygon(&patches, HULL_SHRINK);
+        support_polygon_into(
+            contacts.iter().map(|c| c.patch),
+            HULL_SHRINK,
+            hull_scratch,
+            hull,
+        );
         if !hull.contains(footprint.centre()) {
             return false;
         }
