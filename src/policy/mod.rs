@@ -3,5 +3,6 @@
 //! these into one.
 
 pub mod heuristics;
+pub mod net;
 
 pub use heuristics::{Heuristic, HeuristicKind, Scored};

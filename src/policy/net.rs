@@ -1,0 +1,1018 @@
+//! The policy/critic network, written out by hand: forward and backward passes on f32 matrices
+//! (matrixmultiply's sgemm) and Adam.
+//!
+//! PCT-style graph attention: one node per packed box (the most recent `max_boxes`), one per
+//! candidate placement and one per known parcel (the current one, plus the queued ones for the
+//! lookahead variant). Each node type has its own linear embedding to width `d`; one
+//! self-attention layer (single head, residual) and a feed-forward block (residual, ReLU) follow.
+//! The pointer head scores candidate nodes against the pooled (mean) embedding, with logits
+//! clipped by 10·tanh. The critic is an MLP on the pooled embedding of the bin alone (box nodes
+//! and one blank parcel node), so it values a bin before the next parcel is known: V(B).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Features of a packed-box node: x, y, z, dx, dy, dz, each over the bin's size.
+pub const BOX_F: usize = 6;
+/// Features of a candidate node: x, y, z, dx, dy, dz over the bin's size, its top over the bin's
+/// height, and the wasted space under it over (footprint area × bin height).
+pub const CAND_F: usize = 8;
+/// Features of a parcel node: l, w, h over the bin's size, volume share, queue position.
+pub const ITEM_F: usize = 5;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NetConfig {
+    /// Embedding width.
+    pub d: usize,
+    /// Feed-forward and critic hidden width.
+    pub hidden: usize,
+    /// Packed boxes shown to the network: the most recent ones.
+    pub max_boxes: usize,
+    /// Queued parcels shown besides the current one (0 for `policy`, N − 1 for
+    /// `policy-lookahead`).
+    pub extra_items: usize,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        NetConfig {
+            d: 32,
+            hidden: 64,
+            max_boxes: 32,
+            extra_items: 0,
+        }
+    }
+}
+
+/// One state as the network sees it: row-major feature matrices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NetInput {
+    pub boxes: Vec<f32>,
+    pub cands: Vec<f32>,
+    pub items: Vec<f32>,
+}
+
+impl NetInput {
+    pub fn n_boxes(&self) -> usize {
+        self.boxes.len() / BOX_F
+    }
+    pub fn n_cands(&self) -> usize {
+        self.cands.len() / CAND_F
+    }
+    pub fn n_items(&self) -> usize {
+        self.items.len() / ITEM_F
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Head {
+    /// Pointer logits over the candidate nodes.
+    Policy,
+    /// The critic's value.
+    Value,
+}
+
+/// Offsets of every tensor in the flat parameter vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Layout {
+    wb: usize,
+    bb: usize,
+    wc: usize,
+    bc: usize,
+    wi: usize,
+    bi: usize,
+    wq: usize,
+    wk: usize,
+    wv: usize,
+    wo: usize,
+    w1: usize,
+    b1: usize,
+    w2: usize,
+    b2: usize,
+    wpq: usize,
+    wpk: usize,
+    wv1: usize,
+    bv1: usize,
+    wv2: usize,
+    bv2: usize,
+    total: usize,
+}
+
+impl Layout {
+    fn new(c: &NetConfig) -> Self {
+        let (d, h) = (c.d, c.hidden);
+        let mut at = 0;
+        let mut take = |n: usize| {
+            let o = at;
+            at += n;
+            o
+        };
+        let wb = take(BOX_F * d);
+        let bb = take(d);
+        let wc = take(CAND_F * d);
+        let bc = take(d);
+        let wi = take(ITEM_F * d);
+        let bi = take(d);
+        let wq = take(d * d);
+        let wk = take(d * d);
+        let wv = take(d * d);
+        let wo = take(d * d);
+        let w1 = take(d * h);
+        let b1 = take(h);
+        let w2 = take(h * d);
+        let b2 = take(d);
+        let wpq = take(d * d);
+        let wpk = take(d * d);
+        let wv1 = take(d * h);
+        let bv1 = take(h);
+        let wv2 = take(h);
+        let bv2 = take(1);
+        Layout {
+            wb,
+            bb,
+            wc,
+            bc,
+            wi,
+            bi,
+            wq,
+            wk,
+            wv,
+            wo,
+            w1,
+            b1,
+            w2,
+            b2,
+            wpq,
+            wpk,
+            wv1,
+            bv1,
+            wv2,
+            bv2,
+            total: at,
+        }
+    }
+
+    /// (name, offset, rows, cols) of every tensor, for the model file.
+    fn tensors(&self, c: &NetConfig) -> Vec<(&'static str, usize, usize, usize)> {
+        let (d, h) = (c.d, c.hidden);
+        vec![
+            ("box_embed.w", self.wb, BOX_F, d),
+            ("box_embed.b", self.bb, 1, d),
+            ("cand_embed.w", self.wc, CAND_F, d),
+            ("cand_embed.b", self.bc, 1, d),
+            ("item_embed.w", self.wi, ITEM_F, d),
+            ("item_embed.b", self.bi, 1, d),
+            ("attn.q", self.wq, d, d),
+            ("attn.k", self.wk, d, d),
+            ("attn.v", self.wv, d, d),
+            ("attn.o", self.wo, d, d),
+            ("ff.w1", self.w1, d, h),
+            ("ff.b1", self.b1, 1, h),
+            ("ff.w2", self.w2, h, d),
+            ("ff.b2", self.b2, 1, d),
+            ("pointer.q", self.wpq, d, d),
+            ("pointer.k", self.wpk, d, d),
+            ("critic.w1", self.wv1, d, h),
+            ("critic.b1", self.bv1, 1, h),
+            ("critic.w2", self.wv2, h, 1),
+            ("critic.b2", self.bv2, 1, 1),
+        ]
+    }
+}
+
+/// C = op(A)·op(B) + beta·C, all row-major. `a` is `ar × ac` and `b` is `br × bc` as stored.
+#[allow(clippy::too_many_arguments)]
+fn mm(
+    a: &[f32],
+    ar: usize,
+    ac: usize,
+    ta: bool,
+    b: &[f32],
+    br: usize,
+    bc: usize,
+    tb: bool,
+    c: &mut [f32],
+    beta: f32,
+) {
+    let (m, k, rsa, csa) = if ta { (ac, ar, 1, ac) } else { (ar, ac, ac, 1) };
+    let (k2, n, rsb, csb) = if tb { (bc, br, 1, bc) } else { (br, bc, bc, 1) };
+    assert_eq!(k, k2, "inner dimensions");
+    assert!(
+        a.len() >= ar * ac && b.len() >= br * bc && c.len() >= m * n,
+        "matrix sizes"
+    );
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        for v in c[..m * n].iter_mut() {
+            *v *= beta;
+        }
+        return;
+    }
+    // SAFETY: the asserts above guarantee every index sgemm touches lies inside the slices.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa as isize,
+            csa as isize,
+            b.as_ptr(),
+            rsb as isize,
+            csb as isize,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// Everything the backward pass needs from the forward pass.
+#[derive(Clone, Debug, Default)]
+pub struct Cache {
+    n: usize,
+    e: Vec<f32>,
+    q: Vec<f32>,
+    k: Vec<f32>,
+    v: Vec<f32>,
+    a: Vec<f32>,
+    z: Vec<f32>,
+    h1: Vec<f32>,
+    f: Vec<f32>,
+    h2: Vec<f32>,
+    g: Vec<f32>,
+    // policy head
+    qp: Vec<f32>,
+    kp: Vec<f32>,
+    tanh: Vec<f32>,
+    /// Pointer logits over the candidates (policy head).
+    pub logits: Vec<f32>,
+    // value head
+    hv: Vec<f32>,
+    /// The critic's value (value head).
+    pub value: f32,
+}
+
+/// The network: configuration and flat parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Net {
+    pub cfg: NetConfig,
+    pub params: Vec<f32>,
+    layout: Layout,
+}
+
+impl Net {
+    /// Fresh weights: uniform in ±√(6 / (fan_in + fan_out)), biases zero.
+    pub fn new(cfg: NetConfig, seed: u64) -> Self {
+        let layout = Layout::new(&cfg);
+        let mut params = vec![0.0f32; layout.total];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for (name, off, r, c) in layout.tensors(&cfg) {
+            if name.ends_with(".b") || name.ends_with(".b1") || name.ends_with(".b2") {
+                continue;
+            }
+            let lim = (6.0 / (r + c) as f32).sqrt();
+            for p in &mut params[off..off + r * c] {
+                *p = rng.gen_range(-lim..lim);
+            }
+        }
+        Net {
+            cfg,
+            params,
+            layout,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.layout.total
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.layout.total == 0
+    }
+
+    /// Named tensors (name, shape, values), for saving.
+    pub fn named(&self) -> Vec<(String, [usize; 2], Vec<f32>)> {
+        self.layout
+            .tensors(&self.cfg)
+            .into_iter()
+            .map(|(n, o, r, c)| (n.to_string(), [r, c], self.params[o..o + r * c].to_vec()))
+            .collect()
+    }
+
+    /// Rebuilds a net from named tensors; every tensor must be present with its shape.
+    pub fn from_named(
+        cfg: NetConfig,
+        tensors: &[(String, [usize; 2], Vec<f32>)],
+    ) -> Result<Self, String> {
+        let layout = Layout::new(&cfg);
+        let mut params = vec![0.0f32; layout.total];
+        for (name, off, r, c) in layout.tensors(&cfg) {
+            let t = tensors
+                .iter()
+                .find(|t| t.0 == name)
+                .ok_or_else(|| format!("tensor `{name}` is missing"))?;
+            if t.1 != [r, c] || t.2.len() != r * c {
+                return Err(format!(
+                    "tensor `{name}` has shape {:?} ({} values), expected [{r}, {c}]",
+                    t.1,
+                    t.2.len()
+                ));
+            }
+            if t.2.iter().any(|v| !v.is_finite()) {
+                return Err(format!("tensor `{name}` holds a value that is not finite"));
+            }
+            params[off..off + r * c].copy_from_slice(&t.2);
+        }
+        Ok(Net {
+            cfg,
+            params,
+            layout,
+        })
+    }
+
+    fn p(&self, off: usize, len: usize) -> &[f32] {
+        &self.params[off..off + len]
+    }
+
+    /// The forward pass. With [`Head::Value`] only the box and parcel nodes of `inp` are used.
+    pub fn forward(&self, inp: &NetInput, head: Head) -> Cache {
+        let (d, hdim) = (self.cfg.d, self.cfg.hidden);
+        let l = self.layout;
+        let nb = inp.n_boxes();
+        let nc = if head == Head::Policy {
+            inp.n_cands()
+        } else {
+            0
+        };
+        let ni = inp.n_items();
+        let n = nb + nc + ni;
+        let mut c = Cache {
+            n,
+            ..Default::default()
+        };
+        // Embeddings.
+        c.e = vec![0.0; n * d];
+        let mut embed = |rows: usize, x: &[f32], fdim: usize, w: usize, b: usize, start: usize| {
+            if rows == 0 {
+                return;
+            }
+            let out = &mut c.e[start * d..(start + rows) * d];
+            for r in 0..rows {
+                out[r * d..(r + 1) * d].copy_from_slice(&self.params[b..b + d]);
+            }
+            mm(
+                x,
+                rows,
+                fdim,
+                false,
+                &self.params[w..w + fdim * d],
+                fdim,
+                d,
+                false,
+                out,
+                1.0,
+            );
+        };
+        embed(nb, &inp.boxes, BOX_F, l.wb, l.bb, 0);
+        embed(nc, &inp.cands, CAND_F, l.wc, l.bc, nb);
+        embed(ni, &inp.items, ITEM_F, l.wi, l.bi, nb + nc);
+        // Attention.
+        c.q = vec![0.0; n * d];
+        c.k = vec![0.0; n * d];
+        c.v = vec![0.0; n * d];
+        mm(
+            &c.e,
+            n,
+            d,
+            false,
+            self.p(l.wq, d * d),
+            d,
+            d,
+            false,
+            &mut c.q,
+            0.0,
+        );
+        mm(
+            &c.e,
+            n,
+            d,
+            false,
+            self.p(l.wk, d * d),
+            d,
+            d,
+            false,
+            &mut c.k,
+            0.0,
+        );
+        mm(
+            &c.e,
+            n,
+            d,
+            false,
+            self.p(l.wv, d * d),
+            d,
+            d,
+            false,
+            &mut c.v,
+            0.0,
+        );
+        c.a = vec![0.0; n * n];
+        mm(&c.q, n, d, false, &c.k, n, d, true, &mut c.a, 0.0);
+        let scale = 1.0 / (d as f32).sqrt();
+        for row in c.a.chunks_mut(n) {
+            let mut mx = f32::NEG_INFINITY;
+            for s in row.iter_mut() {
+                *s *= scale;
+                mx = mx.max(*s);
+            }
+            let mut sum = 0.0;
+            for s in row.iter_mut() {
+                *s = (*s - mx).exp();
+                sum += *s;
+            }
+            for s in row.iter_mut() {
+                *s /= sum;
+            }
+        }
+        c.z = vec![0.0; n * d];
+        mm(&c.a, n, n, false, &c.v, n, d, false, &mut c.z, 0.0);
+        c.h1 = c.e.clone();
+        mm(
+            &c.z,
+            n,
+            d,
+            false,
+            self.p(l.wo, d * d),
+            d,
+            d,
+            false,
+            &mut c.h1,
+            1.0,
+        );
+        // Feed-forward.
+        c.f = vec![0.0; n * hdim];
+        for r in 0..n {
+            c.f[r * hdim..(r + 1) * hdim].copy_from_slice(self.p(l.b1, hdim));
+        }
+        mm(
+            &c.h1,
+            n,
+            d,
+            false,
+            self.p(l.w1, d * hdim),
+            d,
+            hdim,
+            false,
+            &mut c.f,
+            1.0,
+        );
+        for v in c.f.iter_mut() {
+            *v = v.max(0.0);
+        }
+        c.h2 = c.h1.clone();
+        for r in 0..n {
+            for (o, b) in c.h2[r * d..(r + 1) * d].iter_mut().zip(self.p(l.b2, d)) {
+                *o += b;
+            }
+        }
+        mm(
+            &c.f,
+            n,
+            hdim,
+            false,
+            self.p(l.w2, hdim * d),
+            hdim,
+            d,
+            false,
+            &mut c.h2,
+            1.0,
+        );
+        // Pool.
+        c.g = vec![0.0; d];
+        for r in 0..n {
+            for (g, v) in c.g.iter_mut().zip(&c.h2[r * d..(r + 1) * d]) {
+                *g += v;
+            }
+        }
+        for g in c.g.iter_mut() {
+            *g /= n.max(1) as f32;
+        }
+        match head {
+            Head::Policy => {
+                c.qp = vec![0.0; d];
+                mm(
+                    &c.g,
+                    1,
+                    d,
+                    false,
+                    self.p(l.wpq, d * d),
+                    d,
+                    d,
+                    false,
+                    &mut c.qp,
+                    0.0,
+                );
+                c.kp = vec![0.0; nc * d];
+                mm(
+                    &c.h2[nb * d..(nb + nc) * d],
+                    nc,
+                    d,
+                    false,
+                    self.p(l.wpk, d * d),
+                    d,
+                    d,
+                    false,
+                    &mut c.kp,
+                    0.0,
+                );
+                c.tanh = (0..nc)
+                    .map(|j| {
+                        let u: f32 = c.kp[j * d..(j + 1) * d]
+                            .iter()
+                            .zip(&c.qp)
+                            .map(|(a, b)| a * b)
+                            .sum::<f32>()
+                            * scale;
+                        u.tanh()
+                    })
+                    .collect();
+                c.logits = c.tanh.iter().map(|t| 10.0 * t).collect();
+            }
+            Head::Value => {
+                c.hv = self.p(l.bv1, hdim).to_vec();
+                mm(
+                    &c.g,
+                    1,
+                    d,
+                    false,
+                    self.p(l.wv1, d * hdim),
+                    d,
+                    hdim,
+                    false,
+                    &mut c.hv,
+                    1.0,
+                );
+                for v in c.hv.iter_mut() {
+                    *v = v.max(0.0);
+                }
+                c.value =
+                    c.hv.iter()
+                        .zip(self.p(l.wv2, hdim))
+                        .map(|(a, b)| a * b)
+                        .sum::<f32>()
+                        + self.params[l.bv2];
+            }
+        }
+        c
+    }
+
+    /// Adds to `grad` the gradient of a loss whose derivative is `dlogits` (policy head) or
+    /// `dvalue` (value head) at the outputs of the forward pass that gave `c`.
+    pub fn backward(
+        &self,
+        inp: &NetInput,
+        c: &Cache,
+        head: Head,
+        dlogits: &[f32],
+        dvalue: f32,
+        grad: &mut [f32],
+    ) {
+        let (d, hdim) = (self.cfg.d, self.cfg.hidden);
+        let l = self.layout;
+        let n = c.n;
+        let nb = inp.n_boxes();
+        let nc = if head == Head::Policy {
+            inp.n_cands()
+        } else {
+            0
+        };
+        let ni = inp.n_items();
+        let scale = 1.0 / (d as f32).sqrt();
+        let mut dg = vec![0.0f32; d];
+        let mut dh2 = vec![0.0f32; n * d];
+        match head {
+            Head::Policy => {
+                // logit = 10·tanh(u), u = kp·qp·scale.
+                let du: Vec<f32> = (0..nc)
+                    .map(|j| dlogits[j] * 10.0 * (1.0 - c.tanh[j] * c.tanh[j]) * scale)
+                    .collect();
+                let mut dqp = vec![0.0f32; d];
+                mm(&du, 1, nc, false, &c.kp, nc, d, false, &mut dqp, 0.0);
+                let mut dkp = vec![0.0f32; nc * d];
+                mm(&du, nc, 1, false, &c.qp, 1, d, false, &mut dkp, 0.0);
+                mm(
+                    &c.g,
+                    d,
+                    1,
+                    false,
+                    &dqp,
+                    1,
+                    d,
+                    false,
+                    &mut grad[l.wpq..l.wpq + d * d],
+                    1.0,
+                );
+                mm(
+                    &dqp,
+                    1,
+                    d,
+                    false,
+                    self.p(l.wpq, d * d),
+                    d,
+                    d,
+                    true,
+                    &mut dg,
+                    1.0,
+                );
+                mm(
+                    &c.h2[nb * d..(nb + nc) * d],
+                    nc,
+                    d,
+                    true,
+                    &dkp,
+                    nc,
+                    d,
+                    false,
+                    &mut grad[l.wpk..l.wpk + d * d],
+                    1.0,
+                );
+                mm(
+                    &dkp,
+                    nc,
+                    d,
+                    false,
+                    self.p(l.wpk, d * d),
+                    d,
+                    d,
+                    true,
+                    &mut dh2[nb * d..(nb + nc) * d],
+                    1.0,
+                );
+            }
+            Head::Value => {
+                grad[l.bv2] += dvalue;
+                let mut dpre = vec![0.0f32; hdim];
+                for j in 0..hdim {
+                    grad[l.wv2 + j] += c.hv[j] * dvalue;
+                    if c.hv[j] > 0.0 {
+                        dpre[j] = self.params[l.wv2 + j] * dvalue;
+                    }
+                }
+                for j in 0..hdim {
+                    grad[l.bv1 + j] += dpre[j];
+                }
+                mm(
+                    &c.g,
+                    d,
+                    1,
+                    false,
+                    &dpre,
+                    1,
+                    hdim,
+                    false,
+                    &mut grad[l.wv1..l.wv1 + d * hdim],
+                    1.0,
+                );
+                mm(
+                    &dpre,
+                    1,
+                    hdim,
+                    false,
+                    self.p(l.wv1, d * hdim),
+                    d,
+                    hdim,
+                    true,
+                    &mut dg,
+                    1.0,
+                );
+            }
+        }
+        // Mean pool.
+        let inv = 1.0 / n.max(1) as f32;
+        for r in 0..n {
+            for (o, g) in dh2[r * d..(r + 1) * d].iter_mut().zip(&dg) {
+                *o += g * inv;
+            }
+        }
+        // Feed-forward: h2 = h1 + relu(h1 w1 + b1) w2 + b2.
+        let mut dh1 = dh2.clone();
+        for r in 0..n {
+            for j in 0..d {
+                grad[l.b2 + j] += dh2[r * d + j];
+            }
+        }
+        mm(
+            &c.f,
+            n,
+            hdim,
+            true,
+            &dh2,
+            n,
+            d,
+            false,
+            &mut grad[l.w2..l.w2 + hdim * d],
+            1.0,
+        );
+        let mut dpre1 = vec![0.0f32; n * hdim];
+        mm(
+            &dh2,
+            n,
+            d,
+            false,
+            self.p(l.w2, hdim * d),
+            hdim,
+            d,
+            true,
+            &mut dpre1,
+            0.0,
+        );
+        for (dp, f) in dpre1.iter_mut().zip(&c.f) {
+            if *f <= 0.0 {
+                *dp = 0.0;
+            }
+        }
+        for r in 0..n {
+            for j in 0..hdim {
+                grad[l.b1 + j] += dpre1[r * hdim + j];
+            }
+        }
+        mm(
+            &c.h1,
+            n,
+            d,
+            true,
+            &dpre1,
+            n,
+            hdim,
+            false,
+            &mut grad[l.w1..l.w1 + d * hdim],
+            1.0,
+        );
+        mm(
+            &dpre1,
+            n,
+            hdim,
+            false,
+            self.p(l.w1, d * hdim),
+            d,
+            hdim,
+            true,
+            &mut dh1,
+            1.0,
+        );
+        // Attention: h1 = e + (softmax(q kᵀ·scale) v) wo.
+        let mut de = dh1.clone();
+        mm(
+            &c.z,
+            n,
+            d,
+            true,
+            &dh1,
+            n,
+            d,
+            false,
+            &mut grad[l.wo..l.wo + d * d],
+            1.0,
+        );
+        let mut dz = vec![0.0f32; n * d];
+        mm(
+            &dh1,
+            n,
+            d,
+            false,
+            self.p(l.wo, d * d),
+            d,
+            d,
+            true,
+            &mut dz,
+            0.0,
+        );
+        let mut da = vec![0.0f32; n * n];
+        mm(&dz, n, d, false, &c.v, n, d, true, &mut da, 0.0);
+        let mut dv = vec![0.0f32; n * d];
+        mm(&c.a, n, n, true, &dz, n, d, false, &mut dv, 0.0);
+        // Softmax backward, row by row, folding in the score scale.
+        let mut ds = da;
+        for (drow, arow) in ds.chunks_mut(n).zip(c.a.chunks(n)) {
+            let dot: f32 = drow.iter().zip(arow).map(|(x, y)| x * y).sum();
+            for (x, y) in drow.iter_mut().zip(arow) {
+                *x = y * (*x - dot) * scale;
+            }
+        }
+        let mut dq = vec![0.0f32; n * d];
+        mm(&ds, n, n, false, &c.k, n, d, false, &mut dq, 0.0);
+        let mut dk = vec![0.0f32; n * d];
+        mm(&ds, n, n, true, &c.q, n, d, false, &mut dk, 0.0);
+        for (w, dx) in [(l.wq, &dq), (l.wk, &dk), (l.wv, &dv)] {
+            mm(
+                &c.e,
+                n,
+                d,
+                true,
+                dx,
+                n,
+                d,
+                false,
+                &mut grad[w..w + d * d],
+                1.0,
+            );
+            mm(dx, n, d, false, self.p(w, d * d), d, d, true, &mut de, 1.0);
+        }
+        // Embeddings.
+        let mut embed_back =
+            |rows: usize, x: &[f32], fdim: usize, w: usize, b: usize, start: usize| {
+                if rows == 0 {
+                    return;
+                }
+                let dpart = &de[start * d..(start + rows) * d];
+                for r in 0..rows {
+                    for j in 0..d {
+                        grad[b + j] += dpart[r * d + j];
+                    }
+                }
+                mm(
+                    x,
+                    rows,
+                    fdim,
+                    true,
+                    dpart,
+                    rows,
+                    d,
+                    false,
+                    &mut grad[w..w + fdim * d],
+                    1.0,
+                );
+            };
+        embed_back(nb, &inp.boxes, BOX_F, l.wb, l.bb, 0);
+        embed_back(nc, &inp.cands, CAND_F, l.wc, l.bc, nb);
+        embed_back(ni, &inp.items, ITEM_F, l.wi, l.bi, nb + nc);
+    }
+}
+
+/// Softmax of logits (numerically stable).
+pub fn softmax(logits: &[f32]) -> Vec<f32> {
+    let mx = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let e: Vec<f32> = logits.iter().map(|l| (l - mx).exp()).collect();
+    let s: f32 = e.iter().sum();
+    e.into_iter().map(|x| x / s).collect()
+}
+
+/// Adam with bias correction.
+#[derive(Clone, Debug)]
+pub struct Adam {
+    pub lr: f32,
+    beta1: f32,
+    beta2: f32,
+    eps: f32,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    t: i32,
+}
+
+impl Adam {
+    pub fn new(n: usize, lr: f32) -> Self {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            t: 0,
+        }
+    }
+
+    pub fn step(&mut self, params: &mut [f32], grad: &[f32]) {
+        self.t += 1;
+        let c1 = 1.0 - self.beta1.powi(self.t);
+        let c2 = 1.0 - self.beta2.powi(self.t);
+        for i in 0..params.len() {
+            self.m[i] = self.beta1 * self.m[i] + (1.0 - self.beta1) * grad[i];
+            self.v[i] = self.beta2 * self.v[i] + (1.0 - self.beta2) * grad[i] * grad[i];
+            params[i] -= self.lr * (self.m[i] / c1) / ((self.v[i] / c2).sqrt() + self.eps);
+        }
+    }
+}
+
+/// Scales `grad` so its L2 norm is at most `max_norm`; returns the norm before clipping.
+pub fn clip_grad(grad: &mut [f32], max_norm: f32) -> f32 {
+    let norm = grad
+        .iter()
+        .map(|g| (*g as f64) * (*g as f64))
+        .sum::<f64>()
+        .sqrt() as f32;
+    if norm > max_norm && norm > 0.0 {
+        let s = max_norm / norm;
+        for g in grad.iter_mut() {
+            *g *= s;
+        }
+    }
+    norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_input(rng: &mut ChaCha8Rng, nb: usize, nc: usize, ni: usize) -> NetInput {
+        let mut v = |n: usize| {
+            (0..n)
+                .map(|_| rng.gen_range(0.0f32..1.0))
+                .collect::<Vec<f32>>()
+        };
+        NetInput {
+            boxes: v(nb * BOX_F),
+            cands: v(nc * CAND_F),
+            items: v(ni * ITEM_F),
+        }
+    }
+
+    /// A scalar loss of both heads: Σ wᵢ·logitᵢ + 3·V, so every path gets a gradient.
+    fn loss(net: &Net, inp: &NetInput, w: &[f32]) -> f64 {
+        let p = net.forward(inp, Head::Policy);
+        let v = net.forward(inp, Head::Value);
+        p.logits
+            .iter()
+            .zip(w)
+            .map(|(a, b)| (*a as f64) * (*b as f64))
+            .sum::<f64>()
+            + 3.0 * v.value as f64
+    }
+
+    #[test]
+    fn backward_matches_finite_differences() {
+        let cfg = NetConfig {
+            d: 8,
+            hidden: 12,
+            max_boxes: 8,
+            extra_items: 2,
+        };
+        let mut net = Net::new(cfg, 5);
+        // Make the biases non-zero so their paths are exercised too.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for p in net.params.iter_mut() {
+            *p += rng.gen_range(-0.05..0.05);
+        }
+        let inp = random_input(&mut rng, 5, 4, 3);
+        let w: Vec<f32> = (0..4).map(|i| [0.7, -1.3, 0.4, 2.0][i]).collect();
+        let mut grad = vec![0.0f32; net.len()];
+        let cp = net.forward(&inp, Head::Policy);
+        net.backward(&inp, &cp, Head::Policy, &w, 0.0, &mut grad);
+        let cv = net.forward(&inp, Head::Value);
+        net.backward(&inp, &cv, Head::Value, &[], 3.0, &mut grad);
+        let eps = 1e-3f32;
+        let mut checked = 0;
+        let mut worst = 0.0f64;
+        for i in 0..net.len() {
+            let orig = net.params[i];
+            net.params[i] = orig + eps;
+            let up = loss(&net, &inp, &w);
+            net.params[i] = orig - eps;
+            let down = loss(&net, &inp, &w);
+            net.params[i] = orig;
+            let numeric = (up - down) / (2.0 * eps as f64);
+            let analytic = grad[i] as f64;
+            let err = (numeric - analytic).abs() / (numeric.abs() + analytic.abs()).max(1e-2);
+            worst = worst.max(err);
+            assert!(
+                err < 0.05,
+                "parameter {i}: numeric {numeric} vs analytic {analytic}"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, net.len());
+        assert!(worst < 0.05, "worst relative error {worst}");
+    }
+
+    #[test]
+    fn named_tensors_round_trip() {
+        let net = Net::new(NetConfig::default(), 1);
+        let back = Net::from_named(net.cfg, &net.named()).unwrap();
+        assert_eq!(back, net);
+        let mut t = net.named();
+        t.pop();
+        assert!(
+            Net::from_named(net.cfg, &t)
+                .unwrap_err()
+                .contains("critic.b2")
+        );
+    }
+
+    #[test]
+    fn logits_are_clipped_and_softmax_sums_to_one() {
+        let net = Net::new(NetConfig::default(), 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let inp = random_input(&mut rng, 20, 30, 1);
+        let c = net.forward(&inp, Head::Policy);
+        assert_eq!(c.logits.len(), 30);
+        assert!(c.logits.iter().all(|l| l.abs() <= 10.0));
+        let p = softmax(&c.logits);
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    }
+}
