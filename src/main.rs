@@ -32,7 +32,7 @@ enum Command {
     /// Evaluate planners with the paper's protocol.
     Eval(EvalArgs),
     /// Train the learned policy and critic.
-    Train,
+    Train(TrainArgs),
     /// Generate a synthetic parcel stream as CSV on stdout.
     Gen(GenArgs),
     /// Summarise an MCAP log.
@@ -189,6 +189,76 @@ struct EvalArgs {
     #[arg(long)]
     threads: Option<usize>,
     #[command(flatten)]
+    models: ModelArgs,
+    #[command(flatten)]
+    read: ReadArgs,
+    #[command(flatten)]
+    pack: PackArgs,
+}
+
+/// Which learned models the planners use.
+#[derive(Args, Clone, Debug)]
+struct ModelArgs {
+    /// The policy and critic (default: the model compiled into packline, models/default.json).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// The policy that also sees the queued parcels, for `policy-lookahead`.
+    #[arg(long)]
+    lookahead_model: Option<PathBuf>,
+}
+
+impl ModelArgs {
+    fn load(&self) -> Result<packline::eval::Models> {
+        use packline::policy::Model;
+        use std::sync::Arc;
+        let policy = match &self.model {
+            Some(p) => Model::load(p)?,
+            None => Model::default_model()?,
+        };
+        let lookahead = match &self.lookahead_model {
+            Some(p) => Some(Arc::new(Model::load(p)?)),
+            None => None,
+        };
+        Ok(packline::eval::Models {
+            policy: Arc::new(policy),
+            lookahead,
+        })
+    }
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// Training parcels (CSV); episodes draw from them i.i.d.
+    #[arg(long)]
+    train: PathBuf,
+    /// Where to write the model.
+    #[arg(long)]
+    out: PathBuf,
+    /// Wall-time budget in seconds.
+    #[arg(long, default_value_t = 600.0)]
+    budget_s: f64,
+    /// At most this many PPO updates (with a seed, the same count gives the same model).
+    #[arg(long)]
+    updates: Option<u64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the training curve as CSV (default: OUT with .curve.csv).
+    #[arg(long)]
+    curve: Option<PathBuf>,
+    /// Train the lookahead variant that sees N − 1 queued parcels (policy-lookahead).
+    #[arg(long, default_value_t = 1)]
+    lookahead: usize,
+    /// Teacher episodes for the behaviour-cloning warm start.
+    #[arg(long, default_value_t = 256)]
+    bc_episodes: usize,
+    /// Episodes per PPO update.
+    #[arg(long, default_value_t = 32)]
+    episodes_per_update: usize,
+    #[arg(long, default_value_t = 3e-4)]
+    lr: f32,
+    #[arg(long, default_value_t = 0.01)]
+    entropy: f32,
+    #[command(flatten)]
     read: ReadArgs,
     #[command(flatten)]
     pack: PackArgs,
@@ -233,7 +303,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Replay { .. } => not_yet("replay", 7),
         Command::Run => not_yet("run", 6),
         Command::Eval(a) => eval(a),
-        Command::Train => not_yet("train", 4),
+        Command::Train(a) => train(a),
         Command::Inspect { .. } => not_yet("inspect", 6),
         Command::Gen(a) => {
             let opts = GenOptions {
@@ -354,7 +424,8 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
         seed: a.seed,
         ..Default::default()
     };
-    let run = || evaluate(&stream, &train, &a.methods, &cfg);
+    let models = a.models.load()?;
+    let run = || evaluate(&stream, &train, &a.methods, &cfg, &models);
     let report = match a.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
@@ -376,5 +447,53 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
         eprintln!("packline eval: the verifier found {violations} violations");
         return Ok(ExitCode::FAILURE);
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn train(a: TrainArgs) -> Result<ExitCode> {
+    use packline::policy::net::NetConfig;
+    use packline::policy::train::{TrainConfig, train};
+    let pack = a.pack.config()?;
+    let pool = load_stream(&a.train, &a.read, &pack)?;
+    if !(a.budget_s.is_finite() && a.budget_s > 0.0) {
+        bail!(
+            "--budget-s must be a positive number of seconds, got {}",
+            a.budget_s
+        );
+    }
+    let curve = a
+        .curve
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("curve.csv"));
+    let cfg = TrainConfig {
+        pack,
+        net: NetConfig {
+            extra_items: a.lookahead.max(1) - 1,
+            ..NetConfig::default()
+        },
+        seed: a.seed,
+        budget_s: a.budget_s,
+        updates: a.updates.unwrap_or(u64::MAX),
+        bc_episodes: a.bc_episodes,
+        episodes_per_update: a.episodes_per_update.max(1),
+        lr: a.lr,
+        entropy: a.entropy,
+        curve: Some(curve.clone()),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        ..TrainConfig::default()
+    };
+    let outcome =
+        train(&pool, &cfg).with_context(|| format!("writing the curve {}", curve.display()))?;
+    outcome
+        .model
+        .save(&a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} (validation utilization {:.4}, teacher {:.4}; curve {})",
+        a.out.display(),
+        outcome.model.provenance.validation_utilization,
+        outcome.teacher_validation,
+        curve.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

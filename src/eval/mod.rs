@@ -6,6 +6,7 @@ mod report;
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -17,6 +18,14 @@ use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, PlacedBox, verify};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{self, Budget, PlannerContext, PlannerError};
+use crate::policy::Model;
+
+/// The learned models the planners may use.
+#[derive(Clone, Debug)]
+pub struct Models {
+    pub policy: Arc<Model>,
+    pub lookahead: Option<Arc<Model>>,
+}
 
 /// How to evaluate.
 #[derive(Clone, Debug)]
@@ -251,6 +260,7 @@ pub fn evaluate(
     train: &[Parcel],
     methods: &[String],
     cfg: &EvalConfig,
+    models: &Models,
 ) -> Result<EvalReport, PlannerError> {
     let starts = window_starts(stream.len(), cfg.window, cfg.stride, cfg.limit);
     let (types, known) = training_tables(train, &cfg.pack);
@@ -260,6 +270,8 @@ pub fn evaluate(
         cfg: cfg.pack,
         seed: cfg.seed,
         known_items: known.clone(),
+        model: models.policy.clone(),
+        lookahead_model: models.lookahead.clone(),
     };
     for m in methods {
         planner::build(m, &probe)?;
@@ -273,6 +285,8 @@ pub fn evaluate(
                     cfg: cfg.pack,
                     seed: cfg.seed ^ (s as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
                     known_items: known.clone(),
+                    model: models.policy.clone(),
+                    lookahead_model: models.lookahead.clone(),
                 };
                 run_window(m, &ctx, stream, s, cfg)
             })

@@ -2,16 +2,19 @@
 //! the [`Planner`] trait; a line switches mode by swapping one boxed planner.
 
 mod greedy;
+mod learned;
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use serde::Serialize;
 
 pub use greedy::Greedy;
+pub use learned::PolicyPlanner;
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
-use crate::policy::{Heuristic, HeuristicKind};
+use crate::policy::{Heuristic, HeuristicKind, Model};
 
 /// How much a decision may spend: a number of search trials, a wall-time budget, or both
 /// (whichever runs out first). Greedy planners ignore it.
@@ -85,17 +88,27 @@ pub struct PlannerContext {
     pub seed: u64,
     /// Sizes of the item types known from training data, most frequent first.
     pub known_items: Vec<Dims>,
+    /// The learned policy and critic (`policy`, and the prior and critic of the searches).
+    pub model: Arc<Model>,
+    /// The policy that also sees the queued parcels (`policy-lookahead`), when one was given.
+    pub lookahead_model: Option<Arc<Model>>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
     #[error("unknown planner `{0}`; known: {known}", known = names().join(", "))]
     Unknown(String),
+    #[error(
+        "`policy-lookahead` needs a model trained with queued parcels (`packline train --lookahead N`); pass it with --lookahead-model FILE"
+    )]
+    NoLookaheadModel,
 }
 
 /// The names [`build`] accepts.
 pub fn names() -> Vec<&'static str> {
-    HeuristicKind::ALL.iter().map(|k| k.name()).collect()
+    let mut v: Vec<&'static str> = HeuristicKind::ALL.iter().map(|k| k.name()).collect();
+    v.extend(["policy", "policy-lookahead"]);
+    v
 }
 
 /// Builds a planner by name.
@@ -106,5 +119,19 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
             ctx.cfg,
         )));
     }
-    Err(PlannerError::Unknown(name.to_string()))
+    match name {
+        "policy" => Ok(Box::new(PolicyPlanner::new(
+            "policy",
+            ctx.model.clone(),
+            ctx.cfg,
+        ))),
+        "policy-lookahead" => {
+            let m = ctx
+                .lookahead_model
+                .clone()
+                .ok_or(PlannerError::NoLookaheadModel)?;
+            Ok(Box::new(PolicyPlanner::new("policy-lookahead", m, ctx.cfg)))
+        }
+        _ => Err(PlannerError::Unknown(name.to_string())),
+    }
 }

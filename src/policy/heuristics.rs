@@ -340,7 +340,7 @@ fn largest_empty_rect(
 /// largest empty rectangle left in that layer (cells under the placed parcel count as used).
 /// A layer's free set only changes at heights present in the map, so the sum runs over those
 /// levels weighted by thickness, and a level is recomputed only when the candidate can change it.
-fn macs_scores(bin: &Bin, cands: &[Placement]) -> Vec<Scored> {
+pub fn macs_scores(bin: &Bin, cands: &[Placement]) -> Vec<Scored> {
     let spec = bin.spec();
     let (l, w) = (spec.l as usize, spec.w as usize);
     let heights = bin.heights();

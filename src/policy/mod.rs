@@ -2,7 +2,11 @@
 //! P(a|s) and critic V(s). Nothing here knows about `Planner`; the `planner` module turns any of
 //! these into one.
 
+pub mod features;
 pub mod heuristics;
+pub mod model;
 pub mod net;
+pub mod train;
 
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
+pub use model::{Model, ModelError, Provenance};

@@ -1,0 +1,170 @@
+//! A trained model: the network, the conditions it was trained under, and the item-type table of
+//! its training data (the planner's familiarity table).
+//!
+//! File format (JSON, `packline-model/1`):
+//! `{"format": "packline-model/1", "config": {d, hidden, max_boxes, extra_items},
+//!   "bin": [L, W, H], "setting", "stability", "item_types": {...}, "provenance": {...},
+//!   "tensors": [{"name", "shape": [rows, cols], "data": [...]}, ...]}`.
+//! Tensors are row-major; `x·W` is how every weight is applied.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::features::{policy_input, value_input};
+use super::net::{Head, Net, NetConfig, softmax};
+use crate::data::ItemTypes;
+use crate::packing::{Bin, Placement};
+use crate::parcel::Parcel;
+
+pub const FORMAT: &str = "packline-model/1";
+
+/// How a model came to be.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The command line that trained it.
+    pub command: String,
+    pub seed: u64,
+    pub updates: u64,
+    pub wall_s: f64,
+    /// Mean utilization of the greedy policy on the fixed validation episodes.
+    pub validation_utilization: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Tensor {
+    name: String,
+    shape: [usize; 2],
+    data: Vec<f32>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ModelFile {
+    format: String,
+    config: NetConfig,
+    bin: [u16; 3],
+    setting: String,
+    stability: String,
+    item_types: ItemTypes,
+    #[serde(default)]
+    provenance: Provenance,
+    tensors: Vec<Tensor>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{file}: {message}")]
+    Bad { file: String, message: String },
+}
+
+/// The learned production policy P(a|s) and critic V(s).
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub net: Net,
+    pub bin: [u16; 3],
+    pub setting: String,
+    pub stability: String,
+    pub item_types: ItemTypes,
+    pub provenance: Provenance,
+}
+
+/// The default model, compiled into the binary.
+pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
+
+impl Model {
+    pub fn to_json(&self) -> String {
+        let file = ModelFile {
+            format: FORMAT.to_string(),
+            config: self.net.cfg,
+            bin: self.bin,
+            setting: self.setting.clone(),
+            stability: self.stability.clone(),
+            item_types: self.item_types.clone(),
+            provenance: self.provenance.clone(),
+            tensors: self
+                .net
+                .named()
+                .into_iter()
+                .map(|(name, shape, data)| Tensor { name, shape, data })
+                .collect(),
+        };
+        serde_json::to_string(&file).expect("a model serialises")
+    }
+
+    pub fn from_json(text: &str, file: &str) -> Result<Self, ModelError> {
+        let bad = |message: String| ModelError::Bad {
+            file: file.to_string(),
+            message,
+        };
+        let f: ModelFile =
+            serde_json::from_str(text).map_err(|e| bad(format!("not a packline model: {e}")))?;
+        if f.format != FORMAT {
+            return Err(bad(format!("format `{}`, expected `{FORMAT}`", f.format)));
+        }
+        let tensors: Vec<(String, [usize; 2], Vec<f32>)> = f
+            .tensors
+            .into_iter()
+            .map(|t| (t.name, t.shape, t.data))
+            .collect();
+        let net = Net::from_named(f.config, &tensors).map_err(bad)?;
+        Ok(Model {
+            net,
+            bin: f.bin,
+            setting: f.setting,
+            stability: f.stability,
+            item_types: f.item_types,
+            provenance: f.provenance,
+        })
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Bad {
+            file: name.clone(),
+            message: e.to_string(),
+        })?;
+        Self::from_json(&text, &name)
+    }
+
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, self.to_json())?;
+        std::fs::rename(tmp, path)
+    }
+
+    /// The compiled-in default model.
+    pub fn default_model() -> Result<Self, ModelError> {
+        Self::from_json(DEFAULT_MODEL, "models/default.json (compiled in)")
+    }
+
+    /// A short content hash (FNV-1a over the parameters), for logs.
+    pub fn hash(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for p in &self.net.params {
+            for b in p.to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+        format!("{h:016x}")
+    }
+
+    /// P(a|s) over `cands` for `queue[0]`.
+    pub fn policy(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Vec<f32> {
+        if cands.is_empty() {
+            return Vec::new();
+        }
+        let inp = policy_input(bin, cands, queue, &self.net.cfg);
+        softmax(&self.net.forward(&inp, Head::Policy).logits)
+    }
+
+    /// V(B): the utilization the critic expects still to be gained in this bin.
+    pub fn value(&self, bin: &Bin) -> f32 {
+        self.net
+            .forward(&value_input(bin, &self.net.cfg), Head::Value)
+            .value
+    }
+}

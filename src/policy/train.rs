@@ -1,0 +1,689 @@
+//! Training the policy and critic: behaviour cloning from the best heuristic (MACS, restricted to
+//! the policy's own candidate set) as a warm start, then PPO with γ = 1, reward = volume ratio,
+//! an entropy bonus and gradient clipping. Episodes draw parcels i.i.d. from the training pool.
+//!
+//! Determinism: every episode has its own seed, gradients are summed over fixed chunks in a fixed
+//! order, so a seed and a number of updates give the same model on any number of threads. A
+//! wall-time budget only decides where that sequence stops.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::features::{policy_input, value_input};
+use super::heuristics::macs_scores;
+use super::model::{Model, Provenance};
+use super::net::{Adam, Head, Net, NetConfig, NetInput, clip_grad, softmax};
+use crate::data::ItemTypes;
+use crate::packing::{Bin, PackConfig};
+use crate::parcel::Parcel;
+
+#[derive(Clone, Debug)]
+pub struct TrainConfig {
+    pub pack: PackConfig,
+    pub net: NetConfig,
+    pub seed: u64,
+    /// Stop after this much wall time (seconds), whatever `updates` says.
+    pub budget_s: f64,
+    /// PPO updates to run (at most).
+    pub updates: u64,
+    /// Teacher episodes for behaviour cloning, and passes over them.
+    pub bc_episodes: usize,
+    pub bc_epochs: usize,
+    pub episodes_per_update: usize,
+    pub epochs: usize,
+    pub minibatch: usize,
+    pub lr: f32,
+    pub clip: f32,
+    pub entropy: f32,
+    pub value_coef: f32,
+    pub max_grad_norm: f32,
+    pub val_episodes: usize,
+    /// Validate every this many updates.
+    pub val_every: u64,
+    /// Write the training curve here (CSV).
+    pub curve: Option<PathBuf>,
+    /// The command line, recorded in the model.
+    pub command: String,
+    /// Print one line per update to stderr.
+    pub verbose: bool,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            pack: PackConfig::default(),
+            net: NetConfig::default(),
+            seed: 0,
+            budget_s: 600.0,
+            updates: u64::MAX,
+            bc_episodes: 256,
+            bc_epochs: 8,
+            episodes_per_update: 32,
+            epochs: 4,
+            minibatch: 256,
+            lr: 3e-4,
+            clip: 0.2,
+            entropy: 0.01,
+            value_coef: 0.5,
+            max_grad_norm: 0.5,
+            val_episodes: 128,
+            val_every: 5,
+            curve: None,
+            command: String::new(),
+            verbose: true,
+        }
+    }
+}
+
+/// One decision of an episode, ready for a gradient.
+#[derive(Clone, Debug)]
+struct Sample {
+    inp: NetInput,
+    vinp: NetInput,
+    action: usize,
+    old_logp: f32,
+    ret: f32,
+    adv: f32,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Actor {
+    /// Sample from the policy.
+    Sample,
+    /// Take the most probable candidate.
+    Greedy,
+    /// Take MACS's choice among the candidates.
+    Teacher,
+}
+
+/// Parcels for one episode: drawn i.i.d. from the pool, renumbered from 0.
+fn draw(pool: &[Parcel], rng: &mut ChaCha8Rng, n: usize) -> Vec<Parcel> {
+    (0..n)
+        .map(|i| {
+            let mut p = pool[rng.gen_range(0..pool.len())].clone();
+            p.seq = i as u32;
+            p
+        })
+        .collect()
+}
+
+/// Packs one bin with `actor`; returns the samples (with returns) and the final utilization.
+fn episode(
+    net: &Net,
+    pack: &PackConfig,
+    pool: &[Parcel],
+    seed: u64,
+    actor: Actor,
+    keep: bool,
+) -> (Vec<Sample>, f64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // Enough parcels that the bin always fills first: the bin's volume over the smallest parcel.
+    let min_vol = pool
+        .iter()
+        .map(|p| p.dims.volume())
+        .min()
+        .unwrap_or(1)
+        .max(1);
+    let n = ((pack.bin.volume() / min_vol) as usize + 2).min(5000);
+    let parcels = draw(pool, &mut rng, n);
+    let mut bin = Bin::new(pack.bin);
+    let mut samples = Vec::new();
+    let mut rewards = Vec::new();
+    for t in 0..parcels.len() {
+        let queue = &parcels[t..(t + 1 + net.cfg.extra_items).min(parcels.len())];
+        let cands = bin.candidates(&queue[0], pack);
+        if cands.is_empty() {
+            break;
+        }
+        let inp = policy_input(&bin, &cands.placements, queue, &net.cfg);
+        let logits = net.forward(&inp, Head::Policy).logits;
+        let probs = softmax(&logits);
+        let action = match actor {
+            Actor::Greedy => argmax(&probs),
+            Actor::Teacher => {
+                let s = macs_scores(&bin, &cands.placements);
+                let mut best = 0;
+                for (i, x) in s.iter().enumerate() {
+                    if x.score > s[best].score {
+                        best = i;
+                    }
+                }
+                best
+            }
+            Actor::Sample => {
+                let u: f32 = rng.r#gen();
+                let mut acc = 0.0;
+                let mut a = probs.len() - 1;
+                for (i, p) in probs.iter().enumerate() {
+                    acc += p;
+                    if u < acc {
+                        a = i;
+                        break;
+                    }
+                }
+                a
+            }
+        };
+        if keep {
+            samples.push(Sample {
+                vinp: value_input(&bin, &net.cfg),
+                inp,
+                action,
+                old_logp: probs[action].max(1e-12).ln(),
+                ret: 0.0,
+                adv: 0.0,
+            });
+        }
+        let r = bin.place(&queue[0], &cands.placements[action]);
+        rewards.push(r.volume as f32);
+    }
+    // γ = 1: the return is the utilization still to be gained from each decision on.
+    let mut g = 0.0f32;
+    for (s, r) in samples.iter_mut().zip(rewards.iter()).rev() {
+        g += r;
+        s.ret = g;
+    }
+    (samples, bin.utilization())
+}
+
+fn argmax(v: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, x) in v.iter().enumerate() {
+        if *x > v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+#[derive(Clone, Copy)]
+enum Loss {
+    /// Cross-entropy on the teacher's action, MSE on the teacher's returns.
+    Clone,
+    /// PPO's clipped surrogate, entropy bonus, value MSE.
+    Ppo { clip: f32, entropy: f32 },
+}
+
+#[derive(Clone, Copy, Default)]
+struct Stats {
+    policy_loss: f64,
+    value_loss: f64,
+    entropy: f64,
+}
+
+/// Gradient (summed, not averaged) and statistics over `samples`.
+fn gradient(net: &Net, samples: &[&Sample], loss: Loss, value_coef: f32) -> (Vec<f32>, Stats) {
+    let mut grad = vec![0.0f32; net.len()];
+    let mut st = Stats::default();
+    for s in samples {
+        let c = net.forward(&s.inp, Head::Policy);
+        let probs = softmax(&c.logits);
+        let n = probs.len();
+        let logp: Vec<f32> = probs.iter().map(|p| p.max(1e-12).ln()).collect();
+        let ent: f32 = -probs.iter().zip(&logp).map(|(p, l)| p * l).sum::<f32>();
+        st.entropy += ent as f64;
+        let mut dlogits = vec![0.0f32; n];
+        match loss {
+            Loss::Clone => {
+                st.policy_loss += -logp[s.action] as f64;
+                for j in 0..n {
+                    dlogits[j] = probs[j] - if j == s.action { 1.0 } else { 0.0 };
+                }
+            }
+            Loss::Ppo { clip, entropy } => {
+                let ratio = (logp[s.action] - s.old_logp).exp();
+                let unclipped = ratio * s.adv;
+                let clipped = ratio.clamp(1.0 - clip, 1.0 + clip) * s.adv;
+                st.policy_loss += -(unclipped.min(clipped)) as f64;
+                // The surrogate's gradient flows only where the unclipped term is the minimum.
+                let coef = if unclipped <= clipped {
+                    -ratio * s.adv
+                } else {
+                    0.0
+                };
+                for j in 0..n {
+                    let dlogp = if j == s.action { 1.0 } else { 0.0 } - probs[j];
+                    dlogits[j] = coef * dlogp + entropy * probs[j] * (logp[j] + ent);
+                }
+            }
+        }
+        if n > 1 {
+            net.backward(&s.inp, &c, Head::Policy, &dlogits, 0.0, &mut grad);
+        }
+        let cv = net.forward(&s.vinp, Head::Value);
+        let err = cv.value - s.ret;
+        st.value_loss += (err * err) as f64;
+        net.backward(
+            &s.vinp,
+            &cv,
+            Head::Value,
+            &[],
+            2.0 * value_coef * err,
+            &mut grad,
+        );
+    }
+    (grad, st)
+}
+
+/// Samples are split into chunks of this size for the worker threads; fixed, so the sum is the
+/// same on any number of threads.
+const CHUNK: usize = 16;
+
+/// One optimiser step on a minibatch; returns its statistics (means).
+fn step(net: &mut Net, adam: &mut Adam, batch: &[&Sample], loss: Loss, cfg: &TrainConfig) -> Stats {
+    let parts: Vec<(Vec<f32>, Stats)> = batch
+        .par_chunks(CHUNK)
+        .map(|c| gradient(net, c, loss, cfg.value_coef))
+        .collect();
+    let mut grad = vec![0.0f32; net.len()];
+    let mut st = Stats::default();
+    for (g, s) in parts {
+        for (a, b) in grad.iter_mut().zip(&g) {
+            *a += b;
+        }
+        st.policy_loss += s.policy_loss;
+        st.value_loss += s.value_loss;
+        st.entropy += s.entropy;
+    }
+    let n = batch.len().max(1) as f32;
+    for g in grad.iter_mut() {
+        *g /= n;
+    }
+    clip_grad(&mut grad, cfg.max_grad_norm);
+    adam.step(&mut net.params, &grad);
+    let n = n as f64;
+    Stats {
+        policy_loss: st.policy_loss / n,
+        value_loss: st.value_loss / n,
+        entropy: st.entropy / n,
+    }
+}
+
+/// Mean utilization of the greedy policy on the fixed validation episodes.
+fn validate(net: &Net, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
+    let base = cfg.seed ^ 0x7a11_da7e_5eed;
+    let utils: Vec<f64> = (0..cfg.val_episodes as u64)
+        .into_par_iter()
+        .map(|i| {
+            episode(
+                net,
+                &cfg.pack,
+                pool,
+                base.wrapping_add(i),
+                Actor::Greedy,
+                false,
+            )
+            .1
+        })
+        .collect();
+    utils.iter().sum::<f64>() / utils.len().max(1) as f64
+}
+
+/// A row of the training curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveRow {
+    pub phase: &'static str,
+    pub update: u64,
+    pub elapsed_s: f64,
+    pub train_utilization: f64,
+    pub entropy: f64,
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    /// Validation utilization, when measured at this update.
+    pub validation: Option<f64>,
+}
+
+pub struct TrainOutcome {
+    pub model: Model,
+    pub curve: Vec<CurveRow>,
+    /// Mean utilization of the MACS teacher on the validation episodes, for reference.
+    pub teacher_validation: f64,
+}
+
+struct Curve {
+    rows: Vec<CurveRow>,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl Curve {
+    fn new(path: &Option<PathBuf>) -> std::io::Result<Self> {
+        let file = match path {
+            Some(p) => {
+                let mut f = std::io::BufWriter::new(std::fs::File::create(p)?);
+                writeln!(
+                    f,
+                    "phase,update,elapsed_s,train_utilization,entropy,policy_loss,value_loss,validation_utilization"
+                )?;
+                Some(f)
+            }
+            None => None,
+        };
+        Ok(Curve {
+            rows: Vec::new(),
+            file,
+        })
+    }
+
+    fn push(&mut self, r: CurveRow) -> std::io::Result<()> {
+        if let Some(f) = &mut self.file {
+            writeln!(
+                f,
+                "{},{},{:.2},{:.5},{:.5},{:.6},{:.6},{}",
+                r.phase,
+                r.update,
+                r.elapsed_s,
+                r.train_utilization,
+                r.entropy,
+                r.policy_loss,
+                r.value_loss,
+                r.validation.map(|v| format!("{v:.5}")).unwrap_or_default()
+            )?;
+            f.flush()?;
+        }
+        self.rows.push(r);
+        Ok(())
+    }
+}
+
+/// Trains a model on `pool` (the training parcels).
+pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome> {
+    assert!(!pool.is_empty(), "the training pool is empty");
+    let start = Instant::now();
+    let mut net = Net::new(cfg.net, cfg.seed);
+    let mut adam = Adam::new(net.len(), cfg.lr);
+    let mut curve = Curve::new(&cfg.curve)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5a3b_1e00);
+    let say = |s: String| {
+        if cfg.verbose {
+            eprintln!("{s}");
+        }
+    };
+    let teacher_validation = {
+        let base = cfg.seed ^ 0x7a11_da7e_5eed;
+        let u: Vec<f64> = (0..cfg.val_episodes as u64)
+            .into_par_iter()
+            .map(|i| {
+                episode(
+                    &net,
+                    &cfg.pack,
+                    pool,
+                    base.wrapping_add(i),
+                    Actor::Teacher,
+                    false,
+                )
+                .1
+            })
+            .collect();
+        u.iter().sum::<f64>() / u.len().max(1) as f64
+    };
+    say(format!(
+        "teacher (MACS over the policy's candidates) on the validation episodes: {teacher_validation:.4}"
+    ));
+
+    // Behaviour cloning.
+    let bc: Vec<(Vec<Sample>, f64)> = (0..cfg.bc_episodes as u64)
+        .into_par_iter()
+        .map(|i| {
+            episode(
+                &net,
+                &cfg.pack,
+                pool,
+                cfg.seed.wrapping_mul(31).wrapping_add(i),
+                Actor::Teacher,
+                true,
+            )
+        })
+        .collect();
+    let bc_util = bc.iter().map(|e| e.1).sum::<f64>() / bc.len().max(1) as f64;
+    let bc_samples: Vec<Sample> = bc.into_iter().flat_map(|e| e.0).collect();
+    for epoch in 0..cfg.bc_epochs {
+        if start.elapsed().as_secs_f64() > cfg.budget_s * 0.5 {
+            break;
+        }
+        let mut order: Vec<&Sample> = bc_samples.iter().collect();
+        order.shuffle(&mut rng);
+        let mut acc = Stats::default();
+        let mut batches = 0;
+        for batch in order.chunks(cfg.minibatch) {
+            let s = step(&mut net, &mut adam, batch, Loss::Clone, cfg);
+            acc.policy_loss += s.policy_loss;
+            acc.value_loss += s.value_loss;
+            acc.entropy += s.entropy;
+            batches += 1;
+        }
+        let b = batches.max(1) as f64;
+        let last = epoch + 1 == cfg.bc_epochs;
+        let val = last.then(|| validate(&net, cfg, pool));
+        say(format!(
+            "bc epoch {:>2} | {} samples | cross-entropy {:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s",
+            epoch + 1,
+            bc_samples.len(),
+            acc.policy_loss / b,
+            acc.entropy / b,
+            acc.value_loss / b,
+            val.map(|v| format!(" | validation {v:.4}"))
+                .unwrap_or_default(),
+            start.elapsed().as_secs_f64()
+        ));
+        curve.push(CurveRow {
+            phase: "bc",
+            update: epoch as u64 + 1,
+            elapsed_s: start.elapsed().as_secs_f64(),
+            train_utilization: bc_util,
+            entropy: acc.entropy / b,
+            policy_loss: acc.policy_loss / b,
+            value_loss: acc.value_loss / b,
+            validation: val,
+        })?;
+    }
+    let mut best_val = validate(&net, cfg, pool);
+    let mut best = net.clone();
+    let mut best_update = 0;
+
+    // PPO.
+    let mut update = 0u64;
+    while update < cfg.updates && start.elapsed().as_secs_f64() < cfg.budget_s {
+        update += 1;
+        // With a known number of updates the learning rate decays linearly to a tenth (by update
+        // count, not wall time, so the run stays deterministic).
+        if cfg.updates != u64::MAX {
+            adam.lr = cfg.lr * (1.0 - 0.9 * (update as f32 / cfg.updates as f32));
+        }
+        let base = cfg
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(update * 10_007);
+        let eps: Vec<(Vec<Sample>, f64)> = (0..cfg.episodes_per_update as u64)
+            .into_par_iter()
+            .map(|i| {
+                episode(
+                    &net,
+                    &cfg.pack,
+                    pool,
+                    base.wrapping_add(i),
+                    Actor::Sample,
+                    true,
+                )
+            })
+            .collect();
+        let train_util = eps.iter().map(|e| e.1).sum::<f64>() / eps.len().max(1) as f64;
+        let mut samples: Vec<Sample> = eps.into_iter().flat_map(|e| e.0).collect();
+        // Advantages against the critic, normalised over the update.
+        let values: Vec<f32> = samples
+            .par_iter()
+            .map(|s| net.forward(&s.vinp, Head::Value).value)
+            .collect();
+        for (s, v) in samples.iter_mut().zip(&values) {
+            s.adv = s.ret - v;
+        }
+        let n = samples.len().max(1) as f32;
+        let mean = samples.iter().map(|s| s.adv).sum::<f32>() / n;
+        let std = (samples
+            .iter()
+            .map(|s| (s.adv - mean) * (s.adv - mean))
+            .sum::<f32>()
+            / n)
+            .sqrt()
+            .max(1e-6);
+        for s in samples.iter_mut() {
+            s.adv = (s.adv - mean) / std;
+        }
+        let mut acc = Stats::default();
+        let mut batches = 0;
+        for _ in 0..cfg.epochs {
+            let mut order: Vec<&Sample> = samples.iter().collect();
+            order.shuffle(&mut rng);
+            for batch in order.chunks(cfg.minibatch) {
+                let s = step(
+                    &mut net,
+                    &mut adam,
+                    batch,
+                    Loss::Ppo {
+                        clip: cfg.clip,
+                        entropy: cfg.entropy,
+                    },
+                    cfg,
+                );
+                acc.policy_loss += s.policy_loss;
+                acc.value_loss += s.value_loss;
+                acc.entropy += s.entropy;
+                batches += 1;
+            }
+        }
+        let b = batches.max(1) as f64;
+        let val = (update % cfg.val_every == 0).then(|| validate(&net, cfg, pool));
+        if let Some(v) = val
+            && v > best_val
+        {
+            best_val = v;
+            best = net.clone();
+            best_update = update;
+        }
+        say(format!(
+            "update {update:>4} | {} steps | utilization {train_util:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s",
+            samples.len(),
+            acc.entropy / b,
+            acc.value_loss / b,
+            val.map(|v| format!(" | validation {v:.4} (best {best_val:.4} at {best_update})"))
+                .unwrap_or_default(),
+            start.elapsed().as_secs_f64()
+        ));
+        curve.push(CurveRow {
+            phase: "ppo",
+            update,
+            elapsed_s: start.elapsed().as_secs_f64(),
+            train_utilization: train_util,
+            entropy: acc.entropy / b,
+            policy_loss: acc.policy_loss / b,
+            value_loss: acc.value_loss / b,
+            validation: val,
+        })?;
+    }
+    let final_val = validate(&net, cfg, pool);
+    if final_val > best_val {
+        best_val = final_val;
+        best = net.clone();
+        best_update = update;
+    }
+    say(format!(
+        "best validation utilization {best_val:.4} (update {best_update}); {:.1} s",
+        start.elapsed().as_secs_f64()
+    ));
+    let bucket = ItemTypes::default_bucket(cfg.pack.bin.l.min(cfg.pack.bin.w).min(cfg.pack.bin.h));
+    let model = Model {
+        net: best,
+        bin: cfg.pack.bin.as_array(),
+        setting: cfg.pack.setting.to_string(),
+        stability: cfg.pack.stability.to_string(),
+        item_types: ItemTypes::from_parcels(pool, bucket),
+        provenance: Provenance {
+            command: cfg.command.clone(),
+            seed: cfg.seed,
+            updates: best_update,
+            wall_s: start.elapsed().as_secs_f64(),
+            validation_utilization: best_val,
+        },
+    };
+    Ok(TrainOutcome {
+        model,
+        curve: curve.rows,
+        teacher_validation,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::packing::BinSpec;
+    use crate::parcel::Dims;
+
+    fn pool() -> Vec<Parcel> {
+        (0..50u32)
+            .map(|i| {
+                Parcel::new(
+                    i,
+                    Dims::new(
+                        1 + (i % 5) as u16,
+                        1 + (i / 5 % 5) as u16,
+                        1 + (i / 25) as u16 * 2,
+                    ),
+                )
+            })
+            .collect()
+    }
+
+    fn tiny() -> TrainConfig {
+        TrainConfig {
+            pack: PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 }),
+            net: NetConfig {
+                d: 8,
+                hidden: 8,
+                max_boxes: 8,
+                extra_items: 0,
+            },
+            seed: 3,
+            updates: 2,
+            bc_episodes: 4,
+            bc_epochs: 1,
+            episodes_per_update: 4,
+            epochs: 1,
+            minibatch: 32,
+            val_episodes: 4,
+            val_every: 1,
+            verbose: false,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn training_is_deterministic_for_a_seed_on_any_thread_count() {
+        let p = pool();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let a = one.install(|| train(&p, &tiny())).unwrap();
+        let b = two.install(|| train(&p, &tiny())).unwrap();
+        assert_eq!(a.model.net.params, b.model.net.params);
+        assert_eq!(a.curve.len(), 3);
+        assert!(
+            a.curve
+                .iter()
+                .all(|r| r.value_loss.is_finite() && r.entropy >= 0.0)
+        );
+        // The saved model loads back and plays.
+        let back = Model::from_json(&a.model.to_json(), "t").unwrap();
+        assert_eq!(back.net.params, a.model.net.params);
+        assert!(back.provenance.validation_utilization > 0.0);
+    }
+}
