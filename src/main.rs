@@ -188,6 +188,18 @@ struct EvalArgs {
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Familiarity α for the Shift-Aware prior: calibrated or paper.
+    #[arg(long, default_value = "calibrated")]
+    alpha: packline::planner::AlphaMode,
+    /// Exploration constant c of the searches.
+    #[arg(long, default_value_t = 1.0)]
+    c_puct: f64,
+    /// Weight λ of the wasted-space penalty.
+    #[arg(long, default_value_t = 0.5)]
+    lambda: f64,
+    /// Do not reuse the chosen subtree at the next decision.
+    #[arg(long)]
+    no_reuse: bool,
     #[command(flatten)]
     models: ModelArgs,
     #[command(flatten)]
@@ -422,6 +434,13 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
         lookahead: a.lookahead.max(1),
         budget,
         seed: a.seed,
+        search: packline::planner::SearchOptions {
+            alpha: a.alpha,
+            c_puct: a.c_puct,
+            lambda: a.lambda,
+            reuse: !a.no_reuse,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let models = a.models.load()?;

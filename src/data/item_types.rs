@@ -91,6 +91,20 @@ impl ItemTypes {
         self.prob(dims).ln()
     }
 
+    /// The probability of the type of a parcel drawn from the training data itself,
+    /// E[P(type)] = Σ P(t)²: what "as familiar as usual" means for the calibrated familiarity.
+    pub fn typical_prob(&self) -> f64 {
+        let denom = (self.total + self.vocabulary) as f64;
+        let seen: f64 = self
+            .counts
+            .values()
+            .map(|&c| ((c + 1) as f64 / denom).powi(2))
+            .sum();
+        let unseen =
+            self.vocabulary.saturating_sub(self.counts.len() as u64) as f64 / (denom * denom);
+        seen + unseen
+    }
+
     /// Mean log-probability of the parcels of a window (the Shift split ranks windows by it).
     pub fn mean_log_prob(&self, window: &[Parcel]) -> f64 {
         if window.is_empty() {

@@ -17,7 +17,7 @@ pub use report::{render_table, write_placements};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, PlacedBox, verify};
 use crate::parcel::{Dims, Parcel};
-use crate::planner::{self, Budget, PlannerContext, PlannerError};
+use crate::planner::{self, Budget, PlannerContext, PlannerError, SearchOptions};
 use crate::policy::Model;
 
 /// The learned models the planners may use.
@@ -41,6 +41,7 @@ pub struct EvalConfig {
     pub seed: u64,
     /// Share of windows in the Shift split (0.2).
     pub shift_share: f64,
+    pub search: SearchOptions,
 }
 
 impl Default for EvalConfig {
@@ -54,6 +55,7 @@ impl Default for EvalConfig {
             budget: Budget::default(),
             seed: 0,
             shift_share: 0.2,
+            search: SearchOptions::default(),
         }
     }
 }
@@ -272,6 +274,7 @@ pub fn evaluate(
         known_items: known.clone(),
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
+        search: cfg.search,
     };
     for m in methods {
         planner::build(m, &probe)?;
@@ -287,6 +290,7 @@ pub fn evaluate(
                     known_items: known.clone(),
                     model: models.policy.clone(),
                     lookahead_model: models.lookahead.clone(),
+                    search: cfg.search,
                 };
                 run_window(m, &ctx, stream, s, cfg)
             })

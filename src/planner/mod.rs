@@ -3,6 +3,7 @@
 
 mod greedy;
 mod learned;
+pub mod mcts;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -11,6 +12,7 @@ use serde::Serialize;
 
 pub use greedy::Greedy;
 pub use learned::PolicyPlanner;
+pub use mcts::{AlphaMode, MctsPlanner, SearchOptions};
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
@@ -92,6 +94,8 @@ pub struct PlannerContext {
     pub model: Arc<Model>,
     /// The policy that also sees the queued parcels (`policy-lookahead`), when one was given.
     pub lookahead_model: Option<Arc<Model>>,
+    /// Settings of the searches (`mpc` and its variants).
+    pub search: SearchOptions,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -107,7 +111,14 @@ pub enum PlannerError {
 /// The names [`build`] accepts.
 pub fn names() -> Vec<&'static str> {
     let mut v: Vec<&'static str> = HeuristicKind::ALL.iter().map(|k| k.name()).collect();
-    v.extend(["policy", "policy-lookahead"]);
+    v.extend([
+        "policy",
+        "policy-lookahead",
+        "mpc",
+        "mpc-no-wsp",
+        "mpc-no-sapuct",
+        "mcts",
+    ]);
     v
 }
 
@@ -131,6 +142,32 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
                 .clone()
                 .ok_or(PlannerError::NoLookaheadModel)?;
             Ok(Box::new(PolicyPlanner::new("policy-lookahead", m, ctx.cfg)))
+        }
+        "mpc" | "mpc-no-wsp" | "mpc-no-sapuct" | "mcts" => {
+            let mut opts = ctx.search;
+            let name: &'static str = match name {
+                "mpc" => "mpc",
+                "mpc-no-wsp" => {
+                    opts.lambda = 0.0;
+                    "mpc-no-wsp"
+                }
+                "mpc-no-sapuct" => {
+                    opts.alpha = AlphaMode::Off;
+                    "mpc-no-sapuct"
+                }
+                _ => {
+                    // AlphaZero-style PUCT: the raw prior and the plain volume reward.
+                    opts.alpha = AlphaMode::Off;
+                    opts.lambda = 0.0;
+                    "mcts"
+                }
+            };
+            Ok(Box::new(MctsPlanner::new(
+                name,
+                ctx.model.clone(),
+                ctx.cfg,
+                opts,
+            )))
         }
         _ => Err(PlannerError::Unknown(name.to_string())),
     }
