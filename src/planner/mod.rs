@@ -3,6 +3,7 @@
 
 mod greedy;
 mod learned;
+pub mod lookahead;
 pub mod mcts;
 
 use std::sync::Arc;
@@ -12,6 +13,7 @@ use serde::Serialize;
 
 pub use greedy::Greedy;
 pub use learned::PolicyPlanner;
+pub use lookahead::{LookaheadPlanner, SearchKind};
 pub use mcts::{AlphaMode, MctsPlanner, SearchOptions};
 
 use crate::packing::{Bin, PackConfig, Placement};
@@ -167,6 +169,23 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
                 ctx.model.clone(),
                 ctx.cfg,
                 opts,
+            )))
+        }
+        "bfs" | "random-walk" | "rtdp" | "policy-reorder" => {
+            let kind = match name {
+                "bfs" => SearchKind::Bfs,
+                "random-walk" => SearchKind::RandomWalk,
+                "rtdp" => SearchKind::Rtdp,
+                _ => SearchKind::Reorder,
+            };
+            let s = ctx.search;
+            Ok(Box::new(LookaheadPlanner::new(
+                kind,
+                ctx.model.clone(),
+                ctx.cfg,
+                s.lambda,
+                s.default_trials,
+                ctx.seed,
             )))
         }
         _ => Err(PlannerError::Unknown(name.to_string())),
