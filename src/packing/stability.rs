@@ -92,6 +92,7 @@ impl SupportGraph {
     /// Checks the support-polygon rule for a new box of `mass` over `footprint`, resting on
     /// `contacts`: fills `hull` with the box's own support polygon and `deltas` with the load
     /// increments to commit, and says whether everything stays up.
+    #[allow(clippy::too_many_arguments)]
     pub fn check(
         &self,
         boxes: &[PlacedBox],

@@ -116,7 +116,7 @@ impl LookaheadPlanner {
             return leaf(g, path, best);
         }
         for p in &cands.placements {
-            if *nodes >= BFS_NODE_CAP || (*nodes % 64 == 0 && out_of_time(deadline)) {
+            if *nodes >= BFS_NODE_CAP || ((*nodes).is_multiple_of(64) && out_of_time(deadline)) {
                 // Out of states or time: value what is left of this path by the critic.
                 if path.is_empty() {
                     let mut b = bin.clone();
@@ -156,7 +156,7 @@ impl LookaheadPlanner {
         let mut found: Vec<(f64, Vec<Action>)> = Vec::new();
         let mut done = 0;
         while done < trials {
-            if done % 4 == 0 && out_of_time(deadline) {
+            if done.is_multiple_of(4) && out_of_time(deadline) {
                 break;
             }
             done += 1;
@@ -243,7 +243,7 @@ impl LookaheadPlanner {
         }
         let mut done = 0;
         while done < trials {
-            if done % 4 == 0 && out_of_time(deadline) {
+            if done.is_multiple_of(4) && out_of_time(deadline) {
                 break;
             }
             done += 1;
@@ -368,13 +368,15 @@ impl LookaheadPlanner {
             for &i in &perm {
                 // The bin as it would be with the real boxes and the virtual ones that arrived
                 // before parcel i.
-                let mut earlier = bin.clone();
-                let mut ordered: Vec<&(usize, PlacedBox, Placement)> =
-                    placed.iter().filter(|x| x.0 < i).collect();
-                ordered.sort_by_key(|x| x.0);
-                for (j, _, p) in ordered {
-                    earlier.place(&queue[*j], p);
-                }
+                let ordered: Vec<(usize, Placement)> = placed
+                    .iter()
+                    .filter(|x| x.0 < i)
+                    .map(|x| (x.0, x.2))
+                    .collect();
+                let Some(earlier) = self.replay(bin, queue, ordered) else {
+                    ok = false;
+                    break;
+                };
                 let later: Vec<PlacedBox> =
                     placed.iter().filter(|x| x.0 > i).map(|x| x.1).collect();
                 let cands = earlier.candidates(&queue[i], &self.cfg);
@@ -409,13 +411,11 @@ impl LookaheadPlanner {
                 continue;
             };
             if ok {
-                let mut full = bin.clone();
-                let mut by_arrival = placed.clone();
-                by_arrival.sort_by_key(|x| x.0);
-                for (j, _, p) in &by_arrival {
-                    full.place(&queue[*j], p);
+                match self.replay(bin, queue, placed.iter().map(|x| (x.0, x.2)).collect()) {
+                    Some(full) => g += self.model.value(&full) as f64,
+                    // The order cannot happen on the real conveyor.
+                    None => continue,
                 }
-                g += self.model.value(&full) as f64;
             }
             let mut actions = vec![Action {
                 parcel: queue[0].seq,
@@ -432,6 +432,30 @@ impl LookaheadPlanner {
             paths: found,
             trials: tried,
         }
+    }
+}
+
+impl LookaheadPlanner {
+    /// The bin after placing `moves` in arrival order, if every placement is still exactly valid
+    /// there (an order whose placements change when replayed in arrival order is not admissible).
+    fn replay(
+        &self,
+        bin: &Bin,
+        queue: &[Parcel],
+        mut moves: Vec<(usize, Placement)>,
+    ) -> Option<Bin> {
+        moves.sort_by_key(|m| m.0);
+        let mut b = bin.clone();
+        for (j, p) in moves {
+            let again = b
+                .check(&queue[j], p.x, p.y, p.orientation, &self.cfg)
+                .ok()?;
+            if (again.x, again.y, again.z) != (p.x, p.y, p.z) {
+                return None;
+            }
+            b.place(&queue[j], &again);
+        }
+        Some(b)
     }
 }
 

@@ -433,7 +433,7 @@ impl Planner for MctsPlanner {
         let mut done = 0u32;
         let mut path: Vec<u32> = Vec::with_capacity(queue.len() + 1);
         while done < trials {
-            if done % 4 == 0 && deadline.is_some_and(|d| Instant::now() >= d) {
+            if done.is_multiple_of(4) && deadline.is_some_and(|d| Instant::now() >= d) {
                 break;
             }
             path.clear();

@@ -969,7 +969,7 @@ mod tests {
         let eps = 1e-3f32;
         let mut checked = 0;
         let mut worst = 0.0f64;
-        for i in 0..net.len() {
+        for (i, &g) in grad.iter().enumerate() {
             let orig = net.params[i];
             net.params[i] = orig + eps;
             let up = loss(&net, &inp, &w);
@@ -977,7 +977,7 @@ mod tests {
             let down = loss(&net, &inp, &w);
             net.params[i] = orig;
             let numeric = (up - down) / (2.0 * eps as f64);
-            let analytic = grad[i] as f64;
+            let analytic = g as f64;
             let err = (numeric - analytic).abs() / (numeric.abs() + analytic.abs()).max(1e-2);
             worst = worst.max(err);
             assert!(

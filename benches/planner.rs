@@ -1,0 +1,102 @@
+//! Decision time of the learned policy and of MPC-3D-BP (n = 100 trials, N = 4) on one core,
+//! mid-episode, on the PCT benchmark bin and on the JD cage.
+
+use std::sync::Arc;
+
+use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use packline::data::{GenOptions, Preset, generate};
+use packline::packing::{Bin, BinSpec, PackConfig};
+use packline::parcel::Parcel;
+use packline::planner::{Budget, MctsPlanner, Planner, PolicyPlanner, SearchOptions};
+use packline::policy::Model;
+
+/// A bin packed by the policy up to `stop` parcels, and the stream.
+fn mid_episode(
+    model: &Arc<Model>,
+    cfg: &PackConfig,
+    preset: Preset,
+    stop: usize,
+) -> (Bin, Vec<Parcel>, usize) {
+    let stream = generate(
+        preset,
+        &GenOptions {
+            n: 400,
+            seed: 21,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut p = PolicyPlanner::new("policy", model.clone(), *cfg);
+    let mut bin = Bin::new(cfg.bin);
+    let mut t = 0;
+    while t < stop {
+        let d = p.decide(&bin, &stream[t..t + 4], &Budget::default());
+        match d.placement {
+            Some(pl) => bin.place(&stream[t], &pl),
+            None => break,
+        };
+        t += 1;
+    }
+    (bin, stream, t)
+}
+
+fn planners(c: &mut Criterion) {
+    let cases = [
+        (
+            "pct-10x10x10",
+            "models/pct-discrete.json",
+            PackConfig::for_bin(BinSpec {
+                l: 10,
+                w: 10,
+                h: 10,
+            }),
+            Preset::PctDiscrete,
+            12,
+        ),
+        (
+            "jd-cage",
+            "models/default.json",
+            PackConfig::default(),
+            Preset::JdLike,
+            25,
+        ),
+    ];
+    for (label, path, cfg, preset, stop) in cases {
+        let model = Arc::new(Model::load(std::path::Path::new(path)).expect("shipped model"));
+        let (bin, stream, t) = mid_episode(&model, &cfg, preset, stop);
+        let queue = &stream[t..t + 4];
+        eprintln!(
+            "{label}: {} boxes, utilization {:.3}, {} candidates",
+            bin.boxes().len(),
+            bin.utilization(),
+            bin.candidates(&queue[0], &cfg).len()
+        );
+        let mut policy = PolicyPlanner::new("policy", model.clone(), cfg);
+        c.bench_function(&format!("policy/{label}"), |b| {
+            b.iter(|| black_box(policy.decide(&bin, queue, &Budget::default())))
+        });
+        let budget = Budget {
+            trials: Some(100),
+            time: None,
+        };
+        let mut mpc = MctsPlanner::new(
+            "mpc",
+            model.clone(),
+            cfg,
+            SearchOptions {
+                reuse: false,
+                ..Default::default()
+            },
+        );
+        c.bench_function(&format!("mpc-n100-N4/{label}"), |b| {
+            b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = planners
+}
+criterion_main!(benches);

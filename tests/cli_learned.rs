@@ -1,0 +1,162 @@
+//! `packline train` and the planners that use its model, end to end on a tiny budget.
+
+use std::process::{Command, Output};
+
+fn packline(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(args)
+        .output()
+        .expect("packline runs")
+}
+
+#[test]
+fn train_then_evaluate_every_learned_and_search_planner() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("pct.csv");
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "pct-discrete",
+        "--n",
+        "600",
+        "--seed",
+        "5",
+    ]);
+    std::fs::write(&stream, &out.stdout).unwrap();
+    let model = dir.path().join("m.json");
+    let s = stream.to_str().unwrap();
+    let m = model.to_str().unwrap();
+    let out = packline(&[
+        "train",
+        "--train",
+        s,
+        "--out",
+        m,
+        "--bin",
+        "10x10x10",
+        "--updates",
+        "2",
+        "--budget-s",
+        "60",
+        "--bc-episodes",
+        "4",
+        "--episodes-per-update",
+        "4",
+        "--seed",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        log.contains("bc epoch") && log.contains("update    2"),
+        "{log}"
+    );
+    let curve = std::fs::read_to_string(dir.path().join("m.curve.csv")).unwrap();
+    assert!(curve.starts_with("phase,update,elapsed_s,train_utilization"));
+    assert!(curve.lines().count() >= 1 + 8 + 2);
+    // The same seed and number of updates give the same model.
+    let again = dir.path().join("m2.json");
+    let out = packline(&[
+        "train",
+        "--train",
+        s,
+        "--out",
+        again.to_str().unwrap(),
+        "--bin",
+        "10x10x10",
+        "--updates",
+        "2",
+        "--budget-s",
+        "60",
+        "--bc-episodes",
+        "4",
+        "--episodes-per-update",
+        "4",
+        "--seed",
+        "2",
+    ]);
+    assert!(out.status.success());
+    let tensors = |p: &std::path::Path| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["tensors"].clone()
+    };
+    assert_eq!(tensors(&model), tensors(&again));
+
+    let methods = "policy,mpc,mpc-no-wsp,mpc-no-sapuct,mcts,random-walk,rtdp,bfs,policy-reorder";
+    let json = dir.path().join("r.json");
+    let out = packline(&[
+        "eval",
+        "--stream",
+        s,
+        "--bin",
+        "10x10x10",
+        "--window",
+        "150",
+        "--stride",
+        "150",
+        "--limit",
+        "2",
+        "--methods",
+        methods,
+        "--model",
+        m,
+        "--trials",
+        "12",
+        "--budget-ms",
+        "30",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let ms = v["methods"].as_array().unwrap();
+    assert_eq!(ms.len(), 9);
+    for r in ms {
+        assert_eq!(r["violations"], 0, "{}", r["name"]);
+        assert!(
+            r["overall"]["items"].as_f64().unwrap() > 5.0,
+            "{}",
+            r["name"]
+        );
+    }
+    // policy-lookahead needs its own model.
+    let out = packline(&[
+        "eval",
+        "--stream",
+        s,
+        "--bin",
+        "10x10x10",
+        "--methods",
+        "policy-lookahead",
+        "--model",
+        m,
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lookahead-model"));
+    // A broken model file is named.
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, "{\"format\": \"x\"}").unwrap();
+    let out = packline(&[
+        "eval",
+        "--stream",
+        s,
+        "--bin",
+        "10x10x10",
+        "--methods",
+        "policy",
+        "--model",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
+}
