@@ -224,15 +224,15 @@ impl ModelArgs {
         use packline::policy::Model;
         use std::sync::Arc;
         let policy = match &self.model {
-            Some(p) => Model::load(p)?,
-            None => Model::default_model()?,
+            Some(p) => Ok(Arc::new(Model::load(p)?)),
+            None => Model::default_model().map(Arc::new).map_err(|e| e.to_string()),
         };
         let lookahead = match &self.lookahead_model {
             Some(p) => Some(Arc::new(Model::load(p)?)),
             None => None,
         };
         Ok(packline::eval::Models {
-            policy: Arc::new(policy),
+            policy,
             lookahead,
         })
     }

@@ -23,7 +23,8 @@ use crate::policy::Model;
 /// The learned models the planners may use.
 #[derive(Clone, Debug)]
 pub struct Models {
-    pub policy: Arc<Model>,
+    /// `Err` says why no model could be loaded (planners that need one then refuse to start).
+    pub policy: Result<Arc<Model>, String>,
     pub lookahead: Option<Arc<Model>>,
 }
 

@@ -92,8 +92,9 @@ pub struct PlannerContext {
     pub seed: u64,
     /// Sizes of the item types known from training data, most frequent first.
     pub known_items: Vec<Dims>,
-    /// The learned policy and critic (`policy`, and the prior and critic of the searches).
-    pub model: Arc<Model>,
+    /// The learned policy and critic (`policy`, and the prior and critic of the searches);
+    /// `Err` says why none could be loaded.
+    pub model: Result<Arc<Model>, String>,
     /// The policy that also sees the queued parcels (`policy-lookahead`), when one was given.
     pub lookahead_model: Option<Arc<Model>>,
     /// Settings of the searches (`mpc` and its variants).
@@ -108,6 +109,8 @@ pub enum PlannerError {
         "`policy-lookahead` needs a model trained with queued parcels (`packline train --lookahead N`); pass it with --lookahead-model FILE"
     )]
     NoLookaheadModel,
+    #[error("`{planner}` needs the learned policy, and no model could be loaded: {why}")]
+    NoModel { planner: String, why: String },
 }
 
 /// The names [`build`] accepts.
@@ -132,10 +135,13 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
             ctx.cfg,
         )));
     }
+    let model = || {
+        ctx.model.clone().map_err(|why| PlannerError::NoModel { planner: name.to_string(), why })
+    };
     match name {
         "policy" => Ok(Box::new(PolicyPlanner::new(
             "policy",
-            ctx.model.clone(),
+            model()?,
             ctx.cfg,
         ))),
         "policy-lookahead" => {
@@ -166,7 +172,7 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
             };
             Ok(Box::new(MctsPlanner::new(
                 name,
-                ctx.model.clone(),
+                model()?,
                 ctx.cfg,
                 opts,
             )))
@@ -181,7 +187,7 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
             let s = ctx.search;
             Ok(Box::new(LookaheadPlanner::new(
                 kind,
-                ctx.model.clone(),
+                model()?,
                 ctx.cfg,
                 s.lambda,
                 s.default_trials,
