@@ -5,6 +5,7 @@
 
 pub mod data;
 pub mod eval;
+pub mod line;
 pub mod packing;
 pub mod parcel;
 pub mod planner;

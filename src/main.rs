@@ -28,7 +28,7 @@ enum Command {
     /// Replay an MCAP log in the console.
     Replay { log: PathBuf },
     /// Run one line headless.
-    Run,
+    Run(RunArgs),
     /// Evaluate planners with the paper's protocol.
     Eval(EvalArgs),
     /// Train the learned policy and critic.
@@ -225,17 +225,50 @@ impl ModelArgs {
         use std::sync::Arc;
         let policy = match &self.model {
             Some(p) => Ok(Arc::new(Model::load(p)?)),
-            None => Model::default_model().map(Arc::new).map_err(|e| e.to_string()),
+            None => Model::default_model()
+                .map(Arc::new)
+                .map_err(|e| e.to_string()),
         };
         let lookahead = match &self.lookahead_model {
             Some(p) => Some(Arc::new(Model::load(p)?)),
             None => None,
         };
-        Ok(packline::eval::Models {
-            policy,
-            lookahead,
-        })
+        Ok(packline::eval::Models { policy, lookahead })
     }
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The parcel stream (CSV).
+    #[arg(long)]
+    stream: PathBuf,
+    /// The planner the line runs (`policy` and the heuristics run as PROD, the searches as MPC).
+    #[arg(long, default_value = "policy")]
+    planner: String,
+    /// Print one JSON object per closed bin.
+    #[arg(long)]
+    json: bool,
+    /// Parcels per second (default: as fast as it can).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Record the line to an MCAP log.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Lookahead queue length N.
+    #[arg(long, default_value_t = 4)]
+    lookahead: usize,
+    #[arg(long)]
+    trials: Option<u32>,
+    #[arg(long)]
+    budget_ms: Option<f64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    models: ModelArgs,
+    #[command(flatten)]
+    read: ReadArgs,
+    #[command(flatten)]
+    pack: PackArgs,
 }
 
 #[derive(Args)]
@@ -313,7 +346,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command.unwrap_or(Command::Console) {
         Command::Console => not_yet("console", 7),
         Command::Replay { .. } => not_yet("replay", 7),
-        Command::Run => not_yet("run", 6),
+        Command::Run(a) => run_line(a),
         Command::Eval(a) => eval(a),
         Command::Train(a) => train(a),
         Command::Inspect { .. } => not_yet("inspect", 6),
@@ -514,5 +547,133 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
         outcome.teacher_validation,
         curve.display()
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::planner::Budget> {
+    Ok(packline::planner::Budget {
+        trials,
+        time: match budget_ms {
+            Some(ms) if ms.is_finite() && ms > 0.0 => {
+                Some(std::time::Duration::from_secs_f64(ms / 1e3))
+            }
+            Some(ms) => bail!("--budget-ms must be a positive number, got {ms}"),
+            None => None,
+        },
+    })
+}
+
+/// Planners that run as the line's MPC mode; everything else runs as PROD.
+fn is_search(name: &str) -> bool {
+    name.starts_with("mpc") || matches!(name, "mcts" | "bfs" | "random-walk" | "rtdp")
+}
+
+fn run_line(a: RunArgs) -> Result<ExitCode> {
+    use packline::line::{Event, Line, LineConfig, Mode, VecSource};
+    use packline::planner::{PlannerContext, SearchOptions, build};
+    if let Some(path) = &a.record {
+        bail!(
+            "--record {}: MCAP recording is not built yet (issue #6)",
+            path.display()
+        );
+    }
+    let pack = a.pack.config()?;
+    let stream = load_stream(&a.stream, &a.read, &pack)?;
+    let models = a.models.load()?;
+    let (_, known) = packline::eval::training_tables(&stream, &pack);
+    let ctx = PlannerContext {
+        cfg: pack,
+        seed: a.seed,
+        known_items: known,
+        model: models.policy.clone(),
+        lookahead_model: models.lookahead.clone(),
+        search: SearchOptions::default(),
+    };
+    let (mode, prod, mpc) = if is_search(&a.planner) {
+        (Mode::Mpc, "policy", a.planner.as_str())
+    } else {
+        (Mode::Prod, a.planner.as_str(), "mpc")
+    };
+    let active = build(&a.planner, &ctx)?;
+    let other = |name: &str| {
+        build(name, &ctx)
+            .unwrap_or_else(|_| build("first-fit", &ctx).expect("heuristics always build"))
+    };
+    let (prod_p, mpc_p) = if mode == Mode::Mpc {
+        (other(prod), active)
+    } else {
+        (active, other(mpc))
+    };
+    let types = match &models.policy {
+        Ok(m) => std::sync::Arc::new(m.item_types.clone()),
+        Err(_) => std::sync::Arc::new(packline::eval::training_tables(&stream, &pack).0),
+    };
+    let cfg = LineConfig {
+        id: 1,
+        name: "line 1".into(),
+        pack,
+        lookahead: a.lookahead.max(1),
+        budget: budget_of(a.trials, a.budget_ms)?,
+    };
+    let mut line = Line::new(
+        cfg,
+        Box::new(VecSource::new(stream)),
+        prod_p,
+        mpc_p,
+        mode,
+        types,
+    );
+    let period = match a.rate {
+        Some(r) if r.is_finite() && r > 0.0 => Some(std::time::Duration::from_secs_f64(1.0 / r)),
+        Some(r) => bail!("--rate must be a positive number of parcels per second, got {r}"),
+        None => None,
+    };
+    let (mut bins, mut ms, mut rejected) = (Vec::new(), Vec::new(), 0usize);
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    while !line.is_finished() {
+        let t0 = std::time::Instant::now();
+        for e in line.step() {
+            match e {
+                Event::Decision(d) => ms.push(d.ms),
+                Event::BinClosed(b) => {
+                    if a.json {
+                        writeln!(out, "{}", serde_json::to_string(&b)?)?;
+                    }
+                    bins.push(b);
+                }
+                Event::Rejected { parcel, reason, .. } => {
+                    rejected += 1;
+                    eprintln!("rejected parcel {}: {reason}", parcel.id);
+                }
+                _ => {}
+            }
+        }
+        if let Some(p) = period {
+            std::thread::sleep(p.saturating_sub(t0.elapsed()));
+        }
+    }
+    ms.sort_by(f64::total_cmp);
+    let n = bins.len().max(1) as f64;
+    let util = bins.iter().map(|b| b.utilization).sum::<f64>() / n;
+    let items = bins.iter().map(|b| b.items).sum::<usize>() as f64 / n;
+    let summary = format!(
+        "{}: planner {} ({}), {} bins, mean utilization {:.4}, {:.2} items per bin, decision ms median {:.3} p99 {:.3}, {} decisions, {} rejected",
+        a.stream.display(),
+        a.planner,
+        mode,
+        bins.len(),
+        util,
+        items,
+        packline::eval::quantile(&ms, 0.5),
+        packline::eval::quantile(&ms, 0.99),
+        ms.len(),
+        rejected
+    );
+    if a.json {
+        eprintln!("{summary}");
+    } else {
+        writeln!(out, "{summary}")?;
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -136,14 +136,13 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
         )));
     }
     let model = || {
-        ctx.model.clone().map_err(|why| PlannerError::NoModel { planner: name.to_string(), why })
+        ctx.model.clone().map_err(|why| PlannerError::NoModel {
+            planner: name.to_string(),
+            why,
+        })
     };
     match name {
-        "policy" => Ok(Box::new(PolicyPlanner::new(
-            "policy",
-            model()?,
-            ctx.cfg,
-        ))),
+        "policy" => Ok(Box::new(PolicyPlanner::new("policy", model()?, ctx.cfg))),
         "policy-lookahead" => {
             let m = ctx
                 .lookahead_model
@@ -170,12 +169,7 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
                     "mcts"
                 }
             };
-            Ok(Box::new(MctsPlanner::new(
-                name,
-                model()?,
-                ctx.cfg,
-                opts,
-            )))
+            Ok(Box::new(MctsPlanner::new(name, model()?, ctx.cfg, opts)))
         }
         "bfs" | "random-walk" | "rtdp" | "policy-reorder" => {
             let kind = match name {

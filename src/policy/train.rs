@@ -557,7 +557,9 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             }
         }
         let b = batches.max(1) as f64;
-        let val = update.is_multiple_of(cfg.val_every).then(|| validate(&net, cfg, pool));
+        let val = update
+            .is_multiple_of(cfg.val_every)
+            .then(|| validate(&net, cfg, pool));
         if let Some(v) = val
             && v > best_val
         {

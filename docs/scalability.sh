@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The paper's Figures 8 and 9 for our searches: lookahead N = 1..8 at n = 100 trials, and
+# n = 10..1000 trials at N = 4, for mpc, random-walk, mcts and rtdp.
+#
+#   docs/scalability.sh STREAM.csv MODEL.json OUT_DIR [extra eval flags...]
+#
+# Writes OUT_DIR/N-<N>.json and OUT_DIR/n-<n>.json (packline eval --json), then
+# docs/plot_scalability.py turns them into a table and docs/scalability.png.
+set -euo pipefail
+stream=$1; model=$2; out=$3; shift 3
+mkdir -p "$out"
+bin=${PACKLINE:-target/release/packline}
+methods=mpc,random-walk,mcts,rtdp
+for N in 1 2 3 4 5 6 7 8; do
+  "$bin" eval --stream "$stream" --model "$model" --methods "$methods" --lookahead "$N" --trials 100 \
+    --json "$out/N-$N.json" "$@" > "$out/N-$N.txt"
+done
+for n in 10 30 100 300 1000; do
+  "$bin" eval --stream "$stream" --model "$model" --methods "$methods" --lookahead 4 --trials "$n" \
+    --json "$out/n-$n.json" "$@" > "$out/n-$n.txt"
+done

@@ -1,0 +1,550 @@
+//! One packing line over time: parcels arrive from a source, the lookahead queue holds the next
+//! N, the active planner decides under its budget, a bin that cannot take the current parcel is
+//! closed and a new one started. Every step emits telemetry events for the console and the
+//! recorder. A line switches mode (production policy or MPC) by swapping the planner it asks.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::{GenOptions, ItemTypes, Preset, generate};
+use crate::packing::{Bin, PackConfig, Placement};
+use crate::parcel::{Dims, Parcel};
+use crate::planner::{Budget, Decision, Planner};
+
+/// Which planner a line runs: the production policy or the MPC planner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    #[serde(rename = "PROD")]
+    Prod,
+    #[serde(rename = "MPC")]
+    Mpc,
+}
+
+impl Mode {
+    pub fn label(self) -> &'static str {
+        match self {
+            Mode::Prod => "PROD",
+            Mode::Mpc => "MPC",
+        }
+    }
+    pub fn other(self) -> Mode {
+        match self {
+            Mode::Prod => Mode::Mpc,
+            Mode::Mpc => Mode::Prod,
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// Where a line's parcels come from.
+pub trait ParcelSource: Send {
+    /// The next parcel, or `None` when the stream has ended.
+    fn next_parcel(&mut self) -> Option<Parcel>;
+}
+
+/// A finite stream (a CSV file, the parcels of a logged line).
+pub struct VecSource {
+    parcels: std::vec::IntoIter<Parcel>,
+}
+
+impl VecSource {
+    pub fn new(parcels: Vec<Parcel>) -> Self {
+        VecSource {
+            parcels: parcels.into_iter(),
+        }
+    }
+}
+
+impl ParcelSource for VecSource {
+    fn next_parcel(&mut self) -> Option<Parcel> {
+        self.parcels.next()
+    }
+}
+
+/// An endless generated stream, made a chunk at a time from derived seeds.
+pub struct GeneratorSource {
+    preset: Preset,
+    seed: u64,
+    chunk: u64,
+    buffer: VecDeque<Parcel>,
+    next_seq: u32,
+}
+
+impl GeneratorSource {
+    pub fn new(preset: Preset, seed: u64) -> Self {
+        GeneratorSource {
+            preset,
+            seed,
+            chunk: 0,
+            buffer: VecDeque::new(),
+            next_seq: 0,
+        }
+    }
+}
+
+impl ParcelSource for GeneratorSource {
+    fn next_parcel(&mut self) -> Option<Parcel> {
+        if self.buffer.is_empty() {
+            let opts = GenOptions {
+                n: 2000,
+                seed: self.seed.wrapping_mul(0x9e37_79b9).wrapping_add(self.chunk),
+                ..Default::default()
+            };
+            self.chunk += 1;
+            self.buffer.extend(generate(self.preset, &opts).ok()?);
+        }
+        let mut p = self.buffer.pop_front()?;
+        p.seq = self.next_seq;
+        p.id = format!("P{}", self.next_seq);
+        self.next_seq += 1;
+        Some(p)
+    }
+}
+
+/// A queued parcel as the console and the log show it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QueueEntry {
+    pub id: String,
+    pub seq: u32,
+    pub dims: Dims,
+    pub item_type: String,
+    pub p_type: f64,
+}
+
+/// One decision of a line, with everything that explains it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DecisionRecord {
+    pub line: u32,
+    pub bin: u32,
+    pub step: u64,
+    pub mode: Mode,
+    pub planner: String,
+    pub parcel: QueueEntry,
+    pub placement: Option<Placement>,
+    pub queue: Vec<QueueEntry>,
+    pub decision: Decision,
+    /// Wall time of the decision in ms, as the line measured it.
+    pub ms: f64,
+    /// Utilization of the current bin after the placement.
+    pub utilization: f64,
+}
+
+/// A closed bin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BinSummary {
+    pub line: u32,
+    pub bin: u32,
+    pub mode: Mode,
+    pub planner: String,
+    pub items: usize,
+    pub utilization: f64,
+    /// Decisions in this bin taken under each mode.
+    pub prod_decisions: usize,
+    pub mpc_decisions: usize,
+    pub ms_median: f64,
+    pub ms_p99: f64,
+    /// Why it was closed: `full` (the next parcel did not fit) or `end of stream`.
+    pub reason: String,
+}
+
+/// A mode switch and who asked for it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModeChange {
+    pub line: u32,
+    pub step: u64,
+    pub from: Mode,
+    pub to: Mode,
+    pub by: String,
+}
+
+/// Telemetry of one step.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Event {
+    Decision(Box<DecisionRecord>),
+    BinClosed(BinSummary),
+    ModeChanged(ModeChange),
+    /// A parcel that fits no empty bin either; it is set aside.
+    Rejected {
+        line: u32,
+        step: u64,
+        parcel: QueueEntry,
+        reason: String,
+    },
+    /// The stream has ended.
+    Finished {
+        line: u32,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct LineConfig {
+    pub id: u32,
+    pub name: String,
+    pub pack: PackConfig,
+    /// Queue length N, the current parcel included.
+    pub lookahead: usize,
+    pub budget: Budget,
+}
+
+/// One packing line.
+pub struct Line {
+    pub cfg: LineConfig,
+    source: Box<dyn ParcelSource>,
+    queue: VecDeque<Parcel>,
+    bin: Bin,
+    bin_index: u32,
+    prod: Box<dyn Planner>,
+    mpc: Box<dyn Planner>,
+    mode: Mode,
+    step: u64,
+    bin_ms: Vec<f64>,
+    bin_modes: [usize; 2],
+    types: Arc<ItemTypes>,
+    finished: bool,
+    last_placed: Option<Placement>,
+}
+
+impl Line {
+    pub fn new(
+        cfg: LineConfig,
+        source: Box<dyn ParcelSource>,
+        prod: Box<dyn Planner>,
+        mpc: Box<dyn Planner>,
+        mode: Mode,
+        types: Arc<ItemTypes>,
+    ) -> Self {
+        let bin = Bin::new(cfg.pack.bin);
+        Line {
+            cfg,
+            source,
+            queue: VecDeque::new(),
+            bin,
+            bin_index: 0,
+            prod,
+            mpc,
+            mode,
+            step: 0,
+            bin_ms: Vec::new(),
+            bin_modes: [0, 0],
+            types,
+            finished: false,
+            last_placed: None,
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    pub fn bin(&self) -> &Bin {
+        &self.bin
+    }
+    pub fn bin_index(&self) -> u32 {
+        self.bin_index
+    }
+    pub fn queue(&self) -> impl Iterator<Item = &Parcel> {
+        self.queue.iter()
+    }
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn last_placed(&self) -> Option<Placement> {
+        self.last_placed
+    }
+    pub fn planner_name(&self) -> &str {
+        match self.mode {
+            Mode::Prod => self.prod.name(),
+            Mode::Mpc => self.mpc.name(),
+        }
+    }
+    pub fn item_types(&self) -> &ItemTypes {
+        &self.types
+    }
+
+    /// The queue as the console shows it.
+    pub fn queue_entries(&self) -> Vec<QueueEntry> {
+        self.queue.iter().map(|p| self.entry(p)).collect()
+    }
+
+    fn entry(&self, p: &Parcel) -> QueueEntry {
+        QueueEntry {
+            id: p.id.clone(),
+            seq: p.seq,
+            dims: p.dims,
+            item_type: self.types.label(p.dims),
+            p_type: self.types.prob(p.dims),
+        }
+    }
+
+    /// Switches the planner the next decision uses.
+    pub fn set_mode(&mut self, mode: Mode, by: &str) -> Option<Event> {
+        if mode == self.mode {
+            return None;
+        }
+        let from = self.mode;
+        self.mode = mode;
+        Some(Event::ModeChanged(ModeChange {
+            line: self.cfg.id,
+            step: self.step,
+            from,
+            to: mode,
+            by: by.to_string(),
+        }))
+    }
+
+    fn refill(&mut self) {
+        while self.queue.len() < self.cfg.lookahead.max(1) {
+            match self.source.next_parcel() {
+                Some(p) => self.queue.push_back(p),
+                None => break,
+            }
+        }
+    }
+
+    fn close_bin(&mut self, reason: &str) -> Event {
+        let mut ms = std::mem::take(&mut self.bin_ms);
+        ms.sort_by(f64::total_cmp);
+        let summary = BinSummary {
+            line: self.cfg.id,
+            bin: self.bin_index,
+            mode: self.mode,
+            planner: self.planner_name().to_string(),
+            items: self.bin.boxes().len(),
+            utilization: self.bin.utilization(),
+            prod_decisions: self.bin_modes[0],
+            mpc_decisions: self.bin_modes[1],
+            ms_median: crate::eval::quantile(&ms, 0.5),
+            ms_p99: crate::eval::quantile(&ms, 0.99),
+            reason: reason.to_string(),
+        };
+        self.bin = Bin::new(self.cfg.pack.bin);
+        self.bin_index += 1;
+        self.bin_modes = [0, 0];
+        self.last_placed = None;
+        self.prod.new_bin();
+        self.mpc.new_bin();
+        Event::BinClosed(summary)
+    }
+
+    fn decide(&mut self) -> (Decision, f64) {
+        let queue: Vec<Parcel> = self.queue.iter().cloned().collect();
+        let t0 = std::time::Instant::now();
+        let planner = match self.mode {
+            Mode::Prod => &mut self.prod,
+            Mode::Mpc => &mut self.mpc,
+        };
+        let d = planner.decide(&self.bin, &queue, &self.cfg.budget);
+        (d, t0.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// Handles the next parcel; returns what happened.
+    pub fn step(&mut self) -> Vec<Event> {
+        let mut events = Vec::new();
+        if self.finished {
+            return events;
+        }
+        self.refill();
+        if self.queue.is_empty() {
+            if !self.bin.boxes().is_empty() {
+                events.push(self.close_bin("end of stream"));
+            }
+            self.finished = true;
+            events.push(Event::Finished { line: self.cfg.id });
+            return events;
+        }
+        let front = &self.queue[0];
+        if !self
+            .cfg
+            .pack
+            .bin
+            .admits(front.dims, self.cfg.pack.orientations)
+        {
+            let parcel = self.queue.pop_front().expect("queue is not empty");
+            events.push(Event::Rejected {
+                line: self.cfg.id,
+                step: self.step,
+                parcel: self.entry(&parcel),
+                reason: format!(
+                    "{} does not fit a {} bin in any allowed orientation",
+                    parcel.dims, self.cfg.pack.bin
+                ),
+            });
+            self.step += 1;
+            return events;
+        }
+        let (mut d, mut ms) = self.decide();
+        if d.placement.is_none() && !self.bin.boxes().is_empty() {
+            events.push(self.close_bin("full"));
+            (d, ms) = self.decide();
+        }
+        let parcel = self.queue.pop_front().expect("queue is not empty");
+        let entry = self.entry(&parcel);
+        match d.placement {
+            Some(p) => {
+                self.bin.place(&parcel, &p);
+                self.last_placed = Some(p);
+                self.bin_ms.push(ms);
+                self.bin_modes[if self.mode == Mode::Prod { 0 } else { 1 }] += 1;
+                let mut queue = vec![entry.clone()];
+                queue.extend(
+                    self.queue
+                        .iter()
+                        .take(self.cfg.lookahead.saturating_sub(1))
+                        .map(|q| self.entry(q)),
+                );
+                events.push(Event::Decision(Box::new(DecisionRecord {
+                    line: self.cfg.id,
+                    bin: self.bin_index,
+                    step: self.step,
+                    mode: self.mode,
+                    planner: self.planner_name().to_string(),
+                    parcel: entry,
+                    placement: Some(p),
+                    queue,
+                    decision: d,
+                    ms,
+                    utilization: self.bin.utilization(),
+                })));
+            }
+            None => events.push(Event::Rejected {
+                line: self.cfg.id,
+                step: self.step,
+                parcel: entry,
+                reason: "does not fit an empty bin".into(),
+            }),
+        }
+        self.step += 1;
+        events
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::packing::BinSpec;
+    use crate::planner::{Greedy, Planner};
+    use crate::policy::{Heuristic, HeuristicKind};
+
+    fn greedy(kind: HeuristicKind, cfg: PackConfig) -> Box<dyn Planner> {
+        Box::new(Greedy::new(Heuristic::new(kind, 0, vec![]), cfg))
+    }
+
+    fn line(parcels: Vec<Parcel>) -> Line {
+        let pack = PackConfig::for_bin(BinSpec {
+            l: 10,
+            w: 10,
+            h: 10,
+        });
+        let types = Arc::new(ItemTypes::from_parcels(&parcels, 1));
+        Line::new(
+            LineConfig {
+                id: 1,
+                name: "line 1".into(),
+                pack,
+                lookahead: 4,
+                budget: Budget::default(),
+            },
+            Box::new(VecSource::new(parcels)),
+            greedy(HeuristicKind::FirstFit, pack),
+            greedy(HeuristicKind::Dbl, pack),
+            Mode::Prod,
+            types,
+        )
+    }
+
+    #[test]
+    fn bins_close_when_full_and_the_parcel_goes_into_the_next() {
+        let parcels = generate(
+            Preset::PctDiscrete,
+            &GenOptions {
+                n: 200,
+                seed: 1,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut l = line(parcels);
+        let mut decisions = 0;
+        let mut closed = Vec::new();
+        while !l.is_finished() {
+            for e in l.step() {
+                match e {
+                    Event::Decision(_) => decisions += 1,
+                    Event::BinClosed(b) => closed.push(b),
+                    Event::Rejected { .. } => panic!("every pct parcel fits an empty bin"),
+                    _ => {}
+                }
+            }
+        }
+        assert_eq!(decisions, 200, "every parcel is placed somewhere");
+        assert!(closed.len() >= 4);
+        assert_eq!(closed.iter().map(|b| b.items).sum::<usize>(), 200);
+        assert_eq!(closed.last().unwrap().reason, "end of stream");
+        assert!(
+            closed[..closed.len() - 1]
+                .iter()
+                .all(|b| b.reason == "full" && b.utilization > 0.3)
+        );
+    }
+
+    #[test]
+    fn a_mode_switch_takes_effect_at_the_next_decision_and_is_reported() {
+        let parcels = generate(
+            Preset::PctDiscrete,
+            &GenOptions {
+                n: 20,
+                seed: 2,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut l = line(parcels);
+        l.step();
+        let e = l.set_mode(Mode::Mpc, "operator");
+        assert!(matches!(
+            e,
+            Some(Event::ModeChanged(ModeChange {
+                from: Mode::Prod,
+                to: Mode::Mpc,
+                ..
+            }))
+        ));
+        assert!(l.set_mode(Mode::Mpc, "operator").is_none());
+        let ev = l.step();
+        let Event::Decision(d) = &ev[0] else {
+            panic!("a decision")
+        };
+        assert_eq!((d.mode, d.planner.as_str()), (Mode::Mpc, "dbl"));
+        assert_eq!(d.queue.len(), 4);
+        assert_eq!(d.queue[0].seq, d.parcel.seq);
+    }
+
+    #[test]
+    fn a_parcel_too_big_for_any_bin_is_rejected_not_lost_silently() {
+        let mut ps = vec![
+            Parcel::new(0, Dims::new(2, 2, 2)),
+            Parcel::new(1, Dims::new(11, 2, 2)),
+            Parcel::new(2, Dims::new(2, 2, 2)),
+        ];
+        ps[1].id = "big".into();
+        let mut l = line(ps);
+        let mut rejected = Vec::new();
+        while !l.is_finished() {
+            for e in l.step() {
+                if let Event::Rejected { parcel, .. } = e {
+                    rejected.push(parcel.id);
+                }
+            }
+        }
+        assert_eq!(rejected, vec!["big".to_string()]);
+    }
+}
