@@ -10,3 +10,4 @@ pub mod packing;
 pub mod parcel;
 pub mod planner;
 pub mod policy;
+pub mod record;

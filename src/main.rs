@@ -35,8 +35,16 @@ enum Command {
     Train(TrainArgs),
     /// Generate a synthetic parcel stream as CSV on stdout.
     Gen(GenArgs),
-    /// Summarise an MCAP log.
-    Inspect { log: PathBuf },
+    /// Summarise an MCAP log: lines, topics, counts, time span, bins and utilization per mode.
+    Inspect {
+        log: PathBuf,
+        /// Write a clean, indexed copy of what can be read to OUT.mcap.
+        #[arg(long, requires = "out")]
+        recover: bool,
+        /// Where --recover writes.
+        #[arg(value_name = "OUT.mcap")]
+        out: Option<PathBuf>,
+    },
     /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
     Check(CheckArgs),
 }
@@ -239,9 +247,15 @@ impl ModelArgs {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The parcel stream (CSV).
+    /// The parcel stream: a CSV file, or an MCAP log with --line K (re-runs what that line saw).
     #[arg(long)]
     stream: PathBuf,
+    /// With an MCAP --stream: which logged line's parcels to re-run.
+    #[arg(long)]
+    line: Option<u32>,
+    /// Switch the line to the other mode before this decision (logged as by `command line`).
+    #[arg(long)]
+    switch_at: Option<u64>,
     /// The planner the line runs (`policy` and the heuristics run as PROD, the searches as MPC).
     #[arg(long, default_value = "policy")]
     planner: String,
@@ -349,7 +363,14 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Run(a) => run_line(a),
         Command::Eval(a) => eval(a),
         Command::Train(a) => train(a),
-        Command::Inspect { .. } => not_yet("inspect", 6),
+        Command::Inspect { log, recover, out } => {
+            if out.is_some() && !recover {
+                bail!(
+                    "a second file is only taken with --recover: packline inspect --recover LOG.mcap OUT.mcap"
+                );
+            }
+            inspect(&log, out.as_deref())
+        }
         Command::Gen(a) => {
             let opts = GenOptions {
                 n: a.n,
@@ -568,17 +589,91 @@ fn is_search(name: &str) -> bool {
     name.starts_with("mpc") || matches!(name, "mcts" | "bfs" | "random-walk" | "rtdp")
 }
 
+/// Set by SIGINT or SIGTERM: finish the log and stop.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+fn catch_stop_signals() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+fn inspect(log: &std::path::Path, recover: Option<&std::path::Path>) -> Result<ExitCode> {
+    let contents = packline::record::read_log(log)?;
+    let (text, whole) = packline::record::inspect(&contents);
+    print!("{text}");
+    if let Some(out) = recover {
+        let n = packline::record::recover(&contents, out)?;
+        println!("wrote {} ({} messages, indexed)", out.display(), n);
+        return Ok(ExitCode::SUCCESS);
+    }
+    Ok(if whole {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+/// The parcels of a run: a CSV stream, or the parcels one line of an MCAP log saw.
+fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline::parcel::Parcel>> {
+    let is_mcap = a
+        .stream
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if !is_mcap {
+        if a.line.is_some() {
+            bail!(
+                "--line K re-runs a line of an MCAP log; {} is not one",
+                a.stream.display()
+            );
+        }
+        return load_stream(&a.stream, &a.read, pack);
+    }
+    let line = a.line.with_context(|| {
+        format!(
+            "{}: an MCAP stream needs --line K (which logged line to re-run)",
+            a.stream.display()
+        )
+    })?;
+    let contents = packline::record::read_log(&a.stream)?;
+    if let Some(stop) = &contents.stopped {
+        eprintln!(
+            "{}: read up to byte {} ({}); re-running what was read",
+            a.stream.display(),
+            stop.offset,
+            stop.reason
+        );
+    }
+    let parcels = packline::record::parcels_of_line(&contents, line);
+    if parcels.is_empty() {
+        let lines: std::collections::BTreeSet<u32> =
+            contents.messages.iter().filter_map(|m| m.line()).collect();
+        bail!(
+            "{}: line {line} has no decisions in this log (lines: {lines:?})",
+            a.stream.display()
+        );
+    }
+    Ok(parcels)
+}
+
 fn run_line(a: RunArgs) -> Result<ExitCode> {
     use packline::line::{Event, Line, LineConfig, Mode, VecSource};
     use packline::planner::{PlannerContext, SearchOptions, build};
-    if let Some(path) = &a.record {
-        bail!(
-            "--record {}: MCAP recording is not built yet (issue #6)",
-            path.display()
-        );
-    }
     let pack = a.pack.config()?;
-    let stream = load_stream(&a.stream, &a.read, &pack)?;
+    let stream = run_stream(&a, &pack)?;
     let models = a.models.load()?;
     let (_, known) = packline::eval::training_tables(&stream, &pack);
     let ctx = PlannerContext {
@@ -615,6 +710,31 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         lookahead: a.lookahead.max(1),
         budget: budget_of(a.trials, a.budget_ms)?,
     };
+    let mut recorder = match &a.record {
+        Some(path) => {
+            let config = serde_json::json!({
+                "bin": pack.bin.as_array(),
+                "setting": pack.setting.to_string(),
+                "stability": pack.stability.to_string(),
+                "orientations": pack.orientations,
+                "gripper": pack.gripper,
+                "candidate_cap": pack.candidate_cap,
+                "planner": a.planner,
+                "lookahead": cfg.lookahead,
+                "trials": a.trials,
+                "budget_ms": a.budget_ms,
+                "stream": a.stream.display().to_string(),
+                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+            });
+            catch_stop_signals();
+            Some(packline::record::Recorder::create(
+                path,
+                &config,
+                a.read.cell_cm,
+            )?)
+        }
+        None => None,
+    };
     let mut line = Line::new(
         cfg,
         Box::new(VecSource::new(stream)),
@@ -632,8 +752,24 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     while !line.is_finished() {
+        if STOP.load(std::sync::atomic::Ordering::SeqCst) {
+            eprintln!("stopped by a signal; finishing the log");
+            break;
+        }
         let t0 = std::time::Instant::now();
-        for e in line.step() {
+        let mut events = Vec::new();
+        if a.switch_at == Some(line.steps()) {
+            let to = line.mode().other();
+            events.extend(line.set_mode(to, "command line"));
+        }
+        events.extend(line.step());
+        if let Some(r) = recorder.as_mut() {
+            let t = now_ns();
+            for e in &events {
+                r.record(e, line.bin(), line.bin_index(), t)?;
+            }
+        }
+        for e in events {
             match e {
                 Event::Decision(d) => ms.push(d.ms),
                 Event::BinClosed(b) => {
@@ -652,6 +788,9 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         if let Some(p) = period {
             std::thread::sleep(p.saturating_sub(t0.elapsed()));
         }
+    }
+    if let Some(mut r) = recorder {
+        r.finish()?;
     }
     ms.sort_by(f64::total_cmp);
     let n = bins.len().max(1) as f64;

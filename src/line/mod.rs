@@ -114,6 +114,9 @@ pub struct QueueEntry {
     pub id: String,
     pub seq: u32,
     pub dims: Dims,
+    /// The grasp point the scanner gave, if any (in the parcel's own frame, grid cells).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp: Option<[f32; 2]>,
     pub item_type: String,
     pub p_type: f64,
 }
@@ -280,6 +283,7 @@ impl Line {
             id: p.id.clone(),
             seq: p.seq,
             dims: p.dims,
+            grasp: p.grasp,
             item_type: self.types.label(p.dims),
             p_type: self.types.prob(p.dims),
         }

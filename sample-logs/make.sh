@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Regenerates the sample logs (run from the repository root after `cargo build --release`).
+set -euo pipefail
+bin=${PACKLINE:-target/release/packline}
+tmp=$(mktemp -d)
+"$bin" gen --preset jd-like --n 300 --seed 3 > "$tmp/jd-300.csv"
+"$bin" gen --preset jd-like --n 150 --seed 5 > "$tmp/jd-150.csv"
+"$bin" gen --preset pct-discrete --n 300 --seed 9 > "$tmp/pct-300.csv"
+# The production policy for 150 parcels, then switched to MPC by the command line.
+"$bin" run --stream "$tmp/jd-300.csv" --planner policy --switch-at 150 --record sample-logs/jd-policy-then-mpc.mcap
+# MPC-3D-BP throughout (n = 100 trials, N = 4).
+"$bin" run --stream "$tmp/jd-150.csv" --planner mpc --record sample-logs/jd-mpc.mcap
+# PCT's benchmark bin with its model.
+"$bin" run --stream "$tmp/pct-300.csv" --planner policy --bin 10x10x10 --model models/pct-discrete.json --record sample-logs/pct-policy.mcap
+rm -rf "$tmp"
+ls -l sample-logs/*.mcap

@@ -1,0 +1,52 @@
+//! MCAP logs of packing lines: what any MCAP tool can open, what the console replays and what a
+//! later run can re-run under another planner.
+//!
+//! Topics per line K: `/line/K/decision` (`packline.Decision`), `/line/K/heightmap`
+//! (`foxglove.Grid`), `/line/K/scene` (`foxglove.SceneUpdate`, the bin's parcels as cubes),
+//! `/line/K/bin` (`packline.BinSummary`, at each close), `/line/K/mode` (`packline.ModeChange`);
+//! and `/log` (`foxglove.Log`). All JSON-encoded with JSON-schema schemas (the files under
+//! `schemas/`). A metadata record `packline` holds the version and the full configuration.
+
+mod reader;
+mod writer;
+
+pub use reader::{
+    LogContents, LogMessage, Replay, Stop, inspect, parcels_of_line, read_log, recover,
+};
+pub use writer::{Recorder, base64};
+
+/// The JSON schemas of what we write, by schema name.
+pub const SCHEMAS: [(&str, &str); 6] = [
+    (
+        "packline.Decision",
+        include_str!("../../schemas/packline.Decision.json"),
+    ),
+    (
+        "packline.BinSummary",
+        include_str!("../../schemas/packline.BinSummary.json"),
+    ),
+    (
+        "packline.ModeChange",
+        include_str!("../../schemas/packline.ModeChange.json"),
+    ),
+    (
+        "foxglove.Grid",
+        include_str!("../../schemas/foxglove.Grid.json"),
+    ),
+    (
+        "foxglove.SceneUpdate",
+        include_str!("../../schemas/foxglove.SceneUpdate.json"),
+    ),
+    (
+        "foxglove.Log",
+        include_str!("../../schemas/foxglove.Log.json"),
+    ),
+];
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{file}: {message}")]
+    Io { file: String, message: String },
+    #[error("{file}: {message}")]
+    Mcap { file: String, message: String },
+}

@@ -1,0 +1,461 @@
+//! Reading packline logs: every message that can be read, where reading stopped and why, a
+//! replay cursor that seeks by time and steps both ways, `inspect` and `--recover`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use enumset::EnumSet;
+
+use super::RecordError;
+use crate::line::{BinSummary, ModeChange};
+use crate::parcel::{Dims, Parcel};
+
+const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// One message of a log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogMessage {
+    pub topic: String,
+    pub schema: String,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+impl LogMessage {
+    /// The line a `/line/K/...` topic belongs to.
+    pub fn line(&self) -> Option<u32> {
+        self.topic
+            .strip_prefix("/line/")?
+            .split('/')
+            .next()?
+            .parse()
+            .ok()
+    }
+    /// The last part of the topic: `decision`, `heightmap`, `scene`, `bin`, `mode` or `log`.
+    pub fn kind(&self) -> &str {
+        self.topic.rsplit('/').next().unwrap_or("")
+    }
+    pub fn json(&self) -> Option<serde_json::Value> {
+        serde_json::from_slice(&self.data).ok()
+    }
+}
+
+/// Where and why reading stopped before the end of a well-formed file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stop {
+    /// Byte offset of the first record that could not be read.
+    pub offset: u64,
+    pub reason: String,
+}
+
+/// Everything that could be read from a log.
+#[derive(Clone, Debug, Default)]
+pub struct LogContents {
+    pub file: String,
+    pub size: u64,
+    /// Messages in file order.
+    pub messages: Vec<LogMessage>,
+    /// Schema name and JSON schema text, by schema name.
+    pub schemas: BTreeMap<String, Vec<u8>>,
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Whether the file ends with a footer (it was finished, not cut off).
+    pub complete: bool,
+    pub stopped: Option<Stop>,
+}
+
+/// Reads what can be read of a log. Errors only when the file cannot be opened or is not MCAP
+/// at all; a truncated or corrupt file gives its readable part and [`LogContents::stopped`].
+pub fn read_log(path: &Path) -> Result<LogContents, RecordError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(RecordError::Mcap {
+            file,
+            message: "not an MCAP file (bad magic bytes)".into(),
+        });
+    }
+    let mut out = LogContents {
+        file,
+        size: bytes.len() as u64,
+        ..Default::default()
+    };
+    // Find the readable prefix: whole records, each parsing.
+    let mut pos = MAGIC.len();
+    let end_of_data = loop {
+        if pos == bytes.len() {
+            out.stopped = Some(Stop {
+                offset: pos as u64,
+                reason: "the file ends without a footer (the writer did not finish)".into(),
+            });
+            break pos;
+        }
+        if bytes.len() - pos == MAGIC.len() && &bytes[pos..] == MAGIC {
+            out.complete = true;
+            break pos;
+        }
+        if bytes.len() - pos < 9 {
+            out.stopped = Some(Stop {
+                offset: pos as u64,
+                reason: format!(
+                    "cut off in a record header ({} bytes left)",
+                    bytes.len() - pos
+                ),
+            });
+            break pos;
+        }
+        let op = bytes[pos];
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().expect("8 bytes"));
+        let body_start = pos + 9;
+        if len > (bytes.len() - body_start) as u64 {
+            out.stopped = Some(Stop {
+                offset: pos as u64,
+                reason: format!(
+                    "cut off in a record (opcode {op:#04x}, {len} bytes, {} present)",
+                    bytes.len() - body_start
+                ),
+            });
+            break pos;
+        }
+        let body = &bytes[body_start..body_start + len as usize];
+        if let Err(e) = mcap::read::parse_record(op, body) {
+            out.stopped = Some(Stop {
+                offset: pos as u64,
+                reason: format!("corrupt record (opcode {op:#04x}): {e}"),
+            });
+            break pos;
+        }
+        pos = body_start + len as usize;
+    };
+    // Decode the readable prefix with CRC checks on.
+    let mut prefix = bytes[..end_of_data].to_vec();
+    if !out.complete {
+        prefix.extend_from_slice(MAGIC);
+    }
+    let opts: EnumSet<mcap::read::Options> =
+        mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
+    let flat = match mcap::read::ChunkFlattener::new_with_options(&prefix, opts) {
+        Ok(f) => f,
+        Err(e) => {
+            out.stopped = Some(Stop {
+                offset: MAGIC.len() as u64,
+                reason: e.to_string(),
+            });
+            return Ok(out);
+        }
+    };
+    let mut schema_names: HashMap<u16, String> = HashMap::new();
+    let mut channels: HashMap<u16, (String, String)> = HashMap::new();
+    for rec in flat {
+        match rec {
+            Ok(mcap::records::Record::Schema { header, data }) => {
+                out.schemas.insert(header.name.clone(), data.into_owned());
+                schema_names.insert(header.id, header.name);
+            }
+            Ok(mcap::records::Record::Channel(c)) => {
+                let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
+                channels.insert(c.id, (c.topic, schema));
+            }
+            Ok(mcap::records::Record::Message { header, data }) => {
+                let (topic, schema) = channels
+                    .get(&header.channel_id)
+                    .cloned()
+                    .unwrap_or_else(|| (format!("<channel {}>", header.channel_id), String::new()));
+                out.messages.push(LogMessage {
+                    topic,
+                    schema,
+                    log_time: header.log_time,
+                    data: data.into_owned(),
+                });
+            }
+            Ok(mcap::records::Record::Metadata(m)) => out.metadata.push((m.name, m.metadata)),
+            Ok(mcap::records::Record::DataEnd(_)) => {}
+            Ok(_) => {}
+            Err(e) => {
+                if out.stopped.is_none() || !matches!(e, mcap::McapError::UnexpectedEof) {
+                    let reason = match &out.stopped {
+                        Some(s) => format!("{e} (after: {})", s.reason),
+                        None => e.to_string(),
+                    };
+                    out.complete = false;
+                    out.stopped = Some(Stop {
+                        offset: out
+                            .stopped
+                            .as_ref()
+                            .map(|s| s.offset)
+                            .unwrap_or(end_of_data as u64),
+                        reason,
+                    });
+                }
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// What `packline inspect` prints, and whether the file was whole.
+pub fn inspect(c: &LogContents) -> (String, bool) {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} bytes, {}",
+        c.file,
+        c.size,
+        if c.complete {
+            "complete (indexed)"
+        } else {
+            "NOT complete"
+        }
+    );
+    for (name, meta) in &c.metadata {
+        if name == "packline" {
+            let _ = writeln!(
+                s,
+                "  packline {}; config {}",
+                meta.get("version").map(String::as_str).unwrap_or("?"),
+                meta.get("config").map(String::as_str).unwrap_or("{}")
+            );
+        }
+    }
+    if let (Some(first), Some(last)) = (
+        c.messages.iter().map(|m| m.log_time).min(),
+        c.messages.iter().map(|m| m.log_time).max(),
+    ) {
+        let _ = writeln!(
+            s,
+            "  {} messages, time span {:.3} s ({} .. {} ns)",
+            c.messages.len(),
+            (last - first) as f64 / 1e9,
+            first,
+            last
+        );
+    } else {
+        let _ = writeln!(s, "  no messages");
+    }
+    let mut topics: BTreeMap<(Option<u32>, String), (String, usize)> = BTreeMap::new();
+    for m in &c.messages {
+        topics
+            .entry((m.line(), m.topic.clone()))
+            .or_insert((m.schema.clone(), 0))
+            .1 += 1;
+    }
+    let lines: std::collections::BTreeSet<u32> =
+        c.messages.iter().filter_map(|m| m.line()).collect();
+    let _ = writeln!(
+        s,
+        "  lines: {}",
+        lines
+            .iter()
+            .map(|l| l.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for ((_, topic), (schema, n)) in &topics {
+        let _ = writeln!(s, "    {topic:<24} {schema:<22} {n:>7} messages");
+    }
+    for line in &lines {
+        let mut per_mode: BTreeMap<String, (usize, f64, usize)> = BTreeMap::new();
+        for m in c
+            .messages
+            .iter()
+            .filter(|m| m.line() == Some(*line) && m.kind() == "bin")
+        {
+            if let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) {
+                let e = per_mode.entry(b.mode.label().to_string()).or_default();
+                e.0 += 1;
+                e.1 += b.utilization;
+                e.2 += b.items;
+            }
+        }
+        for (mode, (bins, util, items)) in &per_mode {
+            let _ = writeln!(
+                s,
+                "  line {line} {mode}: {bins} bins, mean utilization {:.4}, {:.2} items per bin",
+                util / *bins as f64,
+                *items as f64 / *bins as f64
+            );
+        }
+        let switches: Vec<String> = c
+            .messages
+            .iter()
+            .filter(|m| m.line() == Some(*line) && m.kind() == "mode")
+            .filter_map(|m| serde_json::from_slice::<ModeChange>(&m.data).ok())
+            .map(|m| format!("{}→{} at step {} by {}", m.from, m.to, m.step, m.by))
+            .collect();
+        if !switches.is_empty() {
+            let _ = writeln!(s, "  line {line} mode changes: {}", switches.join("; "));
+        }
+    }
+    if let Some(stop) = &c.stopped {
+        let _ = writeln!(
+            s,
+            "  stopped reading at byte {} of {}: {}",
+            stop.offset, c.size, stop.reason
+        );
+        let _ = writeln!(
+            s,
+            "  everything above was read; `packline inspect --recover {} OUT.mcap` writes a clean, indexed copy",
+            c.file
+        );
+    }
+    (s, c.stopped.is_none())
+}
+
+/// Writes a clean, indexed copy of what could be read.
+pub fn recover(c: &LogContents, out: &Path) -> Result<usize, RecordError> {
+    let file = out.display().to_string();
+    let err = |e: mcap::McapError| RecordError::Mcap {
+        file: file.clone(),
+        message: e.to_string(),
+    };
+    let f = std::fs::File::create(out).map_err(|e| RecordError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    let mut w = mcap::WriteOptions::new()
+        .profile("")
+        .library(format!(
+            "packline {} (recovered)",
+            env!("CARGO_PKG_VERSION")
+        ))
+        .create(std::io::BufWriter::new(f))
+        .map_err(err)?;
+    let mut schema_ids: HashMap<String, u16> = HashMap::new();
+    for (name, text) in &c.schemas {
+        schema_ids.insert(
+            name.clone(),
+            w.add_schema(name, "jsonschema", text).map_err(err)?,
+        );
+    }
+    let mut channel_ids: HashMap<String, u16> = HashMap::new();
+    for (name, meta) in &c.metadata {
+        w.write_metadata(&mcap::records::Metadata {
+            name: name.clone(),
+            metadata: meta.clone(),
+        })
+        .map_err(err)?;
+    }
+    for (i, m) in c.messages.iter().enumerate() {
+        let id = match channel_ids.get(&m.topic) {
+            Some(&id) => id,
+            None => {
+                let schema = schema_ids.get(&m.schema).copied().unwrap_or(0);
+                let id = w
+                    .add_channel(schema, &m.topic, "json", &BTreeMap::new())
+                    .map_err(err)?;
+                channel_ids.insert(m.topic.clone(), id);
+                id
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: i as u32,
+            log_time: m.log_time,
+            publish_time: m.log_time,
+        };
+        w.write_to_known_channel(&header, &m.data).map_err(err)?;
+    }
+    w.finish().map_err(err)?;
+    Ok(c.messages.len())
+}
+
+/// The parcels line `line` saw, in order, from its decision messages.
+pub fn parcels_of_line(c: &LogContents, line: u32) -> Vec<Parcel> {
+    let mut out = Vec::new();
+    for m in c
+        .messages
+        .iter()
+        .filter(|m| m.line() == Some(line) && m.kind() == "decision")
+    {
+        let Some(v) = m.json() else { continue };
+        let p = &v["parcel"];
+        let dims = &p["dims"];
+        let (Some(l), Some(w), Some(h)) =
+            (dims["l"].as_u64(), dims["w"].as_u64(), dims["h"].as_u64())
+        else {
+            continue;
+        };
+        let mut parcel = Parcel::new(out.len() as u32, Dims::new(l as u16, w as u16, h as u16));
+        parcel.id = p["id"].as_str().unwrap_or_default().to_string();
+        if let Some(g) = p["grasp"].as_array()
+            && let (Some(x), Some(y)) = (
+                g.first().and_then(|v| v.as_f64()),
+                g.get(1).and_then(|v| v.as_f64()),
+            )
+        {
+            parcel.grasp = Some([x as f32, y as f32]);
+        }
+        parcel.origin = crate::parcel::Origin {
+            file: c.file.clone(),
+            line: 0,
+        };
+        out.push(parcel);
+    }
+    out
+}
+
+/// A cursor over a log's messages for the console: seek by time, step by message both ways.
+#[derive(Clone, Debug)]
+pub struct Replay {
+    /// Messages sorted by log time (file order among equal times).
+    pub messages: Vec<LogMessage>,
+    /// Index of the next message to show; `0..=len`.
+    pub cursor: usize,
+}
+
+impl Replay {
+    pub fn new(mut messages: Vec<LogMessage>) -> Self {
+        messages.sort_by_key(|m| m.log_time);
+        Replay {
+            messages,
+            cursor: 0,
+        }
+    }
+
+    /// Moves so that the next message is the first at or after `t`.
+    pub fn seek_time(&mut self, t: u64) {
+        self.cursor = self.messages.partition_point(|m| m.log_time < t);
+    }
+
+    /// The next message, moving forward.
+    pub fn step_forward(&mut self) -> Option<&LogMessage> {
+        let m = self.messages.get(self.cursor)?;
+        self.cursor += 1;
+        Some(m)
+    }
+
+    /// The previous message, moving back.
+    pub fn step_back(&mut self) -> Option<&LogMessage> {
+        if self.cursor == 0 {
+            return None;
+        }
+        self.cursor -= 1;
+        self.messages.get(self.cursor)
+    }
+
+    /// Moves forward to just past the next message for which `pick` holds.
+    pub fn forward_to(&mut self, pick: impl Fn(&LogMessage) -> bool) -> Option<&LogMessage> {
+        let i = self.messages[self.cursor..].iter().position(pick)? + self.cursor;
+        self.cursor = i + 1;
+        self.messages.get(i)
+    }
+
+    /// Moves back to the previous message (before the cursor's last one) for which `pick` holds.
+    pub fn back_to(&mut self, pick: impl Fn(&LogMessage) -> bool) -> Option<&LogMessage> {
+        let upto = self.cursor.saturating_sub(1);
+        let i = self.messages[..upto].iter().rposition(pick)?;
+        self.cursor = i + 1;
+        self.messages.get(i)
+    }
+
+    pub fn time_span(&self) -> Option<(u64, u64)> {
+        Some((
+            self.messages.first()?.log_time,
+            self.messages.last()?.log_time,
+        ))
+    }
+}

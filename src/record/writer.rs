@@ -1,0 +1,361 @@
+//! The crash-safe MCAP writer: a chunk is finished (and the file flushed) at every bin close and
+//! at least every `flush_every`, so after a crash everything up to the last flush can be read.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use serde_json::json;
+
+use super::{RecordError, SCHEMAS};
+use crate::line::Event;
+use crate::packing::Bin;
+
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+enum Topic {
+    Decision,
+    Heightmap,
+    Scene,
+    Bin,
+    Mode,
+}
+
+impl Topic {
+    fn path(self, line: u32) -> String {
+        let t = match self {
+            Topic::Decision => "decision",
+            Topic::Heightmap => "heightmap",
+            Topic::Scene => "scene",
+            Topic::Bin => "bin",
+            Topic::Mode => "mode",
+        };
+        format!("/line/{line}/{t}")
+    }
+
+    fn schema(self) -> usize {
+        match self {
+            Topic::Decision => 0,
+            Topic::Bin => 1,
+            Topic::Mode => 2,
+            Topic::Heightmap => 3,
+            Topic::Scene => 4,
+        }
+    }
+}
+
+/// Standard base64 (RFC 4648, with padding), for `bytes` fields in JSON messages.
+pub fn base64(data: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
+    for c in data.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = ((b[0] as u32) << 16) | ((b[1] as u32) << 8) | b[2] as u32;
+        out.push(A[(n >> 18) as usize & 63] as char);
+        out.push(A[(n >> 12) as usize & 63] as char);
+        out.push(if c.len() > 1 {
+            A[(n >> 6) as usize & 63] as char
+        } else {
+            '='
+        });
+        out.push(if c.len() > 2 {
+            A[n as usize & 63] as char
+        } else {
+            '='
+        });
+    }
+    out
+}
+
+fn stamp(t_ns: u64) -> serde_json::Value {
+    json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
+}
+
+/// Writes the telemetry of one or more lines to an MCAP file.
+pub struct Recorder {
+    w: Option<mcap::Writer<BufWriter<File>>>,
+    path: PathBuf,
+    schema_ids: [u16; 6],
+    channels: HashMap<(u32, Topic), u16>,
+    log_channel: u16,
+    seq: u32,
+    last_flush: Instant,
+    flush_every: Duration,
+    /// Grid cell edge in metres, for Foxglove.
+    cell_m: f64,
+}
+
+impl Recorder {
+    /// Creates the file and writes the metadata record (`packline`: version and `config`).
+    pub fn create(
+        path: &Path,
+        config: &serde_json::Value,
+        cell_cm: f64,
+    ) -> Result<Self, RecordError> {
+        let file_name = path.display().to_string();
+        let err = |e: mcap::McapError| RecordError::Mcap {
+            file: file_name.clone(),
+            message: e.to_string(),
+        };
+        let f = File::create(path).map_err(|e| RecordError::Io {
+            file: file_name.clone(),
+            message: e.to_string(),
+        })?;
+        let mut w = mcap::WriteOptions::new()
+            .profile("")
+            .library(format!("packline {}", env!("CARGO_PKG_VERSION")))
+            .chunk_size(Some(1 << 20))
+            .create(BufWriter::new(f))
+            .map_err(err)?;
+        let mut schema_ids = [0u16; 6];
+        for (i, (name, text)) in SCHEMAS.iter().enumerate() {
+            schema_ids[i] = w
+                .add_schema(name, "jsonschema", text.as_bytes())
+                .map_err(err)?;
+        }
+        let log_channel = w
+            .add_channel(schema_ids[5], "/log", "json", &BTreeMap::new())
+            .map_err(err)?;
+        let mut meta = BTreeMap::new();
+        meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
+        meta.insert("config".to_string(), config.to_string());
+        w.write_metadata(&mcap::records::Metadata {
+            name: "packline".into(),
+            metadata: meta,
+        })
+        .map_err(err)?;
+        w.flush().map_err(err)?;
+        Ok(Recorder {
+            w: Some(w),
+            path: path.to_path_buf(),
+            schema_ids,
+            channels: HashMap::new(),
+            log_channel,
+            seq: 0,
+            last_flush: Instant::now(),
+            flush_every: Duration::from_secs(2),
+            cell_m: cell_cm / 100.0,
+        })
+    }
+
+    fn err(&self, e: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            file: self.path.display().to_string(),
+            message: e.to_string(),
+        }
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, RecordError> {
+        let file = self.path.display().to_string();
+        self.w.as_mut().ok_or(RecordError::Io {
+            file,
+            message: "the recording is already finished".into(),
+        })
+    }
+
+    fn channel(&mut self, line: u32, topic: Topic) -> Result<u16, RecordError> {
+        if let Some(&c) = self.channels.get(&(line, topic)) {
+            return Ok(c);
+        }
+        let schema = self.schema_ids[topic.schema()];
+        let mut meta = BTreeMap::new();
+        meta.insert("line".to_string(), line.to_string());
+        let id = match self
+            .writer()?
+            .add_channel(schema, &topic.path(line), "json", &meta)
+        {
+            Ok(id) => id,
+            Err(e) => return Err(self.err(e)),
+        };
+        self.channels.insert((line, topic), id);
+        Ok(id)
+    }
+
+    fn put(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        self.seq = self.seq.wrapping_add(1);
+        if let Err(e) = self.writer()?.write_to_known_channel(&header, data) {
+            return Err(self.err(e));
+        }
+        Ok(())
+    }
+
+    fn put_json(
+        &mut self,
+        line: u32,
+        topic: Topic,
+        t_ns: u64,
+        v: &impl serde::Serialize,
+    ) -> Result<(), RecordError> {
+        let c = self.channel(line, topic)?;
+        let data = serde_json::to_vec(v).map_err(|e| RecordError::Io {
+            file: self.path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        self.put(c, t_ns, &data)
+    }
+
+    /// A `foxglove.Log` message on `/log` (level 2 = INFO, 3 = WARNING, 4 = ERROR).
+    pub fn log(&mut self, t_ns: u64, level: u8, message: &str) -> Result<(), RecordError> {
+        let v = json!({"timestamp": stamp(t_ns), "level": level, "message": message, "name": "packline", "file": "", "line": 0});
+        let c = self.log_channel;
+        self.put(c, t_ns, v.to_string().as_bytes())
+    }
+
+    fn heightmap(&self, bin: &Bin, line: u32, t_ns: u64) -> serde_json::Value {
+        let s = bin.spec();
+        let mut bytes = Vec::with_capacity(bin.heights().len() * 2);
+        for h in bin.heights() {
+            bytes.extend_from_slice(&h.to_le_bytes());
+        }
+        json!({
+            "timestamp": stamp(t_ns),
+            "frame_id": format!("line{line}"),
+            "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+            "column_count": s.l,
+            "cell_size": {"x": self.cell_m, "y": self.cell_m},
+            "row_stride": s.l as u32 * 2,
+            "cell_stride": 2,
+            "fields": [{"name": "height", "offset": 0, "type": 3}],
+            "data": base64(&bytes),
+        })
+    }
+
+    fn scene(&self, bin: &Bin, line: u32, bin_index: u32, t_ns: u64) -> serde_json::Value {
+        let m = self.cell_m;
+        let n = bin.boxes().len().max(1) as f64;
+        let cubes: Vec<serde_json::Value> = bin
+            .boxes()
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let shade = 0.35 + 0.6 * (i as f64 / n);
+                json!({
+                    "pose": {
+                        "position": {"x": (b.x as f64 + b.dx as f64 / 2.0) * m, "y": (b.y as f64 + b.dy as f64 / 2.0) * m, "z": (b.z as f64 + b.dz as f64 / 2.0) * m},
+                        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+                    },
+                    "size": {"x": b.dx as f64 * m, "y": b.dy as f64 * m, "z": b.dz as f64 * m},
+                    "color": {"r": 0.85 * shade, "g": 0.55 * shade, "b": 0.25, "a": 0.9}
+                })
+            })
+            .collect();
+        json!({
+            "deletions": [],
+            "entities": [{
+                "timestamp": stamp(t_ns),
+                "frame_id": format!("line{line}"),
+                "id": "bin",
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": false,
+                "metadata": [{"key": "bin", "value": bin_index.to_string()}],
+                "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []
+            }]
+        })
+    }
+
+    /// Records one telemetry event; `bin` is the line's current bin after the event and
+    /// `bin_index` its index.
+    pub fn record(
+        &mut self,
+        event: &Event,
+        bin: &Bin,
+        bin_index: u32,
+        t_ns: u64,
+    ) -> Result<(), RecordError> {
+        match event {
+            Event::Decision(d) => {
+                self.put_json(d.line, Topic::Decision, t_ns, d)?;
+                let grid = self.heightmap(bin, d.line, t_ns);
+                self.put_json(d.line, Topic::Heightmap, t_ns, &grid)?;
+                let scene = self.scene(bin, d.line, bin_index, t_ns);
+                self.put_json(d.line, Topic::Scene, t_ns, &scene)?;
+            }
+            Event::BinClosed(b) => {
+                self.put_json(b.line, Topic::Bin, t_ns, b)?;
+                self.flush()?;
+            }
+            Event::ModeChanged(m) => {
+                self.put_json(m.line, Topic::Mode, t_ns, m)?;
+                self.log(
+                    t_ns,
+                    2,
+                    &format!(
+                        "line {} switched from {} to {} by {}",
+                        m.line, m.from, m.to, m.by
+                    ),
+                )?;
+                self.flush()?;
+            }
+            Event::Rejected {
+                line,
+                parcel,
+                reason,
+                ..
+            } => {
+                self.log(
+                    t_ns,
+                    3,
+                    &format!(
+                        "line {line}: parcel {} ({}) rejected: {reason}",
+                        parcel.id, parcel.dims
+                    ),
+                )?;
+            }
+            Event::Finished { line } => self.log(t_ns, 2, &format!("line {line}: stream ended"))?,
+        }
+        if self.last_flush.elapsed() >= self.flush_every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Finishes the current chunk and flushes the file: everything so far survives a crash.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.last_flush = Instant::now();
+        if let Err(e) = self.writer()?.flush() {
+            return Err(self.err(e));
+        }
+        Ok(())
+    }
+
+    /// Writes the summary and footer: the file is complete and indexed.
+    pub fn finish(&mut self) -> Result<(), RecordError> {
+        if let Some(mut w) = self.w.take() {
+            w.finish().map_err(|e| self.err(e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_rfc_4648_vectors() {
+        for (raw, enc) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(raw.as_bytes()), enc);
+        }
+    }
+}

@@ -1,0 +1,352 @@
+//! MCAP recording: other tools read our logs, crashes lose only what was not flushed, truncated
+//! files are inspected and recovered, and a logged line can be re-run under another planner.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_packline")
+}
+
+fn packline(args: &[&str]) -> Output {
+    Command::new(bin())
+        .args(args)
+        .output()
+        .expect("packline runs")
+}
+
+fn python(args: &[&str]) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_mcap.py"))
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "the Python mcap reader failed (install it with `pip install mcap==1.6.0 jsonschema`):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("read_mcap.py prints JSON")
+}
+
+fn root(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+const TOPICS: [&str; 6] = [
+    "/line/1/bin",
+    "/line/1/decision",
+    "/line/1/heightmap",
+    "/line/1/mode",
+    "/line/1/scene",
+    "/log",
+];
+const SCHEMAS: [&str; 6] = [
+    "foxglove.Grid",
+    "foxglove.Log",
+    "foxglove.SceneUpdate",
+    "packline.BinSummary",
+    "packline.Decision",
+    "packline.ModeChange",
+];
+
+#[test]
+fn python_reads_every_sample_log_with_crc_checks_and_finds_every_topic_and_schema() {
+    let mut topics = std::collections::BTreeSet::new();
+    let logs: Vec<PathBuf> = std::fs::read_dir(root("sample-logs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    assert!(logs.len() >= 2);
+    let total: u64 = logs
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .sum();
+    assert!(total < 2 << 20, "sample logs take {total} bytes");
+    for log in &logs {
+        let v = python(&[
+            "--validate",
+            log.to_str().unwrap(),
+            root("schemas").to_str().unwrap(),
+        ]);
+        for s in SCHEMAS {
+            assert!(
+                v["schemas"].as_array().unwrap().iter().any(|x| x == s),
+                "{}: no schema {s}",
+                log.display()
+            );
+        }
+        assert_eq!(v["metadata"], serde_json::json!(["packline"]));
+        for t in v["topics"].as_array().unwrap() {
+            topics.insert(t.as_str().unwrap().to_string());
+        }
+        let counts = &v["counts"];
+        assert_eq!(counts["/line/1/decision"], counts["/line/1/heightmap"]);
+        assert_eq!(counts["/line/1/decision"], counts["/line/1/scene"]);
+        // Our own reader agrees with theirs.
+        let out = packline(&["inspect", log.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("complete (indexed)"));
+        let n = counts["/line/1/decision"].as_u64().unwrap();
+        assert!(
+            text.contains(&format!(
+                "/line/1/decision         packline.Decision      {n:>7} messages"
+            )),
+            "{text}"
+        );
+    }
+    for t in TOPICS {
+        assert!(topics.contains(t), "no sample log has {t}");
+    }
+}
+
+fn stream(dir: &Path, n: usize) -> PathBuf {
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "jd-like",
+        "--n",
+        &n.to_string(),
+        "--seed",
+        "8",
+    ]);
+    let p = dir.join("s.csv");
+    std::fs::write(&p, out.stdout).unwrap();
+    p
+}
+
+#[test]
+fn a_killed_recording_can_be_read_up_to_its_last_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 5000);
+    let log = dir.path().join("killed.mcap");
+    let mut child = Command::new(bin())
+        .args([
+            "run",
+            "--stream",
+            s.to_str().unwrap(),
+            "--planner",
+            "mpc",
+            "--trials",
+            "30",
+            "--record",
+            log.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until a few bins have been closed (each close flushes a chunk), then SIGKILL.
+    let start = Instant::now();
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        let size = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
+        if size > 300_000 || start.elapsed() > Duration::from_secs(120) {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let out = packline(&["inspect", log.to_str().unwrap()]);
+    assert!(!out.status.success(), "a cut-off file is reported as such");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("NOT complete") && text.contains("stopped reading at byte"),
+        "{text}"
+    );
+    let ours = packline::record::read_log(&log).unwrap();
+    let decisions = ours
+        .messages
+        .iter()
+        .filter(|m| m.kind() == "decision")
+        .count();
+    let bins = ours.messages.iter().filter(|m| m.kind() == "bin").count();
+    assert!(
+        bins >= 1 && decisions > 10,
+        "{bins} bins, {decisions} decisions read"
+    );
+    // Every flushed decision is whole.
+    for m in ours.messages.iter().filter(|m| m.kind() == "decision") {
+        let v = m.json().expect("decision messages are JSON");
+        assert!(v["placement"].is_object());
+    }
+    // The reference reader, streaming, reads the same messages before the cut.
+    let theirs = python(&["--stream", log.to_str().unwrap()]);
+    assert_eq!(
+        theirs["messages"].as_u64().unwrap() as usize,
+        ours.messages.len()
+    );
+    // --recover writes a clean copy that readers accept whole.
+    let fixed = dir.path().join("fixed.mcap");
+    let out = packline(&[
+        "inspect",
+        "--recover",
+        log.to_str().unwrap(),
+        fixed.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let v = python(&[fixed.to_str().unwrap()]);
+    let n: u64 = v["counts"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| c.as_u64().unwrap())
+        .sum();
+    assert_eq!(n as usize, ours.messages.len());
+    assert!(
+        packline(&["inspect", fixed.to_str().unwrap()])
+            .status
+            .success()
+    );
+}
+
+#[test]
+fn sigterm_finishes_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 5000);
+    let log = dir.path().join("term.mcap");
+    let child = Command::new(bin())
+        .args([
+            "run",
+            "--stream",
+            s.to_str().unwrap(),
+            "--planner",
+            "policy",
+            "--rate",
+            "200",
+            "--record",
+            log.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: sending a signal to our own child process.
+    unsafe {
+        libc_kill(child.id() as i32, 15);
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("stopped by a signal"));
+    let out = packline(&["inspect", log.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("complete (indexed)"));
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+#[test]
+fn truncated_and_corrupt_files_are_inspected_and_recovered() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = root("sample-logs/jd-policy-then-mpc.mcap");
+    let bytes = std::fs::read(&good).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = packline(&["inspect", cut.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("stopped reading at byte") && text.contains("cut off"),
+        "{text}"
+    );
+    let fixed = dir.path().join("fixed.mcap");
+    assert!(
+        packline(&[
+            "inspect",
+            "--recover",
+            cut.to_str().unwrap(),
+            fixed.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    let a = packline::record::read_log(&cut).unwrap();
+    let b = packline::record::read_log(&fixed).unwrap();
+    assert!(b.complete && b.stopped.is_none());
+    assert_eq!(a.messages, b.messages);
+    // A flipped byte inside a chunk fails its CRC: reading stops there and says why.
+    let mut bad = bytes.clone();
+    let mid = bytes.len() / 2;
+    bad[mid] ^= 0xff;
+    let corrupt = dir.path().join("corrupt.mcap");
+    std::fs::write(&corrupt, &bad).unwrap();
+    let out = packline(&["inspect", corrupt.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped reading"));
+    // Not MCAP at all.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello").unwrap();
+    let out = packline(&["inspect", junk.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("junk.mcap: not an MCAP file"));
+}
+
+#[test]
+fn a_logged_line_is_re_run_under_another_planner() {
+    let log = root("sample-logs/jd-policy-then-mpc.mcap");
+    let contents = packline::record::read_log(&log).unwrap();
+    let parcels = packline::record::parcels_of_line(&contents, 1);
+    assert_eq!(parcels.len(), 300);
+    let out = packline(&[
+        "run",
+        "--stream",
+        log.to_str().unwrap(),
+        "--line",
+        "1",
+        "--planner",
+        "first-fit",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("300 decisions"));
+    let out = packline(&[
+        "run",
+        "--stream",
+        log.to_str().unwrap(),
+        "--line",
+        "7",
+        "--planner",
+        "first-fit",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 7 has no decisions"));
+}
+
+#[test]
+fn the_replay_cursor_seeks_by_time_and_steps_both_ways() {
+    let contents = packline::record::read_log(&root("sample-logs/pct-policy.mcap")).unwrap();
+    let mut r = packline::record::Replay::new(contents.messages.clone());
+    let (t0, t1) = r.time_span().unwrap();
+    r.seek_time((t0 + t1) / 2);
+    let mid = r.cursor;
+    assert!(mid > 0 && mid < r.messages.len());
+    let fwd = r.step_forward().unwrap().log_time;
+    let back = r.step_back().unwrap().log_time;
+    assert_eq!(fwd, back);
+    assert_eq!(r.cursor, mid);
+    let d1 = r.forward_to(|m| m.kind() == "decision").unwrap().log_time;
+    let d2 = r.forward_to(|m| m.kind() == "decision").unwrap().log_time;
+    assert!(d2 >= d1);
+    let b = r.back_to(|m| m.kind() == "decision").unwrap().log_time;
+    assert_eq!(b, d1);
+    r.seek_time(0);
+    assert!(r.step_back().is_none());
+    assert_eq!(r.cursor, 0);
+}
