@@ -749,6 +749,8 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         None => None,
     };
     let (mut bins, mut ms, mut rejected) = (Vec::new(), Vec::new(), 0usize);
+    // Wall time of each whole step (decision, bookkeeping and recording), for overheads.
+    let mut step_ms: Vec<f64> = Vec::new();
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     while !line.is_finished() {
@@ -758,6 +760,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         }
         let t0 = std::time::Instant::now();
         let mut events = Vec::new();
+        let decided = |e: &Vec<Event>| e.iter().any(|x| matches!(x, Event::Decision(_)));
         if a.switch_at == Some(line.steps()) {
             let to = line.mode().other();
             events.extend(line.set_mode(to, "command line"));
@@ -768,6 +771,9 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
             for e in &events {
                 r.record(e, line.bin(), line.bin_index(), t)?;
             }
+        }
+        if decided(&events) {
+            step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         }
         for e in events {
             match e {
@@ -793,11 +799,12 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         r.finish()?;
     }
     ms.sort_by(f64::total_cmp);
+    step_ms.sort_by(f64::total_cmp);
     let n = bins.len().max(1) as f64;
     let util = bins.iter().map(|b| b.utilization).sum::<f64>() / n;
     let items = bins.iter().map(|b| b.items).sum::<usize>() as f64 / n;
     let summary = format!(
-        "{}: planner {} ({}), {} bins, mean utilization {:.4}, {:.2} items per bin, decision ms median {:.3} p99 {:.3}, {} decisions, {} rejected",
+        "{}: planner {} ({}), {} bins, mean utilization {:.4}, {:.2} items per bin, decision ms median {:.3} p99 {:.3}, step ms median {:.3}, {} decisions, {} rejected",
         a.stream.display(),
         a.planner,
         mode,
@@ -806,6 +813,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         items,
         packline::eval::quantile(&ms, 0.5),
         packline::eval::quantile(&ms, 0.99),
+        packline::eval::quantile(&step_ms, 0.5),
         ms.len(),
         rejected
     );
