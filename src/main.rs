@@ -800,17 +800,32 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     }
     ms.sort_by(f64::total_cmp);
     step_ms.sort_by(f64::total_cmp);
-    let n = bins.len().max(1) as f64;
-    let util = bins.iter().map(|b| b.utilization).sum::<f64>() / n;
-    let items = bins.iter().map(|b| b.items).sum::<usize>() as f64 / n;
+    // The last bin of a finite stream is cut short by the stream, not by the planner: the
+    // A/B numbers are over the bins that were closed full.
+    let full: Vec<&packline::line::BinSummary> =
+        bins.iter().filter(|b| b.reason == "full").collect();
+    let n = full.len().max(1) as f64;
+    let util = full.iter().map(|b| b.utilization).sum::<f64>() / n;
+    let items = full.iter().map(|b| b.items).sum::<usize>() as f64 / n;
+    let last = bins
+        .iter()
+        .find(|b| b.reason != "full")
+        .map(|b| {
+            format!(
+                " (+ the last bin, cut by the end of the stream: {} items, {:.4})",
+                b.items, b.utilization
+            )
+        })
+        .unwrap_or_default();
     let summary = format!(
-        "{}: planner {} ({}), {} bins, mean utilization {:.4}, {:.2} items per bin, decision ms median {:.3} p99 {:.3}, step ms median {:.3}, {} decisions, {} rejected",
+        "{}: planner {} ({}), {} bins closed full: mean utilization {:.4}, {:.2} items per bin{}; decision ms median {:.3} p99 {:.3}, step ms median {:.3}, {} decisions, {} rejected",
         a.stream.display(),
         a.planner,
         mode,
-        bins.len(),
+        full.len(),
         util,
         items,
+        last,
         packline::eval::quantile(&ms, 0.5),
         packline::eval::quantile(&ms, 0.99),
         packline::eval::quantile(&step_ms, 0.5),

@@ -259,25 +259,37 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
     }
     for line in &lines {
         let mut per_mode: BTreeMap<String, (usize, f64, usize)> = BTreeMap::new();
+        let mut cut = Vec::new();
         for m in c
             .messages
             .iter()
             .filter(|m| m.line() == Some(*line) && m.kind() == "bin")
         {
-            if let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) {
-                let e = per_mode.entry(b.mode.label().to_string()).or_default();
-                e.0 += 1;
-                e.1 += b.utilization;
-                e.2 += b.items;
+            let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) else {
+                continue;
+            };
+            if b.reason != "full" {
+                cut.push(format!(
+                    "bin {} ({}, {} items, {:.4})",
+                    b.bin, b.reason, b.items, b.utilization
+                ));
+                continue;
             }
+            let e = per_mode.entry(b.mode.label().to_string()).or_default();
+            e.0 += 1;
+            e.1 += b.utilization;
+            e.2 += b.items;
         }
         for (mode, (bins, util, items)) in &per_mode {
             let _ = writeln!(
                 s,
-                "  line {line} {mode}: {bins} bins, mean utilization {:.4}, {:.2} items per bin",
+                "  line {line} {mode}: {bins} bins closed full, mean utilization {:.4}, {:.2} items per bin",
                 util / *bins as f64,
                 *items as f64 / *bins as f64
             );
+        }
+        if !cut.is_empty() {
+            let _ = writeln!(s, "  line {line} not full: {}", cut.join("; "));
         }
         let switches: Vec<String> = c
             .messages
