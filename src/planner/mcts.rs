@@ -18,7 +18,7 @@
 //!   search with the same trials takes, only faster.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::data::ItemTypes;
@@ -183,8 +183,9 @@ impl Tree {
         node.first_child..node.first_child + node.n_children
     }
 
-    /// The subtree under `child` as a new tree, statistics cleared.
-    fn subtree(&self, child: u32) -> Tree {
+    /// The subtree under `child` as a new tree, statistics cleared (the bins are moved, not
+    /// copied: the old tree is done with).
+    fn subtree(&mut self, child: u32) -> Tree {
         let mut out = Tree {
             nodes: Vec::new(),
             bins: Vec::new(),
@@ -194,7 +195,7 @@ impl Tree {
         let mut root = self.nodes[child as usize].clone();
         root.parent = NONE;
         out.nodes.push(root);
-        out.bins.push(self.bins[child as usize].clone());
+        out.bins.push(self.bins[child as usize].take());
         let mut i = 0;
         while i < map.len() {
             let (old, new) = map[i];
@@ -205,7 +206,7 @@ impl Tree {
                 let mut n = self.nodes[k as usize].clone();
                 n.parent = new;
                 out.nodes.push(n);
-                out.bins.push(self.bins[k as usize].clone());
+                out.bins.push(self.bins[k as usize].take());
             }
             out.nodes[new as usize].first_child = first;
             for (j, k) in kids.enumerate() {
@@ -433,8 +434,18 @@ impl Planner for MctsPlanner {
         let mut done = 0u32;
         let mut path: Vec<u32> = Vec::with_capacity(queue.len() + 1);
         while done < trials {
-            if done.is_multiple_of(4) && deadline.is_some_and(|d| Instant::now() >= d) {
-                break;
+            // Stop when the next trial, at the mean trial time so far, would end past the
+            // deadline: the decision then lands inside its budget, not one trial after it.
+            if let Some(d) = deadline {
+                let now = Instant::now();
+                let mean = if done == 0 {
+                    Duration::ZERO
+                } else {
+                    (now - start) / done
+                };
+                if now + mean >= d {
+                    break;
+                }
             }
             path.clear();
             path.push(0);
