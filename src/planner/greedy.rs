@@ -29,11 +29,7 @@ impl Planner for Greedy {
     fn decide(&mut self, bin: &Bin, queue: &[Parcel], _budget: &Budget) -> Decision {
         let start = Instant::now();
         let Some(parcel) = queue.first() else {
-            return Decision {
-                placement: None,
-                explanation: Explanation::default(),
-                elapsed: start.elapsed(),
-            };
+            return Decision::none(start.elapsed());
         };
         let ranked = self.rule.rank(bin, parcel, &self.cfg, TOP_K);
         let n = ranked.len().max(1) as f64;

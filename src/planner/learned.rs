@@ -31,19 +31,11 @@ impl Planner for PolicyPlanner {
     fn decide(&mut self, bin: &Bin, queue: &[Parcel], _budget: &Budget) -> Decision {
         let start = Instant::now();
         let Some(parcel) = queue.first() else {
-            return Decision {
-                placement: None,
-                explanation: Explanation::default(),
-                elapsed: start.elapsed(),
-            };
+            return Decision::none(start.elapsed());
         };
         let cands = bin.candidates(parcel, &self.cfg);
         if cands.is_empty() {
-            return Decision {
-                placement: None,
-                explanation: Explanation::default(),
-                elapsed: start.elapsed(),
-            };
+            return Decision::none(start.elapsed());
         }
         let probs = self.model.policy(bin, &cands.placements, queue);
         let mut order: Vec<usize> = (0..probs.len()).collect();

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::packing::{Bin, PackConfig, PlacedBox, Placement};
 use crate::parcel::Parcel;
-use crate::policy::Model;
+use crate::policy::{Model, argmax};
 
 /// Which search.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -468,16 +468,6 @@ fn overlaps(p: &Placement, b: &PlacedBox) -> bool {
         && b.z < p.z + p.dz
 }
 
-fn argmax(v: &[f32]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
-        }
-    }
-    best
-}
-
 fn permutations(items: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
     if k == items.len() {
         out.push(items.clone());
@@ -503,11 +493,7 @@ impl Planner for LookaheadPlanner {
     fn decide(&mut self, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
         let start = Instant::now();
         if queue.is_empty() || bin.candidates(&queue[0], &self.cfg).is_empty() {
-            return Decision {
-                placement: None,
-                explanation: Explanation::default(),
-                elapsed: start.elapsed(),
-            };
+            return Decision::none(start.elapsed());
         }
         let deadline = budget.time.map(|t| start + t);
         let trials = budget.trials.unwrap_or(if budget.time.is_some() {

@@ -24,7 +24,7 @@ use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::Parcel;
-use crate::policy::Model;
+use crate::policy::{Model, argmax};
 
 /// How the familiarity α of a window is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -404,13 +404,8 @@ impl Planner for MctsPlanner {
 
     fn decide(&mut self, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
         let start = Instant::now();
-        let empty = |start: Instant| Decision {
-            placement: None,
-            explanation: Explanation::default(),
-            elapsed: start.elapsed(),
-        };
         if queue.is_empty() {
-            return empty(start);
+            return Decision::none(start.elapsed());
         }
         let trials = match (budget.trials, budget.time) {
             (Some(t), _) => t,
@@ -563,12 +558,7 @@ impl MctsPlanner {
             };
         }
         let probs = self.model.policy(bin, &cands.placements, queue);
-        let mut best = 0;
-        for (i, p) in probs.iter().enumerate() {
-            if *p > probs[best] {
-                best = i;
-            }
-        }
+        let best = argmax(&probs);
         let placement = cands.placements[best];
         Decision {
             placement: Some(placement),

@@ -72,6 +72,17 @@ pub struct Decision {
     pub elapsed: Duration,
 }
 
+impl Decision {
+    /// No placement: the parcel has no valid action, the bin is done.
+    pub fn none(elapsed: Duration) -> Self {
+        Decision {
+            placement: None,
+            explanation: Explanation::default(),
+            elapsed,
+        }
+    }
+}
+
 fn ser_ms<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_f64(d.as_secs_f64() * 1e3)
 }

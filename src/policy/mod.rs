@@ -10,3 +10,14 @@ pub mod train;
 
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
 pub use model::{Model, ModelError, Provenance};
+
+/// Index of the first largest value (0 for an empty slice).
+pub fn argmax<T: PartialOrd + Copy>(v: &[T]) -> usize {
+    let mut best = 0;
+    for (i, x) in v.iter().enumerate() {
+        if *x > v[best] {
+            best = i;
+        }
+    }
+    best
+}

@@ -15,6 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use super::argmax;
 use super::features::{policy_input, value_input};
 use super::heuristics::macs_scores;
 use super::model::{Model, Provenance};
@@ -147,14 +148,11 @@ fn episode(
         let action = match actor {
             Actor::Greedy => argmax(&probs),
             Actor::Teacher => {
-                let s = macs_scores(&bin, &cands.placements);
-                let mut best = 0;
-                for (i, x) in s.iter().enumerate() {
-                    if x.score > s[best].score {
-                        best = i;
-                    }
-                }
-                best
+                let scores: Vec<f64> = macs_scores(&bin, &cands.placements)
+                    .iter()
+                    .map(|s| s.score)
+                    .collect();
+                argmax(&scores)
             }
             Actor::Sample => {
                 let u: f32 = rng.r#gen();
@@ -190,16 +188,6 @@ fn episode(
         s.ret = g;
     }
     (samples, bin.utilization())
-}
-
-fn argmax(v: &[f32]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
-        }
-    }
-    best
 }
 
 #[derive(Clone, Copy)]
