@@ -3,6 +3,7 @@
 //! Modules follow the data flow of `DESIGN.md`: `data` reads and generates parcel streams,
 //! `packing` is the engine every planner and the verifier stand on.
 
+pub mod console;
 pub mod data;
 pub mod eval;
 pub mod line;

@@ -23,8 +23,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The operator console (the default with no subcommand).
-    Console,
+    /// The operator console on simulated lines (the default with no subcommand).
+    Console(ConsoleArgs),
     /// Replay an MCAP log in the console.
     Replay { log: PathBuf },
     /// Run one line headless.
@@ -245,6 +245,24 @@ impl ModelArgs {
     }
 }
 
+#[derive(Args, Default)]
+struct ConsoleArgs {
+    /// Simulated lines (the first half on the production policy, the rest on MPC).
+    #[arg(long, default_value_t = 4)]
+    lines: usize,
+    /// At most this many redraws a second.
+    #[arg(long, default_value_t = 10)]
+    fps: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Parcels per second per line at speed ×1.
+    #[arg(long, default_value_t = 2.0)]
+    rate: f64,
+    /// Wall-time budget of an MPC decision, in ms.
+    #[arg(long, default_value_t = 200.0)]
+    budget_ms: f64,
+}
+
 #[derive(Args)]
 struct RunArgs {
     /// The parcel stream: a CSV file, or an MCAP log with --line K (re-runs what that line saw).
@@ -357,8 +375,14 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    match cli.command.unwrap_or(Command::Console) {
-        Command::Console => not_yet("console", 7),
+    match cli.command.unwrap_or(Command::Console(ConsoleArgs {
+        lines: 4,
+        fps: 10,
+        seed: 1,
+        rate: 2.0,
+        budget_ms: 200.0,
+    })) {
+        Command::Console(a) => console(a),
         Command::Replay { .. } => not_yet("replay", 7),
         Command::Run(a) => run_line(a),
         Command::Eval(a) => eval(a),
@@ -837,5 +861,30 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     } else {
         writeln!(out, "{summary}")?;
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn console(a: ConsoleArgs) -> Result<ExitCode> {
+    use packline::console::{DemoOptions, demo_lines, run};
+    if a.lines == 0 || a.lines > 9 {
+        bail!("--lines must be between 1 and 9, got {}", a.lines);
+    }
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        bail!(
+            "--rate must be a positive number of parcels per second, got {}",
+            a.rate
+        );
+    }
+    let model = std::sync::Arc::new(packline::policy::Model::default_model()?);
+    let opts = DemoOptions {
+        lines: a.lines,
+        fps: a.fps.max(1),
+        seed: a.seed,
+        rate: a.rate,
+        budget: budget_of(Some(100), Some(a.budget_ms))?,
+        ..DemoOptions::default()
+    };
+    let lines = demo_lines(model, &opts);
+    run(lines, &opts).context("running the console")?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,432 @@
+//! Layout and panels of the console.
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Direction, Layout, Rect};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line as TextLine, Span};
+use ratatui::widgets::{Block, Borders, Cell, Clear, Paragraph, Row, Sparkline, Table, Tabs, Wrap};
+
+use super::app::{App, Confirm, KEYMAP};
+use super::heightmap::{BANDS, HeightMapWidget, SHADES};
+use super::worker::LineView;
+use crate::line::Mode;
+
+pub const MIN_W: u16 = 80;
+pub const MIN_H: u16 = 24;
+
+fn bar(v: f64, width: usize) -> String {
+    let n = ((v.clamp(0.0, 1.0) * width as f64).round() as usize).min(width);
+    format!("{}{}", "█".repeat(n), "·".repeat(width - n))
+}
+
+pub fn draw(f: &mut Frame, app: &App) {
+    let area = f.area();
+    if area.width < MIN_W || area.height < MIN_H {
+        let msg = format!(
+            "packline needs a terminal of at least {MIN_W}×{MIN_H}; this one is {}×{}. Enlarge it, or press q to quit.",
+            area.width, area.height
+        );
+        f.render_widget(Paragraph::new(msg).wrap(Wrap { trim: true }), area);
+        return;
+    }
+    let rows = Layout::default()
+        .direction(Direction::Vertical)
+        .constraints([
+            Constraint::Length(1),
+            Constraint::Min(10),
+            Constraint::Length(7),
+            Constraint::Length(1),
+        ])
+        .split(area);
+    tabs(f, app, rows[0]);
+    let view = app.views.get(app.selected).and_then(|v| v.as_ref());
+    let mid = Layout::default()
+        .direction(Direction::Horizontal)
+        .constraints([Constraint::Percentage(48), Constraint::Percentage(52)])
+        .split(rows[1]);
+    heightmap(f, app, view, mid[0]);
+    let right = Layout::default()
+        .direction(Direction::Vertical)
+        .constraints([Constraint::Length(7), Constraint::Min(4)])
+        .split(mid[1]);
+    lookahead(f, view, right[0]);
+    candidates(f, view, right[1]);
+    ab(f, app, view, rows[2]);
+    status(f, app, rows[3]);
+    if app.help {
+        help(f, area);
+    }
+    if let Some(Confirm::Mode { line, to }) = &app.confirm {
+        let name = app.names.get(*line).cloned().unwrap_or_default();
+        let r = centred(area, 50, 5);
+        f.render_widget(Clear, r);
+        let p = Paragraph::new(format!(
+            "Switch {name} to {to}?\nIts next decision uses the new planner.\n[y] yes   [n] no"
+        ))
+        .block(Block::default().borders(Borders::ALL).title(" confirm "));
+        f.render_widget(p, r);
+    }
+}
+
+fn tabs(f: &mut Frame, app: &App, area: Rect) {
+    let titles: Vec<TextLine> = app
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let v = app.views.get(i).and_then(|v| v.as_ref());
+            let mode = v.map(|v| v.mode.label()).unwrap_or("…");
+            let util = v
+                .map(|v| format!("{:.0}%", v.utilization * 100.0))
+                .unwrap_or_default();
+            let warn = if v.is_some_and(|v| v.behind) {
+                " ⚠"
+            } else {
+                ""
+            };
+            TextLine::from(format!("{} {name} {mode} {util}{warn}", i + 1))
+        })
+        .collect();
+    let style = if app.color {
+        Style::default()
+            .fg(Color::Yellow)
+            .add_modifier(Modifier::BOLD)
+    } else {
+        Style::default().add_modifier(Modifier::REVERSED)
+    };
+    f.render_widget(
+        Tabs::new(titles)
+            .select(app.selected)
+            .highlight_style(style)
+            .divider("│"),
+        area,
+    );
+}
+
+fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+    let title = match view {
+        Some(v) => format!(
+            " height map: {} bin {} ({}×{}×{}) ",
+            v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+        ),
+        None => " height map ".into(),
+    };
+    let block = Block::default().borders(Borders::ALL).title(title);
+    let inner = block.inner(area);
+    f.render_widget(block, area);
+    let Some(v) = view else {
+        f.render_widget(Paragraph::new("waiting for the first decision…"), inner);
+        return;
+    };
+    let parts = Layout::default()
+        .direction(Direction::Vertical)
+        .constraints([Constraint::Min(3), Constraint::Length(1)])
+        .split(inner);
+    let marks = v
+        .decision
+        .as_ref()
+        .map(|d| {
+            d.explanation
+                .trajectories
+                .iter()
+                .filter_map(|t| t.actions.first().map(|a| a.placement))
+                .collect()
+        })
+        .unwrap_or_default();
+    let w = HeightMapWidget {
+        bin: v.bin,
+        heights: &v.heights,
+        last: v.last,
+        marks,
+        color: app.color,
+    };
+    f.render_widget(w, parts[0]);
+    let step = v.bin.h as usize / (BANDS.len() - 1);
+    let mut legend: Vec<Span> = Vec::new();
+    for (i, c) in BANDS.iter().enumerate() {
+        let label = if i == 0 {
+            " 0 ".to_string()
+        } else {
+            format!(" ≤{} ", (i * step).min(v.bin.h as usize))
+        };
+        if app.color {
+            legend.push(Span::styled("██", Style::default().fg(*c)));
+        } else {
+            legend.push(Span::raw(SHADES[i].to_string().repeat(2)));
+        }
+        legend.push(Span::raw(label));
+    }
+    legend.push(Span::raw(" ◆ candidates"));
+    f.render_widget(Paragraph::new(TextLine::from(legend)), parts[1]);
+}
+
+fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
+    let block = Block::default().borders(Borders::ALL).title(" lookahead ");
+    let Some(v) = view else {
+        f.render_widget(block, area);
+        return;
+    };
+    let rows: Vec<Row> = v
+        .queue
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            let a = v.alpha.get(k).copied();
+            Row::new(vec![
+                Cell::from(format!("{k}")),
+                Cell::from(q.id.clone()),
+                Cell::from(format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h)),
+                Cell::from(format!("{}", q.dims.volume())),
+                Cell::from(q.item_type.clone()),
+                Cell::from(format!("{:.4}", q.p_type)),
+                Cell::from(
+                    a.map(|a| format!("{a:.2} {}", bar(a, 6)))
+                        .unwrap_or_else(|| "–".into()),
+                ),
+            ])
+        })
+        .collect();
+    let t = Table::new(
+        rows,
+        [
+            Constraint::Length(2),
+            Constraint::Length(7),
+            Constraint::Length(9),
+            Constraint::Length(7),
+            Constraint::Length(7),
+            Constraint::Length(7),
+            Constraint::Min(11),
+        ],
+    )
+    .header(
+        Row::new(vec![
+            "#", "parcel", "l×w×h", "volume", "type", "P(type)", "α",
+        ])
+        .style(Style::default().add_modifier(Modifier::BOLD)),
+    )
+    .block(block);
+    f.render_widget(t, area);
+}
+
+fn candidates(f: &mut Frame, view: Option<&LineView>, area: Rect) {
+    let title = match view.and_then(|v| v.decision.as_ref().map(|d| (v, d))) {
+        Some((v, d)) => format!(
+            " {} : {} trials, {:.1} ms{}{} ",
+            if v.mode == Mode::Mpc {
+                "trajectories"
+            } else {
+                "policy's top candidates"
+            },
+            d.explanation.trials,
+            v.ms,
+            if d.explanation.reused {
+                ", reused tree"
+            } else {
+                ""
+            },
+            if d.explanation.fell_back {
+                ", FELL BACK"
+            } else {
+                ""
+            }
+        ),
+        None => " candidates ".into(),
+    };
+    let block = Block::default().borders(Borders::ALL).title(title);
+    let Some(d) = view.and_then(|v| v.decision.as_ref()) else {
+        f.render_widget(block, area);
+        return;
+    };
+    let rows: Vec<Row> = d
+        .explanation
+        .trajectories
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let actions: Vec<String> = t
+                .actions
+                .iter()
+                .map(|a| {
+                    format!(
+                        "{}@({},{})o{}",
+                        a.parcel, a.placement.x, a.placement.y, a.placement.orientation
+                    )
+                })
+                .collect();
+            let mark = if d.explanation.chosen == Some(i) {
+                "▶"
+            } else {
+                " "
+            };
+            Row::new(vec![
+                Cell::from(format!("{mark}{}", i + 1)),
+                Cell::from(actions.join(" → ")),
+                Cell::from(format!("{}", t.visits)),
+                Cell::from(format!("{:.3}", t.q)),
+                Cell::from(format!("{:.3}", t.prior)),
+            ])
+        })
+        .collect();
+    let t = Table::new(
+        rows,
+        [
+            Constraint::Length(3),
+            Constraint::Min(20),
+            Constraint::Length(6),
+            Constraint::Length(7),
+            Constraint::Length(6),
+        ],
+    )
+    .header(
+        Row::new(vec![
+            "#",
+            "actions (parcel@(x,y) orientation)",
+            "visits",
+            "Q",
+            "prior",
+        ])
+        .style(Style::default().add_modifier(Modifier::BOLD)),
+    )
+    .block(block);
+    f.render_widget(t, area);
+}
+
+/// Mean and 95% half-width (normal approximation) of `v`.
+pub fn mean_ci(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let m = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (m, 0.0);
+    }
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    (m, 1.96 * (var / n).sqrt())
+}
+
+fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+    let parts = Layout::default()
+        .direction(Direction::Horizontal)
+        .constraints([Constraint::Percentage(62), Constraint::Percentage(38)])
+        .split(area);
+    let mut rows = Vec::new();
+    for mode in [Mode::Prod, Mode::Mpc] {
+        let bins: Vec<(f64, usize, f64)> = app
+            .views
+            .iter()
+            .flatten()
+            .flat_map(|v| {
+                v.closed
+                    .iter()
+                    .filter(|c| c.0 == mode)
+                    .map(|c| (c.1, c.2, c.3))
+            })
+            .collect();
+        let utils: Vec<f64> = bins.iter().map(|b| b.0).collect();
+        let (m, ci) = mean_ci(&utils);
+        let items = bins.iter().map(|b| b.1 as f64).sum::<f64>() / bins.len().max(1) as f64;
+        let ms = bins.iter().map(|b| b.2).sum::<f64>() / bins.len().max(1) as f64;
+        let dash = |s: String| {
+            if bins.is_empty() {
+                "–".to_string()
+            } else {
+                s
+            }
+        };
+        rows.push(Row::new(vec![
+            mode.label().to_string(),
+            bins.len().to_string(),
+            dash(format!("{:.3} ± {:.3}", m, ci)),
+            dash(format!("{items:.1}")),
+            dash(format!("{ms:.2}")),
+        ]));
+    }
+    let t = Table::new(
+        rows,
+        [
+            Constraint::Length(5),
+            Constraint::Length(6),
+            Constraint::Length(15),
+            Constraint::Length(11),
+            Constraint::Length(12),
+        ],
+    )
+    .header(
+        Row::new(vec![
+            "mode",
+            "bins",
+            "utilization 95%",
+            "items/bin",
+            "decision ms",
+        ])
+        .style(Style::default().add_modifier(Modifier::BOLD)),
+    )
+    .block(
+        Block::default()
+            .borders(Borders::ALL)
+            .title(" A/B over all lines (closed bins) "),
+    );
+    f.render_widget(t, parts[0]);
+    let data: Vec<u64> = view
+        .map(|v| {
+            v.closed
+                .iter()
+                .map(|c| (c.1 * 100.0).round() as u64)
+                .collect()
+        })
+        .unwrap_or_default();
+    let spark = Sparkline::default()
+        .block(
+            Block::default()
+                .borders(Borders::ALL)
+                .title(" closed-bin utilization % "),
+        )
+        .data(&data)
+        .max(100);
+    f.render_widget(spark, parts[1]);
+}
+
+fn status(f: &mut Frame, app: &App, area: Rect) {
+    let age = app
+        .last_update
+        .map(|t| format!("{:.1}s", t.elapsed().as_secs_f64()))
+        .unwrap_or_else(|| "–".into());
+    let keys = if app.confirm.is_some() {
+        "y confirm · n cancel".to_string()
+    } else if app.help {
+        "Esc close help".to_string()
+    } else {
+        "Tab/1-9 line · m mode · space pause · +/- speed · t colour · ? help · q quit".to_string()
+    };
+    let state = if app.paused { "PAUSED" } else { "live" };
+    let text = format!("{keys} │ {state} ×{} │ data age {age}", app.speed);
+    f.render_widget(
+        Paragraph::new(text).style(Style::default().add_modifier(Modifier::DIM)),
+        area,
+    );
+}
+
+fn centred(area: Rect, w: u16, h: u16) -> Rect {
+    let w = w.min(area.width);
+    let h = h.min(area.height);
+    Rect {
+        x: area.x + (area.width - w) / 2,
+        y: area.y + (area.height - h) / 2,
+        width: w,
+        height: h,
+    }
+}
+
+fn help(f: &mut Frame, area: Rect) {
+    let r = centred(area, 64, KEYMAP.len() as u16 + 4);
+    f.render_widget(Clear, r);
+    let lines: Vec<TextLine> = KEYMAP
+        .iter()
+        .map(|(k, d)| TextLine::from(format!("{k:<12} {d}")))
+        .collect();
+    f.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" keys ")),
+        r,
+    );
+}

@@ -1,0 +1,121 @@
+//! The console in a real terminal: tmux at 120×40, keys sent as an operator types them.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn tmux(args: &[&str]) -> String {
+    let out = Command::new("tmux")
+        .args(args)
+        .output()
+        .expect("tmux runs (.ci/run installs it)");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn wait_for(session: &str, what: impl Fn(&str) -> bool, timeout: Duration) -> String {
+    let start = Instant::now();
+    loop {
+        let screen = tmux(&["capture-pane", "-t", session, "-p"]);
+        if what(&screen) || start.elapsed() > timeout {
+            return screen;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn operator_switches_line_one_to_mpc_and_quits() {
+    let session = format!("packline-e2e-{}", std::process::id());
+    let exit = std::env::temp_dir().join(format!("{session}.exit"));
+    let _ = std::fs::remove_file(&exit);
+    let cmd = format!(
+        "{}; echo $? > {}",
+        env!("CARGO_BIN_EXE_packline"),
+        exit.display()
+    );
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        &cmd,
+    ]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("4 line 4 MPC") && s.contains("1 line 1 PROD"),
+        Duration::from_secs(30),
+    );
+    assert!(
+        screen.contains("1 line 1 PROD")
+            && screen.contains("2 line 2 PROD")
+            && screen.contains("3 line 3 MPC")
+            && screen.contains("4 line 4 MPC"),
+        "{screen}"
+    );
+    assert!(
+        screen.contains("height map") && screen.contains("lookahead") && screen.contains("A/B"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "1"]);
+    tmux(&["send-keys", "-t", &session, "m"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("Switch line 1 to MPC?"),
+        Duration::from_secs(5),
+    );
+    assert!(screen.contains("Switch line 1 to MPC?"), "{screen}");
+    tmux(&["send-keys", "-t", &session, "y"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("1 line 1 MPC"),
+        Duration::from_secs(15),
+    );
+    assert!(screen.contains("1 line 1 MPC"), "{screen}");
+    tmux(&["send-keys", "-t", &session, "?"]);
+    let screen = wait_for(&session, |s| s.contains(" keys "), Duration::from_secs(5));
+    assert!(
+        screen.contains("switch the line between PROD and MPC"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "Escape"]);
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let start = Instant::now();
+    while !exit.exists() && start.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let code = std::fs::read_to_string(&exit).unwrap_or_default();
+    tmux(&["kill-session", "-t", &session]);
+    assert_eq!(code.trim(), "0", "packline exits 0 after q");
+}
+
+#[test]
+fn a_small_terminal_gets_a_message_not_a_broken_layout() {
+    let session = format!("packline-small-{}", std::process::id());
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "60",
+        "-y",
+        "20",
+        env!("CARGO_BIN_EXE_packline"),
+    ]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("at least 80×24") && s.contains("Enlarge"),
+        Duration::from_secs(20),
+    );
+    tmux(&["send-keys", "-t", &session, "q"]);
+    std::thread::sleep(Duration::from_millis(300));
+    tmux(&["kill-session", "-t", &session]);
+    let flat = screen.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        flat.contains("packline needs a terminal of at least 80×24; this one is 60×20"),
+        "{screen}"
+    );
+}
