@@ -430,3 +430,122 @@ fn help(f: &mut Frame, area: Rect) {
         r,
     );
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::console::worker::LineView;
+    use crate::data::{GenOptions, ItemTypes, Preset, generate};
+    use crate::line::{Event, Line, LineConfig, VecSource};
+    use crate::packing::PackConfig;
+    use crate::planner::{Budget, Greedy};
+    use crate::policy::{Heuristic, HeuristicKind};
+    use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+    use std::sync::Arc;
+
+    /// Two lines packed for a while by deterministic heuristics.
+    fn app() -> App {
+        let pack = PackConfig::default();
+        let mut views = Vec::new();
+        for id in 1..=2u32 {
+            let parcels = generate(
+                Preset::JdLike,
+                &GenOptions {
+                    n: 200,
+                    seed: id as u64,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let types = Arc::new(ItemTypes::from_parcels(&parcels, 5));
+            let g = |k| {
+                Box::new(Greedy::new(Heuristic::new(k, 0, vec![]), pack))
+                    as Box<dyn crate::planner::Planner>
+            };
+            let mode = if id == 1 { Mode::Prod } else { Mode::Mpc };
+            let mut line = Line::new(
+                LineConfig {
+                    id,
+                    name: format!("line {id}"),
+                    pack,
+                    lookahead: 4,
+                    budget: Budget::default(),
+                },
+                Box::new(VecSource::new(parcels)),
+                g(HeuristicKind::FirstFit),
+                g(HeuristicKind::Dbl),
+                mode,
+                types,
+            );
+            let (mut closed, mut last) = (Vec::new(), None);
+            for _ in 0..60 {
+                for e in line.step() {
+                    match e {
+                        Event::Decision(d) => last = Some(d.decision),
+                        Event::BinClosed(b) => {
+                            closed.push((b.mode, b.utilization, b.items, b.ms_median))
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            views.push(LineView::of(&line, closed, last, 0.5, false));
+        }
+        let mut app = App::new(views.iter().map(|v| v.name.clone()).collect());
+        app.color = false;
+        for v in views {
+            app.update(v);
+        }
+        app.last_update = None;
+        app
+    }
+
+    fn screen(app: &App, w: u16, h: u16) -> String {
+        let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
+        t.draw(|f| draw(f, app)).unwrap();
+        let buf = t.backend().buffer().clone();
+        (0..h)
+            .map(|y| {
+                (0..w)
+                    .map(|x| buf[(x, y)].symbol().to_string())
+                    .collect::<String>()
+                    .trim_end()
+                    .to_string()
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    fn key(c: KeyCode) -> KeyEvent {
+        KeyEvent::new(c, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn main_view_80x24() {
+        insta::assert_snapshot!(screen(&app(), 80, 24));
+    }
+
+    #[test]
+    fn main_view_120x40() {
+        insta::assert_snapshot!(screen(&app(), 120, 40));
+    }
+
+    #[test]
+    fn too_small() {
+        insta::assert_snapshot!(screen(&app(), 60, 20));
+    }
+
+    #[test]
+    fn line_switch_mode_confirmation_and_help() {
+        let mut a = app();
+        a.key(key(KeyCode::Char('2')));
+        insta::assert_snapshot!("line_2_selected", screen(&a, 120, 40));
+        a.key(key(KeyCode::Char('m')));
+        insta::assert_snapshot!("mode_switch_confirmation", screen(&a, 120, 40));
+        a.key(key(KeyCode::Char('n')));
+        a.key(key(KeyCode::Char('?')));
+        insta::assert_snapshot!("help", screen(&a, 80, 24));
+    }
+}

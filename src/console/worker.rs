@@ -41,6 +41,45 @@ pub struct LineView {
     pub finished: bool,
 }
 
+impl LineView {
+    /// The view of `line` as it stands, with what the worker tracked about it.
+    pub fn of(
+        line: &Line,
+        closed: Vec<(Mode, f64, usize, f64)>,
+        decision: Option<Decision>,
+        ms: f64,
+        behind: bool,
+    ) -> Self {
+        // Familiarity of the queue as it stands now, whatever the mode.
+        let queue: Vec<crate::parcel::Parcel> = line.queue().cloned().collect();
+        let alpha = crate::planner::mcts::familiarity(
+            line.item_types(),
+            &queue,
+            3,
+            crate::planner::AlphaMode::Calibrated,
+        );
+        LineView {
+            id: line.cfg.id,
+            name: line.cfg.name.clone(),
+            mode: line.mode(),
+            planner: line.planner_name().to_string(),
+            bin: line.bin().spec(),
+            bin_index: line.bin_index(),
+            heights: line.bin().heights().to_vec(),
+            last: line.last_placed(),
+            queue: line.queue_entries(),
+            alpha,
+            decision,
+            utilization: line.bin().utilization(),
+            closed,
+            ms,
+            behind,
+            steps: line.steps(),
+            finished: line.is_finished(),
+        }
+    }
+}
+
 /// Starts `line` on a thread; returns its name and the sender for commands.
 pub fn spawn_line(
     mut line: Line,
@@ -94,33 +133,13 @@ pub fn spawn_line(
                     _ => {}
                 }
             }
-            // Familiarity of the queue as it stands now, whatever the mode.
-            let queue: Vec<crate::parcel::Parcel> = line.queue().cloned().collect();
-            let alpha = crate::planner::mcts::familiarity(
-                line.item_types(),
-                &queue,
-                3,
-                crate::planner::AlphaMode::Calibrated,
-            );
-            let view = LineView {
-                id: line.cfg.id,
-                name: line.cfg.name.clone(),
-                mode: line.mode(),
-                planner: line.planner_name().to_string(),
-                bin: line.bin().spec(),
-                bin_index: line.bin_index(),
-                heights: line.bin().heights().to_vec(),
-                last: line.last_placed(),
-                queue: line.queue_entries(),
-                alpha,
-                decision: last_decision.clone(),
-                utilization: line.bin().utilization(),
-                closed: closed.clone(),
-                ms: last_ms,
+            let view = LineView::of(
+                &line,
+                closed.clone(),
+                last_decision.clone(),
+                last_ms,
                 behind,
-                steps: line.steps(),
-                finished: line.is_finished(),
-            };
+            );
             if ui.send(view).is_err() {
                 return;
             }
