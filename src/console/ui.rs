@@ -484,9 +484,8 @@ mod tests {
                 for e in line.step() {
                     match e {
                         Event::Decision(d) => last = Some(d.decision),
-                        Event::BinClosed(b) => {
-                            closed.push((b.mode, b.utilization, b.items, b.ms_median))
-                        }
+                        // Wall times vary run to run; the snapshots show a fixed one.
+                        Event::BinClosed(b) => closed.push((b.mode, b.utilization, b.items, 0.5)),
                         _ => {}
                     }
                 }
