@@ -352,13 +352,6 @@ struct CheckArgs {
     pack: PackArgs,
 }
 
-fn not_yet(what: &str, issue: u32) -> Result<ExitCode> {
-    eprintln!(
-        "packline {what}: not built yet (issue #{issue}); see README.md for what works today"
-    );
-    Ok(ExitCode::from(2))
-}
-
 fn main() -> ExitCode {
     // Behave like a Unix tool when the reader of stdout goes away (`packline gen | head`).
     // SAFETY: called first thing, before any other thread exists.
@@ -383,7 +376,23 @@ fn run(cli: Cli) -> Result<ExitCode> {
         budget_ms: 200.0,
     })) {
         Command::Console(a) => console(a),
-        Command::Replay { .. } => not_yet("replay", 7),
+        Command::Replay { log } => {
+            let contents = packline::record::read_log(&log)?;
+            if let Some(stop) = &contents.stopped {
+                eprintln!(
+                    "{}: read up to byte {} ({}); replaying what was read",
+                    log.display(),
+                    stop.offset,
+                    stop.reason
+                );
+            }
+            let replay = packline::console::replay::ReplayLog::from_contents(&contents);
+            if replay.lines.is_empty() {
+                bail!("{}: no line decisions to replay", log.display());
+            }
+            packline::console::replay::run(replay).context("running the console")?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Run(a) => run_line(a),
         Command::Eval(a) => eval(a),
         Command::Train(a) => train(a),

@@ -119,3 +119,80 @@ fn a_small_terminal_gets_a_message_not_a_broken_layout() {
         "{screen}"
     );
 }
+
+#[test]
+fn replay_steps_and_seeks_a_sample_log_and_quits() {
+    let session = format!("packline-replay-{}", std::process::id());
+    let exit = std::env::temp_dir().join(format!("{session}.exit"));
+    let _ = std::fs::remove_file(&exit);
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample-logs/jd-policy-then-mpc.mcap"
+    );
+    let cmd = format!(
+        "{} replay {log}; echo $? > {}",
+        env!("CARGO_BIN_EXE_packline"),
+        exit.display()
+    );
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        &cmd,
+    ]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("replay: decision 1/300"),
+        Duration::from_secs(20),
+    );
+    assert!(
+        screen.contains("1 line 1 PROD") && screen.contains("height map"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "."]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("replay: decision 2/300"),
+        Duration::from_secs(5),
+    );
+    assert!(
+        screen.contains("replay: decision 2/300 · bin 0"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, ">"]);
+    let screen = wait_for(&session, |s| s.contains("· bin 1"), Duration::from_secs(5));
+    assert!(screen.contains("· bin 1"), "{screen}");
+    tmux(&["send-keys", "-t", &session, "<"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("replay: decision 1/300 · bin 0"),
+        Duration::from_secs(5),
+    );
+    assert!(
+        screen.contains("replay: decision 1/300 · bin 0"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "End"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("1 line 1 MPC"),
+        Duration::from_secs(5),
+    );
+    assert!(
+        screen.contains("replay: decision 300/300") && screen.contains("1 line 1 MPC"),
+        "{screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let start = Instant::now();
+    while !exit.exists() && start.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let code = std::fs::read_to_string(&exit).unwrap_or_default();
+    tmux(&["kill-session", "-t", &session]);
+    assert_eq!(code.trim(), "0");
+}

@@ -44,6 +44,8 @@ pub struct App {
     pub speed: f64,
     pub color: bool,
     pub last_update: Option<Instant>,
+    /// In replay: where the cursor stands, for the status bar.
+    pub replay: Option<String>,
 }
 
 impl App {
@@ -59,6 +61,7 @@ impl App {
             speed: 1.0,
             color: std::env::var_os("NO_COLOR").is_none(),
             last_update: None,
+            replay: None,
         }
     }
 

@@ -6,6 +6,7 @@
 
 mod app;
 mod heightmap;
+pub mod replay;
 mod ui;
 mod worker;
 

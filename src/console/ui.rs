@@ -399,8 +399,15 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
     } else {
         "Tab/1-9 line · m mode · space pause · +/- speed · t colour · ? help · q quit".to_string()
     };
-    let state = if app.paused { "PAUSED" } else { "live" };
-    let text = format!("{keys} │ {state} ×{} │ data age {age}", app.speed);
+    let text = match &app.replay {
+        Some(pos) => {
+            format!(". , decision · > < bin · Home End · Tab/1-9 line · ? help · q quit │ {pos}")
+        }
+        None => {
+            let state = if app.paused { "PAUSED" } else { "live" };
+            format!("{keys} │ {state} ×{} │ data age {age}", app.speed)
+        }
+    };
     f.render_widget(
         Paragraph::new(text).style(Style::default().add_modifier(Modifier::DIM)),
         area,

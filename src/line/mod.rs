@@ -122,7 +122,7 @@ pub struct QueueEntry {
 }
 
 /// One decision of a line, with everything that explains it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DecisionRecord {
     pub line: u32,
     pub bin: u32,

@@ -9,7 +9,7 @@ pub mod mcts;
 use std::sync::Arc;
 use std::time::Duration;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub use greedy::Greedy;
 pub use learned::PolicyPlanner;
@@ -29,14 +29,14 @@ pub struct Budget {
 }
 
 /// One action of a trajectory: which parcel goes where.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Action {
     pub parcel: u32,
     pub placement: Placement,
 }
 
 /// A root-to-leaf path the planner considered (a single action for greedy planners).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
     pub actions: Vec<Action>,
     pub visits: u32,
@@ -47,7 +47,7 @@ pub struct Trajectory {
 }
 
 /// Why a decision came out as it did; the console shows it and the recorder logs it.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Explanation {
     /// Familiarity α of the window starting at each queued parcel (empty when unused).
     pub alpha: Vec<f64>,
@@ -63,12 +63,12 @@ pub struct Explanation {
 }
 
 /// A planner's answer for the first parcel of the queue.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Decision {
     /// `None` when the parcel has no valid placement: the bin is done.
     pub placement: Option<Placement>,
     pub explanation: Explanation,
-    #[serde(serialize_with = "ser_ms")]
+    #[serde(serialize_with = "ser_ms", deserialize_with = "de_ms")]
     pub elapsed: Duration,
 }
 
@@ -81,6 +81,11 @@ impl Decision {
             elapsed,
         }
     }
+}
+
+fn de_ms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Duration, D::Error> {
+    let ms = <f64 as Deserialize>::deserialize(d)?;
+    Ok(Duration::from_secs_f64((ms / 1e3).max(0.0)))
 }
 
 fn ser_ms<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {

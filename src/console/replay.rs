@@ -1,0 +1,249 @@
+//! The console on a log: the same views, rebuilt from the logged decisions, stepped and sought by
+//! decision and by bin, both ways.
+
+use std::io;
+use std::time::Duration;
+
+use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
+use ratatui::Terminal;
+use ratatui::backend::CrosstermBackend;
+
+use super::app::{App, Command};
+use super::worker::LineView;
+use super::{TerminalGuard, ui};
+#[cfg(test)]
+use crate::line::Mode;
+use crate::line::{BinSummary, DecisionRecord};
+use crate::packing::{Bin, BinSpec};
+use crate::parcel::Parcel;
+use crate::record::LogContents;
+
+/// One logged line: its decisions and closed bins, with their log times.
+pub struct LoggedLine {
+    pub id: u32,
+    pub decisions: Vec<(u64, DecisionRecord)>,
+    pub bins: Vec<(u64, BinSummary)>,
+}
+
+/// A log ready to replay.
+pub struct ReplayLog {
+    pub spec: BinSpec,
+    pub lines: Vec<LoggedLine>,
+}
+
+impl ReplayLog {
+    pub fn from_contents(c: &LogContents) -> Self {
+        let spec = c
+            .metadata
+            .iter()
+            .find(|(n, _)| n == "packline")
+            .and_then(|(_, m)| m.get("config"))
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(s).ok())
+            .and_then(|v| {
+                let b = v["bin"].as_array()?.clone();
+                Some(BinSpec {
+                    l: b.first()?.as_u64()? as u16,
+                    w: b.get(1)?.as_u64()? as u16,
+                    h: b.get(2)?.as_u64()? as u16,
+                })
+            })
+            .unwrap_or(BinSpec::JD_CAGE);
+        let mut ids: Vec<u32> = c.messages.iter().filter_map(|m| m.line()).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        let lines = ids
+            .into_iter()
+            .map(|id| {
+                let mine = c.messages.iter().filter(|m| m.line() == Some(id));
+                let mut decisions = Vec::new();
+                let mut bins = Vec::new();
+                for m in mine {
+                    match m.kind() {
+                        "decision" => {
+                            if let Ok(d) = serde_json::from_slice::<DecisionRecord>(&m.data) {
+                                decisions.push((m.log_time, d));
+                            }
+                        }
+                        "bin" => {
+                            if let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) {
+                                bins.push((m.log_time, b));
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+                LoggedLine {
+                    id,
+                    decisions,
+                    bins,
+                }
+            })
+            .filter(|l| !l.decisions.is_empty())
+            .collect();
+        ReplayLog { spec, lines }
+    }
+
+    /// The view of line `li` just after its decision `k`.
+    pub fn view(&self, li: usize, k: usize) -> Option<LineView> {
+        let line = self.lines.get(li)?;
+        let (t, rec) = line.decisions.get(k)?;
+        let mut bin = Bin::new(self.spec);
+        for (_, d) in line.decisions[..=k]
+            .iter()
+            .filter(|(_, d)| d.bin == rec.bin)
+        {
+            if let Some(p) = d.placement {
+                let parcel = Parcel::new(d.parcel.seq, d.parcel.dims);
+                // The logged placement was valid when it was made; rebuild the same bin.
+                bin.place(&parcel, &p);
+            }
+        }
+        let closed = line
+            .bins
+            .iter()
+            .filter(|(bt, _)| bt <= t)
+            .map(|(_, b)| (b.mode, b.utilization, b.items, b.ms_median))
+            .collect();
+        Some(LineView {
+            id: line.id,
+            name: format!("line {}", line.id),
+            mode: rec.mode,
+            planner: rec.planner.clone(),
+            bin: self.spec,
+            bin_index: rec.bin,
+            heights: bin.heights().to_vec(),
+            last: rec.placement,
+            queue: rec.queue.clone(),
+            alpha: rec.decision.explanation.alpha.clone(),
+            decision: Some(rec.decision.clone()),
+            utilization: rec.utilization,
+            closed,
+            ms: rec.ms,
+            behind: false,
+            steps: rec.step,
+            finished: false,
+        })
+    }
+
+    /// The first decision of the next (or previous) bin after decision `k`.
+    pub fn bin_step(&self, li: usize, k: usize, forward: bool) -> usize {
+        let Some(line) = self.lines.get(li) else {
+            return k;
+        };
+        let d = &line.decisions;
+        let b = d[k].1.bin;
+        if forward {
+            d.iter().position(|(_, x)| x.bin > b).unwrap_or(d.len() - 1)
+        } else {
+            let prev = d.iter().rposition(|(_, x)| x.bin < b);
+            match prev {
+                Some(i) => {
+                    let pb = d[i].1.bin;
+                    d.iter().position(|(_, x)| x.bin == pb).unwrap_or(0)
+                }
+                None => 0,
+            }
+        }
+    }
+}
+
+/// Replays `log` in the console until the operator quits.
+pub fn run(log: ReplayLog) -> io::Result<()> {
+    let names: Vec<String> = log.lines.iter().map(|l| format!("line {}", l.id)).collect();
+    let mut app = App::new(names);
+    let mut pos: Vec<usize> = vec![0; log.lines.len()];
+    for (i, _) in log.lines.iter().enumerate() {
+        if let Some(v) = log.view(i, 0) {
+            app.update(v);
+        }
+    }
+    let _guard = TerminalGuard::enter()?;
+    let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
+    loop {
+        let li = app.selected;
+        let total = log.lines.get(li).map(|l| l.decisions.len()).unwrap_or(0);
+        app.replay = Some(format!(
+            "replay: decision {}/{} · bin {}",
+            pos.get(li).map(|p| p + 1).unwrap_or(0),
+            total,
+            log.lines
+                .get(li)
+                .and_then(|l| l.decisions.get(pos[li]))
+                .map(|d| d.1.bin)
+                .unwrap_or(0)
+        ));
+        terminal.draw(|f| ui::draw(f, &app))?;
+        if !event::poll(Duration::from_millis(500))? {
+            continue;
+        }
+        let TermEvent::Key(k) = event::read()? else {
+            continue;
+        };
+        if k.kind != KeyEventKind::Press {
+            continue;
+        }
+        let li = app.selected;
+        let before = pos.get(li).copied();
+        match k.code {
+            KeyCode::Char('.') if total > 0 => pos[li] = (pos[li] + 1).min(total - 1),
+            KeyCode::Char(',') if total > 0 => pos[li] = pos[li].saturating_sub(1),
+            KeyCode::Char('>') if total > 0 => pos[li] = log.bin_step(li, pos[li], true),
+            KeyCode::Char('<') if total > 0 => pos[li] = log.bin_step(li, pos[li], false),
+            KeyCode::Home if total > 0 => pos[li] = 0,
+            KeyCode::End if total > 0 => pos[li] = total - 1,
+            KeyCode::Char('m') | KeyCode::Char(' ') | KeyCode::Char('+') | KeyCode::Char('-') => {}
+            _ => {
+                if app.key(k).contains(&Command::Quit) {
+                    return Ok(());
+                }
+            }
+        }
+        if pos.get(li).copied() != before
+            && let Some(v) = log.view(li, pos[li])
+        {
+            app.update(v);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sample_log_replays_forwards_and_back() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("sample-logs/jd-policy-then-mpc.mcap");
+        let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
+        assert_eq!(log.lines.len(), 1);
+        let n = log.lines[0].decisions.len();
+        assert_eq!(n, 300);
+        let v = log.view(0, 10).unwrap();
+        assert_eq!(v.steps, 10);
+        assert!((Bin::new(log.spec).utilization() - 0.0).abs() < 1e-12);
+        assert!(v.heights.iter().any(|&h| h > 0));
+        // The mode switch is visible at step 150.
+        assert_eq!(log.view(0, 149).unwrap().mode, Mode::Prod);
+        assert_eq!(log.view(0, 150).unwrap().mode, Mode::Mpc);
+        // Seek by bin both ways.
+        let next = log.bin_step(0, 0, true);
+        assert!(log.lines[0].decisions[next].1.bin == 1);
+        assert_eq!(log.bin_step(0, next, false), 0);
+        // The rebuilt bin matches the logged utilization.
+        for k in [0, 57, 150, 299] {
+            let v = log.view(0, k).unwrap();
+            let filled: f64 = v.utilization;
+            let rebuilt = {
+                let line = &log.lines[0];
+                let b = line.decisions[k].1.bin;
+                line.decisions[..=k]
+                    .iter()
+                    .filter(|(_, d)| d.bin == b)
+                    .map(|(_, d)| d.parcel.dims.volume())
+                    .sum::<u64>() as f64
+                    / log.spec.volume() as f64
+            };
+            assert!((filled - rebuilt).abs() < 1e-9, "decision {k}");
+        }
+    }
+}
