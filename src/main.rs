@@ -26,7 +26,11 @@ enum Command {
     /// The operator console on simulated lines (the default with no subcommand).
     Console(ConsoleArgs),
     /// Replay an MCAP log in the console.
-    Replay { log: PathBuf },
+    Replay {
+        log: PathBuf,
+        #[command(flatten)]
+        look: LookArgs,
+    },
     /// Run one line headless.
     Run(RunArgs),
     /// Evaluate planners with the paper's protocol.
@@ -245,8 +249,39 @@ impl ModelArgs {
     }
 }
 
+/// How the console looks.
+#[derive(Args, Clone, Debug, Default)]
+struct LookArgs {
+    /// Theme: dark, light, high-contrast or mono (the TOML files in themes/).
+    #[arg(long, default_value = "dark")]
+    theme: String,
+    /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR).
+    #[arg(long, default_value = "auto")]
+    color: String,
+}
+
+impl LookArgs {
+    fn resolve(
+        &self,
+    ) -> Result<(
+        packline::console::theme::Theme,
+        packline::console::theme::ColorMode,
+    )> {
+        let theme =
+            packline::console::theme::Theme::by_name(&self.theme).map_err(anyhow::Error::msg)?;
+        let mut mode: packline::console::theme::ColorMode =
+            self.color.parse().map_err(anyhow::Error::msg)?;
+        if std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty()) {
+            mode = packline::console::theme::ColorMode::None;
+        }
+        Ok((theme, mode))
+    }
+}
+
 #[derive(Args, Default)]
 struct ConsoleArgs {
+    #[command(flatten)]
+    look: LookArgs,
     /// Simulated lines (the first half on the production policy, the rest on MPC).
     #[arg(long, default_value_t = 4)]
     lines: usize,
@@ -369,6 +404,10 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command.unwrap_or(Command::Console(ConsoleArgs {
+        look: LookArgs {
+            theme: "dark".into(),
+            color: "auto".into(),
+        },
         lines: 4,
         fps: 10,
         seed: 1,
@@ -376,7 +415,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         budget_ms: 200.0,
     })) {
         Command::Console(a) => console(a),
-        Command::Replay { log } => {
+        Command::Replay { log, look } => {
+            let (theme, color) = look.resolve()?;
             let contents = packline::record::read_log(&log)?;
             if let Some(stop) = &contents.stopped {
                 eprintln!(
@@ -390,7 +430,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             if replay.lines.is_empty() {
                 bail!("{}: no line decisions to replay", log.display());
             }
-            packline::console::replay::run(replay).context("running the console")?;
+            packline::console::replay::run(replay, theme, color).context("running the console")?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Run(a) => run_line(a),
@@ -885,7 +925,10 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         );
     }
     let model = std::sync::Arc::new(packline::policy::Model::default_model()?);
+    let (theme, color) = a.look.resolve()?;
     let opts = DemoOptions {
+        theme,
+        color,
         lines: a.lines,
         fps: a.fps.max(1),
         seed: a.seed,

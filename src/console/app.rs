@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
+use super::theme::{ColorMode, THEMES, Theme};
 use super::worker::{LineView, WorkerCommand};
 use crate::line::Mode;
 
@@ -28,7 +29,7 @@ pub const KEYMAP: [(&str, &str); 9] = [
     ("space", "pause / resume"),
     ("+ -", "faster / slower"),
     ("?", "help"),
-    ("t", "colour on / off"),
+    ("t", "next theme (dark, light, high-contrast, mono)"),
     ("y n", "answer a question"),
     ("Esc", "close help or a question"),
     ("q Ctrl-C", "quit"),
@@ -42,7 +43,10 @@ pub struct App {
     pub help: bool,
     pub paused: bool,
     pub speed: f64,
+    /// Whether colours are drawn (the theme is not mono and the terminal gets colour).
     pub color: bool,
+    pub theme: Theme,
+    pub color_mode: ColorMode,
     pub last_update: Option<Instant>,
     /// In replay: where the cursor stands, for the status bar.
     pub replay: Option<String>,
@@ -59,10 +63,19 @@ impl App {
             help: false,
             paused: false,
             speed: 1.0,
-            color: std::env::var_os("NO_COLOR").is_none(),
+            color: ColorMode::auto() != ColorMode::None,
+            theme: Theme::by_name("dark").expect("the dark theme ships"),
+            color_mode: ColorMode::auto(),
             last_update: None,
             replay: None,
         }
+    }
+
+    /// Uses `theme` at colour depth `mode`.
+    pub fn set_theme(&mut self, theme: Theme, mode: ColorMode) {
+        self.color = !theme.mono && mode != ColorMode::None;
+        self.theme = theme;
+        self.color_mode = mode;
     }
 
     pub fn update(&mut self, v: LineView) {
@@ -149,7 +162,14 @@ impl App {
                 vec![]
             }
             KeyCode::Char('t') => {
-                self.color = !self.color;
+                let i = THEMES
+                    .iter()
+                    .position(|(n, _)| *n == self.theme.name)
+                    .unwrap_or(0);
+                let next = THEMES[(i + 1) % THEMES.len()].0;
+                if let Ok(t) = Theme::by_name(next) {
+                    self.set_theme(t, self.color_mode);
+                }
                 vec![]
             }
             _ => vec![],

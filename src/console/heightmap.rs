@@ -9,15 +9,6 @@ use ratatui::widgets::Widget;
 
 use crate::packing::{BinSpec, Placement};
 
-/// Colour bands, low to high.
-pub const BANDS: [Color; 6] = [
-    Color::Rgb(30, 34, 46),
-    Color::Rgb(40, 90, 160),
-    Color::Rgb(40, 150, 130),
-    Color::Rgb(150, 180, 60),
-    Color::Rgb(220, 150, 40),
-    Color::Rgb(220, 60, 50),
-];
 /// Shade glyphs for the bands when there is no colour.
 pub const SHADES: [char; 6] = [' ', '░', '▒', '▓', '█', '█'];
 
@@ -27,7 +18,9 @@ pub struct HeightMapWidget<'a> {
     pub last: Option<Placement>,
     /// First actions of the candidate trajectories.
     pub marks: Vec<Placement>,
-    pub color: bool,
+    /// Band colours, low to high; empty for no colour (shade glyphs).
+    pub bands: Vec<Color>,
+    pub mark: Color,
 }
 
 impl HeightMapWidget<'_> {
@@ -36,7 +29,7 @@ impl HeightMapWidget<'_> {
         if h == 0 {
             return 0;
         }
-        let n = BANDS.len() - 1;
+        let n = SHADES.len() - 1;
         (1 + (h as usize * n).saturating_sub(1) / self.bin.h.max(1) as usize).min(n)
     }
 
@@ -98,19 +91,20 @@ impl Widget for HeightMapWidget<'_> {
                     );
                     x == cx as usize && y / 2 == cy as usize
                 });
-                if self.color {
+                if !self.bands.is_empty() {
+                    let pick = |b: usize| self.bands[b.min(self.bands.len() - 1)];
                     cell.set_char('▀');
                     cell.set_style(
                         Style::default()
-                            .fg(BANDS[self.band(top)])
-                            .bg(BANDS[self.band(bottom)]),
+                            .fg(pick(self.band(top)))
+                            .bg(pick(self.band(bottom))),
                     );
                     if marked {
                         cell.set_char('◆');
-                        cell.set_fg(Color::White);
+                        cell.set_fg(self.mark);
                     } else if is_last && edge(&self.last.expect("is_last"), &self, area, cx, cy) {
                         cell.set_char('▪');
-                        cell.set_fg(Color::White);
+                        cell.set_fg(self.mark);
                     }
                 } else {
                     let b = self.band(top.max(bottom));

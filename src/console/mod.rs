@@ -7,6 +7,7 @@
 mod app;
 mod heightmap;
 pub mod replay;
+pub mod theme;
 mod ui;
 mod worker;
 
@@ -61,6 +62,8 @@ pub struct DemoOptions {
     pub budget: Budget,
     /// Parcels per second per line at speed ×1.
     pub rate: f64,
+    pub theme: theme::Theme,
+    pub color: theme::ColorMode,
 }
 
 impl Default for DemoOptions {
@@ -75,6 +78,8 @@ impl Default for DemoOptions {
                 time: Some(Duration::from_millis(200)),
             },
             rate: 2.0,
+            theme: theme::Theme::by_name("dark").expect("the dark theme ships"),
+            color: theme::ColorMode::auto(),
         }
     }
 }
@@ -131,6 +136,7 @@ pub fn run(lines: Vec<Line>, opts: &DemoOptions) -> io::Result<()> {
     }
     drop(tx);
     let mut app = App::new(workers.iter().map(|w| w.0.clone()).collect());
+    app.set_theme(opts.theme.clone(), opts.color);
     let _guard = TerminalGuard::enter()?;
     let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
     let frame = Duration::from_secs_f64(1.0 / opts.fps.max(1) as f64);

@@ -148,9 +148,14 @@ impl ReplayLog {
 }
 
 /// Replays `log` in the console until the operator quits.
-pub fn run(log: ReplayLog) -> io::Result<()> {
+pub fn run(
+    log: ReplayLog,
+    theme: super::theme::Theme,
+    color: super::theme::ColorMode,
+) -> io::Result<()> {
     let names: Vec<String> = log.lines.iter().map(|l| format!("line {}", l.id)).collect();
     let mut app = App::new(names);
+    app.set_theme(theme, color);
     let mut pos: Vec<usize> = vec![0; log.lines.len()];
     for (i, _) in log.lines.iter().enumerate() {
         if let Some(v) = log.view(i, 0) {

@@ -7,7 +7,7 @@ use ratatui::text::{Line as TextLine, Span};
 use ratatui::widgets::{Block, Borders, Cell, Clear, Paragraph, Row, Sparkline, Table, Tabs, Wrap};
 
 use super::app::{App, Confirm, KEYMAP};
-use super::heightmap::{BANDS, HeightMapWidget, SHADES};
+use super::heightmap::{HeightMapWidget, SHADES};
 use super::worker::LineView;
 use crate::line::Mode;
 
@@ -133,26 +133,39 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
                 .collect()
         })
         .unwrap_or_default();
+    let bands: Vec<Color> = if app.color {
+        app.theme
+            .bands
+            .iter()
+            .filter_map(|c| app.theme.color(*c, app.color_mode))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mark = app
+        .theme
+        .color(app.theme.mark, app.color_mode)
+        .unwrap_or(Color::White);
     let w = HeightMapWidget {
         bin: v.bin,
         heights: &v.heights,
         last: v.last,
         marks,
-        color: app.color,
+        bands: bands.clone(),
+        mark,
     };
     f.render_widget(w, parts[0]);
-    let step = v.bin.h as usize / (BANDS.len() - 1);
+    let step = v.bin.h as usize / (SHADES.len() - 1);
     let mut legend: Vec<Span> = Vec::new();
-    for (i, c) in BANDS.iter().enumerate() {
+    for (i, shade) in SHADES.iter().enumerate() {
         let label = if i == 0 {
             " 0 ".to_string()
         } else {
             format!(" ≤{} ", (i * step).min(v.bin.h as usize))
         };
-        if app.color {
-            legend.push(Span::styled("██", Style::default().fg(*c)));
-        } else {
-            legend.push(Span::raw(SHADES[i].to_string().repeat(2)));
+        match bands.get(i) {
+            Some(c) => legend.push(Span::styled("██", Style::default().fg(*c))),
+            None => legend.push(Span::raw(shade.to_string().repeat(2))),
         }
         legend.push(Span::raw(label));
     }
@@ -397,7 +410,7 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
     } else if app.help {
         "Esc close help".to_string()
     } else {
-        "Tab/1-9 line · m mode · space pause · +/- speed · t colour · ? help · q quit".to_string()
+        "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · q quit".to_string()
     };
     let text = match &app.replay {
         Some(pos) => {

@@ -1,0 +1,191 @@
+//! Themes: TOML files in `themes/` (compiled in), each colour an RGB value with a 256-colour
+//! fallback, and the colour depth the terminal gets (`--color`, `NO_COLOR`).
+
+use ratatui::style::Color;
+use serde::Deserialize;
+
+/// One colour of a theme.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub struct ThemeColor {
+    pub rgb: [u8; 3],
+    pub c256: u8,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+pub struct Theme {
+    pub name: String,
+    #[serde(default)]
+    pub mono: bool,
+    pub highlight: ThemeColor,
+    pub text: ThemeColor,
+    pub dim: ThemeColor,
+    pub mark: ThemeColor,
+    pub bands: Vec<ThemeColor>,
+}
+
+/// How many colours the terminal gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ColorMode {
+    TrueColor,
+    C256,
+    C16,
+    None,
+}
+
+impl std::str::FromStr for ColorMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "truecolor" => Ok(ColorMode::TrueColor),
+            "256" => Ok(ColorMode::C256),
+            "16" => Ok(ColorMode::C16),
+            "none" => Ok(ColorMode::None),
+            "auto" => Ok(ColorMode::auto()),
+            _ => Err(format!(
+                "unknown colour mode `{s}`; expected auto, truecolor, 256, 16 or none"
+            )),
+        }
+    }
+}
+
+impl ColorMode {
+    /// From the environment: `NO_COLOR` → none, `COLORTERM=truecolor|24bit` → truecolor, a
+    /// `TERM` with 256 → 256, else 16.
+    pub fn auto() -> Self {
+        if std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty()) {
+            return ColorMode::None;
+        }
+        let colorterm = std::env::var("COLORTERM").unwrap_or_default();
+        if colorterm.contains("truecolor") || colorterm.contains("24bit") {
+            return ColorMode::TrueColor;
+        }
+        if std::env::var("TERM").unwrap_or_default().contains("256") {
+            return ColorMode::C256;
+        }
+        ColorMode::C16
+    }
+}
+
+/// The shipped themes, in the order `t` cycles them.
+pub const THEMES: [(&str, &str); 4] = [
+    ("dark", include_str!("../../themes/dark.toml")),
+    ("light", include_str!("../../themes/light.toml")),
+    (
+        "high-contrast",
+        include_str!("../../themes/high-contrast.toml"),
+    ),
+    ("mono", include_str!("../../themes/mono.toml")),
+];
+
+impl Theme {
+    pub fn parse(text: &str, name: &str) -> Result<Theme, String> {
+        let t: Theme = toml::from_str(text).map_err(|e| format!("themes/{name}.toml: {e}"))?;
+        if t.bands.len() < 2 {
+            return Err(format!(
+                "themes/{name}.toml: `bands` needs at least 2 colours"
+            ));
+        }
+        Ok(t)
+    }
+
+    pub fn by_name(name: &str) -> Result<Theme, String> {
+        let (_, text) = THEMES.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            format!(
+                "unknown theme `{name}`; themes: {}",
+                THEMES.iter().map(|t| t.0).collect::<Vec<_>>().join(", ")
+            )
+        })?;
+        Theme::parse(text, name)
+    }
+
+    /// The colour as this terminal can show it (`None` when it shows none).
+    pub fn color(&self, c: ThemeColor, mode: ColorMode) -> Option<Color> {
+        if self.mono {
+            return None;
+        }
+        match mode {
+            ColorMode::TrueColor => Some(Color::Rgb(c.rgb[0], c.rgb[1], c.rgb[2])),
+            ColorMode::C256 => Some(Color::Indexed(c.c256)),
+            ColorMode::C16 => Some(nearest16(c.rgb)),
+            ColorMode::None => None,
+        }
+    }
+}
+
+/// The nearest of the 16 ANSI colours.
+fn nearest16(rgb: [u8; 3]) -> Color {
+    const ANSI: [([u8; 3], Color); 16] = [
+        ([0, 0, 0], Color::Black),
+        ([128, 0, 0], Color::Red),
+        ([0, 128, 0], Color::Green),
+        ([128, 128, 0], Color::Yellow),
+        ([0, 0, 128], Color::Blue),
+        ([128, 0, 128], Color::Magenta),
+        ([0, 128, 128], Color::Cyan),
+        ([192, 192, 192], Color::Gray),
+        ([128, 128, 128], Color::DarkGray),
+        ([255, 0, 0], Color::LightRed),
+        ([0, 255, 0], Color::LightGreen),
+        ([255, 255, 0], Color::LightYellow),
+        ([0, 0, 255], Color::LightBlue),
+        ([255, 0, 255], Color::LightMagenta),
+        ([0, 255, 255], Color::LightCyan),
+        ([255, 255, 255], Color::White),
+    ];
+    let d = |a: [u8; 3]| {
+        (0..3)
+            .map(|i| (a[i] as i32 - rgb[i] as i32).pow(2))
+            .sum::<i32>()
+    };
+    ANSI.iter()
+        .min_by_key(|(c, _)| d(*c))
+        .map(|(_, c)| *c)
+        .unwrap_or(Color::White)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_shipped_theme_parses_and_maps_to_every_depth() {
+        for (name, _) in THEMES {
+            let t = Theme::by_name(name).unwrap();
+            assert_eq!(t.bands.len(), 6, "{name}");
+            for mode in [
+                ColorMode::TrueColor,
+                ColorMode::C256,
+                ColorMode::C16,
+                ColorMode::None,
+            ] {
+                let c = t.color(t.bands[3], mode);
+                assert_eq!(
+                    c.is_some(),
+                    !t.mono && mode != ColorMode::None,
+                    "{name} {mode:?}"
+                );
+            }
+        }
+        assert!(
+            Theme::by_name("nope")
+                .unwrap_err()
+                .contains("themes: dark, light")
+        );
+        assert!(
+            Theme::parse("name = 1", "x")
+                .unwrap_err()
+                .starts_with("themes/x.toml")
+        );
+        assert_eq!(nearest16([250, 10, 10]), Color::LightRed);
+        assert_eq!(
+            Theme::by_name("dark").unwrap().color(
+                ThemeColor {
+                    rgb: [1, 2, 3],
+                    c256: 99
+                },
+                ColorMode::C256
+            ),
+            Some(Color::Indexed(99))
+        );
+    }
+}
