@@ -568,3 +568,41 @@ mod tests {
         insta::assert_snapshot!("help", screen(&a, 80, 24));
     }
 }
+
+#[cfg(test)]
+mod replay_tests {
+    use super::*;
+    use crate::console::replay::ReplayLog;
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    #[test]
+    fn replay_step() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-logs/pct-policy.mcap");
+        let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
+        let mut app = App::new(vec!["line 1".into()]);
+        app.color = false;
+        // One step forward from the first decision, as `.` does.
+        let mut v = log.view(0, 1).unwrap();
+        v.ms = 0.5;
+        v.closed.iter_mut().for_each(|c| c.3 = 0.5);
+        app.update(v);
+        app.last_update = None;
+        app.replay = Some("replay: decision 2/300 · bin 0".into());
+        let mut t = Terminal::new(TestBackend::new(120, 40)).unwrap();
+        t.draw(|f| draw(f, &app)).unwrap();
+        let buf = t.backend().buffer().clone();
+        let text = (0..40)
+            .map(|y| {
+                (0..120)
+                    .map(|x| buf[(x, y)].symbol().to_string())
+                    .collect::<String>()
+                    .trim_end()
+                    .to_string()
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        insta::assert_snapshot!(text);
+    }
+}
