@@ -61,8 +61,16 @@ impl LookaheadPlanner {
     }
 
     fn shaped(&self, bin: &Bin, p: &Placement) -> f64 {
-        let r = bin.rewards(p);
+        self.shape(bin.rewards(p))
+    }
+
+    fn shape(&self, r: crate::packing::Rewards) -> f64 {
         r.volume - self.lambda * r.waste
+    }
+
+    /// Places `p` on `bin` and returns its shaped reward (the rewards `place` computes anyway).
+    fn step(&self, bin: &mut Bin, parcel: &Parcel, p: &Placement) -> f64 {
+        self.shape(bin.place(parcel, p))
     }
 }
 
@@ -120,8 +128,7 @@ impl LookaheadPlanner {
                 // Out of states or time: value what is left of this path by the critic.
                 if path.is_empty() {
                     let mut b = bin.clone();
-                    let r = self.shaped(&b, p);
-                    b.place(&queue[depth], p);
+                    let r = self.step(&mut b, &queue[depth], p);
                     best.push((
                         r + self.model.value(&b) as f64,
                         vec![Action {
@@ -135,8 +142,7 @@ impl LookaheadPlanner {
             }
             *nodes += 1;
             let mut b = bin.clone();
-            let r = self.shaped(&b, p);
-            b.place(&queue[depth], p);
+            let r = self.step(&mut b, &queue[depth], p);
             path.push(Action {
                 parcel: queue[depth].seq,
                 placement: *p,
@@ -171,8 +177,7 @@ impl LookaheadPlanner {
                     break;
                 }
                 let p = cands.placements[self.rng.gen_range(0..cands.len())];
-                g += self.shaped(&b, &p);
-                b.place(parcel, &p);
+                g += self.step(&mut b, parcel, &p);
                 path.push(Action {
                     parcel: parcel.seq,
                     placement: p,

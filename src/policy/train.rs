@@ -205,6 +205,14 @@ struct Stats {
     entropy: f64,
 }
 
+impl Stats {
+    fn add(&mut self, o: Stats) {
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.entropy += o.entropy;
+    }
+}
+
 /// Gradient (summed, not averaged) and statistics over `samples`.
 fn gradient(net: &Net, samples: &[&Sample], loss: Loss, value_coef: f32) -> (Vec<f32>, Stats) {
     let mut grad = vec![0.0f32; net.len()];
@@ -275,9 +283,7 @@ fn step(net: &mut Net, adam: &mut Adam, batch: &[&Sample], loss: Loss, cfg: &Tra
         for (a, b) in grad.iter_mut().zip(&g) {
             *a += b;
         }
-        st.policy_loss += s.policy_loss;
-        st.value_loss += s.value_loss;
-        st.entropy += s.entropy;
+        st.add(s);
     }
     let n = batch.len().max(1) as f32;
     for g in grad.iter_mut() {
@@ -440,9 +446,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         let mut batches = 0;
         for batch in order.chunks(cfg.minibatch) {
             let s = step(&mut net, &mut adam, batch, Loss::Clone, cfg);
-            acc.policy_loss += s.policy_loss;
-            acc.value_loss += s.value_loss;
-            acc.entropy += s.entropy;
+            acc.add(s);
             batches += 1;
         }
         let b = batches.max(1) as f64;
@@ -538,9 +542,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
                     },
                     cfg,
                 );
-                acc.policy_loss += s.policy_loss;
-                acc.value_loss += s.value_loss;
-                acc.entropy += s.entropy;
+                acc.add(s);
                 batches += 1;
             }
         }
