@@ -296,6 +296,15 @@ struct ConsoleArgs {
     /// Wall-time budget of an MPC decision, in ms.
     #[arg(long, default_value_t = 200.0)]
     budget_ms: f64,
+    /// Record every line to this MCAP log while the console runs.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Every line gets the same parcels; the A/B panel shows the paired MPC − PROD difference.
+    #[arg(long)]
+    same_stream: bool,
+    /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
+    #[arg(long)]
+    connect: Option<String>,
 }
 
 #[derive(Args)]
@@ -413,6 +422,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         seed: 1,
         rate: 2.0,
         budget_ms: 200.0,
+        record: None,
+        same_stream: false,
+        connect: None,
     })) {
         Command::Console(a) => console(a),
         Command::Replay { log, look } => {
@@ -677,13 +689,6 @@ fn catch_stop_signals() {
     }
 }
 
-fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
-
 fn inspect(log: &std::path::Path, recover: Option<&std::path::Path>) -> Result<ExitCode> {
     let contents = packline::record::read_log(log)?;
     let (text, whole) = packline::record::inspect(&contents);
@@ -840,7 +845,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         }
         events.extend(line.step());
         if let Some(r) = recorder.as_mut() {
-            let t = now_ns();
+            let t = packline::record::now_ns();
             for e in &events {
                 r.record(e, line.bin(), line.bin_index(), t)?;
             }
@@ -914,7 +919,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
 }
 
 fn console(a: ConsoleArgs) -> Result<ExitCode> {
-    use packline::console::{DemoOptions, demo_lines, run};
+    use packline::console::{DemoOptions, RecordTo, demo_lines, run, start};
     if a.lines == 0 || a.lines > 9 {
         bail!("--lines must be between 1 and 9, got {}", a.lines);
     }
@@ -934,9 +939,33 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         seed: a.seed,
         rate: a.rate,
         budget: budget_of(Some(100), Some(a.budget_ms))?,
+        same_stream: a.same_stream,
         ..DemoOptions::default()
     };
+    let record = a.record.as_ref().map(|path| RecordTo {
+        path: path.clone(),
+        config: serde_json::json!({
+            "bin": opts.pack.bin.as_array(),
+            "setting": opts.pack.setting.to_string(),
+            "stability": opts.pack.stability.to_string(),
+            "orientations": opts.pack.orientations,
+            "gripper": opts.pack.gripper,
+            "candidate_cap": opts.pack.candidate_cap,
+            "source": "console demo (jd-like generator)",
+            "lines": opts.lines,
+            "same_stream": opts.same_stream,
+            "seed": opts.seed,
+            "trials": opts.budget.trials,
+            "budget_ms": a.budget_ms,
+            "model_hash": model.hash(),
+        }),
+        cell_cm: 1.0,
+    });
     let lines = demo_lines(model, &opts);
-    run(lines, &opts).context("running the console")?;
+    let links = start(lines, &opts, record).with_context(|| match &a.record {
+        Some(p) => format!("starting the lines, recording to {}", p.display()),
+        None => "starting the lines".to_string(),
+    })?;
+    run(links, &opts).context("running the console")?;
     Ok(ExitCode::SUCCESS)
 }

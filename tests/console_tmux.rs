@@ -196,3 +196,95 @@ fn replay_steps_and_seeks_a_sample_log_and_quits() {
     tmux(&["kill-session", "-t", &session]);
     assert_eq!(code.trim(), "0");
 }
+
+/// `packline --record out.mcap --same-stream`: every line is recorded while the console runs,
+/// the operator's switch is in the log, and all lines saw the same parcels.
+#[test]
+fn console_records_every_line_and_same_stream_pairs_them() {
+    let session = format!("packline-rec-{}", std::process::id());
+    let dir = std::env::temp_dir().join(&session);
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("console.mcap");
+    let exit = dir.join("exit");
+    let cmd = format!(
+        "{} console --record {} --same-stream --rate 20 --budget-ms 20; echo $? > {}",
+        env!("CARGO_BIN_EXE_packline"),
+        log.display(),
+        exit.display()
+    );
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        &cmd,
+    ]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("4 line 4 MPC") && s.contains("REC "),
+        Duration::from_secs(30),
+    );
+    assert!(
+        screen.contains("REC "),
+        "the status bar says it records: {screen}"
+    );
+    assert!(screen.contains("MPC − PROD, same parcels"), "{screen}");
+    tmux(&["send-keys", "-t", &session, "m"]);
+    wait_for(
+        &session,
+        |s| s.contains("Switch line 1"),
+        Duration::from_secs(5),
+    );
+    tmux(&["send-keys", "-t", &session, "y"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("1 line 1 MPC"),
+        Duration::from_secs(15),
+    );
+    assert!(screen.contains("1 line 1 MPC"), "{screen}");
+    std::thread::sleep(Duration::from_secs(2));
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let start = Instant::now();
+    while !exit.exists() && start.elapsed() < Duration::from_secs(15) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    tmux(&["kill-session", "-t", &session]);
+    assert_eq!(std::fs::read_to_string(&exit).unwrap().trim(), "0");
+
+    let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["inspect", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    for k in 1..=4 {
+        assert!(text.contains(&format!("/line/{k}/decision")), "{text}");
+    }
+    assert!(
+        text.contains("/line/1/mode"),
+        "the switch is logged: {text}"
+    );
+    // Same stream: the first parcels each line placed are the same parcels.
+    let c = packline_read(&log);
+    assert!(c.complete, "q finishes the log");
+    let firsts: Vec<Vec<(String, [u16; 3])>> = (1..=4)
+        .map(|k| {
+            packline::record::parcels_of_line(&c, k)
+                .into_iter()
+                .take(5)
+                .map(|p| (p.id, [p.dims.l, p.dims.w, p.dims.h]))
+                .collect()
+        })
+        .collect();
+    assert!(firsts[0].len() == 5, "{firsts:?}");
+    assert!(firsts.iter().all(|f| f == &firsts[0]), "{firsts:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn packline_read(p: &std::path::Path) -> packline::record::LogContents {
+    packline::record::read_log(p).expect("the console's log reads back")
+}

@@ -5,7 +5,8 @@ use std::time::Instant;
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 
 use super::theme::{ColorMode, THEMES, Theme};
-use super::worker::{LineView, WorkerCommand};
+use super::worker::WorkerCommand;
+use crate::line::LineView;
 use crate::line::Mode;
 
 /// A question the operator must answer before it takes effect.
@@ -50,6 +51,12 @@ pub struct App {
     pub last_update: Option<Instant>,
     /// In replay: where the cursor stands, for the status bar.
     pub replay: Option<String>,
+    /// Every line packs the same parcels: the A/B panel adds the paired difference.
+    pub paired: bool,
+    /// What the status bar says of the lines' source (recording, the service connected to).
+    pub source: Option<String>,
+    /// Pause and speed reach the lines (not so for a real line controller's lines).
+    pub pace: bool,
 }
 
 impl App {
@@ -68,6 +75,9 @@ impl App {
             color_mode: ColorMode::auto(),
             last_update: None,
             replay: None,
+            paired: false,
+            source: None,
+            pace: true,
         }
     }
 
@@ -145,6 +155,7 @@ impl App {
                 });
                 vec![]
             }
+            KeyCode::Char(' ' | '+' | '=' | '-') if !self.pace => vec![],
             KeyCode::Char(' ') => {
                 self.paused = !self.paused;
                 vec![Command::ToAll(WorkerCommand::Pause(self.paused))]

@@ -11,13 +11,14 @@ pub mod theme;
 mod ui;
 mod worker;
 
+pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm};
 pub use heightmap::HeightMapWidget;
-pub use worker::{LineView, WorkerCommand, spawn_line};
+pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
 
 use std::io;
-use std::sync::Arc;
-use std::sync::mpsc;
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crossterm::event::{self, Event as TermEvent, KeyEventKind};
@@ -64,6 +65,8 @@ pub struct DemoOptions {
     pub rate: f64,
     pub theme: theme::Theme,
     pub color: theme::ColorMode,
+    /// Every line gets the same parcels (for a paired A/B comparison).
+    pub same_stream: bool,
 }
 
 impl Default for DemoOptions {
@@ -80,12 +83,13 @@ impl Default for DemoOptions {
             rate: 2.0,
             theme: theme::Theme::by_name("dark").expect("the dark theme ships"),
             color: theme::ColorMode::auto(),
+            same_stream: false,
         }
     }
 }
 
-/// Builds the demo lines: fed by the `jd-like` generator, the first half on the production
-/// policy, the rest on MPC.
+/// Builds the demo lines: fed by the `jd-like` generator (each its own stream, or all the same
+/// one with `same_stream`), the first half on the production policy, the rest on MPC.
 pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
     let ctx = PlannerContext {
         cfg: opts.pack,
@@ -116,7 +120,11 @@ pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
                 },
                 Box::new(GeneratorSource::new(
                     Preset::JdLike,
-                    opts.seed.wrapping_add(id as u64 * 7919),
+                    if opts.same_stream {
+                        opts.seed
+                    } else {
+                        opts.seed.wrapping_add(id as u64 * 7919)
+                    },
                 )),
                 prod,
                 mpc,
@@ -127,19 +135,117 @@ pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
         .collect()
 }
 
-/// Runs the console on `lines` until the operator quits.
-pub fn run(lines: Vec<Line>, opts: &DemoOptions) -> io::Result<()> {
+/// The lines a console shows, wherever they run: simulated on this machine's threads, or in a
+/// `packline serve` it is connected to.
+pub struct Links {
+    pub names: Vec<String>,
+    /// Where each line's commands go (index = line index).
+    pub commands: Vec<Sender<WorkerCommand>>,
+    pub views: Receiver<LineView>,
+    /// Shown in the status bar: what is being recorded, or where the lines are.
+    pub status: Option<String>,
+    /// Every line packs the same parcels: the A/B panel shows the paired difference.
+    pub paired: bool,
+    /// Whether pause and speed reach the lines (they do not for a real line controller).
+    pub pace: bool,
+    /// Stops the lines and finishes what they leave (the recording).
+    pub finish: Box<dyn FnOnce() -> io::Result<()>>,
+}
+
+/// Where and how a console records its lines.
+pub struct RecordTo {
+    pub path: std::path::PathBuf,
+    /// The configuration written to the log's `packline` metadata.
+    pub config: serde_json::Value,
+    /// Grid cell edge in cm (for the height-map topic).
+    pub cell_cm: f64,
+}
+
+/// Starts `lines` on their threads, recording all of them to `record` if given.
+pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> io::Result<Links> {
+    let recorder = match record {
+        Some(RecordTo {
+            path,
+            config,
+            cell_cm,
+        }) => {
+            let r = crate::record::Recorder::create(&path, &config, cell_cm)
+                .map_err(|e| io::Error::other(e.to_string()))?;
+            Some((path.display().to_string(), Arc::new(Mutex::new(r))))
+        }
+        None => None,
+    };
     let (tx, rx) = mpsc::channel::<LineView>();
-    let mut workers = Vec::new();
-    for line in lines {
-        workers.push(spawn_line(line, tx.clone(), opts.rate));
-    }
-    drop(tx);
-    let mut app = App::new(workers.iter().map(|w| w.0.clone()).collect());
+    let workers: Vec<Worker> = lines
+        .into_iter()
+        .map(|l| {
+            spawn_line(
+                l,
+                tx.clone(),
+                opts.rate,
+                recorder.as_ref().map(|r| r.1.clone()),
+            )
+        })
+        .collect();
+    let names = workers.iter().map(|w| w.name.clone()).collect();
+    let commands = workers.iter().map(|w| w.tx.clone()).collect();
+    let status = recorder.as_ref().map(|(p, _)| format!("REC {p}"));
+    let finish = Box::new(move || {
+        for w in &workers {
+            let _ = w.tx.send(WorkerCommand::Quit);
+        }
+        for w in workers {
+            let _ = w.handle.join();
+        }
+        if let Some((_, r)) = recorder {
+            let mut r = r
+                .lock()
+                .map_err(|_| io::Error::other("a line panicked while recording"))?;
+            r.finish().map_err(|e| io::Error::other(e.to_string()))?;
+        }
+        Ok(())
+    });
+    Ok(Links {
+        names,
+        commands,
+        views: rx,
+        status,
+        paired: opts.same_stream,
+        pace: true,
+        finish,
+    })
+}
+
+/// Runs the console on `links` until the operator quits, then finishes them.
+pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
+    let Links {
+        names,
+        commands,
+        views: rx,
+        status,
+        paired,
+        pace,
+        finish,
+    } = links;
+    let mut app = App::new(names);
     app.set_theme(opts.theme.clone(), opts.color);
+    app.paired = paired;
+    app.source = status;
+    app.pace = pace;
+    let shown = show(&mut app, &rx, &commands, opts.fps);
+    let finished = finish();
+    shown.and(finished)
+}
+
+fn show(
+    app: &mut App,
+    rx: &Receiver<LineView>,
+    commands: &[Sender<WorkerCommand>],
+    fps: u32,
+) -> io::Result<()> {
     let _guard = TerminalGuard::enter()?;
     let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
-    let frame = Duration::from_secs_f64(1.0 / opts.fps.max(1) as f64);
+    let frame = Duration::from_secs_f64(1.0 / fps.max(1) as f64);
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;
     loop {
@@ -148,7 +254,7 @@ pub fn run(lines: Vec<Line>, opts: &DemoOptions) -> io::Result<()> {
             dirty = true;
         }
         if dirty && last_draw.elapsed() >= frame {
-            terminal.draw(|f| ui::draw(f, &app))?;
+            terminal.draw(|f| ui::draw(f, app))?;
             last_draw = Instant::now();
             dirty = false;
         }
@@ -162,19 +268,14 @@ pub fn run(lines: Vec<Line>, opts: &DemoOptions) -> io::Result<()> {
                 TermEvent::Key(k) if k.kind == KeyEventKind::Press => {
                     for cmd in app.key(k) {
                         match cmd {
-                            UiCommand::Quit => {
-                                for (_, w) in &workers {
-                                    let _ = w.send(WorkerCommand::Quit);
-                                }
-                                return Ok(());
-                            }
+                            UiCommand::Quit => return Ok(()),
                             UiCommand::ToLine(i, c) => {
-                                if let Some((_, w)) = workers.get(i) {
+                                if let Some(w) = commands.get(i) {
                                     let _ = w.send(c);
                                 }
                             }
                             UiCommand::ToAll(c) => {
-                                for (_, w) in &workers {
+                                for w in commands {
                                     let _ = w.send(c.clone());
                                 }
                             }

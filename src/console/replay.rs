@@ -9,8 +9,8 @@ use ratatui::Terminal;
 use ratatui::backend::CrosstermBackend;
 
 use super::app::{App, Command};
-use super::worker::LineView;
 use super::{TerminalGuard, ui};
+use crate::line::LineView;
 #[cfg(test)]
 use crate::line::Mode;
 use crate::line::{BinSummary, DecisionRecord};
@@ -122,6 +122,7 @@ impl ReplayLog {
             behind: false,
             steps: rec.step,
             finished: false,
+            note: None,
         })
     }
 

@@ -8,7 +8,7 @@ use ratatui::widgets::{Block, Borders, Cell, Clear, Paragraph, Row, Sparkline, T
 
 use super::app::{App, Confirm, KEYMAP};
 use super::heightmap::{HeightMapWidget, SHADES};
-use super::worker::LineView;
+use crate::line::LineView;
 use crate::line::Mode;
 
 pub const MIN_W: u16 = 80;
@@ -318,6 +318,52 @@ pub fn mean_ci(v: &[f64]) -> (f64, f64) {
     (m, 1.96 * (var / n).sqrt())
 }
 
+/// The paired A/B difference on lines that pack the same stream: bin k of the lines in MPC
+/// against bin k of the lines in PROD (a bin counts for the mode it closed in).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairedDifference {
+    /// Bin indices closed in both modes.
+    pub pairs: usize,
+    /// Mean of (MPC − PROD) utilization over the pairs, and its 95% half-width.
+    pub utilization: (f64, f64),
+    /// Mean of (MPC − PROD) items per bin.
+    pub items: f64,
+}
+
+pub fn paired_difference(views: &[Option<LineView>]) -> Option<PairedDifference> {
+    let most = views.iter().flatten().map(|v| v.closed.len()).max()?;
+    let (mut du, mut di) = (Vec::new(), Vec::new());
+    for k in 0..most {
+        let of = |mode: Mode| -> Option<(f64, f64)> {
+            let bins: Vec<_> = views
+                .iter()
+                .flatten()
+                .filter_map(|v| v.closed.get(k))
+                .filter(|c| c.0 == mode)
+                .collect();
+            let n = bins.len() as f64;
+            (!bins.is_empty()).then(|| {
+                (
+                    bins.iter().map(|c| c.1).sum::<f64>() / n,
+                    bins.iter().map(|c| c.2 as f64).sum::<f64>() / n,
+                )
+            })
+        };
+        if let (Some(m), Some(p)) = (of(Mode::Mpc), of(Mode::Prod)) {
+            du.push(m.0 - p.0);
+            di.push(m.1 - p.1);
+        }
+    }
+    if du.is_empty() {
+        return None;
+    }
+    Some(PairedDifference {
+        pairs: du.len(),
+        utilization: mean_ci(&du),
+        items: di.iter().sum::<f64>() / di.len() as f64,
+    })
+}
+
 fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     let parts = Layout::default()
         .direction(Direction::Horizontal)
@@ -355,6 +401,24 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
             dash(format!("{ms:.2}")),
         ]));
     }
+    if app.paired {
+        rows.push(match paired_difference(&app.views) {
+            Some(d) => Row::new(vec![
+                "Δ".to_string(),
+                d.pairs.to_string(),
+                format!("{:+.3} ± {:.3}", d.utilization.0, d.utilization.1),
+                format!("{:+.1}", d.items),
+                "MPC − PROD, same parcels".to_string(),
+            ]),
+            None => Row::new(vec![
+                "Δ".to_string(),
+                "0".to_string(),
+                "–".to_string(),
+                "–".to_string(),
+                "MPC − PROD, same parcels".to_string(),
+            ]),
+        });
+    }
     let t = Table::new(
         rows,
         [
@@ -362,7 +426,7 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
             Constraint::Length(6),
             Constraint::Length(15),
             Constraint::Length(11),
-            Constraint::Length(12),
+            Constraint::Min(12),
         ],
     )
     .header(
@@ -409,6 +473,8 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
         "y confirm · n cancel".to_string()
     } else if app.help {
         "Esc close help".to_string()
+    } else if !app.pace {
+        "Tab/1-9 line · m mode · t theme · ? help · q quit".to_string()
     } else {
         "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · q quit".to_string()
     };
@@ -417,8 +483,22 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             format!(". , decision · > < bin · Home End · Tab/1-9 line · ? help · q quit │ {pos}")
         }
         None => {
-            let state = if app.paused { "PAUSED" } else { "live" };
-            format!("{keys} │ {state} ×{} │ data age {age}", app.speed)
+            let state = if !app.pace {
+                "live".to_string()
+            } else if app.paused {
+                format!("PAUSED ×{}", app.speed)
+            } else {
+                format!("live ×{}", app.speed)
+            };
+            let mut s = format!("{keys} │ {state} │ data age {age}");
+            if let Some(src) = &app.source {
+                s.push_str(&format!(" │ {src}"));
+            }
+            let view = app.views.get(app.selected).and_then(|v| v.as_ref());
+            if let Some(note) = view.and_then(|v| v.note.as_ref()) {
+                s = format!("{note} │ {s}");
+            }
+            s
         }
     };
     f.render_widget(
@@ -454,9 +534,9 @@ fn help(f: &mut Frame, area: Rect) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::console::worker::LineView;
     use crate::data::{GenOptions, ItemTypes, Preset, generate};
     use crate::line::{Event, Line, LineConfig, VecSource};
+    use crate::line::{LineView, Tally};
     use crate::packing::PackConfig;
     use crate::planner::{Budget, Greedy};
     use crate::policy::{Heuristic, HeuristicKind};
@@ -510,7 +590,13 @@ mod tests {
                     }
                 }
             }
-            views.push(LineView::of(&line, closed, last, 0.5, false));
+            let tally = Tally {
+                closed,
+                last,
+                ms: 0.5,
+                ..Tally::default()
+            };
+            views.push(LineView::of(&line, &tally));
         }
         let mut app = App::new(views.iter().map(|v| v.name.clone()).collect());
         app.color = false;
@@ -539,6 +625,51 @@ mod tests {
 
     fn key(c: KeyCode) -> KeyEvent {
         KeyEvent::new(c, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn paired_difference_pairs_bin_k_across_modes() {
+        let mut a = app();
+        let base = a.views[0].clone().unwrap();
+        let with = |id, closed: Vec<crate::line::ClosedBin>| {
+            Some(LineView {
+                id,
+                closed,
+                ..base.clone()
+            })
+        };
+        a.views = vec![
+            with(
+                1,
+                vec![(Mode::Prod, 0.5, 20, 0.1), (Mode::Prod, 0.6, 22, 0.1)],
+            ),
+            with(
+                2,
+                vec![(Mode::Mpc, 0.7, 24, 5.0), (Mode::Mpc, 0.6, 21, 5.0)],
+            ),
+            // Bin 2 closed only in MPC: no pair.
+            with(
+                3,
+                vec![
+                    (Mode::Mpc, 0.5, 20, 5.0),
+                    (Mode::Mpc, 0.8, 25, 5.0),
+                    (Mode::Mpc, 0.9, 30, 5.0),
+                ],
+            ),
+        ];
+        let d = paired_difference(&a.views).unwrap();
+        assert_eq!(d.pairs, 2);
+        // Bin 0: (0.7 + 0.5) / 2 − 0.5 = 0.1; bin 1: (0.6 + 0.8) / 2 − 0.6 = 0.1.
+        assert!((d.utilization.0 - 0.1).abs() < 1e-12, "{d:?}");
+        assert!(d.utilization.1.abs() < 1e-12, "{d:?}");
+        // Items: (22 − 20 + 23 − 22) / 2 = 1.5.
+        assert!((d.items - 1.5).abs() < 1e-12, "{d:?}");
+        a.paired = true;
+        let s = screen(&a, 120, 40);
+        assert!(
+            s.contains("+0.100 ± 0.000") && s.contains("MPC − PROD, same parcels"),
+            "{s}"
+        );
     }
 
     #[test]

@@ -13,6 +13,9 @@ use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{Budget, Decision, Planner};
 
+mod view;
+pub use view::{ClosedBin, LineView, Tally};
+
 /// Which planner a line runs: the production policy or the MPC planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Mode {
@@ -212,7 +215,40 @@ pub struct Line {
     types: Arc<ItemTypes>,
     finished: bool,
     last_placed: Option<Placement>,
+    /// The last plan made for an externally driven line: (parcel seq, decision, ms).
+    planned: Option<(u32, Decision, f64)>,
+    /// Ids scanned lately (queued or placed), to refuse a duplicate scan.
+    seen: std::collections::HashSet<String>,
+    seen_order: VecDeque<String>,
 }
+
+/// Why a scan from a line controller was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScanError {
+    #[error("parcel `{0}` was already scanned on this line")]
+    Duplicate(String),
+    #[error("parcel `{id}` ({dims}) does not fit a {bin} bin in any allowed orientation")]
+    Oversized { id: String, dims: Dims, bin: String },
+}
+
+/// Why a placement a line controller reported was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlacedError {
+    #[error("parcel `{0}` is not in the line's queue")]
+    UnknownParcel(String),
+    #[error(
+        "parcel `{id}` at z = {z} would collide with what is below it: it lands at z = {lands}"
+    )]
+    Collision { id: String, z: u16, lands: u16 },
+    #[error("parcel `{id}`: {why}")]
+    Infeasible {
+        id: String,
+        why: crate::packing::Infeasible,
+    },
+}
+
+/// How many scanned ids a line remembers to refuse duplicates.
+const SEEN_IDS: usize = 100_000;
 
 impl Line {
     pub fn new(
@@ -239,6 +275,9 @@ impl Line {
             types,
             finished: false,
             last_placed: None,
+            planned: None,
+            seen: Default::default(),
+            seen_order: VecDeque::new(),
         }
     }
 
@@ -314,7 +353,8 @@ impl Line {
         }
     }
 
-    fn close_bin(&mut self, reason: &str) -> Event {
+    /// Closes the current bin (`reason` goes into its summary) and starts an empty one.
+    pub fn close_bin(&mut self, reason: &str) -> Event {
         let mut ms = std::mem::take(&mut self.bin_ms);
         ms.sort_by(f64::total_cmp);
         let summary = BinSummary {
@@ -336,18 +376,154 @@ impl Line {
         self.last_placed = None;
         self.prod.new_bin();
         self.mpc.new_bin();
+        self.planned = None;
         Event::BinClosed(summary)
     }
 
-    fn decide(&mut self) -> (Decision, f64) {
-        let queue: Vec<Parcel> = self.queue.iter().cloned().collect();
+    fn decide(&mut self, budget: &Budget) -> (Decision, f64) {
+        let queue: Vec<Parcel> = self
+            .queue
+            .iter()
+            .take(self.cfg.lookahead.max(1))
+            .cloned()
+            .collect();
         let t0 = std::time::Instant::now();
         let planner = match self.mode {
             Mode::Prod => &mut self.prod,
             Mode::Mpc => &mut self.mpc,
         };
-        let d = planner.decide(&self.bin, &queue, &self.cfg.budget);
+        let d = planner.decide(&self.bin, &queue, budget);
         (d, t0.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// The production policy's move for the front parcel (for a plan whose search has no time).
+    pub fn production_move(&mut self) -> Option<(Decision, f64)> {
+        let queue: Vec<Parcel> = self
+            .queue
+            .iter()
+            .take(self.cfg.lookahead.max(1))
+            .cloned()
+            .collect();
+        if queue.is_empty() {
+            return None;
+        }
+        let t0 = std::time::Instant::now();
+        let d = self.prod.decide(&self.bin, &queue, &Budget::default());
+        Some((d, t0.elapsed().as_secs_f64() * 1e3))
+    }
+
+    /// A parcel the line controller's scanner reported joins the end of the queue (for lines
+    /// driven from outside, e.g. by `packline serve`).
+    pub fn scan(&mut self, p: Parcel) -> Result<QueueEntry, ScanError> {
+        if self.seen.contains(&p.id) {
+            return Err(ScanError::Duplicate(p.id));
+        }
+        if !self.cfg.pack.bin.admits(p.dims, self.cfg.pack.orientations) {
+            return Err(ScanError::Oversized {
+                id: p.id,
+                dims: p.dims,
+                bin: self.cfg.pack.bin.to_string(),
+            });
+        }
+        self.seen.insert(p.id.clone());
+        self.seen_order.push_back(p.id.clone());
+        if self.seen_order.len() > SEEN_IDS
+            && let Some(old) = self.seen_order.pop_front()
+        {
+            self.seen.remove(&old);
+        }
+        let e = self.entry(&p);
+        self.queue.push_back(p);
+        Ok(e)
+    }
+
+    /// Plans the front parcel under `budget` without placing it; `None` when the queue is
+    /// empty. A plan with no placement means the bin cannot take the parcel: close it.
+    pub fn plan(&mut self, budget: &Budget) -> Option<(Decision, f64)> {
+        let seq = self.queue.front()?.seq;
+        let (d, ms) = self.decide(budget);
+        Some(self.remember_plan(seq, d, ms))
+    }
+
+    /// Keeps `d` as the plan for parcel `seq`, to log it with what the arm then does.
+    pub fn remember_plan(&mut self, seq: u32, d: Decision, ms: f64) -> (Decision, f64) {
+        self.planned = Some((seq, d.clone(), ms));
+        (d, ms)
+    }
+
+    /// The id of the parcel at the front of the queue.
+    pub fn front_id(&self) -> Option<&str> {
+        self.queue.front().map(|p| p.id.as_str())
+    }
+
+    /// What the arm did with queued parcel `id`: it went to `(x, y)` in `orientation` (and, if
+    /// the controller says so, at height `z`). The placement is checked as any other; a valid
+    /// one is placed and logged with the plan made for it, if any.
+    pub fn placed(
+        &mut self,
+        id: &str,
+        x: u16,
+        y: u16,
+        z: Option<u16>,
+        orientation: u8,
+    ) -> Result<Event, PlacedError> {
+        let Some(i) = self.queue.iter().position(|p| p.id == id) else {
+            return Err(PlacedError::UnknownParcel(id.to_string()));
+        };
+        let parcel = &self.queue[i];
+        let p = self
+            .bin
+            .check(parcel, x, y, orientation, &self.cfg.pack)
+            .map_err(|why| PlacedError::Infeasible {
+                id: id.to_string(),
+                why,
+            })?;
+        if let Some(z) = z
+            && z < p.z
+        {
+            return Err(PlacedError::Collision {
+                id: id.to_string(),
+                z,
+                lands: p.z,
+            });
+        }
+        let (d, ms) = match self.planned.take() {
+            Some((seq, d, ms)) if seq == parcel.seq => (d, ms),
+            _ => (Decision::none(std::time::Duration::ZERO), 0.0),
+        };
+        let parcel = self.queue.remove(i).expect("the index is in the queue");
+        let e = self.commit(parcel, p, d, ms);
+        self.step += 1;
+        Ok(e)
+    }
+
+    /// Places `parcel` at `p` (already checked) and returns the decision's telemetry.
+    fn commit(&mut self, parcel: Parcel, p: Placement, d: Decision, ms: f64) -> Event {
+        let entry = self.entry(&parcel);
+        self.bin.place(&parcel, &p);
+        self.last_placed = Some(p);
+        self.bin_ms.push(ms);
+        self.bin_modes[if self.mode == Mode::Prod { 0 } else { 1 }] += 1;
+        let mut queue = vec![entry.clone()];
+        queue.extend(
+            self.queue
+                .iter()
+                .take(self.cfg.lookahead.saturating_sub(1))
+                .map(|q| self.entry(q)),
+        );
+        Event::Decision(Box::new(DecisionRecord {
+            line: self.cfg.id,
+            bin: self.bin_index,
+            step: self.step,
+            mode: self.mode,
+            planner: self.planner_name().to_string(),
+            parcel: entry,
+            placement: Some(p),
+            queue,
+            decision: d,
+            ms,
+            utilization: self.bin.utilization(),
+        }))
     }
 
     /// Handles the next parcel; returns what happened.
@@ -385,44 +561,19 @@ impl Line {
             self.step += 1;
             return events;
         }
-        let (mut d, mut ms) = self.decide();
+        let budget = self.cfg.budget;
+        let (mut d, mut ms) = self.decide(&budget);
         if d.placement.is_none() && !self.bin.boxes().is_empty() {
             events.push(self.close_bin("full"));
-            (d, ms) = self.decide();
+            (d, ms) = self.decide(&budget);
         }
         let parcel = self.queue.pop_front().expect("queue is not empty");
-        let entry = self.entry(&parcel);
         match d.placement {
-            Some(p) => {
-                self.bin.place(&parcel, &p);
-                self.last_placed = Some(p);
-                self.bin_ms.push(ms);
-                self.bin_modes[if self.mode == Mode::Prod { 0 } else { 1 }] += 1;
-                let mut queue = vec![entry.clone()];
-                queue.extend(
-                    self.queue
-                        .iter()
-                        .take(self.cfg.lookahead.saturating_sub(1))
-                        .map(|q| self.entry(q)),
-                );
-                events.push(Event::Decision(Box::new(DecisionRecord {
-                    line: self.cfg.id,
-                    bin: self.bin_index,
-                    step: self.step,
-                    mode: self.mode,
-                    planner: self.planner_name().to_string(),
-                    parcel: entry,
-                    placement: Some(p),
-                    queue,
-                    decision: d,
-                    ms,
-                    utilization: self.bin.utilization(),
-                })));
-            }
+            Some(p) => events.push(self.commit(parcel, p, d, ms)),
             None => events.push(Event::Rejected {
                 line: self.cfg.id,
                 step: self.step,
-                parcel: entry,
+                parcel: self.entry(&parcel),
                 reason: "does not fit an empty bin".into(),
             }),
         }

@@ -50,3 +50,11 @@ pub enum RecordError {
     #[error("{file}: {message}")]
     Mcap { file: String, message: String },
 }
+
+/// Wall-clock time in nanoseconds since the Unix epoch, as log times are stamped.
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
