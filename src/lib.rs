@@ -12,3 +12,4 @@ pub mod parcel;
 pub mod planner;
 pub mod policy;
 pub mod record;
+pub mod serve;

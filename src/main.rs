@@ -51,6 +51,75 @@ enum Command {
     },
     /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
     Check(CheckArgs),
+    /// Serve lines to a line controller over TCP (newline-delimited JSON, docs/protocol.md).
+    Serve(ServeArgs),
+    /// A line-controller stand-in: play a CSV stream into a `packline serve`.
+    Feed(FeedArgs),
+}
+
+#[derive(Args)]
+struct ServeArgs {
+    /// Address to listen on (loopback by default; port 0 picks a free port).
+    #[arg(long, default_value = "127.0.0.1:7878")]
+    listen: String,
+    /// Lines served (ids 1..K).
+    #[arg(long, default_value_t = 1)]
+    lines: usize,
+    /// The planner each line starts on (`policy` and heuristics as PROD, searches as MPC).
+    #[arg(long, default_value = "mpc")]
+    planner: String,
+    /// Record every line to an MCAP log.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Lookahead queue length N the planner uses.
+    #[arg(long, default_value_t = 4)]
+    lookahead: usize,
+    #[arg(long)]
+    trials: Option<u32>,
+    #[arg(long)]
+    budget_ms: Option<f64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Grid cell edge in cm (for the log's height maps).
+    #[arg(long, default_value_t = 1.0)]
+    cell_cm: f64,
+    #[command(flatten)]
+    models: ModelArgs,
+    #[command(flatten)]
+    pack: PackArgs,
+}
+
+#[derive(Args)]
+struct FeedArgs {
+    /// The parcel stream (CSV).
+    #[arg(long)]
+    stream: PathBuf,
+    /// The service's address.
+    #[arg(long, default_value = "127.0.0.1:7878")]
+    connect: String,
+    /// Parcels per second per line (default: as fast as the service answers).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Feed the same stream to lines 1..K at once.
+    #[arg(long, default_value_t = 1)]
+    lines: u32,
+    /// Feed only this line (instead of 1..K).
+    #[arg(long, conflicts_with = "lines")]
+    line: Option<u32>,
+    /// Deadline sent with every plan, in ms.
+    #[arg(long)]
+    deadline_ms: Option<f64>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Stop after this many placements per line.
+    #[arg(long)]
+    max_placements: Option<usize>,
+    /// Print one JSON object per closed bin.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    read: ReadArgs,
 }
 
 /// Options shared by every command that packs.
@@ -427,6 +496,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         connect: None,
     })) {
         Command::Console(a) => console(a),
+        Command::Serve(a) => serve(a),
+        Command::Feed(a) => feed(a),
         Command::Replay { log, look } => {
             let (theme, color) = look.resolve()?;
             let contents = packline::record::read_log(&log)?;
@@ -669,11 +740,6 @@ fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::pl
     })
 }
 
-/// Planners that run as the line's MPC mode; everything else runs as PROD.
-fn is_search(name: &str) -> bool {
-    name.starts_with("mpc") || matches!(name, "mcts" | "bfs" | "random-walk" | "rtdp")
-}
-
 /// Set by SIGINT or SIGTERM: finish the log and stop.
 static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
@@ -748,8 +814,8 @@ fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline::parcel::Pa
 }
 
 fn run_line(a: RunArgs) -> Result<ExitCode> {
-    use packline::line::{Event, Line, LineConfig, Mode, VecSource};
-    use packline::planner::{PlannerContext, SearchOptions, build};
+    use packline::line::{Event, Line, LineConfig, VecSource};
+    use packline::planner::{PlannerContext, SearchOptions};
     let pack = a.pack.config()?;
     let stream = run_stream(&a, &pack)?;
     let models = a.models.load()?;
@@ -762,21 +828,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         lookahead_model: models.lookahead.clone(),
         search: SearchOptions::default(),
     };
-    let (mode, prod, mpc) = if is_search(&a.planner) {
-        (Mode::Mpc, "policy", a.planner.as_str())
-    } else {
-        (Mode::Prod, a.planner.as_str(), "mpc")
-    };
-    let active = build(&a.planner, &ctx)?;
-    let other = |name: &str| {
-        build(name, &ctx)
-            .unwrap_or_else(|_| build("first-fit", &ctx).expect("heuristics always build"))
-    };
-    let (prod_p, mpc_p) = if mode == Mode::Mpc {
-        (other(prod), active)
-    } else {
-        (active, other(mpc))
-    };
+    let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
     let types = match &models.policy {
         Ok(m) => std::sync::Arc::new(m.item_types.clone()),
         Err(_) => std::sync::Arc::new(packline::eval::training_tables(&stream, &pack).0),
@@ -929,8 +981,25 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
             a.rate
         );
     }
-    let model = std::sync::Arc::new(packline::policy::Model::default_model()?);
     let (theme, color) = a.look.resolve()?;
+    if let Some(addr) = &a.connect {
+        if a.record.is_some() || a.same_stream {
+            bail!(
+                "--connect shows a service's lines: record them with `packline serve --record`, and feed them what you like"
+            );
+        }
+        let opts = DemoOptions {
+            theme,
+            color,
+            fps: a.fps.max(1),
+            ..DemoOptions::default()
+        };
+        let links = packline::console::connect(addr)
+            .with_context(|| format!("connecting to packline serve at {addr}"))?;
+        run(links, &opts).context("running the console")?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let model = std::sync::Arc::new(packline::policy::Model::default_model()?);
     let opts = DemoOptions {
         theme,
         color,
@@ -968,4 +1037,177 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
     })?;
     run(links, &opts).context("running the console")?;
     Ok(ExitCode::SUCCESS)
+}
+
+fn serve(a: ServeArgs) -> Result<ExitCode> {
+    use packline::line::{Line, LineConfig, VecSource};
+    use packline::planner::{PlannerContext, SearchOptions};
+    if a.lines == 0 || a.lines > 64 {
+        bail!("--lines must be between 1 and 64, got {}", a.lines);
+    }
+    if !(a.cell_cm.is_finite() && a.cell_cm > 0.0) {
+        bail!("--cell-cm must be a positive number, got {}", a.cell_cm);
+    }
+    let pack = a.pack.config()?;
+    let models = a.models.load()?;
+    let budget = budget_of(a.trials, a.budget_ms)?;
+    let types = std::sync::Arc::new(match &models.policy {
+        Ok(m) => m.item_types.clone(),
+        Err(_) => packline::data::ItemTypes::from_parcels(&[], 5),
+    });
+    let mut lines = Vec::new();
+    for id in 1..=a.lines as u32 {
+        let ctx = PlannerContext {
+            cfg: pack,
+            seed: a.seed,
+            known_items: Vec::new(),
+            model: models.policy.clone(),
+            lookahead_model: models.lookahead.clone(),
+            search: SearchOptions::default(),
+        };
+        let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;
+        lines.push(Line::new(
+            LineConfig {
+                id,
+                name: format!("line {id}"),
+                pack,
+                lookahead: a.lookahead.max(1),
+                budget,
+            },
+            Box::new(VecSource::new(Vec::new())),
+            prod,
+            mpc,
+            mode,
+            types.clone(),
+        ));
+    }
+    let recorder = match &a.record {
+        Some(path) => {
+            let config = serde_json::json!({
+                "bin": pack.bin.as_array(),
+                "setting": pack.setting.to_string(),
+                "stability": pack.stability.to_string(),
+                "orientations": pack.orientations,
+                "gripper": pack.gripper,
+                "candidate_cap": pack.candidate_cap,
+                "source": "packline serve",
+                "listen": a.listen,
+                "lines": a.lines,
+                "planner": a.planner,
+                "lookahead": a.lookahead,
+                "trials": a.trials,
+                "budget_ms": a.budget_ms,
+                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+            });
+            Some(packline::record::Recorder::create(
+                path, &config, a.cell_cm,
+            )?)
+        }
+        None => None,
+    };
+    let (listener, addr) =
+        packline::serve::bind(&a.listen).with_context(|| format!("listening on {}", a.listen))?;
+    catch_stop_signals();
+    println!(
+        "packline serve: listening on {addr}: {} line(s), planner {}{}",
+        a.lines,
+        a.planner,
+        a.record
+            .as_ref()
+            .map(|p| format!(", recording to {}", p.display()))
+            .unwrap_or_default()
+    );
+    std::io::stdout().flush()?;
+    let service = std::sync::Arc::new(packline::serve::Service::new(lines, recorder));
+    service.run(listener, &STOP).context("serving the lines")?;
+    eprintln!("stopped by a signal; the log is finished");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn feed(a: FeedArgs) -> Result<ExitCode> {
+    use packline::serve::{FeedOptions, feed_line};
+    let report = data::read_parcels(&a.stream, &a.read.options()?)?;
+    for e in &report.skipped {
+        eprintln!("skipped: {e}");
+    }
+    let parcels = std::sync::Arc::new(report.parcels);
+    if let Some(r) = a.rate
+        && !(r.is_finite() && r > 0.0)
+    {
+        bail!("--rate must be a positive number of parcels per second, got {r}");
+    }
+    let opts = FeedOptions {
+        rate: a.rate,
+        deadline_ms: a.deadline_ms,
+        duration: match a.duration_s {
+            Some(s) if s.is_finite() && s > 0.0 => Some(std::time::Duration::from_secs_f64(s)),
+            Some(s) => bail!("--duration-s must be a positive number, got {s}"),
+            None => None,
+        },
+        max_placements: a.max_placements,
+    };
+    let lines: Vec<u32> = match a.line {
+        Some(l) => vec![l],
+        None => (1..=a.lines.max(1)).collect(),
+    };
+    let handles: Vec<_> = lines
+        .into_iter()
+        .map(|line| {
+            let (addr, parcels, opts) = (a.connect.clone(), parcels.clone(), opts.clone());
+            std::thread::spawn(move || feed_line(&addr, line, &parcels, &opts))
+        })
+        .collect();
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut all_ms = Vec::new();
+    let (mut missed, mut failed) = (0usize, false);
+    for h in handles {
+        match h.join() {
+            Ok(Ok(r)) => {
+                for (id, why) in &r.rejected {
+                    eprintln!("line {}: parcel {id} rejected: {why}", r.line);
+                }
+                if a.json {
+                    for b in &r.bins {
+                        writeln!(out, "{b}")?;
+                    }
+                }
+                all_ms.extend_from_slice(&r.plan_ms);
+                missed += r.missed;
+                if a.json {
+                    eprintln!("{}", r.summary());
+                } else {
+                    writeln!(out, "{}", r.summary())?;
+                }
+            }
+            Ok(Err(e)) => {
+                eprintln!(
+                    "error: feeding {} at {}: {e}",
+                    a.stream.display(),
+                    a.connect
+                );
+                failed = true;
+            }
+            Err(_) => failed = true,
+        }
+    }
+    all_ms.sort_by(f64::total_cmp);
+    let total = format!(
+        "all lines: {} plans, round trip ms p50 {:.3} p99 {:.3} max {:.3}, {} past the deadline",
+        all_ms.len(),
+        packline::eval::quantile(&all_ms, 0.5),
+        packline::eval::quantile(&all_ms, 0.99),
+        all_ms.last().copied().unwrap_or(0.0),
+        missed
+    );
+    if a.json {
+        eprintln!("{total}");
+    } else {
+        writeln!(out, "{total}")?;
+    }
+    Ok(if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }

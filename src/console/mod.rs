@@ -6,6 +6,7 @@
 
 mod app;
 mod heightmap;
+mod remote;
 pub mod replay;
 pub mod theme;
 mod ui;
@@ -14,6 +15,7 @@ mod worker;
 pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm};
 pub use heightmap::HeightMapWidget;
+pub use remote::connect;
 pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
 
 use std::io;

@@ -46,6 +46,33 @@ impl std::fmt::Display for Mode {
     }
 }
 
+/// Planners that run as a line's MPC mode; everything else runs as PROD.
+pub fn is_search(name: &str) -> bool {
+    name.starts_with("mpc") || matches!(name, "mcts" | "bfs" | "random-walk" | "rtdp")
+}
+
+/// A line's starting mode, its PROD planner and its MPC planner.
+pub type LinePlanners = (Mode, Box<dyn Planner>, Box<dyn Planner>);
+
+/// The two planners of a line whose active planner is `name`, and the mode it starts in: a
+/// search runs as MPC with the policy as PROD; anything else runs as PROD with `mpc` as MPC (or
+/// `first-fit` where the other one cannot be built, e.g. without a model).
+pub fn planners(
+    name: &str,
+    ctx: &crate::planner::PlannerContext,
+) -> Result<LinePlanners, crate::planner::PlannerError> {
+    use crate::planner::build;
+    let active = build(name, ctx)?;
+    let other = |n: &str| {
+        build(n, ctx).unwrap_or_else(|_| build("first-fit", ctx).expect("heuristics always build"))
+    };
+    Ok(if is_search(name) {
+        (Mode::Mpc, other("policy"), active)
+    } else {
+        (Mode::Prod, active, other("mpc"))
+    })
+}
+
 /// Where a line's parcels come from.
 pub trait ParcelSource: Send {
     /// The next parcel, or `None` when the stream has ended.
@@ -220,6 +247,8 @@ pub struct Line {
     /// Ids scanned lately (queued or placed), to refuse a duplicate scan.
     seen: std::collections::HashSet<String>,
     seen_order: VecDeque<String>,
+    /// Scans accepted so far (the next scanned parcel's `seq`).
+    scans: u32,
 }
 
 /// Why a scan from a line controller was refused.
@@ -278,6 +307,7 @@ impl Line {
             planned: None,
             seen: Default::default(),
             seen_order: VecDeque::new(),
+            scans: 0,
         }
     }
 
@@ -344,11 +374,30 @@ impl Line {
         }))
     }
 
-    fn refill(&mut self) {
+    /// Fills the queue from the source. A parcel too large for the bin in any orientation is
+    /// rejected as it arrives, as a scanner would, so no plan looks ahead to it.
+    fn refill(&mut self, events: &mut Vec<Event>) {
         while self.queue.len() < self.cfg.lookahead.max(1) {
-            match self.source.next_parcel() {
-                Some(p) => self.queue.push_back(p),
-                None => break,
+            let Some(parcel) = self.source.next_parcel() else {
+                break;
+            };
+            if self
+                .cfg
+                .pack
+                .bin
+                .admits(parcel.dims, self.cfg.pack.orientations)
+            {
+                self.queue.push_back(parcel);
+            } else {
+                events.push(Event::Rejected {
+                    line: self.cfg.id,
+                    step: self.step,
+                    reason: format!(
+                        "{} does not fit a {} bin in any allowed orientation",
+                        parcel.dims, self.cfg.pack.bin
+                    ),
+                    parcel: self.entry(&parcel),
+                });
             }
         }
     }
@@ -396,25 +445,26 @@ impl Line {
         (d, t0.elapsed().as_secs_f64() * 1e3)
     }
 
-    /// The production policy's move for the front parcel (for a plan whose search has no time).
-    pub fn production_move(&mut self) -> Option<(Decision, f64)> {
+    /// The production policy's move for the front parcel, kept as the plan and marked as a
+    /// fallback (for a plan whose search has no time left); `None` when the queue is empty.
+    pub fn plan_fallback(&mut self) -> Option<(Decision, f64)> {
         let queue: Vec<Parcel> = self
             .queue
             .iter()
             .take(self.cfg.lookahead.max(1))
             .cloned()
             .collect();
-        if queue.is_empty() {
-            return None;
-        }
+        let seq = queue.first()?.seq;
         let t0 = std::time::Instant::now();
-        let d = self.prod.decide(&self.bin, &queue, &Budget::default());
-        Some((d, t0.elapsed().as_secs_f64() * 1e3))
+        let mut d = self.prod.decide(&self.bin, &queue, &Budget::default());
+        d.explanation.fell_back = true;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        Some(self.remember_plan(seq, d, ms))
     }
 
     /// A parcel the line controller's scanner reported joins the end of the queue (for lines
     /// driven from outside, e.g. by `packline serve`).
-    pub fn scan(&mut self, p: Parcel) -> Result<QueueEntry, ScanError> {
+    pub fn scan(&mut self, mut p: Parcel) -> Result<QueueEntry, ScanError> {
         if self.seen.contains(&p.id) {
             return Err(ScanError::Duplicate(p.id));
         }
@@ -425,6 +475,8 @@ impl Line {
                 bin: self.cfg.pack.bin.to_string(),
             });
         }
+        p.seq = self.scans;
+        self.scans += 1;
         self.seen.insert(p.id.clone());
         self.seen_order.push_back(p.id.clone());
         if self.seen_order.len() > SEEN_IDS
@@ -446,9 +498,14 @@ impl Line {
     }
 
     /// Keeps `d` as the plan for parcel `seq`, to log it with what the arm then does.
-    pub fn remember_plan(&mut self, seq: u32, d: Decision, ms: f64) -> (Decision, f64) {
+    fn remember_plan(&mut self, seq: u32, d: Decision, ms: f64) -> (Decision, f64) {
         self.planned = Some((seq, d.clone(), ms));
         (d, ms)
+    }
+
+    /// The id of the last parcel scanned (a reconnecting controller goes on after it).
+    pub fn last_scan(&self) -> Option<&str> {
+        self.seen_order.back().map(String::as_str)
     }
 
     /// The id of the parcel at the front of the queue.
@@ -471,6 +528,22 @@ impl Line {
             return Err(PlacedError::UnknownParcel(id.to_string()));
         };
         let parcel = &self.queue[i];
+        // A parcel said to rest lower than what is under its footprint goes through it.
+        let sizes = self.cfg.pack.orientations.of(parcel.dims);
+        let spec = self.bin.spec();
+        if let (Some(z), Some(d)) = (z, sizes.as_slice().get(orientation as usize))
+            && x as u32 + d.l as u32 <= spec.l as u32
+            && y as u32 + d.w as u32 <= spec.w as u32
+        {
+            let lands = self.bin.max_height(x, y, d.l, d.w);
+            if z < lands {
+                return Err(PlacedError::Collision {
+                    id: id.to_string(),
+                    z,
+                    lands,
+                });
+            }
+        }
         let p = self
             .bin
             .check(parcel, x, y, orientation, &self.cfg.pack)
@@ -478,15 +551,6 @@ impl Line {
                 id: id.to_string(),
                 why,
             })?;
-        if let Some(z) = z
-            && z < p.z
-        {
-            return Err(PlacedError::Collision {
-                id: id.to_string(),
-                z,
-                lands: p.z,
-            });
-        }
         let (d, ms) = match self.planned.take() {
             Some((seq, d, ms)) if seq == parcel.seq => (d, ms),
             _ => (Decision::none(std::time::Duration::ZERO), 0.0),
@@ -532,33 +596,13 @@ impl Line {
         if self.finished {
             return events;
         }
-        self.refill();
+        self.refill(&mut events);
         if self.queue.is_empty() {
             if !self.bin.boxes().is_empty() {
                 events.push(self.close_bin("end of stream"));
             }
             self.finished = true;
             events.push(Event::Finished { line: self.cfg.id });
-            return events;
-        }
-        let front = &self.queue[0];
-        if !self
-            .cfg
-            .pack
-            .bin
-            .admits(front.dims, self.cfg.pack.orientations)
-        {
-            let parcel = self.queue.pop_front().expect("queue is not empty");
-            events.push(Event::Rejected {
-                line: self.cfg.id,
-                step: self.step,
-                parcel: self.entry(&parcel),
-                reason: format!(
-                    "{} does not fit a {} bin in any allowed orientation",
-                    parcel.dims, self.cfg.pack.bin
-                ),
-            });
-            self.step += 1;
             return events;
         }
         let budget = self.cfg.budget;

@@ -1,0 +1,265 @@
+//! The client side of the protocol: a connection that sends requests and reads their replies,
+//! and `feed`, a line-controller stand-in that plays a parcel stream into a service.
+
+use std::io::{self, BufRead, BufReader, Write};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+use crate::parcel::Parcel;
+
+/// One connection to a `packline serve`.
+pub struct Client {
+    reader: BufReader<TcpStream>,
+    writer: TcpStream,
+    buf: String,
+}
+
+fn proto(msg: impl Into<String>) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, msg.into())
+}
+
+impl Client {
+    pub fn connect(addr: &str) -> io::Result<Client> {
+        let s = TcpStream::connect(addr)?;
+        s.set_nodelay(true)?;
+        Ok(Client {
+            reader: BufReader::new(s.try_clone()?),
+            writer: s,
+            buf: String::new(),
+        })
+    }
+
+    /// Sends one raw line (a request, or anything to test the service with).
+    pub fn send_raw(&mut self, line: &str) -> io::Result<()> {
+        self.writer.write_all(line.as_bytes())?;
+        self.writer.write_all(b"\n")
+    }
+
+    /// Reads the next message from the service.
+    pub fn read(&mut self) -> io::Result<Value> {
+        self.buf.clear();
+        if self.reader.read_line(&mut self.buf)? == 0 {
+            return Err(io::Error::new(
+                io::ErrorKind::UnexpectedEof,
+                "the service closed the connection",
+            ));
+        }
+        serde_json::from_str(&self.buf)
+            .map_err(|e| proto(format!("the service sent something that is not JSON: {e}")))
+    }
+
+    /// Sends `request` and returns its reply (skipping `view` messages).
+    pub fn call(&mut self, request: &Value) -> io::Result<Value> {
+        self.send_raw(&request.to_string())?;
+        loop {
+            let v = self.read()?;
+            if v["type"] != "view" {
+                return Ok(v);
+            }
+        }
+    }
+
+    /// Sends `request`; an `error` reply becomes an error naming its code and field.
+    pub fn expect(&mut self, request: &Value) -> io::Result<Value> {
+        let v = self.call(request)?;
+        if v["type"] == "error" {
+            return Err(proto(format!(
+                "{} refused: {} ({}{})",
+                request["type"].as_str().unwrap_or("request"),
+                v["message"].as_str().unwrap_or(""),
+                v["code"].as_str().unwrap_or(""),
+                v["field"]
+                    .as_str()
+                    .map(|f| format!(", field `{f}`"))
+                    .unwrap_or_default()
+            )));
+        }
+        Ok(v)
+    }
+}
+
+/// How `feed` plays a stream.
+#[derive(Clone, Debug)]
+pub struct FeedOptions {
+    /// Parcels per second (default: as fast as the service answers).
+    pub rate: Option<f64>,
+    /// `deadline_ms` sent with each `plan`.
+    pub deadline_ms: Option<f64>,
+    /// Stop after this long (the stream is not finished; the bin stays open).
+    pub duration: Option<Duration>,
+    /// Stop after this many placements (for tests of a controller that dies mid-stream).
+    pub max_placements: Option<usize>,
+}
+
+/// What a feed did on one line.
+#[derive(Clone, Debug, Default)]
+pub struct FeedReport {
+    pub line: u32,
+    pub placed: usize,
+    pub bins: Vec<Value>,
+    /// Parcels the service refused at the scan (too large for the bin): (id, message).
+    pub rejected: Vec<(String, String)>,
+    /// Round-trip time of each `plan`, in ms, as the controller saw it.
+    pub plan_ms: Vec<f64>,
+    /// Plans that came back after their deadline (measured by the controller).
+    pub missed: usize,
+    pub fallbacks: usize,
+    /// Where in the stream this feed started (a resumed feed goes on after the last scan).
+    pub resumed_at: usize,
+    /// The stream ran out: the last bin was closed as `end of stream`.
+    pub finished: bool,
+}
+
+/// Plays `parcels` into line `line` of the service at `addr`, resuming after the line's last
+/// scan if it has already seen some of them.
+pub fn feed_line(
+    addr: &str,
+    line: u32,
+    parcels: &[Parcel],
+    opts: &FeedOptions,
+) -> io::Result<FeedReport> {
+    let mut c = Client::connect(addr)?;
+    let state = c.expect(&json!({"type": "status", "line": line}))?;
+    let lookahead = state["lookahead"].as_u64().unwrap_or(4).max(1) as usize;
+    let mut queue: Vec<String> = state["queue"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut next = match state["last_scan"].as_str() {
+        Some(last) => {
+            parcels
+                .iter()
+                .position(|p| p.id == last)
+                .ok_or_else(|| {
+                    proto(format!(
+                        "line {line} last scanned `{last}`, which is not in this stream: it is fed by another stream"
+                    ))
+                })?
+                + 1
+        }
+        None => 0,
+    };
+    let mut r = FeedReport {
+        line,
+        resumed_at: next,
+        ..Default::default()
+    };
+    let period = opts.rate.map(|x| Duration::from_secs_f64(1.0 / x));
+    let start = Instant::now();
+    loop {
+        if opts.duration.is_some_and(|d| start.elapsed() >= d)
+            || opts.max_placements.is_some_and(|m| r.placed >= m)
+        {
+            return Ok(r);
+        }
+        let t0 = Instant::now();
+        while queue.len() < lookahead && next < parcels.len() {
+            let p = &parcels[next];
+            next += 1;
+            let mut scan = json!({"type": "scan", "line": line, "id": p.id, "dims": [p.dims.l, p.dims.w, p.dims.h]});
+            if let Some(g) = p.grasp {
+                scan["grasp"] = json!(g);
+            }
+            if let Some(w) = p.weight_kg {
+                scan["weight_kg"] = json!(w);
+            }
+            let v = c.call(&scan)?;
+            match (v["type"].as_str(), v["code"].as_str()) {
+                (Some("ack"), _) => queue.push(p.id.clone()),
+                (Some("error"), Some("oversized_parcel")) => r.rejected.push((
+                    p.id.clone(),
+                    v["message"].as_str().unwrap_or("").to_string(),
+                )),
+                _ => return Err(proto(format!("scan of `{}` refused: {v}", p.id))),
+            }
+        }
+        if queue.is_empty() {
+            let v =
+                c.call(&json!({"type": "bin_closed", "line": line, "reason": "end of stream"}))?;
+            match v["type"].as_str() {
+                Some("ack") => r.bins.push(v["bin"].clone()),
+                // Nothing in the bin: nothing to close.
+                _ if v["code"] == "empty_bin" => {}
+                _ => return Err(proto(format!("bin_closed refused: {v}"))),
+            }
+            r.finished = true;
+            return Ok(r);
+        }
+        let mut plan = json!({"type": "plan", "line": line});
+        if let Some(d) = opts.deadline_ms {
+            plan["deadline_ms"] = json!(d);
+        }
+        let t_plan = Instant::now();
+        let v = c.expect(&plan)?;
+        let rtt = t_plan.elapsed().as_secs_f64() * 1e3;
+        r.plan_ms.push(rtt);
+        if opts.deadline_ms.is_some_and(|d| rtt > d) {
+            r.missed += 1;
+        }
+        if v["fallback"] == true {
+            r.fallbacks += 1;
+        }
+        let Some(p) = v["placement"].as_object() else {
+            let v = c.expect(&json!({"type": "bin_closed", "line": line, "reason": "full"}))?;
+            r.bins.push(v["bin"].clone());
+            continue;
+        };
+        let id = v["parcel"].as_str().unwrap_or_default().to_string();
+        c.expect(&json!({
+            "type": "placed", "line": line, "id": id,
+            "x": p["x"], "y": p["y"], "z": p["z"], "orientation": p["orientation"],
+        }))?;
+        queue.retain(|q| *q != id);
+        r.placed += 1;
+        if let Some(p) = period {
+            std::thread::sleep(p.saturating_sub(t0.elapsed()));
+        }
+    }
+}
+
+impl FeedReport {
+    /// One line of text: what was placed and closed, and how fast the plans came back.
+    pub fn summary(&self) -> String {
+        let full: Vec<&Value> = self.bins.iter().filter(|b| b["reason"] == "full").collect();
+        let n = full.len().max(1) as f64;
+        let util = full
+            .iter()
+            .filter_map(|b| b["utilization"].as_f64())
+            .sum::<f64>()
+            / n;
+        let items = full.iter().filter_map(|b| b["items"].as_f64()).sum::<f64>() / n;
+        let mut ms = self.plan_ms.clone();
+        ms.sort_by(f64::total_cmp);
+        format!(
+            "line {}: {} placed{}, {} bins closed full: mean utilization {:.4}, {:.2} items per bin; plan round trip ms p50 {:.3} p99 {:.3} max {:.3} over {} plans, {} past the deadline, {} fallbacks, {} rejected{}",
+            self.line,
+            self.placed,
+            if self.resumed_at > 0 {
+                format!(" (resumed at parcel {})", self.resumed_at)
+            } else {
+                String::new()
+            },
+            full.len(),
+            util,
+            items,
+            crate::eval::quantile(&ms, 0.5),
+            crate::eval::quantile(&ms, 0.99),
+            ms.last().copied().unwrap_or(0.0),
+            ms.len(),
+            self.missed,
+            self.fallbacks,
+            self.rejected.len(),
+            if self.finished {
+                ""
+            } else {
+                " (stream not finished)"
+            },
+        )
+    }
+}

@@ -1,0 +1,11 @@
+//! The live line feed: `packline serve` runs lines for a real line controller over TCP
+//! (newline-delimited JSON, see `docs/protocol.md`), and the client side that `packline feed`
+//! and `packline console --connect` use.
+
+pub mod client;
+pub mod protocol;
+mod service;
+
+pub use client::{Client, FeedOptions, FeedReport, feed_line};
+pub use protocol::{MAX_LINE, ProtoError, Request, parse};
+pub use service::{Service, bind, reserve_ms};

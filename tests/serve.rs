@@ -1,0 +1,365 @@
+//! The live line feed on loopback: `packline serve` driven by `packline feed` and by hand.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+
+use serde_json::{Value, json};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_packline")
+}
+
+fn packline(args: &[&str]) -> Output {
+    Command::new(bin())
+        .args(args)
+        .output()
+        .expect("packline runs")
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+/// A running `packline serve` on a free loopback port; SIGTERM on drop.
+struct Server {
+    child: Child,
+    addr: String,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Server {
+        let mut child = Command::new(bin())
+            .arg("serve")
+            .args(["--listen", "127.0.0.1:0"])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("packline serve starts");
+        let mut first = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut first)
+            .unwrap();
+        let addr = first
+            .split("listening on ")
+            .nth(1)
+            .and_then(|s| s.split(": ").next())
+            .unwrap_or_else(|| panic!("serve says where it listens: {first:?}"))
+            .to_string();
+        Server { child, addr }
+    }
+
+    /// SIGTERM: the service finishes its log and exits 0.
+    fn stop(mut self) -> Output {
+        // SAFETY: a signal to our own child.
+        unsafe {
+            libc_kill(self.child.id() as i32, 15);
+        }
+        let child = std::mem::replace(&mut self.child, Command::new("true").spawn().unwrap());
+        child.wait_with_output().unwrap()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn stream(dir: &Path, n: usize, seed: u64) -> PathBuf {
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "jd-like",
+        "--n",
+        &n.to_string(),
+        "--seed",
+        &seed.to_string(),
+    ]);
+    assert!(out.status.success());
+    let p = dir.join(format!("s{seed}.csv"));
+    std::fs::write(&p, out.stdout).unwrap();
+    p
+}
+
+/// (bin, items, utilization, reason) of each closed bin in `--json` output.
+fn bins(out: &Output) -> Vec<(u64, u64, String, String)> {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            (
+                v["bin"].as_u64().unwrap(),
+                v["items"].as_u64().unwrap(),
+                format!("{:.12}", v["utilization"].as_f64().unwrap()),
+                v["reason"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_stream_fed_over_the_protocol_packs_as_run_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 260, 3);
+    let s = s.to_str().unwrap();
+    for (planner, extra) in [("mpc", vec!["--trials", "20"]), ("policy", vec![])] {
+        let log = dir.path().join(format!("{planner}.mcap"));
+        let mut args = vec!["--planner", planner, "--record", log.to_str().unwrap()];
+        args.extend(&extra);
+        let server = Server::start(&args);
+        let fed = packline(&["feed", "--stream", s, "--connect", &server.addr, "--json"]);
+        assert!(
+            fed.status.success(),
+            "{}",
+            String::from_utf8_lossy(&fed.stderr)
+        );
+        let mut run_args = vec!["run", "--stream", s, "--planner", planner, "--json"];
+        run_args.extend(&extra);
+        let ran = packline(&run_args);
+        assert!(ran.status.success());
+        let (f, r) = (bins(&fed), bins(&ran));
+        assert!(f.len() >= 2, "{f:?}");
+        assert_eq!(f, r, "{planner}: the same bins, items and utilization");
+        let out = server.stop();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let c = packline::record::read_log(&log).unwrap();
+        assert!(c.complete, "SIGTERM finishes the service's log");
+        assert_eq!(packline::record::parcels_of_line(&c, 1).len(), 260);
+    }
+}
+
+/// A hand-driven connection: one request, one reply.
+struct Conn {
+    r: BufReader<TcpStream>,
+    w: TcpStream,
+}
+
+impl Conn {
+    fn open(addr: &str) -> Conn {
+        let w = TcpStream::connect(addr).unwrap();
+        w.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+        Conn {
+            r: BufReader::new(w.try_clone().unwrap()),
+            w,
+        }
+    }
+    fn raw(&mut self, line: &str) -> Value {
+        self.w.write_all(line.as_bytes()).unwrap();
+        self.w.write_all(b"\n").unwrap();
+        let mut s = String::new();
+        self.r.read_line(&mut s).unwrap();
+        serde_json::from_str(&s).unwrap_or_else(|e| panic!("{e}: {s}"))
+    }
+    fn call(&mut self, v: Value) -> Value {
+        self.raw(&v.to_string())
+    }
+}
+
+#[track_caller]
+fn refused(v: &Value, code: &str, field: Option<&str>) {
+    assert_eq!(v["type"], "error", "{v}");
+    assert_eq!(v["code"], code, "{v}");
+    assert_eq!(v["field"].as_str(), field, "{v}");
+    assert!(!v["message"].as_str().unwrap().is_empty(), "{v}");
+}
+
+#[test]
+fn every_malformed_message_gets_an_error_and_the_connection_stays_up() {
+    let server = Server::start(&["--lines", "2", "--bin", "10x10x10", "--planner", "policy"]);
+    let mut c = Conn::open(&server.addr);
+    refused(&c.raw("{\"type\": \"scan\", "), "bad_json", None);
+    refused(&c.raw("[1, 2, 3]"), "bad_json", None);
+    refused(&c.raw("{\"id\": \"A\"}"), "missing_field", Some("type"));
+    refused(
+        &c.call(json!({"type": "teleport"})),
+        "unknown_type",
+        Some("type"),
+    );
+    refused(
+        &c.call(json!({"type": "status", "line": 3})),
+        "unknown_line",
+        Some("line"),
+    );
+    refused(
+        &c.call(json!({"type": "scan", "dims": [2, 2, 2]})),
+        "missing_field",
+        Some("id"),
+    );
+    refused(
+        &c.call(json!({"type": "scan", "id": "A", "dims": [2, 0, 2]})),
+        "bad_field",
+        Some("dims[1]"),
+    );
+    refused(
+        &c.call(json!({"type": "scan", "id": "A", "dims": [2, -3, 2]})),
+        "bad_field",
+        Some("dims[1]"),
+    );
+    refused(
+        &c.call(json!({"type": "scan", "id": "A", "dims": "large"})),
+        "bad_field",
+        Some("dims"),
+    );
+    refused(
+        &c.call(json!({"type": "scan", "id": "BIG", "dims": [11, 2, 2]})),
+        "oversized_parcel",
+        Some("dims"),
+    );
+    refused(&c.call(json!({"type": "plan"})), "empty_queue", None);
+    refused(
+        &c.call(json!({"type": "plan", "deadline_ms": 0})),
+        "bad_field",
+        Some("deadline_ms"),
+    );
+    let v = c.call(json!({"type": "scan", "id": "A", "dims": [4, 4, 4], "req": "r1"}));
+    assert_eq!(
+        (v["type"].as_str(), v["req"].as_str()),
+        (Some("ack"), Some("r1")),
+        "{v}"
+    );
+    refused(
+        &c.call(json!({"type": "scan", "id": "A", "dims": [4, 4, 4]})),
+        "duplicate_scan",
+        Some("id"),
+    );
+    c.call(json!({"type": "scan", "id": "B", "dims": [4, 4, 4]}));
+    refused(
+        &c.call(json!({"type": "placed", "id": "nope", "x": 0, "y": 0, "orientation": 0})),
+        "unknown_parcel",
+        Some("id"),
+    );
+    refused(
+        &c.call(json!({"type": "placed", "id": "A", "x": 0, "orientation": 0})),
+        "missing_field",
+        Some("y"),
+    );
+    refused(
+        &c.call(json!({"type": "placed", "id": "A", "x": 8, "y": 0, "orientation": 0})),
+        "infeasible",
+        Some("x"),
+    );
+    refused(
+        &c.call(json!({"type": "placed", "id": "A", "x": 0, "y": 0, "orientation": 7})),
+        "bad_field",
+        Some("orientation"),
+    );
+    refused(&c.call(json!({"type": "bin_closed"})), "empty_bin", None);
+    refused(
+        &c.call(json!({"type": "mode", "mode": "turbo"})),
+        "bad_field",
+        Some("mode"),
+    );
+    // A valid placement, then one that would go through it.
+    let v = c.call(json!({"type": "placed", "id": "A", "x": 0, "y": 0, "orientation": 0}));
+    assert_eq!(v["type"], "ack", "{v}");
+    refused(
+        &c.call(json!({"type": "placed", "id": "B", "x": 2, "y": 2, "z": 0, "orientation": 0})),
+        "collision",
+        Some("z"),
+    );
+    refused(&c.raw(&"x".repeat(70_000)), "line_too_long", None);
+    // Still up: plan and place B as planned.
+    let p = c.call(json!({"type": "plan", "deadline_ms": 200}));
+    assert_eq!(
+        (p["type"].as_str(), p["parcel"].as_str()),
+        (Some("placement"), Some("B")),
+        "{p}"
+    );
+    assert!(p["explanation"]["trajectories"].is_array(), "{p}");
+    let pl = &p["placement"];
+    let v = c.call(json!({"type": "placed", "id": "B", "x": pl["x"], "y": pl["y"], "orientation": pl["orientation"]}));
+    assert_eq!(v["type"], "ack", "{v}");
+    assert_eq!(v["items"], 2, "{v}");
+    let v = c.call(json!({"type": "status"}));
+    assert_eq!(v["queue"], json!([]), "{v}");
+    assert_eq!(v["last_scan"], "B", "{v}");
+    let v = c.call(json!({"type": "mode", "mode": "MPC", "line": 2}));
+    assert_eq!(
+        (v["type"].as_str(), v["changed"].as_bool()),
+        (Some("ack"), Some(true)),
+        "{v}"
+    );
+    assert!(server.stop().status.success());
+}
+
+#[test]
+fn a_controller_killed_mid_stream_reconnects_and_the_log_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 400, 4);
+    let log = dir.path().join("kill.mcap");
+    let server = Server::start(&[
+        "--planner",
+        "mpc",
+        "--trials",
+        "10",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    let feed = |extra: &[&str]| {
+        let mut c = Command::new(bin());
+        c.args([
+            "feed",
+            "--stream",
+            s.to_str().unwrap(),
+            "--connect",
+            &server.addr,
+        ]);
+        c.args(extra);
+        c
+    };
+    let mut first = feed(&["--rate", "100"])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    first.kill().unwrap();
+    first.wait().unwrap();
+    // The line kept its state: status shows where it stands.
+    let mut c = Conn::open(&server.addr);
+    let st = c.call(json!({"type": "status"}));
+    let steps = st["steps"].as_u64().unwrap();
+    assert!(steps > 10 && steps < 400, "killed mid-stream: {st}");
+    drop(c);
+    let second = feed(&[]).output().unwrap();
+    let text = String::from_utf8_lossy(&second.stdout);
+    assert!(
+        second.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    assert!(text.contains("resumed at parcel"), "{text}");
+    assert!(server.stop().status.success());
+    let c = packline::record::read_log(&log).unwrap();
+    assert!(c.complete);
+    // Every parcel of the stream is in the log exactly once, in stream order.
+    let want: Vec<String> = packline::data::read_parcels(&s, &Default::default())
+        .unwrap()
+        .parcels
+        .into_iter()
+        .map(|p| p.id)
+        .collect();
+    let got: Vec<String> = packline::record::parcels_of_line(&c, 1)
+        .into_iter()
+        .map(|p| p.id)
+        .collect();
+    assert_eq!(got, want);
+    // And the bins' items add up to it.
+    let mut items = BTreeMap::new();
+    for m in c.messages.iter().filter(|m| m.topic == "/line/1/bin") {
+        let v: Value = serde_json::from_slice(&m.data).unwrap();
+        items.insert(v["bin"].as_u64().unwrap(), v["items"].as_u64().unwrap());
+    }
+    assert_eq!(items.values().sum::<u64>(), 400);
+}
