@@ -288,3 +288,131 @@ fn console_records_every_line_and_same_stream_pairs_them() {
 fn packline_read(p: &std::path::Path) -> packline::record::LogContents {
     packline::record::read_log(p).expect("the console's log reads back")
 }
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+/// `packline console --connect`: a service's lines, fed by `packline feed`, shown as simulated
+/// ones are; a mode switch from the console goes to the service, which logs it.
+#[test]
+fn console_attached_to_a_service_switches_its_line() {
+    use std::io::BufRead;
+    let session = format!("packline-connect-{}", std::process::id());
+    let dir = std::env::temp_dir().join(&session);
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("serve.mcap");
+    let stream = dir.join("s.csv");
+    let generated = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["gen", "--preset", "jd-like", "--n", "3000", "--seed", "2"])
+        .output()
+        .unwrap();
+    std::fs::write(&stream, generated.stdout).unwrap();
+    let mut serve = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--lines",
+            "2",
+            "--trials",
+            "20",
+        ])
+        .args(["--record", log.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(serve.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    let addr = first
+        .split("listening on ")
+        .nth(1)
+        .and_then(|s| s.split(": ").next())
+        .unwrap()
+        .to_string();
+    let mut feed = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args([
+            "feed",
+            "--stream",
+            stream.to_str().unwrap(),
+            "--connect",
+            &addr,
+        ])
+        .args(["--lines", "2", "--rate", "10"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let exit = dir.join("exit");
+    let cmd = format!(
+        "{} console --connect {addr}; echo $? > {}",
+        env!("CARGO_BIN_EXE_packline"),
+        exit.display()
+    );
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &session,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        &cmd,
+    ]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("1 line 1 MPC") && s.contains("2 line 2 MPC") && s.contains("service "),
+        Duration::from_secs(30),
+    );
+    assert!(
+        screen.contains("1 line 1 MPC") && screen.contains("2 line 2 MPC"),
+        "{screen}"
+    );
+    assert!(screen.contains(&format!("service {addr}")), "{screen}");
+    tmux(&["send-keys", "-t", &session, "m"]);
+    wait_for(
+        &session,
+        |s| s.contains("Switch line 1 to PROD?"),
+        Duration::from_secs(5),
+    );
+    tmux(&["send-keys", "-t", &session, "y"]);
+    let screen = wait_for(
+        &session,
+        |s| s.contains("1 line 1 PROD"),
+        Duration::from_secs(15),
+    );
+    assert!(
+        screen.contains("1 line 1 PROD"),
+        "the service switched the line: {screen}"
+    );
+    tmux(&["send-keys", "-t", &session, "q"]);
+    let start = Instant::now();
+    while !exit.exists() && start.elapsed() < Duration::from_secs(15) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    tmux(&["kill-session", "-t", &session]);
+    assert_eq!(std::fs::read_to_string(&exit).unwrap().trim(), "0");
+    let _ = feed.kill();
+    let _ = feed.wait();
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc_kill(serve.id() as i32, 15);
+    }
+    assert!(serve.wait().unwrap().success());
+    let c = packline::record::read_log(&log).unwrap();
+    let switch = c
+        .messages
+        .iter()
+        .find(|m| m.topic == "/line/1/mode")
+        .expect("the switch is logged");
+    let v: serde_json::Value = serde_json::from_slice(&switch.data).unwrap();
+    assert_eq!(
+        (v["to"].as_str(), v["by"].as_str()),
+        (Some("PROD"), Some("console operator")),
+        "{v}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -363,3 +363,97 @@ fn a_controller_killed_mid_stream_reconnects_and_the_log_loses_nothing() {
     }
     assert_eq!(items.values().sum::<u64>(), 400);
 }
+
+#[test]
+fn every_message_matches_its_schema() {
+    let server = Server::start(&[
+        "--lines",
+        "2",
+        "--bin",
+        "10x10x10",
+        "--planner",
+        "mpc",
+        "--trials",
+        "10",
+    ]);
+    let mut c = Conn::open(&server.addr);
+    let mut w = Conn::open(&server.addr);
+    let mut pairs: Vec<(String, Value)> = Vec::new();
+    let mut ask = |c: &mut Conn, v: Value| {
+        let kind = v["type"].as_str().unwrap().to_string();
+        // A request of no known type has no schema; its error reply does.
+        if kind != "teleport" {
+            pairs.push((kind, v.clone()));
+        }
+        let r = c.call(v);
+        pairs.push((r["type"].as_str().unwrap().to_string(), r.clone()));
+        r
+    };
+    ask(&mut w, json!({"type": "watch", "req": 1}));
+    ask(
+        &mut c,
+        json!({"type": "scan", "id": "A", "dims": [4, 3, 2], "grasp": [2, 1.5], "weight_kg": 1.2}),
+    );
+    ask(
+        &mut c,
+        json!({"type": "scan", "id": "B", "dims": [5, 5, 5], "line": 1}),
+    );
+    let p = ask(
+        &mut c,
+        json!({"type": "plan", "deadline_ms": 100, "req": "p1"}),
+    );
+    let pl = p["placement"].clone();
+    ask(
+        &mut c,
+        json!({"type": "placed", "id": "A", "x": pl["x"], "y": pl["y"], "z": pl["z"], "orientation": pl["orientation"]}),
+    );
+    // A deadline too short for any search: the policy's move, marked as a fallback.
+    let f = ask(&mut c, json!({"type": "plan", "deadline_ms": 1}));
+    assert_eq!(f["fallback"], true, "{f}");
+    ask(&mut c, json!({"type": "status"}));
+    ask(
+        &mut c,
+        json!({"type": "mode", "mode": "PROD", "by": "test"}),
+    );
+    ask(&mut c, json!({"type": "bin_closed", "reason": "operator"}));
+    ask(
+        &mut c,
+        json!({"type": "scan", "id": "C", "dims": [40, 3, 2]}),
+    );
+    ask(&mut c, json!({"type": "teleport"}));
+    // Views the watcher got meanwhile.
+    let mut s = String::new();
+    w.r.read_line(&mut s).unwrap();
+    let v: Value = serde_json::from_str(&s).unwrap();
+    assert_eq!(v["type"], "view", "{v}");
+    pairs.push(("view".into(), v));
+    let input: String = pairs
+        .iter()
+        .map(|(k, m)| json!({"schema": k, "message": m}).to_string() + "\n")
+        .collect();
+    let mut py = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/check_protocol.py"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    py.stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = py.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "messages off their schema (pip install jsonschema):\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("\"checked\": 22"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(server.stop().status.success());
+}

@@ -332,9 +332,19 @@ impl Service {
                 if search < MIN_SEARCH_MS {
                     slot.line.plan_fallback()
                 } else {
+                    // The deadline caps the line's budget; it does not replace it: a line on
+                    // trials (the default 100) keeps its trials, a line on time gets the
+                    // smaller of its time and the deadline's.
                     let cap = Duration::from_secs_f64(search / 1e3);
+                    let trials = match (base.trials, base.time) {
+                        (Some(t), _) => Some(t),
+                        (None, Some(_)) => None,
+                        (None, None) => {
+                            Some(crate::planner::SearchOptions::default().default_trials)
+                        }
+                    };
                     let budget = Budget {
-                        trials: base.trials,
+                        trials,
                         time: Some(base.time.map_or(cap, |t| t.min(cap))),
                     };
                     slot.line.plan(&budget)
