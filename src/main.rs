@@ -438,6 +438,9 @@ struct TrainArgs {
     /// Train the lookahead variant that sees N − 1 queued parcels (policy-lookahead).
     #[arg(long, default_value_t = 1)]
     lookahead: usize,
+    /// Fine-tune this model (no behaviour cloning; its network configuration is kept).
+    #[arg(long)]
+    init: Option<PathBuf>,
     /// Teacher episodes for the behaviour-cloning warm start.
     #[arg(long, default_value_t = 256)]
     bc_episodes: usize,
@@ -694,12 +697,20 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
         .curve
         .clone()
         .unwrap_or_else(|| a.out.with_extension("curve.csv"));
+    let init = match &a.init {
+        Some(p) => Some(packline::policy::Model::load(p)?.net),
+        None => None,
+    };
     let cfg = TrainConfig {
         pack,
-        net: NetConfig {
-            extra_items: a.lookahead.max(1) - 1,
-            ..NetConfig::default()
+        net: match &init {
+            Some(n) => n.cfg,
+            None => NetConfig {
+                extra_items: a.lookahead.max(1) - 1,
+                ..NetConfig::default()
+            },
         },
+        init,
         seed: a.seed,
         budget_s: a.budget_s,
         updates: a.updates.unwrap_or(u64::MAX),

@@ -53,11 +53,14 @@ pub struct TrainConfig {
     pub command: String,
     /// Print one line per update to stderr.
     pub verbose: bool,
+    /// Start from these weights (fine-tuning) instead of a fresh network and behaviour cloning.
+    pub init: Option<Net>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
+            init: None,
             pack: PackConfig::default(),
             net: NetConfig::default(),
             seed: 0,
@@ -389,7 +392,11 @@ impl Curve {
 pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome> {
     assert!(!pool.is_empty(), "the training pool is empty");
     let start = Instant::now();
-    let mut net = Net::new(cfg.net, cfg.seed);
+    let fine_tune = cfg.init.is_some();
+    let mut net = cfg
+        .init
+        .clone()
+        .unwrap_or_else(|| Net::new(cfg.net, cfg.seed));
     let mut adam = Adam::new(net.len(), cfg.lr);
     let mut curve = Curve::new(&cfg.curve)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5a3b_1e00);
@@ -420,8 +427,9 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         "teacher (MACS over the policy's candidates) on the validation episodes: {teacher_validation:.4}"
     ));
 
-    // Behaviour cloning.
-    let bc: Vec<(Vec<Sample>, f64)> = (0..cfg.bc_episodes as u64)
+    // Behaviour cloning (not when fine-tuning a trained network).
+    let bc_episodes = if fine_tune { 0 } else { cfg.bc_episodes };
+    let bc: Vec<(Vec<Sample>, f64)> = (0..bc_episodes as u64)
         .into_par_iter()
         .map(|i| {
             episode(
@@ -436,7 +444,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         .collect();
     let bc_util = bc.iter().map(|e| e.1).sum::<f64>() / bc.len().max(1) as f64;
     let bc_samples: Vec<Sample> = bc.into_iter().flat_map(|e| e.0).collect();
-    for epoch in 0..cfg.bc_epochs {
+    for epoch in 0..if fine_tune { 0 } else { cfg.bc_epochs } {
         if start.elapsed().as_secs_f64() > cfg.budget_s * 0.5 {
             break;
         }
