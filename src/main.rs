@@ -763,6 +763,8 @@ fn catch_stop_signals() {
     unsafe {
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+        // An operator's ssh session that drops hangs up the console: finish the log then too.
+        libc::signal(libc::SIGHUP, on_signal as *const () as libc::sighandler_t);
     }
 }
 
@@ -1041,6 +1043,13 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         }),
         cell_cm: 1.0,
     });
+    // SIGTERM, SIGHUP (a dropped ssh session) and SIGINT quit as `q` does: the terminal is
+    // restored and the recording finished.
+    catch_stop_signals();
+    let opts = DemoOptions {
+        stop: Some(&STOP),
+        ..opts
+    };
     let lines = demo_lines(model, &opts);
     let links = start(lines, &opts, record).with_context(|| match &a.record {
         Some(p) => format!("starting the lines, recording to {}", p.display()),

@@ -416,3 +416,61 @@ fn console_attached_to_a_service_switches_its_line() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A recording console that gets SIGHUP (its ssh session dropped) or SIGTERM quits as `q` does:
+/// the log is finished, not cut off.
+#[test]
+fn a_hangup_finishes_the_consoles_recording() {
+    for (sig, name) in [(1, "hup"), (15, "term")] {
+        let session = format!("packline-{name}-{}", std::process::id());
+        let dir = std::env::temp_dir().join(&session);
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("console.mcap");
+        let pid = dir.join("pid");
+        let exit = dir.join("exit");
+        let cmd = format!(
+            "{} console --record {} --rate 20 --budget-ms 10 & echo $! > {}; wait $!; echo $? > {}",
+            env!("CARGO_BIN_EXE_packline"),
+            log.display(),
+            pid.display(),
+            exit.display()
+        );
+        tmux(&[
+            "new-session",
+            "-d",
+            "-s",
+            &session,
+            "-x",
+            "120",
+            "-y",
+            "40",
+            &cmd,
+        ]);
+        let screen = wait_for(&session, |s| s.contains("REC "), Duration::from_secs(30));
+        assert!(screen.contains("REC "), "{screen}");
+        std::thread::sleep(Duration::from_millis(500));
+        let p: i32 = std::fs::read_to_string(&pid)
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        // SAFETY: a signal to the console this test started.
+        unsafe {
+            libc_kill(p, sig);
+        }
+        let start = Instant::now();
+        while !exit.exists() && start.elapsed() < Duration::from_secs(15) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        tmux(&["kill-session", "-t", &session]);
+        assert_eq!(
+            std::fs::read_to_string(&exit).unwrap().trim(),
+            "0",
+            "{name}"
+        );
+        let c = packline_read(&log);
+        assert!(c.complete, "{name}: the log is finished");
+        assert!(c.messages.iter().any(|m| m.topic == "/line/1/decision"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -69,6 +69,8 @@ pub struct DemoOptions {
     pub color: theme::ColorMode,
     /// Every line gets the same parcels (for a paired A/B comparison).
     pub same_stream: bool,
+    /// Set (by a signal handler) when the console must quit as if `q` were pressed.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Default for DemoOptions {
@@ -86,6 +88,7 @@ impl Default for DemoOptions {
             theme: theme::Theme::by_name("dark").expect("the dark theme ships"),
             color: theme::ColorMode::auto(),
             same_stream: false,
+            stop: None,
         }
     }
 }
@@ -234,7 +237,7 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
     app.paired = paired;
     app.source = status;
     app.pace = pace;
-    let shown = show(&mut app, &rx, &commands, opts.fps);
+    let shown = show(&mut app, &rx, &commands, opts.fps, opts.stop);
     let finished = finish();
     shown.and(finished)
 }
@@ -244,6 +247,7 @@ fn show(
     rx: &Receiver<LineView>,
     commands: &[Sender<WorkerCommand>],
     fps: u32,
+    stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
     let _guard = TerminalGuard::enter()?;
     let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
@@ -251,6 +255,9 @@ fn show(
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;
     loop {
+        if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst)) {
+            return Ok(());
+        }
         while let Ok(v) = rx.try_recv() {
             app.update(v);
             dirty = true;
