@@ -347,7 +347,24 @@ impl Service {
                         trials,
                         time: Some(base.time.map_or(cap, |t| t.min(cap))),
                     };
-                    slot.line.plan(&budget)
+                    let planned = slot.line.plan(&budget);
+                    match (planned, trials) {
+                        // Out of time before a quarter of its trials (in a fresh tree): a
+                        // search that young ranks its moves on a visit or two each, so the
+                        // production policy's move is the better answer.
+                        (Some((d, _)), Some(t))
+                            if d.placement.is_some()
+                                && !d.explanation.fell_back
+                                && !d.explanation.reused
+                                && d.explanation.trials < t.div_ceil(4) =>
+                        {
+                            slot.line.plan_fallback().map(|(mut f, ms)| {
+                                f.explanation.trials = d.explanation.trials;
+                                (f, ms)
+                            })
+                        }
+                        (p, _) => p,
+                    }
                 }
             }
             _ => slot.line.plan(&base),
