@@ -451,6 +451,15 @@ struct TrainArgs {
     lr: f32,
     #[arg(long, default_value_t = 0.01)]
     entropy: f32,
+    /// Embedding width of a new network.
+    #[arg(long, default_value_t = 32)]
+    width: usize,
+    /// Feed-forward and critic hidden width of a new network.
+    #[arg(long, default_value_t = 64)]
+    hidden: usize,
+    /// Validation episodes (fixed, seeded) that pick the best checkpoint.
+    #[arg(long, default_value_t = 128)]
+    val_episodes: usize,
     #[command(flatten)]
     read: ReadArgs,
     #[command(flatten)]
@@ -707,10 +716,13 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
             Some(n) => n.cfg,
             None => NetConfig {
                 extra_items: a.lookahead.max(1) - 1,
+                d: a.width.max(4),
+                hidden: a.hidden.max(4),
                 ..NetConfig::default()
             },
         },
         init,
+        val_episodes: a.val_episodes.max(1),
         seed: a.seed,
         budget_s: a.budget_s,
         updates: a.updates.unwrap_or(u64::MAX),
