@@ -26,10 +26,10 @@ struct Slot {
     watchers: Vec<SyncSender<Arc<String>>>,
 }
 
-/// The time a plan keeps back from its deadline for the fallback and the reply: 2 ms plus a
-/// fifth of the deadline.
+/// The time a plan keeps back from its deadline for the fallback, the reply and the scheduler
+/// (on a loaded machine a thread can wait several ms for a core): 2 ms plus 30% of the deadline.
 pub fn reserve_ms(deadline_ms: f64) -> f64 {
-    2.0 + 0.2 * deadline_ms
+    2.0 + 0.3 * deadline_ms
 }
 
 /// Below this much search time a plan goes straight to the production policy's move.
@@ -42,6 +42,56 @@ const WATCH_QUEUE: usize = 64;
 pub struct Service {
     slots: Vec<Mutex<Slot>>,
     recorder: Option<Arc<Mutex<Recorder>>>,
+    searches: Permits,
+}
+
+/// How many searches may run at once: one per core, so that a search's wall time is its CPU
+/// time and a deadline is not lost to time-sharing with the other lines' searches.
+struct Permits {
+    free: Mutex<usize>,
+    freed: std::sync::Condvar,
+}
+
+struct Permit<'a>(&'a Permits);
+
+impl Permits {
+    fn new(n: usize) -> Self {
+        Permits {
+            free: Mutex::new(n.max(1)),
+            freed: std::sync::Condvar::new(),
+        }
+    }
+
+    /// A permit, waiting for one until `until` (for ever with `None`).
+    fn acquire(&self, until: Option<Instant>) -> Option<Permit<'_>> {
+        let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
+        loop {
+            if *free > 0 {
+                *free -= 1;
+                return Some(Permit(self));
+            }
+            free = match until {
+                None => self.freed.wait(free).unwrap_or_else(|e| e.into_inner()),
+                Some(t) => {
+                    let left = t.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return None;
+                    }
+                    self.freed
+                        .wait_timeout(free, left)
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0
+                }
+            };
+        }
+    }
+}
+
+impl Drop for Permit<'_> {
+    fn drop(&mut self) {
+        *self.0.free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        self.0.freed.notify_one();
+    }
 }
 
 /// How one request line was read.
@@ -109,6 +159,11 @@ impl Service {
                 })
                 .collect(),
             recorder: recorder.map(|r| Arc::new(Mutex::new(r))),
+            searches: Permits::new(
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1),
+            ),
         }
     }
 
@@ -170,12 +225,17 @@ impl Service {
 
     /// Answers one request line.
     pub fn handle(&self, raw: &[u8]) -> Value {
+        self.handle_at(raw, Instant::now())
+    }
+
+    /// Answers one request line that arrived at `received` (a plan's deadline counts from it).
+    fn handle_at(&self, raw: &[u8], received: Instant) -> Value {
         let env = match parse(raw) {
             Ok(e) => e,
             Err(e) => return error_reply(&e, None, &None),
         };
         let (line, req) = (env.line, env.req.clone());
-        match self.answer(env) {
+        match self.answer(env, received) {
             Ok(v) => v,
             Err(e) => {
                 self.log_refusal(line, &e);
@@ -184,7 +244,7 @@ impl Service {
         }
     }
 
-    fn answer(&self, env: Envelope) -> Result<Value, ProtoError> {
+    fn answer(&self, env: Envelope, received: Instant) -> Result<Value, ProtoError> {
         let Envelope { line, req, request } = env;
         let of = type_name(&request);
         let ack = |fields: Value| {
@@ -215,7 +275,9 @@ impl Service {
                 })?;
                 ack(json!({"parcel": entry, "queued": slot.line.queue().count()}))
             }
-            Request::Plan { deadline_ms } => return self.plan(slot, line, &req, deadline_ms),
+            Request::Plan { deadline_ms } => {
+                return self.plan(slot, line, &req, deadline_ms, received);
+            }
             Request::Placed {
                 id,
                 x,
@@ -316,8 +378,9 @@ impl Service {
         line: u32,
         req: &Option<Value>,
         deadline_ms: Option<f64>,
+        received: Instant,
     ) -> Result<Value, ProtoError> {
-        let t0 = Instant::now();
+        let t0 = received;
         let Some(id) = slot.line.front_id().map(str::to_string) else {
             return Err(ProtoError::new(
                 "empty_queue",
@@ -327,15 +390,26 @@ impl Service {
         };
         let base = slot.line.cfg.budget;
         let planned = match (slot.line.mode(), deadline_ms) {
+            (Mode::Prod, _) => slot.line.plan(&base),
+            (Mode::Mpc, None) => {
+                let _permit = self.searches.acquire(None);
+                slot.line.plan(&base)
+            }
             (Mode::Mpc, Some(dl)) => {
-                let search = dl - reserve_ms(dl);
-                if search < MIN_SEARCH_MS {
+                // The search must end by the deadline less the reserve, counted from when the
+                // request arrived; waiting for a core comes out of that time.
+                let search_end = t0 + Duration::from_secs_f64((dl - reserve_ms(dl)).max(0.0) / 1e3);
+                let min = Duration::from_secs_f64(MIN_SEARCH_MS / 1e3);
+                let permit = search_end
+                    .checked_sub(min)
+                    .and_then(|t| self.searches.acquire(Some(t)));
+                let cap = search_end.saturating_duration_since(Instant::now());
+                if permit.is_none() || cap < min {
                     slot.line.plan_fallback()
                 } else {
                     // The deadline caps the line's budget; it does not replace it: a line on
                     // trials (the default 100) keeps its trials, a line on time gets the
                     // smaller of its time and the deadline's.
-                    let cap = Duration::from_secs_f64(search / 1e3);
                     let trials = match (base.trials, base.time) {
                         (Some(t), _) => Some(t),
                         (None, Some(_)) => None,
@@ -348,6 +422,7 @@ impl Service {
                         time: Some(base.time.map_or(cap, |t| t.min(cap))),
                     };
                     let planned = slot.line.plan(&budget);
+                    drop(permit);
                     match (planned, trials) {
                         // Out of time before a quarter of its trials (in a fresh tree): a
                         // search that young ranks its moves on a visit or two each, so the
@@ -367,7 +442,6 @@ impl Service {
                     }
                 }
             }
-            _ => slot.line.plan(&base),
         };
         let (d, ms) = planned.expect("the queue has a parcel");
         let latency = t0.elapsed().as_secs_f64() * 1e3;
@@ -422,7 +496,9 @@ impl Service {
         let mut reader = BufReader::new(stream);
         let mut buf = Vec::with_capacity(1024);
         loop {
-            let reply = match read_line(&mut reader, &mut buf, MAX_LINE) {
+            let read = read_line(&mut reader, &mut buf, MAX_LINE);
+            let received = Instant::now();
+            let reply = match read {
                 Err(_) | Ok(Read::Eof) => return,
                 Ok(Read::TooLong(n)) => error_reply(
                     &ProtoError::new(
@@ -463,7 +539,7 @@ impl Service {
                             });
                             continue;
                         }
-                        _ => self.handle(&buf),
+                        _ => self.handle_at(&buf, received),
                     }
                 }
             };
