@@ -78,6 +78,7 @@ fn planners(c: &mut Criterion) {
         let budget = Budget {
             trials: Some(100),
             time: None,
+            cap: None,
         };
         let mut mpc = MctsPlanner::new(
             "mpc",

@@ -638,16 +638,7 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
     if a.window == 0 {
         bail!("--window must be at least 1");
     }
-    let budget = packline::planner::Budget {
-        trials: a.trials,
-        time: match a.budget_ms {
-            Some(ms) if ms.is_finite() && ms > 0.0 => {
-                Some(std::time::Duration::from_secs_f64(ms / 1e3))
-            }
-            Some(ms) => bail!("--budget-ms must be a positive number, got {ms}"),
-            None => None,
-        },
-    };
+    let budget = budget_of(a.trials, a.budget_ms)?;
     let cfg = EvalConfig {
         pack,
         window: a.window,
@@ -760,6 +751,7 @@ fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::pl
             Some(ms) => bail!("--budget-ms must be a positive number, got {ms}"),
             None => None,
         },
+        cap: None,
     })
 }
 

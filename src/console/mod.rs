@@ -83,6 +83,7 @@ impl Default for DemoOptions {
             budget: Budget {
                 trials: Some(100),
                 time: Some(Duration::from_millis(200)),
+                cap: None,
             },
             rate: 2.0,
             theme: theme::Theme::by_name("dark").expect("the dark theme ships"),

@@ -500,12 +500,8 @@ impl Planner for LookaheadPlanner {
         if queue.is_empty() || bin.candidates(&queue[0], &self.cfg).is_empty() {
             return Decision::none(start.elapsed());
         }
-        let deadline = budget.time.map(|t| start + t);
-        let trials = budget.trials.unwrap_or(if budget.time.is_some() {
-            u32::MAX
-        } else {
-            self.default_trials
-        });
+        let deadline = budget.deadline(start);
+        let trials = budget.trials_or(self.default_trials);
         let found = match self.kind {
             SearchKind::Bfs => self.bfs(bin, queue, deadline),
             SearchKind::RandomWalk => self.random_walks(bin, queue, trials, deadline),

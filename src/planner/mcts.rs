@@ -407,12 +407,8 @@ impl Planner for MctsPlanner {
         if queue.is_empty() {
             return Decision::none(start.elapsed());
         }
-        let trials = match (budget.trials, budget.time) {
-            (Some(t), _) => t,
-            (None, Some(_)) => u32::MAX,
-            (None, None) => self.opts.default_trials,
-        };
-        let deadline = budget.time.map(|t| start + t);
+        let trials = budget.trials_or(self.opts.default_trials);
+        let deadline = budget.deadline(start);
         let alpha = familiarity(
             &self.model.item_types,
             queue,
@@ -484,6 +480,17 @@ impl Planner for MctsPlanner {
                 },
                 elapsed: start.elapsed(),
             };
+        }
+        if budget.cap_binds()
+            && trials != u32::MAX
+            && !was_reused
+            && done < trials.div_ceil(4)
+            && !tree.nodes[0].terminal
+        {
+            // Cut off by the cap before a quarter of its trials, in a fresh tree: a search that
+            // young ranks its moves on a visit or two each, so the policy's move is the better
+            // answer.
+            return self.fallback(bin, queue, alpha, done, was_reused, start);
         }
         let mut ranked: Vec<u32> = root_kids
             .iter()
@@ -671,6 +678,7 @@ mod tests {
         let budget = Budget {
             trials: Some(40),
             time: None,
+            cap: None,
         };
         let a = pack(&mut planner(&m, true), &s, &budget);
         let b = pack(&mut planner(&m, true), &s, &budget);
@@ -691,6 +699,7 @@ mod tests {
         let budget = Budget {
             trials: Some(60),
             time: None,
+            cap: None,
         };
         let fresh = pack(&mut planner(&m, false), &s, &budget);
         let reused = pack(&mut planner(&m, true), &s, &budget);
@@ -716,6 +725,7 @@ mod tests {
             &Budget {
                 trials: Some(50),
                 time: None,
+                cap: None,
             },
         );
         let d = &ds[0];
@@ -749,6 +759,7 @@ mod tests {
             &Budget {
                 trials: None,
                 time: Some(Duration::from_nanos(1)),
+                cap: None,
             },
         );
         assert!(d.explanation.fell_back);

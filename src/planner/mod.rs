@@ -7,7 +7,7 @@ pub mod lookahead;
 pub mod mcts;
 
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +26,44 @@ use crate::policy::{Heuristic, HeuristicKind, Model};
 pub struct Budget {
     pub trials: Option<u32>,
     pub time: Option<Duration>,
+    /// A hard stop from outside (a plan's deadline). Unlike `time` it does not change how many
+    /// trials are asked for; a search it cuts off before a quarter of them gives the policy's
+    /// move.
+    pub cap: Option<Duration>,
+}
+
+impl Budget {
+    /// The trials a search runs: those asked for; unbounded under a time budget alone;
+    /// `default` when the budget says neither.
+    pub fn trials_or(&self, default: u32) -> u32 {
+        match (self.trials, self.time) {
+            (Some(t), _) => t,
+            (None, Some(_)) => u32::MAX,
+            (None, None) => default,
+        }
+    }
+
+    /// When a decision started at `start` must stop: the earlier of its time budget and its cap.
+    pub fn deadline(&self, start: Instant) -> Option<Instant> {
+        let limit = match (self.time, self.cap) {
+            (Some(t), Some(c)) => Some(t.min(c)),
+            (t, c) => t.or(c),
+        };
+        limit.map(|l| start + l)
+    }
+
+    /// This budget, stopped at `cap` at the latest.
+    pub fn capped(self, cap: Duration) -> Budget {
+        Budget {
+            cap: Some(self.cap.map_or(cap, |c| c.min(cap))),
+            ..self
+        }
+    }
+
+    /// Whether it was the cap, not the budget's own time, that can end a search early.
+    pub fn cap_binds(&self) -> bool {
+        self.cap.is_some_and(|c| self.time.is_none_or(|t| c < t))
+    }
 }
 
 /// One action of a trajectory: which parcel goes where.
@@ -205,5 +243,40 @@ pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, Plann
             )))
         }
         _ => Err(PlannerError::Unknown(name.to_string())),
+    }
+}
+
+#[cfg(test)]
+mod budget_tests {
+    use super::*;
+
+    #[test]
+    fn a_cap_stops_a_search_without_changing_its_trials() {
+        let ms = Duration::from_millis;
+        let start = Instant::now();
+        let trials = Budget {
+            trials: Some(100),
+            ..Budget::default()
+        };
+        let capped = trials.capped(ms(30));
+        assert_eq!(capped.trials_or(7), 100);
+        assert_eq!(capped.deadline(start), Some(start + ms(30)));
+        assert!(capped.cap_binds());
+        // The planner's default trials stay the default under a cap.
+        assert_eq!(Budget::default().capped(ms(30)).trials_or(7), 7);
+        assert_eq!(Budget::default().trials_or(7), 7);
+        // A time budget alone runs as many trials as fit.
+        let timed = Budget {
+            time: Some(ms(20)),
+            ..Budget::default()
+        };
+        assert_eq!(timed.trials_or(7), u32::MAX);
+        assert_eq!(timed.deadline(start), Some(start + ms(20)));
+        // The earlier of time and cap ends it; a cap later than the budget's time does not bind.
+        assert_eq!(timed.capped(ms(50)).deadline(start), Some(start + ms(20)));
+        assert!(!timed.capped(ms(50)).cap_binds());
+        assert!(timed.capped(ms(10)).cap_binds());
+        assert_eq!(timed.capped(ms(50)).capped(ms(40)).cap, Some(ms(40)));
+        assert_eq!(Budget::default().deadline(start), None);
     }
 }

@@ -16,7 +16,6 @@ use super::protocol::{
 };
 use crate::line::{Event, Line, LineView, Mode, PlacedError, ScanError, Tally};
 use crate::parcel::Parcel;
-use crate::planner::Budget;
 use crate::record::Recorder;
 
 /// What the service keeps for one line.
@@ -408,38 +407,11 @@ impl Service {
                     slot.line.plan_fallback()
                 } else {
                     // The deadline caps the line's budget; it does not replace it: a line on
-                    // trials (the default 100) keeps its trials, a line on time gets the
-                    // smaller of its time and the deadline's.
-                    let trials = match (base.trials, base.time) {
-                        (Some(t), _) => Some(t),
-                        (None, Some(_)) => None,
-                        (None, None) => {
-                            Some(crate::planner::SearchOptions::default().default_trials)
-                        }
-                    };
-                    let budget = Budget {
-                        trials,
-                        time: Some(base.time.map_or(cap, |t| t.min(cap))),
-                    };
-                    let planned = slot.line.plan(&budget);
+                    // trials keeps its trials, and a search the cap cuts short answers with
+                    // the policy's move (see `Budget::cap`).
+                    let planned = slot.line.plan(&base.capped(cap));
                     drop(permit);
-                    match (planned, trials) {
-                        // Out of time before a quarter of its trials (in a fresh tree): a
-                        // search that young ranks its moves on a visit or two each, so the
-                        // production policy's move is the better answer.
-                        (Some((d, _)), Some(t))
-                            if d.placement.is_some()
-                                && !d.explanation.fell_back
-                                && !d.explanation.reused
-                                && d.explanation.trials < t.div_ceil(4) =>
-                        {
-                            slot.line.plan_fallback().map(|(mut f, ms)| {
-                                f.explanation.trials = d.explanation.trials;
-                                (f, ms)
-                            })
-                        }
-                        (p, _) => p,
-                    }
+                    planned
                 }
             }
         };
