@@ -342,9 +342,9 @@ impl Line {
         &self.types
     }
 
-    /// The queue as the console shows it.
-    pub fn queue_entries(&self) -> Vec<QueueEntry> {
-        self.queue.iter().map(|p| self.entry(p)).collect()
+    /// The lookahead as the console shows it.
+    pub fn lookahead_entries(&self) -> Vec<QueueEntry> {
+        self.lookahead().map(|p| self.entry(p)).collect()
     }
 
     fn entry(&self, p: &Parcel) -> QueueEntry {
@@ -429,15 +429,16 @@ impl Line {
         Event::BinClosed(summary)
     }
 
-    fn decide(&mut self, budget: &Budget) -> (Decision, f64) {
-        let queue: Vec<Parcel> = self
-            .queue
-            .iter()
-            .take(self.cfg.lookahead.max(1))
-            .cloned()
-            .collect();
+    /// The parcels a plan sees: the first N of the queue.
+    pub fn lookahead(&self) -> impl Iterator<Item = &Parcel> {
+        self.queue.iter().take(self.cfg.lookahead.max(1))
+    }
+
+    /// Asks the planner of `mode` about the lookahead; returns its decision and its ms.
+    fn decide_in(&mut self, mode: Mode, budget: &Budget) -> (Decision, f64) {
+        let queue: Vec<Parcel> = self.lookahead().cloned().collect();
         let t0 = std::time::Instant::now();
-        let planner = match self.mode {
+        let planner = match mode {
             Mode::Prod => &mut self.prod,
             Mode::Mpc => &mut self.mpc,
         };
@@ -445,20 +446,16 @@ impl Line {
         (d, t0.elapsed().as_secs_f64() * 1e3)
     }
 
+    fn decide(&mut self, budget: &Budget) -> (Decision, f64) {
+        self.decide_in(self.mode, budget)
+    }
+
     /// The production policy's move for the front parcel, kept as the plan and marked as a
     /// fallback (for a plan whose search has no time left); `None` when the queue is empty.
     pub fn plan_fallback(&mut self) -> Option<(Decision, f64)> {
-        let queue: Vec<Parcel> = self
-            .queue
-            .iter()
-            .take(self.cfg.lookahead.max(1))
-            .cloned()
-            .collect();
-        let seq = queue.first()?.seq;
-        let t0 = std::time::Instant::now();
-        let mut d = self.prod.decide(&self.bin, &queue, &Budget::default());
+        let seq = self.queue.front()?.seq;
+        let (mut d, ms) = self.decide_in(Mode::Prod, &Budget::default());
         d.explanation.fell_back = true;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
         Some(self.remember_plan(seq, d, ms))
     }
 

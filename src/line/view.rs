@@ -42,19 +42,13 @@ impl LineView {
     /// The view of `line` as it stands, with what its driver tracked about it.
     pub fn of(line: &Line, tally: &Tally) -> Self {
         // Familiarity of the queue as it stands now, whatever the mode.
-        let queue: Vec<crate::parcel::Parcel> = line
-            .queue()
-            .take(line.cfg.lookahead.max(1))
-            .cloned()
-            .collect();
+        let queue: Vec<crate::parcel::Parcel> = line.lookahead().cloned().collect();
         let alpha = crate::planner::mcts::familiarity(
             line.item_types(),
             &queue,
             3,
             crate::planner::AlphaMode::Calibrated,
         );
-        let mut entries = line.queue_entries();
-        entries.truncate(line.cfg.lookahead.max(1));
         LineView {
             id: line.cfg.id,
             name: line.cfg.name.clone(),
@@ -64,7 +58,7 @@ impl LineView {
             bin_index: line.bin_index(),
             heights: line.bin().heights().to_vec(),
             last: line.last_placed(),
-            queue: entries,
+            queue: line.lookahead_entries(),
             alpha,
             decision: tally.last.clone(),
             utilization: line.bin().utilization(),
