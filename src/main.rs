@@ -859,20 +859,17 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     };
     let mut recorder = match &a.record {
         Some(path) => {
-            let config = serde_json::json!({
-                "bin": pack.bin.as_array(),
-                "setting": pack.setting.to_string(),
-                "stability": pack.stability.to_string(),
-                "orientations": pack.orientations,
-                "gripper": pack.gripper,
-                "candidate_cap": pack.candidate_cap,
-                "planner": a.planner,
-                "lookahead": cfg.lookahead,
-                "trials": a.trials,
-                "budget_ms": a.budget_ms,
-                "stream": a.stream.display().to_string(),
-                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-            });
+            let config = packline::record::log_config(
+                &pack,
+                serde_json::json!({
+                    "planner": a.planner,
+                    "lookahead": cfg.lookahead,
+                    "trials": a.trials,
+                    "budget_ms": a.budget_ms,
+                    "stream": a.stream.display().to_string(),
+                    "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                }),
+            );
             catch_stop_signals();
             Some(packline::record::Recorder::create(
                 path,
@@ -1030,21 +1027,18 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
     };
     let record = a.record.as_ref().map(|path| RecordTo {
         path: path.clone(),
-        config: serde_json::json!({
-            "bin": opts.pack.bin.as_array(),
-            "setting": opts.pack.setting.to_string(),
-            "stability": opts.pack.stability.to_string(),
-            "orientations": opts.pack.orientations,
-            "gripper": opts.pack.gripper,
-            "candidate_cap": opts.pack.candidate_cap,
-            "source": "console demo (jd-like generator)",
-            "lines": opts.lines,
-            "same_stream": opts.same_stream,
-            "seed": opts.seed,
-            "trials": opts.budget.trials,
-            "budget_ms": a.budget_ms,
-            "model_hash": model.hash(),
-        }),
+        config: packline::record::log_config(
+            &opts.pack,
+            serde_json::json!({
+                "source": "console demo (jd-like generator)",
+                "lines": opts.lines,
+                "same_stream": opts.same_stream,
+                "seed": opts.seed,
+                "trials": opts.budget.trials,
+                "budget_ms": a.budget_ms,
+                "model_hash": model.hash(),
+            }),
+        ),
         cell_cm: 1.0,
     });
     // SIGTERM, SIGHUP (a dropped ssh session) and SIGINT quit as `q` does: the terminal is
@@ -1107,22 +1101,19 @@ fn serve(a: ServeArgs) -> Result<ExitCode> {
     }
     let recorder = match &a.record {
         Some(path) => {
-            let config = serde_json::json!({
-                "bin": pack.bin.as_array(),
-                "setting": pack.setting.to_string(),
-                "stability": pack.stability.to_string(),
-                "orientations": pack.orientations,
-                "gripper": pack.gripper,
-                "candidate_cap": pack.candidate_cap,
-                "source": "packline serve",
-                "listen": a.listen,
-                "lines": a.lines,
-                "planner": a.planner,
-                "lookahead": a.lookahead,
-                "trials": a.trials,
-                "budget_ms": a.budget_ms,
-                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-            });
+            let config = packline::record::log_config(
+                &pack,
+                serde_json::json!({
+                    "source": "packline serve",
+                    "listen": a.listen,
+                    "lines": a.lines,
+                    "planner": a.planner,
+                    "lookahead": a.lookahead,
+                    "trials": a.trials,
+                    "budget_ms": a.budget_ms,
+                    "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                }),
+            );
             Some(packline::record::Recorder::create(
                 path, &config, a.cell_cm,
             )?)

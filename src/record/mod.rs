@@ -58,3 +58,20 @@ pub fn now_ns() -> u64 {
         .map(|d| d.as_nanos() as u64)
         .unwrap_or(0)
 }
+
+/// The `config` a log's metadata holds: the packing configuration, with what the run adds
+/// (`run` must be a JSON object: planner, budget, source, …).
+pub fn log_config(pack: &crate::packing::PackConfig, run: serde_json::Value) -> serde_json::Value {
+    let mut c = serde_json::json!({
+        "bin": pack.bin.as_array(),
+        "setting": pack.setting.to_string(),
+        "stability": pack.stability.to_string(),
+        "orientations": pack.orientations,
+        "gripper": pack.gripper,
+        "candidate_cap": pack.candidate_cap,
+    });
+    if let (Some(c), serde_json::Value::Object(r)) = (c.as_object_mut(), run) {
+        c.extend(r);
+    }
+    c
+}
