@@ -1,6 +1,8 @@
 //! The console in a real terminal: tmux at 120×40, keys sent as an operator types them.
 
 use std::process::Command;
+
+mod common;
 use std::time::{Duration, Instant};
 
 fn tmux(args: &[&str]) -> String {
@@ -289,16 +291,10 @@ fn packline_read(p: &std::path::Path) -> packline::record::LogContents {
     packline::record::read_log(p).expect("the console's log reads back")
 }
 
-unsafe extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
-}
-
 /// `packline console --connect`: a service's lines, fed by `packline feed`, shown as simulated
 /// ones are; a mode switch from the console goes to the service, which logs it.
 #[test]
 fn console_attached_to_a_service_switches_its_line() {
-    use std::io::BufRead;
     let session = format!("packline-connect-{}", std::process::id());
     let dir = std::env::temp_dir().join(&session);
     std::fs::create_dir_all(&dir).unwrap();
@@ -309,30 +305,15 @@ fn console_attached_to_a_service_switches_its_line() {
         .output()
         .unwrap();
     std::fs::write(&stream, generated.stdout).unwrap();
-    let mut serve = Command::new(env!("CARGO_BIN_EXE_packline"))
-        .args([
-            "serve",
-            "--listen",
-            "127.0.0.1:0",
-            "--lines",
-            "2",
-            "--trials",
-            "20",
-        ])
-        .args(["--record", log.to_str().unwrap()])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    std::io::BufReader::new(serve.stdout.take().unwrap())
-        .read_line(&mut first)
-        .unwrap();
-    let addr = first
-        .split("listening on ")
-        .nth(1)
-        .and_then(|s| s.split(": ").next())
-        .unwrap()
-        .to_string();
+    let server = common::Server::start(&[
+        "--lines",
+        "2",
+        "--trials",
+        "20",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    let addr = server.addr.clone();
     let mut feed = Command::new(env!("CARGO_BIN_EXE_packline"))
         .args([
             "feed",
@@ -397,11 +378,7 @@ fn console_attached_to_a_service_switches_its_line() {
     assert_eq!(std::fs::read_to_string(&exit).unwrap().trim(), "0");
     let _ = feed.kill();
     let _ = feed.wait();
-    // SAFETY: a signal to our own child.
-    unsafe {
-        libc_kill(serve.id() as i32, 15);
-    }
-    assert!(serve.wait().unwrap().success());
+    assert!(server.stop().status.success());
     let c = packline::record::read_log(&log).unwrap();
     let switch = c
         .messages
@@ -456,7 +433,7 @@ fn a_hangup_finishes_the_consoles_recording() {
             .unwrap();
         // SAFETY: a signal to the console this test started.
         unsafe {
-            libc_kill(p, sig);
+            common::libc_kill(p, sig);
         }
         let start = Instant::now();
         while !exit.exists() && start.elapsed() < Duration::from_secs(15) {

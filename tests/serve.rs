@@ -4,10 +4,13 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
 use serde_json::{Value, json};
+
+mod common;
+use common::Server;
 
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_packline")
@@ -18,58 +21,6 @@ fn packline(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("packline runs")
-}
-
-unsafe extern "C" {
-    #[link_name = "kill"]
-    fn libc_kill(pid: i32, sig: i32) -> i32;
-}
-
-/// A running `packline serve` on a free loopback port; SIGTERM on drop.
-struct Server {
-    child: Child,
-    addr: String,
-}
-
-impl Server {
-    fn start(args: &[&str]) -> Server {
-        let mut child = Command::new(bin())
-            .arg("serve")
-            .args(["--listen", "127.0.0.1:0"])
-            .args(args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("packline serve starts");
-        let mut first = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut first)
-            .unwrap();
-        let addr = first
-            .split("listening on ")
-            .nth(1)
-            .and_then(|s| s.split(": ").next())
-            .unwrap_or_else(|| panic!("serve says where it listens: {first:?}"))
-            .to_string();
-        Server { child, addr }
-    }
-
-    /// SIGTERM: the service finishes its log and exits 0.
-    fn stop(mut self) -> Output {
-        // SAFETY: a signal to our own child.
-        unsafe {
-            libc_kill(self.child.id() as i32, 15);
-        }
-        let child = std::mem::replace(&mut self.child, Command::new("true").spawn().unwrap());
-        child.wait_with_output().unwrap()
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn stream(dir: &Path, n: usize, seed: u64) -> PathBuf {
