@@ -741,6 +741,16 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// A run's summary line: on stdout, or on stderr under `--json` so that stdout stays JSON.
+fn summarise(out: &mut impl Write, json: bool, text: &str) -> Result<()> {
+    if json {
+        eprintln!("{text}");
+    } else {
+        writeln!(out, "{text}")?;
+    }
+    Ok(())
+}
+
 fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::planner::Budget> {
     Ok(packline::planner::Budget {
         trials,
@@ -976,11 +986,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         ms.len(),
         rejected
     );
-    if a.json {
-        eprintln!("{summary}");
-    } else {
-        writeln!(out, "{summary}")?;
-    }
+    summarise(&mut out, a.json, &summary)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -1189,11 +1195,7 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
                 }
                 all_ms.extend_from_slice(&r.plan_ms);
                 missed += r.missed;
-                if a.json {
-                    eprintln!("{}", r.summary());
-                } else {
-                    writeln!(out, "{}", r.summary())?;
-                }
+                summarise(&mut out, a.json, &r.summary())?;
             }
             Ok(Err(e)) => {
                 eprintln!(
@@ -1215,11 +1217,7 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
         all_ms.last().copied().unwrap_or(0.0),
         missed
     );
-    if a.json {
-        eprintln!("{total}");
-    } else {
-        writeln!(out, "{total}")?;
-    }
+    summarise(&mut out, a.json, &total)?;
     Ok(if failed {
         ExitCode::FAILURE
     } else {
