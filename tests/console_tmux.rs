@@ -13,12 +13,19 @@ fn tmux(args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-fn wait_for(session: &str, what: impl Fn(&str) -> bool, timeout: Duration) -> String {
+/// Waits until the pane shows every one of `needles` at once and returns that screen. A frame can
+/// be captured while it is being written, so a test waits for all it checks, never for one part
+/// of a frame and then asserts on another part.
+fn wait_for(session: &str, needles: &[&str], timeout: Duration) -> String {
     let start = Instant::now();
     loop {
         let screen = tmux(&["capture-pane", "-t", session, "-p"]);
-        if what(&screen) || start.elapsed() > timeout {
+        if needles.iter().all(|n| screen.contains(n)) {
             return screen;
+        }
+        if start.elapsed() > timeout {
+            let missing: Vec<&&str> = needles.iter().filter(|n| !screen.contains(**n)).collect();
+            panic!("after {timeout:?} the screen lacks {missing:?}:\n{screen}");
         }
         std::thread::sleep(Duration::from_millis(200));
     }
@@ -45,42 +52,29 @@ fn operator_switches_line_one_to_mpc_and_quits() {
         "40",
         &cmd,
     ]);
-    let screen = wait_for(
+    wait_for(
         &session,
-        |s| s.contains("4 line 4 MPC") && s.contains("1 line 1 PROD"),
+        &[
+            "1 line 1 PROD",
+            "2 line 2 PROD",
+            "3 line 3 MPC",
+            "4 line 4 MPC",
+            "height map",
+            "lookahead",
+            "A/B",
+        ],
         Duration::from_secs(30),
-    );
-    assert!(
-        screen.contains("1 line 1 PROD")
-            && screen.contains("2 line 2 PROD")
-            && screen.contains("3 line 3 MPC")
-            && screen.contains("4 line 4 MPC"),
-        "{screen}"
-    );
-    assert!(
-        screen.contains("height map") && screen.contains("lookahead") && screen.contains("A/B"),
-        "{screen}"
     );
     tmux(&["send-keys", "-t", &session, "1"]);
     tmux(&["send-keys", "-t", &session, "m"]);
-    let screen = wait_for(
-        &session,
-        |s| s.contains("Switch line 1 to MPC?"),
-        Duration::from_secs(5),
-    );
-    assert!(screen.contains("Switch line 1 to MPC?"), "{screen}");
+    wait_for(&session, &["Switch line 1 to MPC?"], Duration::from_secs(5));
     tmux(&["send-keys", "-t", &session, "y"]);
-    let screen = wait_for(
-        &session,
-        |s| s.contains("1 line 1 MPC"),
-        Duration::from_secs(15),
-    );
-    assert!(screen.contains("1 line 1 MPC"), "{screen}");
+    wait_for(&session, &["1 line 1 MPC"], Duration::from_secs(15));
     tmux(&["send-keys", "-t", &session, "?"]);
-    let screen = wait_for(&session, |s| s.contains(" keys "), Duration::from_secs(5));
-    assert!(
-        screen.contains("switch the line between PROD and MPC"),
-        "{screen}"
+    wait_for(
+        &session,
+        &[" keys ", "switch the line between PROD and MPC"],
+        Duration::from_secs(5),
     );
     tmux(&["send-keys", "-t", &session, "Escape"]);
     tmux(&["send-keys", "-t", &session, "q"]);
@@ -109,7 +103,7 @@ fn a_small_terminal_gets_a_message_not_a_broken_layout() {
     ]);
     let screen = wait_for(
         &session,
-        |s| s.contains("at least 80×24") && s.contains("Enlarge"),
+        &["at least 80×24", "Enlarge"],
         Duration::from_secs(20),
     );
     tmux(&["send-keys", "-t", &session, "q"]);
@@ -147,47 +141,34 @@ fn replay_steps_and_seeks_a_sample_log_and_quits() {
         "40",
         &cmd,
     ]);
-    let screen = wait_for(
+    wait_for(
         &session,
-        |s| s.contains("replay: decision 1/300"),
+        &[
+            "replay: decision 1/300 · bin 0",
+            "1 line 1 PROD",
+            "height map",
+        ],
         Duration::from_secs(20),
     );
-    assert!(
-        screen.contains("1 line 1 PROD") && screen.contains("height map"),
-        "{screen}"
-    );
     tmux(&["send-keys", "-t", &session, "."]);
-    let screen = wait_for(
+    wait_for(
         &session,
-        |s| s.contains("replay: decision 2/300"),
+        &["replay: decision 2/300 · bin 0"],
         Duration::from_secs(5),
-    );
-    assert!(
-        screen.contains("replay: decision 2/300 · bin 0"),
-        "{screen}"
     );
     tmux(&["send-keys", "-t", &session, ">"]);
-    let screen = wait_for(&session, |s| s.contains("· bin 1"), Duration::from_secs(5));
-    assert!(screen.contains("· bin 1"), "{screen}");
+    wait_for(&session, &["· bin 1"], Duration::from_secs(5));
     tmux(&["send-keys", "-t", &session, "<"]);
-    let screen = wait_for(
+    wait_for(
         &session,
-        |s| s.contains("replay: decision 1/300 · bin 0"),
+        &["replay: decision 1/300 · bin 0"],
         Duration::from_secs(5),
-    );
-    assert!(
-        screen.contains("replay: decision 1/300 · bin 0"),
-        "{screen}"
     );
     tmux(&["send-keys", "-t", &session, "End"]);
-    let screen = wait_for(
+    wait_for(
         &session,
-        |s| s.contains("1 line 1 MPC"),
+        &["replay: decision 300/300", "1 line 1 MPC"],
         Duration::from_secs(5),
-    );
-    assert!(
-        screen.contains("replay: decision 300/300") && screen.contains("1 line 1 MPC"),
-        "{screen}"
     );
     tmux(&["send-keys", "-t", &session, "q"]);
     let start = Instant::now();
@@ -225,29 +206,16 @@ fn console_records_every_line_and_same_stream_pairs_them() {
         "40",
         &cmd,
     ]);
-    let screen = wait_for(
-        &session,
-        |s| s.contains("4 line 4 MPC") && s.contains("REC "),
-        Duration::from_secs(30),
-    );
-    assert!(
-        screen.contains("REC "),
-        "the status bar says it records: {screen}"
-    );
-    assert!(screen.contains("MPC − PROD, same parcels"), "{screen}");
-    tmux(&["send-keys", "-t", &session, "m"]);
+    // The status bar says it records, and the A/B panel has its paired row.
     wait_for(
         &session,
-        |s| s.contains("Switch line 1"),
-        Duration::from_secs(5),
+        &["4 line 4 MPC", "REC ", "MPC − PROD, same parcels"],
+        Duration::from_secs(30),
     );
+    tmux(&["send-keys", "-t", &session, "m"]);
+    wait_for(&session, &["Switch line 1"], Duration::from_secs(5));
     tmux(&["send-keys", "-t", &session, "y"]);
-    let screen = wait_for(
-        &session,
-        |s| s.contains("1 line 1 MPC"),
-        Duration::from_secs(15),
-    );
-    assert!(screen.contains("1 line 1 MPC"), "{screen}");
+    wait_for(&session, &["1 line 1 MPC"], Duration::from_secs(15));
     std::thread::sleep(Duration::from_secs(2));
     tmux(&["send-keys", "-t", &session, "q"]);
     let start = Instant::now();
@@ -343,32 +311,21 @@ fn console_attached_to_a_service_switches_its_line() {
         "40",
         &cmd,
     ]);
-    let screen = wait_for(
+    let service = format!("service {addr}");
+    wait_for(
         &session,
-        |s| s.contains("1 line 1 MPC") && s.contains("2 line 2 MPC") && s.contains("service "),
+        &["1 line 1 MPC", "2 line 2 MPC", &service],
         Duration::from_secs(30),
     );
-    assert!(
-        screen.contains("1 line 1 MPC") && screen.contains("2 line 2 MPC"),
-        "{screen}"
-    );
-    assert!(screen.contains(&format!("service {addr}")), "{screen}");
     tmux(&["send-keys", "-t", &session, "m"]);
     wait_for(
         &session,
-        |s| s.contains("Switch line 1 to PROD?"),
+        &["Switch line 1 to PROD?"],
         Duration::from_secs(5),
     );
     tmux(&["send-keys", "-t", &session, "y"]);
-    let screen = wait_for(
-        &session,
-        |s| s.contains("1 line 1 PROD"),
-        Duration::from_secs(15),
-    );
-    assert!(
-        screen.contains("1 line 1 PROD"),
-        "the service switched the line: {screen}"
-    );
+    // The service switched the line.
+    wait_for(&session, &["1 line 1 PROD"], Duration::from_secs(15));
     tmux(&["send-keys", "-t", &session, "q"]);
     let start = Instant::now();
     while !exit.exists() && start.elapsed() < Duration::from_secs(15) {
@@ -423,8 +380,7 @@ fn a_hangup_finishes_the_consoles_recording() {
             "40",
             &cmd,
         ]);
-        let screen = wait_for(&session, |s| s.contains("REC "), Duration::from_secs(30));
-        assert!(screen.contains("REC "), "{screen}");
+        wait_for(&session, &["REC "], Duration::from_secs(30));
         std::thread::sleep(Duration::from_millis(500));
         let p: i32 = std::fs::read_to_string(&pid)
             .unwrap()

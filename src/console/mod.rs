@@ -55,6 +55,18 @@ impl Drop for TerminalGuard {
     }
 }
 
+/// The console's terminal. Frames are written through one large buffer that ratatui flushes at
+/// the end of each draw, so a frame leaves in one write: over ssh it is one burst, not many small
+/// packets, and a terminal (or a tmux capture) never shows half of one frame over the last.
+type Screen = Terminal<CrosstermBackend<io::BufWriter<io::Stdout>>>;
+
+fn screen() -> io::Result<Screen> {
+    Terminal::new(CrosstermBackend::new(io::BufWriter::with_capacity(
+        1 << 18,
+        io::stdout(),
+    )))
+}
+
 /// Options of the demo console.
 #[derive(Clone, Debug)]
 pub struct DemoOptions {
@@ -251,7 +263,7 @@ fn show(
     stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
     let _guard = TerminalGuard::enter()?;
-    let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
+    let mut terminal = screen()?;
     let frame = Duration::from_secs_f64(1.0 / fps.max(1) as f64);
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;

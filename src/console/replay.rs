@@ -5,8 +5,6 @@ use std::io;
 use std::time::Duration;
 
 use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
-use ratatui::Terminal;
-use ratatui::backend::CrosstermBackend;
 
 use super::app::{App, Command};
 use super::{TerminalGuard, ui};
@@ -164,7 +162,7 @@ pub fn run(
         }
     }
     let _guard = TerminalGuard::enter()?;
-    let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
+    let mut terminal = super::screen()?;
     loop {
         let li = app.selected;
         let total = log.lines.get(li).map(|l| l.decisions.len()).unwrap_or(0);
