@@ -460,6 +460,10 @@ struct TrainArgs {
     /// Validation episodes (fixed, seeded) that pick the best checkpoint.
     #[arg(long, default_value_t = 128)]
     val_episodes: usize,
+    /// Average the weights over PPO updates (exponential, this decay, e.g. 0.99); the average is
+    /// what is validated and saved.
+    #[arg(long, value_parser = ema_decay)]
+    ema: Option<f32>,
     #[command(flatten)]
     read: ReadArgs,
     #[command(flatten)]
@@ -721,6 +725,7 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
         episodes_per_update: a.episodes_per_update.max(1),
         lr: a.lr,
         entropy: a.entropy,
+        ema: a.ema,
         curve: Some(curve.clone()),
         command: std::env::args().collect::<Vec<_>>().join(" "),
         ..TrainConfig::default()
@@ -1223,4 +1228,16 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// `--ema`: a decay in [0, 1).
+fn ema_decay(s: &str) -> Result<f32, String> {
+    let d: f32 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number (a decay such as 0.99)"))?;
+    if (0.0..1.0).contains(&d) {
+        Ok(d)
+    } else {
+        Err(format!("the decay must be at least 0 and below 1, not {d}"))
+    }
 }

@@ -55,12 +55,17 @@ pub struct TrainConfig {
     pub verbose: bool,
     /// Start from these weights (fine-tuning) instead of a fresh network and behaviour cloning.
     pub init: Option<Net>,
+    /// Keep an exponential moving average of the weights over PPO updates with this decay
+    /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
+    /// swings from update to update, and the average sits nearer the middle of the swing.
+    pub ema: Option<f32>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             init: None,
+            ema: None,
             pack: PackConfig::default(),
             net: NetConfig::default(),
             seed: 0,
@@ -388,6 +393,13 @@ impl Curve {
     }
 }
 
+/// One step of the weights' moving average: `avg ← decay·avg + (1 − decay)·net`.
+fn blend(avg: &mut Net, net: &Net, decay: f32) {
+    for (m, p) in avg.params.iter_mut().zip(&net.params) {
+        *m = decay * *m + (1.0 - decay) * p;
+    }
+}
+
 /// Trains a model on `pool` (the training parcels).
 pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome> {
     assert!(!pool.is_empty(), "the training pool is empty");
@@ -485,6 +497,8 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
     let mut best_val = validate(&net, cfg, pool);
     let mut best = net.clone();
     let mut best_update = 0;
+    // The averaged weights (with `cfg.ema`); it is what is validated and kept.
+    let mut avg = cfg.ema.map(|_| net.clone());
 
     // PPO.
     let mut update = 0u64;
@@ -555,14 +569,18 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             }
         }
         let b = batches.max(1) as f64;
+        if let (Some(a), Some(decay)) = (avg.as_mut(), cfg.ema) {
+            blend(a, &net, decay);
+        }
+        let kept = avg.as_ref().unwrap_or(&net);
         let val = update
             .is_multiple_of(cfg.val_every)
-            .then(|| validate(&net, cfg, pool));
+            .then(|| validate(kept, cfg, pool));
         if let Some(v) = val
             && v > best_val
         {
             best_val = v;
-            best = net.clone();
+            best = kept.clone();
             best_update = update;
         }
         say(format!(
@@ -585,10 +603,11 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             validation: val,
         })?;
     }
-    let final_val = validate(&net, cfg, pool);
+    let kept = avg.as_ref().unwrap_or(&net);
+    let final_val = validate(kept, cfg, pool);
     if final_val > best_val {
         best_val = final_val;
-        best = net.clone();
+        best = kept.clone();
         best_update = update;
     }
     say(format!(
@@ -685,5 +704,30 @@ mod tests {
         let back = Model::from_json(&a.model.to_json(), "t").unwrap();
         assert_eq!(back.net.params, a.model.net.params);
         assert!(back.provenance.validation_utilization > 0.0);
+    }
+
+    #[test]
+    fn the_weight_average_blends_and_a_zero_decay_keeps_the_raw_weights() {
+        let cfg = tiny();
+        let a = Net::new(cfg.net, 1);
+        let b = Net::new(cfg.net, 2);
+        let mut m = a.clone();
+        blend(&mut m, &b, 0.75);
+        for ((m, a), b) in m.params.iter().zip(&a.params).zip(&b.params) {
+            assert!((m - (0.75 * a + 0.25 * b)).abs() < 1e-6);
+        }
+        // Averaging with decay 0 is the raw weights, so training gives the same model.
+        let p = pool();
+        let raw = train(&p, &cfg).unwrap();
+        let avg = train(
+            &p,
+            &TrainConfig {
+                ema: Some(0.0),
+                ..tiny()
+            },
+        )
+        .unwrap();
+        assert_eq!(raw.model.net.params, avg.model.net.params);
+        assert_ne!(a.params, b.params);
     }
 }
