@@ -1,7 +1,7 @@
 //! The `packline` command line: parses arguments and wires library pieces together.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
@@ -37,6 +37,15 @@ enum Command {
     Eval(EvalArgs),
     /// Train the learned policy and critic.
     Train(TrainArgs),
+    /// Average the weights of models fine-tuned from one another (a model soup).
+    Average {
+        /// The models (`packline-model/1` files).
+        #[arg(required = true, num_args = 2..)]
+        models: Vec<PathBuf>,
+        /// Where to write the average.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Generate a synthetic parcel stream as CSV on stdout.
     Gen(GenArgs),
     /// Summarise an MCAP log: lines, topics, counts, time span, bins and utilization per mode.
@@ -535,6 +544,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Run(a) => run_line(a),
         Command::Eval(a) => eval(a),
         Command::Train(a) => train(a),
+        Command::Average { models, out } => average(&models, &out),
         Command::Inspect { log, recover, out } => {
             if out.is_some() && !recover {
                 bail!(
@@ -1240,4 +1250,22 @@ fn ema_decay(s: &str) -> Result<f32, String> {
     } else {
         Err(format!("the decay must be at least 0 and below 1, not {d}"))
     }
+}
+
+fn average(paths: &[PathBuf], out: &Path) -> Result<ExitCode> {
+    let models = paths
+        .iter()
+        .map(|p| packline::policy::Model::load(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    let mut soup = packline::policy::Model::average(&models, &names)?;
+    soup.provenance.command = std::env::args().collect::<Vec<_>>().join(" ");
+    soup.save(out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "wrote {} (the mean of {} models' weights)",
+        out.display(),
+        models.len()
+    );
+    Ok(ExitCode::SUCCESS)
 }

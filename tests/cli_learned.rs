@@ -87,6 +87,72 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     };
     assert_eq!(tensors(&model), tensors(&again));
 
+    // Fine-tune it with a moving average of the weights, then average the two (a model soup).
+    let tuned = dir.path().join("tuned.json");
+    let out = packline(&[
+        "train",
+        "--train",
+        s,
+        "--out",
+        tuned.to_str().unwrap(),
+        "--bin",
+        "10x10x10",
+        "--init",
+        m,
+        "--ema",
+        "0.9",
+        "--updates",
+        "2",
+        "--episodes-per-update",
+        "4",
+        "--seed",
+        "3",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("bc epoch"));
+    let soup = dir.path().join("soup.json");
+    let out = packline(&[
+        "average",
+        m,
+        tuned.to_str().unwrap(),
+        "--out",
+        soup.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (a, b, c) = (tensors(&model), tensors(&tuned), tensors(&soup));
+    let first = |t: &serde_json::Value| t[0]["data"][0].as_f64().unwrap();
+    assert!((first(&c) - (first(&a) + first(&b)) / 2.0).abs() < 1e-6);
+    let out = packline(&[
+        "train",
+        "--train",
+        s,
+        "--out",
+        tuned.to_str().unwrap(),
+        "--ema",
+        "1.5",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("below 1"));
+    // The default model (another bin) is no kin of this one.
+    let out = packline(&[
+        "average",
+        m,
+        concat!(env!("CARGO_MANIFEST_DIR"), "/models/default.json"),
+        "--out",
+        soup.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("default.json: its bin differs"), "{err}");
+
     let methods = "policy,mpc,mpc-no-wsp,mpc-no-sapuct,mcts,random-walk,rtdp,bfs,policy-reorder";
     let json = dir.path().join("r.json");
     let out = packline(&[
@@ -104,7 +170,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "--methods",
         methods,
         "--model",
-        m,
+        soup.to_str().unwrap(),
         "--trials",
         "12",
         "--budget-ms",

@@ -72,6 +72,50 @@ pub struct Model {
 pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
 impl Model {
+    /// The weight average of `models` (a "model soup"): runs fine-tuned from one model stay near
+    /// one another, and the mean of their weights sits between their swings. All must share the
+    /// network configuration, bin, setting, stability rule and item-type table; `names` name them
+    /// in errors.
+    pub fn average(models: &[Model], names: &[String]) -> Result<Model, ModelError> {
+        let first = models.first().ok_or_else(|| ModelError::Bad {
+            file: "(none)".into(),
+            message: "no models to average".into(),
+        })?;
+        for (m, name) in models.iter().zip(names).skip(1) {
+            let differs = if m.net.cfg != first.net.cfg {
+                Some("network configuration")
+            } else if m.bin != first.bin {
+                Some("bin")
+            } else if m.setting != first.setting {
+                Some("setting")
+            } else if m.stability != first.stability {
+                Some("stability rule")
+            } else if m.item_types != first.item_types {
+                Some("item-type table (training data)")
+            } else {
+                None
+            };
+            if let Some(what) = differs {
+                return Err(ModelError::Bad {
+                    file: name.clone(),
+                    message: format!(
+                        "its {what} differs from {}'s; only models fine-tuned from one another can be averaged",
+                        names[0]
+                    ),
+                });
+            }
+        }
+        let mut out = first.clone();
+        let k = models.len() as f64;
+        for (i, p) in out.net.params.iter_mut().enumerate() {
+            *p = (models.iter().map(|m| m.net.params[i] as f64).sum::<f64>() / k) as f32;
+        }
+        out.provenance.updates = models.iter().map(|m| m.provenance.updates).sum();
+        out.provenance.wall_s = models.iter().map(|m| m.provenance.wall_s).sum();
+        out.provenance.validation_utilization = 0.0;
+        Ok(out)
+    }
+
     pub fn to_json(&self) -> String {
         let file = ModelFile {
             format: FORMAT.to_string(),
@@ -166,5 +210,37 @@ impl Model {
         self.net
             .forward(&value_input(bin, &self.net.cfg), Head::Value)
             .value
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn averaging_takes_the_mean_of_the_weights_and_refuses_unrelated_models() {
+        let a = Model::default_model().unwrap();
+        let mut b = a.clone();
+        for (i, p) in b.net.params.iter_mut().enumerate() {
+            *p += if i % 2 == 0 { 0.5 } else { -0.25 };
+        }
+        let names = vec!["a.json".to_string(), "b.json".to_string()];
+        let soup = Model::average(&[a.clone(), b.clone()], &names).unwrap();
+        for (i, ((s, x), y)) in soup
+            .net
+            .params
+            .iter()
+            .zip(&a.net.params)
+            .zip(&b.net.params)
+            .enumerate()
+        {
+            assert!((s - (x + y) / 2.0).abs() < 1e-6, "parameter {i}");
+        }
+        assert_eq!(soup.item_types, a.item_types);
+        let mut other = a.clone();
+        other.bin = [10, 10, 10];
+        let err = Model::average(&[a, other], &names).unwrap_err().to_string();
+        assert!(err.starts_with("b.json: its bin differs"), "{err}");
+        assert!(Model::average(&[], &[]).is_err());
     }
 }
