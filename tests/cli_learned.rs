@@ -9,6 +9,15 @@ fn packline(args: &[&str]) -> Output {
         .expect("packline runs")
 }
 
+/// Asserts that a run succeeded, showing its stderr if not.
+fn succeeded(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn train_then_evaluate_every_learned_and_search_planner() {
     let dir = tempfile::tempdir().unwrap();
@@ -45,11 +54,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "--seed",
         "2",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(
         log.contains("bc epoch") && log.contains("update    2"),
@@ -108,11 +113,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "--seed",
         "3",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     assert!(!String::from_utf8_lossy(&out.stderr).contains("bc epoch"));
     let soup = dir.path().join("soup.json");
     let out = packline(&[
@@ -122,11 +123,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "--out",
         soup.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let (a, b, c) = (tensors(&model), tensors(&tuned), tensors(&soup));
     let first = |t: &serde_json::Value| t[0]["data"][0].as_f64().unwrap();
     assert!((first(&c) - (first(&a) + first(&b)) / 2.0).abs() < 1e-6);
@@ -178,11 +175,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "--json",
         json.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let ms = v["methods"].as_array().unwrap();

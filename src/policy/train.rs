@@ -498,7 +498,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
     let mut best = net.clone();
     let mut best_update = 0;
     // The averaged weights (with `cfg.ema`); it is what is validated and kept.
-    let mut avg = cfg.ema.map(|_| net.clone());
+    let mut avg = cfg.ema.map(|decay| (decay, net.clone()));
 
     // PPO.
     let mut update = 0u64;
@@ -569,10 +569,10 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             }
         }
         let b = batches.max(1) as f64;
-        if let (Some(a), Some(decay)) = (avg.as_mut(), cfg.ema) {
-            blend(a, &net, decay);
+        if let Some((decay, a)) = avg.as_mut() {
+            blend(a, &net, *decay);
         }
-        let kept = avg.as_ref().unwrap_or(&net);
+        let kept = avg.as_ref().map_or(&net, |(_, a)| a);
         let val = update
             .is_multiple_of(cfg.val_every)
             .then(|| validate(kept, cfg, pool));
@@ -603,7 +603,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             validation: val,
         })?;
     }
-    let kept = avg.as_ref().unwrap_or(&net);
+    let kept = avg.as_ref().map_or(&net, |(_, a)| a);
     let final_val = validate(kept, cfg, pool);
     if final_val > best_val {
         best_val = final_val;
