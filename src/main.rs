@@ -460,12 +460,22 @@ struct TrainArgs {
     lr: f32,
     #[arg(long, default_value_t = 0.01)]
     entropy: f32,
-    /// Embedding width of a new network.
-    #[arg(long, default_value_t = 32)]
-    width: usize,
-    /// Feed-forward and critic hidden width of a new network.
-    #[arg(long, default_value_t = 64)]
-    hidden: usize,
+    /// The network to train: `pct` (PCT-style graph attention) or `gopt` (GOPT's packing
+    /// transformer).
+    #[arg(long, default_value = "pct")]
+    backbone: packline::policy::BackboneKind,
+    /// Embedding width of a new network (default: 32 for pct, 64 for gopt).
+    #[arg(long)]
+    width: Option<usize>,
+    /// Feed-forward and critic hidden width of a new network (default: 64 for pct, 128 for gopt).
+    #[arg(long)]
+    hidden: Option<usize>,
+    /// Transformer blocks of a new gopt network.
+    #[arg(long, default_value_t = 2)]
+    layers: usize,
+    /// EMS rows a new gopt network's critic sees.
+    #[arg(long, default_value_t = 80)]
+    max_ems: usize,
     /// Validation episodes (fixed, seeded) that pick the best checkpoint.
     #[arg(long, default_value_t = 128)]
     val_episodes: usize,
@@ -697,8 +707,10 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
 }
 
 fn train(a: TrainArgs) -> Result<ExitCode> {
+    use packline::policy::gopt::GoptConfig;
     use packline::policy::net::NetConfig;
     use packline::policy::train::{TrainConfig, train};
+    use packline::policy::{BackboneKind, NetworkConfig};
     let pack = a.pack.config()?;
     let pool = load_stream(&a.train, &a.read, &pack)?;
     if !(a.budget_s.is_finite() && a.budget_s > 0.0) {
@@ -718,12 +730,27 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
     let cfg = TrainConfig {
         pack,
         net: match &init {
-            Some(n) => n.cfg,
-            None => NetConfig {
-                extra_items: a.lookahead.max(1) - 1,
-                d: a.width.max(4),
-                hidden: a.hidden.max(4),
-                ..NetConfig::default()
+            Some(n) => n.config(),
+            None => match a.backbone {
+                BackboneKind::Pct => NetworkConfig::Pct(NetConfig {
+                    extra_items: a.lookahead.max(1) - 1,
+                    d: a.width.unwrap_or(32).max(4),
+                    hidden: a.hidden.unwrap_or(64).max(4),
+                    ..NetConfig::default()
+                }),
+                BackboneKind::Gopt => {
+                    if a.lookahead > 1 {
+                        bail!(
+                            "--lookahead is for the pct backbone; gopt sees the current parcel only"
+                        );
+                    }
+                    NetworkConfig::Gopt(GoptConfig {
+                        d: a.width.unwrap_or(64).max(4),
+                        hidden: a.hidden.unwrap_or(128).max(4),
+                        layers: a.layers.max(1),
+                        max_ems: a.max_ems.max(1),
+                    })
+                }
             },
         },
         init,

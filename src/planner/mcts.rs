@@ -609,7 +609,8 @@ mod tests {
                     extra_items: 0,
                 },
                 7,
-            ),
+            )
+            .into(),
             bin: [10, 10, 10],
             setting: "virtual".into(),
             stability: "support-polygon".into(),

@@ -2,12 +2,16 @@
 //! P(a|s) and critic V(s). Nothing here knows about `Planner`; the `planner` module turns any of
 //! these into one.
 
+pub mod backbone;
+pub mod blocks;
 pub mod features;
+pub mod gopt;
 pub mod heuristics;
 pub mod model;
 pub mod net;
 pub mod train;
 
+pub use backbone::{Backbone, BackboneKind, Network, NetworkConfig};
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
 pub use model::{Model, ModelError, Provenance};
 

@@ -2,17 +2,20 @@
 //! its training data (the planner's familiarity table).
 //!
 //! File format (JSON, `packline-model/1`):
-//! `{"format": "packline-model/1", "config": {d, hidden, max_boxes, extra_items},
+//! `{"format": "packline-model/1", "backbone": "pct" | "gopt", "config": {...},
 //!   "bin": [L, W, H], "setting", "stability", "item_types": {...}, "provenance": {...},
 //!   "tensors": [{"name", "shape": [rows, cols], "data": [...]}, ...]}`.
-//! Tensors are row-major; `x·W` is how every weight is applied.
+//! Tensors are row-major; `x·W` is how every weight is applied. `config` is the backbone's:
+//! `{d, hidden, max_boxes, extra_items}` for `pct` (the default when `backbone` is absent, as in
+//! the files written before GOPT), `{d, hidden, layers, max_ems}` for `gopt`.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::features::{policy_input, value_input};
-use super::net::{Head, Net, NetConfig, softmax};
+use super::backbone::{BackboneKind, Network, NetworkConfig};
+use super::gopt::{GoptConfig, GoptNet};
+use super::net::{Net, NetConfig};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, Placement};
 use crate::parcel::Parcel;
@@ -41,7 +44,9 @@ struct Tensor {
 #[derive(Serialize, Deserialize)]
 struct ModelFile {
     format: String,
-    config: NetConfig,
+    #[serde(default)]
+    backbone: BackboneKind,
+    config: serde_json::Value,
     bin: [u16; 3],
     setting: String,
     stability: String,
@@ -60,7 +65,7 @@ pub enum ModelError {
 /// The learned production policy P(a|s) and critic V(s).
 #[derive(Clone, Debug)]
 pub struct Model {
-    pub net: Net,
+    pub net: Network,
     pub bin: [u16; 3],
     pub setting: String,
     pub stability: String,
@@ -82,7 +87,7 @@ impl Model {
             message: "no models to average".into(),
         })?;
         for (m, name) in models.iter().zip(names).skip(1) {
-            let differs = if m.net.cfg != first.net.cfg {
+            let differs = if m.net.config() != first.net.config() {
                 Some("network configuration")
             } else if m.bin != first.bin {
                 Some("bin")
@@ -107,8 +112,8 @@ impl Model {
         }
         let mut out = first.clone();
         let k = models.len() as f64;
-        for (i, p) in out.net.params.iter_mut().enumerate() {
-            *p = (models.iter().map(|m| m.net.params[i] as f64).sum::<f64>() / k) as f32;
+        for (i, p) in out.net.params_mut().iter_mut().enumerate() {
+            *p = (models.iter().map(|m| m.net.params()[i] as f64).sum::<f64>() / k) as f32;
         }
         out.provenance.updates = models.iter().map(|m| m.provenance.updates).sum();
         out.provenance.wall_s = models.iter().map(|m| m.provenance.wall_s).sum();
@@ -117,9 +122,15 @@ impl Model {
     }
 
     pub fn to_json(&self) -> String {
+        let config = match self.net.config() {
+            NetworkConfig::Pct(c) => serde_json::to_value(c),
+            NetworkConfig::Gopt(c) => serde_json::to_value(c),
+        }
+        .expect("a configuration serialises");
         let file = ModelFile {
             format: FORMAT.to_string(),
-            config: self.net.cfg,
+            backbone: self.net.kind(),
+            config,
             bin: self.bin,
             setting: self.setting.clone(),
             stability: self.stability.clone(),
@@ -150,7 +161,20 @@ impl Model {
             .into_iter()
             .map(|t| (t.name, t.shape, t.data))
             .collect();
-        let net = Net::from_named(f.config, &tensors).map_err(bad)?;
+        let config_error = |e: serde_json::Error| bad(format!("field `config`: {e}"));
+        let tensor_error = |e: super::blocks::TensorError| bad(e.to_string());
+        let net: Network = match f.backbone {
+            BackboneKind::Pct => {
+                let cfg: NetConfig = serde_json::from_value(f.config).map_err(config_error)?;
+                Net::from_named(cfg, &tensors).map_err(bad)?.into()
+            }
+            BackboneKind::Gopt => {
+                let cfg: GoptConfig = serde_json::from_value(f.config).map_err(config_error)?;
+                GoptNet::from_named(cfg, &tensors)
+                    .map_err(tensor_error)?
+                    .into()
+            }
+        };
         Ok(Model {
             net,
             bin: f.bin,
@@ -187,7 +211,7 @@ impl Model {
     /// A short content hash (FNV-1a over the parameters), for logs.
     pub fn hash(&self) -> String {
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for p in &self.net.params {
+        for p in self.net.params() {
             for b in p.to_le_bytes() {
                 h ^= b as u64;
                 h = h.wrapping_mul(0x0000_0100_0000_01b3);
@@ -198,18 +222,12 @@ impl Model {
 
     /// P(a|s) over `cands` for `queue[0]`.
     pub fn policy(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Vec<f32> {
-        if cands.is_empty() {
-            return Vec::new();
-        }
-        let inp = policy_input(bin, cands, queue, &self.net.cfg);
-        softmax(&self.net.forward(&inp, Head::Policy).logits)
+        self.net.policy(bin, cands, queue)
     }
 
     /// V(B): the utilization the critic expects still to be gained in this bin.
     pub fn value(&self, bin: &Bin) -> f32 {
-        self.net
-            .forward(&value_input(bin, &self.net.cfg), Head::Value)
-            .value
+        self.net.value(bin)
     }
 }
 
@@ -221,17 +239,17 @@ mod tests {
     fn averaging_takes_the_mean_of_the_weights_and_refuses_unrelated_models() {
         let a = Model::default_model().unwrap();
         let mut b = a.clone();
-        for (i, p) in b.net.params.iter_mut().enumerate() {
+        for (i, p) in b.net.params_mut().iter_mut().enumerate() {
             *p += if i % 2 == 0 { 0.5 } else { -0.25 };
         }
         let names = vec!["a.json".to_string(), "b.json".to_string()];
         let soup = Model::average(&[a.clone(), b.clone()], &names).unwrap();
         for (i, ((s, x), y)) in soup
             .net
-            .params
+            .params()
             .iter()
-            .zip(&a.net.params)
-            .zip(&b.net.params)
+            .zip(a.net.params())
+            .zip(b.net.params())
             .enumerate()
         {
             assert!((s - (x + y) / 2.0).abs() < 1e-6, "parameter {i}");

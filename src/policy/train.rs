@@ -16,10 +16,11 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::argmax;
-use super::features::{policy_input, value_input};
+use super::backbone::{Backbone, Network, NetworkConfig};
+use super::blocks::{Adam, AdamConfig, clip_grad, softmax};
 use super::heuristics::macs_scores;
 use super::model::{Model, Provenance};
-use super::net::{Adam, Head, Net, NetConfig, NetInput, clip_grad, softmax};
+use super::net::NetConfig;
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig};
 use crate::parcel::Parcel;
@@ -27,7 +28,8 @@ use crate::parcel::Parcel;
 #[derive(Clone, Debug)]
 pub struct TrainConfig {
     pub pack: PackConfig,
-    pub net: NetConfig,
+    /// The backbone and its size (ignored with `init`, whose configuration is kept).
+    pub net: NetworkConfig,
     pub seed: u64,
     /// Stop after this much wall time (seconds), whatever `updates` says.
     pub budget_s: f64,
@@ -54,7 +56,7 @@ pub struct TrainConfig {
     /// Print one line per update to stderr.
     pub verbose: bool,
     /// Start from these weights (fine-tuning) instead of a fresh network and behaviour cloning.
-    pub init: Option<Net>,
+    pub init: Option<Network>,
     /// Keep an exponential moving average of the weights over PPO updates with this decay
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
@@ -67,7 +69,7 @@ impl Default for TrainConfig {
             init: None,
             ema: None,
             pack: PackConfig::default(),
-            net: NetConfig::default(),
+            net: NetworkConfig::Pct(NetConfig::default()),
             seed: 0,
             budget_s: 600.0,
             updates: u64::MAX,
@@ -92,9 +94,9 @@ impl Default for TrainConfig {
 
 /// One decision of an episode, ready for a gradient.
 #[derive(Clone, Debug)]
-struct Sample {
-    inp: NetInput,
-    vinp: NetInput,
+struct Sample<I> {
+    inp: I,
+    vinp: I,
     action: usize,
     old_logp: f32,
     ret: f32,
@@ -123,14 +125,14 @@ fn draw(pool: &[Parcel], rng: &mut ChaCha8Rng, n: usize) -> Vec<Parcel> {
 }
 
 /// Packs one bin with `actor`; returns the samples (with returns) and the final utilization.
-fn episode(
-    net: &Net,
+fn episode<B: Backbone>(
+    net: &B,
     pack: &PackConfig,
     pool: &[Parcel],
     seed: u64,
     actor: Actor,
     keep: bool,
-) -> (Vec<Sample>, f64) {
+) -> (Vec<Sample<B::Input>>, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Enough parcels that the bin always fills first: the bin's volume over the smallest parcel.
     let min_vol = pool
@@ -145,13 +147,13 @@ fn episode(
     let mut samples = Vec::new();
     let mut rewards = Vec::new();
     for t in 0..parcels.len() {
-        let queue = &parcels[t..(t + 1 + net.cfg.extra_items).min(parcels.len())];
+        let queue = &parcels[t..(t + 1 + net.extra_items()).min(parcels.len())];
         let cands = bin.candidates(&queue[0], pack);
         if cands.is_empty() {
             break;
         }
-        let inp = policy_input(&bin, &cands.placements, queue, &net.cfg);
-        let logits = net.forward(&inp, Head::Policy).logits;
+        let inp = net.policy_input(&bin, &cands.placements, queue);
+        let logits = net.policy_forward(&inp).0;
         let probs = softmax(&logits);
         let action = match actor {
             Actor::Greedy => argmax(&probs),
@@ -178,7 +180,7 @@ fn episode(
         };
         if keep {
             samples.push(Sample {
-                vinp: value_input(&bin, &net.cfg),
+                vinp: net.value_input(&bin),
                 inp,
                 action,
                 old_logp: probs[action].max(1e-12).ln(),
@@ -222,12 +224,17 @@ impl Stats {
 }
 
 /// Gradient (summed, not averaged) and statistics over `samples`.
-fn gradient(net: &Net, samples: &[&Sample], loss: Loss, value_coef: f32) -> (Vec<f32>, Stats) {
-    let mut grad = vec![0.0f32; net.len()];
+fn gradient<B: Backbone>(
+    net: &B,
+    samples: &[&Sample<B::Input>],
+    loss: Loss,
+    value_coef: f32,
+) -> (Vec<f32>, Stats) {
+    let mut grad = vec![0.0f32; net.params().len()];
     let mut st = Stats::default();
     for s in samples {
-        let c = net.forward(&s.inp, Head::Policy);
-        let probs = softmax(&c.logits);
+        let (logits, c) = net.policy_forward(&s.inp);
+        let probs = softmax(&logits);
         let n = probs.len();
         let logp: Vec<f32> = probs.iter().map(|p| p.max(1e-12).ln()).collect();
         let ent: f32 = -probs.iter().zip(&logp).map(|(p, l)| p * l).sum::<f32>();
@@ -258,19 +265,12 @@ fn gradient(net: &Net, samples: &[&Sample], loss: Loss, value_coef: f32) -> (Vec
             }
         }
         if n > 1 {
-            net.backward(&s.inp, &c, Head::Policy, &dlogits, 0.0, &mut grad);
+            net.policy_backward(&s.inp, &c, &dlogits, &mut grad);
         }
-        let cv = net.forward(&s.vinp, Head::Value);
-        let err = cv.value - s.ret;
+        let (value, cv) = net.value_forward(&s.vinp);
+        let err = value - s.ret;
         st.value_loss += (err * err) as f64;
-        net.backward(
-            &s.vinp,
-            &cv,
-            Head::Value,
-            &[],
-            2.0 * value_coef * err,
-            &mut grad,
-        );
+        net.value_backward(&s.vinp, &cv, 2.0 * value_coef * err, &mut grad);
     }
     (grad, st)
 }
@@ -280,12 +280,18 @@ fn gradient(net: &Net, samples: &[&Sample], loss: Loss, value_coef: f32) -> (Vec
 const CHUNK: usize = 16;
 
 /// One optimiser step on a minibatch; returns its statistics (means).
-fn step(net: &mut Net, adam: &mut Adam, batch: &[&Sample], loss: Loss, cfg: &TrainConfig) -> Stats {
+fn step<B: Backbone>(
+    net: &mut B,
+    adam: &mut Adam,
+    batch: &[&Sample<B::Input>],
+    loss: Loss,
+    cfg: &TrainConfig,
+) -> Stats {
     let parts: Vec<(Vec<f32>, Stats)> = batch
         .par_chunks(CHUNK)
-        .map(|c| gradient(net, c, loss, cfg.value_coef))
+        .map(|c| gradient(&*net, c, loss, cfg.value_coef))
         .collect();
-    let mut grad = vec![0.0f32; net.len()];
+    let mut grad = vec![0.0f32; net.params().len()];
     let mut st = Stats::default();
     for (g, s) in parts {
         for (a, b) in grad.iter_mut().zip(&g) {
@@ -298,7 +304,7 @@ fn step(net: &mut Net, adam: &mut Adam, batch: &[&Sample], loss: Loss, cfg: &Tra
         *g /= n;
     }
     clip_grad(&mut grad, cfg.max_grad_norm);
-    adam.step(&mut net.params, &grad);
+    adam.step(net.params_mut(), &grad);
     let n = n as f64;
     Stats {
         policy_loss: st.policy_loss / n,
@@ -308,7 +314,7 @@ fn step(net: &mut Net, adam: &mut Adam, batch: &[&Sample], loss: Loss, cfg: &Tra
 }
 
 /// Mean utilization of the greedy policy on the fixed validation episodes.
-fn validate(net: &Net, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
+fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
     let base = cfg.seed ^ 0x7a11_da7e_5eed;
     let utils: Vec<f64> = (0..cfg.val_episodes as u64)
         .into_par_iter()
@@ -394,22 +400,89 @@ impl Curve {
 }
 
 /// One step of the weights' moving average: `avg ← decay·avg + (1 − decay)·net`.
-fn blend(avg: &mut Net, net: &Net, decay: f32) {
-    for (m, p) in avg.params.iter_mut().zip(&net.params) {
+fn blend<B: Backbone>(avg: &mut B, net: &B, decay: f32) {
+    for (m, p) in avg.params_mut().iter_mut().zip(net.params()) {
         *m = decay * *m + (1.0 - decay) * p;
     }
+}
+
+/// What training one backbone gives back.
+struct Trained<B> {
+    best: B,
+    best_val: f64,
+    best_update: u64,
+    curve: Vec<CurveRow>,
+    teacher_validation: f64,
 }
 
 /// Trains a model on `pool` (the training parcels).
 pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome> {
     assert!(!pool.is_empty(), "the training pool is empty");
     let start = Instant::now();
-    let fine_tune = cfg.init.is_some();
-    let mut net = cfg
+    let net = cfg
         .init
         .clone()
-        .unwrap_or_else(|| Net::new(cfg.net, cfg.seed));
-    let mut adam = Adam::new(net.len(), cfg.lr);
+        .unwrap_or_else(|| Network::new(cfg.net, cfg.seed));
+    let (best, t) = match net {
+        Network::Pct(n) => {
+            let t = train_backbone(n, pool, cfg, start)?;
+            (Network::from(t.best.clone()), t.forget())
+        }
+        Network::Gopt(n) => {
+            let t = train_backbone(n, pool, cfg, start)?;
+            (Network::from(t.best.clone()), t.forget())
+        }
+    };
+    let bucket = ItemTypes::default_bucket(cfg.pack.bin.l.min(cfg.pack.bin.w).min(cfg.pack.bin.h));
+    let model = Model {
+        net: best,
+        bin: cfg.pack.bin.as_array(),
+        setting: cfg.pack.setting.to_string(),
+        stability: cfg.pack.stability.to_string(),
+        item_types: ItemTypes::from_parcels(pool, bucket),
+        provenance: Provenance {
+            command: cfg.command.clone(),
+            seed: cfg.seed,
+            updates: t.best_update,
+            wall_s: start.elapsed().as_secs_f64(),
+            validation_utilization: t.best_val,
+        },
+    };
+    Ok(TrainOutcome {
+        model,
+        curve: t.curve,
+        teacher_validation: t.teacher_validation,
+    })
+}
+
+impl<B> Trained<B> {
+    /// The outcome without the network (moved out before).
+    fn forget(self) -> Trained<()> {
+        Trained {
+            best: (),
+            best_val: self.best_val,
+            best_update: self.best_update,
+            curve: self.curve,
+            teacher_validation: self.teacher_validation,
+        }
+    }
+}
+
+/// Behaviour cloning (unless fine-tuning `init`), then PPO, on one backbone.
+fn train_backbone<B: Backbone>(
+    mut net: B,
+    pool: &[Parcel],
+    cfg: &TrainConfig,
+    start: Instant,
+) -> std::io::Result<Trained<B>> {
+    let fine_tune = cfg.init.is_some();
+    let mut adam = Adam::new(
+        net.params().len(),
+        AdamConfig {
+            lr: cfg.lr,
+            ..AdamConfig::default()
+        },
+    );
     let mut curve = Curve::new(&cfg.curve)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5a3b_1e00);
     let say = |s: String| {
@@ -441,7 +514,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
 
     // Behaviour cloning (not when fine-tuning a trained network).
     let bc_episodes = if fine_tune { 0 } else { cfg.bc_episodes };
-    let bc: Vec<(Vec<Sample>, f64)> = (0..bc_episodes as u64)
+    let bc: Vec<(Vec<Sample<B::Input>>, f64)> = (0..bc_episodes as u64)
         .into_par_iter()
         .map(|i| {
             episode(
@@ -455,12 +528,12 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         })
         .collect();
     let bc_util = bc.iter().map(|e| e.1).sum::<f64>() / bc.len().max(1) as f64;
-    let bc_samples: Vec<Sample> = bc.into_iter().flat_map(|e| e.0).collect();
+    let bc_samples: Vec<Sample<B::Input>> = bc.into_iter().flat_map(|e| e.0).collect();
     for epoch in 0..if fine_tune { 0 } else { cfg.bc_epochs } {
         if start.elapsed().as_secs_f64() > cfg.budget_s * 0.5 {
             break;
         }
-        let mut order: Vec<&Sample> = bc_samples.iter().collect();
+        let mut order: Vec<&Sample<B::Input>> = bc_samples.iter().collect();
         order.shuffle(&mut rng);
         let mut acc = Stats::default();
         let mut batches = 0;
@@ -513,7 +586,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             .seed
             .wrapping_mul(1_000_003)
             .wrapping_add(update * 10_007);
-        let eps: Vec<(Vec<Sample>, f64)> = (0..cfg.episodes_per_update as u64)
+        let eps: Vec<(Vec<Sample<B::Input>>, f64)> = (0..cfg.episodes_per_update as u64)
             .into_par_iter()
             .map(|i| {
                 episode(
@@ -527,11 +600,11 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
             })
             .collect();
         let train_util = eps.iter().map(|e| e.1).sum::<f64>() / eps.len().max(1) as f64;
-        let mut samples: Vec<Sample> = eps.into_iter().flat_map(|e| e.0).collect();
+        let mut samples: Vec<Sample<B::Input>> = eps.into_iter().flat_map(|e| e.0).collect();
         // Advantages against the critic, normalised over the update.
         let values: Vec<f32> = samples
             .par_iter()
-            .map(|s| net.forward(&s.vinp, Head::Value).value)
+            .map(|s| net.value_forward(&s.vinp).0)
             .collect();
         for (s, v) in samples.iter_mut().zip(&values) {
             s.adv = s.ret - v;
@@ -551,7 +624,7 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         let mut acc = Stats::default();
         let mut batches = 0;
         for _ in 0..cfg.epochs {
-            let mut order: Vec<&Sample> = samples.iter().collect();
+            let mut order: Vec<&Sample<B::Input>> = samples.iter().collect();
             order.shuffle(&mut rng);
             for batch in order.chunks(cfg.minibatch) {
                 let s = step(
@@ -614,23 +687,10 @@ pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome
         "best validation utilization {best_val:.4} (update {best_update}); {:.1} s",
         start.elapsed().as_secs_f64()
     ));
-    let bucket = ItemTypes::default_bucket(cfg.pack.bin.l.min(cfg.pack.bin.w).min(cfg.pack.bin.h));
-    let model = Model {
-        net: best,
-        bin: cfg.pack.bin.as_array(),
-        setting: cfg.pack.setting.to_string(),
-        stability: cfg.pack.stability.to_string(),
-        item_types: ItemTypes::from_parcels(pool, bucket),
-        provenance: Provenance {
-            command: cfg.command.clone(),
-            seed: cfg.seed,
-            updates: best_update,
-            wall_s: start.elapsed().as_secs_f64(),
-            validation_utilization: best_val,
-        },
-    };
-    Ok(TrainOutcome {
-        model,
+    Ok(Trained {
+        best,
+        best_val,
+        best_update,
         curve: curve.rows,
         teacher_validation,
     })
@@ -660,12 +720,12 @@ mod tests {
     fn tiny() -> TrainConfig {
         TrainConfig {
             pack: PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 }),
-            net: NetConfig {
+            net: NetworkConfig::Pct(NetConfig {
                 d: 8,
                 hidden: 8,
                 max_boxes: 8,
                 extra_items: 0,
-            },
+            }),
             seed: 3,
             updates: 2,
             bc_episodes: 4,
@@ -693,7 +753,7 @@ mod tests {
             .unwrap();
         let a = one.install(|| train(&p, &tiny())).unwrap();
         let b = two.install(|| train(&p, &tiny())).unwrap();
-        assert_eq!(a.model.net.params, b.model.net.params);
+        assert_eq!(a.model.net.params(), b.model.net.params());
         assert_eq!(a.curve.len(), 3);
         assert!(
             a.curve
@@ -702,18 +762,21 @@ mod tests {
         );
         // The saved model loads back and plays.
         let back = Model::from_json(&a.model.to_json(), "t").unwrap();
-        assert_eq!(back.net.params, a.model.net.params);
+        assert_eq!(back.net.params(), a.model.net.params());
         assert!(back.provenance.validation_utilization > 0.0);
     }
 
     #[test]
     fn the_weight_average_blends_and_a_zero_decay_keeps_the_raw_weights() {
         let cfg = tiny();
-        let a = Net::new(cfg.net, 1);
-        let b = Net::new(cfg.net, 2);
+        let NetworkConfig::Pct(nc) = cfg.net else {
+            unreachable!("tiny() is a PCT-style net")
+        };
+        let a = crate::policy::net::Net::new(nc, 1);
+        let b = crate::policy::net::Net::new(nc, 2);
         let mut m = a.clone();
         blend(&mut m, &b, 0.75);
-        for ((m, a), b) in m.params.iter().zip(&a.params).zip(&b.params) {
+        for ((m, a), b) in m.params().iter().zip(a.params()).zip(b.params()) {
             assert!((m - (0.75 * a + 0.25 * b)).abs() < 1e-6);
         }
         // Averaging with decay 0 is the raw weights, so training gives the same model.
@@ -727,7 +790,7 @@ mod tests {
             },
         )
         .unwrap();
-        assert_eq!(raw.model.net.params, avg.model.net.params);
-        assert_ne!(a.params, b.params);
+        assert_eq!(raw.model.net.params(), avg.model.net.params());
+        assert_ne!(a.params(), b.params());
     }
 }

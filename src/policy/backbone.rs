@@ -1,0 +1,250 @@
+//! The two learned backbones behind one interface: the PCT-style graph-attention network
+//! ([`Net`]) and GOPT's packing transformer ([`GoptNet`]). Training is written once, over the
+//! [`Backbone`] trait; a model holds either as a [`Network`].
+
+use serde::{Deserialize, Serialize};
+
+use super::blocks::{NamedTensors, softmax};
+use super::features;
+use super::gopt::{self, GoptConfig, GoptInput, GoptNet};
+use super::net::{Head, Net, NetConfig, NetInput};
+use crate::packing::{Bin, Placement};
+use crate::parcel::Parcel;
+
+/// Which backbone: the name a model file, `train --backbone` and the planners use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackboneKind {
+    /// The PCT-style graph-attention network (Zhao et al., ICLR 2022).
+    #[default]
+    Pct,
+    /// GOPT's packing transformer (Xiong et al., RA-L 2024).
+    Gopt,
+}
+
+impl BackboneKind {
+    pub const ALL: [BackboneKind; 2] = [BackboneKind::Pct, BackboneKind::Gopt];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BackboneKind::Pct => "pct",
+            BackboneKind::Gopt => "gopt",
+        }
+    }
+}
+
+impl std::fmt::Display for BackboneKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for BackboneKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown backbone `{s}`; expected pct or gopt"))
+    }
+}
+
+/// What training needs of a network: its parameters, its inputs, and both heads forward and
+/// backward. Backward passes add into `grad`.
+pub trait Backbone: Clone + Send + Sync {
+    type Input: Clone + Send + Sync;
+    type Cache;
+
+    fn params(&self) -> &[f32];
+    fn params_mut(&mut self) -> &mut [f32];
+    /// Queued parcels the policy sees besides the current one.
+    fn extra_items(&self) -> usize;
+    fn policy_input(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Self::Input;
+    fn value_input(&self, bin: &Bin) -> Self::Input;
+    /// Logits over the candidates of `inp`, and the cache for backward.
+    fn policy_forward(&self, inp: &Self::Input) -> (Vec<f32>, Self::Cache);
+    fn value_forward(&self, inp: &Self::Input) -> (f32, Self::Cache);
+    fn policy_backward(
+        &self,
+        inp: &Self::Input,
+        c: &Self::Cache,
+        dlogits: &[f32],
+        grad: &mut [f32],
+    );
+    fn value_backward(&self, inp: &Self::Input, c: &Self::Cache, dvalue: f32, grad: &mut [f32]);
+}
+
+impl Backbone for Net {
+    type Input = NetInput;
+    type Cache = super::net::Cache;
+
+    fn params(&self) -> &[f32] {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    fn extra_items(&self) -> usize {
+        self.cfg.extra_items
+    }
+    fn policy_input(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> NetInput {
+        features::policy_input(bin, cands, queue, &self.cfg)
+    }
+    fn value_input(&self, bin: &Bin) -> NetInput {
+        features::value_input(bin, &self.cfg)
+    }
+    fn policy_forward(&self, inp: &NetInput) -> (Vec<f32>, Self::Cache) {
+        let c = self.forward(inp, Head::Policy);
+        (c.logits.clone(), c)
+    }
+    fn value_forward(&self, inp: &NetInput) -> (f32, Self::Cache) {
+        let c = self.forward(inp, Head::Value);
+        (c.value, c)
+    }
+    fn policy_backward(&self, inp: &NetInput, c: &Self::Cache, dlogits: &[f32], grad: &mut [f32]) {
+        self.backward(inp, c, Head::Policy, dlogits, 0.0, grad);
+    }
+    fn value_backward(&self, inp: &NetInput, c: &Self::Cache, dvalue: f32, grad: &mut [f32]) {
+        self.backward(inp, c, Head::Value, &[], dvalue, grad);
+    }
+}
+
+impl Backbone for GoptNet {
+    type Input = GoptInput;
+    type Cache = gopt::GoptCache;
+
+    fn params(&self) -> &[f32] {
+        &self.params
+    }
+    fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    fn extra_items(&self) -> usize {
+        0
+    }
+    fn policy_input(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> GoptInput {
+        gopt::policy_input(bin, cands, &queue[0])
+    }
+    fn value_input(&self, bin: &Bin) -> GoptInput {
+        gopt::value_input(bin, &self.cfg)
+    }
+    fn policy_forward(&self, inp: &GoptInput) -> (Vec<f32>, Self::Cache) {
+        let c = GoptNet::policy_forward(self, inp);
+        (c.logits.clone(), c)
+    }
+    fn value_forward(&self, inp: &GoptInput) -> (f32, Self::Cache) {
+        let c = GoptNet::value_forward(self, inp);
+        (c.value, c)
+    }
+    fn policy_backward(&self, inp: &GoptInput, c: &Self::Cache, dlogits: &[f32], grad: &mut [f32]) {
+        GoptNet::policy_backward(self, inp, c, dlogits, grad);
+    }
+    fn value_backward(&self, inp: &GoptInput, c: &Self::Cache, dvalue: f32, grad: &mut [f32]) {
+        GoptNet::value_backward(self, inp, c, dvalue, grad);
+    }
+}
+
+/// A network's configuration, as the model file stores it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NetworkConfig {
+    Pct(NetConfig),
+    Gopt(GoptConfig),
+}
+
+impl NetworkConfig {
+    pub fn kind(&self) -> BackboneKind {
+        match self {
+            NetworkConfig::Pct(_) => BackboneKind::Pct,
+            NetworkConfig::Gopt(_) => BackboneKind::Gopt,
+        }
+    }
+}
+
+/// Either backbone, with its weights.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Network {
+    Pct(Net),
+    Gopt(GoptNet),
+}
+
+impl From<Net> for Network {
+    fn from(n: Net) -> Self {
+        Network::Pct(n)
+    }
+}
+
+impl From<GoptNet> for Network {
+    fn from(n: GoptNet) -> Self {
+        Network::Gopt(n)
+    }
+}
+
+impl Network {
+    /// Fresh weights for `cfg`.
+    pub fn new(cfg: NetworkConfig, seed: u64) -> Self {
+        match cfg {
+            NetworkConfig::Pct(c) => Net::new(c, seed).into(),
+            NetworkConfig::Gopt(c) => GoptNet::new(c, seed).into(),
+        }
+    }
+
+    pub fn kind(&self) -> BackboneKind {
+        self.config().kind()
+    }
+
+    pub fn config(&self) -> NetworkConfig {
+        match self {
+            Network::Pct(n) => NetworkConfig::Pct(n.cfg),
+            Network::Gopt(n) => NetworkConfig::Gopt(n.cfg),
+        }
+    }
+
+    pub fn params(&self) -> &[f32] {
+        match self {
+            Network::Pct(n) => &n.params,
+            Network::Gopt(n) => &n.params,
+        }
+    }
+
+    pub fn params_mut(&mut self) -> &mut [f32] {
+        match self {
+            Network::Pct(n) => &mut n.params,
+            Network::Gopt(n) => &mut n.params,
+        }
+    }
+
+    /// Queued parcels the policy sees besides the current one.
+    pub fn extra_items(&self) -> usize {
+        match self {
+            Network::Pct(n) => n.cfg.extra_items,
+            Network::Gopt(_) => 0,
+        }
+    }
+
+    pub fn named(&self) -> NamedTensors {
+        match self {
+            Network::Pct(n) => n.named(),
+            Network::Gopt(n) => n.named(),
+        }
+    }
+
+    /// P(a|s) over `cands` for `queue[0]`.
+    pub fn policy(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Vec<f32> {
+        if cands.is_empty() {
+            return Vec::new();
+        }
+        let logits = match self {
+            Network::Pct(n) => Backbone::policy_forward(n, &n.policy_input(bin, cands, queue)).0,
+            Network::Gopt(n) => Backbone::policy_forward(n, &n.policy_input(bin, cands, queue)).0,
+        };
+        softmax(&logits)
+    }
+
+    /// V(B): the utilization the critic expects still to be gained in this bin.
+    pub fn value(&self, bin: &Bin) -> f32 {
+        match self {
+            Network::Pct(n) => Backbone::value_forward(n, &n.value_input(bin)).0,
+            Network::Gopt(n) => Backbone::value_forward(n, &n.value_input(bin)).0,
+        }
+    }
+}
