@@ -244,9 +244,14 @@ struct EvalArgs {
     /// The parcel stream (CSV).
     #[arg(long)]
     stream: PathBuf,
-    /// The training stream whose item types define Shift (default: the stream itself).
+    /// The training stream whose item types define Shift (default: the item-type table of the
+    /// model's own training data, the one the Shift-Aware prior uses).
     #[arg(long)]
     train: Option<PathBuf>,
+    /// Define Shift by the evaluated stream's own item types (rare within the stream), not by
+    /// the training data.
+    #[arg(long, conflicts_with = "train")]
+    shift_from_stream: bool,
     /// Comma-separated planner names.
     #[arg(long, value_delimiter = ',', required = true)]
     methods: Vec<String>,
@@ -281,12 +286,26 @@ struct EvalArgs {
     /// Familiarity α for the Shift-Aware prior: calibrated or paper.
     #[arg(long, default_value = "calibrated")]
     alpha: packline::planner::AlphaMode,
-    /// Exploration constant c of the searches.
-    #[arg(long, default_value_t = 1.0)]
-    c_puct: f64,
-    /// Weight λ of the wasted-space penalty.
-    #[arg(long, default_value_t = 0.5)]
-    lambda: f64,
+    /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
+    #[arg(long)]
+    c_puct: Option<f64>,
+    /// Weight λ of the wasted-space penalty, for every search (default: 0.5 for the MPC
+    /// searches; 0, the plain volume reward, for random-walk, rtdp, bfs and policy-reorder).
+    #[arg(long)]
+    lambda: Option<f64>,
+    /// How Q is scaled before the exploration term: tree (min–max over the tree, default),
+    /// siblings (min–max over a node's children) or raw (the paper's formula).
+    #[arg(long)]
+    q_norm: Option<packline::planner::QNorm>,
+    /// Q of an unvisited child: parent (its parent's mean, default), min or max.
+    #[arg(long)]
+    fpu: Option<packline::planner::Fpu>,
+    /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).
+    #[arg(long)]
+    batch: Option<usize>,
+    /// States `bfs` may build per decision; it refuses to start above it.
+    #[arg(long)]
+    bfs_max_states: Option<u64>,
     /// Do not reuse the chosen subtree at the next decision.
     #[arg(long)]
     no_reuse: bool,
@@ -307,9 +326,20 @@ struct ModelArgs {
     /// The policy that also sees the queued parcels, for `policy-lookahead`.
     #[arg(long)]
     lookahead_model: Option<PathBuf>,
+    /// GOPT's network, for `gopt` and `mpc-gopt` (made with `packline train --backbone gopt`).
+    #[arg(long)]
+    gopt_model: Option<PathBuf>,
 }
 
 impl ModelArgs {
+    /// The policy model's file, as a report names it.
+    fn model_name(&self) -> String {
+        match &self.model {
+            Some(p) => p.display().to_string(),
+            None => "models/default.json, compiled in".to_string(),
+        }
+    }
+
     fn load(&self) -> Result<packline::eval::Models> {
         use packline::policy::Model;
         use std::sync::Arc;
@@ -323,7 +353,17 @@ impl ModelArgs {
             Some(p) => Some(Arc::new(Model::load(p)?)),
             None => None,
         };
-        Ok(packline::eval::Models { policy, lookahead })
+        let gopt = match &self.gopt_model {
+            Some(p) => Ok(Arc::new(Model::load(p)?)),
+            None => Model::default_gopt_model()
+                .map(Arc::new)
+                .map_err(|e| e.to_string()),
+        };
+        Ok(packline::eval::Models {
+            policy,
+            lookahead,
+            gopt,
+        })
     }
 }
 
@@ -652,17 +692,17 @@ fn load_stream(
 }
 
 fn eval(a: EvalArgs) -> Result<ExitCode> {
-    use packline::eval::{EvalConfig, evaluate, render_table, write_json, write_placements};
+    use packline::eval::{
+        EvalConfig, ShiftTable, evaluate, render_table, training_tables, write_json,
+        write_placements,
+    };
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
-    let train = match &a.train {
-        Some(t) => load_stream(t, &a.read, &pack)?,
-        None => stream.clone(),
-    };
     if a.window == 0 {
         bail!("--window must be at least 1");
     }
     let budget = budget_of(a.trials, a.budget_ms)?;
+    let defaults = packline::planner::SearchOptions::default();
     let cfg = EvalConfig {
         pack,
         window: a.window,
@@ -673,15 +713,59 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
         seed: a.seed,
         search: packline::planner::SearchOptions {
             alpha: a.alpha,
-            c_puct: a.c_puct,
-            lambda: a.lambda,
+            c_puct: a.c_puct.unwrap_or(defaults.c_puct),
+            lambda: a.lambda.unwrap_or(defaults.lambda),
+            alt_lambda: a.lambda.unwrap_or(defaults.alt_lambda),
+            q_norm: a.q_norm.unwrap_or(defaults.q_norm),
+            fpu: a.fpu.unwrap_or(defaults.fpu),
+            batch: a.batch.unwrap_or(defaults.batch).max(1),
+            bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
             reuse: !a.no_reuse,
-            ..Default::default()
+            ..defaults
         },
         ..Default::default()
     };
     let models = a.models.load()?;
-    let run = || evaluate(&stream, &train, &a.methods, &cfg, &models);
+    // Shift is "unlikely under the training data": --train's table, else the model's own.
+    let (table, known) = match (&a.train, a.shift_from_stream, &models.policy) {
+        (Some(t), _, _) => {
+            let train = load_stream(t, &a.read, &pack)?;
+            let (types, known) = training_tables(&train, &pack);
+            let source = format!("the item types of --train {}", t.display());
+            (ShiftTable { types, source }, known)
+        }
+        (None, true, _) | (None, false, Err(_)) => {
+            let (types, known) = training_tables(&stream, &pack);
+            let source = if a.shift_from_stream {
+                format!(
+                    "the evaluated stream's own item types ({})",
+                    a.stream.display()
+                )
+            } else {
+                format!(
+                    "the evaluated stream's own item types ({}; no model to take the training table from)",
+                    a.stream.display()
+                )
+            };
+            (ShiftTable { types, source }, known)
+        }
+        (None, false, Ok(m)) => {
+            let known = training_tables(&stream, &pack).1;
+            let source = format!(
+                "the model's training item types ({}, {} parcels)",
+                a.models.model_name(),
+                m.item_types.total
+            );
+            (
+                ShiftTable {
+                    types: m.item_types.clone(),
+                    source,
+                },
+                known,
+            )
+        }
+    };
+    let run = || evaluate(&stream, &table, &known, &a.methods, &cfg, &models);
     let report = match a.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
@@ -895,7 +979,9 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         known_items: known,
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
+        gopt_model: models.gopt.clone(),
         search: SearchOptions::default(),
+        lookahead: a.lookahead.max(1),
     };
     let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
     let types = match &models.policy {
@@ -1129,7 +1215,9 @@ fn serve(a: ServeArgs) -> Result<ExitCode> {
             known_items: Vec::new(),
             model: models.policy.clone(),
             lookahead_model: models.lookahead.clone(),
+            gopt_model: models.gopt.clone(),
             search: SearchOptions::default(),
+            lookahead: a.lookahead.max(1),
         };
         let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;
         lines.push(Line::new(

@@ -172,6 +172,11 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         "12",
         "--budget-ms",
         "30",
+        // bfs is exhaustive: a small tree (10 + 10² + 10³ states per decision).
+        "--candidate-cap",
+        "10",
+        "--lookahead",
+        "3",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -188,6 +193,24 @@ fn train_then_evaluate_every_learned_and_search_planner() {
             r["name"]
         );
     }
+    // bfs refuses a tree past its limit up front, and says how to shrink it.
+    let out = packline(&[
+        "eval",
+        "--stream",
+        s,
+        "--bin",
+        "10x10x10",
+        "--methods",
+        "bfs",
+        "--model",
+        m,
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`bfs` would build up to") && err.contains("--candidate-cap"),
+        "{err}"
+    );
     // policy-lookahead needs its own model.
     let out = packline(&[
         "eval",

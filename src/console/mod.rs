@@ -115,7 +115,9 @@ pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
         known_items: Vec::new(),
         model: Ok(model.clone()),
         lookahead_model: None,
+        gopt_model: Err("the demo has no GOPT model".into()),
         search: SearchOptions::default(),
+        lookahead: 4,
     };
     let types = Arc::new(model.item_types.clone());
     (0..opts.lines)

@@ -1,6 +1,7 @@
 //! The paper's evaluation protocol: sliding windows over a parcel stream, one bin per window,
 //! packed in arrival order until the current parcel has no valid action; Overall (all windows)
-//! and Shift (the 20% of windows least likely under the training item-type table).
+//! and Shift (the 20% of windows least likely under the training item-type table: by default
+//! the model's own table, the one the Shift-Aware prior's α reads; see [`ShiftTable`]).
 
 mod report;
 
@@ -26,6 +27,16 @@ pub struct Models {
     /// `Err` says why no model could be loaded (planners that need one then refuse to start).
     pub policy: Result<Arc<Model>, String>,
     pub lookahead: Option<Arc<Model>>,
+    /// GOPT's network, for `gopt` and `mpc-gopt`.
+    pub gopt: Result<Arc<Model>, String>,
+}
+
+/// The item-type table the Shift split ranks windows by, and where it came from.
+#[derive(Clone, Debug)]
+pub struct ShiftTable {
+    pub types: ItemTypes,
+    /// Said in the report: e.g. `the model's training table (models/default.json)`.
+    pub source: String,
 }
 
 /// How to evaluate.
@@ -89,6 +100,8 @@ pub struct WindowResult {
     /// Largest prefix of the window whose volume fits, as a share of the bin.
     pub bound: f64,
     pub decision_ms: Vec<f64>,
+    /// Trials (for `bfs`: states built) of each decision.
+    pub trials: Vec<u32>,
     pub violations: usize,
     pub boxes: Vec<PlacedBox>,
 }
@@ -115,6 +128,8 @@ pub struct MethodReport {
     pub overall: Split,
     pub shift: Split,
     pub ms_per_decision: Timing,
+    /// Mean search trials per decision (states built, for `bfs`; 0 for greedy planners).
+    pub trials_per_decision: f64,
     pub decisions: usize,
     pub violations: usize,
 }
@@ -129,6 +144,8 @@ pub struct EvalReport {
     pub lookahead: usize,
     pub windows: usize,
     pub shift_windows: usize,
+    /// Which item-type table defined Shift.
+    pub shift_table: String,
     /// Mean upper bound over all windows and over the Shift windows.
     pub bound: [f64; 2],
     pub methods: Vec<MethodReport>,
@@ -201,11 +218,13 @@ fn run_window(
     planner.new_bin();
     let mut bin = Bin::new(cfg.pack.bin);
     let mut decision_ms = Vec::with_capacity(window.len());
+    let mut trials = Vec::with_capacity(window.len());
     for t in 0..window.len() {
         let queue = &window[t..(t + cfg.lookahead.max(1)).min(window.len())];
         let t0 = Instant::now();
         let d = planner.decide(&bin, queue, &cfg.budget);
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        trials.push(d.explanation.trials);
         match d.placement {
             Some(p) => {
                 bin.place(&window[t], &p);
@@ -222,6 +241,7 @@ fn run_window(
         items: bin.boxes().len(),
         bound: upper_bound(window, cfg.pack.bin.volume()),
         decision_ms,
+        trials,
         violations: report.violations.len(),
         boxes: bin.boxes().to_vec(),
     })
@@ -258,16 +278,18 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 
 /// Runs every method on every window. Windows run in parallel; each gets its own planner seeded
 /// from `cfg.seed` and the window's start, so the numbers do not depend on the thread count.
+/// `known` are the frequent sizes `br-rule` knows from training.
 pub fn evaluate(
     stream: &[Parcel],
-    train: &[Parcel],
+    table: &ShiftTable,
+    known: &[Dims],
     methods: &[String],
     cfg: &EvalConfig,
     models: &Models,
 ) -> Result<EvalReport, PlannerError> {
     let starts = window_starts(stream.len(), cfg.window, cfg.stride, cfg.limit);
-    let (types, known) = training_tables(train, &cfg.pack);
-    let shift = shift_windows(stream, &starts, cfg.window, &types, cfg.shift_share);
+    let known = known.to_vec();
+    let shift = shift_windows(stream, &starts, cfg.window, &table.types, cfg.shift_share);
     // Fail on an unknown name before any work.
     let probe = PlannerContext {
         cfg: cfg.pack,
@@ -275,7 +297,9 @@ pub fn evaluate(
         known_items: known.clone(),
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
+        gopt_model: models.gopt.clone(),
         search: cfg.search,
+        lookahead: cfg.lookahead,
     };
     for m in methods {
         planner::build(m, &probe)?;
@@ -291,7 +315,9 @@ pub fn evaluate(
                     known_items: known.clone(),
                     model: models.policy.clone(),
                     lookahead_model: models.lookahead.clone(),
+                    gopt_model: models.gopt.clone(),
                     search: cfg.search,
+                    lookahead: cfg.lookahead,
                 };
                 run_window(m, &ctx, stream, s, cfg)
             })
@@ -314,6 +340,10 @@ pub fn evaluate(
                 .flat_map(|r| r.decision_ms.iter().copied())
                 .collect();
             ms.sort_by(f64::total_cmp);
+            let trials: Vec<u32> = results
+                .iter()
+                .flat_map(|r| r.trials.iter().copied())
+                .collect();
             MethodReport {
                 name: name.clone(),
                 overall: split(&all),
@@ -322,6 +352,8 @@ pub fn evaluate(
                     median: quantile(&ms, 0.5),
                     p99: quantile(&ms, 0.99),
                 },
+                trials_per_decision: trials.iter().map(|&t| t as f64).sum::<f64>()
+                    / trials.len().max(1) as f64,
                 decisions: ms.len(),
                 violations: results.iter().map(|r| r.violations).sum(),
             }
@@ -350,6 +382,7 @@ pub fn evaluate(
         lookahead: cfg.lookahead,
         windows: starts.len(),
         shift_windows: shift.iter().filter(|s| **s).count(),
+        shift_table: table.source.clone(),
         bound: [bounds(&|_| true), bounds(&|i| shift[i])],
         methods: methods_out,
         per_window: per_method,

@@ -14,7 +14,11 @@ pub fn render_table(r: &EvalReport) -> String {
         r.setting, r.stability, r.bin[0], r.bin[1], r.bin[2], r.window, r.stride, r.lookahead, r.windows, r.shift_windows, r.bound[0], r.bound[1]
     ));
     s.push_str(&format!(
-        "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>5}\n",
+        "Shift: the windows least likely under {}\n",
+        r.shift_table
+    ));
+    s.push_str(&format!(
+        "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>5}\n",
         "method",
         "util",
         "items",
@@ -24,12 +28,13 @@ pub fn render_table(r: &EvalReport) -> String {
         "%bound",
         "ms med",
         "ms p99",
+        "trials",
         "viol"
     ));
-    s.push_str(&format!("{}\n", "-".repeat(104)));
+    s.push_str(&format!("{}\n", "-".repeat(113)));
     for m in &r.methods {
         s.push_str(&format!(
-            "{:<16} {:>8.4} {:>7.2} {:>6.1}% | {:>8.4} {:>7.2} {:>6.1}% | {:>9.4} {:>9.4} {:>5}\n",
+            "{:<16} {:>8.4} {:>7.2} {:>6.1}% | {:>8.4} {:>7.2} {:>6.1}% | {:>9.4} {:>9.4} {:>8.1} {:>5}\n",
             m.name,
             m.overall.utilization,
             m.overall.items,
@@ -39,6 +44,7 @@ pub fn render_table(r: &EvalReport) -> String {
             m.shift.bound_share * 100.0,
             m.ms_per_decision.median,
             m.ms_per_decision.p99,
+            m.trials_per_decision,
             m.violations
         ));
     }

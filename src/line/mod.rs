@@ -46,30 +46,29 @@ impl std::fmt::Display for Mode {
     }
 }
 
-/// Planners that run as a line's MPC mode; everything else runs as PROD.
-pub fn is_search(name: &str) -> bool {
-    name.starts_with("mpc") || matches!(name, "mcts" | "bfs" | "random-walk" | "rtdp")
-}
-
 /// A line's starting mode, its PROD planner and its MPC planner.
 pub type LinePlanners = (Mode, Box<dyn Planner>, Box<dyn Planner>);
 
 /// The two planners of a line whose active planner is `name`, and the mode it starts in: a
-/// search runs as MPC with the policy as PROD; anything else runs as PROD with `mpc` as MPC (or
-/// `first-fit` where the other one cannot be built, e.g. without a model).
+/// search runs as MPC with its own policy as PROD (`mpc-gopt` with `gopt`, the others with
+/// `policy`); anything else runs as PROD with its search as MPC (`gopt` with `mpc-gopt`, the
+/// others with `mpc`), or `first-fit` where the other one cannot be built, e.g. without a model.
 pub fn planners(
     name: &str,
     ctx: &crate::planner::PlannerContext,
 ) -> Result<LinePlanners, crate::planner::PlannerError> {
-    use crate::planner::build;
-    let active = build(name, ctx)?;
-    let other = |n: &str| {
-        build(n, ctx).unwrap_or_else(|_| build("first-fit", ctx).expect("heuristics always build"))
-    };
-    Ok(if is_search(name) {
-        (Mode::Mpc, other("policy"), active)
+    use crate::planner::{PlannerKind, build_kind};
+    use crate::policy::HeuristicKind;
+    let kind: PlannerKind = name.parse()?;
+    let active = build_kind(kind, ctx)?;
+    let other = build_kind(kind.partner(), ctx).unwrap_or_else(|_| {
+        build_kind(PlannerKind::Heuristic(HeuristicKind::FirstFit), ctx)
+            .expect("heuristics always build")
+    });
+    Ok(if kind.is_search() {
+        (Mode::Mpc, other, active)
     } else {
-        (Mode::Prod, active, other("mpc"))
+        (Mode::Prod, active, other)
     })
 }
 

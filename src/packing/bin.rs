@@ -41,7 +41,7 @@ impl PlacedBox {
 }
 
 /// One feasible way to place a parcel: min corner, oriented size and orientation id.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Placement {
     pub x: u16,
     pub y: u16,

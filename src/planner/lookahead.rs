@@ -1,23 +1,25 @@
 //! The other ways to search the lookahead queue, from the paper's ablation (Table 2): `bfs`,
 //! `random-walk`, `rtdp`, and Zhao et al. 2021's `policy-reorder` (BPP-k). Every path is valued
 //! as MPC values it: `Σ (R_vol − λ·R_p)` along it plus the critic's `V` where it stops at the end
-//! of the queue (0 where the bin is done).
+//! of the queue (0 where the bin is done), but with λ = 0 by default (the plain volume reward, as
+//! the paper runs them; `--lambda` sets it).
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::packing::{Bin, PackConfig, PlacedBox, Placement};
 use crate::parcel::Parcel;
-use crate::policy::{Model, argmax};
+use crate::policy::{Model, StateQuery, argmax};
 
 /// Which search.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SearchKind {
-    /// Every root-to-leaf path, up to a cap of states.
+    /// Every root-to-leaf path (exhaustive).
     Bfs,
     /// Uniformly random root-to-leaf walks; the best path found wins.
     RandomWalk,
@@ -27,8 +29,17 @@ pub enum SearchKind {
     Reorder,
 }
 
-/// States `bfs` may build per decision.
-pub const BFS_NODE_CAP: usize = 20_000;
+impl SearchKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchKind::Bfs => "bfs",
+            SearchKind::RandomWalk => "random-walk",
+            SearchKind::Rtdp => "rtdp",
+            SearchKind::Reorder => "policy-reorder",
+        }
+    }
+}
+
 /// Exploration rate of `rtdp`.
 const RTDP_EPSILON: f64 = 0.1;
 
@@ -84,74 +95,140 @@ fn out_of_time(deadline: Option<Instant>) -> bool {
     deadline.is_some_and(|d| Instant::now() >= d)
 }
 
-impl LookaheadPlanner {
-    fn bfs(&self, bin: &Bin, queue: &[Parcel], deadline: Option<Instant>) -> Found {
-        let mut best: Vec<(f64, Vec<Action>)> = Vec::new();
-        let mut nodes = 0usize;
-        let mut path: Vec<Action> = Vec::new();
-        self.bfs_rec(
-            bin, queue, 0, 0.0, &mut path, &mut nodes, &mut best, deadline,
-        );
-        best.sort_by(|a, b| b.0.total_cmp(&a.0));
-        Found {
-            paths: best,
-            trials: nodes as u32,
+/// Leaves `bfs` values in one batched critic call.
+const BFS_LEAF_BATCH: usize = 64;
+
+/// The state of one depth-first walk of `bfs` under one root child.
+struct Walk {
+    /// The best (value, path) found so far.
+    best: Option<(f64, Vec<Action>)>,
+    /// Leaves at the end of the queue, waiting for the critic: (bin, Σ r', path).
+    pending: Vec<(Bin, f64, Vec<Action>)>,
+    path: Vec<Action>,
+    /// States built (placements applied).
+    states: u64,
+    /// The decision's deadline passed: the walk is abandoned, not cut short.
+    timed_out: bool,
+}
+
+impl Walk {
+    fn offer(&mut self, v: f64, path: &[Action]) {
+        if self.best.as_ref().is_none_or(|b| v > b.0) {
+            self.best = Some((v, path.to_vec()));
         }
     }
+}
 
-    #[allow(clippy::too_many_arguments)]
-    fn bfs_rec(
+impl LookaheadPlanner {
+    /// Every root-to-leaf path of the lookahead tree, each valued `Σ r' + V` (or `Σ r'` where the
+    /// bin is done): the exact optimum of the objective MPC's search estimates. The size was
+    /// checked when the planner was built (candidate cap ^ N against `--bfs-max-states`), so no
+    /// cap binds here. Root children are walked in parallel, leaves valued in batches. Returns
+    /// `None` if the deadline passed (the caller then takes the policy's move, marked): a search
+    /// cut short is never returned as `bfs`.
+    fn bfs(&self, bin: &Bin, queue: &[Parcel], deadline: Option<Instant>) -> Option<Found> {
+        let root = bin.candidates(&queue[0], &self.cfg).placements;
+        let walks: Vec<Walk> = root
+            .par_iter()
+            .map(|p| {
+                let mut b = bin.clone();
+                let r = self.step(&mut b, &queue[0], p);
+                let mut w = Walk {
+                    best: None,
+                    pending: Vec::new(),
+                    path: vec![Action {
+                        parcel: queue[0].seq,
+                        placement: *p,
+                    }],
+                    states: 1,
+                    timed_out: false,
+                };
+                self.bfs_walk(&b, queue, 1, r, &mut w, deadline);
+                self.bfs_flush(&mut w);
+                w
+            })
+            .collect();
+        if walks.iter().any(|w| w.timed_out) {
+            return None;
+        }
+        let states: u64 = walks.iter().map(|w| w.states).sum();
+        let mut paths: Vec<(f64, Vec<Action>)> = walks.into_iter().filter_map(|w| w.best).collect();
+        paths.sort_by(|a, b| b.0.total_cmp(&a.0));
+        Some(Found {
+            paths,
+            trials: states.min(u32::MAX as u64) as u32,
+        })
+    }
+
+    fn bfs_walk(
         &self,
         bin: &Bin,
         queue: &[Parcel],
         depth: usize,
         g: f64,
-        path: &mut Vec<Action>,
-        nodes: &mut usize,
-        best: &mut Vec<(f64, Vec<Action>)>,
+        w: &mut Walk,
         deadline: Option<Instant>,
     ) {
-        let leaf = |v: f64, path: &Vec<Action>, best: &mut Vec<(f64, Vec<Action>)>| {
-            if !path.is_empty() {
-                best.push((v, path.clone()));
-            }
-        };
+        if w.timed_out {
+            return;
+        }
         if depth == queue.len() {
-            return leaf(g + self.model.value(bin) as f64, path, best);
+            w.pending.push((bin.clone(), g, w.path.clone()));
+            if w.pending.len() >= BFS_LEAF_BATCH {
+                self.bfs_flush(w);
+            }
+            return;
         }
         let cands = bin.candidates(&queue[depth], &self.cfg);
         if cands.is_empty() {
-            return leaf(g, path, best);
+            let path = std::mem::take(&mut w.path);
+            w.offer(g, &path);
+            w.path = path;
+            return;
         }
         for p in &cands.placements {
-            if *nodes >= BFS_NODE_CAP || ((*nodes).is_multiple_of(64) && out_of_time(deadline)) {
-                // Out of states or time: value what is left of this path by the critic.
-                if path.is_empty() {
-                    let mut b = bin.clone();
-                    let r = self.step(&mut b, &queue[depth], p);
-                    best.push((
-                        r + self.model.value(&b) as f64,
-                        vec![Action {
-                            parcel: queue[depth].seq,
-                            placement: *p,
-                        }],
-                    ));
-                    continue;
-                }
-                return leaf(g + self.model.value(bin) as f64, path, best);
+            if w.states.is_multiple_of(256) && out_of_time(deadline) {
+                w.timed_out = true;
+                return;
             }
-            *nodes += 1;
+            w.states += 1;
             let mut b = bin.clone();
             let r = self.step(&mut b, &queue[depth], p);
-            path.push(Action {
+            w.path.push(Action {
                 parcel: queue[depth].seq,
                 placement: *p,
             });
-            self.bfs_rec(&b, queue, depth + 1, g + r, path, nodes, best, deadline);
-            path.pop();
+            self.bfs_walk(&b, queue, depth + 1, g + r, w, deadline);
+            w.path.pop();
         }
     }
 
+    /// Values the waiting leaves in one critic pass.
+    fn bfs_flush(&self, w: &mut Walk) {
+        if w.pending.is_empty() {
+            return;
+        }
+        let pending = std::mem::take(&mut w.pending);
+        let queries: Vec<StateQuery> = pending
+            .iter()
+            .map(|(b, _, _)| StateQuery {
+                bin: b,
+                cands: &[],
+                queue: &[],
+            })
+            .collect();
+        let values = self.model.net.evaluate(&queries);
+        for ((_, g, path), e) in pending.iter().zip(values) {
+            w.offer(g + e.value as f64, path);
+        }
+    }
+
+    pub fn lambda(&self) -> f64 {
+        self.lambda
+    }
+}
+
+impl LookaheadPlanner {
     fn random_walks(
         &mut self,
         bin: &Bin,
@@ -485,14 +562,32 @@ fn permutations(items: &mut Vec<usize>, k: usize, out: &mut Vec<Vec<usize>>) {
     }
 }
 
+/// One of the alternative searches for `ctx`, with the alternatives' λ (`alt_lambda`: 0, the
+/// plain volume reward, unless set).
+pub fn alternative(
+    kind: SearchKind,
+    ctx: &super::PlannerContext,
+) -> Result<LookaheadPlanner, super::PlannerError> {
+    let model = ctx
+        .model
+        .clone()
+        .map_err(|why| super::PlannerError::NoModel {
+            planner: kind.name().to_string(),
+            why,
+        })?;
+    Ok(LookaheadPlanner::new(
+        kind,
+        model,
+        ctx.cfg,
+        ctx.search.alt_lambda,
+        ctx.search.default_trials,
+        ctx.seed,
+    ))
+}
+
 impl Planner for LookaheadPlanner {
     fn name(&self) -> &str {
-        match self.kind {
-            SearchKind::Bfs => "bfs",
-            SearchKind::RandomWalk => "random-walk",
-            SearchKind::Rtdp => "rtdp",
-            SearchKind::Reorder => "policy-reorder",
-        }
+        self.kind.name()
     }
 
     fn decide(&mut self, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
@@ -503,7 +598,14 @@ impl Planner for LookaheadPlanner {
         let deadline = budget.deadline(start);
         let trials = budget.trials_or(self.default_trials);
         let found = match self.kind {
-            SearchKind::Bfs => self.bfs(bin, queue, deadline),
+            // bfs is exhaustive: only a hard cap from outside (a plan's deadline) can stop it,
+            // and then it gives the policy's move rather than a partial search.
+            SearchKind::Bfs => self
+                .bfs(bin, queue, budget.cap.map(|c| start + c))
+                .unwrap_or(Found {
+                    paths: Vec::new(),
+                    trials: 0,
+                }),
             SearchKind::RandomWalk => self.random_walks(bin, queue, trials, deadline),
             SearchKind::Rtdp => self.rtdp(bin, queue, trials, deadline),
             SearchKind::Reorder => self.reorder(bin, queue, deadline),
@@ -561,6 +663,142 @@ impl Planner for LookaheadPlanner {
                     elapsed: start.elapsed(),
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::ItemTypes;
+    use crate::packing::BinSpec;
+    use crate::parcel::Dims;
+    use crate::planner::{PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind};
+    use crate::policy::Provenance;
+    use crate::policy::net::{Net, NetConfig};
+
+    fn cfg() -> PackConfig {
+        PackConfig::for_bin(BinSpec { l: 4, w: 4, h: 4 })
+    }
+
+    fn model() -> Arc<Model> {
+        Arc::new(Model {
+            net: Net::new(
+                NetConfig {
+                    d: 8,
+                    hidden: 8,
+                    max_boxes: 8,
+                    extra_items: 0,
+                },
+                3,
+            )
+            .into(),
+            bin: [4, 4, 4],
+            setting: "virtual".into(),
+            stability: "support-polygon".into(),
+            item_types: ItemTypes::from_parcels(&[], 1),
+            provenance: Provenance::default(),
+        })
+    }
+
+    /// Every path written out by hand, valued Σ (R_vol − λ·R_p) + V (Σ alone where the bin is
+    /// done), the best value.
+    fn brute_force(m: &Model, cfg: &PackConfig, bin: &Bin, queue: &[Parcel], lambda: f64) -> f64 {
+        let Some((first, rest)) = queue.split_first() else {
+            return m.value(bin) as f64;
+        };
+        let cands = bin.candidates(first, cfg).placements;
+        if cands.is_empty() {
+            return 0.0;
+        }
+        cands
+            .iter()
+            .map(|p| {
+                let mut b = bin.clone();
+                let r = b.place(first, p);
+                r.volume - lambda * r.waste + brute_force(m, cfg, &b, rest, lambda)
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    fn ctx(search: SearchOptions) -> PlannerContext {
+        PlannerContext {
+            cfg: cfg(),
+            seed: 1,
+            known_items: Vec::new(),
+            model: Ok(model()),
+            lookahead_model: None,
+            gopt_model: Err("none".into()),
+            search,
+            lookahead: 3,
+        }
+    }
+
+    #[test]
+    fn bfs_finds_the_brute_force_optimum() {
+        let queue: Vec<Parcel> = [(2, 2, 1), (1, 3, 2), (2, 1, 3)]
+            .iter()
+            .enumerate()
+            .map(|(i, &(l, w, h))| Parcel::new(i as u32, Dims::new(l, w, h)))
+            .collect();
+        let m = model();
+        let mut bin = Bin::new(cfg().bin);
+        let c = bin.candidates(&Parcel::new(9, Dims::new(2, 2, 2)), &cfg());
+        bin.place(&Parcel::new(9, Dims::new(2, 2, 2)), &c.placements[0]);
+        for lambda in [0.0, 0.5] {
+            let want = brute_force(&m, &cfg(), &bin, &queue, lambda);
+            let mut p = LookaheadPlanner::new(SearchKind::Bfs, m.clone(), cfg(), lambda, 100, 1);
+            let d = p.decide(&bin, &queue, &Budget::default());
+            let best = &d.explanation.trajectories[0];
+            assert!(
+                (best.q - want).abs() < 1e-5,
+                "λ {lambda}: bfs {} vs brute force {want}",
+                best.q
+            );
+            assert_eq!(best.actions.len(), 3);
+            assert_eq!(d.placement, Some(best.actions[0].placement));
+            assert!(!d.explanation.fell_back);
+            // States: every placement of every path prefix.
+            assert!(d.explanation.trials > 3);
+        }
+    }
+
+    #[test]
+    fn bfs_refuses_a_tree_past_its_limit_and_says_how_to_shrink_it() {
+        let small = ctx(SearchOptions {
+            bfs_max_states: 10,
+            ..Default::default()
+        });
+        let err = build_kind(PlannerKind::Bfs, &small).err().expect("refused");
+        assert!(matches!(err, PlannerError::BfsTooLarge { .. }));
+        let msg = err.to_string();
+        assert!(
+            msg.contains("--candidate-cap") && msg.contains("--lookahead"),
+            "{msg}"
+        );
+        assert!(
+            build_kind(PlannerKind::Bfs, &ctx(SearchOptions::default())).is_err()
+                == (120f64.powi(3) > 2e6)
+        );
+    }
+
+    #[test]
+    fn the_alternatives_use_the_plain_volume_reward_unless_told() {
+        assert_eq!(SearchOptions::default().alt_lambda, 0.0);
+        assert_eq!(SearchOptions::default().lambda, 0.5);
+        for kind in [
+            SearchKind::Bfs,
+            SearchKind::RandomWalk,
+            SearchKind::Rtdp,
+            SearchKind::Reorder,
+        ] {
+            let c = ctx(SearchOptions::default());
+            assert_eq!(alternative(kind, &c).unwrap().lambda(), 0.0, "{kind:?}");
+            let c = ctx(SearchOptions {
+                alt_lambda: 0.3,
+                ..Default::default()
+            });
+            assert_eq!(alternative(kind, &c).unwrap().lambda(), 0.3, "{kind:?}");
         }
     }
 }

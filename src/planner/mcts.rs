@@ -4,27 +4,49 @@
 //! The root is the current bin and the first queued parcel; a node at depth k is the bin after
 //! placing the first k queued parcels, and its children are the valid placements of parcel k.
 //! A node is terminal when its parcel has no valid placement (value 0: the bin is done) or at the
-//! end of the queue, where the critic values it. Selection uses Shift-Aware PUCT,
-//! `Q + c·P_SA·√N(s)/(1+N(s,a))` with `P_SA = α·P_π + (1−α)/|A|`; the backed-up value of a trial
-//! is `Σ (R_vol − λ·R_p)` along its path plus `V` at its leaf.
+//! end of the queue, where the critic values it. The backed-up value of a trial is
+//! `Σ (R_vol − λ·R_p)` along its path plus `V` at its leaf. Selection uses Shift-Aware PUCT,
+//! `Q̂ + c·P_SA·√N(s)/(1+N(s,a))` with `P_SA = α·P_π + (1−α)/|A|`.
 //!
-//! Two choices the paper leaves open, and what we do:
-//! * An unvisited child's Q starts at its parent's mean value (first-play urgency), not 0: all
-//!   our values are positive, so with Q = 0 a child once visited would beat every unvisited
-//!   sibling forever and the search would follow one path.
-//! * Subtree reuse keeps the chosen child's subtree as a cache of what is expensive (bins after
+//! Where we depart from the paper's formula, and why (each measured both ways in
+//! `docs/results.md`):
+//! * **Q̂ is normalised** ([`QNorm`]). The paper adds the raw Q, a sum of bin-volume fractions,
+//!   to `c·P·√N/(1+n)`: siblings differ by ~0.01 while the exploration term is 1–6, so the prior
+//!   alone decides and c means something different in every bin. By default Q is mapped to
+//!   [0, 1] by the min and max of the node values seen in the tree (as MuZero does);
+//!   `--q-norm siblings` normalises over a node's children instead, `--q-norm raw` is the
+//!   paper's formula.
+//! * **First-play value** ([`Fpu`]): an unvisited child's Q̂ is its parent's (default), the
+//!   tree's worst or its best. The paper leaves it open; with 0 and positive values, a child once
+//!   visited would beat every unvisited sibling forever.
+//! * **Subtree reuse** keeps the chosen child's subtree as a cache of what is expensive (bins after
 //!   each placement, candidate sets, P_π, V) but not its visit statistics, which were gathered
 //!   under the old horizon. A search that reuses it therefore takes exactly the decisions a fresh
 //!   search with the same trials takes, only faster.
+//!
+//! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
+//! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's
+//! worst value), so the round's leaves differ; the new leaves are then built and valued together,
+//! spread over the rayon pool, with one batched network pass per fixed chunk of leaves
+//! ([`crate::policy::Network::evaluate`]); then every path is backed up. Selection is sequential
+//! and the chunks are fixed, so a decision depends on the batch size and the trials, never on
+//! the number of threads. `batch = 1` is plain sequential MCTS.
+//!
+//! We write the search by hand rather than take an MCTS crate: the tree must cache bins and
+//! candidate sets per node, reuse subtrees, evaluate leaves in batches through our own network,
+//! and explain every decision; the general crates (e.g. `mcts`) do none of these.
 
+use std::ops::{Index, IndexMut};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
 
 use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::Parcel;
-use crate::policy::{Model, argmax};
+use crate::policy::{Model, StateQuery, argmax};
 
 /// How the familiarity α of a window is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,22 +71,80 @@ impl std::str::FromStr for AlphaMode {
     }
 }
 
+/// How Q is scaled before it meets the exploration term.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QNorm {
+    /// Min–max over every node value seen in this search's tree (MuZero).
+    Tree,
+    /// Min–max over the node's visited children.
+    Siblings,
+    /// No scaling: the paper's formula.
+    Raw,
+}
+
+impl std::str::FromStr for QNorm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "tree" => Ok(QNorm::Tree),
+            "siblings" => Ok(QNorm::Siblings),
+            "raw" => Ok(QNorm::Raw),
+            _ => Err(format!(
+                "unknown q-norm `{s}`; expected tree, siblings or raw"
+            )),
+        }
+    }
+}
+
+/// The Q an unvisited child is selected with (first-play urgency).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fpu {
+    /// Its parent's mean value.
+    Parent,
+    /// The worst value seen (0 after normalisation): unvisited children get only the prior.
+    Min,
+    /// The best value seen (1 after normalisation): every child is tried before any twice.
+    Max,
+}
+
+impl std::str::FromStr for Fpu {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "parent" => Ok(Fpu::Parent),
+            "min" => Ok(Fpu::Min),
+            "max" => Ok(Fpu::Max),
+            _ => Err(format!("unknown fpu `{s}`; expected parent, min or max")),
+        }
+    }
+}
+
 /// Search settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchOptions {
     /// Exploration constant c.
     pub c_puct: f64,
-    /// Weight λ of the wasted-space penalty (0 turns it off).
+    /// Weight λ of the wasted-space penalty in the MPC searches (0 turns it off).
     pub lambda: f64,
+    /// λ of the alternative searches (`random-walk`, `rtdp`, `bfs`, `policy-reorder`): 0, the
+    /// plain volume reward as in the paper, unless set.
+    pub alt_lambda: f64,
     pub alpha: AlphaMode,
+    pub q_norm: QNorm,
+    pub fpu: Fpu,
     /// Familiarity window w.
     pub window: usize,
     /// Trials when the budget names neither trials nor time.
     pub default_trials: u32,
+    /// Trials per round (leaves built and valued together).
+    pub batch: usize,
     /// Trajectories an explanation lists.
     pub top_k: usize,
     /// Reuse the chosen child's subtree at the next decision.
     pub reuse: bool,
+    /// States `bfs` may visit in one decision; it refuses to start when the worst case
+    /// (candidate cap ^ lookahead) is above this.
+    pub bfs_max_states: u64,
 }
 
 impl Default for SearchOptions {
@@ -72,11 +152,16 @@ impl Default for SearchOptions {
         SearchOptions {
             c_puct: 1.0,
             lambda: 0.5,
+            alt_lambda: 0.0,
             alpha: AlphaMode::Calibrated,
+            q_norm: QNorm::Tree,
+            fpu: Fpu::Parent,
             window: 3,
             default_trials: 100,
+            batch: 8,
             top_k: 5,
             reuse: true,
+            bfs_max_states: 2_000_000,
         }
     }
 }
@@ -103,11 +188,15 @@ pub fn familiarity(types: &ItemTypes, queue: &[Parcel], w: usize, mode: AlphaMod
         .collect()
 }
 
-const NONE: u32 = u32::MAX;
+/// A node of the search tree: an index into [`Tree::nodes`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+struct NodeId(u32);
+
+const ROOT: NodeId = NodeId(0);
 
 #[derive(Clone, Debug)]
 struct Node {
-    parent: u32,
+    parent: Option<NodeId>,
     placement: Placement,
     depth: u8,
     /// r' of the action that led here (set when the state is built).
@@ -115,6 +204,8 @@ struct Node {
     p_pi: f32,
     prior: f64,
     visits: u32,
+    /// Paths of the current round through this node, not yet backed up (virtual losses).
+    in_flight: u32,
     value_sum: f64,
     first_child: u32,
     n_children: u32,
@@ -129,39 +220,20 @@ struct Node {
 }
 
 impl Node {
-    fn q(&self) -> f64 {
-        self.value_sum / self.visits.max(1) as f64
+    fn root() -> Self {
+        Self::child(None, Placement::default(), 0, 1.0)
     }
-}
 
-#[derive(Clone, Debug, Default)]
-struct Tree {
-    nodes: Vec<Node>,
-    /// Bin after each node's placement (root: the current bin); built lazily.
-    bins: Vec<Option<Bin>>,
-    /// `seq` of the parcels of the queue the tree was built for.
-    queue: Vec<u32>,
-}
-
-impl Tree {
-    fn new(bin: &Bin, queue: &[Parcel]) -> Self {
-        let root = Node {
-            parent: NONE,
-            placement: Placement {
-                x: 0,
-                y: 0,
-                z: 0,
-                dx: 0,
-                dy: 0,
-                dz: 0,
-                orientation: 0,
-                offset: [0, 0],
-            },
-            depth: 0,
+    fn child(parent: Option<NodeId>, placement: Placement, depth: u8, p_pi: f32) -> Self {
+        Node {
+            parent,
+            placement,
+            depth,
             reward: 0.0,
-            p_pi: 1.0,
-            prior: 1.0,
+            p_pi,
+            prior: if parent.is_none() { 1.0 } else { 0.0 },
             visits: 0,
+            in_flight: 0,
             value_sum: 0.0,
             first_child: 0,
             n_children: 0,
@@ -170,52 +242,132 @@ impl Tree {
             terminal: false,
             end_of_queue: false,
             value: 0.0,
-        };
-        Tree {
-            nodes: vec![root],
-            bins: vec![Some(bin.clone())],
-            queue: queue.iter().map(|p| p.seq).collect(),
         }
     }
 
-    fn children(&self, n: u32) -> std::ops::Range<u32> {
-        let node = &self.nodes[n as usize];
-        node.first_child..node.first_child + node.n_children
+    /// Mean backed-up value.
+    fn q(&self) -> f64 {
+        self.value_sum / self.visits.max(1) as f64
+    }
+}
+
+/// The smallest and largest node value seen in a search (empty: `lo > hi`).
+#[derive(Clone, Copy, Debug)]
+struct Bounds {
+    lo: f64,
+    hi: f64,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl Bounds {
+    fn add(&mut self, q: f64) {
+        self.lo = self.lo.min(q);
+        self.hi = self.hi.max(q);
+    }
+
+    /// `q` mapped to [0, 1]; 0.5 while the range is empty or a single value.
+    fn normalise(&self, q: f64) -> f64 {
+        if self.hi > self.lo {
+            ((q - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0)
+        } else {
+            0.5
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+struct Tree {
+    nodes: Vec<Node>,
+    /// Bin after each node's placement (root: the current bin); built when first reached.
+    bins: Vec<Option<Bin>>,
+    /// `seq` of the parcels of the queue the tree was built for.
+    queue: Vec<u32>,
+    /// Node values seen in this search (for [`QNorm::Tree`]).
+    bounds: Bounds,
+}
+
+impl Index<NodeId> for Tree {
+    type Output = Node;
+    fn index(&self, n: NodeId) -> &Node {
+        &self.nodes[n.0 as usize]
+    }
+}
+
+impl IndexMut<NodeId> for Tree {
+    fn index_mut(&mut self, n: NodeId) -> &mut Node {
+        &mut self.nodes[n.0 as usize]
+    }
+}
+
+impl Tree {
+    fn new(bin: &Bin, queue: &[Parcel]) -> Self {
+        Tree {
+            nodes: vec![Node::root()],
+            bins: vec![Some(bin.clone())],
+            queue: queue.iter().map(|p| p.seq).collect(),
+            bounds: Bounds::default(),
+        }
+    }
+
+    fn children(&self, n: NodeId) -> impl Iterator<Item = NodeId> + use<> {
+        let node = &self[n];
+        (node.first_child..node.first_child + node.n_children).map(NodeId)
+    }
+
+    fn bin(&self, n: NodeId) -> Option<&Bin> {
+        self.bins[n.0 as usize].as_ref()
+    }
+
+    /// The order of "better" root children and best-path steps: more visits, then higher Q,
+    /// then the earlier candidate.
+    fn better(&self, a: NodeId, b: NodeId) -> std::cmp::Ordering {
+        let (x, y) = (&self[a], &self[b]);
+        x.visits
+            .cmp(&y.visits)
+            .then(x.q().total_cmp(&y.q()))
+            .then(b.cmp(&a))
     }
 
     /// The subtree under `child` as a new tree, statistics cleared (the bins are moved, not
     /// copied: the old tree is done with).
-    fn subtree(&mut self, child: u32) -> Tree {
+    fn subtree(&mut self, child: NodeId) -> Tree {
         let mut out = Tree {
             nodes: Vec::new(),
             bins: Vec::new(),
             queue: self.queue[1..].to_vec(),
+            bounds: Bounds::default(),
         };
-        let mut map: Vec<(u32, u32)> = vec![(child, 0)];
-        let mut root = self.nodes[child as usize].clone();
-        root.parent = NONE;
+        let mut map: Vec<(NodeId, NodeId)> = vec![(child, ROOT)];
+        let mut root = self[child].clone();
+        root.parent = None;
         out.nodes.push(root);
-        out.bins.push(self.bins[child as usize].take());
+        out.bins.push(self.bins[child.0 as usize].take());
         let mut i = 0;
         while i < map.len() {
             let (old, new) = map[i];
             i += 1;
-            let kids = self.children(old);
             let first = out.nodes.len() as u32;
-            for k in kids.clone() {
-                let mut n = self.nodes[k as usize].clone();
-                n.parent = new;
+            for k in self.children(old) {
+                let mut n = self[k].clone();
+                n.parent = Some(new);
                 out.nodes.push(n);
-                out.bins.push(self.bins[k as usize].take());
+                out.bins.push(self.bins[k.0 as usize].take());
+                map.push((k, NodeId(out.nodes.len() as u32 - 1)));
             }
-            out.nodes[new as usize].first_child = first;
-            for (j, k) in kids.enumerate() {
-                map.push((k, first + j as u32));
-            }
+            out[new].first_child = first;
         }
         for n in out.nodes.iter_mut() {
             n.depth -= 1;
             n.visits = 0;
+            n.in_flight = 0;
             n.value_sum = 0.0;
             n.open = false;
             // A node that ended the old queue had nothing after it; now it may.
@@ -229,13 +381,41 @@ impl Tree {
     }
 }
 
-/// The MCTS planner family: `mpc`, `mpc-no-wsp`, `mpc-no-sapuct` and `mcts`.
+/// What building and valuing one leaf found.
+struct LeafEval {
+    /// The leaf's bin, when it had to be built (the root's exists already).
+    bin: Option<Bin>,
+    /// r' of the action that led to it.
+    reward: f64,
+    outcome: Outcome,
+}
+
+enum Outcome {
+    /// The queue ends here: the critic's value.
+    EndOfQueue(f32),
+    /// The parcel has no valid placement: the bin is done, value 0.
+    Full,
+    /// Children and the critic's value.
+    Expanded {
+        cands: Vec<Placement>,
+        p_pi: Vec<f32>,
+        value: f32,
+    },
+}
+
+/// Leaves valued in one batched network pass; fixed, so a decision does not depend on the
+/// number of threads.
+const LEAF_CHUNK: usize = 4;
+
+/// The MCTS planner family: `mpc`, `mpc-no-wsp`, `mpc-no-sapuct`, `mcts` and the `-gopt` ones.
 pub struct MctsPlanner {
     name: &'static str,
     model: Arc<Model>,
     cfg: PackConfig,
     opts: SearchOptions,
     cache: Option<Tree>,
+    /// Multiplies every reward and value (1 but in the test that the search is scale-free).
+    value_scale: f64,
 }
 
 impl MctsPlanner {
@@ -251,125 +431,272 @@ impl MctsPlanner {
             cfg,
             opts,
             cache: None,
+            value_scale: 1.0,
         }
     }
 
-    /// Builds the state of node `n` from its parent's, if not built yet.
-    fn materialise(&self, tree: &mut Tree, n: u32, queue: &[Parcel]) {
-        if tree.bins[n as usize].is_some() {
-            return;
+    /// The Q̂ and the exploration weight a child is selected with: its effective mean (each
+    /// virtual loss of this round counted at the tree's worst value), normalised by `opts.q_norm`.
+    fn select(&self, t: &Tree, n: NodeId) -> NodeId {
+        let node = &t[n];
+        let worst = if t.bounds.lo.is_finite() {
+            t.bounds.lo
+        } else {
+            0.0
+        };
+        let mean = |c: &Node| -> Option<f64> {
+            let k = c.visits + c.in_flight;
+            (k > 0).then(|| (c.value_sum + c.in_flight as f64 * worst) / k as f64)
+        };
+        let bounds = match self.opts.q_norm {
+            QNorm::Tree | QNorm::Raw => t.bounds,
+            QNorm::Siblings => {
+                let mut b = Bounds::default();
+                for k in t.children(n) {
+                    if let Some(q) = mean(&t[k]) {
+                        b.add(q);
+                    }
+                }
+                b
+            }
+        };
+        let scaled = |q: f64| match self.opts.q_norm {
+            QNorm::Raw => q,
+            QNorm::Tree | QNorm::Siblings => bounds.normalise(q),
+        };
+        let fpu = match self.opts.fpu {
+            Fpu::Parent => scaled(mean(node).unwrap_or(worst)),
+            Fpu::Min => match self.opts.q_norm {
+                QNorm::Raw => worst,
+                _ => 0.0,
+            },
+            Fpu::Max => match self.opts.q_norm {
+                QNorm::Raw if t.bounds.hi.is_finite() => t.bounds.hi,
+                QNorm::Raw => 0.0,
+                _ => 1.0,
+            },
+        };
+        let sqrt_n = ((node.visits + node.in_flight) as f64).sqrt();
+        let mut best = (f64::NEG_INFINITY, None);
+        for k in t.children(n) {
+            let c = &t[k];
+            let q = mean(c).map_or(fpu, scaled);
+            let u = self.opts.c_puct * c.prior * sqrt_n / (1.0 + (c.visits + c.in_flight) as f64);
+            if q + u > best.0 {
+                best = (q + u, Some(k));
+            }
         }
-        let node = &tree.nodes[n as usize];
-        let parent = node.parent as usize;
-        let parcel = &queue[node.depth as usize - 1];
-        let mut bin = tree.bins[parent]
-            .clone()
-            .expect("a parent's state is built before its children");
-        let r = bin.place(parcel, &node.placement);
-        tree.nodes[n as usize].reward = r.volume - self.opts.lambda * r.waste;
-        tree.bins[n as usize] = Some(bin);
+        best.1.expect("an open, non-terminal node has children")
     }
 
-    /// Opens leaf `n`: finds its children and values it. Returns the leaf value.
-    fn open(&self, tree: &mut Tree, n: u32, queue: &[Parcel], alpha: &[f64]) -> f64 {
-        let depth = tree.nodes[n as usize].depth as usize;
-        if !tree.nodes[n as usize].known {
-            let bin = tree.bins[n as usize].as_ref().expect("state built");
-            if depth >= queue.len() {
-                let v = self.model.value(bin);
-                let node = &mut tree.nodes[n as usize];
+    /// Descends from the root by SA-PUCT to the first node not yet open in this search (or a
+    /// terminal one), marking the path in flight. Returns the path, root first.
+    fn descend(&self, t: &mut Tree) -> Vec<NodeId> {
+        let mut path = vec![ROOT];
+        let mut n = ROOT;
+        while t[n].open && !t[n].terminal {
+            n = self.select(t, n);
+            path.push(n);
+        }
+        for &p in &path {
+            t[p].in_flight += 1;
+        }
+        path
+    }
+
+    /// Builds and values the leaves `jobs` (not yet known): their bins from their parents',
+    /// their candidates, and P_π and V in batched network passes, spread over the rayon pool.
+    fn evaluate(&self, t: &Tree, jobs: &[NodeId], queue: &[Parcel]) -> Vec<LeafEval> {
+        struct Built {
+            bin: Option<Bin>,
+            reward: f64,
+            cands: Vec<Placement>,
+            /// The queue ends here, or the bin is done (no candidates).
+            end_of_queue: bool,
+        }
+        let built: Vec<Built> = jobs
+            .par_iter()
+            .map(|&n| {
+                let node = &t[n];
+                let depth = node.depth as usize;
+                let (bin, reward) = match (t.bin(n), node.parent) {
+                    (Some(_), _) => (None, node.reward),
+                    (None, Some(parent)) => {
+                        let mut b = t
+                            .bin(parent)
+                            .expect("a parent's state is built before its children")
+                            .clone();
+                        let r = b.place(&queue[depth - 1], &node.placement);
+                        let shaped = r.volume - self.opts.lambda * r.waste;
+                        (Some(b), shaped * self.value_scale)
+                    }
+                    (None, None) => unreachable!("the root's bin is the current bin"),
+                };
+                let here = bin.as_ref().or(t.bin(n)).expect("state built");
+                let end_of_queue = depth >= queue.len();
+                let cands = if end_of_queue {
+                    Vec::new()
+                } else {
+                    here.candidates(&queue[depth], &self.cfg).placements
+                };
+                Built {
+                    bin,
+                    reward,
+                    cands,
+                    end_of_queue,
+                }
+            })
+            .collect();
+        let evals: Vec<crate::policy::StateEval> = jobs
+            .par_chunks(LEAF_CHUNK)
+            .zip(built.par_chunks(LEAF_CHUNK))
+            .flat_map_iter(|(ns, bs)| {
+                let queries: Vec<StateQuery> = ns
+                    .iter()
+                    .zip(bs)
+                    .filter(|(_, b)| b.end_of_queue || !b.cands.is_empty())
+                    .map(|(&n, b)| StateQuery {
+                        bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
+                        cands: &b.cands,
+                        queue: &queue[(t[n].depth as usize).min(queue.len())..],
+                    })
+                    .collect();
+                self.model.net.evaluate(&queries)
+            })
+            .collect();
+        let k = self.value_scale as f32;
+        let mut evals = evals.into_iter().map(|mut e| {
+            e.value *= k;
+            e
+        });
+        built
+            .into_iter()
+            .map(|b| {
+                let outcome = if b.end_of_queue {
+                    Outcome::EndOfQueue(evals.next().map_or(0.0, |e| e.value))
+                } else if b.cands.is_empty() {
+                    Outcome::Full
+                } else {
+                    let e = evals.next().expect("one evaluation per valued leaf");
+                    Outcome::Expanded {
+                        cands: b.cands,
+                        p_pi: e.policy,
+                        value: e.value,
+                    }
+                };
+                LeafEval {
+                    bin: b.bin,
+                    reward: b.reward,
+                    outcome,
+                }
+            })
+            .collect()
+    }
+
+    /// Records what [`Self::evaluate`] found for leaf `n`.
+    fn apply(t: &mut Tree, n: NodeId, e: LeafEval) {
+        if let Some(b) = e.bin {
+            t.bins[n.0 as usize] = Some(b);
+        }
+        t[n].reward = e.reward;
+        t[n].known = true;
+        match e.outcome {
+            Outcome::EndOfQueue(v) => {
+                let node = &mut t[n];
                 node.terminal = true;
                 node.end_of_queue = true;
                 node.value = v;
-                node.known = true;
-            } else {
-                let cands = bin.candidates(&queue[depth], &self.cfg);
-                if cands.is_empty() {
-                    let node = &mut tree.nodes[n as usize];
-                    node.terminal = true;
-                    node.value = 0.0;
-                    node.known = true;
-                } else {
-                    let p_pi = self.model.policy(bin, &cands.placements, &queue[depth..]);
-                    let v = self.model.value(bin);
-                    let first = tree.nodes.len() as u32;
-                    for (p, pr) in cands.placements.iter().zip(&p_pi) {
-                        tree.nodes.push(Node {
-                            parent: n,
-                            placement: *p,
-                            depth: depth as u8 + 1,
-                            reward: 0.0,
-                            p_pi: *pr,
-                            prior: 0.0,
-                            visits: 0,
-                            value_sum: 0.0,
-                            first_child: 0,
-                            n_children: 0,
-                            known: false,
-                            open: false,
-                            terminal: false,
-                            end_of_queue: false,
-                            value: 0.0,
-                        });
-                        tree.bins.push(None);
-                    }
-                    let node = &mut tree.nodes[n as usize];
-                    node.first_child = first;
-                    node.n_children = cands.len() as u32;
-                    node.value = v;
-                    node.known = true;
+            }
+            Outcome::Full => {
+                let node = &mut t[n];
+                node.terminal = true;
+                node.value = 0.0;
+            }
+            Outcome::Expanded { cands, p_pi, value } => {
+                let first = t.nodes.len() as u32;
+                let depth = t[n].depth + 1;
+                for (p, pr) in cands.iter().zip(&p_pi) {
+                    t.nodes.push(Node::child(Some(n), *p, depth, *pr));
+                    t.bins.push(None);
                 }
+                let node = &mut t[n];
+                node.first_child = first;
+                node.n_children = cands.len() as u32;
+                node.value = value;
             }
         }
-        // Priors with this search's familiarity (a reused node may sit in a new window).
-        let a = alpha.get(depth).copied().unwrap_or(1.0);
-        let kids = tree.children(n);
-        let uniform = 1.0 / kids.len().max(1) as f64;
+    }
+
+    /// Opens known node `n` for this search: its children's priors with this search's
+    /// familiarity (a reused node may sit in a new window).
+    fn open(t: &mut Tree, n: NodeId, alpha: &[f64]) {
+        let a = alpha.get(t[n].depth as usize).copied().unwrap_or(1.0);
+        let kids = t.children(n);
+        let uniform = 1.0 / t[n].n_children.max(1) as f64;
         for k in kids {
-            let c = &mut tree.nodes[k as usize];
+            let c = &mut t[k];
             c.prior = a * c.p_pi as f64 + (1.0 - a) * uniform;
         }
-        let node = &mut tree.nodes[n as usize];
-        node.open = true;
-        node.value as f64
+        t[n].open = true;
     }
 
-    fn select(&self, tree: &Tree, n: u32) -> u32 {
-        let node = &tree.nodes[n as usize];
-        let sqrt_n = (node.visits as f64).sqrt();
-        let fpu = node.q();
-        let mut best = (f64::NEG_INFINITY, NONE);
-        for k in tree.children(n) {
-            let c = &tree.nodes[k as usize];
-            let q = if c.visits == 0 { fpu } else { c.q() };
-            let score = q + self.opts.c_puct * c.prior * sqrt_n / (1.0 + c.visits as f64);
-            if score > best.0 {
-                best = (score, k);
+    /// One round of up to `k` trials: descend with virtual losses until `k` paths or a leaf
+    /// already taken this round, build and value the new leaves together, back every path up.
+    /// Returns the trials run.
+    fn round(&self, t: &mut Tree, k: usize, queue: &[Parcel], alpha: &[f64]) -> u32 {
+        let mut paths: Vec<Vec<NodeId>> = Vec::with_capacity(k);
+        let mut leaves: Vec<NodeId> = Vec::new();
+        while paths.len() < k {
+            let path = self.descend(t);
+            let end = *path.last().expect("a path holds the root");
+            if !t[end].open {
+                if leaves.contains(&end) {
+                    // Virtual losses could not steer this descent away: the round is full.
+                    for &p in &path {
+                        t[p].in_flight -= 1;
+                    }
+                    break;
+                }
+                leaves.push(end);
+            }
+            paths.push(path);
+        }
+        let jobs: Vec<NodeId> = leaves.iter().copied().filter(|&n| !t[n].known).collect();
+        let evals = self.evaluate(t, &jobs, queue);
+        for (&n, e) in jobs.iter().zip(evals) {
+            Self::apply(t, n, e);
+        }
+        for &n in &leaves {
+            Self::open(t, n, alpha);
+        }
+        for path in &paths {
+            let leaf = t[*path.last().expect("a path holds the root")].value as f64;
+            let total = leaf + path[1..].iter().map(|&p| t[p].reward).sum::<f64>();
+            for &p in path {
+                let node = &mut t[p];
+                node.in_flight -= 1;
+                node.visits += 1;
+                node.value_sum += total;
+                let q = node.q();
+                t.bounds.add(q);
             }
         }
-        best.1
+        paths.len() as u32
     }
 
-    /// The path from `n` following the most visited child, to a leaf.
-    fn best_path(tree: &Tree, mut n: u32, queue: &[Parcel]) -> Vec<Action> {
+    /// The path from `n` following the better child, to a leaf.
+    fn best_path(t: &Tree, mut n: NodeId, queue: &[Parcel]) -> Vec<Action> {
         let mut out = Vec::new();
         loop {
-            let node = &tree.nodes[n as usize];
             out.push(Action {
-                parcel: queue[node.depth as usize - 1].seq,
-                placement: node.placement,
+                parcel: queue[t[n].depth as usize - 1].seq,
+                placement: t[n].placement,
             });
-            let next = tree
+            match t
                 .children(n)
-                .filter(|&k| tree.nodes[k as usize].visits > 0)
-                .max_by(|&a, &b| {
-                    let (x, y) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
-                    x.visits
-                        .cmp(&y.visits)
-                        .then(x.q().total_cmp(&y.q()))
-                        .then(b.cmp(&a))
-                });
-            match next {
+                .filter(|&k| t[k].visits > 0)
+                .max_by(|&a, &b| t.better(a, b))
+            {
                 Some(k) => n = k,
                 None => return out,
             }
@@ -377,17 +704,14 @@ impl MctsPlanner {
     }
 
     fn reusable(&mut self, bin: &Bin, queue: &[Parcel]) -> Option<Tree> {
-        let tree = self.cache.take()?;
+        let mut tree = self.cache.take()?;
         let seqs: Vec<u32> = queue.iter().map(|p| p.seq).collect();
         let n = tree.queue.len().min(seqs.len());
         let same_queue = tree.queue[..n] == seqs[..n];
-        let same_bin = tree.bins[0]
-            .as_ref()
-            .is_some_and(|b| b.boxes() == bin.boxes());
+        let same_bin = tree.bin(ROOT).is_some_and(|b| b.boxes() == bin.boxes());
         if !(same_queue && same_bin) {
             return None;
         }
-        let mut tree = tree;
         tree.queue = seqs;
         Some(tree)
     }
@@ -423,10 +747,11 @@ impl Planner for MctsPlanner {
         let was_reused = reused.is_some();
         let mut tree = reused.unwrap_or_else(|| Tree::new(bin, queue));
         let mut done = 0u32;
-        let mut path: Vec<u32> = Vec::with_capacity(queue.len() + 1);
-        while done < trials {
-            // Stop when the next trial, at the mean trial time so far, would end past the
-            // deadline: the decision then lands inside its budget, not one trial after it.
+        let batch = self.opts.batch.max(1) as u32;
+        while done < trials && !tree[ROOT].terminal {
+            let k = batch.min(trials - done);
+            // Stop when the next round, at the mean trial time so far, would end past the
+            // deadline: the decision then lands inside its budget, not one round after it.
             if let Some(d) = deadline {
                 let now = Instant::now();
                 let mean = if done == 0 {
@@ -434,41 +759,13 @@ impl Planner for MctsPlanner {
                 } else {
                     (now - start) / done
                 };
-                if now + mean >= d {
+                if now + mean * k >= d {
                     break;
                 }
             }
-            path.clear();
-            path.push(0);
-            let mut n = 0u32;
-            let mut g = 0.0;
-            let leaf = loop {
-                let node = &tree.nodes[n as usize];
-                if !node.open {
-                    break self.open(&mut tree, n, queue, &alpha);
-                }
-                if node.terminal {
-                    break node.value as f64;
-                }
-                let c = self.select(&tree, n);
-                self.materialise(&mut tree, c, queue);
-                g += tree.nodes[c as usize].reward;
-                path.push(c);
-                n = c;
-            };
-            let total = g + leaf;
-            for &p in &path {
-                let node = &mut tree.nodes[p as usize];
-                node.visits += 1;
-                node.value_sum += total;
-            }
-            done += 1;
-            if tree.nodes[0].terminal {
-                break;
-            }
+            done += self.round(&mut tree, k as usize, queue, &alpha);
         }
-        let root_kids: Vec<u32> = tree.children(0).collect();
-        if tree.nodes[0].terminal && tree.nodes[0].n_children == 0 && tree.nodes[0].known {
+        if tree[ROOT].terminal && tree[ROOT].n_children == 0 && tree[ROOT].known {
             self.cache = None;
             return Decision {
                 placement: None,
@@ -485,46 +782,34 @@ impl Planner for MctsPlanner {
             && trials != u32::MAX
             && !was_reused
             && done < trials.div_ceil(4)
-            && !tree.nodes[0].terminal
+            && !tree[ROOT].terminal
         {
             // Cut off by the cap before a quarter of its trials, in a fresh tree: a search that
             // young ranks its moves on a visit or two each, so the policy's move is the better
             // answer.
             return self.fallback(bin, queue, alpha, done, was_reused, start);
         }
-        let mut ranked: Vec<u32> = root_kids
-            .iter()
-            .copied()
-            .filter(|&k| tree.nodes[k as usize].visits > 0)
+        let mut ranked: Vec<NodeId> = tree
+            .children(ROOT)
+            .filter(|&k| tree[k].visits > 0)
             .collect();
-        ranked.sort_by(|&a, &b| {
-            let (x, y) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
-            y.visits
-                .cmp(&x.visits)
-                .then(y.q().total_cmp(&x.q()))
-                .then(a.cmp(&b))
-        });
-        if ranked.is_empty() {
+        ranked.sort_by(|&a, &b| tree.better(b, a));
+        let Some(&chosen) = ranked.first() else {
             // Out of time before any trial reached a child: the policy's move.
             return self.fallback(bin, queue, alpha, done, was_reused, start);
-        }
+        };
         let trajectories: Vec<Trajectory> = ranked
             .iter()
             .take(self.opts.top_k)
-            .map(|&k| {
-                let node = &tree.nodes[k as usize];
-                Trajectory {
-                    actions: Self::best_path(&tree, k, queue),
-                    visits: node.visits,
-                    q: node.q(),
-                    prior: node.prior,
-                }
+            .map(|&k| Trajectory {
+                actions: Self::best_path(&tree, k, queue),
+                visits: tree[k].visits,
+                q: tree[k].q(),
+                prior: tree[k].prior,
             })
             .collect();
-        let chosen = ranked[0];
-        let placement = tree.nodes[chosen as usize].placement;
-        self.cache =
-            (self.opts.reuse && tree.bins[chosen as usize].is_some()).then(|| tree.subtree(chosen));
+        let placement = tree[chosen].placement;
+        self.cache = (self.opts.reuse && tree.bin(chosen).is_some()).then(|| tree.subtree(chosen));
         Decision {
             placement: Some(placement),
             explanation: Explanation {
@@ -768,6 +1053,96 @@ mod tests {
         // With no budget at all it still answers, with the default trials.
         let d = planner(&m, false).decide(&bin, &s[..4], &Budget::default());
         assert_eq!(d.explanation.trials, 100);
+    }
+
+    fn decisions_under(
+        opts: SearchOptions,
+        scale: f64,
+        s: &[Parcel],
+        m: &Arc<Model>,
+    ) -> Vec<(Placement, Vec<u32>)> {
+        let cfg = PackConfig::for_bin(BinSpec {
+            l: 10,
+            w: 10,
+            h: 10,
+        });
+        let mut p = MctsPlanner::new("mpc", m.clone(), cfg, opts);
+        p.value_scale = scale;
+        let budget = Budget {
+            trials: Some(48),
+            ..Budget::default()
+        };
+        pack(&mut p, s, &budget)
+            .into_iter()
+            .take(8)
+            .map(|d| {
+                let visits = d
+                    .explanation
+                    .trajectories
+                    .iter()
+                    .map(|t| t.visits)
+                    .collect();
+                (d.placement.unwrap(), visits)
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+        /// Scaling every reward and value by k > 0 leaves every choice and visit count as it
+        /// was, with Q normalised over the tree or over siblings. k is a power of two, so the
+        /// scaled arithmetic is exact and the test needs no tolerance.
+        #[test]
+        fn scaling_rewards_and_values_leaves_the_choice_unchanged(
+            exp in -12i32..12,
+            seed in 0u64..1000,
+            siblings in proptest::bool::ANY,
+            batch in 1usize..6,
+        ) {
+            let s = generate(Preset::PctDiscrete, &GenOptions { n: 40, seed, ..Default::default() }).unwrap();
+            let m = model(&s);
+            let opts = SearchOptions {
+                q_norm: if siblings { QNorm::Siblings } else { QNorm::Tree },
+                batch,
+                ..Default::default()
+            };
+            let k = 2f64.powi(exp);
+            proptest::prop_assert_eq!(decisions_under(opts, 1.0, &s, &m), decisions_under(opts, k, &s, &m));
+        }
+    }
+
+    #[test]
+    fn the_raw_formula_is_not_scale_free() {
+        // With the paper's raw Q, shrinking the values hands the choice to the prior: some
+        // decision changes. (The normalised default does not move: the property test above.)
+        let s = stream();
+        let m = model(&s);
+        let raw = SearchOptions {
+            q_norm: QNorm::Raw,
+            ..Default::default()
+        };
+        let changed = (0..6).any(|e| {
+            decisions_under(raw, 1.0, &s, &m) != decisions_under(raw, 2f64.powi(-4 * e - 4), &s, &m)
+        });
+        assert!(changed);
+    }
+
+    #[test]
+    fn batches_decide_the_same_on_any_number_of_threads() {
+        let s = stream();
+        let m = model(&s);
+        let opts = SearchOptions {
+            batch: 8,
+            ..Default::default()
+        };
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| decisions_under(opts, 1.0, &s, &m))
+        };
+        assert_eq!(on(1), on(3));
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! the [`Planner`] trait; a line switches mode by swapping one boxed planner.
 
 mod greedy;
+mod kind;
 mod learned;
 pub mod lookahead;
 pub mod mcts;
@@ -12,13 +13,14 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 pub use greedy::Greedy;
+pub use kind::PlannerKind;
 pub use learned::PolicyPlanner;
 pub use lookahead::{LookaheadPlanner, SearchKind};
-pub use mcts::{AlphaMode, MctsPlanner, SearchOptions};
+pub use mcts::{AlphaMode, Fpu, MctsPlanner, QNorm, SearchOptions};
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
-use crate::policy::{Heuristic, HeuristicKind, Model};
+use crate::policy::{BackboneKind, Heuristic, Model};
 
 /// How much a decision may spend: a number of search trials, a wall-time budget, or both
 /// (whichever runs out first). Greedy planners ignore it.
@@ -151,13 +153,17 @@ pub struct PlannerContext {
     pub model: Result<Arc<Model>, String>,
     /// The policy that also sees the queued parcels (`policy-lookahead`), when one was given.
     pub lookahead_model: Option<Arc<Model>>,
+    /// GOPT's network (`gopt`, `mpc-gopt`); `Err` says why none could be loaded.
+    pub gopt_model: Result<Arc<Model>, String>,
     /// Settings of the searches (`mpc` and its variants).
     pub search: SearchOptions,
+    /// Lookahead queue length N the searches see (for `bfs`'s size check).
+    pub lookahead: usize,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerError {
-    #[error("unknown planner `{0}`; known: {known}", known = names().join(", "))]
+    #[error("unknown planner `{0}`; known: {known}", known = PlannerKind::names())]
     Unknown(String),
     #[error(
         "`policy-lookahead` needs a model trained with queued parcels (`packline train --lookahead N`); pass it with --lookahead-model FILE"
@@ -165,84 +171,112 @@ pub enum PlannerError {
     NoLookaheadModel,
     #[error("`{planner}` needs the learned policy, and no model could be loaded: {why}")]
     NoModel { planner: String, why: String },
+    #[error("`{planner}` needs a {backbone} model, and {model} is a {got} model")]
+    WrongBackbone {
+        planner: String,
+        backbone: BackboneKind,
+        got: BackboneKind,
+        model: String,
+    },
+    #[error(
+        "`bfs` would build up to {states} states per decision (candidate cap {cap} ^ lookahead {lookahead}), over its limit of {limit}; lower --candidate-cap or --lookahead, or raise --bfs-max-states"
+    )]
+    BfsTooLarge {
+        states: String,
+        cap: usize,
+        lookahead: usize,
+        limit: u64,
+    },
 }
 
 /// The names [`build`] accepts.
 pub fn names() -> Vec<&'static str> {
-    let mut v: Vec<&'static str> = HeuristicKind::ALL.iter().map(|k| k.name()).collect();
-    v.extend([
-        "policy",
-        "policy-lookahead",
-        "mpc",
-        "mpc-no-wsp",
-        "mpc-no-sapuct",
-        "mcts",
-    ]);
-    v
+    PlannerKind::all().map(|k| k.name()).collect()
 }
 
 /// Builds a planner by name.
 pub fn build(name: &str, ctx: &PlannerContext) -> Result<Box<dyn Planner>, PlannerError> {
-    if let Ok(kind) = name.parse::<HeuristicKind>() {
-        return Ok(Box::new(Greedy::new(
-            Heuristic::new(kind, ctx.seed, ctx.known_items.clone()),
-            ctx.cfg,
-        )));
-    }
-    let model = || {
-        ctx.model.clone().map_err(|why| PlannerError::NoModel {
+    build_kind(name.parse()?, ctx)
+}
+
+/// Builds a planner.
+pub fn build_kind(
+    kind: PlannerKind,
+    ctx: &PlannerContext,
+) -> Result<Box<dyn Planner>, PlannerError> {
+    let name = kind.name();
+    let model = || -> Result<Arc<Model>, PlannerError> {
+        let (m, want) = match kind.needs_model() {
+            Some(BackboneKind::Gopt) => (&ctx.gopt_model, Some(BackboneKind::Gopt)),
+            _ => (&ctx.model, None),
+        };
+        let m = m.clone().map_err(|why| PlannerError::NoModel {
             planner: name.to_string(),
             why,
-        })
+        })?;
+        if let Some(want) = want
+            && m.net.kind() != want
+        {
+            return Err(PlannerError::WrongBackbone {
+                planner: name.to_string(),
+                backbone: want,
+                got: m.net.kind(),
+                model: "--gopt-model".to_string(),
+            });
+        }
+        Ok(m)
     };
-    match name {
-        "policy" => Ok(Box::new(PolicyPlanner::new("policy", model()?, ctx.cfg))),
-        "policy-lookahead" => {
+    let search = |opts: SearchOptions| -> Result<Box<dyn Planner>, PlannerError> {
+        Ok(Box::new(MctsPlanner::new(name, model()?, ctx.cfg, opts)))
+    };
+    let s = ctx.search;
+    let alternative = |k: SearchKind| -> Result<Box<dyn Planner>, PlannerError> {
+        Ok(Box::new(lookahead::alternative(k, ctx)?))
+    };
+    match kind {
+        PlannerKind::Heuristic(h) => Ok(Box::new(Greedy::new(
+            Heuristic::new(h, ctx.seed, ctx.known_items.clone()),
+            ctx.cfg,
+        ))),
+        PlannerKind::Policy | PlannerKind::Gopt => {
+            Ok(Box::new(PolicyPlanner::new(name, model()?, ctx.cfg)))
+        }
+        PlannerKind::PolicyLookahead => {
             let m = ctx
                 .lookahead_model
                 .clone()
                 .ok_or(PlannerError::NoLookaheadModel)?;
-            Ok(Box::new(PolicyPlanner::new("policy-lookahead", m, ctx.cfg)))
+            Ok(Box::new(PolicyPlanner::new(name, m, ctx.cfg)))
         }
-        "mpc" | "mpc-no-wsp" | "mpc-no-sapuct" | "mcts" => {
-            let mut opts = ctx.search;
-            let name: &'static str = match name {
-                "mpc" => "mpc",
-                "mpc-no-wsp" => {
-                    opts.lambda = 0.0;
-                    "mpc-no-wsp"
-                }
-                "mpc-no-sapuct" => {
-                    opts.alpha = AlphaMode::Off;
-                    "mpc-no-sapuct"
-                }
-                _ => {
-                    // AlphaZero-style PUCT: the raw prior and the plain volume reward.
-                    opts.alpha = AlphaMode::Off;
-                    opts.lambda = 0.0;
-                    "mcts"
-                }
-            };
-            Ok(Box::new(MctsPlanner::new(name, model()?, ctx.cfg, opts)))
+        PlannerKind::Mpc | PlannerKind::MpcGopt => search(s),
+        PlannerKind::MpcNoWsp => search(SearchOptions { lambda: 0.0, ..s }),
+        PlannerKind::MpcNoSapuct => search(SearchOptions {
+            alpha: AlphaMode::Off,
+            ..s
+        }),
+        // AlphaZero-style PUCT: the raw prior and the plain volume reward.
+        PlannerKind::Mcts => search(SearchOptions {
+            alpha: AlphaMode::Off,
+            lambda: 0.0,
+            ..s
+        }),
+        PlannerKind::Bfs => {
+            let n = ctx.lookahead.max(1);
+            let cap = ctx.cfg.candidate_cap;
+            let states: f64 = (1..=n).map(|k| (cap as f64).powi(k as i32)).sum();
+            if states > s.bfs_max_states as f64 {
+                return Err(PlannerError::BfsTooLarge {
+                    states: format!("{states:.3e}"),
+                    cap,
+                    lookahead: n,
+                    limit: s.bfs_max_states,
+                });
+            }
+            alternative(SearchKind::Bfs)
         }
-        "bfs" | "random-walk" | "rtdp" | "policy-reorder" => {
-            let kind = match name {
-                "bfs" => SearchKind::Bfs,
-                "random-walk" => SearchKind::RandomWalk,
-                "rtdp" => SearchKind::Rtdp,
-                _ => SearchKind::Reorder,
-            };
-            let s = ctx.search;
-            Ok(Box::new(LookaheadPlanner::new(
-                kind,
-                model()?,
-                ctx.cfg,
-                s.lambda,
-                s.default_trials,
-                ctx.seed,
-            )))
-        }
-        _ => Err(PlannerError::Unknown(name.to_string())),
+        PlannerKind::RandomWalk => alternative(SearchKind::RandomWalk),
+        PlannerKind::Rtdp => alternative(SearchKind::Rtdp),
+        PlannerKind::PolicyReorder => alternative(SearchKind::Reorder),
     }
 }
 

@@ -248,3 +248,61 @@ impl Network {
         }
     }
 }
+
+/// One state the search asks the network about: the bin, the candidates of the queue's first
+/// parcel (empty when only the value is wanted) and the queue.
+#[derive(Clone, Copy, Debug)]
+pub struct StateQuery<'a> {
+    pub bin: &'a Bin,
+    pub cands: &'a [Placement],
+    pub queue: &'a [Parcel],
+}
+
+/// The network's answer: P(a|s) over the candidates (empty without candidates) and V(s).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StateEval {
+    pub policy: Vec<f32>,
+    pub value: f32,
+}
+
+impl Network {
+    /// P(a|s) and V(s) of many states at once: for the PCT-style net one batched pass
+    /// ([`Net::infer`]), for GOPT one state after another. The same numbers as [`Network::policy`]
+    /// and [`Network::value`], up to f32 rounding.
+    pub fn evaluate(&self, states: &[StateQuery]) -> Vec<StateEval> {
+        match self {
+            Network::Pct(n) => {
+                let inputs: Vec<(NetInput, Head)> = states
+                    .iter()
+                    .flat_map(|s| {
+                        let value = (n.value_input(s.bin), Head::Value);
+                        let policy = (!s.cands.is_empty())
+                            .then(|| (n.policy_input(s.bin, s.cands, s.queue), Head::Policy));
+                        std::iter::once(value).chain(policy)
+                    })
+                    .collect();
+                let refs: Vec<(&NetInput, Head)> = inputs.iter().map(|(i, h)| (i, *h)).collect();
+                let mut out = n.infer(&refs).into_iter();
+                states
+                    .iter()
+                    .map(|s| {
+                        let value = out.next().map_or(0.0, |o| o.1);
+                        let policy = if s.cands.is_empty() {
+                            Vec::new()
+                        } else {
+                            softmax(&out.next().map(|o| o.0).unwrap_or_default())
+                        };
+                        StateEval { policy, value }
+                    })
+                    .collect()
+            }
+            Network::Gopt(_) => states
+                .iter()
+                .map(|s| StateEval {
+                    policy: self.policy(s.bin, s.cands, s.queue),
+                    value: self.value(s.bin),
+                })
+                .collect(),
+        }
+    }
+}

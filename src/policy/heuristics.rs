@@ -18,7 +18,7 @@ pub struct Scored {
 }
 
 /// The heuristic rules, by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum HeuristicKind {
     Lsah,
     OnlineBph,

@@ -11,7 +11,7 @@ pub mod model;
 pub mod net;
 pub mod train;
 
-pub use backbone::{Backbone, BackboneKind, Network, NetworkConfig};
+pub use backbone::{Backbone, BackboneKind, Network, NetworkConfig, StateEval, StateQuery};
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
 pub use model::{Model, ModelError, Provenance};
 

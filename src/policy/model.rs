@@ -76,6 +76,9 @@ pub struct Model {
 /// The default model, compiled into the binary.
 pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
+/// The default GOPT model, compiled into the binary once one is shipped.
+pub const DEFAULT_GOPT_MODEL: Option<&str> = None;
+
 impl Model {
     /// The weight average of `models` (a "model soup"): runs fine-tuned from one model stay near
     /// one another, and the mean of their weights sits between their swings. All must share the
@@ -206,6 +209,17 @@ impl Model {
     /// The compiled-in default model.
     pub fn default_model() -> Result<Self, ModelError> {
         Self::from_json(DEFAULT_MODEL, "models/default.json (compiled in)")
+    }
+
+    /// The compiled-in GOPT model (`gopt`, `mpc-gopt`), when this build carries one.
+    pub fn default_gopt_model() -> Result<Self, ModelError> {
+        match DEFAULT_GOPT_MODEL {
+            Some(text) => Self::from_json(text, "models/gopt-default.json (compiled in)"),
+            None => Err(ModelError::Bad {
+                file: "models/gopt-default.json".into(),
+                message: "not compiled into this build; pass --gopt-model FILE".into(),
+            }),
+        }
     }
 
     /// A short content hash (FNV-1a over the parameters), for logs.

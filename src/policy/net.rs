@@ -340,6 +340,195 @@ impl Net {
         &self.params[off..off + len]
     }
 
+    /// Inference on many states at once, each with its head: the same numbers as [`Net::forward`]
+    /// (up to f32 rounding), with every row-wise layer (embeddings, attention projections,
+    /// feed-forward, heads) one matrix product over the rows of all states, and attention per
+    /// state. Returns (logits, value) per input: logits for [`Head::Policy`], the value for
+    /// [`Head::Value`] (the other left empty / 0).
+    pub fn infer(&self, inputs: &[(&NetInput, Head)]) -> Vec<(Vec<f32>, f32)> {
+        use super::blocks::{Mat, mm as mat_mm, softmax_rows};
+        let (d, hdim) = (self.cfg.d, self.cfg.hidden);
+        let l = self.layout;
+        // Rows of each state: boxes, then candidates (policy only), then parcels.
+        let counts: Vec<(usize, usize, usize)> = inputs
+            .iter()
+            .map(|(inp, head)| {
+                let nc = if *head == Head::Policy {
+                    inp.n_cands()
+                } else {
+                    0
+                };
+                (inp.n_boxes(), nc, inp.n_items())
+            })
+            .collect();
+        let starts: Vec<usize> = counts
+            .iter()
+            .scan(0, |at, &(b, c, i)| {
+                let s = *at;
+                *at += b + c + i;
+                Some(s)
+            })
+            .collect();
+        let n: usize = counts.iter().map(|&(b, c, i)| b + c + i).sum();
+        let mut e = vec![0.0f32; n * d];
+        // Embeddings: gather each node type's features, one product per type, scatter back.
+        let embed =
+            |e: &mut [f32], fdim: usize, w: usize, b: usize, parts: &[(usize, &[f32], usize)]| {
+                let mut x = Vec::new();
+                let mut at = Vec::new();
+                for &(rows, feats, first) in parts {
+                    x.extend_from_slice(&feats[..rows * fdim]);
+                    at.extend((0..rows).map(|r| first + r));
+                }
+                if at.is_empty() {
+                    return;
+                }
+                let mut y = vec![0.0f32; at.len() * d];
+                for row in y.chunks_mut(d) {
+                    row.copy_from_slice(&self.params[b..b + d]);
+                }
+                mat_mm(
+                    Mat::new(&x, at.len(), fdim),
+                    Mat::new(&self.params[w..w + fdim * d], fdim, d),
+                    &mut y,
+                    1.0,
+                );
+                for (r, &dst) in at.iter().enumerate() {
+                    e[dst * d..(dst + 1) * d].copy_from_slice(&y[r * d..(r + 1) * d]);
+                }
+            };
+        let boxes: Vec<(usize, &[f32], usize)> = (0..inputs.len())
+            .map(|k| (counts[k].0, &inputs[k].0.boxes[..], starts[k]))
+            .collect();
+        let cands: Vec<(usize, &[f32], usize)> = (0..inputs.len())
+            .map(|k| (counts[k].1, &inputs[k].0.cands[..], starts[k] + counts[k].0))
+            .collect();
+        let items: Vec<(usize, &[f32], usize)> = (0..inputs.len())
+            .map(|k| {
+                let first = starts[k] + counts[k].0 + counts[k].1;
+                (counts[k].2, &inputs[k].0.items[..], first)
+            })
+            .collect();
+        embed(&mut e, BOX_F, l.wb, l.bb, &boxes);
+        embed(&mut e, CAND_F, l.wc, l.bc, &cands);
+        embed(&mut e, ITEM_F, l.wi, l.bi, &items);
+        let w = |off: usize, r: usize, c: usize| Mat::new(&self.params[off..off + r * c], r, c);
+        let en = Mat::new(&e, n, d);
+        let mut q = vec![0.0f32; n * d];
+        let mut k = vec![0.0f32; n * d];
+        let mut v = vec![0.0f32; n * d];
+        mat_mm(en, w(l.wq, d, d), &mut q, 0.0);
+        mat_mm(en, w(l.wk, d, d), &mut k, 0.0);
+        mat_mm(en, w(l.wv, d, d), &mut v, 0.0);
+        let scale = 1.0 / (d as f32).sqrt();
+        let mut z = vec![0.0f32; n * d];
+        let mut a = Vec::new();
+        for (idx, &(b, c, i)) in counts.iter().enumerate() {
+            let (s0, m) = (starts[idx], b + c + i);
+            if m == 0 {
+                continue;
+            }
+            a.clear();
+            a.resize(m * m, 0.0);
+            mat_mm(
+                Mat::new(&q[s0 * d..(s0 + m) * d], m, d),
+                Mat::new(&k[s0 * d..(s0 + m) * d], m, d).t(),
+                &mut a,
+                0.0,
+            );
+            for x in a.iter_mut() {
+                *x *= scale;
+            }
+            softmax_rows(&mut a, m);
+            mat_mm(
+                Mat::new(&a, m, m),
+                Mat::new(&v[s0 * d..(s0 + m) * d], m, d),
+                &mut z[s0 * d..(s0 + m) * d],
+                0.0,
+            );
+        }
+        let mut h1 = e;
+        mat_mm(Mat::new(&z, n, d), w(l.wo, d, d), &mut h1, 1.0);
+        let mut f = vec![0.0f32; n * hdim];
+        for row in f.chunks_mut(hdim) {
+            row.copy_from_slice(self.p(l.b1, hdim));
+        }
+        mat_mm(Mat::new(&h1, n, d), w(l.w1, d, hdim), &mut f, 1.0);
+        for x in f.iter_mut() {
+            *x = x.max(0.0);
+        }
+        let mut h2 = h1;
+        for row in h2.chunks_mut(d) {
+            for (o, b) in row.iter_mut().zip(self.p(l.b2, d)) {
+                *o += b;
+            }
+        }
+        mat_mm(Mat::new(&f, n, hdim), w(l.w2, hdim, d), &mut h2, 1.0);
+        // Pool per state.
+        let mut g = vec![0.0f32; inputs.len() * d];
+        for (idx, &(b, c, i)) in counts.iter().enumerate() {
+            let m = b + c + i;
+            let gi = &mut g[idx * d..(idx + 1) * d];
+            for r in starts[idx]..starts[idx] + m {
+                for (x, y) in gi.iter_mut().zip(&h2[r * d..(r + 1) * d]) {
+                    *x += y;
+                }
+            }
+            for x in gi.iter_mut() {
+                *x /= m.max(1) as f32;
+            }
+        }
+        let gm = Mat::new(&g, inputs.len(), d);
+        let mut out: Vec<(Vec<f32>, f32)> = vec![(Vec::new(), 0.0); inputs.len()];
+        // Policy heads: one product for every state's pointer query, one for every candidate's key.
+        if inputs.iter().any(|x| x.1 == Head::Policy) {
+            let mut qp = vec![0.0f32; inputs.len() * d];
+            mat_mm(gm, w(l.wpq, d, d), &mut qp, 0.0);
+            let mut rows = Vec::new();
+            for (idx, &(b, c, _)) in counts.iter().enumerate() {
+                let s0 = starts[idx] + b;
+                rows.extend_from_slice(&h2[s0 * d..(s0 + c) * d]);
+            }
+            let nc_all = rows.len() / d;
+            let mut kp = vec![0.0f32; nc_all * d];
+            mat_mm(Mat::new(&rows, nc_all, d), w(l.wpk, d, d), &mut kp, 0.0);
+            let mut at = 0;
+            for (idx, &(_, c, _)) in counts.iter().enumerate() {
+                let qv = &qp[idx * d..(idx + 1) * d];
+                out[idx].0 = (0..c)
+                    .map(|j| {
+                        let u: f32 = kp[(at + j) * d..(at + j + 1) * d]
+                            .iter()
+                            .zip(qv)
+                            .map(|(a, b)| a * b)
+                            .sum::<f32>()
+                            * scale;
+                        10.0 * u.tanh()
+                    })
+                    .collect();
+                at += c;
+            }
+        }
+        if inputs.iter().any(|x| x.1 == Head::Value) {
+            let mut hv = vec![0.0f32; inputs.len() * hdim];
+            for row in hv.chunks_mut(hdim) {
+                row.copy_from_slice(self.p(l.bv1, hdim));
+            }
+            mat_mm(gm, w(l.wv1, d, hdim), &mut hv, 1.0);
+            for (idx, (_, head)) in inputs.iter().enumerate() {
+                if *head == Head::Value {
+                    out[idx].1 = hv[idx * hdim..(idx + 1) * hdim]
+                        .iter()
+                        .zip(self.p(l.wv2, hdim))
+                        .map(|(a, b)| a.max(0.0) * b)
+                        .sum::<f32>()
+                        + self.params[l.bv2];
+                }
+            }
+        }
+        out
+    }
+
     /// The forward pass. With [`Head::Value`] only the box and parcel nodes of `inp` are used.
     pub fn forward(&self, inp: &NetInput, head: Head) -> Cache {
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
@@ -988,6 +1177,43 @@ mod tests {
         }
         assert_eq!(checked, net.len());
         assert!(worst < 0.05, "worst relative error {worst}");
+    }
+
+    #[test]
+    fn batched_inference_gives_the_forward_pass_numbers() {
+        let cfg = NetConfig {
+            d: 8,
+            hidden: 12,
+            max_boxes: 8,
+            extra_items: 1,
+        };
+        let net = Net::new(cfg, 4);
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let inputs: Vec<NetInput> = (0..5)
+            .map(|i| random_input(&mut rng, i % 3 + 1, 2 + i, 1 + i % 2))
+            .collect();
+        let heads = [
+            Head::Policy,
+            Head::Value,
+            Head::Policy,
+            Head::Policy,
+            Head::Value,
+        ];
+        let batch: Vec<(&NetInput, Head)> = inputs.iter().zip(heads).collect();
+        let got = net.infer(&batch);
+        for ((inp, head), (logits, value)) in batch.iter().zip(&got) {
+            let c = net.forward(inp, *head);
+            match head {
+                Head::Policy => {
+                    assert_eq!(logits.len(), c.logits.len());
+                    for (a, b) in logits.iter().zip(&c.logits) {
+                        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+                    }
+                }
+                Head::Value => assert!((value - c.value).abs() < 1e-5),
+            }
+        }
+        assert!(net.infer(&[]).is_empty());
     }
 
     #[test]
