@@ -14,11 +14,15 @@ use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, S
 #[command(
     name = "packline",
     version,
-    about = "Planner and operator console for robotic parcel-packing lines (MPC-3D-BP)"
+    about = "Planner and operator console for robotic parcel-packing lines (MPC-3D-BP)",
+    args_conflicts_with_subcommands = true
 )]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// With no subcommand, `packline` is the console: its flags work here too.
+    #[command(flatten)]
+    console: ConsoleArgs,
 }
 
 #[derive(Subcommand)]
@@ -396,7 +400,7 @@ impl LookArgs {
     }
 }
 
-#[derive(Args, Default)]
+#[derive(Args)]
 struct ConsoleArgs {
     #[command(flatten)]
     look: LookArgs,
@@ -423,6 +427,12 @@ struct ConsoleArgs {
     /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
     #[arg(long)]
     connect: Option<String>,
+    /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
+    /// `policy` for the others).
+    #[arg(long, default_value = "mpc")]
+    planner: packline::planner::PlannerKind,
+    #[command(flatten)]
+    models: ModelArgs,
 }
 
 #[derive(Args)]
@@ -556,20 +566,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
-    match cli.command.unwrap_or(Command::Console(ConsoleArgs {
-        look: LookArgs {
-            theme: "dark".into(),
-            color: "auto".into(),
-        },
-        lines: 4,
-        fps: 10,
-        seed: 1,
-        rate: 2.0,
-        budget_ms: 200.0,
-        record: None,
-        same_stream: false,
-        connect: None,
-    })) {
+    match cli.command.unwrap_or(Command::Console(cli.console)) {
         Command::Console(a) => console(a),
         Command::Serve(a) => serve(a),
         Command::Feed(a) => feed(a),
@@ -1147,7 +1144,14 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         run(links, &opts).context("running the console")?;
         return Ok(ExitCode::SUCCESS);
     }
-    let model = std::sync::Arc::new(packline::policy::Model::default_model()?);
+    if !a.planner.is_search() {
+        bail!(
+            "--planner {} is not a search; the MPC lines run a search (mpc, mpc-gopt, ...) and the PROD lines its policy",
+            a.planner
+        );
+    }
+    let models = a.models.load()?;
+    let model = models.policy.clone().map_err(anyhow::Error::msg)?;
     let opts = DemoOptions {
         theme,
         color,
@@ -1157,6 +1161,7 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         rate: a.rate,
         budget: budget_of(Some(100), Some(a.budget_ms))?,
         same_stream: a.same_stream,
+        planner: a.planner,
         ..DemoOptions::default()
     };
     let record = a.record.as_ref().map(|path| RecordTo {
@@ -1170,6 +1175,7 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
                 "seed": opts.seed,
                 "trials": opts.budget.trials,
                 "budget_ms": a.budget_ms,
+                "planner": a.planner.name(),
                 "model_hash": model.hash(),
             }),
         ),
@@ -1182,7 +1188,8 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
         stop: Some(&STOP),
         ..opts
     };
-    let lines = demo_lines(model, &opts);
+    let ctx = packline::console::demo_context(models.policy.clone(), models.gopt.clone(), &opts);
+    let lines = demo_lines(&ctx, &opts)?;
     let links = start(lines, &opts, record).with_context(|| match &a.record {
         Some(p) => format!("starting the lines, recording to {}", p.display()),
         None => "starting the lines".to_string(),

@@ -34,7 +34,10 @@ use ratatui::backend::CrosstermBackend;
 use crate::data::Preset;
 use crate::line::{GeneratorSource, Line, LineConfig, Mode};
 use crate::packing::PackConfig;
-use crate::planner::{Budget, PlannerContext, SearchOptions, build};
+use crate::planner::{
+    Budget, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
+};
+use crate::policy::BackboneKind;
 use crate::policy::Model;
 
 /// Restores the terminal when dropped, also while unwinding from a panic.
@@ -83,6 +86,8 @@ pub struct DemoOptions {
     pub same_stream: bool,
     /// Set (by a signal handler) when the console must quit as if `q` were pressed.
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
+    /// The search the MPC lines run (its own policy is the PROD lines').
+    pub planner: PlannerKind,
 }
 
 impl Default for DemoOptions {
@@ -102,23 +107,25 @@ impl Default for DemoOptions {
             color: theme::ColorMode::auto(),
             same_stream: false,
             stop: None,
+            planner: PlannerKind::Mpc,
         }
     }
 }
 
 /// Builds the demo lines: fed by the `jd-like` generator (each its own stream, or all the same
-/// one with `same_stream`), the first half on the production policy, the rest on MPC.
-pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
-    let ctx = PlannerContext {
-        cfg: opts.pack,
-        seed: opts.seed,
-        known_items: Vec::new(),
-        model: Ok(model.clone()),
-        lookahead_model: None,
-        gopt_model: Err("the demo has no GOPT model".into()),
-        search: SearchOptions::default(),
-        lookahead: 4,
-    };
+/// one with `same_stream`), the first half on the production policy, the rest on the search
+/// `opts.planner` (`mpc` by default; its own policy, e.g. `gopt` for `mpc-gopt`, is PROD).
+/// Fails when a planner cannot be built (e.g. `mpc-gopt` without a GOPT model).
+pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>, PlannerError> {
+    let search = opts.planner;
+    let model = match search.needs_model() {
+        Some(BackboneKind::Gopt) => ctx.gopt_model.clone(),
+        _ => ctx.model.clone(),
+    }
+    .map_err(|why| PlannerError::NoModel {
+        planner: search.name().to_string(),
+        why,
+    })?;
     let types = Arc::new(model.item_types.clone());
     (0..opts.lines)
         .map(|i| {
@@ -128,14 +135,14 @@ pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
             } else {
                 Mode::Mpc
             };
-            let prod = build("policy", &ctx).expect("the policy planner builds with a model");
-            let mpc = build("mpc", &ctx).expect("the MPC planner builds with a model");
-            Line::new(
+            let prod = build_kind(search.partner(), ctx)?;
+            let mpc = build_kind(search, ctx)?;
+            Ok(Line::new(
                 LineConfig {
                     id,
                     name: format!("line {id}"),
                     pack: opts.pack,
-                    lookahead: 4,
+                    lookahead: ctx.lookahead,
                     budget: opts.budget,
                 },
                 Box::new(GeneratorSource::new(
@@ -150,9 +157,27 @@ pub fn demo_lines(model: Arc<Model>, opts: &DemoOptions) -> Vec<Line> {
                 mpc,
                 mode,
                 types.clone(),
-            )
+            ))
         })
         .collect()
+}
+
+/// The planner context of the demo: the default (or given) models, default search settings.
+pub fn demo_context(
+    model: Result<Arc<Model>, String>,
+    gopt_model: Result<Arc<Model>, String>,
+    opts: &DemoOptions,
+) -> PlannerContext {
+    PlannerContext {
+        cfg: opts.pack,
+        seed: opts.seed,
+        known_items: Vec::new(),
+        model,
+        lookahead_model: None,
+        gopt_model,
+        search: SearchOptions::default(),
+        lookahead: 4,
+    }
 }
 
 /// The lines a console shows, wherever they run: simulated on this machine's threads, or in a

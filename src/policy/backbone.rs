@@ -72,6 +72,9 @@ pub trait Backbone: Clone + Send + Sync {
         grad: &mut [f32],
     );
     fn value_backward(&self, inp: &Self::Input, c: &Self::Cache, dvalue: f32, grad: &mut [f32]);
+    /// Inference on many inputs at once, each for the policy (`true`: logits) or the critic
+    /// (`false`: the value); returns (logits, value) per input.
+    fn infer(&self, inputs: &[(&Self::Input, bool)]) -> Vec<(Vec<f32>, f32)>;
 }
 
 impl Backbone for Net {
@@ -107,6 +110,13 @@ impl Backbone for Net {
     fn value_backward(&self, inp: &NetInput, c: &Self::Cache, dvalue: f32, grad: &mut [f32]) {
         self.backward(inp, c, Head::Value, &[], dvalue, grad);
     }
+    fn infer(&self, inputs: &[(&NetInput, bool)]) -> Vec<(Vec<f32>, f32)> {
+        let heads: Vec<(&NetInput, Head)> = inputs
+            .iter()
+            .map(|&(i, p)| (i, if p { Head::Policy } else { Head::Value }))
+            .collect();
+        Net::infer(self, &heads)
+    }
 }
 
 impl Backbone for GoptNet {
@@ -141,6 +151,9 @@ impl Backbone for GoptNet {
     }
     fn value_backward(&self, inp: &GoptInput, c: &Self::Cache, dvalue: f32, grad: &mut [f32]) {
         GoptNet::value_backward(self, inp, c, dvalue, grad);
+    }
+    fn infer(&self, inputs: &[(&GoptInput, bool)]) -> Vec<(Vec<f32>, f32)> {
+        GoptNet::infer(self, inputs)
     }
 }
 
@@ -266,43 +279,41 @@ pub struct StateEval {
 }
 
 impl Network {
-    /// P(a|s) and V(s) of many states at once: for the PCT-style net one batched pass
-    /// ([`Net::infer`]), for GOPT one state after another. The same numbers as [`Network::policy`]
-    /// and [`Network::value`], up to f32 rounding.
+    /// P(a|s) and V(s) of many states at once, in one batched pass ([`Net::infer`],
+    /// [`GoptNet::infer`]). The same numbers as [`Network::policy`] and [`Network::value`], up to
+    /// f32 rounding.
     pub fn evaluate(&self, states: &[StateQuery]) -> Vec<StateEval> {
         match self {
-            Network::Pct(n) => {
-                let inputs: Vec<(NetInput, Head)> = states
-                    .iter()
-                    .flat_map(|s| {
-                        let value = (n.value_input(s.bin), Head::Value);
-                        let policy = (!s.cands.is_empty())
-                            .then(|| (n.policy_input(s.bin, s.cands, s.queue), Head::Policy));
-                        std::iter::once(value).chain(policy)
-                    })
-                    .collect();
-                let refs: Vec<(&NetInput, Head)> = inputs.iter().map(|(i, h)| (i, *h)).collect();
-                let mut out = n.infer(&refs).into_iter();
-                states
-                    .iter()
-                    .map(|s| {
-                        let value = out.next().map_or(0.0, |o| o.1);
-                        let policy = if s.cands.is_empty() {
-                            Vec::new()
-                        } else {
-                            softmax(&out.next().map(|o| o.0).unwrap_or_default())
-                        };
-                        StateEval { policy, value }
-                    })
-                    .collect()
-            }
-            Network::Gopt(_) => states
-                .iter()
-                .map(|s| StateEval {
-                    policy: self.policy(s.bin, s.cands, s.queue),
-                    value: self.value(s.bin),
-                })
-                .collect(),
+            Network::Pct(n) => evaluate_batch(n, states),
+            Network::Gopt(n) => evaluate_batch(n, states),
         }
     }
+}
+
+/// [`Network::evaluate`] for one backbone: a value input per state and a policy input per state
+/// with candidates, in one [`Backbone::infer`] call.
+fn evaluate_batch<B: Backbone>(n: &B, states: &[StateQuery]) -> Vec<StateEval> {
+    let inputs: Vec<(B::Input, bool)> = states
+        .iter()
+        .flat_map(|s| {
+            let value = (n.value_input(s.bin), false);
+            let policy =
+                (!s.cands.is_empty()).then(|| (n.policy_input(s.bin, s.cands, s.queue), true));
+            std::iter::once(value).chain(policy)
+        })
+        .collect();
+    let refs: Vec<(&B::Input, bool)> = inputs.iter().map(|(i, p)| (i, *p)).collect();
+    let mut out = n.infer(&refs).into_iter();
+    states
+        .iter()
+        .map(|s| {
+            let value = out.next().map_or(0.0, |o| o.1);
+            let policy = if s.cands.is_empty() {
+                Vec::new()
+            } else {
+                softmax(&out.next().map(|o| o.0).unwrap_or_default())
+            };
+            StateEval { policy, value }
+        })
+        .collect()
 }

@@ -354,6 +354,20 @@ impl LayerNorm {
         (y, c)
     }
 
+    /// The forward pass without a cache, for inference.
+    pub fn apply(&self, p: &[f32], x: &mut [f32], rows: usize) {
+        let d = self.d;
+        let (g, b) = (&p[self.gamma..self.gamma + d], &p[self.beta..self.beta + d]);
+        for row in x.chunks_mut(d).take(rows) {
+            let mean = row.iter().sum::<f32>() / d as f32;
+            let var = row.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
+            let rstd = 1.0 / (var + LN_EPS).sqrt();
+            for j in 0..d {
+                row[j] = g[j] * (row[j] - mean) * rstd + b[j];
+            }
+        }
+    }
+
     /// Adds dγ, dβ into `g` and dx into `dx`.
     pub fn backward(
         &self,
@@ -476,6 +490,52 @@ impl Attention {
                 z,
             },
         )
+    }
+
+    /// Inference over many independent states at once: `xq` and `xkv` hold the rows of every
+    /// state one after another, `segq[s]` and `segkv[s]` give state s's (first row, rows). The
+    /// projections are one product over all rows; attention stays within each state.
+    pub fn forward_segments(
+        &self,
+        p: &[f32],
+        xq: &[f32],
+        segq: &[(usize, usize)],
+        xkv: &[f32],
+        segkv: &[(usize, usize)],
+    ) -> Vec<f32> {
+        let d = self.d;
+        let nq: usize = segq.iter().map(|s| s.1).sum();
+        let nk: usize = segkv.iter().map(|s| s.1).sum();
+        let q = self.q.forward(p, xq, nq);
+        let k = self.k.forward(p, xkv, nk);
+        let v = self.v.forward(p, xkv, nk);
+        let scale = 1.0 / (d as f32).sqrt();
+        let mut z = vec![0.0; nq * d];
+        let mut a = Vec::new();
+        for (&(q0, qn), &(k0, kn)) in segq.iter().zip(segkv) {
+            if qn == 0 || kn == 0 {
+                continue;
+            }
+            a.clear();
+            a.resize(qn * kn, 0.0);
+            mm(
+                Mat::new(&q[q0 * d..(q0 + qn) * d], qn, d),
+                Mat::new(&k[k0 * d..(k0 + kn) * d], kn, d).t(),
+                &mut a,
+                0.0,
+            );
+            for s in a.iter_mut() {
+                *s *= scale;
+            }
+            softmax_rows(&mut a, kn);
+            mm(
+                Mat::new(&a, qn, kn),
+                Mat::new(&v[k0 * d..(k0 + kn) * d], kn, d),
+                &mut z[q0 * d..(q0 + qn) * d],
+                0.0,
+            );
+        }
+        self.o.forward(p, &z, nq)
     }
 
     /// Adds the weights' gradients into `g`, dxq into `dxq` and dxkv into `dxkv` (pass the same

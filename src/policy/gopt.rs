@@ -452,6 +452,103 @@ impl GoptNet {
     }
 }
 
+impl GoptNet {
+    /// Inference on many states at once, each with its head: the numbers of
+    /// [`GoptNet::policy_forward`] / [`GoptNet::value_forward`] (up to f32 rounding), with every
+    /// row-wise layer one product over the rows of all states and attention per state, and no
+    /// cache kept. Returns (logits, value) per input.
+    pub fn infer(&self, inputs: &[(&GoptInput, bool)]) -> Vec<(Vec<f32>, f32)> {
+        let p = &self.params;
+        let d = self.cfg.d;
+        let segs = |rows: &dyn Fn(&GoptInput) -> usize| -> Vec<(usize, usize)> {
+            let mut at = 0;
+            inputs
+                .iter()
+                .map(|(inp, _)| {
+                    let n = rows(inp);
+                    at += n;
+                    (at - n, n)
+                })
+                .collect()
+        };
+        let si = segs(&|i| i.n_items());
+        let sp = segs(&|i| i.n_places());
+        let ni: usize = si.iter().map(|s| s.1).sum();
+        let np: usize = sp.iter().map(|s| s.1).sum();
+        let items: Vec<f32> = inputs
+            .iter()
+            .flat_map(|(i, _)| i.items.iter().copied())
+            .collect();
+        let places: Vec<f32> = inputs
+            .iter()
+            .flat_map(|(i, _)| i.places.iter().copied())
+            .collect();
+        let mut x = self.layout.item_embed.forward(p, &items, ni);
+        let mut pl = self.layout.place_embed.forward(p, &places, np);
+        let residual = |base: &mut Vec<f32>, delta: &[f32], ln: &LayerNorm, rows: usize| {
+            add_into(base, delta);
+            ln.apply(p, base, rows);
+        };
+        for b in &self.layout.blocks {
+            let sx = b.self_items.forward_segments(p, &x, &si, &x, &si);
+            residual(&mut x, &sx, &b.ln[0], ni);
+            let spl = b.self_places.forward_segments(p, &pl, &sp, &pl, &sp);
+            residual(&mut pl, &spl, &b.ln[1], np);
+            let cp = b.cross_places.forward_segments(p, &pl, &sp, &x, &si);
+            let cx = b.cross_items.forward_segments(p, &x, &si, &pl, &sp);
+            residual(&mut pl, &cp, &b.ln[2], np);
+            residual(&mut x, &cx, &b.ln[3], ni);
+            let (fx, _) = b.ff_items.forward(p, &x, ni);
+            residual(&mut x, &fx, &b.ln[4], ni);
+            let (fp, _) = b.ff_places.forward(p, &pl, np);
+            residual(&mut pl, &fp, &b.ln[5], np);
+        }
+        let mut out = vec![(Vec::new(), 0.0f32); inputs.len()];
+        if inputs.iter().any(|x| x.1) {
+            let ax = self.layout.actor_items.forward(p, &x, ni);
+            let ap = self.layout.actor_places.forward(p, &pl, np);
+            let scale = 1.0 / (d as f32).sqrt();
+            for (k, (inp, policy)) in inputs.iter().enumerate() {
+                if !*policy {
+                    continue;
+                }
+                let (i0, p0) = (si[k].0, sp[k].0);
+                out[k].0 = inp
+                    .pairs
+                    .iter()
+                    .map(|&(o, j)| {
+                        let (o, j) = (i0 + o as usize, p0 + j as usize);
+                        let u: f32 = ax[o * d..(o + 1) * d]
+                            .iter()
+                            .zip(&ap[j * d..(j + 1) * d])
+                            .map(|(a, b)| a * b)
+                            .sum();
+                        10.0 * (u * scale).tanh()
+                    })
+                    .collect();
+            }
+        }
+        let values: Vec<usize> = (0..inputs.len()).filter(|&k| !inputs[k].1).collect();
+        if !values.is_empty() {
+            let mut pooled = Vec::with_capacity(values.len() * d);
+            for &k in &values {
+                let mut g = mean_rows(&x[si[k].0 * d..], si[k].1, d);
+                if sp[k].1 > 0 {
+                    add_into(&mut g, &mean_rows(&pl[sp[k].0 * d..], sp[k].1, d));
+                }
+                pooled.extend_from_slice(&g);
+            }
+            let mut h = self.layout.critic1.forward(p, &pooled, values.len());
+            relu(&mut h);
+            let v = self.layout.critic2.forward(p, &h, values.len());
+            for (i, &k) in values.iter().enumerate() {
+                out[k].1 = v[i];
+            }
+        }
+        out
+    }
+}
+
 /// One block forward; returns its cache and its outputs (items, places).
 fn block_forward(
     b: &Block,
@@ -702,6 +799,52 @@ mod tests {
         assert_eq!(v.n_places(), 0);
         let net = GoptNet::new(GoptConfig::default(), 1);
         assert!(net.value_forward(&v).value.is_finite());
+    }
+
+    #[test]
+    fn batched_inference_gives_the_forward_pass_numbers() {
+        let net = GoptNet::new(
+            GoptConfig {
+                d: 8,
+                hidden: 6,
+                layers: 2,
+                max_ems: 8,
+            },
+            4,
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let inputs: Vec<GoptInput> = (0..5)
+            .map(|i| {
+                random_input(
+                    &mut rng,
+                    1 + i % 2,
+                    2 + i,
+                    if i % 2 == 0 { 3 + i } else { 0 },
+                )
+            })
+            .collect();
+        let batch: Vec<(&GoptInput, bool)> =
+            inputs.iter().map(|i| (i, !i.pairs.is_empty())).collect();
+        let got = net.infer(&batch);
+        for ((inp, policy), (logits, value)) in batch.iter().zip(&got) {
+            if *policy {
+                let want = net.policy_forward(inp).logits;
+                assert_eq!(logits.len(), want.len());
+                for (a, b) in logits.iter().zip(&want) {
+                    assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+                }
+            } else {
+                assert!((value - net.value_forward(inp).value).abs() < 1e-5);
+            }
+        }
+        // A state with no placement rows (a full bin) among others.
+        let empty = GoptInput {
+            items: vec![0.0; ITEM_F],
+            ..Default::default()
+        };
+        let got = net.infer(&[(&empty, false), (&inputs[1], false)]);
+        assert!((got[0].1 - net.value_forward(&empty).value).abs() < 1e-5);
+        assert!((got[1].1 - net.value_forward(&inputs[1]).value).abs() < 1e-5);
     }
 
     #[test]
