@@ -16,15 +16,17 @@ fn packline(args: &[&str]) -> Output {
         .expect("packline runs")
 }
 
+mod common;
+
 fn python(args: &[&str]) -> serde_json::Value {
-    let out = Command::new("python3")
+    let out = Command::new(common::python())
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_mcap.py"))
         .args(args)
         .output()
         .expect("python3 runs");
     assert!(
         out.status.success(),
-        "the Python mcap reader failed (install it with `pip install mcap==1.6.0 jsonschema`):\n{}",
+        "the Python mcap reader failed:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).expect("read_mcap.py prints JSON")

@@ -382,7 +382,7 @@ fn every_message_matches_its_schema() {
         .iter()
         .map(|(k, m)| json!({"schema": k, "message": m}).to_string() + "\n")
         .collect();
-    let mut py = Command::new("python3")
+    let mut py = Command::new(common::python())
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/check_protocol.py"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -397,7 +397,7 @@ fn every_message_matches_its_schema() {
     let out = py.wait_with_output().unwrap();
     assert!(
         out.status.success(),
-        "messages off their schema (pip install jsonschema):\n{}{}",
+        "messages off their schema:\n{}{}",
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );

@@ -52,7 +52,9 @@ pub struct GenOptions {
     /// Draw every parcel independently from the long-term mixture (a training pool).
     pub iid: bool,
     /// The Bischoff–Ratcliff instance file, for the `br` preset.
-    pub br_file: PathBuf,
+    /// The published Bischoff–Ratcliff table for `br` (default: the classes generated in the
+    /// crate, [`super::br`]).
+    pub br_file: Option<PathBuf>,
 }
 
 impl Default for GenOptions {
@@ -61,7 +63,7 @@ impl Default for GenOptions {
             n: 1000,
             seed: 0,
             iid: false,
-            br_file: PathBuf::from("../shared/data/br-instances.csv"),
+            br_file: None,
         }
     }
 }
@@ -210,7 +212,10 @@ pub fn generate(preset: Preset, opts: &GenOptions) -> Result<Vec<Parcel>, DataEr
             }
         }
         Preset::Br => {
-            let instances = br_instances(opts)?;
+            let instances = match &opts.br_file {
+                Some(file) => br_instances(file)?,
+                None => generated_br_instances(),
+            };
             let mut batch_no = 0;
             while out.len() < opts.n {
                 let inst = &instances[rng.gen_range(0..instances.len())];
@@ -258,12 +263,40 @@ struct BrInstance {
     types: Vec<BrType>,
 }
 
+/// Half a Bischoff–Ratcliff edge (cm, for the 587 × 233 × 220 container), rounded up: the scale
+/// of the 94 × 80 × 160 cage.
+fn half(cm: f64) -> u16 {
+    ((cm * 0.5 - 1e-9).ceil()).max(1.0) as u16
+}
+
+/// Every generated class BR0–BR15, 100 instances each, scaled by 0.5 for the cage.
+fn generated_br_instances() -> Vec<BrInstance> {
+    let mut out = Vec::new();
+    for (class, _) in super::br::TYPES_PER_CLASS.iter().enumerate() {
+        for p in 1..=super::br::INSTANCES {
+            out.push(BrInstance {
+                class: format!("BR{class}"),
+                instance: p.to_string(),
+                types: super::br::instance(class, p)
+                    .into_iter()
+                    .map(|t| BrType {
+                        dims: t.dims.map(|x| half(x as f64)),
+                        qty: t.quantity,
+                        may_be_vertical: t.may_be_vertical,
+                    })
+                    .collect(),
+            });
+        }
+    }
+    out
+}
+
 /// Reads the Bischoff–Ratcliff file, scaling every dimension by 0.5 (rounded up) for the cage.
-fn br_instances(opts: &GenOptions) -> Result<Vec<BrInstance>, DataError> {
-    let name = opts.br_file.display().to_string();
-    let file = std::fs::File::open(&opts.br_file).map_err(|e| DataError::Io {
+fn br_instances(path: &std::path::Path) -> Result<Vec<BrInstance>, DataError> {
+    let name = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|e| DataError::Io {
         file: name.clone(),
-        message: format!("{e} (the br preset reads it; pass --br-file)"),
+        message: e.to_string(),
     })?;
     let mut rdr = csv::Reader::from_reader(file);
     let headers: Vec<String> = rdr
@@ -312,7 +345,7 @@ fn br_instances(opts: &GenOptions) -> Result<Vec<BrInstance>, DataError> {
         };
         let mut dims = [0u16; 3];
         for (d, &c) in dims.iter_mut().zip(&c_dims) {
-            *d = ((num(c)? * 0.5 - 1e-9).ceil()).max(1.0) as u16;
+            *d = half(num(c)?);
         }
         let mut may = [true; 3];
         for (m, c) in may.iter_mut().zip(&c_vert) {

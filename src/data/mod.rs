@@ -1,6 +1,7 @@
 //! Parcel data: reading CSV streams, generating synthetic ones, and the item-type table that
 //! gives the planner its familiarity score. This module knows nothing about the bin.
 
+pub mod br;
 mod csv_read;
 mod generate;
 mod item_types;

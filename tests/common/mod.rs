@@ -1,5 +1,8 @@
-//! What the integration tests that start `packline serve` share.
+//! What the integration tests share: `packline serve` on a free port, the tests' Python, and
+//! a real pseudo-terminal for the console.
 #![allow(dead_code)]
+
+pub mod term;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Output, Stdio};
@@ -55,4 +58,53 @@ impl Drop for Server {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// A Python 3 with the pinned independent readers of `tests/requirements.txt` (the `mcap`
+/// package, `jsonschema`): a virtual environment under the target directory, built on first use
+/// (under a lock, so test binaries running at once build it once) and reused while the
+/// requirements file is unchanged. Needs only `python3` on the PATH (and PyPI, the first time).
+pub fn python() -> std::path::PathBuf {
+    use std::path::Path;
+    let reqs_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/requirements.txt");
+    let reqs = std::fs::read_to_string(&reqs_path).expect("tests/requirements.txt");
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    std::fs::create_dir_all(tmp).expect("the target's tmp dir");
+    let venv = tmp.join("py-venv");
+    let stamp = venv.join("packline-requirements.txt");
+    let python = venv.join("bin/python3");
+    let lock = std::fs::File::create(tmp.join("py-venv.lock")).expect("the venv lock file");
+    lock.lock().expect("locking the venv");
+    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(reqs.as_str()) && python.exists() {
+        return python;
+    }
+    let _ = std::fs::remove_dir_all(&venv);
+    let run = |cmd: &mut Command, what: &str| {
+        let out = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert!(
+            out.status.success(),
+            "{what} failed:\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    run(
+        Command::new("python3").args(["-m", "venv"]).arg(&venv),
+        "python3 -m venv (the tests' Python readers live in a venv under target/)",
+    );
+    run(
+        Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+                "-r",
+            ])
+            .arg(&reqs_path),
+        "pip install -r tests/requirements.txt",
+    );
+    std::fs::write(&stamp, &reqs).expect("the venv's stamp");
+    python
 }

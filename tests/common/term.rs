@@ -1,0 +1,184 @@
+//! A real pseudo-terminal for end-to-end tests of the console, without tmux: the program runs on
+//! the slave side of a pty of a given size; everything it writes goes through a terminal
+//! emulator (`vt100`), so a test reads the screen as an operator would see it, and keys are the
+//! bytes a terminal sends for them.
+
+use std::io::{Read, Write};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use portable_pty::{Child, CommandBuilder, PtySize, native_pty_system};
+
+/// A program running in a pty, with the emulated screen it draws.
+pub struct Term {
+    child: Box<dyn Child + Send + Sync>,
+    writer: Box<dyn Write + Send>,
+    screen: Arc<Mutex<vt100::Parser>>,
+    /// Keeps the pty open until the test is done with it.
+    _master: Box<dyn portable_pty::MasterPty + Send>,
+}
+
+/// The bytes a terminal sends for a key, by the name tmux uses for it (or the text itself).
+pub fn key(name: &str) -> Vec<u8> {
+    match name {
+        "Escape" => b"\x1b".to_vec(),
+        "Enter" => b"\r".to_vec(),
+        "Tab" => b"\t".to_vec(),
+        "BTab" => b"\x1b[Z".to_vec(),
+        "Up" => b"\x1b[A".to_vec(),
+        "Down" => b"\x1b[B".to_vec(),
+        "Right" => b"\x1b[C".to_vec(),
+        "Left" => b"\x1b[D".to_vec(),
+        "Home" => b"\x1b[H".to_vec(),
+        "End" => b"\x1b[F".to_vec(),
+        "PageUp" => b"\x1b[5~".to_vec(),
+        "PageDown" => b"\x1b[6~".to_vec(),
+        "C-c" => b"\x03".to_vec(),
+        text => text.as_bytes().to_vec(),
+    }
+}
+
+impl Term {
+    /// Starts `program args` in a `cols × rows` terminal (TERM=xterm-256color).
+    pub fn start(program: &str, args: &[&str], cols: u16, rows: u16) -> Term {
+        Self::start_with(program, args, cols, rows, &[])
+    }
+
+    /// As [`Term::start`], with extra environment variables.
+    pub fn start_with(
+        program: &str,
+        args: &[&str],
+        cols: u16,
+        rows: u16,
+        env: &[(&str, &str)],
+    ) -> Term {
+        let pair = native_pty_system()
+            .openpty(PtySize {
+                rows,
+                cols,
+                pixel_width: 0,
+                pixel_height: 0,
+            })
+            .expect("a pty opens");
+        let mut cmd = CommandBuilder::new(program);
+        cmd.args(args);
+        cmd.env("TERM", "xterm-256color");
+        cmd.cwd(env!("CARGO_MANIFEST_DIR"));
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let child = pair
+            .slave
+            .spawn_command(cmd)
+            .expect("the program starts in the pty");
+        // Only the child holds the slave now: its exit closes the pty.
+        drop(pair.slave);
+        let mut reader = pair.master.try_clone_reader().expect("the pty reads");
+        let writer = pair.master.take_writer().expect("the pty writes");
+        let screen = Arc::new(Mutex::new(vt100::Parser::new(rows, cols, 0)));
+        let sink = screen.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 1 << 16];
+            loop {
+                match reader.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(n) => sink.lock().expect("the screen lock").process(&buf[..n]),
+                }
+            }
+        });
+        Term {
+            child,
+            writer,
+            screen,
+            _master: pair.master,
+        }
+    }
+
+    /// The screen's text now, one line per row.
+    pub fn screen(&self) -> String {
+        self.screen
+            .lock()
+            .expect("the screen lock")
+            .screen()
+            .contents()
+    }
+
+    /// Types keys (see [`key`]) one after another.
+    pub fn send(&mut self, keys: &[&str]) {
+        for k in keys {
+            self.writer
+                .write_all(&key(k))
+                .expect("keys reach the program");
+            self.writer.flush().expect("keys reach the program");
+        }
+    }
+
+    /// Sends raw bytes (a mouse report, say).
+    pub fn send_bytes(&mut self, bytes: &[u8]) {
+        self.writer
+            .write_all(bytes)
+            .expect("bytes reach the program");
+        self.writer.flush().expect("bytes reach the program");
+    }
+
+    /// Waits until the screen shows every one of `needles` at once and returns that screen. A
+    /// frame can be read while it is being written, so a test waits for all it checks, never for
+    /// one part of a frame and then asserts on another part.
+    pub fn wait_for(&self, needles: &[&str], timeout: Duration) -> String {
+        let start = Instant::now();
+        loop {
+            let screen = self.screen();
+            if needles.iter().all(|n| screen.contains(n)) {
+                return screen;
+            }
+            if start.elapsed() > timeout {
+                let missing: Vec<&&str> =
+                    needles.iter().filter(|n| !screen.contains(**n)).collect();
+                panic!("after {timeout:?} the screen lacks {missing:?}:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// Waits until none of `needles` is on the screen (an overlay closed, say).
+    pub fn wait_without(&self, needles: &[&str], timeout: Duration) -> String {
+        let start = Instant::now();
+        loop {
+            let screen = self.screen();
+            if !needles.iter().any(|n| screen.contains(n)) {
+                return screen;
+            }
+            if start.elapsed() > timeout {
+                panic!("after {timeout:?} the screen still shows one of {needles:?}:\n{screen}");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.process_id().expect("the child has a pid")
+    }
+
+    /// Waits for the program to exit; its exit code, or `None` if it is still running.
+    pub fn wait_exit(&mut self, timeout: Duration) -> Option<u32> {
+        let start = Instant::now();
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Some(status.exit_code());
+            }
+            if start.elapsed() > timeout {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Term {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}

@@ -1,0 +1,246 @@
+//! The console in a real terminal: a pseudo-terminal of 120×40 (or smaller) driven from the test
+//! itself, its output read through a terminal emulator, keys sent as the bytes a terminal sends.
+//! No tmux needed (`console_tmux.rs` adds one tmux run where tmux exists).
+
+mod common;
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::term::Term;
+
+const BIN: &str = env!("CARGO_BIN_EXE_packline");
+/// Generous: the suite runs these beside every other test binary on two busy cores.
+const LONG: Duration = Duration::from_secs(60);
+const SHORT: Duration = Duration::from_secs(20);
+
+#[test]
+fn operator_switches_line_one_to_mpc_and_quits() {
+    let mut t = Term::start(BIN, &[], 120, 40);
+    t.wait_for(
+        &[
+            "1 line 1 PROD",
+            "2 line 2 PROD",
+            "3 line 3 MPC",
+            "4 line 4 MPC",
+            "height map",
+            "lookahead",
+            "A/B",
+        ],
+        LONG,
+    );
+    t.send(&["1", "m"]);
+    t.wait_for(&["Switch line 1 to MPC?"], SHORT);
+    t.send(&["y"]);
+    t.wait_for(&["1 line 1 MPC"], LONG);
+    t.send(&["?"]);
+    t.wait_for(&[" keys ", "switch the line between PROD and MPC"], SHORT);
+    // Escape alone: a terminal reads Escape and a key at once as Alt and the key.
+    t.send(&["Escape"]);
+    t.wait_without(&["switch the line between PROD and MPC"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(SHORT), Some(0), "packline exits 0 after q");
+}
+
+#[test]
+fn a_small_terminal_gets_a_message_not_a_broken_layout() {
+    let mut t = Term::start(BIN, &[], 60, 20);
+    let screen = t.wait_for(&["at least 80×24", "Enlarge"], LONG);
+    let flat = screen.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        flat.contains("packline needs a terminal of at least 80×24; this one is 60×20"),
+        "{screen}"
+    );
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(SHORT), Some(0));
+}
+
+#[test]
+fn replay_steps_and_seeks_a_sample_log_and_quits() {
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample-logs/jd-policy-then-mpc.mcap"
+    );
+    let mut t = Term::start(BIN, &["replay", log], 120, 40);
+    t.wait_for(
+        &[
+            "replay: decision 1/300 · bin 0",
+            "1 line 1 PROD",
+            "height map",
+        ],
+        LONG,
+    );
+    t.send(&["."]);
+    t.wait_for(&["replay: decision 2/300 · bin 0"], SHORT);
+    t.send(&[">"]);
+    t.wait_for(&["· bin 1"], SHORT);
+    t.send(&["<"]);
+    t.wait_for(&["replay: decision 1/300 · bin 0"], SHORT);
+    t.send(&["End"]);
+    t.wait_for(&["replay: decision 300/300", "1 line 1 MPC"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(SHORT), Some(0));
+}
+
+fn packline_read(p: &std::path::Path) -> packline::record::LogContents {
+    packline::record::read_log(p).expect("the console's log reads back")
+}
+
+/// `packline --record out.mcap --same-stream`: every line is recorded while the console runs,
+/// the operator's switch is in the log, and all lines saw the same parcels.
+#[test]
+fn console_records_every_line_and_same_stream_pairs_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("console.mcap");
+    let mut t = Term::start(
+        BIN,
+        &[
+            "console",
+            "--record",
+            log.to_str().unwrap(),
+            "--same-stream",
+            "--rate",
+            "20",
+            "--budget-ms",
+            "20",
+        ],
+        120,
+        40,
+    );
+    // The status bar says it records, and the A/B panel has its paired row.
+    t.wait_for(&["4 line 4 MPC", "REC ", "MPC − PROD, same parcels"], LONG);
+    t.send(&["m"]);
+    t.wait_for(&["Switch line 1"], SHORT);
+    t.send(&["y"]);
+    t.wait_for(&["1 line 1 MPC"], LONG);
+    // Wait for line 1's first decisions in MPC mode to be on screen before quitting.
+    std::thread::sleep(Duration::from_secs(2));
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+
+    let out = Command::new(BIN)
+        .args(["inspect", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    for k in 1..=4 {
+        assert!(text.contains(&format!("/line/{k}/decision")), "{text}");
+    }
+    assert!(
+        text.contains("/line/1/mode"),
+        "the switch is logged: {text}"
+    );
+    // Same stream: the first parcels each line placed are the same parcels.
+    let c = packline_read(&log);
+    assert!(c.complete, "q finishes the log");
+    let firsts: Vec<Vec<(String, [u16; 3])>> = (1..=4)
+        .map(|k| {
+            packline::record::parcels_of_line(&c, k)
+                .into_iter()
+                .take(5)
+                .map(|p| (p.id, [p.dims.l, p.dims.w, p.dims.h]))
+                .collect()
+        })
+        .collect();
+    assert!(firsts[0].len() == 5, "{firsts:?}");
+    assert!(firsts.iter().all(|f| f == &firsts[0]), "{firsts:?}");
+}
+
+/// `packline console --connect`: a service's lines, fed by `packline feed`, shown as simulated
+/// ones are; a mode switch from the console goes to the service, which logs it.
+#[test]
+fn console_attached_to_a_service_switches_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("serve.mcap");
+    let stream = dir.path().join("s.csv");
+    let generated = Command::new(BIN)
+        .args(["gen", "--preset", "jd-like", "--n", "3000", "--seed", "2"])
+        .output()
+        .unwrap();
+    std::fs::write(&stream, generated.stdout).unwrap();
+    let server = common::Server::start(&[
+        "--lines",
+        "2",
+        "--trials",
+        "20",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    let addr = server.addr.clone();
+    let mut feed = Command::new(BIN)
+        .args([
+            "feed",
+            "--stream",
+            stream.to_str().unwrap(),
+            "--connect",
+            &addr,
+        ])
+        .args(["--lines", "2", "--rate", "10"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut t = Term::start(BIN, &["console", "--connect", &addr], 120, 40);
+    let service = format!("service {addr}");
+    t.wait_for(&["1 line 1 MPC", "2 line 2 MPC", &service], LONG);
+    t.send(&["m"]);
+    t.wait_for(&["Switch line 1 to PROD?"], SHORT);
+    t.send(&["y"]);
+    // The service switched the line.
+    t.wait_for(&["1 line 1 PROD"], LONG);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+    let _ = feed.kill();
+    let _ = feed.wait();
+    assert!(server.stop().status.success());
+    let c = packline::record::read_log(&log).unwrap();
+    let switch = c
+        .messages
+        .iter()
+        .find(|m| m.topic == "/line/1/mode")
+        .expect("the switch is logged");
+    let v: serde_json::Value = serde_json::from_slice(&switch.data).unwrap();
+    assert_eq!(
+        (v["to"].as_str(), v["by"].as_str()),
+        (Some("PROD"), Some("console operator")),
+        "{v}"
+    );
+}
+
+/// A recording console that gets SIGHUP (its ssh session dropped) or SIGTERM quits as `q` does:
+/// the log is finished, not cut off.
+#[test]
+fn a_hangup_finishes_the_consoles_recording() {
+    for (sig, name) in [(1, "hup"), (15, "term")] {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("console.mcap");
+        let mut t = Term::start(
+            BIN,
+            &[
+                "console",
+                "--record",
+                log.to_str().unwrap(),
+                "--rate",
+                "20",
+                "--budget-ms",
+                "10",
+            ],
+            120,
+            40,
+        );
+        t.wait_for(&["REC "], LONG);
+        // A line's first decisions reach the log.
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_millis(500) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        // SAFETY: a signal to the console this test started.
+        unsafe {
+            common::libc_kill(t.pid() as i32, sig);
+        }
+        assert_eq!(t.wait_exit(LONG), Some(0), "{name}");
+        let c = packline_read(&log);
+        assert!(c.complete, "{name}: the log is finished");
+        assert!(c.messages.iter().any(|m| m.topic == "/line/1/decision"));
+    }
+}
