@@ -10,8 +10,10 @@
 
 use std::ops::Range;
 
+use nalgebra::{Point2, Vector2};
+
 use super::bin::PlacedBox;
-use super::geometry::{HullScratch, Polygon, Rect, support_polygon_into};
+use super::geometry::{HullScratch, Polygon, Rect, convex_contains, support_polygon_into};
 
 /// The share of a support polygon removed towards its centroid (PCT Setting 1 uses 10%).
 pub const HULL_SHRINK: f64 = 0.1;
@@ -25,9 +27,10 @@ pub(crate) struct Contact {
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct SupportNode {
     pub own_mass: f64,
-    pub centre: [f64; 2],
+    pub centre: Point2<f64>,
     pub load_mass: f64,
-    pub load_moment: [f64; 2],
+    /// First moments of the load about the origin (Σ mass · position).
+    pub load_moment: Vector2<f64>,
     pub contacts: Range<u32>,
     pub contact_area: f64,
     /// Support polygon; empty when the box stands on the floor.
@@ -39,7 +42,7 @@ pub(crate) struct SupportNode {
 pub(crate) struct SupportGraph {
     nodes: Vec<SupportNode>,
     contacts: Vec<Contact>,
-    hull_points: Vec<[f64; 2]>,
+    hull_points: Vec<Point2<f64>>,
 }
 
 /// A load increment on one box: mass and its first moments about the origin.
@@ -47,7 +50,7 @@ pub(crate) struct SupportGraph {
 pub(crate) struct LoadDelta {
     pub node: u32,
     pub mass: f64,
-    pub moment: [f64; 2],
+    pub moment: Vector2<f64>,
 }
 
 /// Boxes whose top is at `z` and that overlap `footprint`, with the overlap as contact patch.
@@ -70,23 +73,16 @@ pub(crate) fn contacts_under(boxes: &[PlacedBox], footprint: Rect, z: u16, out: 
     }
 }
 
-fn patch_moment(mass: f64, patch: &Rect) -> [f64; 2] {
-    let c = patch.centre();
-    [mass * c[0], mass * c[1]]
+fn patch_moment(mass: f64, patch: &Rect) -> Vector2<f64> {
+    patch.centre().coords * mass
 }
 
 impl SupportGraph {
-    fn hull_contains(&self, node: &SupportNode, q: [f64; 2]) -> bool {
-        let pts = &self.hull_points[node.hull.start as usize..node.hull.end as usize];
-        let n = pts.len();
-        if n < 3 {
-            return false;
-        }
-        (0..n).all(|i| {
-            let a = pts[i];
-            let b = pts[(i + 1) % n];
-            (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0]) >= -1e-9
-        })
+    fn hull_contains(&self, node: &SupportNode, q: &Point2<f64>) -> bool {
+        convex_contains(
+            &self.hull_points[node.hull.start as usize..node.hull.end as usize],
+            q,
+        )
     }
 
     /// Checks the support-polygon rule for a new box of `mass` over `footprint`, resting on
@@ -140,13 +136,12 @@ impl SupportGraph {
             let mut d = LoadDelta {
                 node: idx,
                 mass: 0.0,
-                moment: [0.0, 0.0],
+                moment: Vector2::zeros(),
             };
             pending.retain(|p| {
                 if p.node == idx {
                     d.mass += p.mass;
-                    d.moment[0] += p.moment[0];
-                    d.moment[1] += p.moment[1];
+                    d.moment += p.moment;
                     false
                 } else {
                     true
@@ -158,11 +153,10 @@ impl SupportGraph {
                 continue; // on the floor
             }
             let m = node.own_mass + node.load_mass + d.mass;
-            let com = [
-                (node.own_mass * node.centre[0] + node.load_moment[0] + d.moment[0]) / m,
-                (node.own_mass * node.centre[1] + node.load_moment[1] + d.moment[1]) / m,
-            ];
-            if !self.hull_contains(node, com) {
+            let com = Point2::from(
+                (node.centre.coords * node.own_mass + node.load_moment + d.moment) / m,
+            );
+            if !self.hull_contains(node, &com) {
                 return false;
             }
             for c in &self.contacts[node.contacts.start as usize..node.contacts.end as usize] {
@@ -195,7 +189,7 @@ impl SupportGraph {
             own_mass: placed.volume() as f64,
             centre: fp.centre(),
             load_mass: 0.0,
-            load_moment: [0.0, 0.0],
+            load_moment: Vector2::zeros(),
             contacts: c0..self.contacts.len() as u32,
             contact_area: contacts.iter().map(|c| c.patch.area() as f64).sum(),
             hull: h0..self.hull_points.len() as u32,
@@ -203,8 +197,7 @@ impl SupportGraph {
         for d in deltas {
             let n = &mut self.nodes[d.node as usize];
             n.load_mass += d.mass;
-            n.load_moment[0] += d.moment[0];
-            n.load_moment[1] += d.moment[1];
+            n.load_moment += d.moment;
         }
     }
 }

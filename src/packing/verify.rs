@@ -1,6 +1,7 @@
 //! An independent verifier: it re-checks a packed bin from the list of placed boxes alone, in
 //! placement order, without the height map, the EMS list or the engine's support graph.
 
+use nalgebra::{Point2, Vector2};
 use serde::Serialize;
 
 use super::PlacedBox;
@@ -53,7 +54,7 @@ pub fn verify(cfg: &PackConfig, placed: &[(PlacedBox, &Parcel)]) -> VerifyReport
     };
     // Load state for support-polygon: own mass + load, and first moments.
     let mut mass: Vec<f64> = Vec::with_capacity(placed.len());
-    let mut moment: Vec<[f64; 2]> = Vec::with_capacity(placed.len());
+    let mut moment: Vec<Vector2<f64>> = Vec::with_capacity(placed.len());
     let mut volume = 0u64;
     for (i, (b, parcel)) in placed.iter().enumerate() {
         volume += b.volume();
@@ -179,31 +180,28 @@ pub fn verify(cfg: &PackConfig, placed: &[(PlacedBox, &Parcel)]) -> VerifyReport
                 }
                 // Pass this box's weight down and check every box it loads.
                 let own = b.volume() as f64;
-                let mut pending: Vec<(usize, f64, [f64; 2])> = Vec::new();
+                let mut pending: Vec<(usize, f64, Vector2<f64>)> = Vec::new();
                 let total: f64 = patches.iter().map(|(_, r)| r.area() as f64).sum();
                 for (j, r) in &patches {
                     let m = own * r.area() as f64 / total;
-                    let c = r.centre();
-                    pending.push((*j, m, [m * c[0], m * c[1]]));
+                    pending.push((*j, m, r.centre().coords * m));
                 }
                 while let Some(pos) =
                     (0..pending.len()).max_by_key(|&k| (placed[pending[k].0].0.top(), pending[k].0))
                 {
                     let j = pending[pos].0;
-                    let (mut dm, mut dmo) = (0.0, [0.0, 0.0]);
+                    let (mut dm, mut dmo) = (0.0, Vector2::zeros());
                     pending.retain(|p| {
                         if p.0 == j {
                             dm += p.1;
-                            dmo[0] += p.2[0];
-                            dmo[1] += p.2[1];
+                            dmo += p.2;
                             false
                         } else {
                             true
                         }
                     });
                     mass[j] += dm;
-                    moment[j][0] += dmo[0];
-                    moment[j][1] += dmo[1];
+                    moment[j] += dmo;
                     let s = &placed[j].0;
                     if s.z == 0 {
                         continue;
@@ -216,7 +214,7 @@ pub fn verify(cfg: &PackConfig, placed: &[(PlacedBox, &Parcel)]) -> VerifyReport
                         .filter(|(_, r)| !r.is_empty())
                         .collect();
                     let rects: Vec<Rect> = under.iter().map(|(_, r)| *r).collect();
-                    let com = [moment[j][0] / mass[j], moment[j][1] / mass[j]];
+                    let com = Point2::from(moment[j] / mass[j]);
                     if rects.is_empty() || !support_polygon(&rects, HULL_SHRINK).contains(com) {
                         flag(
                             i,
@@ -229,17 +227,15 @@ pub fn verify(cfg: &PackConfig, placed: &[(PlacedBox, &Parcel)]) -> VerifyReport
                     let ua: f64 = rects.iter().map(|r| r.area() as f64).sum();
                     for (k, r) in under {
                         let m = dm * r.area() as f64 / ua;
-                        let c = r.centre();
-                        pending.push((k, m, [m * c[0], m * c[1]]));
+                        pending.push((k, m, r.centre().coords * m));
                     }
                 }
             }
             StabilityRule::SupportPolygon => {}
         }
-        let c = fp.centre();
         let own = b.volume() as f64;
         mass.push(own);
-        moment.push([own * c[0], own * c[1]]);
+        moment.push(fp.centre().coords * own);
         // The gripper's safety envelope.
         if cfg.setting == Setting::Realistic {
             let g = grasp_in(parcel, oriented);
