@@ -7,6 +7,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 
+mod cli;
+
 use packline::data::{self, GenOptions, Preset, ReadOptions, Units};
 use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
 
@@ -75,8 +77,8 @@ struct ServeArgs {
     /// Address to listen on (loopback by default; port 0 picks a free port).
     #[arg(long, default_value = "127.0.0.1:7878")]
     listen: String,
-    /// Lines served (ids 1..K).
-    #[arg(long, default_value_t = 1)]
+    /// Lines served (ids 1..K), 1 to 64.
+    #[arg(long, default_value_t = 1, value_parser = cli::values::service_lines)]
     lines: usize,
     /// The planner each line starts on (`policy` and heuristics as PROD, searches as MPC).
     #[arg(long, default_value = "mpc")]
@@ -85,16 +87,16 @@ struct ServeArgs {
     #[arg(long)]
     record: Option<PathBuf>,
     /// Lookahead queue length N the planner uses.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = cli::values::lookahead)]
     lookahead: usize,
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::trials)]
     trials: Option<u32>,
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::millis)]
     budget_ms: Option<f64>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Grid cell edge in cm (for the log's height maps).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = cli::values::cell_cm)]
     cell_cm: f64,
     #[command(flatten)]
     models: ModelArgs,
@@ -111,22 +113,22 @@ struct FeedArgs {
     #[arg(long, default_value = "127.0.0.1:7878")]
     connect: String,
     /// Parcels per second per line (default: as fast as the service answers).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::rate)]
     rate: Option<f64>,
-    /// Feed the same stream to lines 1..K at once.
-    #[arg(long, default_value_t = 1)]
-    lines: u32,
+    /// Feed the same stream to lines 1..K at once (1 to 64).
+    #[arg(long, default_value_t = 1, value_parser = cli::values::service_lines)]
+    lines: usize,
     /// Feed only this line (instead of 1..K).
     #[arg(long, conflicts_with = "lines")]
     line: Option<u32>,
     /// Deadline sent with every plan, in ms.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::millis)]
     deadline_ms: Option<f64>,
     /// Stop after this many seconds.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::seconds)]
     duration_s: Option<f64>,
     /// Stop after this many placements per line.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::windows)]
     max_placements: Option<usize>,
     /// Print one JSON object per closed bin.
     #[arg(long)]
@@ -157,7 +159,7 @@ struct PackArgs {
     #[arg(long, default_value_t = 5)]
     margin: u16,
     /// At most this many candidate placements per decision.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, value_parser = cli::values::candidate_cap)]
     candidate_cap: usize,
 }
 
@@ -205,7 +207,7 @@ struct ReadArgs {
     #[arg(long, default_value = "cm")]
     units: Units,
     /// Grid cell edge in cm.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = cli::values::cell_cm)]
     cell_cm: f64,
     /// Count and report bad rows (and parcels too large for the bin) instead of stopping.
     #[arg(long)]
@@ -214,9 +216,6 @@ struct ReadArgs {
 
 impl ReadArgs {
     fn options(&self) -> Result<ReadOptions> {
-        if !(self.cell_cm.is_finite() && self.cell_cm > 0.0) {
-            bail!("--cell-cm must be a positive number, got {}", self.cell_cm);
-        }
         Ok(ReadOptions {
             units: self.units,
             cell_cm: self.cell_cm,
@@ -231,7 +230,7 @@ struct GenArgs {
     #[arg(long)]
     preset: Preset,
     /// Number of parcels.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = cli::values::windows)]
     n: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -262,21 +261,21 @@ struct EvalArgs {
     #[arg(long, value_delimiter = ',', required = true)]
     methods: Vec<String>,
     /// Parcels per window (one bin per window).
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = cli::values::windows)]
     window: usize,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = cli::values::windows)]
     stride: usize,
     /// Evaluate this many evenly spaced windows.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::windows)]
     limit: Option<usize>,
     /// Lookahead queue length N (the current parcel included).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = cli::values::lookahead)]
     lookahead: usize,
     /// Search trials per decision.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::trials)]
     trials: Option<u32>,
     /// Wall-time budget per decision, in ms.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::millis)]
     budget_ms: Option<f64>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -287,17 +286,17 @@ struct EvalArgs {
     #[arg(long)]
     placements: Option<PathBuf>,
     /// Worker threads (default: all cores). The numbers do not depend on it.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::threads)]
     threads: Option<usize>,
     /// Familiarity α for the Shift-Aware prior: calibrated or paper.
     #[arg(long, default_value = "calibrated")]
     alpha: packline::planner::AlphaMode,
     /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::c_puct)]
     c_puct: Option<f64>,
     /// Weight λ of the wasted-space penalty, for every search (default: 0.5 for the MPC
     /// searches; 0, the plain volume reward, for random-walk, rtdp, bfs and policy-reorder).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::lambda)]
     lambda: Option<f64>,
     /// How Q is scaled before the exploration term: tree (min–max over the tree, default),
     /// siblings (min–max over a node's children) or raw (the paper's formula).
@@ -307,10 +306,10 @@ struct EvalArgs {
     #[arg(long)]
     fpu: Option<packline::planner::Fpu>,
     /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::batch)]
     batch: Option<usize>,
     /// States `bfs` may build per decision; it refuses to start above it.
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::at_least_one)]
     bfs_max_states: Option<u64>,
     /// Do not reuse the chosen subtree at the next decision.
     #[arg(long)]
@@ -335,6 +334,10 @@ struct ModelArgs {
     /// GOPT's network, for `gopt` and `mpc-gopt` (made with `packline train --backbone gopt`).
     #[arg(long)]
     gopt_model: Option<PathBuf>,
+    /// Use a model trained for another bin size (GOPT's inputs are normalised to the bin, so it
+    /// may carry over; the PCT-style net's are too, but it was not built to).
+    #[arg(long)]
+    allow_other_bin: bool,
 }
 
 impl ModelArgs {
@@ -344,6 +347,40 @@ impl ModelArgs {
             Some(p) => p.display().to_string(),
             None => "models/default.json, compiled in".to_string(),
         }
+    }
+
+    /// The models, each checked against the bin this run packs: one trained for another bin
+    /// (without --allow-other-bin) is refused by name when a planner asks for it, so runs that
+    /// need no model are not held up by the compiled-in one.
+    fn load_for(&self, bin: BinSpec) -> Result<packline::eval::Models> {
+        let mut models = self.load()?;
+        if self.allow_other_bin {
+            return Ok(models);
+        }
+        let other = |m: &packline::policy::Model, name: String| -> Option<String> {
+            (m.bin != bin.as_array()).then(|| {
+                format!(
+                    "{name} was trained for a {}x{}x{} bin, and this run packs a {bin} one; pass --allow-other-bin to use it anyway",
+                    m.bin[0], m.bin[1], m.bin[2]
+                )
+            })
+        };
+        if let Some(why) = models.policy.as_ref().ok().and_then(|m| other(m, self.model_name())) {
+            models.policy = Err(why);
+        }
+        let gopt_name = self
+            .gopt_model
+            .as_ref()
+            .map_or("models/gopt-default.json, compiled in".into(), |p| p.display().to_string());
+        if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
+            models.gopt = Err(why);
+        }
+        if let (Some(m), Some(p)) = (&models.lookahead, &self.lookahead_model)
+            && let Some(why) = other(m, p.display().to_string())
+        {
+            bail!(why);
+        }
+        Ok(models)
     }
 
     fn load(&self) -> Result<packline::eval::Models> {
@@ -406,19 +443,19 @@ impl LookArgs {
 struct ConsoleArgs {
     #[command(flatten)]
     look: LookArgs,
-    /// Simulated lines (the first half on the production policy, the rest on MPC).
-    #[arg(long, default_value_t = 4)]
+    /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC).
+    #[arg(long, default_value_t = 4, value_parser = cli::values::console_lines)]
     lines: usize,
     /// At most this many redraws a second.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = cli::values::fps)]
     fps: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Parcels per second per line at speed ×1.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = cli::values::rate)]
     rate: f64,
     /// Wall-time budget of an MPC decision, in ms.
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, default_value_t = 200.0, value_parser = cli::values::millis)]
     budget_ms: f64,
     /// Record every line to this MCAP log while the console runs.
     #[arg(long)]
@@ -455,17 +492,17 @@ struct RunArgs {
     #[arg(long)]
     json: bool,
     /// Parcels per second (default: as fast as it can).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::rate)]
     rate: Option<f64>,
     /// Record the line to an MCAP log.
     #[arg(long)]
     record: Option<PathBuf>,
     /// Lookahead queue length N.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = cli::values::lookahead)]
     lookahead: usize,
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::trials)]
     trials: Option<u32>,
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::millis)]
     budget_ms: Option<f64>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -486,7 +523,7 @@ struct TrainArgs {
     #[arg(long)]
     out: PathBuf,
     /// Wall-time budget in seconds.
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, value_parser = cli::values::seconds)]
     budget_s: f64,
     /// At most this many PPO updates (with a seed, the same count gives the same model).
     #[arg(long)]
@@ -497,7 +534,7 @@ struct TrainArgs {
     #[arg(long)]
     curve: Option<PathBuf>,
     /// Train the lookahead variant that sees N − 1 queued parcels (policy-lookahead).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = cli::values::lookahead)]
     lookahead: usize,
     /// Fine-tune this model (no behaviour cloning; its network configuration is kept).
     #[arg(long)]
@@ -506,34 +543,34 @@ struct TrainArgs {
     #[arg(long, default_value_t = 256)]
     bc_episodes: usize,
     /// Episodes per PPO update.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 32, value_parser = cli::values::episodes)]
     episodes_per_update: usize,
-    #[arg(long, default_value_t = 3e-4)]
+    #[arg(long, default_value_t = 3e-4, value_parser = cli::values::learning_rate)]
     lr: f32,
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, value_parser = cli::values::entropy)]
     entropy: f32,
     /// The network to train: `pct` (PCT-style graph attention) or `gopt` (GOPT's packing
     /// transformer).
     #[arg(long, default_value = "pct")]
     backbone: packline::policy::BackboneKind,
     /// Embedding width of a new network (default: 32 for pct, 64 for gopt).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::width)]
     width: Option<usize>,
     /// Feed-forward and critic hidden width of a new network (default: 64 for pct, 128 for gopt).
-    #[arg(long)]
+    #[arg(long, value_parser = cli::values::width)]
     hidden: Option<usize>,
     /// Transformer blocks of a new gopt network.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = cli::values::layers)]
     layers: usize,
     /// EMS rows a new gopt network's critic sees.
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = 80, value_parser = cli::values::ems_rows)]
     max_ems: usize,
     /// Validation episodes (fixed, seeded) that pick the best checkpoint.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = 128, value_parser = cli::values::episodes)]
     val_episodes: usize,
     /// Average the weights over PPO updates (exponential, this decay, e.g. 0.99); the average is
     /// what is validated and saved.
-    #[arg(long, value_parser = ema_decay)]
+    #[arg(long, value_parser = cli::values::ema_decay)]
     ema: Option<f32>,
     #[command(flatten)]
     read: ReadArgs,
@@ -697,9 +734,6 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
     };
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
-    if a.window == 0 {
-        bail!("--window must be at least 1");
-    }
     let budget = budget_of(a.trials, a.budget_ms)?;
     let defaults = packline::planner::SearchOptions::default();
     let cfg = EvalConfig {
@@ -724,7 +758,7 @@ fn eval(a: EvalArgs) -> Result<ExitCode> {
         },
         ..Default::default()
     };
-    let models = a.models.load()?;
+    let models = a.models.load_for(pack.bin)?;
     // Shift is "unlikely under the training data": --train's table, else the model's own.
     let (table, known) = match (&a.train, a.shift_from_stream, &models.policy) {
         (Some(t), _, _) => {
@@ -796,12 +830,6 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
     use packline::policy::{BackboneKind, NetworkConfig};
     let pack = a.pack.config()?;
     let pool = load_stream(&a.train, &a.read, &pack)?;
-    if !(a.budget_s.is_finite() && a.budget_s > 0.0) {
-        bail!(
-            "--budget-s must be a positive number of seconds, got {}",
-            a.budget_s
-        );
-    }
     let curve = a
         .curve
         .clone()
@@ -879,13 +907,8 @@ fn summarise(out: &mut impl Write, json: bool, text: &str) -> Result<()> {
 fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::planner::Budget> {
     Ok(packline::planner::Budget {
         trials,
-        time: match budget_ms {
-            Some(ms) if ms.is_finite() && ms > 0.0 => {
-                Some(std::time::Duration::from_secs_f64(ms / 1e3))
-            }
-            Some(ms) => bail!("--budget-ms must be a positive number, got {ms}"),
-            None => None,
-        },
+        // In range by its value parser (`cli::values::millis`).
+        time: budget_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3)),
         cap: None,
     })
 }
@@ -970,7 +993,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     use packline::planner::{PlannerContext, SearchOptions};
     let pack = a.pack.config()?;
     let stream = run_stream(&a, &pack)?;
-    let models = a.models.load()?;
+    let models = a.models.load_for(pack.bin)?;
     let (_, known) = packline::eval::training_tables(&stream, &pack);
     let ctx = PlannerContext {
         cfg: pack,
@@ -1024,11 +1047,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         mode,
         types,
     );
-    let period = match a.rate {
-        Some(r) if r.is_finite() && r > 0.0 => Some(std::time::Duration::from_secs_f64(1.0 / r)),
-        Some(r) => bail!("--rate must be a positive number of parcels per second, got {r}"),
-        None => None,
-    };
+    let period = a.rate.map(|r| std::time::Duration::from_secs_f64(1.0 / r));
     let (mut bins, mut ms, mut rejected) = (Vec::new(), Vec::new(), 0usize);
     // Wall time of each whole step (decision, bookkeeping and recording), for overheads.
     let mut step_ms: Vec<f64> = Vec::new();
@@ -1119,15 +1138,6 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
 
 fn console(a: ConsoleArgs) -> Result<ExitCode> {
     use packline::console::{DemoOptions, RecordTo, demo_lines, run, start};
-    if a.lines == 0 || a.lines > 9 {
-        bail!("--lines must be between 1 and 9, got {}", a.lines);
-    }
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        bail!(
-            "--rate must be a positive number of parcels per second, got {}",
-            a.rate
-        );
-    }
     let (theme, color) = a.look.resolve()?;
     if let Some(addr) = &a.connect {
         if a.record.is_some() || a.same_stream {
@@ -1152,7 +1162,7 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
             a.planner
         );
     }
-    let models = a.models.load()?;
+    let models = a.models.load_for(PackConfig::default().bin)?;
     let model = models.policy.clone().map_err(anyhow::Error::msg)?;
     let opts = DemoOptions {
         theme,
@@ -1203,14 +1213,8 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
 fn serve(a: ServeArgs) -> Result<ExitCode> {
     use packline::line::{Line, LineConfig, VecSource};
     use packline::planner::{PlannerContext, SearchOptions};
-    if a.lines == 0 || a.lines > 64 {
-        bail!("--lines must be between 1 and 64, got {}", a.lines);
-    }
-    if !(a.cell_cm.is_finite() && a.cell_cm > 0.0) {
-        bail!("--cell-cm must be a positive number, got {}", a.cell_cm);
-    }
     let pack = a.pack.config()?;
-    let models = a.models.load()?;
+    let models = a.models.load_for(pack.bin)?;
     let budget = budget_of(a.trials, a.budget_ms)?;
     let types = std::sync::Arc::new(match &models.policy {
         Ok(m) => m.item_types.clone(),
@@ -1291,24 +1295,15 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
         eprintln!("skipped: {e}");
     }
     let parcels = std::sync::Arc::new(report.parcels);
-    if let Some(r) = a.rate
-        && !(r.is_finite() && r > 0.0)
-    {
-        bail!("--rate must be a positive number of parcels per second, got {r}");
-    }
     let opts = FeedOptions {
         rate: a.rate,
         deadline_ms: a.deadline_ms,
-        duration: match a.duration_s {
-            Some(s) if s.is_finite() && s > 0.0 => Some(std::time::Duration::from_secs_f64(s)),
-            Some(s) => bail!("--duration-s must be a positive number, got {s}"),
-            None => None,
-        },
+        duration: a.duration_s.map(std::time::Duration::from_secs_f64),
         max_placements: a.max_placements,
     };
     let lines: Vec<u32> = match a.line {
         Some(l) => vec![l],
-        None => (1..=a.lines.max(1)).collect(),
+        None => (1..=a.lines as u32).collect(),
     };
     let handles: Vec<_> = lines
         .into_iter()
@@ -1365,16 +1360,6 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
 }
 
 /// `--ema`: a decay in [0, 1).
-fn ema_decay(s: &str) -> Result<f32, String> {
-    let d: f32 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number (a decay such as 0.99)"))?;
-    if (0.0..1.0).contains(&d) {
-        Ok(d)
-    } else {
-        Err(format!("the decay must be at least 0 and below 1, not {d}"))
-    }
-}
 
 fn average(paths: &[PathBuf], out: &Path) -> Result<ExitCode> {
     let models = paths

@@ -69,6 +69,12 @@ pub enum DataError {
         column: String,
         message: String,
     },
+    #[error("{file}: columns {columns} all give the {what}; keep one of them")]
+    ConflictingColumns {
+        file: String,
+        what: &'static str,
+        columns: String,
+    },
     #[error("{file}:{line}: {message}")]
     Row {
         file: String,
@@ -99,10 +105,29 @@ struct Columns {
     bare_scale: f64,
 }
 
-fn find(headers: &[String], names: &[&str]) -> Option<usize> {
-    names
-        .iter()
-        .find_map(|n| headers.iter().position(|h| h == n))
+/// The one column named any of `names`; two such columns are an error, not a silent pick.
+fn find(
+    file: &str,
+    headers: &[String],
+    what: &'static str,
+    names: &[&str],
+) -> Result<Option<usize>, DataError> {
+    let found: Vec<usize> = (0..headers.len())
+        .filter(|&i| names.contains(&headers[i].as_str()))
+        .collect();
+    match found.as_slice() {
+        [] => Ok(None),
+        [i] => Ok(Some(*i)),
+        many => Err(DataError::ConflictingColumns {
+            file: file.to_string(),
+            what,
+            columns: many
+                .iter()
+                .map(|&i| format!("`{}` (column {})", headers[i], i + 1))
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
+    }
 }
 
 fn dim_column(
@@ -115,14 +140,13 @@ fn dim_column(
 ) -> Result<(usize, f64), DataError> {
     let cm = format!("{base}_cm");
     let mm = format!("{base}_mm");
-    if let Some(i) = headers.iter().position(|h| *h == base || *h == short) {
-        return Ok((i, bare_scale));
-    }
-    if let Some(i) = headers.iter().position(|h| *h == cm) {
-        return Ok((i, 1.0));
-    }
-    if let Some(i) = headers.iter().position(|h| *h == mm) {
-        return Ok((i, 0.1));
+    if let Some(i) = find(file, headers, base, &[base, short, &cm, &mm])? {
+        let scale = match headers[i].as_str() {
+            h if h == cm => 1.0,
+            h if h == mm => 0.1,
+            _ => bare_scale,
+        };
+        return Ok((i, scale));
     }
     Err(DataError::MissingColumn {
         file: file.to_string(),
@@ -162,17 +186,17 @@ impl Columns {
             "height|height_cm|height_mm|h",
             bare_scale,
         )?;
-        let gx = find(headers, &["grasp_x"]);
-        let gy = find(headers, &["grasp_y"]);
+        let gx = find(file, headers, "grasp x", &["grasp_x"])?;
+        let gy = find(file, headers, "grasp y", &["grasp_y"])?;
         Ok(Columns {
             l,
             w,
             h,
-            id: find(headers, &["id"]),
-            qty: find(headers, &["qty", "quantity", "pick_qty_cases"]),
-            batch: find(headers, &["batch", "order", "po_number"]),
+            id: find(file, headers, "id", &["id"])?,
+            qty: find(file, headers, "quantity", &["qty", "quantity", "pick_qty_cases"])?,
+            batch: find(file, headers, "batch", &["batch", "order", "po_number"])?,
             grasp: gx.zip(gy),
-            weight: find(headers, &["weight", "weight_kg", "gross_weight_kg"]),
+            weight: find(file, headers, "weight", &["weight", "weight_kg", "gross_weight_kg"])?,
             bare_scale,
         })
     }
@@ -188,37 +212,121 @@ pub fn read_parcels(path: &Path, opts: &ReadOptions) -> Result<ReadReport, DataE
     read_parcels_from(f, &name, opts)
 }
 
-/// Reads parcel CSV from any reader; `name` is used in error messages.
+/// The longest line a parcel CSV may have: far more than any real row, and a bound on what one
+/// row can make us hold (a file of one endless line, `/dev/zero`, stops here).
+pub const MAX_LINE_BYTES: usize = 64 * 1024;
+
+/// Passes bytes through with every CRLF turned into LF (the csv crate then reports each record's
+/// own line, where after a CRLF it would report the line before), and refuses a line longer than
+/// [`MAX_LINE_BYTES`].
+struct LineGuard<R> {
+    inner: R,
+    input: Vec<u8>,
+    pos: usize,
+    len: usize,
+    /// A CR not yet known to end a line (its LF may come in the next read).
+    held_cr: bool,
+    since_newline: usize,
+    line: u64,
+}
+
+impl<R: Read> LineGuard<R> {
+    fn new(inner: R) -> Self {
+        LineGuard {
+            inner,
+            input: vec![0; 1 << 16],
+            pos: 0,
+            len: 0,
+            held_cr: false,
+            since_newline: 0,
+            line: 1,
+        }
+    }
+}
+
+impl<R: Read> Read for LineGuard<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let mut w = 0;
+        while w < out.len() {
+            if self.pos == self.len {
+                if w > 0 {
+                    break;
+                }
+                self.len = self.inner.read(&mut self.input)?;
+                self.pos = 0;
+                if self.len == 0 {
+                    if std::mem::take(&mut self.held_cr) {
+                        out[w] = b'\r';
+                        w += 1;
+                    }
+                    break;
+                }
+            }
+            if self.held_cr && self.input[self.pos] != b'\n' {
+                // A lone CR: pass it on, then look at this byte again.
+                self.held_cr = false;
+                out[w] = b'\r';
+                w += 1;
+                continue;
+            }
+            self.held_cr = false;
+            // Copy the run up to the next CR or LF at once.
+            let avail = &self.input[self.pos..self.len];
+            let span = &avail[..avail.len().min(out.len() - w)];
+            let k = memchr::memchr2(b'\r', b'\n', span).unwrap_or(span.len());
+            if self.since_newline + k > MAX_LINE_BYTES {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("line {} is longer than {MAX_LINE_BYTES} bytes", self.line),
+                ));
+            }
+            out[w..w + k].copy_from_slice(&span[..k]);
+            w += k;
+            self.pos += k;
+            self.since_newline += k;
+            if k < span.len() {
+                self.pos += 1;
+                if span[k] == b'\r' {
+                    self.held_cr = true;
+                } else {
+                    out[w] = b'\n';
+                    w += 1;
+                    self.since_newline = 0;
+                    self.line += 1;
+                }
+            }
+        }
+        Ok(w)
+    }
+}
+
+/// Reads parcel CSV from any reader, one row at a time (memory stays bounded by what the rows
+/// give, whatever the input); `name` is used in error messages.
 pub fn read_parcels_from<R: Read>(
-    mut reader: R,
+    reader: R,
     name: &str,
     opts: &ReadOptions,
 ) -> Result<ReadReport, DataError> {
-    // Line numbers come from byte offsets: the csv crate's own line counter can be off by one
-    // depending on how its buffer meets the header.
-    let mut bytes = Vec::new();
-    reader.read_to_end(&mut bytes).map_err(|e| DataError::Io {
-        file: name.to_string(),
-        message: e.to_string(),
-    })?;
-    let newlines: Vec<u64> = bytes
-        .iter()
-        .enumerate()
-        .filter(|&(_, &b)| b == b'\n')
-        .map(|(i, _)| i as u64)
-        .collect();
-    // The reported byte is either the record's first byte or the newline just before it.
-    let line_of = |byte: u64| newlines.partition_point(|&n| n <= byte) as u64 + 1;
+    let guard = LineGuard::new(reader);
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_reader(&bytes[..]);
+        .from_reader(std::io::BufReader::with_capacity(1 << 16, guard));
+    let io_error = |e: &csv::Error| -> Option<String> {
+        match e.kind() {
+            csv::ErrorKind::Io(io) => Some(io.to_string()),
+            _ => None,
+        }
+    };
     let headers: Vec<String> = rdr
         .headers()
         .map_err(|e| DataError::Io {
             file: name.to_string(),
-            message: format!("cannot read the header: {e}"),
+            message: match io_error(&e) {
+                Some(m) => m,
+                None => format!("cannot read the header: {e}"),
+            },
         })?
         .iter()
         .map(|h| h.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
@@ -227,12 +335,20 @@ pub fn read_parcels_from<R: Read>(
     let mut report = ReadReport::default();
     let mut record = csv::StringRecord::new();
     loop {
-        let line = line_of(rdr.position().byte());
+        let line = rdr.position().line() + 1;
         match rdr.read_record(&mut record) {
             Ok(false) => break,
             Ok(true) => {}
             Err(e) => {
-                let line = e.position().map(|p| line_of(p.byte())).unwrap_or(line);
+                if let Some(message) = io_error(&e) {
+                    // A read error (or an endless line) ends the file: nothing after it can be
+                    // read, whatever --skip-bad-rows says.
+                    return Err(DataError::Io {
+                        file: name.to_string(),
+                        message,
+                    });
+                }
+                let line = e.position().map(|p| p.line()).unwrap_or(line);
                 let err = DataError::Row {
                     file: name.to_string(),
                     line,
@@ -245,7 +361,7 @@ pub fn read_parcels_from<R: Read>(
                 return Err(err);
             }
         }
-        let line = record.position().map(|p| line_of(p.byte())).unwrap_or(line);
+        let line = record.position().map(|p| p.line()).unwrap_or(line);
         report.rows += 1;
         match parse_row(
             &record,
@@ -421,6 +537,46 @@ pub fn oversized(parcels: &[Parcel], fits: impl Fn(Dims) -> bool) -> Vec<DataErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn crlf_becomes_lf_and_lone_crs_stay_whatever_the_reads_cut() {
+        let text = b"a,b\r\n1,\"x\ry\"\r\n2,3\r";
+        for chunk in 1..8 {
+            struct Chunks<'a>(&'a [u8], usize);
+            impl Read for Chunks<'_> {
+                fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+                    let n = self.1.min(self.0.len()).min(out.len());
+                    out[..n].copy_from_slice(&self.0[..n]);
+                    self.0 = &self.0[n..];
+                    Ok(n)
+                }
+            }
+            let mut g = LineGuard::new(Chunks(text, chunk));
+            let mut got = Vec::new();
+            g.read_to_end(&mut got).unwrap();
+            assert_eq!(got, b"a,b\n1,\"x\ry\"\n2,3\r", "reads of {chunk}");
+        }
+    }
+
+    #[test]
+    fn an_endless_line_stops_the_read_by_name() {
+        let e = read_parcels_from(std::io::repeat(b'0'), "zeros", &ReadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, format!("zeros: line 1 is longer than {MAX_LINE_BYTES} bytes"));
+    }
+
+    #[test]
+    fn two_columns_for_one_thing_are_an_error_not_a_silent_pick() {
+        for header in ["length,length_mm,width,height", "length,width,height,length", "l,w,h,qty,quantity"] {
+            let text = format!("{header}\n1,2,3,4,5\n");
+            let e = read_parcels_from(text.as_bytes(), "t.csv", &ReadOptions::default())
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("t.csv: columns `"), "{header}: {e}");
+            assert!(e.contains("keep one of them"), "{e}");
+        }
+    }
 
     fn read(s: &str) -> Result<ReadReport, DataError> {
         read_parcels_from(s.as_bytes(), "t.csv", &ReadOptions::default())

@@ -18,6 +18,15 @@ pub enum ConfigError {
         expected: &'static str,
     },
     #[error(
+        "bin {bin} has a height map of {cells} cells: {mib:.0} MiB for every copy of the bin, and a search keeps one per tree node; at most {max} cells (e.g. 1024x1024) are allowed; use a coarser grid (--cell-cm)"
+    )]
+    BinTooLarge {
+        bin: BinSpec,
+        cells: u64,
+        mib: f64,
+        max: u64,
+    },
+    #[error(
         "gripper {gx}x{gy} with a {margin}-cell safety margin does not fit in a {l}x{w} cage: the realistic setting would allow no placement"
     )]
     GripperTooLarge {
@@ -28,6 +37,9 @@ pub enum ConfigError {
         w: u16,
     },
 }
+
+/// The largest height map a bin may have, in cells (L × W): 2 MiB per copy of the bin.
+pub const MAX_BIN_CELLS: u64 = 1 << 20;
 
 /// Bin size in grid cells: length (x), width (y), height (z).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -283,6 +295,15 @@ impl PackConfig {
 
     /// Checks that the configuration can place anything at all.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        let cells = self.bin.l as u64 * self.bin.w as u64;
+        if cells > MAX_BIN_CELLS {
+            return Err(ConfigError::BinTooLarge {
+                bin: self.bin,
+                cells,
+                mib: (cells * 2) as f64 / (1 << 20) as f64,
+                max: MAX_BIN_CELLS,
+            });
+        }
         if self.setting == Setting::Realistic {
             let g = self.gripper;
             let fits = |size: u16, side: u16| size as u32 + 2 * g.margin as u32 <= side as u32;
@@ -303,6 +324,14 @@ impl PackConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_huge_bin_is_refused_with_its_memory_before_anything_is_allocated() {
+        let cfg = PackConfig::for_bin("65535x65535x10".parse().unwrap());
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("4294836225 cells") && e.contains("8192 MiB"), "{e}");
+        assert!(PackConfig::for_bin("1024x1024x10".parse().unwrap()).validate().is_ok());
+    }
 
     #[test]
     fn parses_bin_sizes() {

@@ -55,6 +55,18 @@ pub struct GoptConfig {
     pub max_ems: usize,
 }
 
+impl GoptConfig {
+    /// Every size in a range a line controller can hold: checked before a model file's tensors
+    /// are allocated.
+    pub fn check(&self) -> Result<(), String> {
+        use super::model::check_size;
+        check_size("d", self.d, 1, 4096)?;
+        check_size("hidden", self.hidden, 1, 16384)?;
+        check_size("layers", self.layers, 1, 64)?;
+        check_size("max_ems", self.max_ems, 1, 100_000)
+    }
+}
+
 impl Default for GoptConfig {
     fn default() -> Self {
         GoptConfig {

@@ -164,15 +164,26 @@ impl Model {
             .into_iter()
             .map(|t| (t.name, t.shape, t.data))
             .collect();
+        if f.item_types.bucket == 0 {
+            return Err(bad(
+                "field `item_types.bucket`: 0 is out of range: a bucket is at least 1 grid cell wide"
+                    .into(),
+            ));
+        }
+        if f.bin.contains(&0) {
+            return Err(bad(format!("field `bin`: {:?} has a zero edge", f.bin)));
+        }
         let config_error = |e: serde_json::Error| bad(format!("field `config`: {e}"));
         let tensor_error = |e: super::blocks::TensorError| bad(e.to_string());
         let net: Network = match f.backbone {
             BackboneKind::Pct => {
                 let cfg: NetConfig = serde_json::from_value(f.config).map_err(config_error)?;
+                cfg.check().map_err(|e| bad(format!("field `config.{e}")))?;
                 Net::from_named(cfg, &tensors).map_err(bad)?.into()
             }
             BackboneKind::Gopt => {
                 let cfg: GoptConfig = serde_json::from_value(f.config).map_err(config_error)?;
+                cfg.check().map_err(|e| bad(format!("field `config.{e}")))?;
                 GoptNet::from_named(cfg, &tensors)
                     .map_err(tensor_error)?
                     .into()
@@ -245,9 +256,40 @@ impl Model {
     }
 }
 
+/// Checks one size of a network's configuration: `Err("name`: what")` when out of range.
+pub(crate) fn check_size(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{name}`: {v} is out of range ({lo} to {hi})"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn default_json() -> serde_json::Value {
+        serde_json::from_str(DEFAULT_MODEL).unwrap()
+    }
+
+    #[test]
+    fn a_bad_model_file_is_refused_by_field_before_anything_is_allocated() {
+        let mut v = default_json();
+        v["item_types"]["bucket"] = 0.into();
+        let e = Model::from_json(&v.to_string(), "m.json").unwrap_err().to_string();
+        assert!(e.starts_with("m.json: field `item_types.bucket`"), "{e}");
+        for (field, value) in [("d", 1u64 << 40), ("hidden", 0), ("max_boxes", 1 << 30)] {
+            let mut v = default_json();
+            v["config"][field] = value.into();
+            let e = Model::from_json(&v.to_string(), "m.json").unwrap_err().to_string();
+            assert!(e.contains(&format!("field `config.{field}`")), "{e}");
+            assert!(e.contains("out of range"), "{e}");
+        }
+        let mut v = default_json();
+        v["bin"] = serde_json::json!([0, 80, 160]);
+        assert!(Model::from_json(&v.to_string(), "m.json").is_err());
+    }
 
     #[test]
     fn averaging_takes_the_mean_of_the_weights_and_refuses_unrelated_models() {

@@ -12,6 +12,9 @@ use crate::parcel::Dims;
 pub const MAX_LINE: usize = 64 * 1024;
 
 /// A request from a line controller (or a console).
+
+/// The longest `deadline_ms` a `plan` may ask for: 10 minutes.
+pub const MAX_DEADLINE_MS: f64 = 600_000.0;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Request {
     /// A parcel joins the line's queue.
@@ -216,8 +219,11 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
                 None => None,
                 Some(v) => {
                     let d = number(v, "deadline_ms")?;
-                    if d <= 0.0 {
-                        return Err(bad("deadline_ms", format!("must be positive, got {d}")));
+                    if !(d > 0.0 && d <= MAX_DEADLINE_MS) {
+                        return Err(bad(
+                            "deadline_ms",
+                            format!("must be above 0 and at most {MAX_DEADLINE_MS} (10 minutes), got {d}"),
+                        ));
                     }
                     Some(d)
                 }
@@ -402,6 +408,9 @@ mod tests {
         assert_eq!(e.field.as_deref(), Some("id"));
         let e = err(r#"{"type":"plan","deadline_ms":-5}"#);
         assert_eq!(e.field.as_deref(), Some("deadline_ms"));
+        let e = err(r#"{"type":"plan","deadline_ms":1e308}"#);
+        assert_eq!(e.field.as_deref(), Some("deadline_ms"));
+        assert!(e.message.contains("at most 600000"), "{}", e.message);
         let e = err(r#"{"type":"plan","line":0}"#);
         assert_eq!(e.field.as_deref(), Some("line"));
         let e = err(r#"{"type":"placed","id":"A","x":1,"orientation":0}"#);

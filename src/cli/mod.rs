@@ -1,0 +1,3 @@
+//! The command line's pieces that `main.rs` shares between commands.
+
+pub mod values;

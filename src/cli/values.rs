@@ -1,0 +1,204 @@
+//! Value parsers for the command line: each checks one kind of value while clap parses, so a bad
+//! value is a usage error (exit 2) that names the flag and the range, never a silent clamp.
+
+use std::ops::RangeInclusive;
+use std::str::FromStr;
+
+/// A number in `range` (inclusive), finite.
+fn number_in<T>(s: &str, range: RangeInclusive<T>, what: &str) -> Result<T, String>
+where
+    T: FromStr + PartialOrd + Copy + std::fmt::Display,
+{
+    let v: T = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number ({what})"))?;
+    if range.contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{v} is out of range: {what} must be from {} to {}",
+            range.start(),
+            range.end()
+        ))
+    }
+}
+
+/// A finite f64 in `range`; NaN and infinities are refused by name.
+fn real_in(s: &str, range: RangeInclusive<f64>, what: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number ({what})"))?;
+    if !v.is_finite() {
+        return Err(format!("{v} is not a finite number ({what})"));
+    }
+    if range.contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{v} is out of range: {what} must be from {} to {}",
+            range.start(),
+            range.end()
+        ))
+    }
+}
+
+/// Above `lo` (exclusive) and at most `hi`.
+fn positive_real(s: &str, hi: f64, what: &str) -> Result<f64, String> {
+    let v = real_in(s, 0.0..=hi, what)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not positive: {what} must be above 0 and at most {hi}"))
+    }
+}
+
+/// Milliseconds of a decision budget or deadline: above 0, at most 10 minutes.
+pub fn millis(s: &str) -> Result<f64, String> {
+    positive_real(s, 600_000.0, "a time in ms")
+}
+
+/// Seconds (a training budget, a feed's duration): above 0, at most 30 days.
+pub fn seconds(s: &str) -> Result<f64, String> {
+    positive_real(s, 2_592_000.0, "a time in seconds")
+}
+
+/// Parcels per second: from 0.001 (one every 17 minutes) to 100 000.
+pub fn rate(s: &str) -> Result<f64, String> {
+    real_in(s, 0.001..=100_000.0, "parcels per second")
+}
+
+/// The exploration constant c.
+pub fn c_puct(s: &str) -> Result<f64, String> {
+    real_in(s, 0.0..=1000.0, "the exploration constant")
+}
+
+/// The wasted-space penalty's weight λ.
+pub fn lambda(s: &str) -> Result<f64, String> {
+    real_in(s, 0.0..=100.0, "λ")
+}
+
+/// A learning rate: above 0, at most 1.
+pub fn learning_rate(s: &str) -> Result<f32, String> {
+    positive_real(s, 1.0, "a learning rate").map(|v| v as f32)
+}
+
+/// The entropy bonus: 0 to 10.
+pub fn entropy(s: &str) -> Result<f32, String> {
+    real_in(s, 0.0..=10.0, "the entropy bonus").map(|v| v as f32)
+}
+
+/// A grid cell's edge in cm: above 0, at most 1000.
+pub fn cell_cm(s: &str) -> Result<f64, String> {
+    positive_real(s, 1000.0, "a cell edge in cm")
+}
+
+/// The decay of a moving average of weights: at least 0, below 1.
+pub fn ema_decay(s: &str) -> Result<f32, String> {
+    let d = real_in(s, f64::MIN..=f64::MAX, "a decay such as 0.99")?;
+    if (0.0..1.0).contains(&d) {
+        Ok(d as f32)
+    } else {
+        Err(format!("the decay must be at least 0 and below 1, not {d}"))
+    }
+}
+
+/// A count of at least 1 and at most `max`.
+fn count(s: &str, max: usize, what: &str) -> Result<usize, String> {
+    number_in(s, 1..=max, what)
+}
+
+/// The lookahead queue length N (the search tree's depth): 1 to 16.
+pub fn lookahead(s: &str) -> Result<usize, String> {
+    count(s, 16, "the lookahead N")
+}
+
+/// Search trials per decision: 1 to 1 000 000.
+pub fn trials(s: &str) -> Result<u32, String> {
+    count(s, 1_000_000, "trials per decision").map(|v| v as u32)
+}
+
+/// Worker threads: 1 to 1024.
+pub fn threads(s: &str) -> Result<usize, String> {
+    count(s, 1024, "threads")
+}
+
+/// Parcels per window, the stride between windows, or windows to take: at least 1.
+pub fn windows(s: &str) -> Result<usize, String> {
+    count(s, usize::MAX, "a count of parcels or windows")
+}
+
+/// Candidate placements kept per decision: 1 to 10 000.
+pub fn candidate_cap(s: &str) -> Result<usize, String> {
+    count(s, 10_000, "the candidate cap")
+}
+
+/// Trials per round of the MCTS searches: 1 to 1024.
+pub fn batch(s: &str) -> Result<usize, String> {
+    count(s, 1024, "trials per round")
+}
+
+/// A network's width: 1 to 1024 (a wider one would not train on a line controller).
+pub fn width(s: &str) -> Result<usize, String> {
+    count(s, 1024, "a network width")
+}
+
+/// Transformer blocks: 1 to 16.
+pub fn layers(s: &str) -> Result<usize, String> {
+    count(s, 16, "transformer blocks")
+}
+
+/// EMS rows a GOPT critic sees: 1 to 1000.
+pub fn ems_rows(s: &str) -> Result<usize, String> {
+    count(s, 1000, "EMS rows")
+}
+
+/// Episodes (per update, for validation): 1 to 1 000 000.
+pub fn episodes(s: &str) -> Result<usize, String> {
+    count(s, 1_000_000, "a number of episodes")
+}
+
+/// Anything counted from 1 up (states, parcels, placements).
+pub fn at_least_one(s: &str) -> Result<u64, String> {
+    number_in(s, 1..=u64::MAX, "a count of at least 1")
+}
+
+/// Simulated or served lines of a console: 1 to 9 (one key each).
+pub fn console_lines(s: &str) -> Result<usize, String> {
+    count(s, 9, "console lines")
+}
+
+/// Lines a service runs or a feed drives: 1 to 64.
+pub fn service_lines(s: &str) -> Result<usize, String> {
+    count(s, 64, "lines")
+}
+
+/// Redraws per second: 1 to 120.
+pub fn fps(s: &str) -> Result<u32, String> {
+    count(s, 120, "redraws per second").map(|v| v as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_bad_value_is_named_and_none_is_clamped() {
+        assert!(c_puct("NaN").unwrap_err().contains("not a finite number"));
+        assert!(lambda("inf").unwrap_err().contains("not a finite number"));
+        assert!(lambda("1e308").unwrap_err().contains("out of range"));
+        assert!(learning_rate("NaN").is_err());
+        assert!(millis("1e308").unwrap_err().contains("out of range"));
+        assert!(millis("0").unwrap_err().contains("not positive"));
+        assert!(rate("1e-9").unwrap_err().contains("out of range"));
+        assert!(width("0").unwrap_err().contains("out of range"));
+        assert!(lookahead("0").is_err() && trials("0").is_err() && threads("0").is_err());
+        assert!(windows("0").is_err() && candidate_cap("0").is_err());
+        assert!(service_lines("0").is_err());
+        assert!(ema_decay("1").is_err());
+        assert_eq!(c_puct("1.5"), Ok(1.5));
+        assert_eq!(lookahead("4"), Ok(4));
+        assert_eq!(width("64"), Ok(64));
+    }
+}
