@@ -365,13 +365,20 @@ impl ModelArgs {
                 )
             })
         };
-        if let Some(why) = models.policy.as_ref().ok().and_then(|m| other(m, self.model_name())) {
+        if let Some(why) = models
+            .policy
+            .as_ref()
+            .ok()
+            .and_then(|m| other(m, self.model_name()))
+        {
             models.policy = Err(why);
         }
         let gopt_name = self
             .gopt_model
             .as_ref()
-            .map_or("models/gopt-default.json, compiled in".into(), |p| p.display().to_string());
+            .map_or("models/gopt-default.json, compiled in".into(), |p| {
+                p.display().to_string()
+            });
         if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
             models.gopt = Err(why);
         }
@@ -591,6 +598,8 @@ struct CheckArgs {
 
 fn main() -> ExitCode {
     // Behave like a Unix tool when the reader of stdout goes away (`packline gen | head`).
+    // (libc, not signal-hook: this restores the default disposition, which signal-hook, a crate
+    // for installing handlers, does not offer.)
     // SAFETY: called first thing, before any other thread exists.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
@@ -913,20 +922,22 @@ fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> Result<packline::pl
     })
 }
 
-/// Set by SIGINT or SIGTERM: finish the log and stop.
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// Set by SIGINT, SIGTERM or SIGHUP: finish the log and stop.
+static STOP_FLAG: std::sync::LazyLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::LazyLock::new(Default::default);
 
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, std::sync::atomic::Ordering::SeqCst);
+/// The flag the signals set, for as long as the program runs.
+fn stop_flag() -> &'static std::sync::atomic::AtomicBool {
+    &STOP_FLAG
 }
 
 fn catch_stop_signals() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-        // An operator's ssh session that drops hangs up the console: finish the log then too.
-        libc::signal(libc::SIGHUP, on_signal as *const () as libc::sighandler_t);
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    // An operator's ssh session that drops hangs up the console: finish the log then too.
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        if let Err(e) = signal_hook::flag::register(sig, std::sync::Arc::clone(&STOP_FLAG)) {
+            eprintln!("packline: cannot catch signal {sig}: {e}");
+        }
     }
 }
 
@@ -1054,7 +1065,7 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     while !line.is_finished() {
-        if STOP.load(std::sync::atomic::Ordering::SeqCst) {
+        if stop_flag().load(std::sync::atomic::Ordering::SeqCst) {
             eprintln!("stopped by a signal; finishing the log");
             break;
         }
@@ -1104,9 +1115,17 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
     // A/B numbers are over the bins that were closed full.
     let full: Vec<&packline::line::BinSummary> =
         bins.iter().filter(|b| b.reason == "full").collect();
-    let n = full.len().max(1) as f64;
-    let util = full.iter().map(|b| b.utilization).sum::<f64>() / n;
-    let items = full.iter().map(|b| b.items).sum::<usize>() as f64 / n;
+    let closed = if full.is_empty() {
+        "no bin closed full".to_string()
+    } else {
+        let n = full.len() as f64;
+        format!(
+            "{} bins closed full: mean utilization {:.4}, {:.2} items per bin",
+            full.len(),
+            full.iter().map(|b| b.utilization).sum::<f64>() / n,
+            full.iter().map(|b| b.items).sum::<usize>() as f64 / n
+        )
+    };
     let last = bins
         .iter()
         .find(|b| b.reason != "full")
@@ -1118,13 +1137,10 @@ fn run_line(a: RunArgs) -> Result<ExitCode> {
         })
         .unwrap_or_default();
     let summary = format!(
-        "{}: planner {} ({}), {} bins closed full: mean utilization {:.4}, {:.2} items per bin{}; decision ms median {:.3} p99 {:.3}, step ms median {:.3}, {} decisions, {} rejected",
+        "{}: planner {} ({}), {closed}{}; decision ms median {:.3} p99 {:.3}, step ms median {:.3}, {} decisions, {} rejected",
         a.stream.display(),
         a.planner,
         mode,
-        full.len(),
-        util,
-        items,
         last,
         packline::eval::quantile(&ms, 0.5),
         packline::eval::quantile(&ms, 0.99),
@@ -1197,7 +1213,7 @@ fn console(a: ConsoleArgs) -> Result<ExitCode> {
     // restored and the recording finished.
     catch_stop_signals();
     let opts = DemoOptions {
-        stop: Some(&STOP),
+        stop: Some(stop_flag()),
         ..opts
     };
     let ctx = packline::console::demo_context(models.policy.clone(), models.gopt.clone(), &opts);
@@ -1283,7 +1299,9 @@ fn serve(a: ServeArgs) -> Result<ExitCode> {
     );
     std::io::stdout().flush()?;
     let service = std::sync::Arc::new(packline::serve::Service::new(lines, recorder));
-    service.run(listener, &STOP).context("serving the lines")?;
+    service
+        .run(listener, stop_flag())
+        .context("serving the lines")?;
     eprintln!("stopped by a signal; the log is finished");
     Ok(ExitCode::SUCCESS)
 }

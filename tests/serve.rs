@@ -408,3 +408,16 @@ fn every_message_matches_its_schema() {
     );
     assert!(server.stop().status.success());
 }
+
+#[test]
+fn a_placed_parcel_reported_above_where_it_lands_is_refused() {
+    let server = Server::start(&["--lines", "1", "--planner", "first-fit"]);
+    let mut c = Conn::open(&server.addr);
+    let r = c.call(json!({"type": "scan", "line": 1, "id": "A", "dims": [10, 10, 10]}));
+    assert_eq!(r["type"], "ack", "{r}");
+    let placed = |z: u64| json!({"type": "placed", "line": 1, "id": "A", "x": 0, "y": 0, "z": z, "orientation": 0});
+    refused(&c.call(placed(65535)), "floating", Some("z"));
+    let r = c.call(placed(0));
+    assert_eq!(r["type"], "ack", "{r}");
+    assert!(server.stop().status.success());
+}

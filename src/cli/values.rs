@@ -50,7 +50,9 @@ fn positive_real(s: &str, hi: f64, what: &str) -> Result<f64, String> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{v} is not positive: {what} must be above 0 and at most {hi}"))
+        Err(format!(
+            "{v} is not positive: {what} must be above 0 and at most {hi}"
+        ))
     }
 }
 

@@ -304,7 +304,8 @@ fn candidates(f: &mut Frame, view: Option<&LineView>, area: Rect) {
     f.render_widget(t, area);
 }
 
-/// Mean and 95% half-width (normal approximation) of `v`.
+/// Mean and 95% half-width of `v`: Student's t with n − 1 degrees of freedom (a few bins in, the
+/// normal approximation's 1.96 would claim more than the data show).
 pub fn mean_ci(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     if v.is_empty() {
@@ -315,7 +316,15 @@ pub fn mean_ci(v: &[f64]) -> (f64, f64) {
         return (m, 0.0);
     }
     let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
-    (m, 1.96 * (var / n).sqrt())
+    (m, t_975(v.len() - 1) * (var / n).sqrt())
+}
+
+/// The 97.5% quantile of Student's t with `df` degrees of freedom.
+fn t_975(df: usize) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, df as f64)
+        .map(|t| t.inverse_cdf(0.975))
+        .unwrap_or(1.96)
 }
 
 /// The paired A/B difference on lines that pack the same stream: bin k of the lines in MPC

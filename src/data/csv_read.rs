@@ -193,10 +193,20 @@ impl Columns {
             w,
             h,
             id: find(file, headers, "id", &["id"])?,
-            qty: find(file, headers, "quantity", &["qty", "quantity", "pick_qty_cases"])?,
+            qty: find(
+                file,
+                headers,
+                "quantity",
+                &["qty", "quantity", "pick_qty_cases"],
+            )?,
             batch: find(file, headers, "batch", &["batch", "order", "po_number"])?,
             grasp: gx.zip(gy),
-            weight: find(file, headers, "weight", &["weight", "weight_kg", "gross_weight_kg"])?,
+            weight: find(
+                file,
+                headers,
+                "weight",
+                &["weight", "weight_kg", "gross_weight_kg"],
+            )?,
             bare_scale,
         })
     }
@@ -563,12 +573,19 @@ mod tests {
         let e = read_parcels_from(std::io::repeat(b'0'), "zeros", &ReadOptions::default())
             .unwrap_err()
             .to_string();
-        assert_eq!(e, format!("zeros: line 1 is longer than {MAX_LINE_BYTES} bytes"));
+        assert_eq!(
+            e,
+            format!("zeros: line 1 is longer than {MAX_LINE_BYTES} bytes")
+        );
     }
 
     #[test]
     fn two_columns_for_one_thing_are_an_error_not_a_silent_pick() {
-        for header in ["length,length_mm,width,height", "length,width,height,length", "l,w,h,qty,quantity"] {
+        for header in [
+            "length,length_mm,width,height",
+            "length,width,height,length",
+            "l,w,h,qty,quantity",
+        ] {
             let text = format!("{header}\n1,2,3,4,5\n");
             let e = read_parcels_from(text.as_bytes(), "t.csv", &ReadOptions::default())
                 .unwrap_err()

@@ -1,6 +1,5 @@
 //! Tables and files an evaluation writes.
 
-use std::io::Write;
 use std::path::Path;
 
 use super::EvalReport;
@@ -56,23 +55,19 @@ pub fn write_placements(r: &EvalReport, stream: &[Parcel], dir: &Path) -> std::i
     std::fs::create_dir_all(dir)?;
     for (m, results) in r.methods.iter().zip(&r.per_window) {
         let f = std::fs::File::create(dir.join(format!("{}.csv", m.name)))?;
-        let mut w = std::io::BufWriter::new(f);
-        writeln!(w, "window,parcel_id,x,y,z,dx,dy,dz")?;
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+        w.write_record(["window", "parcel_id", "x", "y", "z", "dx", "dy", "dz"])?;
         for res in results {
             for b in &res.boxes {
                 let id = stream
                     .get(b.parcel as usize)
                     .map(|p| p.id.as_str())
                     .unwrap_or("?");
-                let id = if id.contains([',', '"']) {
-                    format!("\"{}\"", id.replace('"', "\"\""))
-                } else {
-                    id.to_string()
-                };
-                writeln!(
-                    w,
-                    "{},{},{},{},{},{},{},{}",
-                    res.start, id, b.x, b.y, b.z, b.dx, b.dy, b.dz
+                let nums = [b.x, b.y, b.z, b.dx, b.dy, b.dz].map(|v| v.to_string());
+                w.write_record(
+                    [res.start.to_string().as_str(), id]
+                        .into_iter()
+                        .chain(nums.iter().map(String::as_str)),
                 )?;
             }
         }

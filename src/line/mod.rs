@@ -268,6 +268,8 @@ pub enum PlacedError {
         "parcel `{id}` at z = {z} would collide with what is below it: it lands at z = {lands}"
     )]
     Collision { id: String, z: u16, lands: u16 },
+    #[error("parcel `{id}` at z = {z} would float: dropped top-down it rests at z = {lands}")]
+    Floating { id: String, z: u16, lands: u16 },
     #[error("parcel `{id}`: {why}")]
     Infeasible {
         id: String,
@@ -534,6 +536,13 @@ impl Line {
             let lands = self.bin.max_height(x, y, d.l, d.w);
             if z < lands {
                 return Err(PlacedError::Collision {
+                    id: id.to_string(),
+                    z,
+                    lands,
+                });
+            }
+            if z > lands {
+                return Err(PlacedError::Floating {
                     id: id.to_string(),
                     z,
                     lands,

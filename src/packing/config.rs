@@ -329,8 +329,15 @@ mod tests {
     fn a_huge_bin_is_refused_with_its_memory_before_anything_is_allocated() {
         let cfg = PackConfig::for_bin("65535x65535x10".parse().unwrap());
         let e = cfg.validate().unwrap_err().to_string();
-        assert!(e.contains("4294836225 cells") && e.contains("8192 MiB"), "{e}");
-        assert!(PackConfig::for_bin("1024x1024x10".parse().unwrap()).validate().is_ok());
+        assert!(
+            e.contains("4294836225 cells") && e.contains("8192 MiB"),
+            "{e}"
+        );
+        assert!(
+            PackConfig::for_bin("1024x1024x10".parse().unwrap())
+                .validate()
+                .is_ok()
+        );
     }
 
     #[test]

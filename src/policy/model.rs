@@ -277,12 +277,16 @@ mod tests {
     fn a_bad_model_file_is_refused_by_field_before_anything_is_allocated() {
         let mut v = default_json();
         v["item_types"]["bucket"] = 0.into();
-        let e = Model::from_json(&v.to_string(), "m.json").unwrap_err().to_string();
+        let e = Model::from_json(&v.to_string(), "m.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("m.json: field `item_types.bucket`"), "{e}");
         for (field, value) in [("d", 1u64 << 40), ("hidden", 0), ("max_boxes", 1 << 30)] {
             let mut v = default_json();
             v["config"][field] = value.into();
-            let e = Model::from_json(&v.to_string(), "m.json").unwrap_err().to_string();
+            let e = Model::from_json(&v.to_string(), "m.json")
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(&format!("field `config.{field}`")), "{e}");
             assert!(e.contains("out of range"), "{e}");
         }

@@ -222,7 +222,9 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
                     if !(d > 0.0 && d <= MAX_DEADLINE_MS) {
                         return Err(bad(
                             "deadline_ms",
-                            format!("must be above 0 and at most {MAX_DEADLINE_MS} (10 minutes), got {d}"),
+                            format!(
+                                "must be above 0 and at most {MAX_DEADLINE_MS} (10 minutes), got {d}"
+                            ),
                         ));
                     }
                     Some(d)

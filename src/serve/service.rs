@@ -294,6 +294,9 @@ impl Service {
                         PlacedError::Collision { .. } => {
                             ProtoError::new("collision", Some("z"), e.to_string())
                         }
+                        PlacedError::Floating { .. } => {
+                            ProtoError::new("floating", Some("z"), e.to_string())
+                        }
                         PlacedError::Infeasible { why, .. } => {
                             let field = match why {
                                 crate::packing::Infeasible::BadOrientation(_) => "orientation",
