@@ -11,10 +11,10 @@ use crate::parcel::Dims;
 /// The longest request line accepted, in bytes.
 pub const MAX_LINE: usize = 64 * 1024;
 
-/// A request from a line controller (or a console).
-
 /// The longest `deadline_ms` a `plan` may ask for: 10 minutes.
 pub const MAX_DEADLINE_MS: f64 = 600_000.0;
+
+/// A request from a line controller (or a console).
 #[derive(Clone, Debug, PartialEq)]
 pub enum Request {
     /// A parcel joins the line's queue.
