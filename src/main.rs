@@ -1377,8 +1377,6 @@ fn feed(a: FeedArgs) -> Result<ExitCode> {
     })
 }
 
-/// `--ema`: a decay in [0, 1).
-
 fn average(paths: &[PathBuf], out: &Path) -> Result<ExitCode> {
     let models = paths
         .iter()
