@@ -942,6 +942,18 @@ fn catch_stop_signals() {
 }
 
 fn inspect(log: &std::path::Path, recover: Option<&std::path::Path>) -> Result<ExitCode> {
+    if let Some(out) = recover {
+        let same = match (std::fs::canonicalize(log), std::fs::canonicalize(out)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        if same {
+            bail!(
+                "{}: the recovered copy's path is the damaged file itself; write it elsewhere",
+                out.display()
+            );
+        }
+    }
     let contents = packline::record::read_log(log)?;
     let (text, whole) = packline::record::inspect(&contents);
     print!("{text}");

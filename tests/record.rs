@@ -280,7 +280,8 @@ fn truncated_and_corrupt_files_are_inspected_and_recovered() {
     let b = packline::record::read_log(&fixed).unwrap();
     assert!(b.complete && b.stopped.is_none());
     assert_eq!(a.messages, b.messages);
-    // A flipped byte inside a chunk fails its CRC: reading stops there and says why.
+    // A flipped byte inside a chunk fails its CRC: that chunk is skipped, named by its bytes,
+    // and every chunk after it is still read.
     let mut bad = bytes.clone();
     let mid = bytes.len() / 2;
     bad[mid] ^= 0xff;
@@ -288,7 +289,29 @@ fn truncated_and_corrupt_files_are_inspected_and_recovered() {
     std::fs::write(&corrupt, &bad).unwrap();
     let out = packline(&["inspect", corrupt.to_str().unwrap()]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("stopped reading"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("damaged bytes") && text.contains("chunk:"),
+        "{text}"
+    );
+    let whole = packline::record::read_log(&good).unwrap();
+    let damaged = packline::record::read_log(&corrupt).unwrap();
+    assert!(damaged.messages.len() < whole.messages.len());
+    let last = whole.messages.last().unwrap();
+    assert_eq!(
+        damaged.messages.last(),
+        Some(last),
+        "the chunks after the damage are read"
+    );
+    // --recover refuses to overwrite the damaged file with its copy.
+    let out = packline(&[
+        "inspect",
+        "--recover",
+        corrupt.to_str().unwrap(),
+        corrupt.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the damaged file itself"));
     // Not MCAP at all.
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"hello").unwrap();

@@ -45,6 +45,12 @@ impl ReplayLog {
                     h: b.get(2)?.as_u64()? as u16,
                 })
             })
+            .filter(|b| {
+                // A bin the log's configuration names must be one we could pack (not a
+                // damaged or made-up 65535 × 65535 one).
+                !b.as_array().contains(&0)
+                    && crate::packing::PackConfig::for_bin(*b).validate().is_ok()
+            })
             .unwrap_or(BinSpec::JD_CAGE);
         let mut ids: Vec<u32> = c.messages.iter().filter_map(|m| m.line()).collect();
         ids.sort_unstable();
@@ -92,8 +98,17 @@ impl ReplayLog {
         {
             if let Some(p) = d.placement {
                 let parcel = Parcel::new(d.parcel.seq, d.parcel.dims);
-                // The logged placement was valid when it was made; rebuild the same bin.
-                bin.place(&parcel, &p);
+                // The logged placement was valid when it was made; rebuild the same bin, but
+                // only from placements that fit it (a log may come from anywhere).
+                let fits = p.dx > 0
+                    && p.dy > 0
+                    && p.dz > 0
+                    && p.x as u32 + p.dx as u32 <= self.spec.l as u32
+                    && p.y as u32 + p.dy as u32 <= self.spec.w as u32
+                    && p.z as u32 + p.dz as u32 <= self.spec.h as u32;
+                if fits {
+                    bin.place(&parcel, &p);
+                }
             }
         }
         let closed = line

@@ -8,11 +8,13 @@
 //! `schemas/`). A metadata record `packline` holds the version and the full configuration.
 
 mod reader;
+pub mod scan;
 mod writer;
 
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, inspect, parcels_of_line, read_log, recover,
+    LogContents, LogMessage, Replay, Stop, inspect, parcels_of_line, read_bytes, read_log, recover,
 };
+pub use scan::Damage;
 pub use writer::{Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.

@@ -4,13 +4,10 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use enumset::EnumSet;
-
 use super::RecordError;
+use super::scan::{Damage, MAGIC, Scan};
 use crate::line::{BinSummary, ModeChange};
 use crate::parcel::{Dims, Parcel};
-
-const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// One message of a log.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,140 +55,75 @@ pub struct LogContents {
     /// Schema name and JSON schema text, by schema name.
     pub schemas: BTreeMap<String, Vec<u8>>,
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
-    /// Whether the file ends with a footer (it was finished, not cut off).
+    /// Whether the file ends with a footer (it was finished, not cut off) and nothing in it is
+    /// damaged.
     pub complete: bool,
+    /// Where a file cut off (by a crash) stops.
     pub stopped: Option<Stop>,
+    /// Byte ranges skipped as damaged, each with why.
+    pub damaged: Vec<Damage>,
 }
 
 /// Reads what can be read of a log. Errors only when the file cannot be opened or is not MCAP
-/// at all; a truncated or corrupt file gives its readable part and [`LogContents::stopped`].
+/// at all; a truncated file gives its readable part and [`LogContents::stopped`], a damaged one
+/// every intact chunk and [`LogContents::damaged`] (see [`super::scan`]).
 pub fn read_log(path: &Path) -> Result<LogContents, RecordError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
         file: file.clone(),
         message: e.to_string(),
     })?;
+    read_bytes(&bytes, file)
+}
+
+/// [`read_log`] on a log's bytes; `file` names it in messages.
+pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError> {
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(RecordError::Mcap {
             file,
             message: "not an MCAP file (bad magic bytes)".into(),
         });
     }
+    let scan = Scan::of(bytes);
     let mut out = LogContents {
         file,
         size: bytes.len() as u64,
+        complete: scan.footer && scan.damaged.is_empty() && scan.truncated.is_none(),
+        stopped: scan
+            .truncated
+            .map(|(offset, reason)| Stop { offset, reason }),
+        damaged: scan.damaged,
+        metadata: scan.metadata,
         ..Default::default()
     };
-    // Find the readable prefix: whole records, each parsing.
-    let mut pos = MAGIC.len();
-    let end_of_data = loop {
-        if pos == bytes.len() {
-            out.stopped = Some(Stop {
-                offset: pos as u64,
-                reason: "the file ends without a footer (the writer did not finish)".into(),
-            });
-            break pos;
-        }
-        if bytes.len() - pos == MAGIC.len() && &bytes[pos..] == MAGIC {
-            out.complete = true;
-            break pos;
-        }
-        if bytes.len() - pos < 9 {
-            out.stopped = Some(Stop {
-                offset: pos as u64,
-                reason: format!(
-                    "cut off in a record header ({} bytes left)",
-                    bytes.len() - pos
-                ),
-            });
-            break pos;
-        }
-        let op = bytes[pos];
-        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().expect("8 bytes"));
-        let body_start = pos + 9;
-        if len > (bytes.len() - body_start) as u64 {
-            out.stopped = Some(Stop {
-                offset: pos as u64,
-                reason: format!(
-                    "cut off in a record (opcode {op:#04x}, {len} bytes, {} present)",
-                    bytes.len() - body_start
-                ),
-            });
-            break pos;
-        }
-        let body = &bytes[body_start..body_start + len as usize];
-        if let Err(e) = mcap::read::parse_record(op, body) {
-            out.stopped = Some(Stop {
-                offset: pos as u64,
-                reason: format!("corrupt record (opcode {op:#04x}): {e}"),
-            });
-            break pos;
-        }
-        pos = body_start + len as usize;
-    };
-    // Decode the readable prefix with CRC checks on.
-    let mut prefix = bytes[..end_of_data].to_vec();
-    if !out.complete {
-        prefix.extend_from_slice(MAGIC);
+    for sc in scan.schemas.values() {
+        out.schemas.insert(sc.name.clone(), sc.data.clone());
     }
-    let opts: EnumSet<mcap::read::Options> =
-        mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
-    let flat = match mcap::read::ChunkFlattener::new_with_options(&prefix, opts) {
-        Ok(f) => f,
-        Err(e) => {
-            out.stopped = Some(Stop {
-                offset: MAGIC.len() as u64,
-                reason: e.to_string(),
-            });
-            return Ok(out);
-        }
-    };
-    let mut schema_names: HashMap<u16, String> = HashMap::new();
-    let mut channels: HashMap<u16, (String, String)> = HashMap::new();
-    for rec in flat {
-        match rec {
-            Ok(mcap::records::Record::Schema { header, data }) => {
-                out.schemas.insert(header.name.clone(), data.into_owned());
-                schema_names.insert(header.id, header.name);
-            }
-            Ok(mcap::records::Record::Channel(c)) => {
-                let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
-                channels.insert(c.id, (c.topic, schema));
-            }
-            Ok(mcap::records::Record::Message { header, data }) => {
-                let (topic, schema) = channels
-                    .get(&header.channel_id)
-                    .cloned()
-                    .unwrap_or_else(|| (format!("<channel {}>", header.channel_id), String::new()));
-                out.messages.push(LogMessage {
-                    topic,
-                    schema,
-                    log_time: header.log_time,
-                    data: data.into_owned(),
-                });
-            }
-            Ok(mcap::records::Record::Metadata(m)) => out.metadata.push((m.name, m.metadata)),
-            Ok(mcap::records::Record::DataEnd(_)) => {}
-            Ok(_) => {}
-            Err(e) => {
-                if out.stopped.is_none() || !matches!(e, mcap::McapError::UnexpectedEof) {
-                    let reason = match &out.stopped {
-                        Some(s) => format!("{e} (after: {})", s.reason),
-                        None => e.to_string(),
-                    };
-                    out.complete = false;
-                    out.stopped = Some(Stop {
-                        offset: out
-                            .stopped
-                            .as_ref()
-                            .map(|s| s.offset)
-                            .unwrap_or(end_of_data as u64),
-                        reason,
-                    });
-                }
-                break;
-            }
-        }
+    let mut orphans = 0usize;
+    for m in scan.messages {
+        // A message whose channel record was lost cannot be told apart: it is not kept.
+        let Some(ch) = scan.channels.get(&m.channel_id) else {
+            orphans += 1;
+            continue;
+        };
+        let schema = scan
+            .schemas
+            .get(&ch.schema_id)
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        out.messages.push(LogMessage {
+            topic: ch.topic.clone(),
+            schema,
+            log_time: m.log_time,
+            data: m.data,
+        });
+    }
+    if orphans > 0 {
+        out.damaged.push(Damage {
+            range: 0..0,
+            reason: format!("{orphans} messages of channels whose records were lost"),
+        });
+        out.complete = false;
     }
     Ok(out)
 }
@@ -302,6 +234,27 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             let _ = writeln!(s, "  line {line} mode changes: {}", switches.join("; "));
         }
     }
+    for d in &c.damaged {
+        if d.range.is_empty() {
+            let _ = writeln!(s, "  damaged: {}", d.reason);
+        } else {
+            let _ = writeln!(
+                s,
+                "  damaged bytes {}..{} ({} bytes) skipped: {}",
+                d.range.start,
+                d.range.end,
+                d.range.end - d.range.start,
+                d.reason
+            );
+        }
+    }
+    if !c.damaged.is_empty() && c.stopped.is_none() {
+        let _ = writeln!(
+            s,
+            "  every intact chunk was read; `packline inspect --recover {} OUT.mcap` writes a clean, indexed copy of it",
+            c.file
+        );
+    }
     if let Some(stop) = &c.stopped {
         let _ = writeln!(
             s,
@@ -314,7 +267,7 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             c.file
         );
     }
-    (s, c.stopped.is_none())
+    (s, c.stopped.is_none() && c.damaged.is_empty())
 }
 
 /// Writes a clean, indexed copy of what could be read.
@@ -386,12 +339,16 @@ pub fn parcels_of_line(c: &LogContents, line: u32) -> Vec<Parcel> {
         let Some(v) = m.json() else { continue };
         let p = &v["parcel"];
         let dims = &p["dims"];
-        let (Some(l), Some(w), Some(h)) =
-            (dims["l"].as_u64(), dims["w"].as_u64(), dims["h"].as_u64())
-        else {
+        let edge = |k: &str| {
+            dims[k]
+                .as_u64()
+                .filter(|&v| (1..=u16::MAX as u64).contains(&v))
+                .map(|v| v as u16)
+        };
+        let (Some(l), Some(w), Some(h)) = (edge("l"), edge("w"), edge("h")) else {
             continue;
         };
-        let mut parcel = Parcel::new(out.len() as u32, Dims::new(l as u16, w as u16, h as u16));
+        let mut parcel = Parcel::new(out.len() as u32, Dims::new(l, w, h));
         parcel.id = p["id"].as_str().unwrap_or_default().to_string();
         if let Some(g) = p["grasp"].as_array()
             && let (Some(x), Some(y)) = (
