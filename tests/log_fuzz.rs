@@ -38,7 +38,7 @@ fn read_every_way(bytes: &[u8], dir: &Path, original: &Original, full: bool) -> 
     for m in &c.messages {
         let same = original
             .get(&(m.topic.clone(), m.log_time))
-            .is_some_and(|datas| datas.iter().any(|d| *d == m.data));
+            .is_some_and(|datas| datas.contains(&m.data));
         assert!(
             same,
             "a damaged message was kept: {} at {}",
@@ -95,7 +95,7 @@ fn thousands_of_damaged_logs_read_without_a_panic_and_keep_nothing_damaged() {
         ] {
             for _ in 0..n {
                 let b = damage(&good, kind, &mut rng);
-                kept += read_every_way(&b, dir.path(), &original, copies % 10 == 0);
+                kept += read_every_way(&b, dir.path(), &original, copies.is_multiple_of(10));
                 copies += 1;
             }
         }
