@@ -883,10 +883,13 @@ fn train(a: TrainArgs) -> Result<ExitCode> {
         lr: a.lr,
         entropy: a.entropy,
         ema: a.ema,
+        stop: Some(stop_flag()),
         curve: Some(curve.clone()),
         command: std::env::args().collect::<Vec<_>>().join(" "),
         ..TrainConfig::default()
     };
+    // SIGINT or SIGTERM stops after the current update and still writes the best model.
+    catch_stop_signals();
     let outcome =
         train(&pool, &cfg).with_context(|| format!("writing the curve {}", curve.display()))?;
     outcome

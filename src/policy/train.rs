@@ -61,6 +61,8 @@ pub struct TrainConfig {
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
     pub ema: Option<f32>,
+    /// Set (by a signal handler) to stop after the current update and keep the best so far.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 impl Default for TrainConfig {
@@ -68,6 +70,7 @@ impl Default for TrainConfig {
         TrainConfig {
             init: None,
             ema: None,
+            stop: None,
             pack: PackConfig::default(),
             net: NetworkConfig::Pct(NetConfig::default()),
             seed: 0,
@@ -575,7 +578,11 @@ fn train_backbone<B: Backbone>(
 
     // PPO.
     let mut update = 0u64;
-    while update < cfg.updates && start.elapsed().as_secs_f64() < cfg.budget_s {
+    let stopped = || {
+        cfg.stop
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
+    };
+    while update < cfg.updates && start.elapsed().as_secs_f64() < cfg.budget_s && !stopped() {
         update += 1;
         // With a known number of updates the learning rate decays linearly to a tenth (by update
         // count, not wall time, so the run stays deterministic).
@@ -682,6 +689,9 @@ fn train_backbone<B: Backbone>(
         best_val = final_val;
         best = kept.clone();
         best_update = update;
+    }
+    if stopped() {
+        say(format!("stopped by a signal after update {update}; keeping the best so far"));
     }
     say(format!(
         "best validation utilization {best_val:.4} (update {best_update}); {:.1} s",
