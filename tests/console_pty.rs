@@ -145,6 +145,20 @@ fn console_records_every_line_and_same_stream_pairs_them() {
         .collect();
     assert!(firsts[0].len() == 5, "{firsts:?}");
     assert!(firsts.iter().all(|f| f == &firsts[0]), "{firsts:?}");
+    // For Foxglove: the four cages stand side by side in `world`, a cage length and more apart.
+    let frames = packline::record::frames(&c);
+    let xs: Vec<f64> = (1..=4).map(|k| frames[&format!("line{k}")][0]).collect();
+    assert_eq!(xs[0], 0.0, "{frames:?}");
+    for k in 1..4 {
+        assert!(
+            xs[k] - xs[k - 1] >= 0.94,
+            "cages 94 cm long overlap: {frames:?}"
+        );
+    }
+    assert!(
+        text.contains("frames in world (m): line1 at (0.000, 0.000, 0.000)"),
+        "{text}"
+    );
 }
 
 /// `packline console --connect`: a service's lines, fed by `packline feed`, shown as simulated

@@ -14,6 +14,8 @@ use rand_chacha::ChaCha8Rng;
 mod damage;
 use damage::{Kind, damage};
 
+mod common;
+
 use packline::console::replay::ReplayLog;
 use packline::record::{inspect, parcels_of_line, read_bytes, recover};
 
@@ -109,4 +111,59 @@ fn thousands_of_damaged_logs_read_without_a_panic_and_keep_nothing_damaged() {
         );
     }
     assert_eq!(inputs, 3000);
+}
+
+/// 100 single-byte flips of the sample logs: on every copy our reader (and so `--recover`)
+/// keeps at least as many intact messages as the reference Python reader gets at its best, and
+/// nothing damaged. Prints the totals (`--nocapture`).
+#[test]
+fn damaged_copies_keep_at_least_what_the_python_reader_gets() {
+    let dir = tempfile::tempdir().unwrap();
+    let python = common::python();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_mcap.py");
+    let (mut ours_total, mut theirs_total, mut copies) = (0usize, 0usize, 0usize);
+    for name in ["jd-mpc.mcap", "jd-policy-then-mpc.mcap", "pct-policy.mcap"] {
+        let good = sample(name);
+        let whole = read_bytes(&good, name.into()).unwrap();
+        let mut original: Original = HashMap::new();
+        for m in &whole.messages {
+            original
+                .entry((m.topic.clone(), m.log_time))
+                .or_default()
+                .push(m.data.clone());
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + name.len() as u64);
+        let n = if name == "pct-policy.mcap" { 34 } else { 33 };
+        for i in 0..n {
+            let b = damage(&good, Kind::Flip, &mut rng);
+            let path = dir.path().join(format!("{i}-{name}"));
+            std::fs::write(&path, &b).unwrap();
+            let ours = read_every_way(&b, dir.path(), &original, true);
+            let out = std::process::Command::new(&python)
+                .arg(&script)
+                .arg("--best")
+                .arg(&path)
+                .output()
+                .expect("python runs");
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let theirs = v["messages"].as_u64().unwrap() as usize;
+            assert!(
+                ours >= theirs,
+                "{}: we kept {ours} messages, the Python reader {theirs}",
+                path.display()
+            );
+            ours_total += ours;
+            theirs_total += theirs;
+            copies += 1;
+        }
+    }
+    assert_eq!(copies, 100);
+    eprintln!(
+        "100 damaged copies: packline kept {ours_total} intact messages, the Python reader {theirs_total}; 0 damaged kept"
+    );
 }

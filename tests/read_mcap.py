@@ -6,7 +6,12 @@
                                      counts messages until the first unreadable record
     read_mcap.py --validate LOG.mcap SCHEMA_DIR   also validates every JSON message against the
                                      JSON schema of its channel (jsonschema)
+    read_mcap.py --best LOG.mcap     the most intact messages this reader gets from a damaged
+                                     file: the larger of a stream read up to the first error and
+                                     a chunk-by-chunk read through the summary's chunk index
+                                     (each chunk on its own, CRCs checked, bad chunks skipped)
 """
+import io
 import json
 import sys
 
@@ -53,7 +58,38 @@ def stream(path):
     print(json.dumps({"messages": n, "error": error}))
 
 
+MAGIC = b"\x89MCAP0\r\n"
+
+
+def count_stream(data):
+    n = 0
+    try:
+        for record in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True).records:
+            if isinstance(record, Message):
+                n += 1
+    except Exception:
+        pass
+    return n
+
+
+def best(path):
+    data = open(path, "rb").read()
+    streamed = count_stream(data)
+    indexed = 0
+    try:
+        summary = make_reader(io.BytesIO(data), validate_crcs=True).get_summary()
+        for ci in summary.chunk_indexes if summary else []:
+            start = ci.chunk_start_offset
+            indexed += count_stream(MAGIC + data[start:start + ci.chunk_length])
+    except Exception:
+        pass
+    print(json.dumps({"messages": max(streamed, indexed), "streamed": streamed, "indexed": indexed}))
+
+
 if __name__ == "__main__":
+    if sys.argv[1] == "--best":
+        best(sys.argv[2])
+        sys.exit(0)
     if sys.argv[1] == "--stream":
         stream(sys.argv[2])
     elif sys.argv[1] == "--validate":

@@ -36,15 +36,17 @@ fn root(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
 }
 
-const TOPICS: [&str; 6] = [
+const TOPICS: [&str; 7] = [
     "/line/1/bin",
     "/line/1/decision",
     "/line/1/heightmap",
     "/line/1/mode",
     "/line/1/scene",
     "/log",
+    "/tf",
 ];
-const SCHEMAS: [&str; 6] = [
+const SCHEMAS: [&str; 7] = [
+    "foxglove.FrameTransform",
     "foxglove.Grid",
     "foxglove.Log",
     "foxglove.SceneUpdate",
@@ -374,4 +376,99 @@ fn the_replay_cursor_seeks_by_time_and_steps_both_ways() {
     r.seek_time(0);
     assert!(r.step_back().is_none());
     assert_eq!(r.cursor, 0);
+}
+
+/// What Foxglove's JSON-schema parser needs of a field: a single known `type` (or, for an
+/// enumeration of numbers, a `oneOf` of `const` values), `items` on an array and `properties`
+/// on an object, all the way down, and no `$ref` anywhere. Returns every field that breaks a rule.
+fn foxglove_rule_errors(field: &serde_json::Value, path: &str, errors: &mut Vec<String>) {
+    let Some(o) = field.as_object() else {
+        errors.push(format!("{path}: not an object"));
+        return;
+    };
+    if o.contains_key("$ref") {
+        errors.push(format!("{path}: $ref"));
+    }
+    if let Some(alts) = o.get("oneOf") {
+        let consts = alts.as_array().is_some_and(|a| {
+            !a.is_empty()
+                && a.iter()
+                    .all(|x| x.get("const").is_some_and(|c| c.is_number()))
+        });
+        if !consts {
+            errors.push(format!(
+                "{path}: oneOf that is not an enumeration of numbers"
+            ));
+        }
+        return;
+    }
+    match o.get("type").and_then(|t| t.as_str()) {
+        Some("boolean" | "string" | "number" | "integer") => {}
+        Some("array") => match o.get("items") {
+            Some(items) => foxglove_rule_errors(items, &format!("{path}[]"), errors),
+            None => errors.push(format!("{path}: array without items")),
+        },
+        Some("object") => match o.get("properties").and_then(|p| p.as_object()) {
+            Some(props) => {
+                for (k, v) in props {
+                    foxglove_rule_errors(v, &format!("{path}.{k}"), errors);
+                }
+            }
+            None => errors.push(format!("{path}: object without properties")),
+        },
+        _ => errors.push(format!(
+            "{path}: no single known type ({:?})",
+            o.get("type")
+        )),
+    }
+}
+
+#[test]
+fn every_schema_in_every_sample_log_passes_foxglove_rules() {
+    // The checker catches what Foxglove rejects.
+    let bad = serde_json::json!({"type": "object", "properties": {
+        "a": {"$ref": "#/$defs/x"}, "b": {"enum": ["PROD", "MPC"]},
+        "c": {"type": "array"}, "d": {"type": ["integer", "null"]},
+        "e": {"oneOf": [{"$ref": "#/$defs/x"}, {"type": "null"}]}}});
+    let mut errors = Vec::new();
+    foxglove_rule_errors(&bad, "bad", &mut errors);
+    for field in ["a", "b", "c", "d", "e"] {
+        let at = format!("bad.{field}:");
+        assert!(
+            errors.iter().any(|e| e.starts_with(&at)),
+            "{field}: {errors:?}"
+        );
+    }
+
+    let logs: Vec<PathBuf> = std::fs::read_dir(root("sample-logs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    assert!(logs.len() >= 2);
+    for log in &logs {
+        let c = packline::record::read_log(log).unwrap();
+        assert_eq!(c.schemas.len(), SCHEMAS.len(), "{}", log.display());
+        for (name, text) in &c.schemas {
+            let schema: serde_json::Value = serde_json::from_slice(text).unwrap();
+            let mut errors = Vec::new();
+            foxglove_rule_errors(&schema, name, &mut errors);
+            assert!(errors.is_empty(), "{}: {errors:?}", log.display());
+            assert!(!String::from_utf8_lossy(text).contains("$ref"));
+        }
+    }
+}
+
+#[test]
+fn the_schema_files_are_what_schemas_make_py_writes() {
+    let out = Command::new("python3")
+        .arg(root("schemas/make.py"))
+        .arg("--check")
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

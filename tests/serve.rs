@@ -12,6 +12,9 @@ use serde_json::{Value, json};
 mod common;
 use common::Server;
 
+/// The learned policy trained for the 10x10x10 bin these tests pack.
+const PCT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
+
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_packline")
 }
@@ -128,7 +131,16 @@ fn refused(v: &Value, code: &str, field: Option<&str>) {
 
 #[test]
 fn every_malformed_message_gets_an_error_and_the_connection_stays_up() {
-    let server = Server::start(&["--lines", "2", "--bin", "10x10x10", "--planner", "policy"]);
+    let server = Server::start(&[
+        "--lines",
+        "2",
+        "--bin",
+        "10x10x10",
+        "--planner",
+        "policy",
+        "--model",
+        PCT_MODEL,
+    ]);
     let mut c = Conn::open(&server.addr);
     refused(&c.raw("{\"type\": \"scan\", "), "bad_json", None);
     refused(&c.raw("[1, 2, 3]"), "bad_json", None);
@@ -324,6 +336,8 @@ fn every_message_matches_its_schema() {
         "10x10x10",
         "--planner",
         "mpc",
+        "--model",
+        PCT_MODEL,
         "--trials",
         "10",
     ]);

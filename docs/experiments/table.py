@@ -70,6 +70,19 @@ def main():
                     m["shift"]["utilization"], m["shift"]["items"],
                     m["ms_per_decision"]["median"])
             f.write(row + "\n")
+        if "policy" in names:
+            f.write("\nRelative to `policy` (utilization):\n\n")
+            for s in settings:
+                ms = {x["name"]: x for x in reports[s]["methods"]}
+                base = ms["policy"]
+                gains = []
+                for n in names:
+                    if n == "policy":
+                        continue
+                    o = ms[n]["overall"]["utilization"] / base["overall"]["utilization"] - 1
+                    sh = ms[n]["shift"]["utilization"] / base["shift"]["utilization"] - 1
+                    gains.append("`%s` %+.1f%% overall, %+.1f%% Shift" % (n, 100 * o, 100 * sh))
+                f.write("- %s: %s\n" % (s.capitalize(), "; ".join(gains)))
     print(open(out).read())
 
 

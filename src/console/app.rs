@@ -2,8 +2,9 @@
 
 use std::time::Instant;
 
-use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use crossterm::event::{KeyCode, KeyEvent};
 
+use super::keys::{self, Action, Screen};
 use super::theme::{ColorMode, THEMES, Theme};
 use super::worker::WorkerCommand;
 use crate::line::LineView;
@@ -21,20 +22,10 @@ pub enum Command {
     Quit,
     ToLine(usize, WorkerCommand),
     ToAll(WorkerCommand),
+    /// A replay step (`Forward`, `Back`, `NextBin`, `PrevBin`, `First`, `Last`) on the selected
+    /// line, for the replay loop to apply.
+    Replay(Action),
 }
-
-/// The keymap: (keys, what they do). Help and the status bar are generated from it.
-pub const KEYMAP: [(&str, &str); 9] = [
-    ("Tab ←→ 1-9", "pick a line"),
-    ("m", "switch the line between PROD and MPC (asks first)"),
-    ("space", "pause / resume"),
-    ("+ -", "faster / slower"),
-    ("?", "help"),
-    ("t", "next theme (dark, light, high-contrast, mono)"),
-    ("y n", "answer a question"),
-    ("Esc", "close help or a question"),
-    ("q Ctrl-C", "quit"),
-];
 
 pub struct App {
     pub names: Vec<String>,
@@ -55,8 +46,8 @@ pub struct App {
     pub paired: bool,
     /// What the status bar says of the lines' source (recording, the service connected to).
     pub source: Option<String>,
-    /// Pause and speed reach the lines (not so for a real line controller's lines).
-    pub pace: bool,
+    /// What the console shows (live demo lines, a service's lines, a log): which keys work.
+    pub screen: Screen,
 }
 
 impl App {
@@ -77,7 +68,7 @@ impl App {
             replay: None,
             paired: false,
             source: None,
-            pace: true,
+            screen: Screen::Live,
         }
     }
 
@@ -103,76 +94,77 @@ impl App {
             .unwrap_or(Mode::Prod)
     }
 
-    /// Handles one key; returns what the console loop must do.
+    /// Handles one key by the key table ([`super::keys`]) of the current screen; returns what
+    /// the console loop must do.
     pub fn key(&mut self, k: KeyEvent) -> Vec<Command> {
         let n = self.names.len().max(1);
-        if k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL) {
-            return vec![Command::Quit];
-        }
+        let Some(action) = keys::action(self.screen, &k) else {
+            return vec![];
+        };
         if let Some(Confirm::Mode { line, to }) = self.confirm.clone() {
-            return match k.code {
-                KeyCode::Char('y') | KeyCode::Enter => {
+            return match action {
+                Action::Yes => {
                     self.confirm = None;
                     vec![Command::ToLine(line, WorkerCommand::SetMode(to))]
                 }
-                KeyCode::Char('n') | KeyCode::Esc => {
+                Action::No => {
                     self.confirm = None;
                     vec![]
                 }
+                Action::Quit if k.code != KeyCode::Char('q') => vec![Command::Quit],
                 _ => vec![],
             };
         }
         if self.help {
-            if matches!(
-                k.code,
-                KeyCode::Esc | KeyCode::Char('?') | KeyCode::Char('q')
-            ) {
-                self.help = false;
+            match action {
+                Action::No | Action::Help | Action::Quit if k.code != KeyCode::Char('c') => {
+                    self.help = false;
+                    return vec![];
+                }
+                Action::Quit => return vec![Command::Quit],
+                _ => return vec![],
             }
-            return vec![];
         }
-        match k.code {
-            KeyCode::Char('q') => vec![Command::Quit],
-            KeyCode::Tab | KeyCode::Right => {
+        match action {
+            Action::Quit => vec![Command::Quit],
+            Action::NextLine => {
                 self.selected = (self.selected + 1) % n;
                 vec![]
             }
-            KeyCode::BackTab | KeyCode::Left => {
+            Action::PrevLine => {
                 self.selected = (self.selected + n - 1) % n;
                 vec![]
             }
-            KeyCode::Char(c @ '1'..='9') => {
-                let i = c as usize - '1' as usize;
+            Action::PickLine(i) => {
                 if i < self.names.len() {
                     self.selected = i;
                 }
                 vec![]
             }
-            KeyCode::Char('m') => {
+            Action::SwitchMode => {
                 self.confirm = Some(Confirm::Mode {
                     line: self.selected,
                     to: self.mode_of(self.selected).other(),
                 });
                 vec![]
             }
-            KeyCode::Char(' ' | '+' | '=' | '-') if !self.pace => vec![],
-            KeyCode::Char(' ') => {
+            Action::Pause => {
                 self.paused = !self.paused;
                 vec![Command::ToAll(WorkerCommand::Pause(self.paused))]
             }
-            KeyCode::Char('+') | KeyCode::Char('=') => {
+            Action::Faster => {
                 self.speed = (self.speed * 2.0).min(64.0);
                 vec![Command::ToAll(WorkerCommand::Speed(self.speed))]
             }
-            KeyCode::Char('-') => {
+            Action::Slower => {
                 self.speed = (self.speed / 2.0).max(1.0 / 16.0);
                 vec![Command::ToAll(WorkerCommand::Speed(self.speed))]
             }
-            KeyCode::Char('?') => {
+            Action::Help => {
                 self.help = true;
                 vec![]
             }
-            KeyCode::Char('t') => {
+            Action::Theme => {
                 let i = THEMES
                     .iter()
                     .position(|(n, _)| *n == self.theme.name)
@@ -183,7 +175,13 @@ impl App {
                 }
                 vec![]
             }
-            _ => vec![],
+            Action::Forward
+            | Action::Back
+            | Action::NextBin
+            | Action::PrevBin
+            | Action::First
+            | Action::Last => vec![Command::Replay(action)],
+            Action::Yes | Action::No => vec![],
         }
     }
 }
@@ -191,6 +189,7 @@ impl App {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crossterm::event::KeyModifiers;
 
     fn key(c: KeyCode) -> KeyEvent {
         KeyEvent::new(c, KeyModifiers::NONE)

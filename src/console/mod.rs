@@ -6,6 +6,7 @@
 
 mod app;
 mod heightmap;
+pub mod keys;
 mod remote;
 pub mod replay;
 pub mod theme;
@@ -191,8 +192,9 @@ pub struct Links {
     pub status: Option<String>,
     /// Every line packs the same parcels: the A/B panel shows the paired difference.
     pub paired: bool,
-    /// Whether pause and speed reach the lines (they do not for a real line controller).
-    pub pace: bool,
+    /// Simulated lines ([`keys::Screen::Live`]: pause and speed reach them) or a service's
+    /// ([`keys::Screen::Attached`]: a real line controller sets their pace).
+    pub screen: keys::Screen,
     /// Stops the lines and finishes what they leave (the recording).
     pub finish: Box<dyn FnOnce() -> io::Result<()>>,
 }
@@ -246,7 +248,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
             let mut r = r
                 .lock()
                 .map_err(|_| io::Error::other("a line panicked while recording"))?;
-            r.finish().map_err(|e| io::Error::other(e.to_string()))?;
+            r.finish().map_err(io::Error::other)?;
         }
         Ok(())
     });
@@ -256,7 +258,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         views: rx,
         status,
         paired: opts.same_stream,
-        pace: true,
+        screen: keys::Screen::Live,
         finish,
     })
 }
@@ -269,14 +271,14 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
         views: rx,
         status,
         paired,
-        pace,
+        screen,
         finish,
     } = links;
     let mut app = App::new(names);
     app.set_theme(opts.theme.clone(), opts.color);
     app.paired = paired;
     app.source = status;
-    app.pace = pace;
+    app.screen = screen;
     let shown = show(&mut app, &rx, &commands, opts.fps, opts.stop);
     let finished = finish();
     shown.and(finished)
@@ -328,6 +330,8 @@ fn show(
                                     let _ = w.send(c.clone());
                                 }
                             }
+                            // Live and attached screens have no replay keys.
+                            UiCommand::Replay(_) => {}
                         }
                     }
                     dirty = true;

@@ -178,7 +178,7 @@ pub fn connect(addr: &str) -> io::Result<Links> {
         views: rx,
         status: Some(format!("service {addr}")),
         paired: false,
-        pace: false,
+        screen: super::keys::Screen::Attached,
         finish: Box::new(move || {
             stop.store(true, Ordering::SeqCst);
             for c in &finish_cmds {

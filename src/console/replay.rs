@@ -4,9 +4,10 @@
 use std::io;
 use std::time::Duration;
 
-use crossterm::event::{self, Event as TermEvent, KeyCode, KeyEventKind};
+use crossterm::event::{self, Event as TermEvent, KeyEventKind};
 
 use super::app::{App, Command};
+use super::keys::{Action, Screen};
 use super::{TerminalGuard, ui};
 use crate::line::LineView;
 #[cfg(test)]
@@ -115,7 +116,12 @@ impl ReplayLog {
             .bins
             .iter()
             .filter(|(bt, _)| bt <= t)
-            .map(|(_, b)| (b.mode, b.utilization, b.items, b.ms_median))
+            .map(|(_, b)| crate::line::ClosedBin {
+                mode: b.mode,
+                utilization: b.utilization,
+                items: b.items,
+                ms_median: b.ms_median,
+            })
             .collect();
         Some(LineView {
             id: line.id,
@@ -137,6 +143,23 @@ impl ReplayLog {
             finished: false,
             note: None,
         })
+    }
+
+    /// Where replay step `step` (a replay key's action) goes from decision `k` of line `li`.
+    pub fn step(&self, li: usize, k: usize, step: Action) -> usize {
+        let total = self.lines.get(li).map_or(0, |l| l.decisions.len());
+        if total == 0 {
+            return k;
+        }
+        match step {
+            Action::Forward => (k + 1).min(total - 1),
+            Action::Back => k.saturating_sub(1),
+            Action::NextBin => self.bin_step(li, k, true),
+            Action::PrevBin => self.bin_step(li, k, false),
+            Action::First => 0,
+            Action::Last => total - 1,
+            _ => k,
+        }
     }
 
     /// The first decision of the next (or previous) bin after decision `k`.
@@ -170,6 +193,7 @@ pub fn run(
     let names: Vec<String> = log.lines.iter().map(|l| format!("line {}", l.id)).collect();
     let mut app = App::new(names);
     app.set_theme(theme, color);
+    app.screen = Screen::Replay;
     let mut pos: Vec<usize> = vec![0; log.lines.len()];
     for (i, _) in log.lines.iter().enumerate() {
         if let Some(v) = log.view(i, 0) {
@@ -203,18 +227,11 @@ pub fn run(
         }
         let li = app.selected;
         let before = pos.get(li).copied();
-        match k.code {
-            KeyCode::Char('.') if total > 0 => pos[li] = (pos[li] + 1).min(total - 1),
-            KeyCode::Char(',') if total > 0 => pos[li] = pos[li].saturating_sub(1),
-            KeyCode::Char('>') if total > 0 => pos[li] = log.bin_step(li, pos[li], true),
-            KeyCode::Char('<') if total > 0 => pos[li] = log.bin_step(li, pos[li], false),
-            KeyCode::Home if total > 0 => pos[li] = 0,
-            KeyCode::End if total > 0 => pos[li] = total - 1,
-            KeyCode::Char('m') | KeyCode::Char(' ') | KeyCode::Char('+') | KeyCode::Char('-') => {}
-            _ => {
-                if app.key(k).contains(&Command::Quit) {
-                    return Ok(());
-                }
+        for cmd in app.key(k) {
+            match cmd {
+                Command::Quit => return Ok(()),
+                Command::Replay(step) if total > 0 => pos[li] = log.step(li, pos[li], step),
+                _ => {}
             }
         }
         if pos.get(li).copied() != before
@@ -264,5 +281,53 @@ mod tests {
             };
             assert!((filled - rebuilt).abs() < 1e-9, "decision {k}");
         }
+    }
+
+    /// The replay's keys go through `App::key` and the key table, as the replay loop sends them.
+    #[test]
+    fn replay_keys_go_through_app_key() {
+        use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("sample-logs/jd-policy-then-mpc.mcap");
+        let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
+        let mut app = App::new(vec!["line 1".into()]);
+        app.screen = Screen::Replay;
+        let mut pos = 0;
+        let mut press = |app: &mut App, code: KeyCode| {
+            for cmd in app.key(KeyEvent::new(code, KeyModifiers::NONE)) {
+                match cmd {
+                    Command::Replay(step) => pos = log.step(0, pos, step),
+                    other => panic!("a replay key sent {other:?}"),
+                }
+            }
+            pos
+        };
+        assert_eq!(press(&mut app, KeyCode::Char('.')), 1);
+        assert_eq!(press(&mut app, KeyCode::Char('.')), 2);
+        assert_eq!(press(&mut app, KeyCode::Char(',')), 1);
+        let next_bin = log.bin_step(0, 1, true);
+        assert_eq!(press(&mut app, KeyCode::Char('>')), next_bin);
+        assert_eq!(press(&mut app, KeyCode::Char('<')), 0);
+        assert_eq!(press(&mut app, KeyCode::End), 299);
+        assert_eq!(press(&mut app, KeyCode::Home), 0);
+        // Keys of the live screen do nothing in a replay: no mode switch, no pause.
+        assert_eq!(press(&mut app, KeyCode::Char('m')), 0);
+        assert!(app.confirm.is_none());
+        assert_eq!(press(&mut app, KeyCode::Char(' ')), 0);
+        assert!(!app.paused);
+        // `?` opens the replay's help; `q` closes it, and a second `q` quits.
+        assert!(
+            app.key(KeyEvent::new(KeyCode::Char('?'), KeyModifiers::NONE))
+                .is_empty()
+        );
+        assert!(app.help);
+        assert!(
+            app.key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE))
+                .is_empty()
+        );
+        assert_eq!(
+            app.key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE)),
+            vec![Command::Quit]
+        );
     }
 }

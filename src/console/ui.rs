@@ -6,10 +6,11 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line as TextLine, Span};
 use ratatui::widgets::{Block, Borders, Cell, Clear, Paragraph, Row, Sparkline, Table, Tabs, Wrap};
 
-use super::app::{App, Confirm, KEYMAP};
+use super::app::{App, Confirm};
 use super::heightmap::{HeightMapWidget, SHADES};
-use crate::line::LineView;
-use crate::line::Mode;
+use super::keys::{self, Screen};
+use crate::line::stats::{ModeSummary, mode_summary, paired_difference};
+use crate::line::{LineView, Mode};
 
 pub const MIN_W: u16 = 80;
 pub const MIN_H: u16 = 24;
@@ -54,7 +55,7 @@ pub fn draw(f: &mut Frame, app: &App) {
     ab(f, app, view, rows[2]);
     status(f, app, rows[3]);
     if app.help {
-        help(f, area);
+        help(f, app, area);
     }
     if let Some(Confirm::Mode { line, to }) = &app.confirm {
         let name = app.names.get(*line).cloned().unwrap_or_default();
@@ -304,75 +305,6 @@ fn candidates(f: &mut Frame, view: Option<&LineView>, area: Rect) {
     f.render_widget(t, area);
 }
 
-/// Mean and 95% half-width of `v`: Student's t with n − 1 degrees of freedom (a few bins in, the
-/// normal approximation's 1.96 would claim more than the data show).
-pub fn mean_ci(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    if v.is_empty() {
-        return (0.0, 0.0);
-    }
-    let m = v.iter().sum::<f64>() / n;
-    if v.len() < 2 {
-        return (m, 0.0);
-    }
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
-    (m, t_975(v.len() - 1) * (var / n).sqrt())
-}
-
-/// The 97.5% quantile of Student's t with `df` degrees of freedom.
-fn t_975(df: usize) -> f64 {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
-    StudentsT::new(0.0, 1.0, df as f64)
-        .map(|t| t.inverse_cdf(0.975))
-        .unwrap_or(1.96)
-}
-
-/// The paired A/B difference on lines that pack the same stream: bin k of the lines in MPC
-/// against bin k of the lines in PROD (a bin counts for the mode it closed in).
-#[derive(Clone, Debug, PartialEq)]
-pub struct PairedDifference {
-    /// Bin indices closed in both modes.
-    pub pairs: usize,
-    /// Mean of (MPC − PROD) utilization over the pairs, and its 95% half-width.
-    pub utilization: (f64, f64),
-    /// Mean of (MPC − PROD) items per bin.
-    pub items: f64,
-}
-
-pub fn paired_difference(views: &[Option<LineView>]) -> Option<PairedDifference> {
-    let most = views.iter().flatten().map(|v| v.closed.len()).max()?;
-    let (mut du, mut di) = (Vec::new(), Vec::new());
-    for k in 0..most {
-        let of = |mode: Mode| -> Option<(f64, f64)> {
-            let bins: Vec<_> = views
-                .iter()
-                .flatten()
-                .filter_map(|v| v.closed.get(k))
-                .filter(|c| c.0 == mode)
-                .collect();
-            let n = bins.len() as f64;
-            (!bins.is_empty()).then(|| {
-                (
-                    bins.iter().map(|c| c.1).sum::<f64>() / n,
-                    bins.iter().map(|c| c.2 as f64).sum::<f64>() / n,
-                )
-            })
-        };
-        if let (Some(m), Some(p)) = (of(Mode::Mpc), of(Mode::Prod)) {
-            du.push(m.0 - p.0);
-            di.push(m.1 - p.1);
-        }
-    }
-    if du.is_empty() {
-        return None;
-    }
-    Some(PairedDifference {
-        pairs: du.len(),
-        utilization: mean_ci(&du),
-        items: di.iter().sum::<f64>() / di.len() as f64,
-    })
-}
-
 fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     let parts = Layout::default()
         .direction(Direction::Horizontal)
@@ -380,31 +312,18 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         .split(area);
     let mut rows = Vec::new();
     for mode in [Mode::Prod, Mode::Mpc] {
-        let bins: Vec<(f64, usize, f64)> = app
-            .views
-            .iter()
-            .flatten()
-            .flat_map(|v| {
-                v.closed
-                    .iter()
-                    .filter(|c| c.0 == mode)
-                    .map(|c| (c.1, c.2, c.3))
-            })
-            .collect();
-        let utils: Vec<f64> = bins.iter().map(|b| b.0).collect();
-        let (m, ci) = mean_ci(&utils);
-        let items = bins.iter().map(|b| b.1 as f64).sum::<f64>() / bins.len().max(1) as f64;
-        let ms = bins.iter().map(|b| b.2).sum::<f64>() / bins.len().max(1) as f64;
+        let ModeSummary {
+            bins,
+            utilization: (m, ci),
+            items,
+            ms,
+        } = mode_summary(&app.views, mode);
         let dash = |s: String| {
-            if bins.is_empty() {
-                "–".to_string()
-            } else {
-                s
-            }
+            if bins == 0 { "–".to_string() } else { s }
         };
         rows.push(Row::new(vec![
             mode.label().to_string(),
-            bins.len().to_string(),
+            bins.to_string(),
             dash(format!("{:.3} ± {:.3}", m, ci)),
             dash(format!("{items:.1}")),
             dash(format!("{ms:.2}")),
@@ -458,7 +377,7 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         .map(|v| {
             v.closed
                 .iter()
-                .map(|c| (c.1 * 100.0).round() as u64)
+                .map(|c| (c.utilization * 100.0).round() as u64)
                 .collect()
         })
         .unwrap_or_default();
@@ -482,17 +401,15 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
         "y confirm · n cancel".to_string()
     } else if app.help {
         "Esc close help".to_string()
-    } else if !app.pace {
-        "Tab/1-9 line · m mode · t theme · ? help · q quit".to_string()
     } else {
-        "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · q quit".to_string()
+        keys::hints(app.screen)
     };
     let text = match &app.replay {
         Some(pos) => {
-            format!(". , decision · > < bin · Home End · Tab/1-9 line · ? help · q quit │ {pos}")
+            format!("{keys} │ {pos}")
         }
         None => {
-            let state = if !app.pace {
+            let state = if app.screen != Screen::Live {
                 "live".to_string()
             } else if app.paused {
                 format!("PAUSED ×{}", app.speed)
@@ -527,10 +444,11 @@ fn centred(area: Rect, w: u16, h: u16) -> Rect {
     }
 }
 
-fn help(f: &mut Frame, area: Rect) {
-    let r = centred(area, 64, KEYMAP.len() as u16 + 4);
+fn help(f: &mut Frame, app: &App, area: Rect) {
+    let rows = keys::help(app.screen);
+    let r = centred(area, 64, rows.len() as u16 + 2);
     f.render_widget(Clear, r);
-    let lines: Vec<TextLine> = KEYMAP
+    let lines: Vec<TextLine> = rows
         .iter()
         .map(|(k, d)| TextLine::from(format!("{k:<12} {d}")))
         .collect();
@@ -544,8 +462,8 @@ fn help(f: &mut Frame, area: Rect) {
 mod tests {
     use super::*;
     use crate::data::{GenOptions, ItemTypes, Preset, generate};
+    use crate::line::{ClosedBin, LineView, Tally};
     use crate::line::{Event, Line, LineConfig, VecSource};
-    use crate::line::{LineView, Tally};
     use crate::packing::PackConfig;
     use crate::planner::{Budget, Greedy};
     use crate::policy::{Heuristic, HeuristicKind};
@@ -594,7 +512,12 @@ mod tests {
                     match e {
                         Event::Decision(d) => last = Some(d.decision),
                         // Wall times vary run to run; the snapshots show a fixed one.
-                        Event::BinClosed(b) => closed.push((b.mode, b.utilization, b.items, 0.5)),
+                        Event::BinClosed(b) => closed.push(ClosedBin {
+                            mode: b.mode,
+                            utilization: b.utilization,
+                            items: b.items,
+                            ms_median: 0.5,
+                        }),
                         _ => {}
                     }
                 }
@@ -636,6 +559,15 @@ mod tests {
         KeyEvent::new(c, KeyModifiers::NONE)
     }
 
+    fn cb(mode: Mode, utilization: f64, items: usize, ms_median: f64) -> ClosedBin {
+        ClosedBin {
+            mode,
+            utilization,
+            items,
+            ms_median,
+        }
+    }
+
     #[test]
     fn paired_difference_pairs_bin_k_across_modes() {
         let mut a = app();
@@ -650,19 +582,19 @@ mod tests {
         a.views = vec![
             with(
                 1,
-                vec![(Mode::Prod, 0.5, 20, 0.1), (Mode::Prod, 0.6, 22, 0.1)],
+                vec![cb(Mode::Prod, 0.5, 20, 0.1), cb(Mode::Prod, 0.6, 22, 0.1)],
             ),
             with(
                 2,
-                vec![(Mode::Mpc, 0.7, 24, 5.0), (Mode::Mpc, 0.6, 21, 5.0)],
+                vec![cb(Mode::Mpc, 0.7, 24, 5.0), cb(Mode::Mpc, 0.6, 21, 5.0)],
             ),
             // Bin 2 closed only in MPC: no pair.
             with(
                 3,
                 vec![
-                    (Mode::Mpc, 0.5, 20, 5.0),
-                    (Mode::Mpc, 0.8, 25, 5.0),
-                    (Mode::Mpc, 0.9, 30, 5.0),
+                    cb(Mode::Mpc, 0.5, 20, 5.0),
+                    cb(Mode::Mpc, 0.8, 25, 5.0),
+                    cb(Mode::Mpc, 0.9, 30, 5.0),
                 ],
             ),
         ];
@@ -726,10 +658,11 @@ mod replay_tests {
         // One step forward from the first decision, as `.` does.
         let mut v = log.view(0, 1).unwrap();
         v.ms = 0.5;
-        v.closed.iter_mut().for_each(|c| c.3 = 0.5);
+        v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
         app.update(v);
         app.last_update = None;
         app.replay = Some("replay: decision 2/300 · bin 0".into());
+        app.screen = Screen::Replay;
         let mut t = Terminal::new(TestBackend::new(120, 40)).unwrap();
         t.draw(|f| draw(f, &app)).unwrap();
         let buf = t.backend().buffer().clone();

@@ -51,7 +51,10 @@ impl Runner {
             Err(_) => return,
         };
         if let Err(e) = res {
-            self.tally.note = Some(format!("recording stopped: {e}"));
+            self.tally.note = Some(format!(
+                "recording stopped: {}",
+                crate::record::error_chain(&e)
+            ));
             self.recorder = None;
         }
     }

@@ -53,6 +53,13 @@ impl Default for ReadOptions {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
+    /// The file could not be opened or read; the cause is the `source`.
+    #[error("{file}")]
+    Open {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("{file}: {message}")]
     Io { file: String, message: String },
     #[error("{file}: no {what} column (looked for {aliases}); the header has: {found}")]
@@ -215,9 +222,9 @@ impl Columns {
 /// Reads a parcel CSV file.
 pub fn read_parcels(path: &Path, opts: &ReadOptions) -> Result<ReadReport, DataError> {
     let name = path.display().to_string();
-    let f = std::fs::File::open(path).map_err(|e| DataError::Io {
+    let f = std::fs::File::open(path).map_err(|source| DataError::Open {
         file: name.clone(),
-        message: e.to_string(),
+        source,
     })?;
     read_parcels_from(f, &name, opts)
 }

@@ -294,9 +294,9 @@ fn generated_br_instances() -> Vec<BrInstance> {
 /// Reads the Bischoff–Ratcliff file, scaling every dimension by 0.5 (rounded up) for the cage.
 fn br_instances(path: &std::path::Path) -> Result<Vec<BrInstance>, DataError> {
     let name = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|e| DataError::Io {
+    let file = std::fs::File::open(path).map_err(|source| DataError::Open {
         file: name.clone(),
-        message: e.to_string(),
+        source,
     })?;
     let mut rdr = csv::Reader::from_reader(file);
     let headers: Vec<String> = rdr

@@ -268,13 +268,7 @@ fn split(results: &[&WindowResult]) -> Split {
 }
 
 /// The value below which `q` of the sorted samples lie (nearest rank).
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[rank - 1]
-}
+pub use crate::line::stats::quantile;
 
 /// Runs every method on every window. Windows run in parallel; each gets its own planner seeded
 /// from `cfg.seed` and the window's start, so the numbers do not depend on the thread count.

@@ -13,6 +13,8 @@ use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{Budget, Decision, Planner};
 
+pub mod headless;
+pub mod stats;
 mod view;
 pub use view::{ClosedBin, LineView, Tally};
 
@@ -159,6 +161,8 @@ pub struct DecisionRecord {
     pub mode: Mode,
     pub planner: String,
     pub parcel: QueueEntry,
+    /// Left out of the JSON when the bin could not take the parcel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<Placement>,
     pub queue: Vec<QueueEntry>,
     pub decision: Decision,

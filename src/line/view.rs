@@ -9,8 +9,16 @@ use super::{Event, Line, Mode, QueueEntry};
 use crate::packing::{BinSpec, Placement};
 use crate::planner::Decision;
 
-/// A closed bin as the A/B panel counts it: (mode, utilization, items, median decision ms).
-pub type ClosedBin = (Mode, f64, usize, f64);
+/// A closed bin as the A/B panel counts it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosedBin {
+    /// The mode the bin closed in.
+    pub mode: Mode,
+    pub utilization: f64,
+    pub items: usize,
+    /// Median decision time over the bin, ms.
+    pub ms_median: f64,
+}
 
 /// A line as it stands: sent to the console after every change.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,9 +101,12 @@ impl Tally {
                 self.behind = budget.is_some_and(|b| d.ms > b.as_secs_f64() * 1e3 * 1.05);
                 self.last = Some(d.decision.clone());
             }
-            Event::BinClosed(b) => self
-                .closed
-                .push((b.mode, b.utilization, b.items, b.ms_median)),
+            Event::BinClosed(b) => self.closed.push(ClosedBin {
+                mode: b.mode,
+                utilization: b.utilization,
+                items: b.items,
+                ms_median: b.ms_median,
+            }),
             _ => {}
         }
     }

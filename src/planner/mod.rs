@@ -93,7 +93,8 @@ pub struct Explanation {
     pub alpha: Vec<f64>,
     /// The best trajectories, best first.
     pub trajectories: Vec<Trajectory>,
-    /// Index into `trajectories` of the executed one.
+    /// Index into `trajectories` of the executed one (left out of the JSON when none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chosen: Option<usize>,
     pub trials: u32,
     /// The search tree was carried over from the previous decision.
@@ -105,7 +106,8 @@ pub struct Explanation {
 /// A planner's answer for the first parcel of the queue.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Decision {
-    /// `None` when the parcel has no valid placement: the bin is done.
+    /// `None` when the parcel has no valid placement: the bin is done (left out of the JSON).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<Placement>,
     pub explanation: Explanation,
     #[serde(serialize_with = "ser_ms", deserialize_with = "de_ms")]

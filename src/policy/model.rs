@@ -58,6 +58,20 @@ struct ModelFile {
 
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
+    /// The file could not be read; the cause is the `source`.
+    #[error("{file}")]
+    Open {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a packline model's JSON; the cause is the `source`.
+    #[error("{file}: not a packline model")]
+    Json {
+        file: String,
+        #[source]
+        source: serde_json::Error,
+    },
     #[error("{file}: {message}")]
     Bad { file: String, message: String },
 }
@@ -154,8 +168,10 @@ impl Model {
             file: file.to_string(),
             message,
         };
-        let f: ModelFile =
-            serde_json::from_str(text).map_err(|e| bad(format!("not a packline model: {e}")))?;
+        let f: ModelFile = serde_json::from_str(text).map_err(|source| ModelError::Json {
+            file: file.to_string(),
+            source,
+        })?;
         if f.format != FORMAT {
             return Err(bad(format!("format `{}`, expected `{FORMAT}`", f.format)));
         }
@@ -201,9 +217,9 @@ impl Model {
 
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Bad {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Open {
             file: name.clone(),
-            message: e.to_string(),
+            source,
         })?;
         Self::from_json(&text, &name)
     }

@@ -691,7 +691,9 @@ fn train_backbone<B: Backbone>(
         best_update = update;
     }
     if stopped() {
-        say(format!("stopped by a signal after update {update}; keeping the best so far"));
+        say(format!(
+            "stopped by a signal after update {update}; keeping the best so far"
+        ));
     }
     say(format!(
         "best validation utilization {best_val:.4} (update {best_update}); {:.1} s",

@@ -2,23 +2,28 @@
 //! later run can re-run under another planner.
 //!
 //! Topics per line K: `/line/K/decision` (`packline.Decision`), `/line/K/heightmap`
-//! (`foxglove.Grid`), `/line/K/scene` (`foxglove.SceneUpdate`, the bin's parcels as cubes),
+//! (`foxglove.Grid`, heights as float32 metres), `/line/K/scene` (`foxglove.SceneUpdate`: the
+//! cage as a wireframe and one entity per parcel, with its id and item type),
 //! `/line/K/bin` (`packline.BinSummary`, at each close), `/line/K/mode` (`packline.ModeChange`);
-//! and `/log` (`foxglove.Log`). All JSON-encoded with JSON-schema schemas (the files under
-//! `schemas/`). A metadata record `packline` holds the version and the full configuration.
+//! `/tf` (`foxglove.FrameTransform`, `world` to each `lineK`, the cages side by side along x) and
+//! `/log` (`foxglove.Log`). All JSON-encoded with JSON-schema schemas (the files under
+//! `schemas/`, made by `schemas/make.py` in the plain form Foxglove's parser accepts: no `$ref`,
+//! a type on every field, items on every array). A metadata record `packline` holds the version
+//! and the full configuration.
 
 mod reader;
 pub mod scan;
 mod writer;
 
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, inspect, parcels_of_line, read_bytes, read_log, recover,
+    LogContents, LogMessage, Replay, Stop, frames, inspect, parcels_of_line, read_bytes, read_log,
+    recover,
 };
 pub use scan::Damage;
 pub use writer::{Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.
-pub const SCHEMAS: [(&str, &str); 6] = [
+pub const SCHEMAS: [(&str, &str); 7] = [
     (
         "packline.Decision",
         include_str!("../../schemas/packline.Decision.json"),
@@ -43,14 +48,37 @@ pub const SCHEMAS: [(&str, &str); 6] = [
         "foxglove.Log",
         include_str!("../../schemas/foxglove.Log.json"),
     ),
+    (
+        "foxglove.FrameTransform",
+        include_str!("../../schemas/foxglove.FrameTransform.json"),
+    ),
 ];
 
+/// What went wrong with a log, with the cause as its `source` (so `{e:#}` prints the chain).
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("{file}: {message}")]
-    Io { file: String, message: String },
-    #[error("{file}: {message}")]
-    Mcap { file: String, message: String },
+    #[error("{file}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}")]
+    Mcap {
+        file: String,
+        #[source]
+        source: mcap::McapError,
+    },
+    #[error("{file}: a message could not be encoded")]
+    Encode {
+        file: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("{file}: not an MCAP file (bad magic bytes)")]
+    NotMcap { file: String },
+    #[error("{file}: the recording is already finished")]
+    Finished { file: String },
 }
 
 /// Wall-clock time in nanoseconds since the Unix epoch, as log times are stamped.
@@ -76,4 +104,17 @@ pub fn log_config(pack: &crate::packing::PackConfig, run: serde_json::Value) -> 
         c.extend(r);
     }
     c
+}
+
+/// An error and every cause under it, `: `-separated (as anyhow's `{:#}` prints them), for
+/// places that show an error as one line of text (the console's status line).
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut s = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cause = c.source();
+    }
+    s
 }

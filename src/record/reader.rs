@@ -69,9 +69,9 @@ pub struct LogContents {
 /// every intact chunk and [`LogContents::damaged`] (see [`super::scan`]).
 pub fn read_log(path: &Path) -> Result<LogContents, RecordError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| RecordError::Io {
+    let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
         file: file.clone(),
-        message: e.to_string(),
+        source,
     })?;
     read_bytes(&bytes, file)
 }
@@ -79,10 +79,7 @@ pub fn read_log(path: &Path) -> Result<LogContents, RecordError> {
 /// [`read_log`] on a log's bytes; `file` names it in messages.
 pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError> {
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(RecordError::Mcap {
-            file,
-            message: "not an MCAP file (bad magic bytes)".into(),
-        });
+        return Err(RecordError::NotMcap { file });
     }
     let scan = Scan::of(bytes);
     let mut out = LogContents {
@@ -126,6 +123,22 @@ pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError
         out.complete = false;
     }
     Ok(out)
+}
+
+/// Where each frame's origin stands in its parent, by the last `/tf` transform of the log.
+pub fn frames(c: &LogContents) -> BTreeMap<String, [f64; 3]> {
+    let mut out = BTreeMap::new();
+    for m in c.messages.iter().filter(|m| m.topic == "/tf") {
+        let Ok(v) = serde_json::from_slice::<serde_json::Value>(&m.data) else {
+            continue;
+        };
+        let (Some(child), Some(t)) = (v["child_frame_id"].as_str(), v.get("translation")) else {
+            continue;
+        };
+        let at = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+        out.insert(child.to_string(), [at("x"), at("y"), at("z")]);
+    }
+    out
 }
 
 /// What `packline inspect` prints, and whether the file was whole.
@@ -188,6 +201,18 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
     );
     for ((_, topic), (schema, n)) in &topics {
         let _ = writeln!(s, "    {topic:<24} {schema:<22} {n:>7} messages");
+    }
+    let frames = frames(c);
+    if !frames.is_empty() {
+        let _ = writeln!(
+            s,
+            "  frames in world (m): {}",
+            frames
+                .iter()
+                .map(|(f, [x, y, z])| format!("{f} at ({x:.3}, {y:.3}, {z:.3})"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     for line in &lines {
         let mut per_mode: BTreeMap<String, (usize, f64, usize)> = BTreeMap::new();
@@ -273,13 +298,13 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
 /// Writes a clean, indexed copy of what could be read.
 pub fn recover(c: &LogContents, out: &Path) -> Result<usize, RecordError> {
     let file = out.display().to_string();
-    let err = |e: mcap::McapError| RecordError::Mcap {
+    let err = |source: mcap::McapError| RecordError::Mcap {
         file: file.clone(),
-        message: e.to_string(),
+        source,
     };
-    let f = std::fs::File::create(out).map_err(|e| RecordError::Io {
+    let f = std::fs::File::create(out).map_err(|source| RecordError::Io {
         file: file.clone(),
-        message: e.to_string(),
+        source,
     })?;
     let mut w = mcap::WriteOptions::new()
         .profile("")

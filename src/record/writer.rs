@@ -20,6 +20,7 @@ enum Topic {
     Scene,
     Bin,
     Mode,
+    Transform,
 }
 
 impl Topic {
@@ -30,6 +31,7 @@ impl Topic {
             Topic::Scene => "scene",
             Topic::Bin => "bin",
             Topic::Mode => "mode",
+            Topic::Transform => return "/tf".to_string(),
         };
         format!("/line/{line}/{t}")
     }
@@ -41,6 +43,7 @@ impl Topic {
             Topic::Mode => 2,
             Topic::Heightmap => 3,
             Topic::Scene => 4,
+            Topic::Transform => 6,
         }
     }
 }
@@ -59,8 +62,10 @@ fn stamp(t_ns: u64) -> serde_json::Value {
 pub struct Recorder {
     w: Option<mcap::Writer<BufWriter<File>>>,
     path: PathBuf,
-    schema_ids: [u16; 6],
+    schema_ids: [u16; 7],
     channels: HashMap<(u32, Topic), u16>,
+    /// Per line: the ids and item types of the parcels in its current bin, for the scene.
+    parcels: HashMap<u32, HashMap<u32, (String, String)>>,
     log_channel: u16,
     seq: u32,
     last_flush: Instant,
@@ -77,13 +82,13 @@ impl Recorder {
         cell_cm: f64,
     ) -> Result<Self, RecordError> {
         let file_name = path.display().to_string();
-        let err = |e: mcap::McapError| RecordError::Mcap {
+        let err = |source: mcap::McapError| RecordError::Mcap {
             file: file_name.clone(),
-            message: e.to_string(),
+            source,
         };
-        let f = File::create(path).map_err(|e| RecordError::Io {
+        let f = File::create(path).map_err(|source| RecordError::Io {
             file: file_name.clone(),
-            message: e.to_string(),
+            source,
         })?;
         let mut w = mcap::WriteOptions::new()
             .profile("")
@@ -91,7 +96,7 @@ impl Recorder {
             .chunk_size(Some(1 << 20))
             .create(BufWriter::new(f))
             .map_err(err)?;
-        let mut schema_ids = [0u16; 6];
+        let mut schema_ids = [0u16; 7];
         for (i, (name, text)) in SCHEMAS.iter().enumerate() {
             schema_ids[i] = w
                 .add_schema(name, "jsonschema", text.as_bytes())
@@ -114,6 +119,7 @@ impl Recorder {
             path: path.to_path_buf(),
             schema_ids,
             channels: HashMap::new(),
+            parcels: HashMap::new(),
             log_channel,
             seq: 0,
             last_flush: Instant::now(),
@@ -125,16 +131,13 @@ impl Recorder {
     fn err(&self, e: mcap::McapError) -> RecordError {
         RecordError::Mcap {
             file: self.path.display().to_string(),
-            message: e.to_string(),
+            source: e,
         }
     }
 
     fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, RecordError> {
         let file = self.path.display().to_string();
-        self.w.as_mut().ok_or(RecordError::Io {
-            file,
-            message: "the recording is already finished".into(),
-        })
+        self.w.as_mut().ok_or(RecordError::Finished { file })
     }
 
     fn channel(&mut self, line: u32, topic: Topic) -> Result<u16, RecordError> {
@@ -143,7 +146,9 @@ impl Recorder {
         }
         let schema = self.schema_ids[topic.schema()];
         let mut meta = BTreeMap::new();
-        meta.insert("line".to_string(), line.to_string());
+        if topic != Topic::Transform {
+            meta.insert("line".to_string(), line.to_string());
+        }
         let id = match self
             .writer()?
             .add_channel(schema, &topic.path(line), "json", &meta)
@@ -153,6 +158,22 @@ impl Recorder {
         };
         self.channels.insert((line, topic), id);
         Ok(id)
+    }
+
+    /// A `foxglove.FrameTransform` on `/tf` from `world` to `lineK`: line K's cage stands
+    /// `K - 1` cage lengths and gaps along x, so one 3D panel shows every line side by side.
+    /// Written when a line first appears and again at each of its bin closes (so a player that
+    /// seeks into the middle of the log soon has it).
+    fn transform(&mut self, line: u32, bin: &Bin, t_ns: u64) -> Result<(), RecordError> {
+        let pitch = (bin.spec().l as f64 * 1.25).ceil() * self.cell_m;
+        let v = json!({
+            "timestamp": stamp(t_ns),
+            "parent_frame_id": "world",
+            "child_frame_id": format!("line{line}"),
+            "translation": {"x": line.saturating_sub(1) as f64 * pitch, "y": 0.0, "z": 0.0},
+            "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        });
+        self.put_json(0, Topic::Transform, t_ns, &v)
     }
 
     fn put(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), RecordError> {
@@ -177,9 +198,9 @@ impl Recorder {
         v: &impl serde::Serialize,
     ) -> Result<(), RecordError> {
         let c = self.channel(line, topic)?;
-        let data = serde_json::to_vec(v).map_err(|e| RecordError::Io {
+        let data = serde_json::to_vec(v).map_err(|source| RecordError::Encode {
             file: self.path.display().to_string(),
-            message: e.to_string(),
+            source,
         })?;
         self.put(c, t_ns, &data)
     }
@@ -193,9 +214,9 @@ impl Recorder {
 
     fn heightmap(&self, bin: &Bin, line: u32, t_ns: u64) -> serde_json::Value {
         let s = bin.spec();
-        let mut bytes = Vec::with_capacity(bin.heights().len() * 2);
-        for h in bin.heights() {
-            bytes.extend_from_slice(&h.to_le_bytes());
+        let mut bytes = Vec::with_capacity(bin.heights().len() * 4);
+        for &h in bin.heights() {
+            bytes.extend_from_slice(&((h as f64 * self.cell_m) as f32).to_le_bytes());
         }
         json!({
             "timestamp": stamp(t_ns),
@@ -203,43 +224,69 @@ impl Recorder {
             "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
             "column_count": s.l,
             "cell_size": {"x": self.cell_m, "y": self.cell_m},
-            "row_stride": s.l as u32 * 2,
-            "cell_stride": 2,
-            "fields": [{"name": "height", "offset": 0, "type": 3}],
+            "row_stride": s.l as u32 * 4,
+            "cell_stride": 4,
+            "fields": [{"name": "height", "offset": 0, "type": 7}],
             "data": base64(&bytes),
         })
     }
 
+    /// The bin as a scene: the cage as a wireframe (entity `cage`) and one entity per parcel
+    /// (`parcel/SEQ`, a cube, with the parcel's id, item type and bin as metadata). Each update
+    /// first deletes everything older, so a new bin starts empty.
     fn scene(&self, bin: &Bin, line: u32, bin_index: u32, t_ns: u64) -> serde_json::Value {
         let m = self.cell_m;
+        let frame = format!("line{line}");
+        let no_parcels = HashMap::new();
+        let known = self.parcels.get(&line).unwrap_or(&no_parcels);
         let n = bin.boxes().len().max(1) as f64;
-        let cubes: Vec<serde_json::Value> = bin
-            .boxes()
-            .iter()
-            .enumerate()
-            .map(|(i, b)| {
-                let shade = 0.35 + 0.6 * (i as f64 / n);
-                json!({
-                    "pose": {
-                        "position": {"x": (b.x as f64 + b.dx as f64 / 2.0) * m, "y": (b.y as f64 + b.dy as f64 / 2.0) * m, "z": (b.z as f64 + b.dz as f64 / 2.0) * m},
-                        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-                    },
-                    "size": {"x": b.dx as f64 * m, "y": b.dy as f64 * m, "z": b.dz as f64 * m},
-                    "color": {"r": 0.85 * shade, "g": 0.55 * shade, "b": 0.25, "a": 0.9}
-                })
+        let entity = |id: String, metadata: Vec<serde_json::Value>| {
+            json!({
+                "timestamp": stamp(t_ns), "frame_id": frame, "id": id,
+                "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": metadata,
+                "arrows": [], "cubes": [], "spheres": [], "cylinders": [], "lines": [],
+                "triangles": [], "texts": [], "models": []
             })
-            .collect();
+        };
+        let identity = json!({"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}});
+        let mut entities = Vec::with_capacity(bin.boxes().len() + 1);
+        let mut cage = entity(
+            "cage".into(),
+            vec![json!({"key": "bin", "value": bin_index.to_string()})],
+        );
+        cage["lines"] = json!([{
+            "type": 2, "pose": identity, "thickness": 2.0, "scale_invariant": true,
+            "points": cage_edges(bin, m), "color": {"r": 0.7, "g": 0.7, "b": 0.75, "a": 1.0},
+            "colors": [], "indices": []
+        }]);
+        entities.push(cage);
+        for (i, b) in bin.boxes().iter().enumerate() {
+            let shade = 0.35 + 0.6 * (i as f64 / n);
+            let (id, item_type) = known
+                .get(&b.parcel)
+                .cloned()
+                .unwrap_or_else(|| (b.parcel.to_string(), String::new()));
+            let mut e = entity(
+                format!("parcel/{}", b.parcel),
+                vec![
+                    json!({"key": "id", "value": id}),
+                    json!({"key": "item_type", "value": item_type}),
+                    json!({"key": "bin", "value": bin_index.to_string()}),
+                ],
+            );
+            e["cubes"] = json!([{
+                "pose": {
+                    "position": {"x": (b.x as f64 + b.dx as f64 / 2.0) * m, "y": (b.y as f64 + b.dy as f64 / 2.0) * m, "z": (b.z as f64 + b.dz as f64 / 2.0) * m},
+                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+                },
+                "size": {"x": b.dx as f64 * m, "y": b.dy as f64 * m, "z": b.dz as f64 * m},
+                "color": {"r": 0.85 * shade, "g": 0.55 * shade, "b": 0.25, "a": 0.9}
+            }]);
+            entities.push(e);
+        }
         json!({
-            "deletions": [],
-            "entities": [{
-                "timestamp": stamp(t_ns),
-                "frame_id": format!("line{line}"),
-                "id": "bin",
-                "lifetime": {"sec": 0, "nsec": 0},
-                "frame_locked": false,
-                "metadata": [{"key": "bin", "value": bin_index.to_string()}],
-                "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []
-            }]
+            "deletions": [{"timestamp": stamp(t_ns), "type": 1, "id": ""}],
+            "entities": entities
         })
     }
 
@@ -254,6 +301,15 @@ impl Recorder {
     ) -> Result<(), RecordError> {
         match event {
             Event::Decision(d) => {
+                if !self.channels.contains_key(&(d.line, Topic::Decision)) {
+                    self.transform(d.line, bin, t_ns)?;
+                }
+                if d.placement.is_some() {
+                    self.parcels.entry(d.line).or_default().insert(
+                        d.parcel.seq,
+                        (d.parcel.id.clone(), d.parcel.item_type.clone()),
+                    );
+                }
                 self.put_json(d.line, Topic::Decision, t_ns, d)?;
                 let grid = self.heightmap(bin, d.line, t_ns);
                 self.put_json(d.line, Topic::Heightmap, t_ns, &grid)?;
@@ -262,6 +318,8 @@ impl Recorder {
             }
             Event::BinClosed(b) => {
                 self.put_json(b.line, Topic::Bin, t_ns, b)?;
+                self.parcels.remove(&b.line);
+                self.transform(b.line, bin, t_ns)?;
                 self.flush()?;
             }
             Event::ModeChanged(m) => {
@@ -321,6 +379,28 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.finish();
     }
+}
+
+/// The 12 edges of the cage, as point pairs (a LINE_LIST), in metres.
+fn cage_edges(bin: &Bin, m: f64) -> Vec<serde_json::Value> {
+    let s = bin.spec();
+    let (l, w, h) = (s.l as f64 * m, s.w as f64 * m, s.h as f64 * m);
+    let corner = |i: u8| {
+        let x = if i & 1 != 0 { l } else { 0.0 };
+        let y = if i & 2 != 0 { w } else { 0.0 };
+        let z = if i & 4 != 0 { h } else { 0.0 };
+        json!({"x": x, "y": y, "z": z})
+    };
+    let mut points = Vec::with_capacity(24);
+    for a in 0u8..8 {
+        for bit in [1u8, 2, 4] {
+            if a & bit == 0 {
+                points.push(corner(a));
+                points.push(corner(a | bit));
+            }
+        }
+    }
+    points
 }
 
 #[cfg(test)]

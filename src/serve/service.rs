@@ -191,6 +191,7 @@ impl Service {
             let t = crate::record::now_ns();
             for e in events {
                 if let Err(err) = r.record(e, slot.line.bin(), slot.line.bin_index(), t) {
+                    let err = crate::record::error_chain(&err);
                     slot.tally.note = Some(format!("recording failed: {err}"));
                     eprintln!("line {}: recording failed: {err}", slot.line.cfg.id);
                 }
@@ -548,7 +549,7 @@ impl Service {
     pub fn finish(&self) -> io::Result<()> {
         if let Some(r) = &self.recorder {
             let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
-            r.finish().map_err(|e| io::Error::other(e.to_string()))?;
+            r.finish().map_err(io::Error::other)?;
         }
         Ok(())
     }

@@ -37,8 +37,15 @@ impl Server {
             .split("listening on ")
             .nth(1)
             .and_then(|s| s.split(": ").next())
-            .unwrap_or_else(|| panic!("serve says where it listens: {first:?}"))
-            .to_string();
+            .map(str::to_string);
+        let Some(addr) = addr else {
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "serve did not say where it listens ({:?}); its stderr: {}",
+                first,
+                String::from_utf8_lossy(&out.stderr)
+            );
+        };
         Server { child, addr }
     }
 

@@ -1,0 +1,87 @@
+#!/usr/bin/env bash
+# Every table of docs/results.md, one stage at a time:
+#
+#   docs/experiments/results.sh STAGE [STAGE...]
+#
+# Stages: data, pct-t1, pct-t2, pct-bfs, jd-t1, jd-t2, cp-t1, cp-t2, jd-sweeps, gen.
+# Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
+# target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
+# one core's). Each run's JSON is kept (OUT.md.d/) and reused, so a stage that was stopped
+# picks up where it was. The sizes ($PCT_LIMIT, $JD_LIMIT, ...) are the ones docs/results.md
+# reports; raise them for tighter intervals.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+repo=$(cd "$here/../.." && pwd)
+B=${PACKLINE:-$repo/target/release/packline}
+W=${WORK:-$repo/../scratch/results}
+T="python3 $here/table.py"
+TH=${THREADS:-1}
+PCT_LIMIT=${PCT_LIMIT:-1000}   # Table 1, Virtual: all 1000 sequences
+PCT_LIMIT2=${PCT_LIMIT2:-300}  # Table 1 Realistic and Table 2
+JD_LIMIT=${JD_LIMIT:-150}
+CP_LIMIT=${CP_LIMIT:-150}
+SWEEP_LIMIT=${SWEEP_LIMIT:-40}
+M=$repo/models
+mkdir -p "$W"
+cd "$W"
+
+pct="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
+pct_gopt="--gopt-model $M/gopt-pct-discrete.json"
+pct_real="--gripper 2x2 --margin 0"
+jd="--stream jd-shift.csv --threads $TH"
+jd_gopt="--gopt-model $M/gopt-default.json"
+cp="--stream cp-test.csv --model cp-model.json --threads $TH"
+t1="lsah,onlinebph,macs,dbl,policy,policy-reorder,gopt,mpc-gopt,mpc"
+t2="random-walk,rtdp,mcts,mpc-no-wsp,mpc-no-sapuct,policy,mpc"
+
+for stage in "$@"; do
+  case $stage in
+    data)
+      # The PCT benchmark, the shifted jd-like stream, and the case-pick log split by time.
+      [[ -f pct.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 1 > pct.csv
+      [[ -f jd-shift.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 5 > jd-shift.csv
+      f=$repo/../shared/data/pg-casepick-train.csv
+      if [[ -f $f && ! -f cp-test.csv ]]; then
+        # The first 9,390 rows (2022-06-09 .. 06-18 05:43) train, the last 4,024 test.
+        (head -1 "$f"; sed -n '2,9391p' "$f") > cp-train.csv
+        (head -1 "$f"; sed -n '9392,$p' "$f") > cp-test.csv
+      fi
+      [[ -f cp-model.json ]] || echo "cp-model.json: $B train --train cp-train.csv --out cp-model.json --budget-s 720 --updates 1500 --seed 1"
+      ;;
+    pct-t1)
+      $T "$B" pct-t1.md --settings virtual -- $pct $pct_gopt --limit "$PCT_LIMIT" --methods "$t1"
+      $T "$B" pct-t1-real.md --settings realistic --realistic-args "$pct_real" -- $pct $pct_gopt --limit "$PCT_LIMIT2" --methods "$t1"
+      ;;
+    pct-t2)
+      $T "$B" pct-t2.md --realistic-args "$pct_real" -- $pct --limit "$PCT_LIMIT2" --methods "$t2"
+      ;;
+    pct-bfs)
+      # The exhaustive search where it fits: 10 sequences, N = 4, 12 candidates per parcel.
+      $T "$B" pct-bfs.md --settings virtual -- $pct --limit 10 --candidate-cap 12 --methods policy,mpc,bfs
+      ;;
+    jd-t1)
+      $T "$B" jd-t1.md -- $jd $jd_gopt --limit "$JD_LIMIT" --methods "$t1"
+      ;;
+    jd-t2)
+      $T "$B" jd-t2.md -- $jd --limit "$JD_LIMIT" --methods "$t2"
+      ;;
+    cp-t1)
+      $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"
+      ;;
+    cp-t2)
+      $T "$B" cp-t2.md -- $cp --limit "$CP_LIMIT" --methods "$t2"
+      ;;
+    jd-sweeps)
+      PACKLINE=$B bash "$repo/docs/scalability.sh" jd-shift.csv "$M/default.json" sweeps --limit "$SWEEP_LIMIT" --threads "$TH"
+      ;;
+    gen)
+      # GOPT's generalisation: the 10^3 models on other bins (--allow-other-bin).
+      for b in 8x8x8 12x12x12 10x10x15; do
+        $T "$B" "gen-$b.md" --settings virtual -- --stream pct.csv --bin "$b" --window 150 --stride 150 --limit 200 \
+          --model "$M/pct-discrete.json" --gopt-model "$M/gopt-pct-discrete.json" --allow-other-bin --threads "$TH" \
+          --methods dbl,policy,gopt
+      done
+      ;;
+    *) echo "unknown stage $stage" >&2; exit 2 ;;
+  esac
+done

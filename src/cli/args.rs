@@ -1,0 +1,335 @@
+//! The flag groups several commands share (packing, reading, models, looks, budget), and the
+//! stop signals.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use packline::data::{self, ReadOptions, Units};
+use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
+
+/// Options shared by every command that packs.
+#[derive(Args, Clone, Debug)]
+#[command(next_help_heading = "Packing")]
+pub(crate) struct PackArgs {
+    /// Bin size in grid cells, LxWxH.
+    #[arg(long, default_value = "94x80x160")]
+    pub(crate) bin: BinSpec,
+    /// virtual or realistic (adds the gripper's safety envelope).
+    #[arg(long, default_value = "virtual")]
+    pub(crate) setting: Setting,
+    /// Stability rule: support-polygon, area-corners or none.
+    #[arg(long, default_value = "support-polygon")]
+    pub(crate) stability: StabilityRule,
+    /// Allowed orientations: 2 (horizontal rotations) or 6.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=6))]
+    pub(crate) orientations: u8,
+    /// Gripper footprint in grid cells, XxY (Realistic setting).
+    #[arg(long, default_value = "20x20")]
+    pub(crate) gripper: String,
+    /// Safety margin between the gripper and the cage walls, in grid cells (Realistic setting).
+    #[arg(long, default_value_t = 5)]
+    pub(crate) margin: u16,
+    /// At most this many candidate placements per decision.
+    #[arg(long, default_value_t = 120, value_parser = super::values::candidate_cap)]
+    pub(crate) candidate_cap: usize,
+}
+
+impl PackArgs {
+    pub(crate) fn config(&self) -> Result<PackConfig> {
+        if self.orientations != 2 && self.orientations != 6 {
+            bail!("--orientations must be 2 or 6, got {}", self.orientations);
+        }
+        let (gx, gy) = self
+            .gripper
+            .split_once(['x', 'X'])
+            .and_then(|(a, b)| Some((a.trim().parse::<u16>().ok()?, b.trim().parse::<u16>().ok()?)))
+            .filter(|&(a, b)| a > 0 && b > 0)
+            .with_context(|| {
+                format!(
+                    "--gripper `{}`: expected XxY with two positive integers, e.g. 20x20",
+                    self.gripper
+                )
+            })?;
+        let cfg = PackConfig {
+            bin: self.bin,
+            orientations: if self.orientations == 6 {
+                OrientationSet::All
+            } else {
+                OrientationSet::Horizontal
+            },
+            stability: self.stability,
+            setting: self.setting,
+            gripper: Gripper {
+                size_x: gx,
+                size_y: gy,
+                margin: self.margin,
+            },
+            candidate_cap: self.candidate_cap.max(1),
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Options for reading parcel CSV.
+#[derive(Args, Clone, Debug)]
+#[command(next_help_heading = "Reading parcel CSV")]
+pub(crate) struct ReadArgs {
+    /// Units of dimension columns without a _cm/_mm suffix.
+    #[arg(long, default_value = "cm")]
+    pub(crate) units: Units,
+    /// Grid cell edge in cm.
+    #[arg(long, default_value_t = 1.0, value_parser = super::values::cell_cm)]
+    pub(crate) cell_cm: f64,
+    /// Count and report bad rows (and parcels too large for the bin) instead of stopping.
+    #[arg(long)]
+    pub(crate) skip_bad_rows: bool,
+}
+
+impl ReadArgs {
+    pub(crate) fn options(&self) -> Result<ReadOptions> {
+        Ok(ReadOptions {
+            units: self.units,
+            cell_cm: self.cell_cm,
+            skip_bad_rows: self.skip_bad_rows,
+        })
+    }
+}
+
+/// Which learned models the planners use.
+#[derive(Args, Clone, Debug)]
+#[command(next_help_heading = "Models")]
+pub(crate) struct ModelArgs {
+    /// The policy and critic (default: the model compiled into packline, models/default.json).
+    #[arg(long)]
+    pub(crate) model: Option<PathBuf>,
+    /// The policy that also sees the queued parcels, for `policy-lookahead`.
+    #[arg(long)]
+    pub(crate) lookahead_model: Option<PathBuf>,
+    /// GOPT's network, for `gopt` and `mpc-gopt` (made with `packline train --backbone gopt`).
+    #[arg(long)]
+    pub(crate) gopt_model: Option<PathBuf>,
+    /// Use a model trained for another bin size (GOPT's inputs are normalised to the bin, so it
+    /// may carry over; the PCT-style net's are too, but it was not built to).
+    #[arg(long)]
+    pub(crate) allow_other_bin: bool,
+}
+
+impl ModelArgs {
+    /// The policy model's file, as a report names it.
+    pub(crate) fn model_name(&self) -> String {
+        match &self.model {
+            Some(p) => p.display().to_string(),
+            None => "models/default.json, compiled in".to_string(),
+        }
+    }
+
+    /// The models, each checked against the bin this run packs: one trained for another bin
+    /// (without --allow-other-bin) is refused by name when a planner asks for it, so runs that
+    /// need no model are not held up by the compiled-in one.
+    pub(crate) fn load_for(&self, bin: BinSpec) -> Result<packline::eval::Models> {
+        let mut models = self.load()?;
+        if self.allow_other_bin {
+            return Ok(models);
+        }
+        let other = |m: &packline::policy::Model, name: String| -> Option<String> {
+            (m.bin != bin.as_array()).then(|| {
+                format!(
+                    "{name} was trained for a {}x{}x{} bin, and this run packs a {bin} one; pass --allow-other-bin to use it anyway",
+                    m.bin[0], m.bin[1], m.bin[2]
+                )
+            })
+        };
+        if let Some(why) = models
+            .policy
+            .as_ref()
+            .ok()
+            .and_then(|m| other(m, self.model_name()))
+        {
+            models.policy = Err(why);
+        }
+        let gopt_name = self
+            .gopt_model
+            .as_ref()
+            .map_or("models/gopt-default.json, compiled in".into(), |p| {
+                p.display().to_string()
+            });
+        if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
+            models.gopt = Err(why);
+        }
+        if let (Some(m), Some(p)) = (&models.lookahead, &self.lookahead_model)
+            && let Some(why) = other(m, p.display().to_string())
+        {
+            bail!(why);
+        }
+        Ok(models)
+    }
+
+    pub(crate) fn load(&self) -> Result<packline::eval::Models> {
+        use packline::policy::Model;
+        use std::sync::Arc;
+        let policy = match &self.model {
+            Some(p) => Ok(Arc::new(Model::load(p)?)),
+            None => Model::default_model()
+                .map(Arc::new)
+                .map_err(|e| e.to_string()),
+        };
+        let lookahead = match &self.lookahead_model {
+            Some(p) => Some(Arc::new(Model::load(p)?)),
+            None => None,
+        };
+        let gopt = match &self.gopt_model {
+            Some(p) => Ok(Arc::new(Model::load(p)?)),
+            None => Model::default_gopt_model()
+                .map(Arc::new)
+                .map_err(|e| e.to_string()),
+        };
+        Ok(packline::eval::Models {
+            policy,
+            lookahead,
+            gopt,
+        })
+    }
+}
+
+/// How the console looks.
+#[derive(Args, Clone, Debug, Default)]
+#[command(next_help_heading = "Looks")]
+pub(crate) struct LookArgs {
+    /// Theme: dark, light, high-contrast or mono (the TOML files in themes/).
+    #[arg(long, default_value = "dark")]
+    pub(crate) theme: String,
+    /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR).
+    #[arg(long, default_value = "auto")]
+    pub(crate) color: String,
+}
+
+impl LookArgs {
+    pub(crate) fn resolve(
+        &self,
+    ) -> Result<(
+        packline::console::theme::Theme,
+        packline::console::theme::ColorMode,
+    )> {
+        let theme =
+            packline::console::theme::Theme::by_name(&self.theme).map_err(anyhow::Error::msg)?;
+        let mut mode: packline::console::theme::ColorMode =
+            self.color.parse().map_err(anyhow::Error::msg)?;
+        if std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty()) {
+            mode = packline::console::theme::ColorMode::None;
+        }
+        Ok((theme, mode))
+    }
+}
+
+/// Reads a stream and refuses parcels that fit the bin in no orientation (or, with
+/// `--skip-bad-rows`, drops and reports them); `seq` is renumbered to the stream position.
+pub(crate) fn load_stream(
+    path: &std::path::Path,
+    read: &ReadArgs,
+    cfg: &PackConfig,
+) -> Result<Vec<packline::parcel::Parcel>> {
+    let report = data::read_parcels(path, &read.options()?)?;
+    for e in &report.skipped {
+        eprintln!("skipped: {e}");
+    }
+    let oversized = data::oversized(&report.parcels, |d| cfg.bin.admits(d, cfg.orientations));
+    if !oversized.is_empty() {
+        if !read.skip_bad_rows {
+            bail!(
+                "{} (and {} more such parcels; --skip-bad-rows drops them)",
+                oversized[0],
+                oversized.len() - 1
+            );
+        }
+        for e in &oversized {
+            eprintln!("skipped: {e}");
+        }
+    }
+    if !report.skipped.is_empty() || !oversized.is_empty() {
+        eprintln!(
+            "{}: {} bad rows and {} oversized parcels skipped",
+            path.display(),
+            report.skipped.len(),
+            oversized.len()
+        );
+    }
+    let mut parcels: Vec<_> = report
+        .parcels
+        .into_iter()
+        .filter(|p| cfg.bin.admits(p.dims, cfg.orientations))
+        .collect();
+    for (i, p) in parcels.iter_mut().enumerate() {
+        p.seq = i as u32;
+    }
+    if parcels.is_empty() {
+        bail!("{}: no parcels", path.display());
+    }
+    Ok(parcels)
+}
+
+/// A run's summary line: on stdout, or on stderr under `--json` so that stdout stays JSON.
+pub(crate) fn summarise(out: &mut impl Write, json: bool, text: &str) -> Result<()> {
+    if json {
+        eprintln!("{text}");
+    } else {
+        writeln!(out, "{text}")?;
+    }
+    Ok(())
+}
+
+/// How a planner plans: the lookahead it sees, its budget per decision (trials, wall time, or
+/// both: whichever ends first) and the seed of its random choices.
+#[derive(Args, Clone, Copy, Debug)]
+#[command(next_help_heading = "Planning")]
+pub(crate) struct PlanArgs {
+    /// Lookahead queue length N (the current parcel included).
+    #[arg(long, default_value_t = 4, value_parser = super::values::lookahead)]
+    pub(crate) lookahead: usize,
+    /// Search trials per decision (searches only; default 100 when no --budget-ms is given).
+    #[arg(long, value_parser = super::values::trials)]
+    pub(crate) trials: Option<u32>,
+    /// Wall-time budget per decision, in ms (the search stops at whichever ends first).
+    #[arg(long, value_parser = super::values::millis)]
+    pub(crate) budget_ms: Option<f64>,
+    /// Seed of every random choice (the same seed gives the same run).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+}
+
+impl PlanArgs {
+    pub(crate) fn budget(&self) -> packline::planner::Budget {
+        budget_of(self.trials, self.budget_ms)
+    }
+}
+
+pub(crate) fn budget_of(trials: Option<u32>, budget_ms: Option<f64>) -> packline::planner::Budget {
+    packline::planner::Budget {
+        trials,
+        // In range by its value parser (`super::values::millis`).
+        time: budget_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3)),
+        cap: None,
+    }
+}
+
+/// Set by SIGINT, SIGTERM or SIGHUP: finish the log and stop.
+pub(crate) static STOP_FLAG: std::sync::LazyLock<std::sync::Arc<std::sync::atomic::AtomicBool>> =
+    std::sync::LazyLock::new(Default::default);
+
+/// The flag the signals set, for as long as the program runs.
+pub(crate) fn stop_flag() -> &'static std::sync::atomic::AtomicBool {
+    &STOP_FLAG
+}
+
+pub(crate) fn catch_stop_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    // An operator's ssh session that drops hangs up the console: finish the log then too.
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        if let Err(e) = signal_hook::flag::register(sig, std::sync::Arc::clone(&STOP_FLAG)) {
+            eprintln!("packline: cannot catch signal {sig}: {e}");
+        }
+    }
+}

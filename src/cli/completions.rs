@@ -1,0 +1,35 @@
+//! `packline completions SHELL` and `packline man`: shell completions and the man page, both
+//! generated from the clap definition (so they list every command, flag and planner name).
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Args, CommandFactory};
+
+#[derive(Args)]
+pub(crate) struct CompletionsArgs {
+    /// The shell: bash, zsh, fish, elvish or powershell.
+    pub(crate) shell: clap_complete::Shell,
+}
+
+/// Writes the completion script for the shell to stdout
+/// (e.g. `packline completions bash > ~/.local/share/bash-completion/completions/packline`).
+pub(crate) fn exec(a: CompletionsArgs) -> Result<ExitCode> {
+    let mut cmd = super::Cli::command();
+    let mut out = std::io::stdout().lock();
+    clap_complete::generate(a.shell, &mut cmd, "packline", &mut out);
+    out.flush().context("writing the completions")?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the man page (roff) to stdout: `packline man > packline.1; man -l packline.1`.
+pub(crate) fn man() -> Result<ExitCode> {
+    let cmd = super::Cli::command();
+    let mut out = std::io::stdout().lock();
+    clap_mangen::Man::new(cmd)
+        .render(&mut out)
+        .context("writing the man page")?;
+    out.flush().context("writing the man page")?;
+    Ok(ExitCode::SUCCESS)
+}

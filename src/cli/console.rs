@@ -1,0 +1,121 @@
+//! `packline console` (and `packline` alone): the operator console on simulated or served lines.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use packline::packing::PackConfig;
+
+use super::args::*;
+
+#[derive(Args)]
+pub(crate) struct ConsoleArgs {
+    #[command(flatten)]
+    pub(crate) look: LookArgs,
+    /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC).
+    #[arg(long, default_value_t = 4, value_parser = super::values::console_lines)]
+    pub(crate) lines: usize,
+    /// At most this many redraws a second.
+    #[arg(long, default_value_t = 10, value_parser = super::values::fps)]
+    pub(crate) fps: u32,
+    /// Seed of the demo's parcel streams and planners.
+    #[arg(long, default_value_t = 1)]
+    pub(crate) seed: u64,
+    /// Parcels per second per line at speed ×1.
+    #[arg(long, default_value_t = 2.0, value_parser = super::values::rate)]
+    pub(crate) rate: f64,
+    /// Wall-time budget of an MPC decision, in ms.
+    #[arg(long, default_value_t = 200.0, value_parser = super::values::millis)]
+    pub(crate) budget_ms: f64,
+    /// Record every line to this MCAP log while the console runs.
+    #[arg(long)]
+    pub(crate) record: Option<PathBuf>,
+    /// Every line gets the same parcels; the A/B panel shows the paired MPC − PROD difference.
+    #[arg(long)]
+    pub(crate) same_stream: bool,
+    /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
+    #[arg(long)]
+    pub(crate) connect: Option<String>,
+    /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
+    /// `policy` for the others).
+    #[arg(long, default_value = "mpc")]
+    pub(crate) planner: packline::planner::PlannerKind,
+    #[command(flatten)]
+    pub(crate) models: ModelArgs,
+}
+
+pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
+    use packline::console::{DemoOptions, RecordTo, demo_lines, run, start};
+    let (theme, color) = a.look.resolve()?;
+    if let Some(addr) = &a.connect {
+        if a.record.is_some() || a.same_stream {
+            bail!(
+                "--connect shows a service's lines: record them with `packline serve --record`, and feed them what you like"
+            );
+        }
+        let opts = DemoOptions {
+            theme,
+            color,
+            fps: a.fps.max(1),
+            ..DemoOptions::default()
+        };
+        let links = packline::console::connect(addr)
+            .with_context(|| format!("connecting to packline serve at {addr}"))?;
+        run(links, &opts).context("running the console")?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    if !a.planner.is_search() {
+        bail!(
+            "--planner {} is not a search; the MPC lines run a search (mpc, mpc-gopt, ...) and the PROD lines its policy",
+            a.planner
+        );
+    }
+    let models = a.models.load_for(PackConfig::default().bin)?;
+    let model = models.policy.clone().map_err(anyhow::Error::msg)?;
+    let opts = DemoOptions {
+        theme,
+        color,
+        lines: a.lines,
+        fps: a.fps.max(1),
+        seed: a.seed,
+        rate: a.rate,
+        budget: budget_of(Some(100), Some(a.budget_ms)),
+        same_stream: a.same_stream,
+        planner: a.planner,
+        ..DemoOptions::default()
+    };
+    let record = a.record.as_ref().map(|path| RecordTo {
+        path: path.clone(),
+        config: packline::record::log_config(
+            &opts.pack,
+            serde_json::json!({
+                "source": "console demo (jd-like generator)",
+                "lines": opts.lines,
+                "same_stream": opts.same_stream,
+                "seed": opts.seed,
+                "trials": opts.budget.trials,
+                "budget_ms": a.budget_ms,
+                "planner": a.planner.name(),
+                "model_hash": model.hash(),
+            }),
+        ),
+        cell_cm: 1.0,
+    });
+    // SIGTERM, SIGHUP (a dropped ssh session) and SIGINT quit as `q` does: the terminal is
+    // restored and the recording finished.
+    catch_stop_signals();
+    let opts = DemoOptions {
+        stop: Some(stop_flag()),
+        ..opts
+    };
+    let ctx = packline::console::demo_context(models.policy.clone(), models.gopt.clone(), &opts);
+    let lines = demo_lines(&ctx, &opts)?;
+    let links = start(lines, &opts, record).with_context(|| match &a.record {
+        Some(p) => format!("starting the lines, recording to {}", p.display()),
+        None => "starting the lines".to_string(),
+    })?;
+    run(links, &opts).context("running the console")?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,174 @@
+//! `packline eval`: planners under the paper's protocol.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use super::args::*;
+
+#[derive(Args)]
+pub(crate) struct EvalArgs {
+    /// The parcel stream (CSV).
+    #[arg(long)]
+    pub(crate) stream: PathBuf,
+    /// The training stream whose item types define Shift (default: the item-type table of the
+    /// model's own training data, the one the Shift-Aware prior uses).
+    #[arg(long)]
+    pub(crate) train: Option<PathBuf>,
+    /// Define Shift by the evaluated stream's own item types (rare within the stream), not by
+    /// the training data.
+    #[arg(long, conflicts_with = "train")]
+    pub(crate) shift_from_stream: bool,
+    /// Comma-separated planner names.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub(crate) methods: Vec<String>,
+    /// Parcels per window (one bin per window).
+    #[arg(long, default_value_t = 100, value_parser = super::values::windows)]
+    pub(crate) window: usize,
+    #[arg(long, default_value_t = 1, value_parser = super::values::windows)]
+    pub(crate) stride: usize,
+    /// Evaluate this many evenly spaced windows.
+    #[arg(long, value_parser = super::values::windows)]
+    pub(crate) limit: Option<usize>,
+    #[command(flatten)]
+    pub(crate) plan: PlanArgs,
+    /// Write the report as JSON.
+    #[arg(long)]
+    pub(crate) json: Option<PathBuf>,
+    /// Write DIR/METHOD.csv with every placement.
+    #[arg(long)]
+    pub(crate) placements: Option<PathBuf>,
+    /// Worker threads (default: all cores). The numbers do not depend on it.
+    #[arg(long, value_parser = super::values::threads)]
+    pub(crate) threads: Option<usize>,
+    /// Familiarity α for the Shift-Aware prior: calibrated or paper.
+    #[arg(long, default_value = "calibrated")]
+    pub(crate) alpha: packline::planner::AlphaMode,
+    /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
+    #[arg(long, value_parser = super::values::c_puct)]
+    pub(crate) c_puct: Option<f64>,
+    /// Weight λ of the wasted-space penalty, for every search (default: 0.5 for the MPC
+    /// searches; 0, the plain volume reward, for random-walk, rtdp, bfs and policy-reorder).
+    #[arg(long, value_parser = super::values::lambda)]
+    pub(crate) lambda: Option<f64>,
+    /// How Q is scaled before the exploration term: tree (min–max over the tree, default),
+    /// siblings (min–max over a node's children) or raw (the paper's formula).
+    #[arg(long)]
+    pub(crate) q_norm: Option<packline::planner::QNorm>,
+    /// Q of an unvisited child: parent (its parent's mean, default), min or max.
+    #[arg(long)]
+    pub(crate) fpu: Option<packline::planner::Fpu>,
+    /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).
+    #[arg(long, value_parser = super::values::batch)]
+    pub(crate) batch: Option<usize>,
+    /// States `bfs` may build per decision; it refuses to start above it.
+    #[arg(long, value_parser = super::values::at_least_one)]
+    pub(crate) bfs_max_states: Option<u64>,
+    /// Do not reuse the chosen subtree at the next decision.
+    #[arg(long)]
+    pub(crate) no_reuse: bool,
+    #[command(flatten)]
+    pub(crate) models: ModelArgs,
+    #[command(flatten)]
+    pub(crate) read: ReadArgs,
+    #[command(flatten)]
+    pub(crate) pack: PackArgs,
+}
+
+pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
+    use packline::eval::{
+        EvalConfig, ShiftTable, evaluate, render_table, training_tables, write_json,
+        write_placements,
+    };
+    let pack = a.pack.config()?;
+    let stream = load_stream(&a.stream, &a.read, &pack)?;
+    let budget = a.plan.budget();
+    let defaults = packline::planner::SearchOptions::default();
+    let cfg = EvalConfig {
+        pack,
+        window: a.window,
+        stride: a.stride,
+        limit: a.limit,
+        lookahead: a.plan.lookahead.max(1),
+        budget,
+        seed: a.plan.seed,
+        search: packline::planner::SearchOptions {
+            alpha: a.alpha,
+            c_puct: a.c_puct.unwrap_or(defaults.c_puct),
+            lambda: a.lambda.unwrap_or(defaults.lambda),
+            alt_lambda: a.lambda.unwrap_or(defaults.alt_lambda),
+            q_norm: a.q_norm.unwrap_or(defaults.q_norm),
+            fpu: a.fpu.unwrap_or(defaults.fpu),
+            batch: a.batch.unwrap_or(defaults.batch).max(1),
+            bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
+            reuse: !a.no_reuse,
+            ..defaults
+        },
+        ..Default::default()
+    };
+    let models = a.models.load_for(pack.bin)?;
+    // Shift is "unlikely under the training data": --train's table, else the model's own.
+    let (table, known) = match (&a.train, a.shift_from_stream, &models.policy) {
+        (Some(t), _, _) => {
+            let train = load_stream(t, &a.read, &pack)?;
+            let (types, known) = training_tables(&train, &pack);
+            let source = format!("the item types of --train {}", t.display());
+            (ShiftTable { types, source }, known)
+        }
+        (None, true, _) | (None, false, Err(_)) => {
+            let (types, known) = training_tables(&stream, &pack);
+            let source = if a.shift_from_stream {
+                format!(
+                    "the evaluated stream's own item types ({})",
+                    a.stream.display()
+                )
+            } else {
+                format!(
+                    "the evaluated stream's own item types ({}; no model to take the training table from)",
+                    a.stream.display()
+                )
+            };
+            (ShiftTable { types, source }, known)
+        }
+        (None, false, Ok(m)) => {
+            let known = training_tables(&stream, &pack).1;
+            let source = format!(
+                "the model's training item types ({}, {} parcels)",
+                a.models.model_name(),
+                m.item_types.total
+            );
+            (
+                ShiftTable {
+                    types: m.item_types.clone(),
+                    source,
+                },
+                known,
+            )
+        }
+    };
+    let run = || evaluate(&stream, &table, &known, &a.methods, &cfg, &models);
+    let report = match a.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .context("starting worker threads")?
+            .install(run)?,
+        None => run()?,
+    };
+    print!("{}", render_table(&report));
+    if let Some(path) = &a.json {
+        write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(dir) = &a.placements {
+        write_placements(&report, &stream, dir)
+            .with_context(|| format!("writing placements to {}", dir.display()))?;
+    }
+    let violations: usize = report.methods.iter().map(|m| m.violations).sum();
+    if violations > 0 {
+        eprintln!("packline eval: the verifier found {violations} violations");
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,57 @@
+//! `packline inspect`: what a log holds, and `--recover`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+#[derive(Args)]
+pub(crate) struct InspectArgs {
+    /// The log (MCAP).
+    pub(crate) log: PathBuf,
+    /// Write a clean, indexed copy of what can be read to OUT.mcap.
+    #[arg(long, requires = "out")]
+    pub(crate) recover: bool,
+    /// Where --recover writes.
+    #[arg(value_name = "OUT.mcap")]
+    pub(crate) out: Option<PathBuf>,
+}
+
+pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
+    let InspectArgs { log, recover, out } = a;
+    if out.is_some() && !recover {
+        bail!(
+            "a second file is only taken with --recover: packline inspect --recover LOG.mcap OUT.mcap"
+        );
+    }
+    inspect(&log, out.as_deref())
+}
+
+fn inspect(log: &std::path::Path, recover: Option<&std::path::Path>) -> Result<ExitCode> {
+    if let Some(out) = recover {
+        let same = match (std::fs::canonicalize(log), std::fs::canonicalize(out)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => false,
+        };
+        if same {
+            bail!(
+                "{}: the recovered copy's path is the damaged file itself; write it elsewhere",
+                out.display()
+            );
+        }
+    }
+    let contents = packline::record::read_log(log)?;
+    let (text, whole) = packline::record::inspect(&contents);
+    print!("{text}");
+    if let Some(out) = recover {
+        let n = packline::record::recover(&contents, out)?;
+        println!("wrote {} ({} messages, indexed)", out.display(), n);
+        return Ok(ExitCode::SUCCESS);
+    }
+    Ok(if whole {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}

@@ -1,0 +1,37 @@
+//! `packline replay`: the console on an MCAP log.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use super::args::*;
+
+#[derive(Args)]
+pub(crate) struct ReplayArgs {
+    /// The log (MCAP).
+    pub(crate) log: PathBuf,
+    #[command(flatten)]
+    pub(crate) look: LookArgs,
+}
+
+pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
+    let ReplayArgs { log, look } = a;
+    let (theme, color) = look.resolve()?;
+    let contents = packline::record::read_log(&log)?;
+    if let Some(stop) = &contents.stopped {
+        eprintln!(
+            "{}: read up to byte {} ({}); replaying what was read",
+            log.display(),
+            stop.offset,
+            stop.reason
+        );
+    }
+    let replay = packline::console::replay::ReplayLog::from_contents(&contents);
+    if replay.lines.is_empty() {
+        bail!("{}: no line decisions to replay", log.display());
+    }
+    packline::console::replay::run(replay, theme, color).context("running the console")?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,181 @@
+//! `packline run`: one line headless over a stream or a logged line.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use packline::packing::PackConfig;
+
+use super::args::*;
+
+#[derive(Args)]
+pub(crate) struct RunArgs {
+    /// The parcel stream: a CSV file, or an MCAP log with --line K (re-runs what that line saw).
+    #[arg(long)]
+    pub(crate) stream: PathBuf,
+    /// With an MCAP --stream: which logged line's parcels to re-run.
+    #[arg(long)]
+    pub(crate) line: Option<u32>,
+    /// Switch the line to the other mode before this decision (logged as by `command line`).
+    #[arg(long)]
+    pub(crate) switch_at: Option<u64>,
+    /// The planner the line runs (`policy` and the heuristics run as PROD, the searches as MPC).
+    #[arg(long, default_value = "policy")]
+    pub(crate) planner: String,
+    /// Print one JSON object per closed bin.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Parcels per second (default: as fast as it can).
+    #[arg(long, value_parser = super::values::rate)]
+    pub(crate) rate: Option<f64>,
+    /// Record the line to an MCAP log.
+    #[arg(long)]
+    pub(crate) record: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) plan: PlanArgs,
+    #[command(flatten)]
+    pub(crate) models: ModelArgs,
+    #[command(flatten)]
+    pub(crate) read: ReadArgs,
+    #[command(flatten)]
+    pub(crate) pack: PackArgs,
+}
+
+/// The parcels of a run: a CSV stream, or the parcels one line of an MCAP log saw.
+pub(crate) fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline::parcel::Parcel>> {
+    let is_mcap = a
+        .stream
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if !is_mcap {
+        if a.line.is_some() {
+            bail!(
+                "--line K re-runs a line of an MCAP log; {} is not one",
+                a.stream.display()
+            );
+        }
+        return load_stream(&a.stream, &a.read, pack);
+    }
+    let line = a.line.with_context(|| {
+        format!(
+            "{}: an MCAP stream needs --line K (which logged line to re-run)",
+            a.stream.display()
+        )
+    })?;
+    let contents = packline::record::read_log(&a.stream)?;
+    if let Some(stop) = &contents.stopped {
+        eprintln!(
+            "{}: read up to byte {} ({}); re-running what was read",
+            a.stream.display(),
+            stop.offset,
+            stop.reason
+        );
+    }
+    let parcels = packline::record::parcels_of_line(&contents, line);
+    if parcels.is_empty() {
+        let lines: std::collections::BTreeSet<u32> =
+            contents.messages.iter().filter_map(|m| m.line()).collect();
+        bail!(
+            "{}: line {line} has no decisions in this log (lines: {lines:?})",
+            a.stream.display()
+        );
+    }
+    Ok(parcels)
+}
+
+pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
+    use packline::line::{Event, Line, LineConfig, VecSource};
+    use packline::planner::{PlannerContext, SearchOptions};
+    let pack = a.pack.config()?;
+    let stream = run_stream(&a, &pack)?;
+    let models = a.models.load_for(pack.bin)?;
+    let (_, known) = packline::eval::training_tables(&stream, &pack);
+    let ctx = PlannerContext {
+        cfg: pack,
+        seed: a.plan.seed,
+        known_items: known,
+        model: models.policy.clone(),
+        lookahead_model: models.lookahead.clone(),
+        gopt_model: models.gopt.clone(),
+        search: SearchOptions::default(),
+        lookahead: a.plan.lookahead.max(1),
+    };
+    let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
+    let types = match &models.policy {
+        Ok(m) => std::sync::Arc::new(m.item_types.clone()),
+        Err(_) => std::sync::Arc::new(packline::eval::training_tables(&stream, &pack).0),
+    };
+    let cfg = LineConfig {
+        id: 1,
+        name: "line 1".into(),
+        pack,
+        lookahead: a.plan.lookahead.max(1),
+        budget: a.plan.budget(),
+    };
+    let mut recorder = match &a.record {
+        Some(path) => {
+            let config = packline::record::log_config(
+                &pack,
+                serde_json::json!({
+                    "planner": a.planner,
+                    "lookahead": cfg.lookahead,
+                    "trials": a.plan.trials,
+                    "budget_ms": a.plan.budget_ms,
+                    "stream": a.stream.display().to_string(),
+                    "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                }),
+            );
+            catch_stop_signals();
+            Some(packline::record::Recorder::create(
+                path,
+                &config,
+                a.read.cell_cm,
+            )?)
+        }
+        None => None,
+    };
+    let mut line = Line::new(
+        cfg,
+        Box::new(VecSource::new(stream)),
+        prod_p,
+        mpc_p,
+        mode,
+        types,
+    );
+    let how = packline::line::headless::Drive {
+        switch_at: a.switch_at,
+        period: a.rate.map(|r| std::time::Duration::from_secs_f64(1.0 / r)),
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let stats = packline::line::headless::drive(&mut line, how, stop_flag(), |line, events| {
+        if let Some(r) = recorder.as_mut() {
+            let t = packline::record::now_ns();
+            for e in events {
+                r.record(e, line.bin(), line.bin_index(), t)?;
+            }
+        }
+        for e in events {
+            match e {
+                Event::BinClosed(b) if a.json => writeln!(out, "{}", serde_json::to_string(b)?)?,
+                Event::Rejected { parcel, reason, .. } => {
+                    eprintln!("rejected parcel {}: {reason}", parcel.id)
+                }
+                _ => {}
+            }
+        }
+        anyhow::Ok(())
+    })?;
+    if stats.stopped {
+        eprintln!("stopped by a signal; finished the log");
+    }
+    if let Some(mut r) = recorder {
+        r.finish()?;
+    }
+    let summary = stats.summary(&a.stream.display().to_string(), &a.planner, mode);
+    summarise(&mut out, a.json, &summary)?;
+    Ok(ExitCode::SUCCESS)
+}

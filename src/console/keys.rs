@@ -1,0 +1,321 @@
+//! The console's one key table: what each key does in each screen (live demo lines, lines
+//! attached to a service, a replayed log). [`super::app::App::key`] handles keys from it, and the
+//! help panel and the status-bar hints are written from it, so the three cannot disagree.
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+/// What the console is showing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Screen {
+    /// Simulated lines (the demo): the console paces them.
+    #[default]
+    Live,
+    /// A service's lines (`console --connect`): they run at the controller's pace.
+    Attached,
+    /// A log (`packline replay`).
+    Replay,
+}
+
+/// What a key asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    NextLine,
+    PrevLine,
+    /// Line k (0-based) from the digits 1–9.
+    PickLine(usize),
+    SwitchMode,
+    Pause,
+    Faster,
+    Slower,
+    Theme,
+    Help,
+    Quit,
+    /// Replay: the next decision.
+    Forward,
+    /// Replay: the previous decision.
+    Back,
+    /// Replay: the first decision of the next bin.
+    NextBin,
+    /// Replay: the first decision of the previous bin (or of this one).
+    PrevBin,
+    First,
+    Last,
+    /// Answer yes to the open question.
+    Yes,
+    /// Answer no, or close the help.
+    No,
+}
+
+/// One row of the table.
+pub struct Binding {
+    /// The keys as the help panel shows them.
+    pub keys: &'static str,
+    /// What the status bar says (bindings without one are in the help only).
+    pub hint: Option<&'static str>,
+    pub what: &'static str,
+    /// The key codes (a digit binding stands for 1–9).
+    pub codes: &'static [KeyCode],
+    pub action: Action,
+    pub screens: &'static [Screen],
+}
+
+const ALL: &[Screen] = &[Screen::Live, Screen::Attached, Screen::Replay];
+const LIVE: &[Screen] = &[Screen::Live];
+const LINES: &[Screen] = &[Screen::Live, Screen::Attached];
+const REPLAY: &[Screen] = &[Screen::Replay];
+const DIGITS: &[KeyCode] = &[
+    KeyCode::Char('1'),
+    KeyCode::Char('2'),
+    KeyCode::Char('3'),
+    KeyCode::Char('4'),
+    KeyCode::Char('5'),
+    KeyCode::Char('6'),
+    KeyCode::Char('7'),
+    KeyCode::Char('8'),
+    KeyCode::Char('9'),
+];
+
+/// Every key of the console, in the order the status bar and the help list them.
+pub const KEYS: &[Binding] = &[
+    Binding {
+        keys: ". ,",
+        hint: Some(". , decision"),
+        what: "next / previous decision",
+        codes: &[KeyCode::Char('.')],
+        action: Action::Forward,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: ",",
+        hint: None,
+        what: "previous decision",
+        codes: &[KeyCode::Char(',')],
+        action: Action::Back,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "> <",
+        hint: Some("> < bin"),
+        what: "next / previous bin",
+        codes: &[KeyCode::Char('>')],
+        action: Action::NextBin,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "<",
+        hint: None,
+        what: "previous bin",
+        codes: &[KeyCode::Char('<')],
+        action: Action::PrevBin,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "Home End",
+        hint: Some("Home End"),
+        what: "first / last decision",
+        codes: &[KeyCode::Home],
+        action: Action::First,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "End",
+        hint: None,
+        what: "last decision",
+        codes: &[KeyCode::End],
+        action: Action::Last,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "Tab →",
+        hint: Some("Tab/1-9 line"),
+        what: "next line",
+        codes: &[KeyCode::Tab, KeyCode::Right],
+        action: Action::NextLine,
+        screens: ALL,
+    },
+    Binding {
+        keys: "S-Tab ←",
+        hint: None,
+        what: "previous line",
+        codes: &[KeyCode::BackTab, KeyCode::Left],
+        action: Action::PrevLine,
+        screens: ALL,
+    },
+    Binding {
+        keys: "1-9",
+        hint: None,
+        what: "pick a line",
+        codes: DIGITS,
+        action: Action::PickLine(0),
+        screens: ALL,
+    },
+    Binding {
+        keys: "m",
+        hint: Some("m mode"),
+        what: "switch the line between PROD and MPC (asks first)",
+        codes: &[KeyCode::Char('m')],
+        action: Action::SwitchMode,
+        screens: LINES,
+    },
+    Binding {
+        keys: "space",
+        hint: Some("space pause"),
+        what: "pause / resume",
+        codes: &[KeyCode::Char(' ')],
+        action: Action::Pause,
+        screens: LIVE,
+    },
+    Binding {
+        keys: "+ -",
+        hint: Some("+/- speed"),
+        what: "faster / slower",
+        codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
+        action: Action::Faster,
+        screens: LIVE,
+    },
+    Binding {
+        keys: "-",
+        hint: None,
+        what: "slower",
+        codes: &[KeyCode::Char('-')],
+        action: Action::Slower,
+        screens: LIVE,
+    },
+    Binding {
+        keys: "t",
+        hint: Some("t theme"),
+        what: "next theme (dark, light, high-contrast, mono)",
+        codes: &[KeyCode::Char('t')],
+        action: Action::Theme,
+        screens: ALL,
+    },
+    Binding {
+        keys: "?",
+        hint: Some("? help"),
+        what: "this help",
+        codes: &[KeyCode::Char('?')],
+        action: Action::Help,
+        screens: ALL,
+    },
+    Binding {
+        keys: "y Enter",
+        hint: None,
+        what: "answer yes to a question",
+        codes: &[KeyCode::Char('y'), KeyCode::Enter],
+        action: Action::Yes,
+        screens: LINES,
+    },
+    Binding {
+        keys: "n Esc",
+        hint: None,
+        what: "answer no; close the help",
+        codes: &[KeyCode::Char('n'), KeyCode::Esc],
+        action: Action::No,
+        screens: ALL,
+    },
+    Binding {
+        keys: "q Ctrl-C",
+        hint: Some("q quit"),
+        what: "quit",
+        codes: &[KeyCode::Char('q')],
+        action: Action::Quit,
+        screens: ALL,
+    },
+];
+
+/// The action of key `k` on `screen`, if it has one there.
+pub fn action(screen: Screen, k: &KeyEvent) -> Option<Action> {
+    if k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL) {
+        return Some(Action::Quit);
+    }
+    let b = KEYS
+        .iter()
+        .find(|b| b.screens.contains(&screen) && b.codes.contains(&k.code))?;
+    Some(match (b.action, k.code) {
+        (Action::PickLine(_), KeyCode::Char(c)) => Action::PickLine(c as usize - '1' as usize),
+        (a, _) => a,
+    })
+}
+
+/// The bindings of `screen`, for the help panel: (keys, what they do). A pair of rows that
+/// share a hint's keys (". ," then ",") is shown once, by its first row.
+pub fn help(screen: Screen) -> Vec<(&'static str, &'static str)> {
+    let rows: Vec<&Binding> = KEYS
+        .iter()
+        .filter(|b| b.screens.contains(&screen))
+        .collect();
+    rows.iter()
+        .filter(|b| {
+            // "," is listed under ". ,", "<" under "> <", "End" under "Home End", "-" under "+ -".
+            !rows.iter().any(|o| {
+                !std::ptr::eq(*o, **b)
+                    && o.keys.len() > b.keys.len()
+                    && o.keys.split(' ').any(|k| k == b.keys)
+            })
+        })
+        .map(|b| (b.keys, b.what))
+        .collect()
+}
+
+/// The status bar's key hints on `screen`.
+pub fn hints(screen: Screen) -> String {
+    KEYS.iter()
+        .filter(|b| b.screens.contains(&screen))
+        .filter_map(|b| b.hint)
+        .collect::<Vec<_>>()
+        .join(" · ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn key(c: KeyCode) -> KeyEvent {
+        KeyEvent::new(c, KeyModifiers::NONE)
+    }
+
+    #[test]
+    fn every_screen_gets_its_own_keys() {
+        assert_eq!(
+            hints(Screen::Live),
+            "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · q quit"
+        );
+        assert_eq!(
+            hints(Screen::Attached),
+            "Tab/1-9 line · m mode · t theme · ? help · q quit"
+        );
+        assert_eq!(
+            hints(Screen::Replay),
+            ". , decision · > < bin · Home End · Tab/1-9 line · t theme · ? help · q quit"
+        );
+        assert_eq!(action(Screen::Replay, &key(KeyCode::Char('m'))), None);
+        assert_eq!(action(Screen::Attached, &key(KeyCode::Char(' '))), None);
+        assert_eq!(action(Screen::Live, &key(KeyCode::Char('.'))), None);
+        assert_eq!(
+            action(Screen::Replay, &key(KeyCode::Char('<'))),
+            Some(Action::PrevBin)
+        );
+        assert_eq!(
+            action(Screen::Live, &key(KeyCode::Char('3'))),
+            Some(Action::PickLine(2))
+        );
+        let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
+        assert_eq!(action(Screen::Replay, &ctrl_c), Some(Action::Quit));
+    }
+
+    #[test]
+    fn help_lists_each_screens_keys_once() {
+        let replay: Vec<&str> = help(Screen::Replay).iter().map(|r| r.0).collect();
+        assert!(
+            replay.contains(&". ,") && !replay.contains(&","),
+            "{replay:?}"
+        );
+        assert!(
+            replay.contains(&"Home End") && !replay.contains(&"m"),
+            "{replay:?}"
+        );
+        let live: Vec<&str> = help(Screen::Live).iter().map(|r| r.0).collect();
+        assert!(live.contains(&"+ -") && !live.contains(&"-"), "{live:?}");
+        assert!(live.contains(&"m") && !live.contains(&". ,"), "{live:?}");
+    }
+}
