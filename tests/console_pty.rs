@@ -258,3 +258,64 @@ fn a_hangup_finishes_the_consoles_recording() {
         assert!(c.messages.iter().any(|m| m.topic == "/line/1/decision"));
     }
 }
+
+/// `packline replay` in a terminal: `?` shows the replay's own keys, not the live console's.
+#[test]
+fn replay_help_lists_the_replay_keys() {
+    let log = concat!(env!("CARGO_MANIFEST_DIR"), "/sample-logs/jd-mpc.mcap");
+    let mut t = Term::start(BIN, &["replay", log], 120, 40);
+    t.wait_for(&["replay: decision 1/150"], LONG);
+    t.send(&["?"]);
+    let screen = t.wait_for(
+        &["next / previous decision", "first / last decision"],
+        SHORT,
+    );
+    assert!(!screen.contains("pause / resume"), "{screen}");
+    assert!(!screen.contains("switch the line"), "{screen}");
+    t.send(&["Escape", "."]);
+    t.wait_for(&["replay: decision 2/150"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}
+
+/// `packline eval` in a terminal draws its progress on stderr: runs done of the total.
+#[test]
+fn eval_shows_its_progress_in_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = dir.path().join("s.csv");
+    let out = Command::new(BIN)
+        .args(["gen", "--preset", "jd-like", "--n", "400", "--seed", "4"])
+        .output()
+        .unwrap();
+    std::fs::write(&stream, out.stdout).unwrap();
+    let mut t = Term::start(
+        BIN,
+        &[
+            "eval",
+            "--stream",
+            stream.to_str().unwrap(),
+            "--methods",
+            "dbl,policy",
+            "--limit",
+            "6",
+        ],
+        120,
+        40,
+    );
+    t.wait_for(&["12/12 windows × methods"], LONG);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}
+
+/// A mouse click (the terminal's SGR escape sequence) on tab 2 selects line 2.
+#[test]
+fn a_click_on_a_tab_selects_its_line() {
+    let mut t = Term::start(BIN, &["--rate", "20"], 120, 40);
+    let screen = t.wait_for(&["2 line 2", "height map: line 1"], LONG);
+    let top = screen.lines().next().unwrap_or_default().to_string();
+    let col = top[..top.find("2 line 2").unwrap()].chars().count() + 3;
+    // Press and release of the left button at (col, row 1), 1-based.
+    t.send_bytes(format!("\x1b[<0;{};1M\x1b[<0;{};1m", col + 1, col + 1).as_bytes());
+    t.wait_for(&["height map: line 2"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}

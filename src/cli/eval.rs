@@ -148,6 +148,10 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             )
         }
     };
+    let mut cfg = cfg;
+    let progress =
+        super::progress::Runs::start(cfg.runs(stream.len(), a.methods.len()), "windows × methods");
+    cfg.progress = progress.as_ref().map(|p| p.counter());
     let run = || evaluate(&stream, &table, &known, &a.methods, &cfg, &models);
     let report = match a.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
@@ -157,6 +161,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             .install(run)?,
         None => run()?,
     };
+    drop(progress);
     print!("{}", render_table(&report));
     if let Some(path) = &a.json {
         write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;

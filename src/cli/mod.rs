@@ -10,6 +10,7 @@ mod eval;
 mod feed;
 mod generate;
 mod inspect;
+mod progress;
 mod replay;
 mod run;
 mod serve;

@@ -2,7 +2,8 @@
 
 use std::time::Instant;
 
-use crossterm::event::{KeyCode, KeyEvent};
+use crossterm::event::{KeyCode, KeyEvent, MouseButton, MouseEvent, MouseEventKind};
+use ratatui::layout::Rect;
 
 use super::keys::{self, Action, Screen};
 use super::theme::{ColorMode, THEMES, Theme};
@@ -48,6 +49,20 @@ pub struct App {
     pub source: Option<String>,
     /// What the console shows (live demo lines, a service's lines, a log): which keys work.
     pub screen: Screen,
+    /// The candidate trajectory picked with j/k or the mouse (row of the candidates table).
+    pub candidate: Option<usize>,
+    /// Where the last frame drew what the mouse can click.
+    pub hits: Hits,
+}
+
+/// Screen areas of the last frame that take mouse clicks (set while drawing).
+#[derive(Debug, Default)]
+pub struct Hits {
+    /// The tab bar, and the x range of each tab in it.
+    pub tabs: std::cell::Cell<Rect>,
+    pub tab_spans: std::cell::RefCell<Vec<(u16, u16)>>,
+    /// The candidates table's rows (inside its border, below its header).
+    pub candidates: std::cell::Cell<Rect>,
 }
 
 impl App {
@@ -69,6 +84,8 @@ impl App {
             paired: false,
             source: None,
             screen: Screen::Live,
+            candidate: None,
+            hits: Hits::default(),
         }
     }
 
@@ -84,6 +101,65 @@ impl App {
             *slot = Some(v);
             self.last_update = Some(Instant::now());
         }
+    }
+
+    /// Trajectories shown for the selected line's last decision.
+    fn candidates(&self) -> usize {
+        self.views
+            .get(self.selected)
+            .and_then(|v| v.as_ref())
+            .and_then(|v| v.decision.as_ref())
+            .map_or(0, |d| d.explanation.trajectories.len())
+    }
+
+    /// Moves the candidate selection by `by` rows (the first move picks the first row).
+    fn move_candidate(&mut self, by: isize) {
+        let n = self.candidates();
+        if n == 0 {
+            self.candidate = None;
+            return;
+        }
+        self.candidate = Some(match self.candidate {
+            None => 0,
+            Some(c) => (c as isize + by).clamp(0, n as isize - 1) as usize,
+        });
+    }
+
+    fn select_line(&mut self, i: usize) {
+        if i < self.names.len() && i != self.selected {
+            self.selected = i;
+            self.candidate = None;
+        }
+    }
+
+    /// Handles one mouse event: a click on a tab picks its line, a click on a candidate row
+    /// picks that candidate, the wheel moves the candidate selection.
+    pub fn mouse(&mut self, m: MouseEvent) -> Vec<Command> {
+        let inside = |r: Rect| {
+            m.column >= r.x && m.column < r.x + r.width && m.row >= r.y && m.row < r.y + r.height
+        };
+        match m.kind {
+            MouseEventKind::Down(MouseButton::Left) => {
+                if inside(self.hits.tabs.get()) {
+                    let spans = self.hits.tab_spans.borrow().clone();
+                    if let Some(i) = spans
+                        .iter()
+                        .position(|&(a, b)| m.column >= a && m.column < b)
+                    {
+                        self.select_line(i);
+                    }
+                } else if inside(self.hits.candidates.get()) {
+                    let row = (m.row - self.hits.candidates.get().y) as usize;
+                    if row < self.candidates() {
+                        self.candidate = Some(row);
+                    }
+                }
+            }
+            MouseEventKind::ScrollDown => self.move_candidate(1),
+            MouseEventKind::ScrollUp => self.move_candidate(-1),
+            _ => {}
+        }
+        vec![]
     }
 
     fn mode_of(&self, i: usize) -> Mode {
@@ -128,17 +204,31 @@ impl App {
         match action {
             Action::Quit => vec![Command::Quit],
             Action::NextLine => {
-                self.selected = (self.selected + 1) % n;
+                self.select_line((self.selected + 1) % n);
                 vec![]
             }
             Action::PrevLine => {
-                self.selected = (self.selected + n - 1) % n;
+                self.select_line((self.selected + n - 1) % n);
                 vec![]
             }
             Action::PickLine(i) => {
-                if i < self.names.len() {
-                    self.selected = i;
-                }
+                self.select_line(i);
+                vec![]
+            }
+            Action::NextCandidate => {
+                self.move_candidate(1);
+                vec![]
+            }
+            Action::PrevCandidate => {
+                self.move_candidate(-1);
+                vec![]
+            }
+            Action::PageDown => {
+                self.move_candidate(5);
+                vec![]
+            }
+            Action::PageUp => {
+                self.move_candidate(-5);
                 vec![]
             }
             Action::SwitchMode => {

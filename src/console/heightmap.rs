@@ -4,7 +4,7 @@
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
-use ratatui::style::{Color, Style};
+use ratatui::style::{Color, Modifier, Style};
 use ratatui::widgets::Widget;
 
 use crate::packing::{BinSpec, Placement};
@@ -16,6 +16,8 @@ pub struct HeightMapWidget<'a> {
     pub bin: BinSpec,
     pub heights: &'a [u16],
     pub last: Option<Placement>,
+    /// The candidate the operator picked (j/k, the mouse): its footprint is drawn reversed.
+    pub selected: Option<Placement>,
     /// First actions of the candidate trajectories.
     pub marks: Vec<Placement>,
     /// Band colours, low to high; empty for no colour (shade glyphs).
@@ -91,6 +93,12 @@ impl Widget for HeightMapWidget<'_> {
                     );
                     x == cx as usize && y / 2 == cy as usize
                 });
+                let picked = self.selected.is_some_and(|p| {
+                    self.covers(&p, area, cx, cy * 2) || self.covers(&p, area, cx, cy * 2 + 1)
+                });
+                if picked {
+                    cell.modifier.insert(Modifier::REVERSED);
+                }
                 if !self.bands.is_empty() {
                     let pick = |b: usize| self.bands[b.min(self.bands.len() - 1)];
                     cell.set_char('▀');

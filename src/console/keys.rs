@@ -40,6 +40,13 @@ pub enum Action {
     PrevBin,
     First,
     Last,
+    /// The next candidate trajectory (highlighted on the height map).
+    NextCandidate,
+    /// The previous candidate trajectory.
+    PrevCandidate,
+    /// Five candidates down / up.
+    PageDown,
+    PageUp,
     /// Answer yes to the open question.
     Yes,
     /// Answer no, or close the help.
@@ -126,18 +133,18 @@ pub const KEYS: &[Binding] = &[
         screens: REPLAY,
     },
     Binding {
-        keys: "Tab →",
+        keys: "Tab → l",
         hint: Some("Tab/1-9 line"),
         what: "next line",
-        codes: &[KeyCode::Tab, KeyCode::Right],
+        codes: &[KeyCode::Tab, KeyCode::Right, KeyCode::Char('l')],
         action: Action::NextLine,
         screens: ALL,
     },
     Binding {
-        keys: "S-Tab ←",
+        keys: "S-Tab ← h",
         hint: None,
         what: "previous line",
-        codes: &[KeyCode::BackTab, KeyCode::Left],
+        codes: &[KeyCode::BackTab, KeyCode::Left, KeyCode::Char('h')],
         action: Action::PrevLine,
         screens: ALL,
     },
@@ -147,6 +154,38 @@ pub const KEYS: &[Binding] = &[
         what: "pick a line",
         codes: DIGITS,
         action: Action::PickLine(0),
+        screens: ALL,
+    },
+    Binding {
+        keys: "j ↓",
+        hint: None,
+        what: "next candidate (highlighted on the height map)",
+        codes: &[KeyCode::Char('j'), KeyCode::Down],
+        action: Action::NextCandidate,
+        screens: ALL,
+    },
+    Binding {
+        keys: "k ↑",
+        hint: None,
+        what: "previous candidate",
+        codes: &[KeyCode::Char('k'), KeyCode::Up],
+        action: Action::PrevCandidate,
+        screens: ALL,
+    },
+    Binding {
+        keys: "PgDn PgUp",
+        hint: None,
+        what: "five candidates down / up",
+        codes: &[KeyCode::PageDown],
+        action: Action::PageDown,
+        screens: ALL,
+    },
+    Binding {
+        keys: "PgUp",
+        hint: None,
+        what: "five candidates up",
+        codes: &[KeyCode::PageUp],
+        action: Action::PageUp,
         screens: ALL,
     },
     Binding {

@@ -47,7 +47,12 @@ struct TerminalGuard;
 impl TerminalGuard {
     fn enter() -> io::Result<Self> {
         enable_raw_mode()?;
-        execute!(io::stdout(), EnterAlternateScreen, crossterm::cursor::Hide)?;
+        execute!(
+            io::stdout(),
+            EnterAlternateScreen,
+            crossterm::cursor::Hide,
+            crossterm::event::EnableMouseCapture
+        )?;
         Ok(TerminalGuard)
     }
 }
@@ -55,7 +60,12 @@ impl TerminalGuard {
 impl Drop for TerminalGuard {
     fn drop(&mut self) {
         let _ = disable_raw_mode();
-        let _ = execute!(io::stdout(), LeaveAlternateScreen, crossterm::cursor::Show);
+        let _ = execute!(
+            io::stdout(),
+            crossterm::event::DisableMouseCapture,
+            LeaveAlternateScreen,
+            crossterm::cursor::Show
+        );
     }
 }
 
@@ -316,8 +326,13 @@ fn show(
         };
         if event::poll(wait)? {
             match event::read()? {
-                TermEvent::Key(k) if k.kind == KeyEventKind::Press => {
-                    for cmd in app.key(k) {
+                e @ (TermEvent::Key(_) | TermEvent::Mouse(_)) => {
+                    let cmds = match e {
+                        TermEvent::Key(k) if k.kind == KeyEventKind::Press => app.key(k),
+                        TermEvent::Mouse(m) => app.mouse(m),
+                        _ => vec![],
+                    };
+                    for cmd in cmds {
                         match cmd {
                             UiCommand::Quit => return Ok(()),
                             UiCommand::ToLine(i, c) => {

@@ -219,15 +219,14 @@ pub fn run(
         if !event::poll(Duration::from_millis(500))? {
             continue;
         }
-        let TermEvent::Key(k) = event::read()? else {
-            continue;
+        let cmds = match event::read()? {
+            TermEvent::Key(k) if k.kind == KeyEventKind::Press => app.key(k),
+            TermEvent::Mouse(m) => app.mouse(m),
+            _ => continue,
         };
-        if k.kind != KeyEventKind::Press {
-            continue;
-        }
         let li = app.selected;
         let before = pos.get(li).copied();
-        for cmd in app.key(k) {
+        for cmd in cmds {
             match cmd {
                 Command::Quit => return Ok(()),
                 Command::Replay(step) if total > 0 => pos[li] = log.step(li, pos[li], step),

@@ -51,7 +51,7 @@ pub fn draw(f: &mut Frame, app: &App) {
         .constraints([Constraint::Length(7), Constraint::Min(4)])
         .split(mid[1]);
     lookahead(f, view, right[0]);
-    candidates(f, view, right[1]);
+    candidates(f, app, view, right[1]);
     ab(f, app, view, rows[2]);
     status(f, app, rows[3]);
     if app.help {
@@ -95,6 +95,18 @@ fn tabs(f: &mut Frame, app: &App, area: Rect) {
     } else {
         Style::default().add_modifier(Modifier::REVERSED)
     };
+    // Where each tab lands (Tabs pads a title by one column each side, divides by one), for
+    // mouse clicks.
+    let mut spans = Vec::with_capacity(titles.len());
+    let mut x = area.x;
+    for t in &titles {
+        let start = x;
+        x = x.saturating_add(t.width() as u16 + 2);
+        spans.push((start, x.min(area.x + area.width)));
+        x = x.saturating_add(1);
+    }
+    app.hits.tabs.set(area);
+    *app.hits.tab_spans.borrow_mut() = spans;
     f.render_widget(
         Tabs::new(titles)
             .select(app.selected)
@@ -147,10 +159,21 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         .theme
         .color(app.theme.mark, app.color_mode)
         .unwrap_or(Color::White);
+    let selected = app.candidate.and_then(|c| {
+        v.decision
+            .as_ref()?
+            .explanation
+            .trajectories
+            .get(c)?
+            .actions
+            .first()
+            .map(|a| a.placement)
+    });
     let w = HeightMapWidget {
         bin: v.bin,
         heights: &v.heights,
         last: v.last,
+        selected,
         marks,
         bands: bands.clone(),
         mark,
@@ -222,7 +245,14 @@ fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
     f.render_widget(t, area);
 }
 
-fn candidates(f: &mut Frame, view: Option<&LineView>, area: Rect) {
+fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+    // Rows start below the border and the header.
+    app.hits.candidates.set(Rect {
+        x: area.x + 1,
+        y: area.y + 2,
+        width: area.width.saturating_sub(2),
+        height: area.height.saturating_sub(3),
+    });
     let title = match view.and_then(|v| v.decision.as_ref().map(|d| (v, d))) {
         Some((v, d)) => format!(
             " {} : {} trials, {:.1} ms{}{} ",
@@ -272,13 +302,18 @@ fn candidates(f: &mut Frame, view: Option<&LineView>, area: Rect) {
             } else {
                 " "
             };
-            Row::new(vec![
+            let row = Row::new(vec![
                 Cell::from(format!("{mark}{}", i + 1)),
                 Cell::from(actions.join(" → ")),
                 Cell::from(format!("{}", t.visits)),
                 Cell::from(format!("{:.3}", t.q)),
                 Cell::from(format!("{:.3}", t.prior)),
-            ])
+            ]);
+            if app.candidate == Some(i) {
+                row.style(Style::default().add_modifier(Modifier::REVERSED))
+            } else {
+                row
+            }
         })
         .collect();
     let t = Table::new(
@@ -537,6 +572,62 @@ mod tests {
         }
         app.last_update = None;
         app
+    }
+
+    /// A click on tab 2 picks line 2; j/k (and the wheel) move the candidate selection, which
+    /// the candidates table shows reversed.
+    #[test]
+    fn the_mouse_picks_a_tab_and_j_k_pick_a_candidate() {
+        use crossterm::event::{MouseButton, MouseEvent, MouseEventKind};
+        let mut a = app();
+        let mut t = Terminal::new(TestBackend::new(120, 40)).unwrap();
+        t.draw(|f| draw(f, &a)).unwrap();
+        let first_row: String = (0..120)
+            .map(|x| t.backend().buffer()[(x, 0)].symbol().to_string())
+            .collect();
+        let col = first_row.find("2 line 2").expect("tab 2 is drawn");
+        let col = first_row[..col].chars().count() as u16 + 3;
+        let click = |column, row| MouseEvent {
+            kind: MouseEventKind::Down(MouseButton::Left),
+            column,
+            row,
+            modifiers: KeyModifiers::NONE,
+        };
+        assert!(a.mouse(click(col, 0)).is_empty());
+        assert_eq!(a.selected, 1);
+        assert!(screen(&a, 120, 40).contains("height map: line 2"));
+        assert_eq!(a.candidate, None);
+        // Five candidates to move between (the line's last decision may have had fewer).
+        if let Some(d) = a.views[1].as_mut().and_then(|v| v.decision.as_mut()) {
+            let t = d.explanation.trajectories[0].clone();
+            d.explanation.trajectories = vec![t; 5];
+        }
+        a.key(key(KeyCode::Char('j')));
+        assert_eq!(a.candidate, Some(0));
+        a.key(key(KeyCode::Down));
+        assert_eq!(a.candidate, Some(1));
+        a.key(key(KeyCode::Char('k')));
+        assert_eq!(a.candidate, Some(0));
+        let wheel = MouseEvent {
+            kind: MouseEventKind::ScrollDown,
+            ..click(0, 0)
+        };
+        a.mouse(wheel);
+        assert_eq!(a.candidate, Some(1));
+        // The picked row is drawn reversed; a click on the first row picks it.
+        t.draw(|f| draw(f, &a)).unwrap();
+        let rows = a.hits.candidates.get();
+        let reversed = |y: u16| {
+            t.backend().buffer()[(rows.x + 1, y)]
+                .modifier
+                .contains(Modifier::REVERSED)
+        };
+        assert!(reversed(rows.y + 1) && !reversed(rows.y));
+        a.mouse(click(rows.x + 2, rows.y));
+        assert_eq!(a.candidate, Some(0));
+        // Another line starts with no pick.
+        a.key(key(KeyCode::Char('h')));
+        assert_eq!((a.selected, a.candidate), (0, None));
     }
 
     fn screen(app: &App, w: u16, h: u16) -> String {

@@ -54,6 +54,15 @@ pub struct EvalConfig {
     /// Share of windows in the Shift split (0.2).
     pub shift_share: f64,
     pub search: SearchOptions,
+    /// Counts (method, window) runs as they finish, for a progress display.
+    pub progress: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
+}
+
+impl EvalConfig {
+    /// How many (method, window) runs `evaluate` does on a stream of `len` parcels.
+    pub fn runs(&self, len: usize, methods: usize) -> usize {
+        window_starts(len, self.window, self.stride, self.limit).len() * methods
+    }
 }
 
 impl Default for EvalConfig {
@@ -68,6 +77,7 @@ impl Default for EvalConfig {
             seed: 0,
             shift_share: 0.2,
             search: SearchOptions::default(),
+            progress: None,
         }
     }
 }
@@ -313,7 +323,11 @@ pub fn evaluate(
                     search: cfg.search,
                     lookahead: cfg.lookahead,
                 };
-                run_window(m, &ctx, stream, s, cfg)
+                let r = run_window(m, &ctx, stream, s, cfg);
+                if let Some(p) = &cfg.progress {
+                    p.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+                r
             })
             .collect();
         per_method.push(results?);
