@@ -57,7 +57,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     succeeded(&out);
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(
-        log.contains("bc epoch") && log.contains("update    2"),
+        log.contains("bc epoch") && log.contains("update    2/"),
         "{log}"
     );
     let curve = std::fs::read_to_string(dir.path().join("m.curve.csv")).unwrap();
@@ -241,4 +241,75 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
+}
+
+/// GOPT's planners with the shipped models: the compiled-in one on the cage, and the 10³ one
+/// on its bin, where it refuses another bin unless asked.
+#[test]
+fn gopt_and_mpc_gopt_run_with_the_shipped_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let jd = dir.path().join("jd.csv");
+    let out = packline(&["gen", "--preset", "jd-like", "--n", "300", "--seed", "3"]);
+    std::fs::write(&jd, &out.stdout).unwrap();
+    let out = packline(&[
+        "eval",
+        "--stream",
+        jd.to_str().unwrap(),
+        "--methods",
+        "gopt,mpc-gopt",
+        "--limit",
+        "2",
+        "--trials",
+        "8",
+    ]);
+    succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("mpc-gopt") && text.contains("gopt"), "{text}");
+
+    let pct = dir.path().join("pct.csv");
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "pct-discrete",
+        "--n",
+        "300",
+        "--seed",
+        "3",
+    ]);
+    std::fs::write(&pct, &out.stdout).unwrap();
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/gopt-pct-discrete.json");
+    let args = |bin: &'static str| {
+        vec![
+            "eval".to_string(),
+            "--stream".into(),
+            pct.to_str().unwrap().into(),
+            "--bin".into(),
+            bin.into(),
+            "--window".into(),
+            "150".into(),
+            "--stride".into(),
+            "150".into(),
+            "--methods".into(),
+            "gopt".into(),
+            "--gopt-model".into(),
+            model.into(),
+        ]
+    };
+    let run = |a: Vec<String>| {
+        Command::new(env!("CARGO_BIN_EXE_packline"))
+            .args(a)
+            .output()
+            .unwrap()
+    };
+    succeeded(&run(args("10x10x10")));
+    let other = run(args("12x12x12"));
+    assert!(!other.status.success());
+    assert!(
+        String::from_utf8_lossy(&other.stderr).contains("--allow-other-bin"),
+        "{}",
+        String::from_utf8_lossy(&other.stderr)
+    );
+    let mut allowed = args("12x12x12");
+    allowed.push("--allow-other-bin".into());
+    succeeded(&run(allowed));
 }

@@ -90,8 +90,9 @@ pub struct Model {
 /// The default model, compiled into the binary.
 pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
-/// The default GOPT model, compiled into the binary once one is shipped.
-pub const DEFAULT_GOPT_MODEL: Option<&str> = None;
+/// The default GOPT model (trained on the i.i.d. jd-like stream, as `default.json`), compiled
+/// into the binary: planners `gopt` and `mpc-gopt` use it without `--gopt-model`.
+pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(include_str!("../../models/gopt-default.json"));
 
 impl Model {
     /// The weight average of `models` (a "model soup"): runs fine-tuned from one model stay near

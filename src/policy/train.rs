@@ -549,7 +549,7 @@ fn train_backbone<B: Backbone>(
         let last = epoch + 1 == cfg.bc_epochs;
         let val = last.then(|| validate(&net, cfg, pool));
         say(format!(
-            "bc epoch {:>2} | {} samples | cross-entropy {:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s",
+            "bc epoch {:>2} | {} samples | cross-entropy {:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s of {:.0}",
             epoch + 1,
             bc_samples.len(),
             acc.policy_loss / b,
@@ -557,7 +557,8 @@ fn train_backbone<B: Backbone>(
             acc.value_loss / b,
             val.map(|v| format!(" | validation {v:.4}"))
                 .unwrap_or_default(),
-            start.elapsed().as_secs_f64()
+            start.elapsed().as_secs_f64(),
+            cfg.budget_s
         ));
         curve.push(CurveRow {
             phase: "bc",
@@ -664,13 +665,15 @@ fn train_backbone<B: Backbone>(
             best_update = update;
         }
         say(format!(
-            "update {update:>4} | {} steps | utilization {train_util:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s",
+            "update {update:>4}/{} | {} steps | utilization {train_util:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s of {:.0}",
+            cfg.updates,
             samples.len(),
             acc.entropy / b,
             acc.value_loss / b,
             val.map(|v| format!(" | validation {v:.4} (best {best_val:.4} at {best_update})"))
                 .unwrap_or_default(),
-            start.elapsed().as_secs_f64()
+            start.elapsed().as_secs_f64(),
+            cfg.budget_s
         ));
         curve.push(CurveRow {
             phase: "ppo",
