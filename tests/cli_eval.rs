@@ -212,7 +212,22 @@ fn bad_input_is_named() {
         "10x10x10",
     ]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown planner `nope`"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown planner `nope`"), "{err}");
+    // The message lists every planner of the PlannerKind table, the searches included.
+    let known = err.split("known: ").nth(1).unwrap_or_default().trim();
+    let names: Vec<&str> = known.split(", ").collect();
+    assert_eq!(names.len(), 20, "{err}");
+    for name in [
+        "bfs",
+        "random-walk",
+        "rtdp",
+        "policy-reorder",
+        "mpc-gopt",
+        "gopt",
+    ] {
+        assert!(names.contains(&name), "{name} missing: {err}");
+    }
     let out = packline(&[
         "eval",
         "--stream",

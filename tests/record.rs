@@ -472,3 +472,27 @@ fn the_schema_files_are_what_schemas_make_py_writes() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn inspect_json_summarises_a_log() {
+    let log = root("sample-logs/jd-policy-then-mpc.mcap");
+    let out = packline(&["inspect", "--json", log.to_str().unwrap()]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["complete"], true);
+    assert_eq!(v["lines"], serde_json::json!([1]));
+    let topics = v["topics"].as_array().unwrap();
+    let decisions = topics
+        .iter()
+        .find(|t| t["topic"] == "/line/1/decision")
+        .unwrap();
+    assert_eq!(decisions["schema"], "packline.Decision");
+    assert_eq!(decisions["messages"], 300);
+    assert!(
+        topics
+            .iter()
+            .any(|t| t["schema"] == "foxglove.FrameTransform")
+    );
+    assert_eq!(v["frames"]["line1"], serde_json::json!([0.0, 0.0, 0.0]));
+    assert_eq!(v["damaged"], serde_json::json!([]));
+}

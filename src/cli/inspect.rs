@@ -16,14 +16,32 @@ pub(crate) struct InspectArgs {
     /// Where --recover writes.
     #[arg(value_name = "OUT.mcap")]
     pub(crate) out: Option<PathBuf>,
+    /// Print the summary as one JSON object (file, complete, lines, topics with schemas and
+    /// counts, frames, time span, where it stops, damaged ranges).
+    #[arg(long, conflicts_with = "recover")]
+    pub(crate) json: bool,
 }
 
 pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
-    let InspectArgs { log, recover, out } = a;
+    let InspectArgs {
+        log,
+        recover,
+        out,
+        json,
+    } = a;
     if out.is_some() && !recover {
         bail!(
             "a second file is only taken with --recover: packline inspect --recover LOG.mcap OUT.mcap"
         );
+    }
+    if json {
+        let contents = packline::record::read_log(&log)?;
+        println!("{}", packline::record::inspect_json(&contents));
+        return Ok(if contents.complete {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::FAILURE
+        });
     }
     inspect(&log, out.as_deref())
 }

@@ -198,6 +198,30 @@ pub const KEYS: &[Binding] = &[
     },
     Binding {
         keys: "space",
+        hint: Some("space play"),
+        what: "play / stop (two decisions a second at ×1)",
+        codes: &[KeyCode::Char(' ')],
+        action: Action::Pause,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "+ -",
+        hint: Some("+/- speed"),
+        what: "play faster / slower",
+        codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
+        action: Action::Faster,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "-",
+        hint: None,
+        what: "play slower",
+        codes: &[KeyCode::Char('-')],
+        action: Action::Slower,
+        screens: REPLAY,
+    },
+    Binding {
+        keys: "space",
         hint: Some("space pause"),
         what: "pause / resume",
         codes: &[KeyCode::Char(' ')],
@@ -325,7 +349,7 @@ mod tests {
         );
         assert_eq!(
             hints(Screen::Replay),
-            ". , decision · > < bin · Home End · Tab/1-9 line · t theme · ? help · q quit"
+            ". , decision · > < bin · Home End · Tab/1-9 line · space play · +/- speed · t theme · ? help · q quit"
         );
         assert_eq!(action(Screen::Replay, &key(KeyCode::Char('m'))), None);
         assert_eq!(action(Screen::Attached, &key(KeyCode::Char(' '))), None);

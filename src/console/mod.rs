@@ -46,6 +46,12 @@ struct TerminalGuard;
 
 impl TerminalGuard {
     fn enter() -> io::Result<Self> {
+        use std::io::IsTerminal;
+        if !io::stdout().is_terminal() || !io::stdin().is_terminal() {
+            return Err(io::Error::other(
+                "the console needs a terminal (stdin and stdout are not both one); for a line without one, use `packline run` or `packline serve`",
+            ));
+        }
         enable_raw_mode()?;
         execute!(
             io::stdout(),

@@ -145,6 +145,26 @@ impl ReplayLog {
         })
     }
 
+    /// The status bar's position: decision k of the line, its bin, when it was logged (UTC)
+    /// and whether the replay plays.
+    pub fn position(&self, li: usize, k: usize, app: &App) -> String {
+        let line = self.lines.get(li);
+        let total = line.map_or(0, |l| l.decisions.len());
+        let d = line.and_then(|l| l.decisions.get(k));
+        let state = if app.paused {
+            "stopped".to_string()
+        } else {
+            format!("PLAYING ×{}", app.speed)
+        };
+        format!(
+            "replay: decision {}/{} · bin {} · {} · {state}",
+            if total == 0 { 0 } else { k + 1 },
+            total,
+            d.map_or(0, |d| d.1.bin),
+            d.map_or_else(|| "–".to_string(), |d| utc(d.0)),
+        )
+    }
+
     /// Where replay step `step` (a replay key's action) goes from decision `k` of line `li`.
     pub fn step(&self, li: usize, k: usize, step: Action) -> usize {
         let total = self.lines.get(li).map_or(0, |l| l.decisions.len());
@@ -184,6 +204,29 @@ impl ReplayLog {
     }
 }
 
+/// A log time (ns since the Unix epoch) as `YYYY-MM-DD HH:MM:SS.mmm` UTC.
+pub fn utc(t_ns: u64) -> String {
+    let secs = (t_ns / 1_000_000_000) as i64;
+    let ms = (t_ns / 1_000_000) % 1000;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02}.{ms:03}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 /// Replays `log` in the console until the operator quits.
 pub fn run(
     log: ReplayLog,
@@ -200,23 +243,34 @@ pub fn run(
             app.update(v);
         }
     }
+    // A replay starts stopped; space plays it at two decisions a second times the speed.
+    app.paused = true;
     let _guard = TerminalGuard::enter()?;
     let mut terminal = super::screen()?;
+    let mut last_step = std::time::Instant::now();
     loop {
         let li = app.selected;
         let total = log.lines.get(li).map(|l| l.decisions.len()).unwrap_or(0);
-        app.replay = Some(format!(
-            "replay: decision {}/{} · bin {}",
-            pos.get(li).map(|p| p + 1).unwrap_or(0),
-            total,
-            log.lines
-                .get(li)
-                .and_then(|l| l.decisions.get(pos[li]))
-                .map(|d| d.1.bin)
-                .unwrap_or(0)
-        ));
+        app.replay = Some(log.position(li, pos.get(li).copied().unwrap_or(0), &app));
         terminal.draw(|f| ui::draw(f, &app))?;
-        if !event::poll(Duration::from_millis(500))? {
+        let period = Duration::from_secs_f64(0.5 / app.speed);
+        let wait = if app.paused {
+            Duration::from_millis(500)
+        } else {
+            period.saturating_sub(last_step.elapsed())
+        };
+        if !event::poll(wait)? {
+            if !app.paused && total > 0 {
+                last_step = std::time::Instant::now();
+                if pos[li] + 1 >= total {
+                    app.paused = true;
+                } else {
+                    pos[li] += 1;
+                    if let Some(v) = log.view(li, pos[li]) {
+                        app.update(v);
+                    }
+                }
+            }
             continue;
         }
         let cmds = match event::read()? {
@@ -282,6 +336,13 @@ mod tests {
         }
     }
 
+    #[test]
+    fn log_times_read_as_utc() {
+        assert_eq!(utc(0), "1970-01-01 00:00:00.000");
+        assert_eq!(utc(1_797_427_137_625_834_823), "2026-12-16 13:18:57.625");
+        assert_eq!(utc(951_782_400_000_000_000), "2000-02-29 00:00:00.000");
+    }
+
     /// The replay's keys go through `App::key` and the key table, as the replay loop sends them.
     #[test]
     fn replay_keys_go_through_app_key() {
@@ -309,11 +370,20 @@ mod tests {
         assert_eq!(press(&mut app, KeyCode::Char('<')), 0);
         assert_eq!(press(&mut app, KeyCode::End), 299);
         assert_eq!(press(&mut app, KeyCode::Home), 0);
-        // Keys of the live screen do nothing in a replay: no mode switch, no pause.
+        // Keys of the live screen do nothing in a replay: no mode switch.
         assert_eq!(press(&mut app, KeyCode::Char('m')), 0);
         assert!(app.confirm.is_none());
-        assert_eq!(press(&mut app, KeyCode::Char(' ')), 0);
+        // Space plays (the loop steps while not paused) and + speeds it up.
+        app.paused = true;
+        assert!(
+            app.key(KeyEvent::new(KeyCode::Char(' '), KeyModifiers::NONE))
+                .iter()
+                .all(|c| matches!(c, Command::ToAll(_)))
+        );
         assert!(!app.paused);
+        app.key(KeyEvent::new(KeyCode::Char('+'), KeyModifiers::NONE));
+        assert_eq!(app.speed, 2.0);
+        assert!(log.position(0, 0, &app).contains("PLAYING ×2"));
         // `?` opens the replay's help; `q` closes it, and a second `q` quits.
         assert!(
             app.key(KeyEvent::new(KeyCode::Char('?'), KeyModifiers::NONE))

@@ -211,7 +211,7 @@ fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
             let a = v.alpha.get(k).copied();
             Row::new(vec![
                 Cell::from(format!("{k}")),
-                Cell::from(q.id.clone()),
+                Cell::from(printable(&q.id)),
                 Cell::from(format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h)),
                 Cell::from(format!("{}", q.dims.volume())),
                 Cell::from(q.item_type.clone()),
@@ -439,19 +439,19 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
     } else {
         keys::hints(app.screen)
     };
-    let text = match &app.replay {
-        Some(pos) => {
-            format!("{keys} │ {pos}")
-        }
+    // The state first (it matters most), then the key hints; where the line is too narrow for
+    // all the hints, the short ones (`?` lists the rest), so no state is ever cut.
+    let state = match &app.replay {
+        Some(pos) => pos.clone(),
         None => {
-            let state = if app.screen != Screen::Live {
+            let pace = if app.screen != Screen::Live {
                 "live".to_string()
             } else if app.paused {
                 format!("PAUSED ×{}", app.speed)
             } else {
                 format!("live ×{}", app.speed)
             };
-            let mut s = format!("{keys} │ {state} │ data age {age}");
+            let mut s = format!("{pace} │ data age {age} │ theme {}", app.theme.name);
             if let Some(src) = &app.source {
                 s.push_str(&format!(" │ {src}"));
             }
@@ -462,10 +462,41 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             s
         }
     };
-    f.render_widget(
-        Paragraph::new(text).style(Style::default().add_modifier(Modifier::DIM)),
-        area,
-    );
+    let width = |s: &str| s.chars().count();
+    let keys = if width(&state) + 3 + width(&keys) <= area.width as usize {
+        keys
+    } else {
+        "? help · q quit".to_string()
+    };
+    let emphasis =
+        app.paused && app.replay.is_none() || app.views.iter().flatten().any(|v| v.note.is_some());
+    let state_style = if emphasis {
+        Style::default().add_modifier(Modifier::BOLD | Modifier::REVERSED)
+    } else {
+        Style::default().add_modifier(Modifier::BOLD)
+    };
+    let line = TextLine::from(vec![
+        Span::styled(state, state_style),
+        Span::styled(
+            format!(" │ {keys}"),
+            Style::default().add_modifier(Modifier::DIM),
+        ),
+    ]);
+    f.render_widget(Paragraph::new(line), area);
+}
+
+/// `s` with control characters written as escapes (`\u{0}`), so an id from a log or a CSV can
+/// never move the cursor or ring the terminal.
+pub fn printable(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 fn centred(area: Rect, w: u16, h: u16) -> Rect {
@@ -628,6 +659,12 @@ mod tests {
         // Another line starts with no pick.
         a.key(key(KeyCode::Char('h')));
         assert_eq!((a.selected, a.candidate), (0, None));
+    }
+
+    #[test]
+    fn ids_are_drawn_without_control_characters() {
+        assert_eq!(printable("P\u{0}1\x1b[2J"), "P\\u{0}1\\u{1b}[2J");
+        assert_eq!(printable("P17"), "P17");
     }
 
     fn screen(app: &App, w: u16, h: u16) -> String {

@@ -16,8 +16,8 @@ pub mod scan;
 mod writer;
 
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, frames, inspect, parcels_of_line, read_bytes, read_log,
-    recover,
+    LogContents, LogMessage, Replay, Stop, frames, inspect, inspect_json, parcels_of_line,
+    read_bytes, read_log, recover,
 };
 pub use scan::Damage;
 pub use writer::{Recorder, base64};

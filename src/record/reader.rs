@@ -141,6 +141,36 @@ pub fn frames(c: &LogContents) -> BTreeMap<String, [f64; 3]> {
     out
 }
 
+/// What `packline inspect --json` prints: the file, whether it is whole, its lines, topics with
+/// their schemas and counts, the frames of `/tf`, the time span, where a cut-off file stops and
+/// every damaged byte range.
+pub fn inspect_json(c: &LogContents) -> serde_json::Value {
+    use serde_json::json;
+    let mut topics: BTreeMap<String, (String, usize)> = BTreeMap::new();
+    for m in &c.messages {
+        topics
+            .entry(m.topic.clone())
+            .or_insert((m.schema.clone(), 0))
+            .1 += 1;
+    }
+    let lines: std::collections::BTreeSet<u32> =
+        c.messages.iter().filter_map(|m| m.line()).collect();
+    let first = c.messages.iter().map(|m| m.log_time).min();
+    let last = c.messages.iter().map(|m| m.log_time).max();
+    json!({
+        "file": c.file,
+        "bytes": c.size,
+        "complete": c.complete,
+        "messages": c.messages.len(),
+        "time_span_s": first.zip(last).map(|(a, b)| (b - a) as f64 / 1e9),
+        "lines": lines,
+        "topics": topics.iter().map(|(t, (schema, n))| json!({"topic": t, "schema": schema, "messages": n})).collect::<Vec<_>>(),
+        "frames": frames(c),
+        "stopped": c.stopped.as_ref().map(|s| json!({"offset": s.offset, "reason": s.reason})),
+        "damaged": c.damaged.iter().map(|d| json!({"from": d.range.start, "to": d.range.end, "reason": d.reason})).collect::<Vec<_>>(),
+    })
+}
+
 /// What `packline inspect` prints, and whether the file was whole.
 pub fn inspect(c: &LogContents) -> (String, bool) {
     use std::fmt::Write;
