@@ -272,7 +272,10 @@ fn replay_help_lists_the_replay_keys() {
     );
     assert!(!screen.contains("pause / resume"), "{screen}");
     assert!(!screen.contains("switch the line"), "{screen}");
-    t.send(&["Escape", "."]);
+    // Escape alone (an Escape followed at once by `.` reads as Alt-.).
+    t.send(&["Escape"]);
+    t.wait_without(&["next / previous decision"], SHORT);
+    t.send(&["."]);
     t.wait_for(&["replay: decision 2/150"], SHORT);
     t.send(&["q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
