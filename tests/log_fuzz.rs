@@ -31,6 +31,21 @@ fn sample(name: &str) -> Vec<u8> {
 /// The original's messages by (topic, log time): their data.
 type Original = HashMap<(String, u64), Vec<Vec<u8>>>;
 
+/// The sample logs every test here damages.
+const SAMPLES: [&str; 3] = ["jd-mpc.mcap", "jd-policy-then-mpc.mcap", "pct-policy.mcap"];
+
+/// The messages of a whole log, by (topic, log time).
+fn original_of(whole: &packline::record::LogContents) -> Original {
+    let mut original: Original = HashMap::new();
+    for m in &whole.messages {
+        original
+            .entry((m.topic.clone(), m.log_time))
+            .or_default()
+            .push(m.data.clone());
+    }
+    original
+}
+
 /// Reads one damaged copy as `inspect` and `run --stream` do, and with `full` also as the replay
 /// and `--recover` do (the slow ways, for one copy in ten); returns the messages kept.
 fn read_every_way(bytes: &[u8], dir: &Path, original: &Original, full: bool) -> usize {
@@ -76,17 +91,11 @@ fn read_every_way(bytes: &[u8], dir: &Path, original: &Original, full: bool) -> 
 fn thousands_of_damaged_logs_read_without_a_panic_and_keep_nothing_damaged() {
     let dir = tempfile::tempdir().unwrap();
     let mut inputs = 0;
-    for name in ["jd-mpc.mcap", "jd-policy-then-mpc.mcap", "pct-policy.mcap"] {
+    for name in SAMPLES {
         let good = sample(name);
         let whole = read_bytes(&good, name.into()).unwrap();
         assert!(whole.complete, "{name} is whole");
-        let mut original: Original = HashMap::new();
-        for m in &whole.messages {
-            original
-                .entry((m.topic.clone(), m.log_time))
-                .or_default()
-                .push(m.data.clone());
-        }
+        let original = original_of(&whole);
         let mut rng = ChaCha8Rng::seed_from_u64(name.len() as u64);
         let mut kept = 0usize;
         let mut copies = 0usize;
@@ -122,16 +131,10 @@ fn damaged_copies_keep_at_least_what_the_python_reader_gets() {
     let python = common::python();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_mcap.py");
     let (mut ours_total, mut theirs_total, mut copies) = (0usize, 0usize, 0usize);
-    for name in ["jd-mpc.mcap", "jd-policy-then-mpc.mcap", "pct-policy.mcap"] {
+    for name in SAMPLES {
         let good = sample(name);
         let whole = read_bytes(&good, name.into()).unwrap();
-        let mut original: Original = HashMap::new();
-        for m in &whole.messages {
-            original
-                .entry((m.topic.clone(), m.log_time))
-                .or_default()
-                .push(m.data.clone());
-        }
+        let original = original_of(&whole);
         let mut rng = ChaCha8Rng::seed_from_u64(1000 + name.len() as u64);
         let n = if name == "pct-policy.mcap" { 34 } else { 33 };
         for i in 0..n {

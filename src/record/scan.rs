@@ -452,7 +452,7 @@ mod tests {
             "{s:?}"
         );
         assert!(s.messages.len() > 100);
-        assert_eq!(s.schemas.len(), 7);
+        assert_eq!(s.schemas.len(), crate::record::SCHEMAS.len());
         assert!(s.channels.values().any(|c| c.topic == "/line/1/decision"));
     }
 
