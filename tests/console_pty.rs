@@ -259,6 +259,39 @@ fn a_hangup_finishes_the_consoles_recording() {
     }
 }
 
+/// The terminal goes away under a running console (a dropped ssh session, `tmux kill-server`):
+/// the pty's other end closes. The console ends by itself (crossterm's reader spins on a hung-up
+/// tty and never returns, so this once left the console running at a full core for ever), and
+/// its recording is finished.
+#[test]
+fn a_terminal_that_goes_away_ends_the_console_with_its_recording_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("console.mcap");
+    let mut t = Term::start(
+        BIN,
+        &[
+            "console",
+            "--record",
+            log.to_str().unwrap(),
+            "--rate",
+            "20",
+            "--budget-ms",
+            "10",
+        ],
+        120,
+        40,
+    );
+    t.wait_for(&["REC "], LONG);
+    t.hang_up();
+    let code = t.wait_exit(LONG);
+    assert!(
+        code.is_some(),
+        "the console is still running after its terminal went away"
+    );
+    let c = packline_read(&log);
+    assert!(c.complete, "the log is finished (exit {code:?})");
+}
+
 /// `packline replay` in a terminal: `?` shows the replay's own keys, not the live console's.
 #[test]
 fn replay_help_lists_the_replay_keys() {

@@ -326,7 +326,16 @@ pub(crate) fn stop_flag() -> &'static std::sync::atomic::AtomicBool {
 
 pub(crate) fn catch_stop_signals() {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    // An operator's ssh session that drops hangs up the console: finish the log then too.
+    // An operator's ssh session that drops hangs up the console: finish the log then too. A
+    // second SIGINT or SIGTERM, while the first is still being acted on, exits at once (code
+    // 130): an operator or a supervisor can always end the process.
+    for sig in [SIGINT, SIGTERM] {
+        if let Err(e) =
+            signal_hook::flag::register_conditional_shutdown(sig, 130, STOP_FLAG.clone())
+        {
+            eprintln!("packline: cannot catch signal {sig}: {e}");
+        }
+    }
     for sig in [SIGINT, SIGTERM, SIGHUP] {
         if let Err(e) = signal_hook::flag::register(sig, std::sync::Arc::clone(&STOP_FLAG)) {
             eprintln!("packline: cannot catch signal {sig}: {e}");

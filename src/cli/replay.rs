@@ -32,6 +32,8 @@ pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
     if replay.lines.is_empty() {
         bail!("{}: no line decisions to replay", log.display());
     }
-    packline::console::replay::run(replay, theme, color).context("running the console")?;
+    catch_stop_signals();
+    packline::console::replay::run(replay, theme, color, Some(stop_flag()))
+        .context("running the console")?;
     Ok(ExitCode::SUCCESS)
 }

@@ -6,6 +6,7 @@
 
 mod app;
 mod heightmap;
+mod input;
 pub mod keys;
 mod remote;
 pub mod replay;
@@ -16,6 +17,7 @@ mod worker;
 pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm};
 pub use heightmap::HeightMapWidget;
+pub use input::{Gone, Input, detach_if_hung_up};
 pub use remote::connect;
 pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
 
@@ -24,7 +26,7 @@ use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crossterm::event::{self, Event as TermEvent, KeyEventKind};
+use crossterm::event::{Event as TermEvent, KeyEventKind};
 use crossterm::execute;
 use crossterm::terminal::{
     EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode,
@@ -305,23 +307,24 @@ fn show(
     rx: &Receiver<LineView>,
     commands: &[Sender<WorkerCommand>],
     fps: u32,
-    stop: Option<&std::sync::atomic::AtomicBool>,
+    stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
     let _guard = TerminalGuard::enter()?;
     let mut terminal = screen()?;
+    let mut input = Input::start(stop);
     let frame = Duration::from_secs_f64(1.0 / fps.max(1) as f64);
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;
     loop {
-        if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst)) {
-            return Ok(());
-        }
         while let Ok(v) = rx.try_recv() {
             app.update(v);
             dirty = true;
         }
         if dirty && last_draw.elapsed() >= frame {
-            terminal.draw(|f| ui::draw(f, app))?;
+            if let Err(e) = terminal.draw(|f| ui::draw(f, app)) {
+                // A terminal that hung up between two checks: stop as on a hang-up.
+                return if detach_if_hung_up() { Ok(()) } else { Err(e) };
+            }
             last_draw = Instant::now();
             dirty = false;
         }
@@ -330,8 +333,12 @@ fn show(
         } else {
             frame
         };
-        if event::poll(wait)? {
-            match event::read()? {
+        // A signal or a terminal that went away ends the console as `q` does.
+        let Ok(event) = input.next(wait) else {
+            return Ok(());
+        };
+        if let Some(event) = event {
+            match event {
                 e @ (TermEvent::Key(_) | TermEvent::Mouse(_)) => {
                     let cmds = match e {
                         TermEvent::Key(k) if k.kind == KeyEventKind::Press => app.key(k),

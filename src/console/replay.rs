@@ -4,7 +4,7 @@
 use std::io;
 use std::time::Duration;
 
-use crossterm::event::{self, Event as TermEvent, KeyEventKind};
+use crossterm::event::{Event as TermEvent, KeyEventKind};
 
 use super::app::{App, Command};
 use super::keys::{Action, Screen};
@@ -232,6 +232,7 @@ pub fn run(
     log: ReplayLog,
     theme: super::theme::Theme,
     color: super::theme::ColorMode,
+    stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
     let names: Vec<String> = log.lines.iter().map(|l| format!("line {}", l.id)).collect();
     let mut app = App::new(names);
@@ -247,19 +248,29 @@ pub fn run(
     app.paused = true;
     let _guard = TerminalGuard::enter()?;
     let mut terminal = super::screen()?;
+    let mut input = super::Input::start(stop);
     let mut last_step = std::time::Instant::now();
     loop {
         let li = app.selected;
         let total = log.lines.get(li).map(|l| l.decisions.len()).unwrap_or(0);
         app.replay = Some(log.position(li, pos.get(li).copied().unwrap_or(0), &app));
-        terminal.draw(|f| ui::draw(f, &app))?;
+        if let Err(e) = terminal.draw(|f| ui::draw(f, &app)) {
+            return if super::detach_if_hung_up() {
+                Ok(())
+            } else {
+                Err(e)
+            };
+        }
         let period = Duration::from_secs_f64(0.5 / app.speed);
         let wait = if app.paused {
             Duration::from_millis(500)
         } else {
             period.saturating_sub(last_step.elapsed())
         };
-        if !event::poll(wait)? {
+        let Ok(event) = input.next(wait) else {
+            return Ok(());
+        };
+        let Some(event) = event else {
             if !app.paused && total > 0 {
                 last_step = std::time::Instant::now();
                 if pos[li] + 1 >= total {
@@ -272,8 +283,8 @@ pub fn run(
                 }
             }
             continue;
-        }
-        let cmds = match event::read()? {
+        };
+        let cmds = match event {
             TermEvent::Key(k) if k.kind == KeyEventKind::Press => app.key(k),
             TermEvent::Mouse(m) => app.mouse(m),
             _ => continue,

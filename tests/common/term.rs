@@ -4,6 +4,8 @@
 //! bytes a terminal sends for them.
 
 use std::io::{Read, Write};
+use std::os::fd::FromRawFd;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -12,10 +14,13 @@ use portable_pty::{Child, CommandBuilder, PtySize, native_pty_system};
 /// A program running in a pty, with the emulated screen it draws.
 pub struct Term {
     child: Box<dyn Child + Send + Sync>,
-    writer: Box<dyn Write + Send>,
+    writer: Option<Box<dyn Write + Send>>,
     screen: Arc<Mutex<vt100::Parser>>,
-    /// Keeps the pty open until the test is done with it.
-    _master: Box<dyn portable_pty::MasterPty + Send>,
+    /// Keeps the pty open until the test is done with it (or hangs it up).
+    master: Option<Box<dyn portable_pty::MasterPty + Send>>,
+    /// The screen reader: told to stop, it closes its copy of the pty's master side.
+    reading: Arc<AtomicBool>,
+    reader: Option<std::thread::JoinHandle<()>>,
 }
 
 /// The bytes a terminal sends for a key, by the name tmux uses for it (or the text itself).
@@ -73,13 +78,26 @@ impl Term {
             .expect("the program starts in the pty");
         // Only the child holds the slave now: its exit closes the pty.
         drop(pair.slave);
-        let mut reader = pair.master.try_clone_reader().expect("the pty reads");
+        // The screen is read from a copy of the master's descriptor, polled so that the
+        // reader can be stopped: `hang_up` must close every copy of the master.
+        let fd = pair
+            .master
+            .as_raw_fd()
+            .expect("a unix pty has a descriptor");
+        // SAFETY: `dup` of a descriptor this process holds; the File owns the copy.
+        let mut reader = unsafe { std::fs::File::from_raw_fd(libc_dup(fd)) };
         let writer = pair.master.take_writer().expect("the pty writes");
         let screen = Arc::new(Mutex::new(vt100::Parser::new(rows, cols, 0)));
         let sink = screen.clone();
-        std::thread::spawn(move || {
+        let reading = Arc::new(AtomicBool::new(true));
+        let go_on = reading.clone();
+        let reader_fd = std::os::fd::AsRawFd::as_raw_fd(&reader);
+        let handle = std::thread::spawn(move || {
             let mut buf = [0u8; 1 << 16];
-            loop {
+            while go_on.load(Ordering::SeqCst) {
+                if !readable(reader_fd, 100) {
+                    continue;
+                }
                 match reader.read(&mut buf) {
                     Ok(0) | Err(_) => break,
                     Ok(n) => sink.lock().expect("the screen lock").process(&buf[..n]),
@@ -88,10 +106,23 @@ impl Term {
         });
         Term {
             child,
-            writer,
+            writer: Some(writer),
             screen,
-            _master: pair.master,
+            master: Some(pair.master),
+            reading,
+            reader: Some(handle),
         }
+    }
+
+    /// Closes the terminal's other end, as a dropped ssh session or `tmux kill-server` does:
+    /// the program's tty hangs up.
+    pub fn hang_up(&mut self) {
+        self.reading.store(false, Ordering::SeqCst);
+        if let Some(h) = self.reader.take() {
+            let _ = h.join();
+        }
+        self.writer = None;
+        self.master = None;
     }
 
     /// The screen's text now, one line per row.
@@ -106,19 +137,17 @@ impl Term {
     /// Types keys (see [`key`]) one after another.
     pub fn send(&mut self, keys: &[&str]) {
         for k in keys {
-            self.writer
-                .write_all(&key(k))
-                .expect("keys reach the program");
-            self.writer.flush().expect("keys reach the program");
+            let w = self.writer.as_mut().expect("the terminal is open");
+            w.write_all(&key(k)).expect("keys reach the program");
+            w.flush().expect("keys reach the program");
         }
     }
 
     /// Sends raw bytes (a mouse report, say).
     pub fn send_bytes(&mut self, bytes: &[u8]) {
-        self.writer
-            .write_all(bytes)
-            .expect("bytes reach the program");
-        self.writer.flush().expect("bytes reach the program");
+        let w = self.writer.as_mut().expect("the terminal is open");
+        w.write_all(bytes).expect("bytes reach the program");
+        w.flush().expect("bytes reach the program");
     }
 
     /// Waits until the screen shows every one of `needles` at once and returns that screen. A
@@ -176,9 +205,35 @@ impl Term {
 
 impl Drop for Term {
     fn drop(&mut self) {
+        self.reading.store(false, Ordering::SeqCst);
         if let Ok(None) = self.child.try_wait() {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
     }
+}
+
+unsafe extern "C" {
+    #[link_name = "dup"]
+    fn libc_dup(fd: i32) -> i32;
+    #[link_name = "poll"]
+    fn libc_poll(fds: *mut PollFd, n: u64, timeout_ms: i32) -> i32;
+}
+
+#[repr(C)]
+struct PollFd {
+    fd: i32,
+    events: i16,
+    revents: i16,
+}
+
+/// Whether `fd` has something to read (or hung up) within `ms`.
+fn readable(fd: i32, ms: i32) -> bool {
+    let mut p = PollFd {
+        fd,
+        events: 1, // POLLIN
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    unsafe { libc_poll(&mut p, 1, ms) > 0 }
 }
