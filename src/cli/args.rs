@@ -342,3 +342,15 @@ pub(crate) fn catch_stop_signals() {
         }
     }
 }
+
+/// Refuses to overwrite the log at `path` unless `force`: a log is the record of what a line
+/// did, and a restarted service or a repeated command must not erase it without a word.
+pub(crate) fn new_log(path: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    if !force && path.exists() {
+        anyhow::bail!(
+            "{} exists: give another path, or --force to overwrite it",
+            path.display()
+        );
+    }
+    Ok(())
+}

@@ -32,6 +32,9 @@ pub(crate) struct ConsoleArgs {
     /// Record every line to this MCAP log while the console runs.
     #[arg(long)]
     pub(crate) record: Option<PathBuf>,
+    /// Overwrite the `--record` log if it exists (without it, an existing log is refused).
+    #[arg(long, requires = "record")]
+    pub(crate) force: bool,
     /// Every line gets the same parcels; the A/B panel shows the paired MPC − PROD difference.
     #[arg(long)]
     pub(crate) same_stream: bool,
@@ -86,6 +89,9 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         planner: a.planner,
         ..DemoOptions::default()
     };
+    if let Some(path) = &a.record {
+        new_log(path, a.force)?;
+    }
     let record = a.record.as_ref().map(|path| RecordTo {
         path: path.clone(),
         config: packline::record::log_config(

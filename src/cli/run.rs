@@ -34,6 +34,9 @@ pub(crate) struct RunArgs {
     /// Record the line to an MCAP log.
     #[arg(long)]
     pub(crate) record: Option<PathBuf>,
+    /// Overwrite the `--record` log if it exists (without it, an existing log is refused).
+    #[arg(long, requires = "record")]
+    pub(crate) force: bool,
     #[command(flatten)]
     pub(crate) plan: PlanArgs,
     #[command(flatten)]
@@ -117,6 +120,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
     };
     let mut recorder = match &a.record {
         Some(path) => {
+            new_log(path, a.force)?;
             let config = packline::record::log_config(
                 &pack,
                 serde_json::json!({

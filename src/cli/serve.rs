@@ -11,9 +11,24 @@ use super::args::*;
 
 #[derive(Args)]
 pub(crate) struct ServeArgs {
-    /// Address to listen on (loopback by default; port 0 picks a free port).
+    /// Address to listen on (loopback by default; port 0 picks a free port). An address
+    /// beyond loopback needs --token-file.
     #[arg(long, default_value = "127.0.0.1:7878")]
     pub(crate) listen: String,
+    /// A file whose first line is the token every connection must send in `hello` first.
+    /// Required when --listen is not a loopback address.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) token_file: Option<PathBuf>,
+    /// Connections open at once; more are refused with `too_many_connections` [default:
+    /// 1024, or the open-file limit less 32 where that is lower].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub(crate) max_connections: Option<u32>,
+    /// Seconds a connection may send nothing (watchers excepted) before it is closed.
+    #[arg(long, default_value_t = 300.0, value_parser = super::values::seconds)]
+    pub(crate) idle_timeout_s: f64,
+    /// Parcels queued on one line; more scans are refused with `queue_full`.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub(crate) max_queue: u32,
     /// Lines served (ids 1..K), 1 to 64.
     #[arg(long, default_value_t = 1, value_parser = super::values::service_lines)]
     pub(crate) lines: usize,
@@ -23,6 +38,9 @@ pub(crate) struct ServeArgs {
     /// Record every line to an MCAP log.
     #[arg(long)]
     pub(crate) record: Option<PathBuf>,
+    /// Overwrite the `--record` log if it exists (without it, an existing log is refused).
+    #[arg(long, requires = "record")]
+    pub(crate) force: bool,
     #[command(flatten)]
     pub(crate) plan: PlanArgs,
     /// Grid cell edge in cm (for the log's height maps).
@@ -72,8 +90,10 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             types.clone(),
         ));
     }
+    let token = security(&a)?;
     let recorder = match &a.record {
         Some(path) => {
+            new_log(path, a.force)?;
             let config = packline::record::log_config(
                 &pack,
                 serde_json::json!({
@@ -106,10 +126,62 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             .unwrap_or_default()
     );
     std::io::stdout().flush()?;
-    let service = std::sync::Arc::new(packline::serve::Service::new(lines, recorder));
+    let limits = packline::serve::Limits {
+        max_connections: a
+            .max_connections
+            .map(|n| n as usize)
+            .unwrap_or_else(packline::serve::default_max_connections),
+        idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout_s),
+        max_queue: a.max_queue as usize,
+        token,
+    };
+    let service = std::sync::Arc::new(packline::serve::Service::new(lines, recorder, limits));
     service
         .run(listener, stop_flag())
         .context("serving the lines")?;
     eprintln!("stopped by a signal; the log is finished");
     Ok(ExitCode::SUCCESS)
+}
+
+/// The token connections must present, read from --token-file; an address beyond loopback
+/// without one is refused: anyone who reaches the port could switch modes and close bins.
+fn security(a: &ServeArgs) -> Result<Option<String>> {
+    let token = match &a.token_file {
+        Some(f) => {
+            let text = std::fs::read_to_string(f)
+                .with_context(|| format!("reading the token file {}", f.display()))?;
+            let t = text.lines().next().unwrap_or("").trim().to_string();
+            if t.len() < 16 {
+                anyhow::bail!(
+                    "{}: line 1: the token is {} characters; use at least 16 (e.g. `openssl rand -hex 16`)",
+                    f.display(),
+                    t.len()
+                );
+            }
+            Some(t)
+        }
+        None => None,
+    };
+    let loopback = a
+        .listen
+        .to_socket_addrs_all()
+        .is_some_and(|addrs| !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback()));
+    if !loopback && token.is_none() {
+        anyhow::bail!(
+            "--listen {} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/protocol.md)",
+            a.listen
+        );
+    }
+    Ok(token)
+}
+
+trait AllAddrs {
+    fn to_socket_addrs_all(&self) -> Option<Vec<std::net::SocketAddr>>;
+}
+
+impl AllAddrs for String {
+    fn to_socket_addrs_all(&self) -> Option<Vec<std::net::SocketAddr>> {
+        use std::net::ToSocketAddrs;
+        self.to_socket_addrs().ok().map(|a| a.collect())
+    }
 }

@@ -236,7 +236,10 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         }) => {
             let r = crate::record::Recorder::create(&path, &config, cell_cm)
                 .map_err(|e| io::Error::other(e.to_string()))?;
-            Some((path.display().to_string(), Arc::new(Mutex::new(r))))
+            let r = Arc::new(Mutex::new(r));
+            // A line that goes quiet (paused, or waiting on a slow search) still reaches disk.
+            crate::record::Recorder::keep_flushed(&r, Duration::from_millis(500));
+            Some((path.display().to_string(), r))
         }
         None => None,
     };

@@ -237,7 +237,10 @@ pub struct Line {
     bin: Bin,
     bin_index: u32,
     prod: Box<dyn Planner>,
-    mpc: Box<dyn Planner>,
+    /// The MPC planner, shareable with a search that runs outside the line's lock
+    /// ([`Line::search`]): `packline serve` searches on a snapshot while the line answers.
+    mpc: SharedPlanner,
+    mpc_name: String,
     mode: Mode,
     step: u64,
     bin_ms: Vec<f64>,
@@ -252,6 +255,58 @@ pub struct Line {
     seen_order: VecDeque<String>,
     /// Scans accepted so far (the next scanned parcel's `seq`).
     scans: u32,
+    /// The ids of the parcels in the open bin.
+    bin_ids: std::collections::HashSet<String>,
+}
+
+/// A planner with the bin it last planned for: it is told of a new bin before its next
+/// decision, so closing a bin never waits for a search that holds it.
+pub struct PlannerSlot {
+    planner: Box<dyn Planner>,
+    bin_index: u32,
+}
+
+impl PlannerSlot {
+    fn decide(&mut self, bin_index: u32, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
+        if self.bin_index != bin_index {
+            self.planner.new_bin();
+            self.bin_index = bin_index;
+        }
+        self.planner.decide(bin, queue, budget)
+    }
+}
+
+/// The MPC planner of a line, shared with its searches.
+pub type SharedPlanner = Arc<std::sync::Mutex<PlannerSlot>>;
+
+fn lock_planner(p: &SharedPlanner) -> std::sync::MutexGuard<'_, PlannerSlot> {
+    // A search that panicked leaves a planner whose next decision starts afresh: go on.
+    p.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A search on a snapshot of a line ([`Line::search`]), run with [`Search::run`] on any thread
+/// while the line goes on answering; its result is kept with [`Line::adopt`].
+pub struct Search {
+    seq: u32,
+    bin_index: u32,
+    items: usize,
+    bin: Bin,
+    queue: Vec<Parcel>,
+    planner: SharedPlanner,
+}
+
+impl Search {
+    /// The parcel it plans.
+    pub fn parcel_id(&self) -> &str {
+        &self.queue[0].id
+    }
+
+    /// Runs the search under `budget`: the decision and its ms.
+    pub fn run(&self, budget: &Budget) -> (Decision, f64) {
+        let t0 = std::time::Instant::now();
+        let d = lock_planner(&self.planner).decide(self.bin_index, &self.bin, &self.queue, budget);
+        (d, t0.elapsed().as_secs_f64() * 1e3)
+    }
 }
 
 /// Why a scan from a line controller was refused.
@@ -294,6 +349,7 @@ impl Line {
         types: Arc<ItemTypes>,
     ) -> Self {
         let bin = Bin::new(cfg.pack.bin);
+        let mpc_name = mpc.name().to_string();
         Line {
             cfg,
             source,
@@ -301,7 +357,11 @@ impl Line {
             bin,
             bin_index: 0,
             prod,
-            mpc,
+            mpc: Arc::new(std::sync::Mutex::new(PlannerSlot {
+                planner: mpc,
+                bin_index: 0,
+            })),
+            mpc_name,
             mode,
             step: 0,
             bin_ms: Vec::new(),
@@ -313,6 +373,7 @@ impl Line {
             seen: Default::default(),
             seen_order: VecDeque::new(),
             scans: 0,
+            bin_ids: Default::default(),
         }
     }
 
@@ -340,7 +401,7 @@ impl Line {
     pub fn planner_name(&self) -> &str {
         match self.mode {
             Mode::Prod => self.prod.name(),
-            Mode::Mpc => self.mpc.name(),
+            Mode::Mpc => &self.mpc_name,
         }
     }
     pub fn item_types(&self) -> &ItemTypes {
@@ -425,11 +486,13 @@ impl Line {
             reason: reason.to_string(),
         };
         self.bin = Bin::new(self.cfg.pack.bin);
+        self.bin_ids.clear();
         self.bin_index += 1;
         self.bin_modes = [0, 0];
         self.last_placed = None;
         self.prod.new_bin();
-        self.mpc.new_bin();
+        // The MPC planner hears of the new bin before its next decision (`PlannerSlot`): a
+        // search running outside the line's lock may hold it now.
         self.planned = None;
         Event::BinClosed(summary)
     }
@@ -443,12 +506,42 @@ impl Line {
     fn decide_in(&mut self, mode: Mode, budget: &Budget) -> (Decision, f64) {
         let queue: Vec<Parcel> = self.lookahead().cloned().collect();
         let t0 = std::time::Instant::now();
-        let planner = match mode {
-            Mode::Prod => &mut self.prod,
-            Mode::Mpc => &mut self.mpc,
+        let d = match mode {
+            Mode::Prod => self.prod.decide(&self.bin, &queue, budget),
+            Mode::Mpc => lock_planner(&self.mpc).decide(self.bin_index, &self.bin, &queue, budget),
         };
-        let d = planner.decide(&self.bin, &queue, budget);
         (d, t0.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// A search of the front parcel that runs without the line: a snapshot of the bin and the
+    /// lookahead, and the MPC planner. `None` when the queue is empty or the line is on PROD
+    /// (the policy answers in a millisecond; it is asked under the line's lock).
+    pub fn search(&self) -> Option<Search> {
+        if self.mode != Mode::Mpc {
+            return None;
+        }
+        let seq = self.queue.front()?.seq;
+        Some(Search {
+            seq,
+            bin_index: self.bin_index,
+            items: self.bin.boxes().len(),
+            bin: self.bin.clone(),
+            queue: self.lookahead().cloned().collect(),
+            planner: self.mpc.clone(),
+        })
+    }
+
+    /// Keeps the result of `search` as the plan for its parcel if the line has not moved on
+    /// (same front parcel, same bin, nothing placed since); whether it was kept.
+    pub fn adopt(&mut self, search: &Search, d: &Decision, ms: f64) -> bool {
+        let current = self.mode == Mode::Mpc
+            && self.queue.front().map(|p| p.seq) == Some(search.seq)
+            && self.bin_index == search.bin_index
+            && self.bin.boxes().len() == search.items;
+        if current {
+            self.remember_plan(search.seq, d.clone(), ms);
+        }
+        current
     }
 
     fn decide(&mut self, budget: &Budget) -> (Decision, f64) {
@@ -467,7 +560,12 @@ impl Line {
     /// A parcel the line controller's scanner reported joins the end of the queue (for lines
     /// driven from outside, e.g. by `packline serve`).
     pub fn scan(&mut self, mut p: Parcel) -> Result<QueueEntry, ScanError> {
-        if self.seen.contains(&p.id) {
+        // Recent ids, and whatever is still queued or in the open bin however long ago it was
+        // scanned: a parcel is never queued or placed twice.
+        if self.seen.contains(&p.id)
+            || self.queue.iter().any(|q| q.id == p.id)
+            || self.bin_ids.contains(&p.id)
+        {
             return Err(ScanError::Duplicate(p.id));
         }
         if !self.cfg.pack.bin.admits(p.dims, self.cfg.pack.orientations) {
@@ -574,6 +672,7 @@ impl Line {
     fn commit(&mut self, parcel: Parcel, p: Placement, d: Decision, ms: f64) -> Event {
         let entry = self.entry(&parcel);
         self.bin.place(&parcel, &p);
+        self.bin_ids.insert(parcel.id.clone());
         self.last_placed = Some(p);
         self.bin_ms.push(ms);
         self.bin_modes[if self.mode == Mode::Prod { 0 } else { 1 }] += 1;

@@ -70,6 +70,8 @@ pub struct Recorder {
     seq: u32,
     last_flush: Instant,
     flush_every: Duration,
+    /// Messages written since the last flush.
+    dirty: bool,
     /// Grid cell edge in metres, for Foxglove.
     cell_m: f64,
 }
@@ -124,6 +126,7 @@ impl Recorder {
             seq: 0,
             last_flush: Instant::now(),
             flush_every: Duration::from_secs(2),
+            dirty: false,
             cell_m: cell_cm / 100.0,
         })
     }
@@ -184,6 +187,7 @@ impl Recorder {
             publish_time: t_ns,
         };
         self.seq = self.seq.wrapping_add(1);
+        self.dirty = true;
         if let Err(e) = self.writer()?.write_to_known_channel(&header, data) {
             return Err(self.err(e));
         }
@@ -357,9 +361,42 @@ impl Recorder {
         Ok(())
     }
 
+    /// Flushes ([`Recorder::flush`]) if messages have waited for the flush interval (2 s):
+    /// called on a timer, so a line that goes quiet still has its last messages on disk.
+    pub fn flush_if_due(&mut self) -> Result<(), RecordError> {
+        if self.dirty && self.w.is_some() && self.last_flush.elapsed() >= self.flush_every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flushes `recorder` when due ([`Recorder::flush_if_due`]) every `every` on a thread of
+    /// its own, until the recorder is dropped.
+    pub fn keep_flushed(recorder: &std::sync::Arc<std::sync::Mutex<Recorder>>, every: Duration) {
+        let weak = std::sync::Arc::downgrade(recorder);
+        std::thread::Builder::new()
+            .name("log-flush".into())
+            .spawn(move || {
+                loop {
+                    std::thread::sleep(every);
+                    let Some(r) = weak.upgrade() else { return };
+                    let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+                    if r.w.is_none() {
+                        return;
+                    }
+                    if let Err(e) = r.flush_if_due() {
+                        eprintln!("{}", crate::record::error_chain(&e));
+                        return;
+                    }
+                }
+            })
+            .expect("spawning the log flusher");
+    }
+
     /// Finishes the current chunk and flushes the file: everything so far survives a crash.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.last_flush = Instant::now();
+        self.dirty = false;
         if let Err(e) = self.writer()?.flush() {
             return Err(self.err(e));
         }

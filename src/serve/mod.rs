@@ -8,4 +8,4 @@ mod service;
 
 pub use client::{Client, FeedOptions, FeedReport, feed_line};
 pub use protocol::{MAX_LINE, ProtoError, Request, parse};
-pub use service::{Service, bind, reserve_ms};
+pub use service::{Limits, Service, bind, default_max_connections, reserve_ms};

@@ -11,6 +11,9 @@ use crate::parcel::Dims;
 /// The longest request line accepted, in bytes.
 pub const MAX_LINE: usize = 64 * 1024;
 
+/// The longest parcel id accepted, in bytes (a barcode or an RFID tag fits many times over).
+pub const MAX_ID: usize = 128;
+
 /// The longest `deadline_ms` a `plan` may ask for: 10 minutes.
 pub const MAX_DEADLINE_MS: f64 = 600_000.0;
 
@@ -42,6 +45,8 @@ pub enum Request {
     Status,
     /// Send this connection a `view` of each line now and after every change.
     Watch,
+    /// The first request on a service that listens beyond loopback: the shared token.
+    Hello { token: String },
 }
 
 /// A request with what every request carries.
@@ -127,6 +132,18 @@ fn number(v: &Value, field: &str) -> Result<f64, ProtoError> {
     }
 }
 
+/// A parcel id: text of at most [`MAX_ID`] bytes.
+fn parcel_id(o: &Map<String, Value>) -> Result<String, ProtoError> {
+    let id = text(o, "id", "the parcel's id")?;
+    if id.len() > MAX_ID {
+        return Err(bad(
+            "id",
+            format!("is {} bytes long; an id is at most {MAX_ID}", id.len()),
+        ));
+    }
+    Ok(id)
+}
+
 fn optional<'a>(o: &'a Map<String, Value>, field: &str) -> Option<&'a Value> {
     o.get(field).filter(|v| !v.is_null())
 }
@@ -151,7 +168,7 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
     let kind = text(
         &o,
         "type",
-        "scan, plan, placed, bin_closed, mode, status or watch",
+        "scan, plan, placed, bin_closed, mode, status, watch or hello",
     )?;
     let line = match optional(&o, "line") {
         Some(v) => whole(v, "line", 1, u32::MAX as u64)? as u32,
@@ -159,7 +176,7 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
     };
     let request = match kind.as_str() {
         "scan" => {
-            let id = text(&o, "id", "the parcel's id")?;
+            let id = parcel_id(&o)?;
             let dims = match o.get("dims") {
                 None | Some(Value::Null) => return Err(missing("dims", "[l, w, h] in grid cells")),
                 Some(Value::Array(a)) if a.len() == 3 => {
@@ -233,7 +250,7 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
             Request::Plan { deadline_ms }
         }
         "placed" => {
-            let id = text(&o, "id", "the parcel's id")?;
+            let id = parcel_id(&o)?;
             let coord = |f: &str| match o.get(f) {
                 None | Some(Value::Null) => Err(missing(f, "grid cells from the cage's corner")),
                 Some(v) => Ok(whole(v, f, 0, u16::MAX as u64)? as u16),
@@ -281,12 +298,19 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
         }
         "status" => Request::Status,
         "watch" => Request::Watch,
+        "hello" => Request::Hello {
+            token: match o.get("token") {
+                Some(Value::String(t)) => t.clone(),
+                None | Some(Value::Null) => return Err(missing("token", "the service's token")),
+                Some(v) => return Err(bad("token", format!("must be a string, got {v}"))),
+            },
+        },
         other => {
             return Err(ProtoError::new(
                 "unknown_type",
                 Some("type"),
                 format!(
-                    "`{other}` is not a request: scan, plan, placed, bin_closed, mode, status or watch"
+                    "`{other}` is not a request: scan, plan, placed, bin_closed, mode, status, watch or hello"
                 ),
             ));
         }
@@ -330,6 +354,7 @@ pub fn type_name(r: &Request) -> &'static str {
         Request::Mode { .. } => "mode",
         Request::Status => "status",
         Request::Watch => "watch",
+        Request::Hello { .. } => "hello",
     }
 }
 

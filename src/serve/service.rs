@@ -1,28 +1,91 @@
-//! `packline serve`: lines driven by a line controller over TCP. Each line's state lives in the
+//! `packline serve`: lines driven by line controllers over TCP. Each line's state lives in the
 //! service, not in a connection, so a controller that disconnects and reconnects carries on
 //! where it was, and the log goes on being written.
+//!
+//! It runs on tokio, one task per connection. A line's state sits behind a mutex that is held
+//! only to read a snapshot and to commit, never during a search. A search runs on tokio's
+//! blocking pool on a [`Search`] snapshot, holding a core (one permit per core) and the line's
+//! search gate. So while line 1 searches, a `status` or `scan` on line 1 and every request on
+//! the other lines are answered at once. A second `plan` on a searching line waits for the
+//! gate only as long as its deadline allows, then gets the production policy's move, marked
+//! `fallback`.
+//!
+//! Everything a client can make the service hold is bounded (see [`Limits`]): connections,
+//! idle time, request lines, ids, queues and watches. Each refusal is named by an error code.
+//! The accept loop outlives a full file table: it backs off, says so, and goes on serving the
+//! connections it has.
 
-use std::io::{self, BufRead, BufReader, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::io;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
+use tokio::io::{AsyncBufRead, AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{Semaphore, mpsc};
 
 use super::protocol::{
     Envelope, MAX_LINE, ProtoError, Request, error_reply, parse, reply, type_name,
 };
 use crate::line::{Event, Line, LineView, Mode, PlacedError, ScanError, Tally};
 use crate::parcel::Parcel;
+use crate::planner::Decision;
 use crate::record::Recorder;
 
+/// What a client can make the service hold.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    /// Connections open at once; the next one is answered `too_many_connections` and closed.
+    pub max_connections: usize,
+    /// A connection that sends nothing this long (and does not watch) is answered
+    /// `idle_timeout` and closed.
+    pub idle_timeout: Duration,
+    /// Parcels queued on one line; the next scan is refused with `queue_full`.
+    pub max_queue: usize,
+    /// When set, every connection's first request must be `hello` with this token.
+    pub token: Option<String>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_connections: default_max_connections(),
+            idle_timeout: Duration::from_secs(300),
+            max_queue: 1000,
+            token: None,
+        }
+    }
+}
+
+/// 1024 connections, or fewer where the open-file limit is lower: 32 descriptors stay free for
+/// the log, the models and the connection that is refused by name.
+pub fn default_max_connections() -> usize {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes the struct it is given.
+    let soft = if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut r) } == 0 {
+        r.rlim_cur as usize
+    } else {
+        1024
+    };
+    soft.saturating_sub(32).clamp(1, 1024)
+}
+
 /// What the service keeps for one line.
-struct Slot {
+struct LineState {
     line: Line,
     tally: Tally,
-    watchers: Vec<SyncSender<Arc<String>>>,
+    watchers: Vec<mpsc::Sender<Arc<str>>>,
+}
+
+struct Slot {
+    state: Mutex<LineState>,
+    /// Held by the search running on this line.
+    gate: tokio::sync::Mutex<()>,
 }
 
 /// The time a plan keeps back from its deadline for the fallback, the reply and the scheduler
@@ -32,65 +95,20 @@ pub fn reserve_ms(deadline_ms: f64) -> f64 {
 }
 
 /// Below this much search time a plan goes straight to the production policy's move.
-const MIN_SEARCH_MS: f64 = 1.0;
+const MIN_SEARCH: Duration = Duration::from_millis(1);
 
 /// Views queued for a watcher that reads slowly; older ones are dropped, not buffered.
 const WATCH_QUEUE: usize = 64;
 
 /// Lines served to line controllers.
 pub struct Service {
-    slots: Vec<Mutex<Slot>>,
+    slots: Vec<Slot>,
     recorder: Option<Arc<Mutex<Recorder>>>,
-    searches: Permits,
-}
-
-/// How many searches may run at once: one per core, so that a search's wall time is its CPU
-/// time and a deadline is not lost to time-sharing with the other lines' searches.
-struct Permits {
-    free: Mutex<usize>,
-    freed: std::sync::Condvar,
-}
-
-struct Permit<'a>(&'a Permits);
-
-impl Permits {
-    fn new(n: usize) -> Self {
-        Permits {
-            free: Mutex::new(n.max(1)),
-            freed: std::sync::Condvar::new(),
-        }
-    }
-
-    /// A permit, waiting for one until `until` (for ever with `None`).
-    fn acquire(&self, until: Option<Instant>) -> Option<Permit<'_>> {
-        let mut free = self.free.lock().unwrap_or_else(|e| e.into_inner());
-        loop {
-            if *free > 0 {
-                *free -= 1;
-                return Some(Permit(self));
-            }
-            free = match until {
-                None => self.freed.wait(free).unwrap_or_else(|e| e.into_inner()),
-                Some(t) => {
-                    let left = t.saturating_duration_since(Instant::now());
-                    if left.is_zero() {
-                        return None;
-                    }
-                    self.freed
-                        .wait_timeout(free, left)
-                        .unwrap_or_else(|e| e.into_inner())
-                        .0
-                }
-            };
-        }
-    }
-}
-
-impl Drop for Permit<'_> {
-    fn drop(&mut self) {
-        *self.0.free.lock().unwrap_or_else(|e| e.into_inner()) += 1;
-        self.0.freed.notify_one();
-    }
+    /// One permit per core: a search's wall time is its CPU time, and a deadline is not lost
+    /// to time-sharing with the other lines' searches.
+    searches: Arc<Semaphore>,
+    limits: Limits,
+    open: AtomicUsize,
 }
 
 /// How one request line was read.
@@ -102,15 +120,15 @@ enum Read {
 
 /// Reads up to the next newline into `buf`, keeping at most `max` bytes; a longer line is read
 /// to its end and reported with its length.
-fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>, max: usize) -> io::Result<Read> {
+async fn read_line(
+    r: &mut (impl AsyncBufRead + Unpin),
+    buf: &mut Vec<u8>,
+    max: usize,
+) -> io::Result<Read> {
     buf.clear();
     let mut total = 0usize;
     loop {
-        let avail = match r.fill_buf() {
-            Ok(a) => a,
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-            Err(e) => return Err(e),
-        };
+        let avail = r.fill_buf().await?;
         if avail.is_empty() {
             return Ok(if total == 0 {
                 Read::Eof
@@ -138,39 +156,67 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>, max: usize) -> io::Result<
     }
 }
 
-fn lock(m: &Mutex<Slot>) -> MutexGuard<'_, Slot> {
-    // A panic while a slot was held leaves a consistent line (every change is one call): go on.
+fn lock(m: &Mutex<LineState>) -> MutexGuard<'_, LineState> {
+    // A panic while a line was held leaves a consistent line (every change is one call): go on.
     m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn error(code: &'static str, field: Option<&str>, message: impl Into<String>) -> ProtoError {
+    ProtoError::new(code, field, message)
+}
+
+/// What a connection knows about itself.
+struct Conn {
+    peer: SocketAddr,
+    authed: bool,
+    watching: bool,
+    views: mpsc::Sender<Arc<str>>,
+}
+
+/// What to do after a reply.
+enum After {
+    GoOn,
+    Close,
+    /// Register the connection as a watcher once its ack is on its way.
+    Watch,
 }
 
 impl Service {
     /// Serves `lines` (ids 1..K in order), recording them to `recorder` if given.
-    pub fn new(lines: Vec<Line>, recorder: Option<Recorder>) -> Self {
+    pub fn new(lines: Vec<Line>, recorder: Option<Recorder>, limits: Limits) -> Self {
+        let recorder = recorder.map(|r| Arc::new(Mutex::new(r)));
+        if let Some(r) = &recorder {
+            // A line that goes quiet still has its last placements on disk within 2 s.
+            Recorder::keep_flushed(r, Duration::from_millis(250));
+        }
         Service {
             slots: lines
                 .into_iter()
-                .map(|line| {
-                    Mutex::new(Slot {
+                .map(|line| Slot {
+                    state: Mutex::new(LineState {
                         line,
                         tally: Tally::default(),
                         watchers: Vec::new(),
-                    })
+                    }),
+                    gate: tokio::sync::Mutex::new(()),
                 })
                 .collect(),
-            recorder: recorder.map(|r| Arc::new(Mutex::new(r))),
-            searches: Permits::new(
+            recorder,
+            searches: Arc::new(Semaphore::new(
                 std::thread::available_parallelism()
                     .map(|n| n.get())
                     .unwrap_or(1),
-            ),
+            )),
+            limits,
+            open: AtomicUsize::new(0),
         }
     }
 
-    fn slot(&self, line: u32) -> Result<&Mutex<Slot>, ProtoError> {
+    fn slot(&self, line: u32) -> Result<&Slot, ProtoError> {
         self.slots
             .get((line as usize).wrapping_sub(1))
             .ok_or_else(|| {
-                ProtoError::new(
+                error(
                     "unknown_line",
                     Some("line"),
                     format!(
@@ -181,70 +227,138 @@ impl Service {
             })
     }
 
-    fn record(&self, slot: &mut Slot, events: &[Event]) {
-        let budget = slot.line.cfg.budget.time;
+    fn record(&self, st: &mut LineState, events: &[Event]) {
+        let budget = st.line.cfg.budget.time;
         for e in events {
-            slot.tally.observe(e, budget);
+            st.tally.observe(e, budget);
         }
         if let Some(r) = &self.recorder {
             let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
             let t = crate::record::now_ns();
             for e in events {
-                if let Err(err) = r.record(e, slot.line.bin(), slot.line.bin_index(), t) {
+                if let Err(err) = r.record(e, st.line.bin(), st.line.bin_index(), t) {
                     let err = crate::record::error_chain(&err);
-                    slot.tally.note = Some(format!("recording failed: {err}"));
-                    eprintln!("line {}: recording failed: {err}", slot.line.cfg.id);
+                    st.tally.note = Some(format!("recording failed: {err}"));
+                    eprintln!("line {}: recording failed: {err}", st.line.cfg.id);
                 }
             }
         }
     }
 
-    /// Logs a refused request to the log's `/log` topic, so the log tells what the line was sent.
-    fn log_refusal(&self, line: u32, e: &ProtoError) {
+    /// A line of the log's `/log` topic (level 2 = INFO, 3 = WARNING).
+    fn log(&self, level: u8, message: &str) {
         if let Some(r) = &self.recorder {
             let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
-            let _ = r.log(
-                crate::record::now_ns(),
-                3,
-                &format!("line {line}: request refused: {e}"),
-            );
+            let _ = r.log(crate::record::now_ns(), level, message);
         }
     }
 
-    fn publish(slot: &mut Slot) {
-        if slot.watchers.is_empty() {
+    fn publish(st: &mut LineState) {
+        if st.watchers.is_empty() {
             return;
         }
-        let view = LineView::of(&slot.line, &slot.tally);
-        let msg = Arc::new(json!({"type": "view", "line": view.id, "view": view}).to_string());
-        slot.watchers.retain(|w| match w.try_send(msg.clone()) {
-            Ok(()) | Err(TrySendError::Full(_)) => true,
-            Err(TrySendError::Disconnected(_)) => false,
+        let view = LineView::of(&st.line, &st.tally);
+        let msg: Arc<str> = json!({"type": "view", "line": view.id, "view": view})
+            .to_string()
+            .into();
+        st.watchers.retain(|w| match w.try_send(msg.clone()) {
+            Ok(()) | Err(mpsc::error::TrySendError::Full(_)) => true,
+            Err(mpsc::error::TrySendError::Closed(_)) => false,
         });
     }
 
-    /// Answers one request line.
-    pub fn handle(&self, raw: &[u8]) -> Value {
-        self.handle_at(raw, Instant::now())
+    /// Answers one request line on a connection from `peer` that needs no `hello`, as
+    /// [`Service::serve`] would (for tests and tools that drive a service in process).
+    pub async fn handle(self: &Arc<Self>, raw: &[u8], peer: SocketAddr) -> Value {
+        let (views, _) = mpsc::channel(1);
+        let mut conn = Conn {
+            peer,
+            authed: true,
+            watching: true,
+            views,
+        };
+        self.request(raw, Instant::now(), &mut conn).await.0
     }
 
     /// Answers one request line that arrived at `received` (a plan's deadline counts from it).
-    fn handle_at(&self, raw: &[u8], received: Instant) -> Value {
+    async fn request(
+        self: &Arc<Self>,
+        raw: &[u8],
+        received: Instant,
+        conn: &mut Conn,
+    ) -> (Value, After) {
         let env = match parse(raw) {
             Ok(e) => e,
-            Err(e) => return error_reply(&e, None, &None),
+            Err(e) => {
+                let after = if conn.authed { After::GoOn } else { After::Close };
+                return (error_reply(&e, None, &None), after);
+            }
         };
         let (line, req) = (env.line, env.req.clone());
-        match self.answer(env, received) {
-            Ok(v) => v,
+        if let Request::Hello { token } = &env.request {
+            let ok = self.limits.token.as_ref().is_none_or(|t| t == token);
+            if !ok {
+                self.log(3, &format!("{}: hello with a wrong token", conn.peer));
+                let e = error("unauthorized", Some("token"), "the token is not this service's");
+                return (error_reply(&e, None, &req), After::Close);
+            }
+            conn.authed = true;
+            let f = json!({"of": "hello", "lines": self.slots.len()});
+            return (reply("ack", None, &req, f), After::GoOn);
+        }
+        if !conn.authed {
+            let e = error(
+                "unauthorized",
+                None,
+                "this service needs `hello` with its token before any other request",
+            );
+            return (error_reply(&e, None, &req), After::Close);
+        }
+        if let Request::Watch = env.request {
+            if conn.watching {
+                let e = error(
+                    "already_watching",
+                    None,
+                    "this connection already watches every line",
+                );
+                return (error_reply(&e, None, &req), After::GoOn);
+            }
+            let lines: Vec<Value> = self
+                .slots
+                .iter()
+                .map(|s| {
+                    let st = lock(&s.state);
+                    json!({"id": st.line.cfg.id, "name": st.line.cfg.name})
+                })
+                .collect();
+            let f = json!({"of": "watch", "lines": lines});
+            return (reply("ack", None, &req, f), After::Watch);
+        }
+        match self.answer(env, received, conn.peer).await {
+            Ok(v) => (v, After::GoOn),
             Err(e) => {
-                self.log_refusal(line, &e);
-                error_reply(&e, Some(line), &req)
+                self.log(3, &format!("line {line}: request refused: {e}"));
+                (error_reply(&e, Some(line), &req), After::GoOn)
             }
         }
     }
 
-    fn answer(&self, env: Envelope, received: Instant) -> Result<Value, ProtoError> {
+    /// Adds `conn` as a watcher of every line and sends it their views now.
+    fn watch(&self, conn: &mut Conn) {
+        conn.watching = true;
+        for s in &self.slots {
+            let mut st = lock(&s.state);
+            st.watchers.push(conn.views.clone());
+            Self::publish(&mut st);
+        }
+    }
+
+    async fn answer(
+        self: &Arc<Self>,
+        env: Envelope,
+        received: Instant,
+        peer: SocketAddr,
+    ) -> Result<Value, ProtoError> {
         let Envelope { line, req, request } = env;
         let of = type_name(&request);
         let ack = |fields: Value| {
@@ -252,8 +366,12 @@ impl Service {
             f["of"] = json!(of);
             reply("ack", Some(line), &req, f)
         };
-        let mut slot = lock(self.slot(line)?);
-        let slot = &mut *slot;
+        if let Request::Plan { deadline_ms } = request {
+            return self.plan(line, &req, deadline_ms, received).await;
+        }
+        let slot = self.slot(line)?;
+        let mut guard = lock(&slot.state);
+        let st = &mut *guard;
         let out = match request {
             Request::Scan {
                 id,
@@ -261,22 +379,27 @@ impl Service {
                 grasp,
                 weight_kg,
             } => {
+                let queued = st.line.queue().count();
+                if queued >= self.limits.max_queue {
+                    return Err(error(
+                        "queue_full",
+                        Some("id"),
+                        format!(
+                            "line {line} already has {queued} parcels queued (the limit): place some first"
+                        ),
+                    ));
+                }
                 let mut p = Parcel::new(0, dims);
                 p.id = id;
                 p.grasp = grasp;
                 p.weight_kg = weight_kg;
-                let entry = slot.line.scan(p).map_err(|e| match &e {
-                    ScanError::Duplicate(_) => {
-                        ProtoError::new("duplicate_scan", Some("id"), e.to_string())
-                    }
+                let entry = st.line.scan(p).map_err(|e| match &e {
+                    ScanError::Duplicate(_) => error("duplicate_scan", Some("id"), e.to_string()),
                     ScanError::Oversized { .. } => {
-                        ProtoError::new("oversized_parcel", Some("dims"), e.to_string())
+                        error("oversized_parcel", Some("dims"), e.to_string())
                     }
                 })?;
-                ack(json!({"parcel": entry, "queued": slot.line.queue().count()}))
-            }
-            Request::Plan { deadline_ms } => {
-                return self.plan(slot, line, &req, deadline_ms, received);
+                ack(json!({"parcel": entry, "queued": st.line.queue().count()}))
             }
             Request::Placed {
                 id,
@@ -285,81 +408,82 @@ impl Service {
                 z,
                 orientation,
             } => {
-                let e = slot
+                let e = st
                     .line
                     .placed(&id, x, y, z, orientation)
                     .map_err(|e| match &e {
                         PlacedError::UnknownParcel(_) => {
-                            ProtoError::new("unknown_parcel", Some("id"), e.to_string())
+                            error("unknown_parcel", Some("id"), e.to_string())
                         }
                         PlacedError::Collision { .. } => {
-                            ProtoError::new("collision", Some("z"), e.to_string())
+                            error("collision", Some("z"), e.to_string())
                         }
-                        PlacedError::Floating { .. } => {
-                            ProtoError::new("floating", Some("z"), e.to_string())
-                        }
+                        PlacedError::Floating { .. } => error("floating", Some("z"), e.to_string()),
                         PlacedError::Infeasible { why, .. } => {
                             let field = match why {
                                 crate::packing::Infeasible::BadOrientation(_) => "orientation",
                                 _ => "x",
                             };
-                            ProtoError::new("infeasible", Some(field), e.to_string())
+                            error("infeasible", Some(field), e.to_string())
                         }
                     })?;
                 let placement = match &e {
                     Event::Decision(d) => d.placement,
                     _ => None,
                 };
-                self.record(slot, std::slice::from_ref(&e));
+                self.record(st, std::slice::from_ref(&e));
                 ack(json!({
                     "placement": placement,
-                    "bin": slot.line.bin_index(),
-                    "items": slot.line.bin().boxes().len(),
-                    "utilization": slot.line.bin().utilization(),
+                    "bin": st.line.bin_index(),
+                    "items": st.line.bin().boxes().len(),
+                    "utilization": st.line.bin().utilization(),
                 }))
             }
             Request::BinClosed { reason } => {
-                if slot.line.bin().boxes().is_empty() {
-                    return Err(ProtoError::new(
+                if st.line.bin().boxes().is_empty() {
+                    return Err(error(
                         "empty_bin",
                         None,
                         format!(
                             "line {line}'s bin {} is empty: nothing to close",
-                            slot.line.bin_index()
+                            st.line.bin_index()
                         ),
                     ));
                 }
-                let e = slot.line.close_bin(&reason);
-                self.record(slot, std::slice::from_ref(&e));
+                let e = st.line.close_bin(&reason);
+                self.record(st, std::slice::from_ref(&e));
                 let Event::BinClosed(summary) = e else {
                     unreachable!("close_bin reports the closed bin")
                 };
+                self.log(
+                    2,
+                    &format!(
+                        "line {line}: bin {} closed by {peer} ({reason})",
+                        summary.bin
+                    ),
+                );
                 ack(json!({"bin": summary}))
             }
             Request::Mode { mode, by } => {
-                let changed = slot.line.set_mode(mode, &by);
+                let changed = st.line.set_mode(mode, &format!("{by} from {peer}"));
                 if let Some(e) = &changed {
-                    self.record(slot, std::slice::from_ref(e));
+                    self.record(st, std::slice::from_ref(e));
                 }
                 ack(
-                    json!({"mode": slot.line.mode(), "planner": slot.line.planner_name(), "changed": changed.is_some()}),
+                    json!({"mode": st.line.mode(), "planner": st.line.planner_name(), "changed": changed.is_some()}),
                 )
             }
-            Request::Status => ack(self.state(slot)),
-            Request::Watch => {
-                return Err(ProtoError::new(
-                    "internal",
-                    None,
-                    "watch is answered by the connection",
-                ));
+            Request::Status => ack(Self::state(st)),
+            Request::Plan { .. } | Request::Watch | Request::Hello { .. } => {
+                unreachable!("answered above")
             }
         };
-        Self::publish(slot);
+        Self::publish(st);
         Ok(out)
     }
 
-    fn state(&self, slot: &Slot) -> Value {
-        let l = &slot.line;
+    fn state(st: &LineState) -> Value {
+        let l = &st.line;
         json!({
             "name": l.cfg.name,
             "mode": l.mode(),
@@ -371,59 +495,135 @@ impl Service {
             "items": l.bin().boxes().len(),
             "utilization": l.bin().utilization(),
             "steps": l.steps(),
-            "bins_closed": slot.tally.closed.len(),
+            "bins_closed": st.tally.closed.len(),
         })
     }
 
-    fn plan(
-        &self,
-        slot: &mut Slot,
+    fn empty_queue(line: u32) -> ProtoError {
+        error(
+            "empty_queue",
+            None,
+            format!("line {line} has no parcel to plan: scan one first"),
+        )
+    }
+
+    async fn plan(
+        self: &Arc<Self>,
         line: u32,
         req: &Option<Value>,
         deadline_ms: Option<f64>,
         received: Instant,
     ) -> Result<Value, ProtoError> {
-        let t0 = received;
-        let Some(id) = slot.line.front_id().map(str::to_string) else {
-            return Err(ProtoError::new(
-                "empty_queue",
-                None,
-                format!("line {line} has no parcel to plan: scan one first"),
-            ));
-        };
-        let base = slot.line.cfg.budget;
-        let planned = match (slot.line.mode(), deadline_ms) {
-            (Mode::Prod, _) => slot.line.plan(&base),
-            (Mode::Mpc, None) => {
-                let _permit = self.searches.acquire(None);
-                slot.line.plan(&base)
+        let slot = self.slot(line)?;
+        let fallback = |slot: &Slot| {
+            let mut st = lock(&slot.state);
+            let id = st.line.front_id().map(str::to_string);
+            let planned = st.line.plan_fallback();
+            match (id, planned) {
+                (Some(id), Some(p)) => Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received)),
+                _ => Err(Self::empty_queue(line)),
             }
-            (Mode::Mpc, Some(dl)) => {
-                // The search must end by the deadline less the reserve, counted from when the
-                // request arrived; waiting for a core comes out of that time.
-                let search_end = t0 + Duration::from_secs_f64((dl - reserve_ms(dl)).max(0.0) / 1e3);
-                let min = Duration::from_secs_f64(MIN_SEARCH_MS / 1e3);
-                let permit = search_end
-                    .checked_sub(min)
-                    .and_then(|t| self.searches.acquire(Some(t)));
-                let cap = search_end.saturating_duration_since(Instant::now());
-                if permit.is_none() || cap < min {
-                    slot.line.plan_fallback()
-                } else {
-                    // The deadline caps the line's budget; it does not replace it: a line on
-                    // trials keeps its trials, and a search the cap cuts short answers with
-                    // the policy's move (see `Budget::cap`).
-                    let planned = slot.line.plan(&base.capped(cap));
-                    drop(permit);
-                    planned
+        };
+        {
+            let mut st = lock(&slot.state);
+            let Some(id) = st.line.front_id().map(str::to_string) else {
+                return Err(Self::empty_queue(line));
+            };
+            if st.line.mode() == Mode::Prod {
+                // The policy answers in a millisecond or two: under the line's lock.
+                let base = st.line.cfg.budget;
+                let p = st.line.plan(&base).expect("the queue has a parcel");
+                return Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received));
+            }
+        }
+        // The search must end by the deadline less the reserve, counted from when the request
+        // arrived; waiting for the line's gate and for a core comes out of that time.
+        let search_end = deadline_ms
+            .map(|dl| received + Duration::from_secs_f64((dl - reserve_ms(dl)).max(0.0) / 1e3));
+        let wait = async {
+            let gate = slot.gate.lock().await;
+            let permit = self.searches.clone().acquire_owned().await.ok()?;
+            Some((gate, permit))
+        };
+        let held = match search_end.and_then(|t| t.checked_sub(MIN_SEARCH)) {
+            None if search_end.is_some() => None,
+            None => wait.await,
+            Some(t) => tokio::time::timeout_at(t.into(), wait)
+                .await
+                .ok()
+                .flatten(),
+        };
+        let cap = search_end.map(|t| t.saturating_duration_since(Instant::now()));
+        let Some((_gate, _permit)) = held else {
+            return fallback(slot);
+        };
+        if cap.is_some_and(|c| c < MIN_SEARCH) {
+            return fallback(slot);
+        }
+        let (search, base) = {
+            let mut st = lock(&slot.state);
+            let base = st.line.cfg.budget;
+            match st.line.search() {
+                Some(s) => (s, base),
+                None => {
+                    // The line was switched to PROD, or its queue emptied, while we waited.
+                    let Some(id) = st.line.front_id().map(str::to_string) else {
+                        return Err(Self::empty_queue(line));
+                    };
+                    let p = st.line.plan(&base).expect("the queue has a parcel");
+                    return Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received));
                 }
             }
         };
-        let (d, ms) = planned.expect("the queue has a parcel");
-        let latency = t0.elapsed().as_secs_f64() * 1e3;
+        // The deadline caps the line's budget; it does not replace it: a line on trials keeps
+        // its trials, and a search the cap cuts short answers with the policy's move (see
+        // `Budget::cap`).
+        let budget = match cap {
+            Some(c) => base.capped(c),
+            None => base,
+        };
+        let ran = tokio::task::spawn_blocking(move || {
+            let r = search.run(&budget);
+            (search, r)
+        })
+        .await;
+        let Ok((search, (d, ms))) = ran else {
+            return Err(error(
+                "internal",
+                None,
+                format!("line {line}: the search failed; the line goes on"),
+            ));
+        };
+        let mut st = lock(&slot.state);
+        if !st.line.adopt(&search, &d, ms) {
+            return Err(error(
+                "line_changed",
+                None,
+                format!(
+                    "line {line} changed while parcel `{}` was planned (placed, bin closed or switched to PROD): plan again",
+                    search.parcel_id()
+                ),
+            ));
+        }
+        let id = search.parcel_id().to_string();
+        Ok(self.placement(&mut st, line, req, id, (d, ms), deadline_ms, received))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn placement(
+        &self,
+        st: &mut LineState,
+        line: u32,
+        req: &Option<Value>,
+        id: String,
+        (d, ms): (Decision, f64),
+        deadline_ms: Option<f64>,
+        received: Instant,
+    ) -> Value {
+        let latency = received.elapsed().as_secs_f64() * 1e3;
         let late = deadline_ms.is_some_and(|dl| latency > dl);
         let e = &d.explanation;
-        Ok(reply(
+        let v = reply(
             "placement",
             Some(line),
             req,
@@ -431,8 +631,8 @@ impl Service {
                 "parcel": id,
                 "placement": d.placement,
                 "bin_full": d.placement.is_none(),
-                "mode": slot.line.mode(),
-                "planner": slot.line.planner_name(),
+                "mode": st.line.mode(),
+                "planner": st.line.planner_name(),
                 "fallback": e.fell_back,
                 "trials": e.trials,
                 "reused": e.reused,
@@ -442,107 +642,179 @@ impl Service {
                 "late": late,
                 "explanation": e,
             }),
-        ))
+        );
+        Self::publish(st);
+        v
     }
 
-    /// Adds a watcher: it gets the view of every line now and after each change.
-    fn watch(&self) -> (Receiver<Arc<String>>, Value) {
-        let (tx, rx) = sync_channel(WATCH_QUEUE);
-        let mut lines = Vec::new();
-        for m in &self.slots {
-            let mut slot = lock(m);
-            lines.push(json!({"id": slot.line.cfg.id, "name": slot.line.cfg.name}));
-            slot.watchers.push(tx.clone());
-            Self::publish(&mut slot);
-        }
-        (rx, json!({"lines": lines}))
-    }
-
-    /// Serves one connection until the peer goes away.
-    pub fn connection(self: &Arc<Self>, stream: TcpStream) {
+    /// Serves one connection until the peer goes away, idles too long or is refused.
+    async fn connection(self: Arc<Self>, stream: TcpStream, peer: SocketAddr) {
         let _ = stream.set_nodelay(true);
-        let Ok(w) = stream.try_clone() else { return };
-        let writer = Arc::new(Mutex::new(w));
-        let send = |v: &Value| -> bool {
-            let mut line = v.to_string();
-            line.push('\n');
-            let mut w = writer.lock().unwrap_or_else(|e| e.into_inner());
-            w.write_all(line.as_bytes()).is_ok()
+        let (rd, mut wr) = stream.into_split();
+        // Replies are never dropped (a connection has one request in flight); views are, when
+        // the watcher reads too slowly.
+        let (replies, mut reply_rx) = mpsc::channel::<String>(4);
+        let (views, mut view_rx) = mpsc::channel::<Arc<str>>(WATCH_QUEUE);
+        let writer = tokio::spawn(async move {
+            loop {
+                let msg: Vec<u8> = tokio::select! {
+                    biased;
+                    r = reply_rx.recv() => match r {
+                        Some(m) => m.into_bytes(),
+                        None => return,
+                    },
+                    Some(v) = view_rx.recv() => v.as_bytes().to_vec(),
+                };
+                if wr.write_all(&msg).await.is_err() || wr.write_all(b"\n").await.is_err() {
+                    return;
+                }
+            }
+        });
+        let mut conn = Conn {
+            peer,
+            authed: self.limits.token.is_none(),
+            watching: false,
+            views,
         };
-        let mut reader = BufReader::new(stream);
+        let mut reader = BufReader::new(rd);
         let mut buf = Vec::with_capacity(1024);
         loop {
-            let read = read_line(&mut reader, &mut buf, MAX_LINE);
+            let read = if conn.watching {
+                read_line(&mut reader, &mut buf, MAX_LINE).await
+            } else {
+                match tokio::time::timeout(
+                    self.limits.idle_timeout,
+                    read_line(&mut reader, &mut buf, MAX_LINE),
+                )
+                .await
+                {
+                    Ok(r) => r,
+                    Err(_) => {
+                        let e = error(
+                            "idle_timeout",
+                            None,
+                            format!(
+                                "nothing was sent for {} s: the connection is closed",
+                                self.limits.idle_timeout.as_secs_f64()
+                            ),
+                        );
+                        let _ = replies.send(error_reply(&e, None, &None).to_string()).await;
+                        break;
+                    }
+                }
+            };
             let received = Instant::now();
-            let reply = match read {
-                Err(_) | Ok(Read::Eof) => return,
-                Ok(Read::TooLong(n)) => error_reply(
-                    &ProtoError::new(
-                        "line_too_long",
+            let (reply, after) = match read {
+                Err(_) | Ok(Read::Eof) => break,
+                Ok(Read::TooLong(n)) => (
+                    error_reply(
+                        &error(
+                            "line_too_long",
+                            None,
+                            format!("a request line of {n} bytes is over the limit of {MAX_LINE}"),
+                        ),
                         None,
-                        format!("a request line of {n} bytes is over the limit of {MAX_LINE}"),
+                        &None,
                     ),
-                    None,
-                    &None,
+                    After::GoOn,
                 ),
                 Ok(Read::Line) => {
                     if buf.iter().all(u8::is_ascii_whitespace) {
                         continue;
                     }
-                    match parse(&buf) {
-                        Ok(Envelope {
-                            request: Request::Watch,
-                            req,
-                            ..
-                        }) => {
-                            let (rx, fields) = self.watch();
-                            let mut f = fields;
-                            f["of"] = json!("watch");
-                            if !send(&reply("ack", None, &req, f)) {
-                                return;
-                            }
-                            let w = writer.clone();
-                            std::thread::spawn(move || {
-                                for msg in rx {
-                                    let mut w = w.lock().unwrap_or_else(|e| e.into_inner());
-                                    if w.write_all(msg.as_bytes())
-                                        .and_then(|_| w.write_all(b"\n"))
-                                        .is_err()
-                                    {
-                                        return;
-                                    }
-                                }
-                            });
-                            continue;
-                        }
-                        _ => self.handle_at(&buf, received),
-                    }
+                    self.request(&buf, received, &mut conn).await
                 }
             };
-            if !send(&reply) {
-                return;
+            if replies.send(reply.to_string()).await.is_err() {
+                break;
+            }
+            match after {
+                After::GoOn => {}
+                After::Close => break,
+                After::Watch => self.watch(&mut conn),
+            }
+        }
+        drop(replies);
+        drop(conn);
+        let _ = writer.await;
+    }
+
+    /// Accepts connections on `listener` until `stop` is set, then finishes the log. Runs its
+    /// own tokio runtime.
+    pub fn run(self: Arc<Self>, listener: std::net::TcpListener, stop: &AtomicBool) -> io::Result<()> {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .thread_name("serve")
+            .build()?;
+        listener.set_nonblocking(true)?;
+        let served = rt.block_on(async {
+            let listener = TcpListener::from_std(listener)?;
+            self.clone().serve(listener, stop).await;
+            io::Result::Ok(())
+        });
+        // Searches still running end by their budget; the log is finished after them.
+        rt.shutdown_timeout(Duration::from_secs(5));
+        served.and(self.finish())
+    }
+
+    async fn serve(self: Arc<Self>, listener: TcpListener, stop: &AtomicBool) {
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        let mut backoff = Duration::from_millis(50);
+        loop {
+            tokio::select! {
+                accepted = listener.accept() => match accepted {
+                    Ok((stream, peer)) => {
+                        backoff = Duration::from_millis(50);
+                        self.admit(stream, peer);
+                    }
+                    Err(e) => {
+                        // EMFILE and the like: the connections already open go on; new ones
+                        // wait in the backlog until descriptors free up.
+                        let msg = format!("accepting a connection failed: {e}; retrying in {} ms", backoff.as_millis());
+                        eprintln!("packline serve: {msg}");
+                        self.log(3, &msg);
+                        tokio::time::sleep(backoff).await;
+                        backoff = (backoff * 2).min(Duration::from_secs(1));
+                    }
+                },
+                _ = tick.tick() => {
+                    if stop.load(Ordering::SeqCst) {
+                        return;
+                    }
+                }
             }
         }
     }
 
-    /// Accepts connections on `listener` until `stop` is set, then finishes the log.
-    pub fn run(self: Arc<Self>, listener: TcpListener, stop: &AtomicBool) -> io::Result<()> {
-        listener.set_nonblocking(true)?;
-        while !stop.load(Ordering::SeqCst) {
-            match listener.accept() {
-                Ok((s, _)) => {
-                    s.set_nonblocking(false)?;
-                    let me = self.clone();
-                    std::thread::spawn(move || me.connection(s));
+    /// Starts a task for a new connection, or refuses it by name when there are too many.
+    fn admit(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
+        let open = self.open.fetch_add(1, Ordering::SeqCst);
+        let me = self.clone();
+        tokio::spawn(async move {
+            /// Counts the connection closed however its task ends.
+            struct Open<'a>(&'a AtomicUsize);
+            impl Drop for Open<'_> {
+                fn drop(&mut self) {
+                    self.0.fetch_sub(1, Ordering::SeqCst);
                 }
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(e),
             }
-        }
-        self.finish()
+            let _open = Open(&me.open);
+            if open >= me.limits.max_connections {
+                let e = error(
+                    "too_many_connections",
+                    None,
+                    format!(
+                        "this service has {} connections open (its limit): try again later",
+                        me.limits.max_connections
+                    ),
+                );
+                let mut s = stream;
+                let line = format!("{}\n", error_reply(&e, None, &None));
+                let _ = tokio::time::timeout(Duration::from_secs(1), s.write_all(line.as_bytes())).await;
+                return;
+            }
+            me.clone().connection(stream, peer).await;
+        });
     }
 
     /// Finishes the log: the file is complete and indexed.
@@ -556,8 +828,8 @@ impl Service {
 }
 
 /// Binds `addr` (port 0 picks a free one) and says where it listens.
-pub fn bind(addr: &str) -> io::Result<(TcpListener, SocketAddr)> {
-    let l = TcpListener::bind(addr)?;
+pub fn bind(addr: &str) -> io::Result<(std::net::TcpListener, SocketAddr)> {
+    let l = std::net::TcpListener::bind(addr)?;
     let a = l.local_addr()?;
     Ok((l, a))
 }
@@ -566,18 +838,18 @@ pub fn bind(addr: &str) -> io::Result<(TcpListener, SocketAddr)> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn long_lines_are_measured_and_skipped_not_buffered() {
+    #[tokio::test]
+    async fn long_lines_are_measured_and_skipped_not_buffered() {
         let data = format!("{}\n{{\"type\":\"status\"}}\n", "x".repeat(100));
-        let mut r = io::Cursor::new(data.into_bytes());
+        let mut r = std::io::Cursor::new(data.into_bytes());
         let mut buf = Vec::new();
         assert!(matches!(
-            read_line(&mut r, &mut buf, 10),
+            read_line(&mut r, &mut buf, 10).await,
             Ok(Read::TooLong(100))
         ));
         assert!(buf.len() <= 11);
-        assert!(matches!(read_line(&mut r, &mut buf, 64), Ok(Read::Line)));
+        assert!(matches!(read_line(&mut r, &mut buf, 64).await, Ok(Read::Line)));
         assert_eq!(buf, b"{\"type\":\"status\"}\n");
-        assert!(matches!(read_line(&mut r, &mut buf, 64), Ok(Read::Eof)));
+        assert!(matches!(read_line(&mut r, &mut buf, 64).await, Ok(Read::Eof)));
     }
 }
