@@ -1,8 +1,7 @@
 //! The live line feed on loopback: `packline serve` driven by `packline feed` and by hand.
 
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader, Write};
-use std::net::TcpStream;
+use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
@@ -10,7 +9,7 @@ use std::time::Duration;
 use serde_json::{Value, json};
 
 mod common;
-use common::Server;
+use common::{Conn, Server, refused};
 
 /// The learned policy trained for the 10x10x10 bin these tests pack.
 const PCT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
@@ -92,41 +91,6 @@ fn a_stream_fed_over_the_protocol_packs_as_run_does() {
         assert!(c.complete, "SIGTERM finishes the service's log");
         assert_eq!(packline::record::parcels_of_line(&c, 1).len(), 260);
     }
-}
-
-/// A hand-driven connection: one request, one reply.
-struct Conn {
-    r: BufReader<TcpStream>,
-    w: TcpStream,
-}
-
-impl Conn {
-    fn open(addr: &str) -> Conn {
-        let w = TcpStream::connect(addr).unwrap();
-        w.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
-        Conn {
-            r: BufReader::new(w.try_clone().unwrap()),
-            w,
-        }
-    }
-    fn raw(&mut self, line: &str) -> Value {
-        self.w.write_all(line.as_bytes()).unwrap();
-        self.w.write_all(b"\n").unwrap();
-        let mut s = String::new();
-        self.r.read_line(&mut s).unwrap();
-        serde_json::from_str(&s).unwrap_or_else(|e| panic!("{e}: {s}"))
-    }
-    fn call(&mut self, v: Value) -> Value {
-        self.raw(&v.to_string())
-    }
-}
-
-#[track_caller]
-fn refused(v: &Value, code: &str, field: Option<&str>) {
-    assert_eq!(v["type"], "error", "{v}");
-    assert_eq!(v["code"], code, "{v}");
-    assert_eq!(v["field"].as_str(), field, "{v}");
-    assert!(!v["message"].as_str().unwrap().is_empty(), "{v}");
 }
 
 #[test]

@@ -290,7 +290,11 @@ impl Service {
         let env = match parse(raw) {
             Ok(e) => e,
             Err(e) => {
-                let after = if conn.authed { After::GoOn } else { After::Close };
+                let after = if conn.authed {
+                    After::GoOn
+                } else {
+                    After::Close
+                };
                 return (error_reply(&e, None, &None), after);
             }
         };
@@ -299,7 +303,11 @@ impl Service {
             let ok = self.limits.token.as_ref().is_none_or(|t| t == token);
             if !ok {
                 self.log(3, &format!("{}: hello with a wrong token", conn.peer));
-                let e = error("unauthorized", Some("token"), "the token is not this service's");
+                let e = error(
+                    "unauthorized",
+                    Some("token"),
+                    "the token is not this service's",
+                );
                 return (error_reply(&e, None, &req), After::Close);
             }
             conn.authed = true;
@@ -520,7 +528,9 @@ impl Service {
             let id = st.line.front_id().map(str::to_string);
             let planned = st.line.plan_fallback();
             match (id, planned) {
-                (Some(id), Some(p)) => Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received)),
+                (Some(id), Some(p)) => {
+                    Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received))
+                }
                 _ => Err(Self::empty_queue(line)),
             }
         };
@@ -548,10 +558,7 @@ impl Service {
         let held = match search_end.and_then(|t| t.checked_sub(MIN_SEARCH)) {
             None if search_end.is_some() => None,
             None => wait.await,
-            Some(t) => tokio::time::timeout_at(t.into(), wait)
-                .await
-                .ok()
-                .flatten(),
+            Some(t) => tokio::time::timeout_at(t.into(), wait).await.ok().flatten(),
         };
         let cap = search_end.map(|t| t.saturating_duration_since(Instant::now()));
         let Some((_gate, _permit)) = held else {
@@ -741,7 +748,11 @@ impl Service {
 
     /// Accepts connections on `listener` until `stop` is set, then finishes the log. Runs its
     /// own tokio runtime.
-    pub fn run(self: Arc<Self>, listener: std::net::TcpListener, stop: &AtomicBool) -> io::Result<()> {
+    pub fn run(
+        self: Arc<Self>,
+        listener: std::net::TcpListener,
+        stop: &AtomicBool,
+    ) -> io::Result<()> {
         let rt = tokio::runtime::Builder::new_multi_thread()
             .enable_all()
             .thread_name("serve")
@@ -810,7 +821,8 @@ impl Service {
                 );
                 let mut s = stream;
                 let line = format!("{}\n", error_reply(&e, None, &None));
-                let _ = tokio::time::timeout(Duration::from_secs(1), s.write_all(line.as_bytes())).await;
+                let _ = tokio::time::timeout(Duration::from_secs(1), s.write_all(line.as_bytes()))
+                    .await;
                 return;
             }
             me.clone().connection(stream, peer).await;
@@ -848,8 +860,14 @@ mod tests {
             Ok(Read::TooLong(100))
         ));
         assert!(buf.len() <= 11);
-        assert!(matches!(read_line(&mut r, &mut buf, 64).await, Ok(Read::Line)));
+        assert!(matches!(
+            read_line(&mut r, &mut buf, 64).await,
+            Ok(Read::Line)
+        ));
         assert_eq!(buf, b"{\"type\":\"status\"}\n");
-        assert!(matches!(read_line(&mut r, &mut buf, 64).await, Ok(Read::Eof)));
+        assert!(matches!(
+            read_line(&mut r, &mut buf, 64).await,
+            Ok(Read::Eof)
+        ));
     }
 }

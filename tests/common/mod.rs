@@ -4,7 +4,7 @@
 
 pub mod term;
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, Command, Output, Stdio};
 
 unsafe extern "C" {
@@ -65,6 +65,42 @@ impl Drop for Server {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// A hand-driven connection: one request, one reply.
+pub struct Conn {
+    pub r: BufReader<std::net::TcpStream>,
+    pub w: std::net::TcpStream,
+}
+
+impl Conn {
+    pub fn open(addr: &str) -> Conn {
+        let w = std::net::TcpStream::connect(addr).unwrap();
+        w.set_read_timeout(Some(std::time::Duration::from_secs(20)))
+            .unwrap();
+        Conn {
+            r: BufReader::new(w.try_clone().unwrap()),
+            w,
+        }
+    }
+    pub fn raw(&mut self, line: &str) -> serde_json::Value {
+        self.w.write_all(line.as_bytes()).unwrap();
+        self.w.write_all(b"\n").unwrap();
+        let mut s = String::new();
+        self.r.read_line(&mut s).unwrap();
+        serde_json::from_str(&s).unwrap_or_else(|e| panic!("{e}: {s}"))
+    }
+    pub fn call(&mut self, v: serde_json::Value) -> serde_json::Value {
+        self.raw(&v.to_string())
+    }
+}
+
+#[track_caller]
+pub fn refused(v: &serde_json::Value, code: &str, field: Option<&str>) {
+    assert_eq!(v["type"], "error", "{v}");
+    assert_eq!(v["code"], code, "{v}");
+    assert_eq!(v["field"].as_str(), field, "{v}");
+    assert!(!v["message"].as_str().unwrap().is_empty(), "{v}");
 }
 
 /// A Python 3 with the pinned independent readers of `tests/requirements.txt` (the `mcap`
