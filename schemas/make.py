@@ -312,6 +312,11 @@ PACKLINE = {
         "step": integer("The first decision taken in the new mode", minimum=0),
         "from": MODE, "to": MODE,
         "by": string("Who switched: an operator, a controller, the command line")}),
+    "packline.Scan": packline("Scan", "A parcel the line controller's scanner reported: it joined the line's queue", {
+        "line": integer(minimum=0),
+        "parcel": queue_entry("The parcel as queued"),
+        "weight_kg": num("Its weight, if the scanner gave one", exclusiveMinimum=0)},
+        required=["line", "parcel"]),
 }
 
 

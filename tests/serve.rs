@@ -399,3 +399,194 @@ fn a_placed_parcel_reported_above_where_it_lands_is_refused() {
     assert_eq!(r["type"], "ack", "{r}");
     assert!(server.stop().status.success());
 }
+
+fn topic_count(log: &Path, topic: &str) -> usize {
+    packline::record::read_log(log)
+        .map(|c| c.messages.iter().filter(|m| m.topic == topic).count())
+        .unwrap_or(0)
+}
+
+/// The service is killed (`kill -9`) after a feed's 30th placement and a quiet spell. A new one
+/// started with `--resume` shows the cage's items, the queue and the last scan; a feed finishes
+/// the stream into the same bins; and a second restart, from the second log, rebuilds from both
+/// logs (the second names the first).
+#[test]
+fn a_service_killed_after_a_quiet_spell_resumes_every_line_from_its_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 200, 9);
+    let (log1, log2, log3) = (
+        dir.path().join("one.mcap"),
+        dir.path().join("two.mcap"),
+        dir.path().join("three.mcap"),
+    );
+    let feed = |addr: &str, extra: &[&str]| {
+        let out = Command::new(bin())
+            .args(["feed", "--stream", s.to_str().unwrap(), "--connect", addr])
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        text
+    };
+    let mut first = Server::start(&["--trials", "10", "--record", log1.to_str().unwrap()]);
+    feed(&first.addr, &["--max-placements", "30"]);
+    let start = std::time::Instant::now();
+    while topic_count(&log1, "/line/1/decision") < 30 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    let c1 = packline::record::read_log(&log1).unwrap();
+    assert!(!c1.complete, "killed: the log has no footer");
+    assert_eq!(
+        topic_count(&log1, "/line/1/decision"),
+        30,
+        "every placement is on disk"
+    );
+    let closed_items: u64 = c1
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/line/1/bin")
+        .map(|m| m.json().unwrap()["items"].as_u64().unwrap())
+        .sum();
+    let scans = topic_count(&log1, "/line/1/scan");
+
+    let second = Server::start(&[
+        "--trials",
+        "10",
+        "--resume",
+        log1.to_str().unwrap(),
+        "--record",
+        log2.to_str().unwrap(),
+    ]);
+    let st = Conn::open(&second.addr).call(json!({"type": "status"}));
+    assert_eq!(st["items"].as_u64().unwrap(), 30 - closed_items, "{st}");
+    assert_eq!(st["queue"].as_array().unwrap().len(), scans - 30, "{st}");
+    assert_eq!(st["steps"], 30, "{st}");
+    let ids: Vec<String> = packline::data::read_parcels(&s, &Default::default())
+        .unwrap()
+        .parcels
+        .into_iter()
+        .map(|p| p.id)
+        .collect();
+    assert_eq!(
+        st["last_scan"].as_str(),
+        Some(ids[scans - 1].as_str()),
+        "{st}"
+    );
+    let text = feed(&second.addr, &[]);
+    assert!(text.contains("resumed at parcel"), "{text}");
+    assert!(second.stop().status.success());
+
+    // Both logs together hold every parcel once, in stream order, and the bins add up.
+    let c2 = packline::record::read_log(&log2).unwrap();
+    assert!(c2.complete);
+    let mut got: Vec<String> = packline::record::parcels_of_line(&c1, 1)
+        .into_iter()
+        .map(|p| p.id)
+        .collect();
+    got.extend(
+        packline::record::parcels_of_line(&c2, 1)
+            .into_iter()
+            .map(|p| p.id),
+    );
+    assert_eq!(got, ids);
+    let bins = |c: &packline::record::LogContents| {
+        c.messages
+            .iter()
+            .filter(|m| m.topic == "/line/1/bin")
+            .map(|m| m.json().unwrap()["items"].as_u64().unwrap())
+            .collect::<Vec<_>>()
+    };
+    let all: u64 = bins(&c1).iter().chain(bins(&c2).iter()).sum();
+    assert_eq!(all, 200);
+    assert_eq!(
+        packline::serve::resume::predecessor(&c2).map(|p| p.file_name().unwrap().to_owned()),
+        Some("one.mcap".into())
+    );
+
+    // From the second log, the chain: every bin of both logs is counted.
+    let third = Server::start(&[
+        "--resume",
+        log2.to_str().unwrap(),
+        "--record",
+        log3.to_str().unwrap(),
+    ]);
+    let st = Conn::open(&third.addr).call(json!({"type": "status"}));
+    assert_eq!(st["items"], 0, "the stream ended with its bin closed: {st}");
+    assert_eq!(
+        st["bins_closed"].as_u64().unwrap() as usize,
+        bins(&c1).len() + bins(&c2).len(),
+        "{st}"
+    );
+    assert_eq!(st["steps"].as_u64().unwrap(), 200, "{st}");
+    // Resuming into the log it reads is refused.
+    let out = Command::new(bin())
+        .args(["serve", "--listen", "127.0.0.1:0", "--resume"])
+        .arg(&log2)
+        .arg("--record")
+        .arg(&log2)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}
+
+/// A feed whose service dies and comes back (resumed from its log) reconnects by itself and
+/// finishes the stream; its counts carry across the broken connection.
+#[test]
+fn a_feed_reconnects_when_its_service_comes_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 120, 11);
+    let (log1, log2) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    let mut first = Server::start(&["--trials", "10", "--record", log1.to_str().unwrap()]);
+    let addr = first.addr.clone();
+    let feeder = Command::new(bin())
+        .args([
+            "feed",
+            "--stream",
+            s.to_str().unwrap(),
+            "--connect",
+            &addr,
+            "--rate",
+            "40",
+        ])
+        .args(["--reconnect-s", "60"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while topic_count(&log1, "/line/1/decision") < 10 && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    first.child.kill().unwrap();
+    first.child.wait().unwrap();
+    // The same address again, resumed from the log.
+    let mut again = Command::new(bin())
+        .args(["serve", "--listen", &addr, "--trials", "10", "--resume"])
+        .arg(&log1)
+        .arg("--record")
+        .arg(&log2)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = feeder.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("line 1: 120 placed"), "{text}");
+    // SAFETY: a signal to our own child.
+    unsafe {
+        common::libc_kill(again.id() as i32, 15);
+    }
+    assert!(again.wait().unwrap().success());
+}

@@ -37,6 +37,10 @@ pub(crate) struct FeedArgs {
     /// Stop after this many placements per line.
     #[arg(long, value_parser = super::values::windows)]
     pub(crate) max_placements: Option<usize>,
+    /// When the service goes away, keep trying to reconnect for this many seconds, then go on
+    /// after the line's last scan (0: give up at once).
+    #[arg(long, default_value_t = 30.0, value_parser = super::values::non_negative_seconds)]
+    pub(crate) reconnect_s: f64,
     /// Print one JSON object per closed bin.
     #[arg(long)]
     pub(crate) json: bool,
@@ -56,6 +60,7 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
         deadline_ms: a.deadline_ms,
         duration: a.duration_s.map(std::time::Duration::from_secs_f64),
         max_placements: a.max_placements,
+        reconnect: (a.reconnect_s > 0.0).then(|| std::time::Duration::from_secs_f64(a.reconnect_s)),
     };
     let lines: Vec<u32> = match a.line {
         Some(l) => vec![l],

@@ -41,6 +41,11 @@ pub(crate) struct ServeArgs {
     /// Overwrite the `--record` log if it exists (without it, an existing log is refused).
     #[arg(long, requires = "record")]
     pub(crate) force: bool,
+    /// After a crash: rebuild every line (the cage's parcels, the queue, the last scan, the
+    /// mode) from this log and the logs it resumed from, then record to --record, which names
+    /// LOG as its predecessor.
+    #[arg(long, value_name = "LOG", requires = "record")]
+    pub(crate) resume: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) plan: PlanArgs,
     /// Grid cell edge in cm (for the log's height maps).
@@ -91,6 +96,33 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         ));
     }
     let token = security(&a)?;
+    let mut history = Vec::new();
+    let mut resumed_from = None;
+    if let Some(old) = &a.resume {
+        if a.record.as_ref().is_some_and(|r| same_file(r, old)) {
+            anyhow::bail!(
+                "--record {} is the log to resume from: record to a new file (it will name {} as its predecessor)",
+                old.display(),
+                old.display()
+            );
+        }
+        let logs = packline::serve::resume::chain(old)?;
+        let (events, counts) = packline::serve::resume::rebuild(&mut lines, &logs)?;
+        for (k, c) in counts.iter().enumerate() {
+            eprintln!(
+                "line {}: rebuilt from {} log(s): {} scans, {} placements, {} bins closed; {} in the open bin, {} queued",
+                k + 1,
+                logs.len(),
+                c.scans,
+                c.placements,
+                c.bins_closed,
+                lines[k].bin().boxes().len(),
+                lines[k].queue().count()
+            );
+        }
+        history = events;
+        resumed_from = Some(std::fs::canonicalize(old)?.display().to_string());
+    }
     let recorder = match &a.record {
         Some(path) => {
             new_log(path, a.force)?;
@@ -105,6 +137,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "trials": a.plan.trials,
                     "budget_ms": a.plan.budget_ms,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                    "resumed_from": resumed_from,
                 }),
             );
             Some(packline::record::Recorder::create(
@@ -135,7 +168,9 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         max_queue: a.max_queue as usize,
         token,
     };
-    let service = std::sync::Arc::new(packline::serve::Service::new(lines, recorder, limits));
+    let service = std::sync::Arc::new(
+        packline::serve::Service::new(lines, recorder, limits).with_history(history),
+    );
     service
         .run(listener, stop_flag())
         .context("serving the lines")?;
@@ -183,5 +218,13 @@ impl AllAddrs for String {
     fn to_socket_addrs_all(&self) -> Option<Vec<std::net::SocketAddr>> {
         use std::net::ToSocketAddrs;
         self.to_socket_addrs().ok().map(|a| a.collect())
+    }
+}
+
+/// Whether `a` and `b` name the same file (the one that exists is canonicalised).
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
     }
 }

@@ -61,6 +61,11 @@ pub fn millis(s: &str) -> Result<f64, String> {
     positive_real(s, 600_000.0, "a time in ms")
 }
 
+/// Seconds that may be 0 (a feed's reconnect window): at most a day.
+pub fn non_negative_seconds(s: &str) -> Result<f64, String> {
+    real_in(s, 0.0..=86_400.0, "a time in seconds")
+}
+
 /// Seconds (a training budget, a feed's duration): above 0, at most 30 days.
 pub fn seconds(s: &str) -> Result<f64, String> {
     positive_real(s, 2_592_000.0, "a time in seconds")

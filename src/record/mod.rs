@@ -23,7 +23,7 @@ pub use scan::Damage;
 pub use writer::{Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.
-pub const SCHEMAS: [(&str, &str); 7] = [
+pub const SCHEMAS: [(&str, &str); 8] = [
     (
         "packline.Decision",
         include_str!("../../schemas/packline.Decision.json"),
@@ -51,6 +51,10 @@ pub const SCHEMAS: [(&str, &str); 7] = [
     (
         "foxglove.FrameTransform",
         include_str!("../../schemas/foxglove.FrameTransform.json"),
+    ),
+    (
+        "packline.Scan",
+        include_str!("../../schemas/packline.Scan.json"),
     ),
 ];
 

@@ -21,6 +21,7 @@ enum Topic {
     Bin,
     Mode,
     Transform,
+    Scan,
 }
 
 impl Topic {
@@ -31,6 +32,7 @@ impl Topic {
             Topic::Scene => "scene",
             Topic::Bin => "bin",
             Topic::Mode => "mode",
+            Topic::Scan => "scan",
             Topic::Transform => return "/tf".to_string(),
         };
         format!("/line/{line}/{t}")
@@ -44,6 +46,7 @@ impl Topic {
             Topic::Heightmap => 3,
             Topic::Scene => 4,
             Topic::Transform => 6,
+            Topic::Scan => 7,
         }
     }
 }
@@ -62,7 +65,7 @@ fn stamp(t_ns: u64) -> serde_json::Value {
 pub struct Recorder {
     w: Option<mcap::Writer<BufWriter<File>>>,
     path: PathBuf,
-    schema_ids: [u16; 7],
+    schema_ids: [u16; SCHEMAS.len()],
     channels: HashMap<(u32, Topic), u16>,
     /// Per line: the ids and item types of the parcels in its current bin, for the scene.
     parcels: HashMap<u32, HashMap<u32, (String, String)>>,
@@ -98,7 +101,7 @@ impl Recorder {
             .chunk_size(Some(1 << 20))
             .create(BufWriter::new(f))
             .map_err(err)?;
-        let mut schema_ids = [0u16; 7];
+        let mut schema_ids = [0u16; SCHEMAS.len()];
         for (i, (name, text)) in SCHEMAS.iter().enumerate() {
             schema_ids[i] = w
                 .add_schema(name, "jsonschema", text.as_bytes())
@@ -292,6 +295,22 @@ impl Recorder {
             "deletions": [{"timestamp": stamp(t_ns), "type": 1, "id": ""}],
             "entities": entities
         })
+    }
+
+    /// Records a parcel the scanner reported on `line` (so a restarted service can rebuild
+    /// the line's queue from the log: `serve --resume`).
+    pub fn scan(
+        &mut self,
+        line: u32,
+        parcel: &crate::line::QueueEntry,
+        weight_kg: Option<f32>,
+        t_ns: u64,
+    ) -> Result<(), RecordError> {
+        let mut v = json!({"line": line, "parcel": parcel});
+        if let Some(w) = weight_kg {
+            v["weight_kg"] = json!(w);
+        }
+        self.put_json(line, Topic::Scan, t_ns, &v)
     }
 
     /// Records one telemetry event; `bin` is the line's current bin after the event and

@@ -91,6 +91,9 @@ pub struct FeedOptions {
     pub duration: Option<Duration>,
     /// Stop after this many placements (for tests of a controller that dies mid-stream).
     pub max_placements: Option<usize>,
+    /// How long to keep trying to reconnect when the service goes away (`None`: give up at
+    /// once). A reconnected feed goes on after the line's last scan.
+    pub reconnect: Option<Duration>,
 }
 
 /// What a feed did on one line.
@@ -110,18 +113,103 @@ pub struct FeedReport {
     pub resumed_at: usize,
     /// The stream ran out: the last bin was closed as `end of stream`.
     pub finished: bool,
+    /// Times the connection was lost and made again.
+    pub reconnects: usize,
+}
+
+/// Whether `e` means the connection (or the service) went away, so a reconnect may help.
+fn connection_lost(e: &io::Error) -> bool {
+    use io::ErrorKind::*;
+    matches!(
+        e.kind(),
+        BrokenPipe
+            | ConnectionReset
+            | ConnectionAborted
+            | ConnectionRefused
+            | UnexpectedEof
+            | NotConnected
+    )
 }
 
 /// Plays `parcels` into line `line` of the service at `addr`, resuming after the line's last
-/// scan if it has already seen some of them.
+/// scan if it has already seen some of them. When the connection is lost, it reconnects for
+/// up to `opts.reconnect` and goes on; the counts carry across (placements are counted by the
+/// service's own step counter, so one whose acknowledgement was lost is still counted).
 pub fn feed_line(
     addr: &str,
     line: u32,
     parcels: &[Parcel],
     opts: &FeedOptions,
 ) -> io::Result<FeedReport> {
+    let start = Instant::now();
+    let mut r = FeedReport {
+        line,
+        ..Default::default()
+    };
+    let mut first_steps = None;
+    loop {
+        match feed_once(addr, parcels, opts, start, &mut r, &mut first_steps) {
+            Ok(()) => return Ok(r),
+            Err(e) if connection_lost(&e) => {
+                let Some(window) = opts.reconnect else {
+                    return Err(e);
+                };
+                // Wait for the service to come back, within the window and the duration.
+                let lost = Instant::now();
+                let mut back = Duration::from_millis(100);
+                loop {
+                    let ended = opts.duration.is_some_and(|d| start.elapsed() >= d);
+                    if ended {
+                        return Ok(r);
+                    }
+                    if lost.elapsed() >= window {
+                        return Err(io::Error::new(
+                            e.kind(),
+                            format!(
+                                "{e}; the service did not come back within {} s",
+                                window.as_secs_f64()
+                            ),
+                        ));
+                    }
+                    std::thread::sleep(back);
+                    back = (back * 2).min(Duration::from_secs(1));
+                    if TcpStream::connect(addr).is_ok() {
+                        break;
+                    }
+                }
+                r.reconnects += 1;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Sleeps `d`, or until the feed's duration ends if that is sooner.
+fn nap(d: Duration, opts: &FeedOptions, start: Instant) {
+    let left = opts
+        .duration
+        .map(|t| t.saturating_sub(start.elapsed()))
+        .unwrap_or(d);
+    std::thread::sleep(d.min(left));
+}
+
+fn feed_once(
+    addr: &str,
+    parcels: &[Parcel],
+    opts: &FeedOptions,
+    start: Instant,
+    r: &mut FeedReport,
+    first_steps: &mut Option<u64>,
+) -> io::Result<()> {
+    let line = r.line;
     let mut c = Client::connect(addr)?;
     let state = c.expect(&json!({"type": "status", "line": line}))?;
+    let steps = state["steps"].as_u64().unwrap_or(0);
+    match first_steps {
+        None => *first_steps = Some(steps),
+        // Reconnected: the service counts what was placed, acknowledged or not.
+        Some(s0) => r.placed = steps.saturating_sub(*s0) as usize,
+    }
     let lookahead = state["lookahead"].as_u64().unwrap_or(4).max(1) as usize;
     let mut queue: Vec<String> = state["queue"]
         .as_array()
@@ -145,18 +233,15 @@ pub fn feed_line(
         }
         None => 0,
     };
-    let mut r = FeedReport {
-        line,
-        resumed_at: next,
-        ..Default::default()
-    };
+    if r.reconnects == 0 && r.placed == 0 {
+        r.resumed_at = next;
+    }
     let period = opts.rate.map(|x| Duration::from_secs_f64(1.0 / x));
-    let start = Instant::now();
     loop {
         if opts.duration.is_some_and(|d| start.elapsed() >= d)
             || opts.max_placements.is_some_and(|m| r.placed >= m)
         {
-            return Ok(r);
+            return Ok(());
         }
         let t0 = Instant::now();
         while queue.len() < lookahead && next < parcels.len() {
@@ -189,7 +274,7 @@ pub fn feed_line(
                 _ => return Err(proto(format!("bin_closed refused: {v}"))),
             }
             r.finished = true;
-            return Ok(r);
+            return Ok(());
         }
         let mut plan = json!({"type": "plan", "line": line});
         if let Some(d) = opts.deadline_ms {
@@ -218,7 +303,7 @@ pub fn feed_line(
         queue.retain(|q| *q != id);
         r.placed += 1;
         if let Some(p) = period {
-            std::thread::sleep(p.saturating_sub(t0.elapsed()));
+            nap(p.saturating_sub(t0.elapsed()), opts, start);
         }
     }
 }

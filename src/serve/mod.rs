@@ -4,6 +4,7 @@
 
 pub mod client;
 pub mod protocol;
+pub mod resume;
 mod service;
 
 pub use client::{Client, FeedOptions, FeedReport, feed_line};

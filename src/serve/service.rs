@@ -245,6 +245,37 @@ impl Service {
         }
     }
 
+    /// Logs an accepted scan: with the placements, it is what `serve --resume` rebuilds from.
+    fn record_scan(
+        &self,
+        st: &mut LineState,
+        entry: &crate::line::QueueEntry,
+        weight: Option<f32>,
+    ) {
+        if let Some(r) = &self.recorder {
+            let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+            if let Err(err) = r.scan(st.line.cfg.id, entry, weight, crate::record::now_ns()) {
+                let err = crate::record::error_chain(&err);
+                st.tally.note = Some(format!("recording failed: {err}"));
+                eprintln!("line {}: recording failed: {err}", st.line.cfg.id);
+            }
+        }
+    }
+
+    /// Counts what the lines did before a restart (`serve --resume`) in their statistics,
+    /// without logging it again.
+    pub fn with_history(self, history: Vec<Vec<Event>>) -> Self {
+        let limit = self.slots.len();
+        for (slot, events) in self.slots.iter().zip(history).take(limit) {
+            let mut st = lock(&slot.state);
+            let budget = st.line.cfg.budget.time;
+            for e in &events {
+                st.tally.observe(e, budget);
+            }
+        }
+        self
+    }
+
     /// A line of the log's `/log` topic (level 2 = INFO, 3 = WARNING).
     fn log(&self, level: u8, message: &str) {
         if let Some(r) = &self.recorder {
@@ -407,6 +438,7 @@ impl Service {
                         error("oversized_parcel", Some("dims"), e.to_string())
                     }
                 })?;
+                self.record_scan(st, &entry, weight_kg);
                 ack(json!({"parcel": entry, "queued": st.line.queue().count()}))
             }
             Request::Placed {
