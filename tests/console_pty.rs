@@ -214,11 +214,10 @@ fn console_attached_to_a_service_switches_its_line() {
         .find(|m| m.topic == "/line/1/mode")
         .expect("the switch is logged");
     let v: serde_json::Value = serde_json::from_slice(&switch.data).unwrap();
-    assert_eq!(
-        (v["to"].as_str(), v["by"].as_str()),
-        (Some("PROD"), Some("console operator")),
-        "{v}"
-    );
+    assert_eq!(v["to"], "PROD", "{v}");
+    // Who switched, and from which address.
+    let by = v["by"].as_str().unwrap();
+    assert!(by.starts_with("console operator from 127.0.0.1:"), "{v}");
 }
 
 /// A recording console that gets SIGHUP (its ssh session dropped) or SIGTERM quits as `q` does:

@@ -354,3 +354,19 @@ pub(crate) fn new_log(path: &std::path::Path, force: bool) -> anyhow::Result<()>
     }
     Ok(())
 }
+
+/// The token in the first line of `f` (`serve --token-file`, and the clients' `--token-file`).
+pub(crate) fn read_token(f: &std::path::Path) -> anyhow::Result<String> {
+    use anyhow::Context;
+    let text = std::fs::read_to_string(f)
+        .with_context(|| format!("reading the token file {}", f.display()))?;
+    let t = text.lines().next().unwrap_or("").trim().to_string();
+    if t.len() < 16 {
+        anyhow::bail!(
+            "{}: line 1: the token is {} characters; use at least 16 (e.g. `openssl rand -hex 16`)",
+            f.display(),
+            t.len()
+        );
+    }
+    Ok(t)
+}

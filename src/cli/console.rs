@@ -41,6 +41,9 @@ pub(crate) struct ConsoleArgs {
     /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
     #[arg(long)]
     pub(crate) connect: Option<String>,
+    /// With --connect: the service's token file (`serve --token-file`), sent in `hello`.
+    #[arg(long, value_name = "FILE", requires = "connect")]
+    pub(crate) token_file: Option<std::path::PathBuf>,
     /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
     /// `policy` for the others).
     #[arg(long, default_value = "mpc")]
@@ -64,7 +67,8 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
             fps: a.fps.max(1),
             ..DemoOptions::default()
         };
-        let links = packline::console::connect(addr)
+        let token = a.token_file.as_deref().map(read_token).transpose()?;
+        let links = packline::console::connect(addr, token)
             .with_context(|| format!("connecting to packline serve at {addr}"))?;
         run(links, &opts).context("running the console")?;
         return Ok(ExitCode::SUCCESS);

@@ -19,6 +19,9 @@ pub(crate) struct FeedArgs {
     /// The service's address.
     #[arg(long, default_value = "127.0.0.1:7878")]
     pub(crate) connect: String,
+    /// The service's token file (`serve --token-file`): each connection says `hello` with it.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) token_file: Option<PathBuf>,
     /// Parcels per second per line (default: as fast as the service answers).
     #[arg(long, value_parser = super::values::rate)]
     pub(crate) rate: Option<f64>,
@@ -61,24 +64,36 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
         duration: a.duration_s.map(std::time::Duration::from_secs_f64),
         max_placements: a.max_placements,
         reconnect: (a.reconnect_s > 0.0).then(|| std::time::Duration::from_secs_f64(a.reconnect_s)),
+        token: a.token_file.as_deref().map(read_token).transpose()?,
     };
     let lines: Vec<u32> = match a.line {
         Some(l) => vec![l],
         None => (1..=a.lines as u32).collect(),
     };
-    let handles: Vec<_> = lines
-        .into_iter()
-        .map(|line| {
-            let (addr, parcels, opts) = (a.connect.clone(), parcels.clone(), opts.clone());
-            std::thread::spawn(move || feed_line(&addr, line, &parcels, &opts))
-        })
-        .collect();
+    // One tokio task per line, each with its own connection.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let results: Vec<_> = rt.block_on(async {
+        let tasks: Vec<_> = lines
+            .into_iter()
+            .map(|line| {
+                let (addr, parcels, opts) = (a.connect.clone(), parcels.clone(), opts.clone());
+                tokio::spawn(async move { feed_line(&addr, line, &parcels, &opts).await })
+            })
+            .collect();
+        let mut out = Vec::new();
+        for t in tasks {
+            out.push(t.await);
+        }
+        out
+    });
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut all_ms = Vec::new();
     let (mut missed, mut failed) = (0usize, false);
-    for h in handles {
-        match h.join() {
+    for h in results {
+        match h {
             Ok(Ok(r)) => {
                 for (id, why) in &r.rejected {
                     eprintln!("line {}: parcel {id} rejected: {why}", r.line);

@@ -181,22 +181,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
 /// The token connections must present, read from --token-file; an address beyond loopback
 /// without one is refused: anyone who reaches the port could switch modes and close bins.
 fn security(a: &ServeArgs) -> Result<Option<String>> {
-    let token = match &a.token_file {
-        Some(f) => {
-            let text = std::fs::read_to_string(f)
-                .with_context(|| format!("reading the token file {}", f.display()))?;
-            let t = text.lines().next().unwrap_or("").trim().to_string();
-            if t.len() < 16 {
-                anyhow::bail!(
-                    "{}: line 1: the token is {} characters; use at least 16 (e.g. `openssl rand -hex 16`)",
-                    f.display(),
-                    t.len()
-                );
-            }
-            Some(t)
-        }
-        None => None,
-    };
+    let token = a.token_file.as_deref().map(read_token).transpose()?;
     let loopback = a
         .listen
         .to_socket_addrs_all()

@@ -1,166 +1,165 @@
 //! The console attached to a running `packline serve`: the service's lines, shown as simulated
-//! ones are, with mode switches sent to the service (which logs them). A lost connection is
-//! shown on every line and retried each second.
+//! ones are, with mode switches sent to the service (which logs them with the console's
+//! address). It speaks through `serve::client`, on a small tokio runtime of its own: one task
+//! holds the connection, waiting at once on the service's views and on the operator's
+//! switches. A lost connection is shown on every line and retried each second.
 
 use std::collections::BTreeMap;
-use std::io::{self, BufRead, BufReader, Write};
-use std::net::{Shutdown, TcpStream};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::io;
 use std::sync::mpsc::{Sender, channel};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use serde_json::{Value, json};
+use serde_json::Value;
+use tokio::sync::{mpsc, watch};
 
 use super::Links;
 use super::worker::WorkerCommand;
-use crate::line::LineView;
+use crate::line::{LineView, Mode};
+use crate::serve::{Client, Message, refusal, request};
 
-type Shared = Arc<Mutex<Option<TcpStream>>>;
-
-/// An attached connection: the stream to write to, its reader, and the lines (id, name).
-type Attached = (TcpStream, BufReader<TcpStream>, Vec<(u32, String)>);
-
-/// Connects, asks to watch, and returns the service's lines (id, name) with the reader.
-fn attach(addr: &str) -> io::Result<Attached> {
-    let s = TcpStream::connect(addr)?;
-    s.set_nodelay(true)?;
-    let mut w = s.try_clone()?;
-    w.write_all(b"{\"type\":\"watch\"}\n")?;
-    let mut r = BufReader::new(s.try_clone()?);
-    let mut line = String::new();
-    loop {
-        line.clear();
-        if r.read_line(&mut line)? == 0 {
-            return Err(io::Error::new(
-                io::ErrorKind::UnexpectedEof,
-                format!("{addr} closed the connection before answering `watch`"),
-            ));
-        }
-        let v: Value = serde_json::from_str(&line).map_err(|e| {
-            io::Error::new(
-                io::ErrorKind::InvalidData,
-                format!("{addr} is not a packline service: {e}"),
-            )
-        })?;
-        if v["type"] == "ack" && v["of"] == "watch" {
-            let lines = v["lines"]
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|l| {
-                            Some((l["id"].as_u64()? as u32, l["name"].as_str()?.to_string()))
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            return Ok((s, r, lines));
-        }
-        if v["type"] == "error" {
-            return Err(io::Error::other(format!(
-                "{addr} refused `watch`: {}",
-                v["message"]
-            )));
-        }
+/// Connects (saying `hello` with `token` if given), asks to watch, and returns the client with
+/// the service's lines (id, name).
+async fn attach(addr: &str, token: Option<&str>) -> io::Result<(Client, Vec<(u32, String)>)> {
+    let mut c = Client::connect(addr, token).await?;
+    let v = c.call(&request::watch()).await?;
+    if v["type"] == "error" {
+        return Err(refusal("watch", &v));
     }
+    let lines = v["lines"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|l| Some((l["id"].as_u64()? as u32, l["name"].as_str()?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok((c, lines))
 }
 
-/// Reads views until the connection ends; returns when it does.
-fn pump(
-    r: &mut BufReader<TcpStream>,
-    tx: &Sender<LineView>,
-    last: &mut BTreeMap<u32, LineView>,
-) -> bool {
-    let mut line = String::new();
-    loop {
-        line.clear();
-        match r.read_line(&mut line) {
-            Ok(0) | Err(_) => return true,
-            Ok(_) => {}
+/// What the connection's task is given.
+struct Session {
+    addr: String,
+    token: Option<String>,
+    views: Sender<LineView>,
+    switches: mpsc::UnboundedReceiver<(u32, Mode)>,
+    stop: watch::Receiver<bool>,
+}
+
+/// Shows `note` on every line last seen.
+fn note_all(last: &BTreeMap<u32, LineView>, tx: &Sender<LineView>, note: &str) -> bool {
+    last.values().all(|v| {
+        let mut v = v.clone();
+        v.note = Some(note.to_string());
+        tx.send(v).is_ok()
+    })
+}
+
+impl Session {
+    /// Runs until the console quits.
+    async fn run(mut self, mut client: Client) {
+        let mut last: BTreeMap<u32, LineView> = BTreeMap::new();
+        loop {
+            if !self.pump(&mut client, &mut last).await {
+                return;
+            }
+            let lost = format!("connection to {} lost; reconnecting", self.addr);
+            if !note_all(&last, &self.views, &lost) {
+                return;
+            }
+            // Retry each second until the service is back or the console quits.
+            loop {
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                    _ = self.stop.changed() => return,
+                }
+                if let Ok((c, _)) = attach(&self.addr, self.token.as_deref()).await {
+                    client = c;
+                    break;
+                }
+            }
         }
-        let Ok(v) = serde_json::from_str::<Value>(&line) else {
-            continue;
+    }
+
+    /// Forwards views and switches until the connection ends (`true`) or the console quits.
+    async fn pump(&mut self, client: &mut Client, last: &mut BTreeMap<u32, LineView>) -> bool {
+        loop {
+            tokio::select! {
+                m = client.read() => match m {
+                    Ok(Message::View(v)) => {
+                        last.insert(v.id, (*v).clone());
+                        if self.views.send(*v).is_err() {
+                            return false;
+                        }
+                    }
+                    Ok(Message::Reply(v)) => {
+                        if v["type"] == "error" && !self.refused(&v, last) {
+                            return false;
+                        }
+                    }
+                    Err(_) => return true,
+                },
+                s = self.switches.recv() => match s {
+                    Some((line, mode)) => {
+                        if client.send(&request::mode(line, mode, "console operator")).await.is_err() {
+                            return true;
+                        }
+                    }
+                    None => return false,
+                },
+                _ = self.stop.changed() => return false,
+            }
+        }
+    }
+
+    /// A refused mode switch: say so on its line.
+    fn refused(&self, v: &Value, last: &BTreeMap<u32, LineView>) -> bool {
+        let Some(mut view) = v["line"]
+            .as_u64()
+            .and_then(|l| last.get(&(l as u32)).cloned())
+        else {
+            return true;
         };
-        match v["type"].as_str() {
-            Some("view") => {
-                if let Ok(view) = serde_json::from_value::<LineView>(v["view"].clone()) {
-                    last.insert(view.id, view.clone());
-                    if tx.send(view).is_err() {
-                        return false;
-                    }
-                }
-            }
-            Some("error") => {
-                // A refused mode switch: say so on the line.
-                if let Some(mut view) = v["line"]
-                    .as_u64()
-                    .and_then(|l| last.get(&(l as u32)).cloned())
-                {
-                    view.note = Some(format!(
-                        "service refused: {}",
-                        v["message"].as_str().unwrap_or("")
-                    ));
-                    if tx.send(view).is_err() {
-                        return false;
-                    }
-                }
-            }
-            _ => {}
-        }
+        view.note = Some(format!(
+            "service refused: {}",
+            v["message"].as_str().unwrap_or("")
+        ));
+        self.views.send(view).is_ok()
     }
 }
 
-/// Attaches the console to the service at `addr`.
-pub fn connect(addr: &str) -> io::Result<Links> {
-    let (stream, mut reader, lines) = attach(addr)?;
+/// Attaches the console to the service at `addr` (with its token, if it has one).
+pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("console-remote")
+        .enable_all()
+        .build()?;
+    let (client, lines) = rt.block_on(attach(addr, token.as_deref()))?;
     if lines.is_empty() {
         return Err(io::Error::other(format!("{addr} serves no lines")));
     }
-    let writer: Shared = Arc::new(Mutex::new(Some(stream.try_clone()?)));
-    let stop = Arc::new(AtomicBool::new(false));
     let (tx, rx) = channel::<LineView>();
-    {
-        let (addr, writer, stop) = (addr.to_string(), writer.clone(), stop.clone());
-        std::thread::spawn(move || {
-            let mut last = BTreeMap::new();
-            loop {
-                if !pump(&mut reader, &tx, &mut last) || stop.load(Ordering::SeqCst) {
-                    return;
-                }
-                for v in last.values() {
-                    let mut v = v.clone();
-                    v.note = Some(format!("connection to {addr} lost; reconnecting"));
-                    if tx.send(v).is_err() {
-                        return;
-                    }
-                }
-                // Retry each second until the service is back or the console quits.
-                loop {
-                    std::thread::sleep(Duration::from_secs(1));
-                    if stop.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    if let Ok((s, r, _)) = attach(&addr) {
-                        *writer.lock().unwrap_or_else(|e| e.into_inner()) = s.try_clone().ok();
-                        reader = r;
-                        break;
-                    }
-                }
-            }
-        });
-    }
+    let (switch_tx, switch_rx) = mpsc::unbounded_channel();
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let session = Session {
+        addr: addr.to_string(),
+        token,
+        views: tx,
+        switches: switch_rx,
+        stop: stop_rx,
+    };
+    rt.spawn(session.run(client));
+    // The UI sends each line's commands on its own channel; a thread per line turns them into
+    // switches for the connection's task.
     let mut commands = Vec::new();
     for (id, _) in &lines {
         let (ctx, crx) = channel::<WorkerCommand>();
-        let (id, writer) = (*id, writer.clone());
+        let (id, switches) = (*id, switch_tx.clone());
         std::thread::spawn(move || {
             for c in crx {
                 match c {
                     WorkerCommand::SetMode(m) => {
-                        let msg = json!({"type": "mode", "line": id, "mode": m, "by": "console operator"});
-                        if let Some(w) = writer.lock().unwrap_or_else(|e| e.into_inner()).as_mut() {
-                            let _ = w.write_all(format!("{msg}\n").as_bytes());
-                        }
+                        let _ = switches.send((id, m));
                     }
                     WorkerCommand::Quit => return,
                     // The line controller sets the pace of a real line.
@@ -180,13 +179,11 @@ pub fn connect(addr: &str) -> io::Result<Links> {
         paired: false,
         screen: super::keys::Screen::Attached,
         finish: Box::new(move || {
-            stop.store(true, Ordering::SeqCst);
+            let _ = stop_tx.send(true);
             for c in &finish_cmds {
                 let _ = c.send(WorkerCommand::Quit);
             }
-            if let Some(w) = writer.lock().unwrap_or_else(|e| e.into_inner()).take() {
-                let _ = w.shutdown(Shutdown::Both);
-            }
+            rt.shutdown_timeout(Duration::from_secs(1));
             Ok(())
         }),
     })

@@ -1,80 +1,169 @@
-//! The client side of the protocol: a connection that sends requests and reads their replies,
-//! and `feed`, a line-controller stand-in that plays a parcel stream into a service.
+//! The client side of the protocol, on tokio: a connection that sends requests and reads
+//! their replies ([`Client`]), the requests themselves ([`request`]), the messages a service
+//! sends ([`Message`]), and `feed`, a line-controller stand-in that plays a parcel stream into
+//! a service. `packline feed` and `packline console --connect` both speak through this module.
 
-use std::io::{self, BufRead, BufReader, Write};
-use std::net::TcpStream;
+use std::io;
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::net::TcpStream;
+use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 
+use crate::line::{LineView, Mode};
 use crate::parcel::Parcel;
+
+/// The requests a client sends, one constructor per type (`docs/protocol.md`).
+pub mod request {
+    use super::*;
+
+    pub fn hello(token: &str) -> Value {
+        json!({"type": "hello", "token": token})
+    }
+    pub fn watch() -> Value {
+        json!({"type": "watch"})
+    }
+    pub fn status(line: u32) -> Value {
+        json!({"type": "status", "line": line})
+    }
+    /// A scanned parcel, with its grasp point and weight when the scanner gave them.
+    pub fn scan(line: u32, p: &Parcel) -> Value {
+        let mut v = json!({"type": "scan", "line": line, "id": p.id, "dims": [p.dims.l, p.dims.w, p.dims.h]});
+        if let Some(g) = p.grasp {
+            v["grasp"] = json!(g);
+        }
+        if let Some(w) = p.weight_kg {
+            v["weight_kg"] = json!(w);
+        }
+        v
+    }
+    pub fn plan(line: u32, deadline_ms: Option<f64>) -> Value {
+        let mut v = json!({"type": "plan", "line": line});
+        if let Some(d) = deadline_ms {
+            v["deadline_ms"] = json!(d);
+        }
+        v
+    }
+    /// The arm placed parcel `id` where `placement` (a plan's `placement` object) says.
+    pub fn placed(line: u32, id: &str, placement: &serde_json::Map<String, Value>) -> Value {
+        json!({
+            "type": "placed", "line": line, "id": id,
+            "x": placement["x"], "y": placement["y"], "z": placement["z"],
+            "orientation": placement["orientation"],
+        })
+    }
+    pub fn bin_closed(line: u32, reason: &str) -> Value {
+        json!({"type": "bin_closed", "line": line, "reason": reason})
+    }
+    pub fn mode(line: u32, mode: Mode, by: &str) -> Value {
+        json!({"type": "mode", "line": line, "mode": mode, "by": by})
+    }
+}
+
+/// A message from the service.
+#[derive(Clone, Debug)]
+pub enum Message {
+    /// A watched line changed.
+    View(Box<LineView>),
+    /// The reply to a request: `ack`, `placement` or `error`.
+    Reply(Value),
+}
 
 /// One connection to a `packline serve`.
 pub struct Client {
-    reader: BufReader<TcpStream>,
-    writer: TcpStream,
-    buf: String,
+    /// Lines, not `read_line`: `next_line` is cancellation safe, so a console can wait on
+    /// the service and on its operator's keys at once (`tokio::select!`) without losing half
+    /// a message.
+    lines: tokio::io::Lines<BufReader<OwnedReadHalf>>,
+    writer: OwnedWriteHalf,
+    addr: String,
 }
 
 fn proto(msg: impl Into<String>) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, msg.into())
 }
 
+/// An `error` reply as an error that names its code and field.
+pub fn refusal(what: &str, v: &Value) -> io::Error {
+    proto(format!(
+        "{what} refused: {} ({}{})",
+        v["message"].as_str().unwrap_or(""),
+        v["code"].as_str().unwrap_or(""),
+        v["field"]
+            .as_str()
+            .map(|f| format!(", field `{f}`"))
+            .unwrap_or_default()
+    ))
+}
+
 impl Client {
-    pub fn connect(addr: &str) -> io::Result<Client> {
-        let s = TcpStream::connect(addr)?;
+    /// Connects to `addr`; with a `token`, says `hello` with it first.
+    pub async fn connect(addr: &str, token: Option<&str>) -> io::Result<Client> {
+        let s = TcpStream::connect(addr).await?;
         s.set_nodelay(true)?;
-        Ok(Client {
-            reader: BufReader::new(s.try_clone()?),
-            writer: s,
-            buf: String::new(),
-        })
+        let (r, w) = s.into_split();
+        let mut c = Client {
+            lines: BufReader::new(r).lines(),
+            writer: w,
+            addr: addr.to_string(),
+        };
+        if let Some(t) = token {
+            c.expect(&request::hello(t)).await?;
+        }
+        Ok(c)
     }
 
     /// Sends one raw line (a request, or anything to test the service with).
-    pub fn send_raw(&mut self, line: &str) -> io::Result<()> {
-        self.writer.write_all(line.as_bytes())?;
-        self.writer.write_all(b"\n")
+    pub async fn send_raw(&mut self, line: &str) -> io::Result<()> {
+        let mut l = line.as_bytes().to_vec();
+        l.push(b'\n');
+        self.writer.write_all(&l).await
+    }
+
+    /// Sends `request` without waiting for its reply.
+    pub async fn send(&mut self, request: &Value) -> io::Result<()> {
+        self.send_raw(&request.to_string()).await
     }
 
     /// Reads the next message from the service.
-    pub fn read(&mut self) -> io::Result<Value> {
-        self.buf.clear();
-        if self.reader.read_line(&mut self.buf)? == 0 {
+    /// Cancellation safe: a read dropped in a `select!` loses nothing.
+    pub async fn read(&mut self) -> io::Result<Message> {
+        let Some(line) = self.lines.next_line().await? else {
             return Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,
-                "the service closed the connection",
+                format!("{} closed the connection", self.addr),
             ));
+        };
+        let v: Value = serde_json::from_str(&line).map_err(|e| {
+            proto(format!(
+                "{} sent something that is not JSON (is it a packline service?): {e}",
+                self.addr
+            ))
+        })?;
+        if v["type"] == "view" {
+            let view = serde_json::from_value(v["view"].clone())
+                .map_err(|e| proto(format!("{} sent a view that does not read: {e}", self.addr)))?;
+            return Ok(Message::View(Box::new(view)));
         }
-        serde_json::from_str(&self.buf)
-            .map_err(|e| proto(format!("the service sent something that is not JSON: {e}")))
+        Ok(Message::Reply(v))
     }
 
     /// Sends `request` and returns its reply (skipping `view` messages).
-    pub fn call(&mut self, request: &Value) -> io::Result<Value> {
-        self.send_raw(&request.to_string())?;
+    pub async fn call(&mut self, request: &Value) -> io::Result<Value> {
+        self.send(request).await?;
         loop {
-            let v = self.read()?;
-            if v["type"] != "view" {
+            if let Message::Reply(v) = self.read().await? {
                 return Ok(v);
             }
         }
     }
 
     /// Sends `request`; an `error` reply becomes an error naming its code and field.
-    pub fn expect(&mut self, request: &Value) -> io::Result<Value> {
-        let v = self.call(request)?;
+    pub async fn expect(&mut self, request: &Value) -> io::Result<Value> {
+        let v = self.call(request).await?;
         if v["type"] == "error" {
-            return Err(proto(format!(
-                "{} refused: {} ({}{})",
-                request["type"].as_str().unwrap_or("request"),
-                v["message"].as_str().unwrap_or(""),
-                v["code"].as_str().unwrap_or(""),
-                v["field"]
-                    .as_str()
-                    .map(|f| format!(", field `{f}`"))
-                    .unwrap_or_default()
-            )));
+            return Err(refusal(request["type"].as_str().unwrap_or("request"), &v));
         }
         Ok(v)
     }
@@ -94,6 +183,8 @@ pub struct FeedOptions {
     /// How long to keep trying to reconnect when the service goes away (`None`: give up at
     /// once). A reconnected feed goes on after the line's last scan.
     pub reconnect: Option<Duration>,
+    /// The service's token (`serve --token-file`), sent in `hello`.
+    pub token: Option<String>,
 }
 
 /// What a feed did on one line.
@@ -135,7 +226,7 @@ fn connection_lost(e: &io::Error) -> bool {
 /// scan if it has already seen some of them. When the connection is lost, it reconnects for
 /// up to `opts.reconnect` and goes on; the counts carry across (placements are counted by the
 /// service's own step counter, so one whose acknowledgement was lost is still counted).
-pub fn feed_line(
+pub async fn feed_line(
     addr: &str,
     line: u32,
     parcels: &[Parcel],
@@ -148,7 +239,7 @@ pub fn feed_line(
     };
     let mut first_steps = None;
     loop {
-        match feed_once(addr, parcels, opts, start, &mut r, &mut first_steps) {
+        match feed_once(addr, parcels, opts, start, &mut r, &mut first_steps).await {
             Ok(()) => return Ok(r),
             Err(e) if connection_lost(&e) => {
                 let Some(window) = opts.reconnect else {
@@ -171,9 +262,9 @@ pub fn feed_line(
                             ),
                         ));
                     }
-                    std::thread::sleep(back);
+                    tokio::time::sleep(back).await;
                     back = (back * 2).min(Duration::from_secs(1));
-                    if TcpStream::connect(addr).is_ok() {
+                    if TcpStream::connect(addr).await.is_ok() {
                         break;
                     }
                 }
@@ -185,15 +276,15 @@ pub fn feed_line(
 }
 
 /// Sleeps `d`, or until the feed's duration ends if that is sooner.
-fn nap(d: Duration, opts: &FeedOptions, start: Instant) {
+async fn nap(d: Duration, opts: &FeedOptions, start: Instant) {
     let left = opts
         .duration
         .map(|t| t.saturating_sub(start.elapsed()))
         .unwrap_or(d);
-    std::thread::sleep(d.min(left));
+    tokio::time::sleep(d.min(left)).await;
 }
 
-fn feed_once(
+async fn feed_once(
     addr: &str,
     parcels: &[Parcel],
     opts: &FeedOptions,
@@ -202,8 +293,8 @@ fn feed_once(
     first_steps: &mut Option<u64>,
 ) -> io::Result<()> {
     let line = r.line;
-    let mut c = Client::connect(addr)?;
-    let state = c.expect(&json!({"type": "status", "line": line}))?;
+    let mut c = Client::connect(addr, opts.token.as_deref()).await?;
+    let state = c.expect(&request::status(line)).await?;
     let steps = state["steps"].as_u64().unwrap_or(0);
     match first_steps {
         None => *first_steps = Some(steps),
@@ -247,14 +338,7 @@ fn feed_once(
         while queue.len() < lookahead && next < parcels.len() {
             let p = &parcels[next];
             next += 1;
-            let mut scan = json!({"type": "scan", "line": line, "id": p.id, "dims": [p.dims.l, p.dims.w, p.dims.h]});
-            if let Some(g) = p.grasp {
-                scan["grasp"] = json!(g);
-            }
-            if let Some(w) = p.weight_kg {
-                scan["weight_kg"] = json!(w);
-            }
-            let v = c.call(&scan)?;
+            let v = c.call(&request::scan(line, p)).await?;
             match (v["type"].as_str(), v["code"].as_str()) {
                 (Some("ack"), _) => queue.push(p.id.clone()),
                 (Some("error"), Some("oversized_parcel")) => r.rejected.push((
@@ -265,8 +349,7 @@ fn feed_once(
             }
         }
         if queue.is_empty() {
-            let v =
-                c.call(&json!({"type": "bin_closed", "line": line, "reason": "end of stream"}))?;
+            let v = c.call(&request::bin_closed(line, "end of stream")).await?;
             match v["type"].as_str() {
                 Some("ack") => r.bins.push(v["bin"].clone()),
                 // Nothing in the bin: nothing to close.
@@ -276,12 +359,8 @@ fn feed_once(
             r.finished = true;
             return Ok(());
         }
-        let mut plan = json!({"type": "plan", "line": line});
-        if let Some(d) = opts.deadline_ms {
-            plan["deadline_ms"] = json!(d);
-        }
         let t_plan = Instant::now();
-        let v = c.expect(&plan)?;
+        let v = c.expect(&request::plan(line, opts.deadline_ms)).await?;
         let rtt = t_plan.elapsed().as_secs_f64() * 1e3;
         r.plan_ms.push(rtt);
         if opts.deadline_ms.is_some_and(|d| rtt > d) {
@@ -291,19 +370,16 @@ fn feed_once(
             r.fallbacks += 1;
         }
         let Some(p) = v["placement"].as_object() else {
-            let v = c.expect(&json!({"type": "bin_closed", "line": line, "reason": "full"}))?;
+            let v = c.expect(&request::bin_closed(line, "full")).await?;
             r.bins.push(v["bin"].clone());
             continue;
         };
         let id = v["parcel"].as_str().unwrap_or_default().to_string();
-        c.expect(&json!({
-            "type": "placed", "line": line, "id": id,
-            "x": p["x"], "y": p["y"], "z": p["z"], "orientation": p["orientation"],
-        }))?;
+        c.expect(&request::placed(line, &id, p)).await?;
         queue.retain(|q| *q != id);
         r.placed += 1;
         if let Some(p) = period {
-            nap(p.saturating_sub(t0.elapsed()), opts, start);
+            nap(p.saturating_sub(t0.elapsed()), opts, start).await;
         }
     }
 }

@@ -7,6 +7,6 @@ pub mod protocol;
 pub mod resume;
 mod service;
 
-pub use client::{Client, FeedOptions, FeedReport, feed_line};
+pub use client::{Client, FeedOptions, FeedReport, Message, feed_line, refusal, request};
 pub use protocol::{MAX_LINE, ProtoError, Request, parse};
 pub use service::{Limits, Service, bind, default_max_connections, reserve_ms};
