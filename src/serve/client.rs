@@ -398,7 +398,7 @@ impl FeedReport {
         let mut ms = self.plan_ms.clone();
         ms.sort_by(f64::total_cmp);
         format!(
-            "line {}: {} placed{}, {} bins closed full: mean utilization {:.4}, {:.2} items per bin; plan round trip ms p50 {:.3} p99 {:.3} max {:.3} over {} plans, {} past the deadline, {} fallbacks, {} rejected{}",
+            "line {}: {} placed{}, {}; plan round trip ms p50 {:.3} p99 {:.3} max {:.3} over {} plans, {} past the deadline, {} fallbacks, {} rejected{}",
             self.line,
             self.placed,
             if self.resumed_at > 0 {
@@ -406,9 +406,14 @@ impl FeedReport {
             } else {
                 String::new()
             },
-            full.len(),
-            util,
-            items,
+            if full.is_empty() {
+                "no bin closed full".to_string()
+            } else {
+                format!(
+                    "{} bins closed full: mean utilization {util:.4}, {items:.2} items per bin",
+                    full.len()
+                )
+            },
             crate::eval::quantile(&ms, 0.5),
             crate::eval::quantile(&ms, 0.99),
             ms.last().copied().unwrap_or(0.0),
