@@ -9,6 +9,8 @@
    whether the first ones still answer; then SIGTERM and the log is complete.
 3. Five placements, 5 s idle, `kill -9`: the placements `inspect` finds; then `serve --resume`
    and its `status`, and a `feed` that finishes the stream into the same bins.
+4. The earlier attacks: `deadline_ms: 1e308`, 3000 scans with 60 KB ids, 2000 scans past the
+   queue limit, 2000 `watch` on one connection; the service's RSS and threads after them.
 """
 import json
 import os
@@ -139,11 +141,50 @@ def kill_and_resume(tmp):
     p.wait()
 
 
+def proc(pid, field):
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return line.split(":")[1].strip()
+
+
+def attacks():
+    p, addr, _ = serve("--trials", "10")
+    pid = p.pid
+    c = Conn(addr)
+    huge = c.call({"type": "plan", "deadline_ms": 1e308})
+    rss0, threads0 = proc(pid, "VmRSS"), proc(pid, "Threads")
+    big = "x" * 60000
+    codes = {}
+    for i in range(3000):
+        r = c.call({"type": "scan", "id": f"{i}{big}", "dims": [10, 10, 10]})
+        codes[r.get("code", r["type"])] = codes.get(r.get("code", r["type"]), 0) + 1
+    for i in range(2000):
+        r = c.call({"type": "scan", "id": f"q{i}", "dims": [10, 10, 10]})
+        codes[r.get("code", r["type"])] = codes.get(r.get("code", r["type"]), 0) + 1
+    w = Conn(addr)
+    watch = {}
+    for i in range(2000):
+        r = w.call({"type": "watch"})
+        k = r.get("code", r["type"])
+        watch[k] = watch.get(k, 0) + 1
+    rss1, threads1 = proc(pid, "VmRSS"), proc(pid, "Threads")
+    print(f"4. plan with deadline_ms 1e308: {huge['code']} ({huge['field']}); 3000 scans with 60 KB "
+          f"ids then 2000 small ones: {codes}; 2000 watch on one connection: {watch}; service RSS "
+          f"{rss0} -> {rss1}, threads {threads0} -> {threads1}; still serving: "
+          f"{Conn(addr).call({'type': 'status'})['type']}")
+    p.terminate()
+    p.wait()
+    r = subprocess.run([BIN, "run", "--stream", "/dev/null", "--budget-ms", "1e308"], capture_output=True, text=True)
+    print(f"   run --budget-ms 1e308: exit {r.returncode}: {r.stderr.strip().splitlines()[0]}")
+
+
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         slow_plan()
         many_connections(tmp)
         kill_and_resume(tmp)
+        attacks()
 
 
 if __name__ == "__main__":

@@ -37,10 +37,20 @@ fn real_in(s: &str, range: RangeInclusive<f64>, what: &str) -> Result<f64, Strin
         Ok(v)
     } else {
         Err(format!(
-            "{v} is out of range: {what} must be from {} to {}",
+            "{} is out of range: {what} must be from {} to {}",
+            short(v),
             range.start(),
             range.end()
         ))
+    }
+}
+
+/// `v` as written, or in exponent form when it has more digits than anyone typed (`1e308`).
+fn short(v: f64) -> String {
+    if v.abs() >= 1e9 {
+        format!("{v:e}")
+    } else {
+        v.to_string()
     }
 }
 
