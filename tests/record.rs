@@ -45,7 +45,7 @@ const TOPICS: [&str; 7] = [
     "/log",
     "/tf",
 ];
-const SCHEMAS: [&str; 7] = [
+const SCHEMAS: [&str; 8] = [
     "foxglove.FrameTransform",
     "foxglove.Grid",
     "foxglove.Log",
@@ -53,6 +53,7 @@ const SCHEMAS: [&str; 7] = [
     "packline.BinSummary",
     "packline.Decision",
     "packline.ModeChange",
+    "packline.Scan",
 ];
 
 #[test]
@@ -448,7 +449,12 @@ fn every_schema_in_every_sample_log_passes_foxglove_rules() {
     assert!(logs.len() >= 2);
     for log in &logs {
         let c = packline::record::read_log(log).unwrap();
-        assert_eq!(c.schemas.len(), SCHEMAS.len(), "{}", log.display());
+        assert_eq!(
+            c.schemas.len(),
+            packline::record::SCHEMAS.len(),
+            "{}",
+            log.display()
+        );
         for (name, text) in &c.schemas {
             let schema: serde_json::Value = serde_json::from_slice(text).unwrap();
             let mut errors = Vec::new();
