@@ -220,6 +220,22 @@ fn console_attached_to_a_service_switches_its_line() {
     assert!(by.starts_with("console operator from 127.0.0.1:"), "{v}");
 }
 
+/// The demo console recording to `log`, once it shows that it records.
+fn recording_console(log: &std::path::Path) -> Term {
+    let args = [
+        "console",
+        "--record",
+        log.to_str().unwrap(),
+        "--rate",
+        "20",
+        "--budget-ms",
+        "10",
+    ];
+    let t = Term::start(BIN, &args, 120, 40);
+    t.wait_for(&["REC "], LONG);
+    t
+}
+
 /// A recording console that gets SIGHUP (its ssh session dropped) or SIGTERM quits as `q` does:
 /// the log is finished, not cut off.
 #[test]
@@ -227,21 +243,7 @@ fn a_hangup_finishes_the_consoles_recording() {
     for (sig, name) in [(1, "hup"), (15, "term")] {
         let dir = tempfile::tempdir().unwrap();
         let log = dir.path().join("console.mcap");
-        let mut t = Term::start(
-            BIN,
-            &[
-                "console",
-                "--record",
-                log.to_str().unwrap(),
-                "--rate",
-                "20",
-                "--budget-ms",
-                "10",
-            ],
-            120,
-            40,
-        );
-        t.wait_for(&["REC "], LONG);
+        let mut t = recording_console(&log);
         // A line's first decisions reach the log.
         let start = Instant::now();
         while start.elapsed() < Duration::from_millis(500) {
@@ -266,21 +268,7 @@ fn a_hangup_finishes_the_consoles_recording() {
 fn a_terminal_that_goes_away_ends_the_console_with_its_recording_finished() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("console.mcap");
-    let mut t = Term::start(
-        BIN,
-        &[
-            "console",
-            "--record",
-            log.to_str().unwrap(),
-            "--rate",
-            "20",
-            "--budget-ms",
-            "10",
-        ],
-        120,
-        40,
-    );
-    t.wait_for(&["REC "], LONG);
+    let mut t = recording_console(&log);
     t.hang_up();
     let code = t.wait_exit(LONG);
     assert!(
