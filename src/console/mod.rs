@@ -5,6 +5,7 @@
 //! redraws only when something changed, at most `fps` times a second.
 
 mod app;
+mod fit;
 mod heightmap;
 mod input;
 pub mod keys;

@@ -7,6 +7,7 @@ use ratatui::text::{Line as TextLine, Span};
 use ratatui::widgets::{Block, Borders, Cell, Clear, Paragraph, Row, Sparkline, Table, Tabs, Wrap};
 
 use super::app::{App, Confirm};
+use super::fit;
 use super::heightmap::{HeightMapWidget, SHADES};
 use super::keys::{self, Screen};
 use crate::line::stats::{ModeSummary, mode_summary, paired_difference};
@@ -70,23 +71,41 @@ pub fn draw(f: &mut Frame, app: &App) {
 }
 
 fn tabs(f: &mut Frame, app: &App, area: Rect) {
+    // The longest wording at which every tab fits: a tab is never pushed off the screen.
+    let label = |i: usize, name: &str, level: usize| {
+        let v = app.views.get(i).and_then(|v| v.as_ref());
+        let mode = v.map(|v| v.mode.label()).unwrap_or("…");
+        let short = mode.chars().next().unwrap_or('…');
+        let util = v
+            .map(|v| format!("{:.0}%", v.utilization * 100.0))
+            .unwrap_or_default();
+        let warn = if v.is_some_and(|v| v.behind) {
+            " ⚠"
+        } else {
+            ""
+        };
+        match level {
+            0 => format!("{} {name} {mode} {util}{warn}", i + 1),
+            1 => format!("{} {mode} {util}{warn}", i + 1),
+            2 => format!("{} {short} {util}", i + 1),
+            _ => format!("{}{short}", i + 1),
+        }
+    };
+    let fits = |level: usize| {
+        let w: usize = app
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| label(i, n, level).chars().count() + 3)
+            .sum();
+        w.saturating_sub(1) <= area.width as usize
+    };
+    let level = (0..3).find(|&l| fits(l)).unwrap_or(3);
     let titles: Vec<TextLine> = app
         .names
         .iter()
         .enumerate()
-        .map(|(i, name)| {
-            let v = app.views.get(i).and_then(|v| v.as_ref());
-            let mode = v.map(|v| v.mode.label()).unwrap_or("…");
-            let util = v
-                .map(|v| format!("{:.0}%", v.utilization * 100.0))
-                .unwrap_or_default();
-            let warn = if v.is_some_and(|v| v.behind) {
-                " ⚠"
-            } else {
-                ""
-            };
-            TextLine::from(format!("{} {name} {mode} {util}{warn}", i + 1))
-        })
+        .map(|(i, name)| TextLine::from(label(i, name, level)))
         .collect();
     let style = if app.color {
         Style::default()
@@ -117,13 +136,22 @@ fn tabs(f: &mut Frame, app: &App, area: Rect) {
 }
 
 fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
-    let title = match view {
-        Some(v) => format!(
-            " height map: {} bin {} ({}×{}×{}) ",
-            v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
-        ),
-        None => " height map ".into(),
+    let titles = match view {
+        Some(v) => vec![
+            format!(
+                " height map: {} bin {} ({}×{}×{}) ",
+                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+            ),
+            format!(
+                " {} bin {} ({}×{}×{}) ",
+                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+            ),
+            format!(" {} bin {} ", v.name, v.bin_index),
+            " height map ".into(),
+        ],
+        None => vec![" height map ".into()],
     };
+    let title = fit::title(&titles, area.width.saturating_sub(2));
     let block = Block::default().borders(Borders::ALL).title(title);
     let inner = block.inner(area);
     f.render_widget(block, area);
@@ -180,20 +208,29 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     };
     f.render_widget(w, parts[0]);
     let step = v.bin.h as usize / (SHADES.len() - 1);
+    // Whole entries only: a band without its label (or a label cut short) would misread.
     let mut legend: Vec<Span> = Vec::new();
+    let room = parts[1].width as usize;
+    let mut used = 0;
     for (i, shade) in SHADES.iter().enumerate() {
         let label = if i == 0 {
             " 0 ".to_string()
         } else {
             format!(" ≤{} ", (i * step).min(v.bin.h as usize))
         };
+        used += 2 + label.chars().count();
+        if used > room {
+            break;
+        }
         match bands.get(i) {
             Some(c) => legend.push(Span::styled("██", Style::default().fg(*c))),
             None => legend.push(Span::raw(shade.to_string().repeat(2))),
         }
         legend.push(Span::raw(label));
     }
-    legend.push(Span::raw(" ◆ candidates"));
+    if used + 13 <= room {
+        legend.push(Span::raw(" ◆ candidates"));
+    }
     f.render_widget(Paragraph::new(TextLine::from(legend)), parts[1]);
 }
 
@@ -203,45 +240,39 @@ fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
         f.render_widget(block, area);
         return;
     };
-    let rows: Vec<Row> = v
-        .queue
-        .iter()
-        .enumerate()
-        .map(|(k, q)| {
-            let a = v.alpha.get(k).copied();
-            Row::new(vec![
-                Cell::from(format!("{k}")),
-                Cell::from(printable(&q.id)),
-                Cell::from(format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h)),
-                Cell::from(format!("{}", q.dims.volume())),
-                Cell::from(q.item_type.clone()),
-                Cell::from(format!("{:.4}", q.p_type)),
-                Cell::from(
-                    a.map(|a| format!("{a:.2} {}", bar(a, 6)))
-                        .unwrap_or_else(|| "–".into()),
-                ),
-            ])
-        })
+    let q = &v.queue;
+    let col = |header, keep, cell: &dyn Fn(usize) -> String| {
+        fit::Column::new(header, (0..q.len()).map(cell).collect(), keep)
+    };
+    let alpha = |k: usize| v.alpha.get(k).copied();
+    // Dropped in this order when narrow: the α bar, the volume, the type, P(type).
+    let cols = vec![
+        col("#", 9, &|k| k.to_string()),
+        col("parcel", 8, &|k| printable(&q[k].id)),
+        col("l×w×h", 7, &|k| {
+            let d = q[k].dims;
+            format!("{}×{}×{}", d.l, d.w, d.h)
+        }),
+        col("volume", 2, &|k| q[k].dims.volume().to_string()),
+        col("type", 3, &|k| q[k].item_type.clone()),
+        col("P(type)", 5, &|k| format!("{:.4}", q[k].p_type)),
+        col("α", 6, &|k| {
+            alpha(k)
+                .map(|a| format!("{a:.2}"))
+                .unwrap_or_else(|| "–".into())
+        }),
+        col("", 1, &|k| alpha(k).map(|a| bar(a, 6)).unwrap_or_default()),
+    ];
+    let (cols, widths, _) = fit::columns(cols, area.width.saturating_sub(2));
+    let rows: Vec<Row> = (0..q.len())
+        .map(|k| Row::new(cols.iter().map(|c| Cell::from(c.cells[k].clone()))))
         .collect();
-    let t = Table::new(
-        rows,
-        [
-            Constraint::Length(2),
-            Constraint::Length(7),
-            Constraint::Length(9),
-            Constraint::Length(7),
-            Constraint::Length(7),
-            Constraint::Length(7),
-            Constraint::Min(11),
-        ],
-    )
-    .header(
-        Row::new(vec![
-            "#", "parcel", "l×w×h", "volume", "type", "P(type)", "α",
-        ])
-        .style(Style::default().add_modifier(Modifier::BOLD)),
-    )
-    .block(block);
+    let t = Table::new(rows, widths)
+        .header(
+            Row::new(cols.iter().map(|c| c.header))
+                .style(Style::default().add_modifier(Modifier::BOLD)),
+        )
+        .block(block);
     f.render_widget(t, area);
 }
 
@@ -253,62 +284,77 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         width: area.width.saturating_sub(2),
         height: area.height.saturating_sub(3),
     });
-    let title = match view.and_then(|v| v.decision.as_ref().map(|d| (v, d))) {
-        Some((v, d)) => format!(
-            " {} : {} trials, {:.1} ms{}{} ",
-            if v.mode == Mode::Mpc {
+    let titles = match view.and_then(|v| v.decision.as_ref().map(|d| (v, d))) {
+        Some((v, d)) => {
+            let e = &d.explanation;
+            let what = if v.mode == Mode::Mpc {
                 "trajectories"
             } else {
                 "policy's top candidates"
-            },
-            d.explanation.trials,
-            v.ms,
-            if d.explanation.reused {
-                ", reused tree"
-            } else {
-                ""
-            },
-            if d.explanation.fell_back {
-                ", FELL BACK"
-            } else {
-                ""
-            }
-        ),
-        None => " candidates ".into(),
+            };
+            let flags = format!(
+                "{}{}",
+                if e.reused { ", reused tree" } else { "" },
+                if e.fell_back { ", FELL BACK" } else { "" }
+            );
+            let fell = if e.fell_back { ", FELL BACK" } else { "" };
+            vec![
+                format!(" {what} : {} trials, {:.1} ms{flags} ", e.trials, v.ms),
+                format!(" candidates: {} trials, {:.1} ms{fell} ", e.trials, v.ms),
+                format!(" {} trials, {:.1} ms{fell} ", e.trials, v.ms),
+                " candidates ".to_string(),
+            ]
+        }
+        None => vec![" candidates ".to_string()],
     };
+    let title = fit::title(&titles, area.width.saturating_sub(2));
     let block = Block::default().borders(Borders::ALL).title(title);
     let Some(d) = view.and_then(|v| v.decision.as_ref()) else {
         f.render_widget(block, area);
         return;
     };
-    let rows: Vec<Row> = d
-        .explanation
-        .trajectories
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let actions: Vec<String> = t
-                .actions
-                .iter()
-                .map(|a| {
-                    format!(
-                        "{}@({},{})o{}",
-                        a.parcel, a.placement.x, a.placement.y, a.placement.orientation
-                    )
-                })
-                .collect();
+    let ts = &d.explanation.trajectories;
+    let col = |header, keep, cell: &dyn Fn(usize) -> String| {
+        fit::Column::new(header, (0..ts.len()).map(cell).collect(), keep)
+    };
+    let cols = vec![
+        col("#", 9, &|i| {
             let mark = if d.explanation.chosen == Some(i) {
                 "▶"
             } else {
                 " "
             };
-            let row = Row::new(vec![
-                Cell::from(format!("{mark}{}", i + 1)),
-                Cell::from(actions.join(" → ")),
-                Cell::from(format!("{}", t.visits)),
-                Cell::from(format!("{:.3}", t.q)),
-                Cell::from(format!("{:.3}", t.prior)),
-            ]);
+            format!("{mark}{}", i + 1)
+        }),
+        // At least one whole action: `parcel@(x,y)o<orientation>`.
+        fit::Column::flexible("actions (parcel@(x,y)o)", 8, 14),
+        col("visits", 6, &|i| ts[i].visits.to_string()),
+        col("Q", 5, &|i| format!("{:.3}", ts[i].q)),
+        col("prior", 4, &|i| format!("{:.3}", ts[i].prior)),
+    ];
+    let (cols, widths, flex) = fit::columns(cols, area.width.saturating_sub(2));
+    let rows: Vec<Row> = ts
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let cells = cols.iter().map(|c| {
+                if c.flex.is_some() {
+                    let actions: Vec<String> = t
+                        .actions
+                        .iter()
+                        .map(|a| {
+                            format!(
+                                "{}@({},{})o{}",
+                                a.parcel, a.placement.x, a.placement.y, a.placement.orientation
+                            )
+                        })
+                        .collect();
+                    Cell::from(fit::whole_items(&actions, " → ", flex))
+                } else {
+                    Cell::from(c.cells[i].clone())
+                }
+            });
+            let row = Row::new(cells);
             if app.candidate == Some(i) {
                 row.style(Style::default().add_modifier(Modifier::REVERSED))
             } else {
@@ -316,27 +362,16 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
             }
         })
         .collect();
-    let t = Table::new(
-        rows,
-        [
-            Constraint::Length(3),
-            Constraint::Min(20),
-            Constraint::Length(6),
-            Constraint::Length(7),
-            Constraint::Length(6),
-        ],
-    )
-    .header(
-        Row::new(vec![
-            "#",
-            "actions (parcel@(x,y) orientation)",
-            "visits",
-            "Q",
-            "prior",
-        ])
-        .style(Style::default().add_modifier(Modifier::BOLD)),
-    )
-    .block(block);
+    let header = cols.iter().map(|c| {
+        if c.flex.is_some() && flex < c.header.chars().count() as u16 {
+            "actions"
+        } else {
+            c.header
+        }
+    });
+    let t = Table::new(rows, widths)
+        .header(Row::new(header).style(Style::default().add_modifier(Modifier::BOLD)))
+        .block(block);
     f.render_widget(t, area);
 }
 
@@ -345,7 +380,8 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         .direction(Direction::Horizontal)
         .constraints([Constraint::Percentage(62), Constraint::Percentage(38)])
         .split(area);
-    let mut rows = Vec::new();
+    // One row per mode, then the paired difference: (mode, bins, utilization, items, ms).
+    let mut rows: Vec<[String; 5]> = Vec::new();
     for mode in [Mode::Prod, Mode::Mpc] {
         let ModeSummary {
             bins,
@@ -356,56 +392,64 @@ fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         let dash = |s: String| {
             if bins == 0 { "–".to_string() } else { s }
         };
-        rows.push(Row::new(vec![
+        rows.push([
             mode.label().to_string(),
             bins.to_string(),
             dash(format!("{:.3} ± {:.3}", m, ci)),
             dash(format!("{items:.1}")),
             dash(format!("{ms:.2}")),
-        ]));
+        ]);
     }
     if app.paired {
         rows.push(match paired_difference(&app.views) {
-            Some(d) => Row::new(vec![
+            Some(d) => [
                 "Δ".to_string(),
                 d.pairs.to_string(),
                 format!("{:+.3} ± {:.3}", d.utilization.0, d.utilization.1),
                 format!("{:+.1}", d.items),
-                "MPC − PROD, same parcels".to_string(),
-            ]),
-            None => Row::new(vec![
-                "Δ".to_string(),
-                "0".to_string(),
                 "–".to_string(),
-                "–".to_string(),
-                "MPC − PROD, same parcels".to_string(),
-            ]),
+            ],
+            None => ["Δ", "0", "–", "–", "–"].map(str::to_string),
         });
     }
+    let col = |header, keep, j: usize| {
+        fit::Column::new(header, rows.iter().map(|r| r[j].clone()).collect(), keep)
+    };
+    let cols = vec![
+        col("mode", 9, 0),
+        col("bins", 8, 1),
+        col("utilization 95%", 7, 2),
+        col("items/bin", 5, 3),
+        col("decision ms", 4, 4),
+    ];
+    let inner = parts[0].width.saturating_sub(2);
+    let (cols, widths, _) = fit::columns(cols, inner);
+    let titles = if app.paired {
+        vec![
+            " A/B over all lines (closed bins; Δ = MPC − PROD, same parcels) ".to_string(),
+            " A/B (Δ = MPC − PROD, same parcels) ".to_string(),
+            " A/B (Δ = MPC − PROD) ".to_string(),
+            " A/B ".to_string(),
+        ]
+    } else {
+        vec![
+            " A/B over all lines (closed bins) ".to_string(),
+            " A/B (closed bins) ".to_string(),
+            " A/B ".to_string(),
+        ]
+    };
     let t = Table::new(
-        rows,
-        [
-            Constraint::Length(5),
-            Constraint::Length(6),
-            Constraint::Length(15),
-            Constraint::Length(11),
-            Constraint::Min(12),
-        ],
+        (0..rows.len()).map(|r| Row::new(cols.iter().map(|c| Cell::from(c.cells[r].clone())))),
+        widths,
     )
     .header(
-        Row::new(vec![
-            "mode",
-            "bins",
-            "utilization 95%",
-            "items/bin",
-            "decision ms",
-        ])
-        .style(Style::default().add_modifier(Modifier::BOLD)),
+        Row::new(cols.iter().map(|c| c.header))
+            .style(Style::default().add_modifier(Modifier::BOLD)),
     )
     .block(
         Block::default()
             .borders(Borders::ALL)
-            .title(" A/B over all lines (closed bins) "),
+            .title(fit::title(&titles, inner)),
     );
     f.render_widget(t, parts[0]);
     let data: Vec<u64> = view
@@ -540,9 +584,14 @@ mod tests {
 
     /// Two lines packed for a while by deterministic heuristics.
     fn app() -> App {
+        app_with(2)
+    }
+
+    /// `lines` lines, odd ones on PROD, even ones on MPC, 60 steps each.
+    fn app_with(lines: u32) -> App {
         let pack = PackConfig::default();
         let mut views = Vec::new();
-        for id in 1..=2u32 {
+        for id in 1..=lines {
             let parcels = generate(
                 Preset::JdLike,
                 &GenOptions {
@@ -557,7 +606,7 @@ mod tests {
                 Box::new(Greedy::new(Heuristic::new(k, 0, vec![]), pack))
                     as Box<dyn crate::planner::Planner>
             };
-            let mode = if id == 1 { Mode::Prod } else { Mode::Mpc };
+            let mode = if id % 2 == 1 { Mode::Prod } else { Mode::Mpc };
             let mut line = Line::new(
                 LineConfig {
                     id,
@@ -744,6 +793,39 @@ mod tests {
     #[test]
     fn main_view_80x24() {
         insta::assert_snapshot!(screen(&app(), 80, 24));
+    }
+
+    /// At every size an operator's terminal has, with 4 and 8 lines, the layout drops columns
+    /// and shortens titles, never cuts a value: every tab is on screen, and each queued
+    /// parcel's dims and (where shown) P(type) appear whole.
+    #[test]
+    fn layouts_at_every_size_keep_values_whole() {
+        for lines in [4u32, 8] {
+            let mut app = app_with(lines);
+            app.selected = lines as usize - 1;
+            for (w, h) in [(80u16, 24u16), (100, 30), (120, 40), (200, 60)] {
+                let s = screen(&app, w, h);
+                insta::assert_snapshot!(format!("layout_{lines}_lines_{w}x{h}"), s);
+                let tabs = s.lines().next().unwrap();
+                for i in 1..=lines {
+                    assert!(tabs.contains(&format!("{i}")), "{w}x{h}: tab {i}:\n{s}");
+                }
+                let v = app.views[app.selected].as_ref().unwrap();
+                let p_shown = s.contains("P(type)");
+                for q in &v.queue {
+                    let row = s
+                        .lines()
+                        .find(|l| l.contains(&format!(" {} ", q.id)))
+                        .unwrap_or_else(|| panic!("{w}x{h}: no row for {}:\n{s}", q.id));
+                    let dims = format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h);
+                    assert!(row.contains(&dims), "{w}x{h}: {dims} cut:\n{row}");
+                    if p_shown {
+                        let p = format!("{:.4}", q.p_type);
+                        assert!(row.contains(&p), "{w}x{h}: P(type) {p} cut:\n{row}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
