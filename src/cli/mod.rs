@@ -41,28 +41,60 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// The operator console on simulated lines (the default with no subcommand).
+    #[command(
+        after_help = "Examples:\n  packline                                  the demo: 4 lines, half PROD, half MPC\n  packline --lines 8 --same-stream          an A/B of MPC against PROD on the same parcels\n  packline console --record demo.mcap       record every line (replay it with `packline replay`)\n  packline console --connect 127.0.0.1:7878   the lines of a running `packline serve`"
+    )]
     Console(console::ConsoleArgs),
     /// Replay an MCAP log in the console.
+    #[command(
+        after_help = "Examples:\n  packline replay sample-logs/jd-mpc.mcap   step with . and , (space plays, ? lists the keys)"
+    )]
     Replay(replay::ReplayArgs),
     /// Run one line headless.
+    #[command(
+        after_help = "Examples:\n  packline gen --preset jd-like --n 2000 --seed 1 > s.csv\n  packline run --stream s.csv --planner mpc --budget-ms 20 --record run.mcap\n  packline run --stream s.csv --planner policy --switch-at 1000   PROD, then MPC from step 1000"
+    )]
     Run(run::RunArgs),
     /// Evaluate planners with the paper's protocol.
+    #[command(
+        after_help = "Examples:\n  packline eval --stream s.csv --methods policy,mpc --limit 40\n  packline eval --stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model models/pct-discrete.json --methods policy,mpc --json out.json"
+    )]
     Eval(eval::EvalArgs),
     /// Train the learned policy and critic.
+    #[command(
+        after_help = "Examples:\n  packline train --train s.csv --out model.json --budget-s 3600 --seed 1\n  packline train --backbone gopt --train s.csv --out gopt.json --budget-s 3600"
+    )]
     Train(train::TrainArgs),
     /// Average the weights of models fine-tuned from one another (a model soup).
+    #[command(after_help = "Examples:\n  packline average a.json b.json --out soup.json")]
     Average(average::AverageArgs),
     /// Generate a synthetic parcel stream as CSV on stdout.
+    #[command(
+        after_help = "Examples:\n  packline gen --preset jd-like --n 5000 --seed 1 > s.csv\n  packline gen --preset pct-discrete --n 150000 --seed 1 > pct.csv"
+    )]
     Gen(generate::GenArgs),
     /// Summarise an MCAP log: lines, topics, counts, time span, bins and utilization per mode.
+    #[command(
+        after_help = "Examples:\n  packline inspect run.mcap\n  packline inspect --json run.mcap\n  packline inspect --recover cut.mcap fixed.mcap   a clean, indexed copy of what can be read"
+    )]
     Inspect(inspect::InspectArgs),
     /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
+    #[command(after_help = "Examples:\n  packline check --stream parcels.csv --bin 94x80x160")]
     Check(check::CheckArgs),
     /// Serve lines to a line controller over TCP (newline-delimited JSON, docs/protocol.md).
+    #[command(
+        after_help = "Examples:\n  packline serve --lines 4 --record live.mcap\n  packline serve --resume live.mcap --record live-2.mcap   after a crash: rebuild every line\n  packline serve --listen 0.0.0.0:7878 --token-file token.txt   beyond loopback, with a token"
+    )]
     Serve(serve::ServeArgs),
     /// A line-controller stand-in: play a CSV stream into a `packline serve`.
+    #[command(
+        after_help = "Examples:\n  packline feed --stream s.csv --lines 4 --rate 5 --deadline-ms 50"
+    )]
     Feed(feed::FeedArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
+    #[command(
+        after_help = "Examples:\n  packline completions bash > ~/.local/share/bash-completion/completions/packline"
+    )]
     Completions(completions::CompletionsArgs),
     /// The man page (roff) on stdout (`packline man > packline.1 && man -l packline.1`).
     Man,
@@ -100,5 +132,35 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Check(a) => check::exec(a),
         Command::Completions(a) => completions::exec(a),
         Command::Man => completions::man(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    /// Every example in every command's help parses as it is written (up to a redirect, and
+    /// before the two or more spaces that start its comment).
+    #[test]
+    fn every_example_in_the_help_parses() {
+        let cli = Cli::command();
+        let mut checked = 0;
+        for sub in cli.get_subcommands() {
+            let Some(help) = sub.get_after_help() else {
+                continue;
+            };
+            let help = help.to_string();
+            for line in help.lines().filter(|l| l.starts_with("  packline")) {
+                let cmd = line.trim().split("   ").next().unwrap();
+                let cmd = cmd.split(" > ").next().unwrap();
+                let words: Vec<&str> = cmd.split_whitespace().collect();
+                if let Err(e) = Cli::try_parse_from(&words) {
+                    panic!("`{cmd}` in `{}`'s help does not parse: {e}", sub.get_name());
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked >= 20, "{checked} examples");
     }
 }
