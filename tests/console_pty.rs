@@ -342,3 +342,50 @@ fn a_click_on_a_tab_selects_its_line() {
     t.send(&["q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
 }
+
+/// The operator's own config: `$XDG_CONFIG_HOME/packline/config.toml` sets the lines and the
+/// theme (a user theme from `themes/`), and the status bar names it; a flag still wins; a
+/// config that does not parse is refused with its file and line.
+#[test]
+fn the_config_file_sets_defaults_and_adds_themes() {
+    let dir = tempfile::tempdir().unwrap();
+    let conf = dir.path().join("packline");
+    std::fs::create_dir_all(conf.join("themes")).unwrap();
+    std::fs::write(
+        conf.join("config.toml"),
+        "[console]\nlines = 2\ntheme = \"plant\"\n",
+    )
+    .unwrap();
+    let light = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/themes/light.toml"))
+        .unwrap()
+        .replace("name = \"light\"", "name = \"plant\"");
+    std::fs::write(conf.join("themes/plant.toml"), light).unwrap();
+    let env = [("XDG_CONFIG_HOME", dir.path().to_str().unwrap())];
+    let mut t = Term::start_with(BIN, &["--budget-ms", "10"], 120, 40, &env);
+    let screen = t.wait_for(&["theme plant", "2 line 2"], LONG);
+    assert!(
+        !screen.contains("3 line 3"),
+        "two lines, as the config says:\n{screen}"
+    );
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+    // A flag wins over the config.
+    let mut t = Term::start_with(BIN, &["--lines", "3", "--theme", "mono"], 120, 40, &env);
+    t.wait_for(&["theme mono", "3 line 3"], LONG);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+    // A bad config names its file and line.
+    std::fs::write(
+        conf.join("config.toml"),
+        "[console]\nlines = 2\ntheme = 7\n",
+    )
+    .unwrap();
+    let out = Command::new(BIN)
+        .args(["console", "--lines", "2"])
+        .env("XDG_CONFIG_HOME", dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("config.toml: line 3"), "{err}");
+}

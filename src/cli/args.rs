@@ -199,29 +199,50 @@ impl ModelArgs {
 #[derive(Args, Clone, Debug, Default)]
 #[command(next_help_heading = "Looks")]
 pub(crate) struct LookArgs {
-    /// Theme: dark, light, high-contrast or mono (the TOML files in themes/).
-    #[arg(long, default_value = "dark")]
-    pub(crate) theme: String,
-    /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR).
-    #[arg(long, default_value = "auto")]
-    pub(crate) color: String,
+    /// Theme: dark, light, high-contrast, mono (the TOML files in themes/) or one of the user's
+    /// ($XDG_CONFIG_HOME/packline/themes/NAME.toml) [default: the config file's, else dark].
+    #[arg(long)]
+    pub(crate) theme: Option<String>,
+    /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR) [default: the
+    /// config file's, else auto].
+    #[arg(long)]
+    pub(crate) color: Option<String>,
+}
+
+/// What the console looks like: the theme, the colour depth, and every theme `t` cycles.
+pub(crate) struct Look {
+    pub(crate) theme: packline::console::theme::Theme,
+    pub(crate) color: packline::console::theme::ColorMode,
+    pub(crate) themes: Vec<packline::console::theme::Theme>,
 }
 
 impl LookArgs {
-    pub(crate) fn resolve(
-        &self,
-    ) -> Result<(
-        packline::console::theme::Theme,
-        packline::console::theme::ColorMode,
-    )> {
-        let theme =
-            packline::console::theme::Theme::by_name(&self.theme).map_err(anyhow::Error::msg)?;
-        let mut mode: packline::console::theme::ColorMode =
-            self.color.parse().map_err(anyhow::Error::msg)?;
+    /// The flags, else the config file's `[console]` defaults, else the built-in ones.
+    pub(crate) fn resolve(&self, config: &packline::console::config::Config) -> Result<Look> {
+        use packline::console::config;
+        let user = config::user_themes().map_err(anyhow::Error::msg)?;
+        let themes = config::all_themes(&user);
+        let name = self
+            .theme
+            .as_deref()
+            .or(config.console.theme.as_deref())
+            .unwrap_or("dark");
+        let theme = config::find(&themes, name).map_err(anyhow::Error::msg)?;
+        let depth = self
+            .color
+            .as_deref()
+            .or(config.console.color.as_deref())
+            .unwrap_or("auto");
+        let mut color: packline::console::theme::ColorMode =
+            depth.parse().map_err(anyhow::Error::msg)?;
         if std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty()) {
-            mode = packline::console::theme::ColorMode::None;
+            color = packline::console::theme::ColorMode::None;
         }
-        Ok((theme, mode))
+        Ok(Look {
+            theme,
+            color,
+            themes,
+        })
     }
 }
 

@@ -14,9 +14,10 @@ use super::args::*;
 pub(crate) struct ConsoleArgs {
     #[command(flatten)]
     pub(crate) look: LookArgs,
-    /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC).
-    #[arg(long, default_value_t = 4, value_parser = super::values::console_lines)]
-    pub(crate) lines: usize,
+    /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC)
+    /// [default: the config file's, else 4].
+    #[arg(long, value_parser = super::values::console_lines)]
+    pub(crate) lines: Option<usize>,
     /// At most this many redraws a second.
     #[arg(long, default_value_t = 10, value_parser = super::values::fps)]
     pub(crate) fps: u32,
@@ -41,8 +42,9 @@ pub(crate) struct ConsoleArgs {
     /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
     #[arg(long)]
     pub(crate) connect: Option<String>,
-    /// With --connect: the service's token file (`serve --token-file`), sent in `hello`.
-    #[arg(long, value_name = "FILE", requires = "connect")]
+    /// With --connect (or the config file's `connect`): the service's token file (`serve
+    /// --token-file`), sent in `hello`.
+    #[arg(long, value_name = "FILE")]
     pub(crate) token_file: Option<std::path::PathBuf>,
     /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
     /// `policy` for the others).
@@ -54,8 +56,18 @@ pub(crate) struct ConsoleArgs {
 
 pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     use packline::console::{DemoOptions, RecordTo, demo_lines, run, start};
-    let (theme, color) = a.look.resolve()?;
-    if let Some(addr) = &a.connect {
+    // $XDG_CONFIG_HOME/packline/config.toml: the operator's defaults (flags win).
+    let config = packline::console::config::load().map_err(anyhow::Error::msg)?;
+    let look = a.look.resolve(&config)?;
+    let (theme, color, themes) = (look.theme, look.color, look.themes);
+    let lines = a.lines.or(config.console.lines).unwrap_or(4);
+    // The config's `connect` is a default for the plain console, not for a recording demo.
+    let connect = a.connect.clone().or_else(|| {
+        (a.record.is_none() && !a.same_stream)
+            .then(|| config.console.connect.clone())
+            .flatten()
+    });
+    if let Some(addr) = &connect {
         if a.record.is_some() || a.same_stream {
             bail!(
                 "--connect shows a service's lines: record them with `packline serve --record`, and feed them what you like"
@@ -64,6 +76,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         let opts = DemoOptions {
             theme,
             color,
+            themes,
             fps: a.fps.max(1),
             ..DemoOptions::default()
         };
@@ -84,7 +97,8 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     let opts = DemoOptions {
         theme,
         color,
-        lines: a.lines,
+        themes,
+        lines,
         fps: a.fps.max(1),
         seed: a.seed,
         rate: a.rate,

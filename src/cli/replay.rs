@@ -18,7 +18,8 @@ pub(crate) struct ReplayArgs {
 
 pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
     let ReplayArgs { log, look } = a;
-    let (theme, color) = look.resolve()?;
+    let config = packline::console::config::load().map_err(anyhow::Error::msg)?;
+    let look = look.resolve(&config)?;
     let contents = packline::record::read_log(&log)?;
     if let Some(stop) = &contents.stopped {
         eprintln!(
@@ -33,7 +34,13 @@ pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
         bail!("{}: no line decisions to replay", log.display());
     }
     catch_stop_signals();
-    packline::console::replay::run(replay, theme, color, Some(stop_flag()))
-        .context("running the console")?;
+    packline::console::replay::run(
+        replay,
+        look.theme,
+        look.color,
+        look.themes,
+        Some(stop_flag()),
+    )
+    .context("running the console")?;
     Ok(ExitCode::SUCCESS)
 }

@@ -6,7 +6,7 @@ use crossterm::event::{KeyCode, KeyEvent, MouseButton, MouseEvent, MouseEventKin
 use ratatui::layout::Rect;
 
 use super::keys::{self, Action, Screen};
-use super::theme::{ColorMode, THEMES, Theme};
+use super::theme::{ColorMode, Theme};
 use super::worker::WorkerCommand;
 use crate::line::LineView;
 use crate::line::Mode;
@@ -39,6 +39,8 @@ pub struct App {
     /// Whether colours are drawn (the theme is not mono and the terminal gets colour).
     pub color: bool,
     pub theme: Theme,
+    /// The themes `t` cycles through.
+    pub themes: Vec<Theme>,
     pub color_mode: ColorMode,
     pub last_update: Option<Instant>,
     /// In replay: where the cursor stands, for the status bar.
@@ -78,6 +80,7 @@ impl App {
             speed: 1.0,
             color: ColorMode::auto() != ColorMode::None,
             theme: Theme::by_name("dark").expect("the dark theme ships"),
+            themes: super::config::all_themes(&[]),
             color_mode: ColorMode::auto(),
             last_update: None,
             replay: None,
@@ -255,13 +258,13 @@ impl App {
                 vec![]
             }
             Action::Theme => {
-                let i = THEMES
+                let i = self
+                    .themes
                     .iter()
-                    .position(|(n, _)| *n == self.theme.name)
+                    .position(|t| t.name == self.theme.name)
                     .unwrap_or(0);
-                let next = THEMES[(i + 1) % THEMES.len()].0;
-                if let Ok(t) = Theme::by_name(next) {
-                    self.set_theme(t, self.color_mode);
+                if let Some(t) = self.themes.get((i + 1) % self.themes.len().max(1)) {
+                    self.set_theme(t.clone(), self.color_mode);
                 }
                 vec![]
             }

@@ -5,6 +5,7 @@
 //! redraws only when something changed, at most `fps` times a second.
 
 mod app;
+pub mod config;
 mod fit;
 mod heightmap;
 mod input;
@@ -102,6 +103,8 @@ pub struct DemoOptions {
     pub rate: f64,
     pub theme: theme::Theme,
     pub color: theme::ColorMode,
+    /// The themes `t` cycles through (the shipped ones, then the user's).
+    pub themes: Vec<theme::Theme>,
     /// Every line gets the same parcels (for a paired A/B comparison).
     pub same_stream: bool,
     /// Set (by a signal handler) when the console must quit as if `q` were pressed.
@@ -124,6 +127,7 @@ impl Default for DemoOptions {
             },
             rate: 2.0,
             theme: theme::Theme::by_name("dark").expect("the dark theme ships"),
+            themes: config::all_themes(&[]),
             color: theme::ColorMode::auto(),
             same_stream: false,
             stop: None,
@@ -298,6 +302,7 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
     } = links;
     let mut app = App::new(names);
     app.set_theme(opts.theme.clone(), opts.color);
+    app.themes = opts.themes.clone();
     app.paired = paired;
     app.source = status;
     app.screen = screen;

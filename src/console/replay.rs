@@ -232,11 +232,13 @@ pub fn run(
     log: ReplayLog,
     theme: super::theme::Theme,
     color: super::theme::ColorMode,
+    themes: Vec<super::theme::Theme>,
     stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
     let names: Vec<String> = log.lines.iter().map(|l| format!("line {}", l.id)).collect();
     let mut app = App::new(names);
     app.set_theme(theme, color);
+    app.themes = themes;
     app.screen = Screen::Replay;
     let mut pos: Vec<usize> = vec![0; log.lines.len()];
     for (i, _) in log.lines.iter().enumerate() {

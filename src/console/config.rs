@@ -1,0 +1,194 @@
+//! The operator's own settings, kept where k9s and lazygit keep theirs:
+//! `$XDG_CONFIG_HOME/packline/` (or `~/.config/packline/` when XDG_CONFIG_HOME is not set).
+//!
+//! - `config.toml` sets the console's defaults; a flag on the command line still wins:
+//!
+//!   ```toml
+//!   [console]
+//!   lines = 6                  # 1 to 9
+//!   theme = "high-contrast"    # a shipped theme or one of the user's
+//!   color = "256"              # auto, truecolor, 256, 16 or none
+//!   connect = "10.0.0.5:7878"  # attach to this service instead of the demo
+//!   ```
+//!
+//! - `themes/NAME.toml` adds a theme NAME, in the format of the shipped ones (`themes/` in the
+//!   repository). `t` in the console cycles through the shipped themes, then the user's.
+//!
+//! A file that does not parse is an error that names the file, the line and the field, never a
+//! silent fallback.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::theme::{THEMES, Theme};
+
+/// `config.toml`.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub console: ConsoleDefaults,
+}
+
+/// The `[console]` table.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ConsoleDefaults {
+    pub lines: Option<usize>,
+    pub theme: Option<String>,
+    pub color: Option<String>,
+    pub connect: Option<String>,
+}
+
+/// The folder: `$XDG_CONFIG_HOME/packline`, else `$HOME/.config/packline`.
+pub fn dir() -> Option<PathBuf> {
+    let xdg = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .filter(|p| p.is_absolute());
+    let base =
+        xdg.or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some(base.join("packline"))
+}
+
+/// `path: line L, column C: message` for a TOML error in `text`.
+fn located(path: &Path, text: &str, e: &toml::de::Error) -> String {
+    let at = e
+        .span()
+        .map(|s| {
+            let before = &text[..s.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!(": line {line}, column {col}")
+        })
+        .unwrap_or_default();
+    format!("{}{at}: {}", path.display(), e.message())
+}
+
+/// Parses a `config.toml`'s text (`path` names it in errors).
+pub fn parse(text: &str, path: &Path) -> Result<Config, String> {
+    let c: Config = toml::from_str(text).map_err(|e| located(path, text, &e))?;
+    if let Some(n) = c.console.lines
+        && !(1..=9).contains(&n)
+    {
+        return Err(format!(
+            "{}: [console] lines = {n}: the console shows 1 to 9 lines",
+            path.display()
+        ));
+    }
+    Ok(c)
+}
+
+/// The user's `config.toml`, or the defaults when there is none.
+pub fn load() -> Result<Config, String> {
+    let Some(path) = dir().map(|d| d.join("config.toml")) else {
+        return Ok(Config::default());
+    };
+    match std::fs::read_to_string(&path) {
+        Ok(text) => parse(&text, &path),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Config::default()),
+        Err(e) => Err(format!("{}: {e}", path.display())),
+    }
+}
+
+/// The user's themes (`themes/*.toml` in [`dir`]), by file name.
+pub fn user_themes() -> Result<Vec<Theme>, String> {
+    let Some(folder) = dir().map(|d| d.join("themes")) else {
+        return Ok(Vec::new());
+    };
+    let Ok(entries) = std::fs::read_dir(&folder) else {
+        return Ok(Vec::new());
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    paths
+        .iter()
+        .map(|p| {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let name = p.file_stem().unwrap_or_default().to_string_lossy();
+            let mut t: Theme = toml::from_str(&text).map_err(|e| located(p, &text, &e))?;
+            if t.bands.len() < 2 {
+                return Err(format!("{}: `bands` needs at least 2 colours", p.display()));
+            }
+            t.name = name.into_owned();
+            Ok(t)
+        })
+        .collect()
+}
+
+/// Every theme `t` cycles through: the shipped ones, then the user's (a user theme with a
+/// shipped name replaces it in place).
+pub fn all_themes(user: &[Theme]) -> Vec<Theme> {
+    let mut all: Vec<Theme> = THEMES
+        .iter()
+        .map(|(n, _)| {
+            user.iter()
+                .find(|u| u.name == *n)
+                .cloned()
+                .unwrap_or_else(|| Theme::by_name(n).expect("a shipped theme parses"))
+        })
+        .collect();
+    all.extend(
+        user.iter()
+            .filter(|u| !THEMES.iter().any(|(n, _)| *n == u.name))
+            .cloned(),
+    );
+    all
+}
+
+/// The theme called `name` among `themes`.
+pub fn find(themes: &[Theme], name: &str) -> Result<Theme, String> {
+    themes
+        .iter()
+        .find(|t| t.name == name)
+        .cloned()
+        .ok_or_else(|| {
+            format!(
+                "unknown theme `{name}`; themes: {}",
+                themes
+                    .iter()
+                    .map(|t| t.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_config_names_its_file_line_and_field() {
+        let p = Path::new("/home/op/.config/packline/config.toml");
+        let ok = parse("[console]\nlines = 6\ntheme = \"light\"\n", p).unwrap();
+        assert_eq!(ok.console.lines, Some(6));
+        let e = parse("[console]\nlines = 6\nthemes = \"light\"\n", p).unwrap_err();
+        assert!(
+            e.starts_with("/home/op/.config/packline/config.toml: line 3"),
+            "{e}"
+        );
+        assert!(e.contains("themes"), "{e}");
+        let e = parse("[console]\nlines = \"six\"\n", p).unwrap_err();
+        assert!(e.contains("line 2"), "{e}");
+        let e = parse("[console]\nlines = 12\n", p).unwrap_err();
+        assert!(e.contains("1 to 9"), "{e}");
+    }
+
+    #[test]
+    fn user_themes_join_the_cycle_and_can_replace_a_shipped_one() {
+        let mut mine = Theme::by_name("light").unwrap();
+        mine.name = "mine".into();
+        let mut dark = Theme::by_name("mono").unwrap();
+        dark.name = "dark".into();
+        let all = all_themes(&[mine.clone(), dark.clone()]);
+        let names: Vec<&str> = all.iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(names, ["dark", "light", "high-contrast", "mono", "mine"]);
+        assert!(all[0].mono, "the user's dark replaced the shipped one");
+        assert_eq!(find(&all, "mine").unwrap(), mine);
+        assert!(find(&all, "nope").unwrap_err().contains("mine"));
+    }
+}
