@@ -495,15 +495,36 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             } else {
                 format!("live ×{}", app.speed)
             };
-            let mut s = format!("{pace} │ data age {age} │ theme {}", app.theme.name);
-            if let Some(src) = &app.source {
-                s.push_str(&format!(" │ {src}"));
-            }
             let view = app.views.get(app.selected).and_then(|v| v.as_ref());
-            if let Some(note) = view.and_then(|v| v.note.as_ref()) {
-                s = format!("{note} │ {s}");
-            }
-            s
+            let note = view.and_then(|v| v.note.clone());
+            // The parts in the order they are given up when the line is narrow: the theme's
+            // name, the data age, then the recording's folder (its file name stays).
+            let theme = format!("theme {}", app.theme.name);
+            let age = format!("data age {age}");
+            let short_src = app.source.as_ref().map(|s| short_path(s));
+            let candidates = [
+                vec![
+                    Some(pace.clone()),
+                    Some(age.clone()),
+                    Some(theme),
+                    app.source.clone(),
+                ],
+                vec![Some(pace.clone()), Some(age.clone()), app.source.clone()],
+                vec![Some(pace.clone()), app.source.clone()],
+                vec![Some(pace.clone()), short_src.clone()],
+                vec![Some(pace.clone())],
+            ];
+            let join = |parts: &[Option<String>]| {
+                let mut v: Vec<String> = note.iter().cloned().collect();
+                v.extend(parts.iter().flatten().cloned());
+                v.join(" │ ")
+            };
+            let room = area.width as usize;
+            candidates
+                .iter()
+                .map(|c| join(c))
+                .find(|s| s.chars().count() <= room)
+                .unwrap_or_else(|| join(&candidates[4]))
         }
     };
     let width = |s: &str| s.chars().count();
@@ -527,6 +548,20 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
         ),
     ]);
     f.render_widget(Paragraph::new(line), area);
+}
+
+/// `REC /a/long/path/demo.mcap` as `REC demo.mcap`: the file name, without its folder.
+fn short_path(source: &str) -> String {
+    match source.split_once(' ') {
+        Some((tag, path)) => {
+            let name = std::path::Path::new(path)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.to_string());
+            format!("{tag} {name}")
+        }
+        None => source.to_string(),
+    }
 }
 
 /// `s` with control characters written as escapes (`\u{0}`), so an id from a log or a CSV can
@@ -716,7 +751,8 @@ mod tests {
         assert_eq!(printable("P17"), "P17");
     }
 
-    fn screen(app: &App, w: u16, h: u16) -> String {
+    /// `app` drawn on a `w × h` screen, one line per row.
+    pub(super) fn screen(app: &App, w: u16, h: u16) -> String {
         let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
         t.draw(|f| draw(f, app)).unwrap();
         let buf = t.backend().buffer().clone();
@@ -855,8 +891,6 @@ mod tests {
 mod replay_tests {
     use super::*;
     use crate::console::replay::ReplayLog;
-    use ratatui::Terminal;
-    use ratatui::backend::TestBackend;
 
     #[test]
     fn replay_step() {
@@ -873,19 +907,46 @@ mod replay_tests {
         app.last_update = None;
         app.replay = Some("replay: decision 2/300 · bin 0".into());
         app.screen = Screen::Replay;
-        let mut t = Terminal::new(TestBackend::new(120, 40)).unwrap();
-        t.draw(|f| draw(f, &app)).unwrap();
-        let buf = t.backend().buffer().clone();
-        let text = (0..40)
-            .map(|y| {
-                (0..120)
-                    .map(|x| buf[(x, y)].symbol().to_string())
-                    .collect::<String>()
-                    .trim_end()
-                    .to_string()
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
+        let text = super::tests::screen(&app, 120, 40);
         insta::assert_snapshot!(text);
+    }
+
+    /// The replay screen at every size: values whole, the position always shown, and a long
+    /// recording path shortened to its file name rather than cut.
+    #[test]
+    fn replay_at_every_size() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-logs/jd-mpc.mcap");
+        let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
+        let mut app = App::new(vec!["line 1".into()]);
+        app.color = false;
+        let mut v = log.view(0, 40).unwrap();
+        v.ms = 0.5;
+        v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
+        app.update(v);
+        app.last_update = None;
+        app.replay = Some("replay: decision 41/150 · bin 0 · 2026-12-16 09:00:00.000 UTC".into());
+        app.screen = Screen::Replay;
+        for (w, h) in [(80u16, 24u16), (100, 30), (120, 40), (200, 60)] {
+            let text = super::tests::screen(&app, w, h);
+            assert!(text.contains("decision 41/150"), "{w}x{h}:\n{text}");
+            let v = app.views[0].as_ref().unwrap();
+            for q in &v.queue {
+                let dims = format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h);
+                assert!(text.contains(&dims), "{w}x{h}: {dims} cut:\n{text}");
+            }
+            insta::assert_snapshot!(format!("replay_{w}x{h}"), text);
+        }
+    }
+
+    #[test]
+    fn a_long_recording_path_gives_way_to_its_file_name() {
+        let mut app = App::new(vec!["line 1".into()]);
+        app.color = false;
+        app.source =
+            Some("REC /var/lib/packline/recordings/2026-12-16/line-controller-7/demo.mcap".into());
+        let text = super::tests::screen(&app, 80, 24);
+        let last = text.lines().last().unwrap();
+        assert!(last.contains("REC demo.mcap"), "{last}");
+        assert!(last.starts_with("live ×1"), "{last}");
     }
 }
