@@ -339,6 +339,11 @@ fn a_click_on_a_tab_selects_its_line() {
     // Press and release of the left button at (col, row 1), 1-based.
     t.send_bytes(format!("\x1b[<0;{};1M\x1b[<0;{};1m", col + 1, col + 1).as_bytes());
     t.wait_for(&["height map: line 2"], SHORT);
+    // j picks the first candidate (its row reversed), j again the second, k back to the first.
+    for (k, row) in [("j", "1"), ("j", "2"), ("k", "1")] {
+        t.send(&[k]);
+        t.wait_reversed(&format!("candidate row {row}"), SHORT);
+    }
     t.send(&["q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
 }

@@ -134,6 +134,49 @@ impl Term {
             .contents()
     }
 
+    /// The text drawn in reverse video, one line per row that has any (a selection).
+    pub fn reversed(&self) -> String {
+        let parser = self.screen.lock().expect("the screen lock");
+        let screen = parser.screen();
+        let (rows, cols) = screen.size();
+        let mut out = Vec::new();
+        for r in 0..rows {
+            let line: String = (0..cols)
+                .filter_map(|c| screen.cell(r, c))
+                .filter(|cell| cell.inverse())
+                .map(|cell| cell.contents())
+                .collect();
+            if !line.trim().is_empty() {
+                out.push(line);
+            }
+        }
+        out.join("\n")
+    }
+
+    /// Waits until the reversed text ([`Term::reversed`]) contains `needle`. A reversed
+    /// candidate row (`▶1 13@(0,18)o1 …` or ` 2 …`) reads as `candidate row N`.
+    pub fn wait_reversed(&self, needle: &str, timeout: Duration) -> String {
+        let start = Instant::now();
+        loop {
+            let r = self.reversed();
+            let rows = r.lines().filter_map(|l| {
+                let l = l.trim_start_matches(['▶', ' ']);
+                let (n, rest) = l.split_once(' ')?;
+                (n.parse::<u32>().is_ok() && rest.contains('@'))
+                    .then(|| format!("candidate row {n}"))
+            });
+            if r.contains(needle) || rows.into_iter().any(|x| x == needle) {
+                return r;
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "after {timeout:?} nothing reversed shows {needle:?}; reversed:\n{r}\nscreen:\n{}",
+                self.screen()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     /// Types keys (see [`key`]) one after another.
     pub fn send(&mut self, keys: &[&str]) {
         for k in keys {
