@@ -631,121 +631,42 @@ mod tests {
         assert!(!set.is_empty() && set.placements.iter().all(|p| p.dz <= 3));
     }
 
+    /// A placed box of parcel `parcel` at (x, y, z) with extent (dx, dy, dz).
+    fn boxed(parcel: u32, [x, y, z]: [u16; 3], [dx, dy, dz]: [u16; 3]) -> PlacedBox {
+        PlacedBox {
+            parcel,
+            x,
+            y,
+            z,
+            dx,
+            dy,
+            dz,
+        }
+    }
+
+    /// Whether `verify` reports a violation of `rule` for `placed`.
+    fn breaks(c: &PackConfig, placed: &[(PlacedBox, &Parcel)], rule: &str) -> bool {
+        verify(c, placed).violations.iter().any(|v| v.rule == rule)
+    }
+
     #[test]
     fn verifier_catches_what_the_engine_forbids() {
         let c = cfg(B20, StabilityRule::SupportPolygon);
         let a = parcel(0, 4, 10, 5);
         let top = parcel(1, 10, 10, 3);
-        let overhang = [
-            (
-                PlacedBox {
-                    parcel: 0,
-                    x: 0,
-                    y: 0,
-                    z: 0,
-                    dx: 4,
-                    dy: 10,
-                    dz: 5,
-                },
-                &a,
-            ),
-            (
-                PlacedBox {
-                    parcel: 1,
-                    x: 0,
-                    y: 0,
-                    z: 5,
-                    dx: 10,
-                    dy: 10,
-                    dz: 3,
-                },
-                &top,
-            ),
-        ];
+        let base = boxed(0, [0, 0, 0], [4, 10, 5]);
+        let overhang = [(base, &a), (boxed(1, [0, 0, 5], [10, 10, 3]), &top)];
         let r = verify(&c, &overhang);
         assert_eq!(r.violations.len(), 1);
         assert_eq!(r.violations[0].rule, "stability");
-        let floating = [(
-            PlacedBox {
-                parcel: 1,
-                x: 0,
-                y: 0,
-                z: 2,
-                dx: 10,
-                dy: 10,
-                dz: 3,
-            },
-            &top,
-        )];
+        let floating = [(boxed(1, [0, 0, 2], [10, 10, 3]), &top)];
         assert_eq!(verify(&c, &floating).violations[0].rule, "support");
-        let overlap = [
-            (
-                PlacedBox {
-                    parcel: 0,
-                    x: 0,
-                    y: 0,
-                    z: 0,
-                    dx: 4,
-                    dy: 10,
-                    dz: 5,
-                },
-                &a,
-            ),
-            (
-                PlacedBox {
-                    parcel: 0,
-                    x: 2,
-                    y: 0,
-                    z: 0,
-                    dx: 4,
-                    dy: 10,
-                    dz: 5,
-                },
-                &a,
-            ),
-        ];
-        assert!(
-            verify(&c, &overlap)
-                .violations
-                .iter()
-                .any(|v| v.rule == "overlap")
-        );
-        let wrong_size = [(
-            PlacedBox {
-                parcel: 0,
-                x: 0,
-                y: 0,
-                z: 0,
-                dx: 5,
-                dy: 10,
-                dz: 4,
-            },
-            &a,
-        )];
-        assert!(
-            verify(&c, &wrong_size)
-                .violations
-                .iter()
-                .any(|v| v.rule == "orientation")
-        );
-        let outside = [(
-            PlacedBox {
-                parcel: 0,
-                x: 18,
-                y: 0,
-                z: 0,
-                dx: 4,
-                dy: 10,
-                dz: 5,
-            },
-            &a,
-        )];
-        assert!(
-            verify(&c, &outside)
-                .violations
-                .iter()
-                .any(|v| v.rule == "bounds")
-        );
+        let overlap = [(base, &a), (boxed(0, [2, 0, 0], [4, 10, 5]), &a)];
+        assert!(breaks(&c, &overlap, "overlap"));
+        let wrong_size = [(boxed(0, [0, 0, 0], [5, 10, 4]), &a)];
+        assert!(breaks(&c, &wrong_size, "orientation"));
+        let outside = [(boxed(0, [18, 0, 0], [4, 10, 5]), &a)];
+        assert!(breaks(&c, &outside, "bounds"));
         // Load passing: the edge-load case from above.
         let (b0, b1, b2) = (
             parcel(0, 10, 10, 2),
@@ -753,42 +674,9 @@ mod tests {
             parcel(2, 5, 10, 2),
         );
         let tipping = [
-            (
-                PlacedBox {
-                    parcel: 0,
-                    x: 0,
-                    y: 0,
-                    z: 0,
-                    dx: 10,
-                    dy: 10,
-                    dz: 2,
-                },
-                &b0,
-            ),
-            (
-                PlacedBox {
-                    parcel: 1,
-                    x: 4,
-                    y: 0,
-                    z: 2,
-                    dx: 10,
-                    dy: 10,
-                    dz: 2,
-                },
-                &b1,
-            ),
-            (
-                PlacedBox {
-                    parcel: 2,
-                    x: 9,
-                    y: 0,
-                    z: 4,
-                    dx: 5,
-                    dy: 10,
-                    dz: 2,
-                },
-                &b2,
-            ),
+            (boxed(0, [0, 0, 0], [10, 10, 2]), &b0),
+            (boxed(1, [4, 0, 2], [10, 10, 2]), &b1),
+            (boxed(2, [9, 0, 4], [5, 10, 2]), &b2),
         ];
         let r = verify(&c, &tipping);
         assert_eq!(r.violations.len(), 1, "{:?}", r.violations);
@@ -796,18 +684,7 @@ mod tests {
         // Realistic envelope.
         let rc = realistic();
         let small = parcel(0, 10, 10, 10);
-        let at_wall = [(
-            PlacedBox {
-                parcel: 0,
-                x: 0,
-                y: 0,
-                z: 0,
-                dx: 10,
-                dy: 10,
-                dz: 10,
-            },
-            &small,
-        )];
+        let at_wall = [(boxed(0, [0, 0, 0], [10, 10, 10]), &small)];
         assert_eq!(verify(&rc, &at_wall).violations[0].rule, "envelope");
         let _ = Gripper::default();
     }
