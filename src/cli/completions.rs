@@ -5,7 +5,7 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use clap::{Args, CommandFactory};
+use clap::Args;
 
 #[derive(Args)]
 pub(crate) struct CompletionsArgs {
@@ -16,7 +16,7 @@ pub(crate) struct CompletionsArgs {
 /// Writes the completion script for the shell to stdout
 /// (e.g. `packline completions bash > ~/.local/share/bash-completion/completions/packline`).
 pub(crate) fn exec(a: CompletionsArgs) -> Result<ExitCode> {
-    let mut cmd = super::Cli::command();
+    let mut cmd = super::command();
     let mut out = std::io::stdout().lock();
     clap_complete::generate(a.shell, &mut cmd, "packline", &mut out);
     out.flush().context("writing the completions")?;
@@ -25,7 +25,7 @@ pub(crate) fn exec(a: CompletionsArgs) -> Result<ExitCode> {
 
 /// Writes the man page (roff) to stdout: `packline man > packline.1; man -l packline.1`.
 pub(crate) fn man() -> Result<ExitCode> {
-    let cmd = super::Cli::command();
+    let cmd = super::command();
     let mut out = std::io::stdout().lock();
     clap_mangen::Man::new(cmd)
         .render(&mut out)

@@ -38,63 +38,94 @@ struct Cli {
     console: console::ConsoleArgs,
 }
 
+/// The examples under each command's `--help`, one table so that each is a line here rather
+/// than an attribute; `cli::tests::every_example_in_the_help_parses` parses every one.
+const EXAMPLES: &[(&str, &str)] = &[
+    (
+        "console",
+        "  packline                                  the demo: 4 lines, half PROD, half MPC\n  packline --lines 8 --same-stream          an A/B of MPC against PROD on the same parcels\n  packline console --record demo.mcap       record every line (replay it with `packline replay`)\n  packline console --connect 127.0.0.1:7878   the lines of a running `packline serve`",
+    ),
+    (
+        "replay",
+        "  packline replay sample-logs/jd-mpc.mcap   step with . and , (space plays, ? lists the keys)",
+    ),
+    (
+        "run",
+        "  packline gen --preset jd-like --n 2000 --seed 1 > s.csv\n  packline run --stream s.csv --planner mpc --budget-ms 20 --record run.mcap\n  packline run --stream s.csv --planner policy --switch-at 1000   PROD, then MPC from step 1000",
+    ),
+    (
+        "eval",
+        "  packline eval --stream s.csv --methods policy,mpc --limit 40\n  packline eval --stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model models/pct-discrete.json --methods policy,mpc --json out.json",
+    ),
+    (
+        "train",
+        "  packline train --train s.csv --out model.json --budget-s 3600 --seed 1\n  packline train --backbone gopt --train s.csv --out gopt.json --budget-s 3600",
+    ),
+    (
+        "average",
+        "  packline average a.json b.json --out soup.json",
+    ),
+    (
+        "gen",
+        "  packline gen --preset jd-like --n 5000 --seed 1 > s.csv\n  packline gen --preset pct-discrete --n 150000 --seed 1 > pct.csv",
+    ),
+    (
+        "inspect",
+        "  packline inspect run.mcap\n  packline inspect --json run.mcap\n  packline inspect --recover cut.mcap fixed.mcap   a clean, indexed copy of what can be read",
+    ),
+    (
+        "check",
+        "  packline check --stream parcels.csv --bin 94x80x160",
+    ),
+    (
+        "serve",
+        "  packline serve --lines 4 --record live.mcap\n  packline serve --resume live.mcap --record live-2.mcap   after a crash: rebuild every line\n  packline serve --listen 0.0.0.0:7878 --token-file token.txt   beyond loopback, with a token",
+    ),
+    (
+        "feed",
+        "  packline feed --stream s.csv --lines 4 --rate 5 --deadline-ms 50",
+    ),
+    (
+        "completions",
+        "  packline completions bash > ~/.local/share/bash-completion/completions/packline",
+    ),
+];
+
+/// The command line, with the examples under each command's help.
+pub(crate) fn command() -> clap::Command {
+    use clap::CommandFactory;
+    let mut cmd = Cli::command();
+    for (name, examples) in EXAMPLES {
+        cmd = cmd.mut_subcommand(name, |c| c.after_help(format!("Examples:\n{examples}")));
+    }
+    cmd
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// The operator console on simulated lines (the default with no subcommand).
-    #[command(
-        after_help = "Examples:\n  packline                                  the demo: 4 lines, half PROD, half MPC\n  packline --lines 8 --same-stream          an A/B of MPC against PROD on the same parcels\n  packline console --record demo.mcap       record every line (replay it with `packline replay`)\n  packline console --connect 127.0.0.1:7878   the lines of a running `packline serve`"
-    )]
     Console(console::ConsoleArgs),
     /// Replay an MCAP log in the console.
-    #[command(
-        after_help = "Examples:\n  packline replay sample-logs/jd-mpc.mcap   step with . and , (space plays, ? lists the keys)"
-    )]
     Replay(replay::ReplayArgs),
     /// Run one line headless.
-    #[command(
-        after_help = "Examples:\n  packline gen --preset jd-like --n 2000 --seed 1 > s.csv\n  packline run --stream s.csv --planner mpc --budget-ms 20 --record run.mcap\n  packline run --stream s.csv --planner policy --switch-at 1000   PROD, then MPC from step 1000"
-    )]
     Run(run::RunArgs),
     /// Evaluate planners with the paper's protocol.
-    #[command(
-        after_help = "Examples:\n  packline eval --stream s.csv --methods policy,mpc --limit 40\n  packline eval --stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model models/pct-discrete.json --methods policy,mpc --json out.json"
-    )]
     Eval(eval::EvalArgs),
     /// Train the learned policy and critic.
-    #[command(
-        after_help = "Examples:\n  packline train --train s.csv --out model.json --budget-s 3600 --seed 1\n  packline train --backbone gopt --train s.csv --out gopt.json --budget-s 3600"
-    )]
     Train(train::TrainArgs),
     /// Average the weights of models fine-tuned from one another (a model soup).
-    #[command(after_help = "Examples:\n  packline average a.json b.json --out soup.json")]
     Average(average::AverageArgs),
     /// Generate a synthetic parcel stream as CSV on stdout.
-    #[command(
-        after_help = "Examples:\n  packline gen --preset jd-like --n 5000 --seed 1 > s.csv\n  packline gen --preset pct-discrete --n 150000 --seed 1 > pct.csv"
-    )]
     Gen(generate::GenArgs),
     /// Summarise an MCAP log: lines, topics, counts, time span, bins and utilization per mode.
-    #[command(
-        after_help = "Examples:\n  packline inspect run.mcap\n  packline inspect --json run.mcap\n  packline inspect --recover cut.mcap fixed.mcap   a clean, indexed copy of what can be read"
-    )]
     Inspect(inspect::InspectArgs),
     /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
-    #[command(after_help = "Examples:\n  packline check --stream parcels.csv --bin 94x80x160")]
     Check(check::CheckArgs),
     /// Serve lines to a line controller over TCP (newline-delimited JSON, docs/protocol.md).
-    #[command(
-        after_help = "Examples:\n  packline serve --lines 4 --record live.mcap\n  packline serve --resume live.mcap --record live-2.mcap   after a crash: rebuild every line\n  packline serve --listen 0.0.0.0:7878 --token-file token.txt   beyond loopback, with a token"
-    )]
     Serve(serve::ServeArgs),
     /// A line-controller stand-in: play a CSV stream into a `packline serve`.
-    #[command(
-        after_help = "Examples:\n  packline feed --stream s.csv --lines 4 --rate 5 --deadline-ms 50"
-    )]
     Feed(feed::FeedArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
-    #[command(
-        after_help = "Examples:\n  packline completions bash > ~/.local/share/bash-completion/completions/packline"
-    )]
     Completions(completions::CompletionsArgs),
     /// The man page (roff) on stdout (`packline man > packline.1 && man -l packline.1`).
     Man,
@@ -108,7 +139,9 @@ pub fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    match run(Cli::parse()) {
+    use clap::FromArgMatches;
+    let cli = Cli::from_arg_matches(&command().get_matches()).unwrap_or_else(|e| e.exit());
+    match run(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("packline: {e:#}");
@@ -138,13 +171,12 @@ fn run(cli: Cli) -> Result<ExitCode> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::CommandFactory;
 
     /// Every example in every command's help parses as it is written (up to a redirect, and
     /// before the two or more spaces that start its comment).
     #[test]
     fn every_example_in_the_help_parses() {
-        let cli = Cli::command();
+        let cli = command();
         let mut checked = 0;
         for sub in cli.get_subcommands() {
             let Some(help) = sub.get_after_help() else {
