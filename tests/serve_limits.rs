@@ -291,31 +291,39 @@ fn request() -> impl Strategy<Value = String> {
     ]
 }
 
-static SERVICE: std::sync::LazyLock<Server> =
-    std::sync::LazyLock::new(|| Server::start(&["--lines", "2", "--trials", "10"]));
-
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
-
-    /// However a controller mixes valid and invalid requests, each gets exactly one reply, in
-    /// order (views aside), and the connection stays up.
-    #[test]
-    fn every_request_gets_exactly_one_reply(reqs in prop::collection::vec(request(), 1..30)) {
-        let mut c = Conn::open(&SERVICE.addr);
+/// However a controller mixes valid and invalid requests, each gets exactly one reply, in order
+/// (views aside), and the connection stays up. The service is this test's own (a static one
+/// would never be dropped, so never killed: it outlived the test process).
+#[test]
+fn every_request_gets_exactly_one_reply() {
+    let service = Server::start(&["--lines", "2", "--trials", "10"]);
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases: 24,
+        ..ProptestConfig::default()
+    });
+    let sequences = prop::collection::vec(request(), 1..30);
+    let result = runner.run(&sequences, |reqs| {
+        let mut c = Conn::open(&service.addr);
         for (i, r) in reqs.iter().enumerate() {
             // Tag each request that parses as an object, so replies can be matched.
             let tagged = match serde_json::from_str::<Value>(r) {
-                Ok(Value::Object(mut o)) => { o.insert("req".into(), json!(i)); Value::Object(o).to_string() }
+                Ok(Value::Object(mut o)) => {
+                    o.insert("req".into(), json!(i));
+                    Value::Object(o).to_string()
+                }
                 _ => r.clone(),
             };
             c.w.write_all(tagged.as_bytes()).unwrap();
             c.w.write_all(b"\n").unwrap();
         }
-        c.w.write_all(b"{\"type\": \"status\", \"req\": \"last\"}\n").unwrap();
+        c.w.write_all(b"{\"type\": \"status\", \"req\": \"last\"}\n")
+            .unwrap();
         let mut replies = Vec::new();
         loop {
             let v = next_reply(&mut c);
-            if v["req"] == "last" { break; }
+            if v["req"] == "last" {
+                break;
+            }
             replies.push(v);
         }
         prop_assert_eq!(replies.len(), reqs.len(), "{:?}", replies);
@@ -324,5 +332,9 @@ proptest! {
                 prop_assert_eq!(&v["req"], &json!(i));
             }
         }
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
     }
 }
