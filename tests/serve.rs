@@ -42,6 +42,18 @@ fn stream(dir: &Path, n: usize, seed: u64) -> PathBuf {
 }
 
 /// (bin, items, utilization, reason) of each closed bin in `--json` output.
+/// The stdout of a command that must have succeeded (else its stdout and stderr are shown).
+#[track_caller]
+fn ok_stdout(out: &Output) -> String {
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
 fn bins(out: &Output) -> Vec<(u64, u64, String, String)> {
     String::from_utf8_lossy(&out.stdout)
         .lines()
@@ -259,13 +271,7 @@ fn a_controller_killed_mid_stream_reconnects_and_the_log_loses_nothing() {
     let steps = st["steps"].as_u64().unwrap();
     assert!(steps > 10 && steps < 400, "killed mid-stream: {st}");
     drop(c);
-    let second = feed(&[]).output().unwrap();
-    let text = String::from_utf8_lossy(&second.stdout);
-    assert!(
-        second.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&second.stderr)
-    );
+    let text = ok_stdout(&feed(&[]).output().unwrap());
     assert!(text.contains("resumed at parcel"), "{text}");
     assert!(server.stop().status.success());
     let c = packline::record::read_log(&log).unwrap();
@@ -425,13 +431,7 @@ fn a_service_killed_after_a_quiet_spell_resumes_every_line_from_its_log() {
             .args(extra)
             .output()
             .unwrap();
-        let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        assert!(
-            out.status.success(),
-            "{text}{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        text
+        ok_stdout(&out)
     };
     let mut first = Server::start(&["--trials", "10", "--record", log1.to_str().unwrap()]);
     feed(&first.addr, &["--max-placements", "30"]);
@@ -576,13 +576,7 @@ fn a_feed_reconnects_when_its_service_comes_back() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let out = feeder.wait_with_output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = ok_stdout(&feeder.wait_with_output().unwrap());
     assert!(text.contains("line 1: 120 placed"), "{text}");
     // SAFETY: a signal to our own child.
     unsafe {

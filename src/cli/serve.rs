@@ -182,10 +182,13 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
 /// without one is refused: anyone who reaches the port could switch modes and close bins.
 fn security(a: &ServeArgs) -> Result<Option<String>> {
     let token = a.token_file.as_deref().map(read_token).transpose()?;
-    let loopback = a
+    use std::net::ToSocketAddrs;
+    let addrs: Vec<std::net::SocketAddr> = a
         .listen
-        .to_socket_addrs_all()
-        .is_some_and(|addrs| !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback()));
+        .to_socket_addrs()
+        .map(Iterator::collect)
+        .unwrap_or_default();
+    let loopback = !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback());
     if !loopback && token.is_none() {
         anyhow::bail!(
             "--listen {} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/protocol.md)",
@@ -193,17 +196,6 @@ fn security(a: &ServeArgs) -> Result<Option<String>> {
         );
     }
     Ok(token)
-}
-
-trait AllAddrs {
-    fn to_socket_addrs_all(&self) -> Option<Vec<std::net::SocketAddr>>;
-}
-
-impl AllAddrs for String {
-    fn to_socket_addrs_all(&self) -> Option<Vec<std::net::SocketAddr>> {
-        use std::net::ToSocketAddrs;
-        self.to_socket_addrs().ok().map(|a| a.collect())
-    }
 }
 
 /// Whether `a` and `b` name the same file (the one that exists is canonicalised).

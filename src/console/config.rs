@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::theme::{THEMES, Theme};
+use super::theme::{THEMES, Theme, toml_error};
 
 /// `config.toml`.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
@@ -51,23 +51,10 @@ pub fn dir() -> Option<PathBuf> {
     Some(base.join("packline"))
 }
 
-/// `path: line L, column C: message` for a TOML error in `text`.
-fn located(path: &Path, text: &str, e: &toml::de::Error) -> String {
-    let at = e
-        .span()
-        .map(|s| {
-            let before = &text[..s.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            format!(": line {line}, column {col}")
-        })
-        .unwrap_or_default();
-    format!("{}{at}: {}", path.display(), e.message())
-}
-
 /// Parses a `config.toml`'s text (`path` names it in errors).
 pub fn parse(text: &str, path: &Path) -> Result<Config, String> {
-    let c: Config = toml::from_str(text).map_err(|e| located(path, text, &e))?;
+    let c: Config =
+        toml::from_str(text).map_err(|e| toml_error(&path.display().to_string(), text, &e))?;
     if let Some(n) = c.console.lines
         && !(1..=9).contains(&n)
     {
@@ -108,12 +95,12 @@ pub fn user_themes() -> Result<Vec<Theme>, String> {
         .iter()
         .map(|p| {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            let name = p.file_stem().unwrap_or_default().to_string_lossy();
-            let mut t: Theme = toml::from_str(&text).map_err(|e| located(p, &text, &e))?;
-            if t.bands.len() < 2 {
-                return Err(format!("{}: `bands` needs at least 2 colours", p.display()));
-            }
-            t.name = name.into_owned();
+            let mut t = Theme::parse(&text, &p.display().to_string())?;
+            t.name = p
+                .file_stem()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
             Ok(t)
         })
         .collect()

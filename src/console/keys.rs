@@ -64,6 +64,8 @@ pub struct Binding {
     pub codes: &'static [KeyCode],
     pub action: Action,
     pub screens: &'static [Screen],
+    /// Listed in the help panel; `false` for the second key of a pair (",", listed with ".").
+    pub in_help: bool,
 }
 
 const ALL: &[Screen] = &[Screen::Live, Screen::Attached, Screen::Replay];
@@ -91,6 +93,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('.')],
         action: Action::Forward,
         screens: REPLAY,
+        in_help: true,
     },
     Binding {
         keys: ",",
@@ -99,6 +102,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char(',')],
         action: Action::Back,
         screens: REPLAY,
+        in_help: false,
     },
     Binding {
         keys: "> <",
@@ -107,6 +111,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('>')],
         action: Action::NextBin,
         screens: REPLAY,
+        in_help: true,
     },
     Binding {
         keys: "<",
@@ -115,6 +120,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('<')],
         action: Action::PrevBin,
         screens: REPLAY,
+        in_help: false,
     },
     Binding {
         keys: "Home End",
@@ -123,6 +129,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Home],
         action: Action::First,
         screens: REPLAY,
+        in_help: true,
     },
     Binding {
         keys: "End",
@@ -131,6 +138,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::End],
         action: Action::Last,
         screens: REPLAY,
+        in_help: false,
     },
     Binding {
         keys: "Tab → l",
@@ -139,6 +147,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Tab, KeyCode::Right, KeyCode::Char('l')],
         action: Action::NextLine,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "S-Tab ← h",
@@ -147,6 +156,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::BackTab, KeyCode::Left, KeyCode::Char('h')],
         action: Action::PrevLine,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "1-9",
@@ -155,6 +165,7 @@ pub const KEYS: &[Binding] = &[
         codes: DIGITS,
         action: Action::PickLine(0),
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "j ↓",
@@ -163,6 +174,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('j'), KeyCode::Down],
         action: Action::NextCandidate,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "k ↑",
@@ -171,6 +183,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('k'), KeyCode::Up],
         action: Action::PrevCandidate,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "PgDn PgUp",
@@ -179,6 +192,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::PageDown],
         action: Action::PageDown,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "PgUp",
@@ -187,6 +201,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::PageUp],
         action: Action::PageUp,
         screens: ALL,
+        in_help: false,
     },
     Binding {
         keys: "m",
@@ -195,6 +210,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('m')],
         action: Action::SwitchMode,
         screens: LINES,
+        in_help: true,
     },
     Binding {
         keys: "space",
@@ -203,6 +219,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char(' ')],
         action: Action::Pause,
         screens: REPLAY,
+        in_help: true,
     },
     Binding {
         keys: "+ -",
@@ -211,6 +228,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
         action: Action::Faster,
         screens: REPLAY,
+        in_help: true,
     },
     Binding {
         keys: "-",
@@ -219,6 +237,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('-')],
         action: Action::Slower,
         screens: REPLAY,
+        in_help: false,
     },
     Binding {
         keys: "space",
@@ -227,6 +246,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char(' ')],
         action: Action::Pause,
         screens: LIVE,
+        in_help: true,
     },
     Binding {
         keys: "+ -",
@@ -235,6 +255,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
         action: Action::Faster,
         screens: LIVE,
+        in_help: true,
     },
     Binding {
         keys: "-",
@@ -243,6 +264,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('-')],
         action: Action::Slower,
         screens: LIVE,
+        in_help: false,
     },
     Binding {
         keys: "t",
@@ -251,6 +273,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('t')],
         action: Action::Theme,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "?",
@@ -259,6 +282,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('?')],
         action: Action::Help,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "y Enter",
@@ -267,6 +291,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('y'), KeyCode::Enter],
         action: Action::Yes,
         screens: LINES,
+        in_help: true,
     },
     Binding {
         keys: "n Esc",
@@ -275,6 +300,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('n'), KeyCode::Esc],
         action: Action::No,
         screens: ALL,
+        in_help: true,
     },
     Binding {
         keys: "q Ctrl-C",
@@ -283,6 +309,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('q')],
         action: Action::Quit,
         screens: ALL,
+        in_help: true,
     },
 ];
 
@@ -300,22 +327,11 @@ pub fn action(screen: Screen, k: &KeyEvent) -> Option<Action> {
     })
 }
 
-/// The bindings of `screen`, for the help panel: (keys, what they do). A pair of rows that
-/// share a hint's keys (". ," then ",") is shown once, by its first row.
+/// The bindings of `screen`, for the help panel: (keys, what they do). A pair of rows (". ,"
+/// then ",") is shown once, by its first row ([`Binding::in_help`]).
 pub fn help(screen: Screen) -> Vec<(&'static str, &'static str)> {
-    let rows: Vec<&Binding> = KEYS
-        .iter()
-        .filter(|b| b.screens.contains(&screen))
-        .collect();
-    rows.iter()
-        .filter(|b| {
-            // "," is listed under ". ,", "<" under "> <", "End" under "Home End", "-" under "+ -".
-            !rows.iter().any(|o| {
-                !std::ptr::eq(*o, **b)
-                    && o.keys.len() > b.keys.len()
-                    && o.keys.split(' ').any(|k| k == b.keys)
-            })
-        })
+    KEYS.iter()
+        .filter(|b| b.in_help && b.screens.contains(&screen))
         .map(|b| (b.keys, b.what))
         .collect()
 }

@@ -78,12 +78,11 @@ pub const THEMES: [(&str, &str); 4] = [
 ];
 
 impl Theme {
-    pub fn parse(text: &str, name: &str) -> Result<Theme, String> {
-        let t: Theme = toml::from_str(text).map_err(|e| format!("themes/{name}.toml: {e}"))?;
+    /// A theme from the TOML `text` of `file` (named in errors, with the line and column).
+    pub fn parse(text: &str, file: &str) -> Result<Theme, String> {
+        let t: Theme = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
         if t.bands.len() < 2 {
-            return Err(format!(
-                "themes/{name}.toml: `bands` needs at least 2 colours"
-            ));
+            return Err(format!("{file}: `bands` needs at least 2 colours"));
         }
         Ok(t)
     }
@@ -95,7 +94,7 @@ impl Theme {
                 THEMES.iter().map(|t| t.0).collect::<Vec<_>>().join(", ")
             )
         })?;
-        Theme::parse(text, name)
+        Theme::parse(text, &format!("themes/{name}.toml"))
     }
 
     /// The colour as this terminal can show it (`None` when it shows none).
@@ -110,6 +109,20 @@ impl Theme {
             ColorMode::None => None,
         }
     }
+}
+
+/// `file: line L, column C: message` for a TOML error in `text` (the themes and the config).
+pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> String {
+    let at = e
+        .span()
+        .map(|s| {
+            let before = &text[..s.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!(": line {line}, column {col}")
+        })
+        .unwrap_or_default();
+    format!("{file}{at}: {}", e.message())
 }
 
 /// The nearest of the 16 ANSI colours.
@@ -172,7 +185,7 @@ mod tests {
                 .contains("themes: dark, light")
         );
         assert!(
-            Theme::parse("name = 1", "x")
+            Theme::parse("name = 1", "themes/x.toml")
                 .unwrap_err()
                 .starts_with("themes/x.toml")
         );

@@ -892,40 +892,38 @@ mod replay_tests {
     use super::*;
     use crate::console::replay::ReplayLog;
 
-    #[test]
-    fn replay_step() {
-        let path =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-logs/pct-policy.mcap");
+    /// The replay screen of sample log `name` at decision `k` (0-based), with the status-bar
+    /// position `position`; wall times fixed, as they vary run to run.
+    fn replay_app(name: &str, k: usize, position: &str) -> App {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("sample-logs")
+            .join(name);
         let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
         let mut app = App::new(vec!["line 1".into()]);
         app.color = false;
-        // One step forward from the first decision, as `.` does.
-        let mut v = log.view(0, 1).unwrap();
+        let mut v = log.view(0, k).unwrap();
         v.ms = 0.5;
         v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
         app.update(v);
         app.last_update = None;
-        app.replay = Some("replay: decision 2/300 · bin 0".into());
+        app.replay = Some(position.into());
         app.screen = Screen::Replay;
+        app
+    }
+
+    #[test]
+    fn replay_step() {
+        // One step forward from the first decision, as `.` does.
+        let app = replay_app("pct-policy.mcap", 1, "replay: decision 2/300 · bin 0");
         let text = super::tests::screen(&app, 120, 40);
         insta::assert_snapshot!(text);
     }
 
-    /// The replay screen at every size: values whole, the position always shown, and a long
-    /// recording path shortened to its file name rather than cut.
+    /// The replay screen at every size: values whole and the position always shown.
     #[test]
     fn replay_at_every_size() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-logs/jd-mpc.mcap");
-        let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
-        let mut app = App::new(vec!["line 1".into()]);
-        app.color = false;
-        let mut v = log.view(0, 40).unwrap();
-        v.ms = 0.5;
-        v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
-        app.update(v);
-        app.last_update = None;
-        app.replay = Some("replay: decision 41/150 · bin 0 · 2026-12-16 09:00:00.000 UTC".into());
-        app.screen = Screen::Replay;
+        let position = "replay: decision 41/150 · bin 0 · 2026-12-16 09:00:00.000 UTC";
+        let app = replay_app("jd-mpc.mcap", 40, position);
         for (w, h) in [(80u16, 24u16), (100, 30), (120, 40), (200, 60)] {
             let text = super::tests::screen(&app, w, h);
             assert!(text.contains("decision 41/150"), "{w}x{h}:\n{text}");

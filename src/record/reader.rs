@@ -18,15 +18,20 @@ pub struct LogMessage {
     pub data: Vec<u8>,
 }
 
+/// The line a `/line/K/...` topic belongs to.
+fn line_of(topic: &str) -> Option<u32> {
+    topic
+        .strip_prefix("/line/")?
+        .split('/')
+        .next()?
+        .parse()
+        .ok()
+}
+
 impl LogMessage {
     /// The line a `/line/K/...` topic belongs to.
     pub fn line(&self) -> Option<u32> {
-        self.topic
-            .strip_prefix("/line/")?
-            .split('/')
-            .next()?
-            .parse()
-            .ok()
+        line_of(&self.topic)
     }
     /// The last part of the topic: `decision`, `heightmap`, `scene`, `bin`, `mode` or `log`.
     pub fn kind(&self) -> &str {
@@ -141,28 +146,50 @@ pub fn frames(c: &LogContents) -> BTreeMap<String, [f64; 3]> {
     out
 }
 
+/// What both summaries of a log count: each topic's schema and messages, the lines, and the
+/// first and last log times.
+struct Counts {
+    /// By topic; `(schema, messages)`.
+    topics: BTreeMap<String, (String, usize)>,
+    lines: std::collections::BTreeSet<u32>,
+    span: Option<(u64, u64)>,
+}
+
+impl Counts {
+    fn of(c: &LogContents) -> Counts {
+        let mut topics: BTreeMap<String, (String, usize)> = BTreeMap::new();
+        for m in &c.messages {
+            topics
+                .entry(m.topic.clone())
+                .or_insert((m.schema.clone(), 0))
+                .1 += 1;
+        }
+        let first = c.messages.iter().map(|m| m.log_time).min();
+        let last = c.messages.iter().map(|m| m.log_time).max();
+        Counts {
+            topics,
+            lines: c.messages.iter().filter_map(|m| m.line()).collect(),
+            span: first.zip(last),
+        }
+    }
+}
+
 /// What `packline inspect --json` prints: the file, whether it is whole, its lines, topics with
 /// their schemas and counts, the frames of `/tf`, the time span, where a cut-off file stops and
 /// every damaged byte range.
 pub fn inspect_json(c: &LogContents) -> serde_json::Value {
     use serde_json::json;
-    let mut topics: BTreeMap<String, (String, usize)> = BTreeMap::new();
-    for m in &c.messages {
-        topics
-            .entry(m.topic.clone())
-            .or_insert((m.schema.clone(), 0))
-            .1 += 1;
-    }
-    let lines: std::collections::BTreeSet<u32> =
-        c.messages.iter().filter_map(|m| m.line()).collect();
-    let first = c.messages.iter().map(|m| m.log_time).min();
-    let last = c.messages.iter().map(|m| m.log_time).max();
+    let Counts {
+        topics,
+        lines,
+        span,
+    } = Counts::of(c);
     json!({
         "file": c.file,
         "bytes": c.size,
         "complete": c.complete,
         "messages": c.messages.len(),
-        "time_span_s": first.zip(last).map(|(a, b)| (b - a) as f64 / 1e9),
+        "time_span_s": span.map(|(a, b)| (b - a) as f64 / 1e9),
         "lines": lines,
         "topics": topics.iter().map(|(t, (schema, n))| json!({"topic": t, "schema": schema, "messages": n})).collect::<Vec<_>>(),
         "frames": frames(c),
@@ -196,10 +223,8 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             );
         }
     }
-    if let (Some(first), Some(last)) = (
-        c.messages.iter().map(|m| m.log_time).min(),
-        c.messages.iter().map(|m| m.log_time).max(),
-    ) {
+    let counts = Counts::of(c);
+    if let Some((first, last)) = counts.span {
         let _ = writeln!(
             s,
             "  {} messages, time span {:.3} s ({} .. {} ns)",
@@ -211,15 +236,10 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
     } else {
         let _ = writeln!(s, "  no messages");
     }
-    let mut topics: BTreeMap<(Option<u32>, String), (String, usize)> = BTreeMap::new();
-    for m in &c.messages {
-        topics
-            .entry((m.line(), m.topic.clone()))
-            .or_insert((m.schema.clone(), 0))
-            .1 += 1;
-    }
-    let lines: std::collections::BTreeSet<u32> =
-        c.messages.iter().filter_map(|m| m.line()).collect();
+    // The lines' topics after the others, line by line, as the file's reader expects them.
+    let mut topics: Vec<(&String, &(String, usize))> = counts.topics.iter().collect();
+    topics.sort_by_key(|(t, _)| (line_of(t), *t));
+    let lines = counts.lines;
     let _ = writeln!(
         s,
         "  lines: {}",
@@ -229,7 +249,7 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    for ((_, topic), (schema, n)) in &topics {
+    for (topic, (schema, n)) in topics {
         let _ = writeln!(s, "    {topic:<24} {schema:<22} {n:>7} messages");
     }
     let frames = frames(c);

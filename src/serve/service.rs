@@ -227,22 +227,36 @@ impl Service {
             })
     }
 
-    fn record(&self, st: &mut LineState, events: &[Event]) {
+    /// Counts `events` in the line's statistics (what `status` and the views report).
+    fn observe(st: &mut LineState, events: &[Event]) {
         let budget = st.line.cfg.budget.time;
         for e in events {
             st.tally.observe(e, budget);
         }
-        if let Some(r) = &self.recorder {
-            let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
-            let t = crate::record::now_ns();
-            for e in events {
-                if let Err(err) = r.record(e, st.line.bin(), st.line.bin_index(), t) {
-                    let err = crate::record::error_chain(&err);
-                    st.tally.note = Some(format!("recording failed: {err}"));
-                    eprintln!("line {}: recording failed: {err}", st.line.cfg.id);
-                }
-            }
+    }
+
+    /// Writes to the log, if there is one; a failure is shown on the line and said on stderr,
+    /// and the line goes on.
+    fn write_log(
+        &self,
+        st: &mut LineState,
+        write: impl FnOnce(&mut Recorder, &LineState, u64) -> Result<(), crate::record::RecordError>,
+    ) {
+        let Some(r) = &self.recorder else { return };
+        let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+        if let Err(err) = write(&mut r, st, crate::record::now_ns()) {
+            let err = crate::record::error_chain(&err);
+            st.tally.note = Some(format!("recording failed: {err}"));
+            eprintln!("line {}: recording failed: {err}", st.line.cfg.id);
         }
+    }
+
+    /// Counts `e` and logs it.
+    fn record(&self, st: &mut LineState, e: &Event) {
+        Self::observe(st, std::slice::from_ref(e));
+        self.write_log(st, |r, st, t| {
+            r.record(e, st.line.bin(), st.line.bin_index(), t)
+        });
     }
 
     /// Logs an accepted scan: with the placements, it is what `serve --resume` rebuilds from.
@@ -252,26 +266,14 @@ impl Service {
         entry: &crate::line::QueueEntry,
         weight: Option<f32>,
     ) {
-        if let Some(r) = &self.recorder {
-            let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
-            if let Err(err) = r.scan(st.line.cfg.id, entry, weight, crate::record::now_ns()) {
-                let err = crate::record::error_chain(&err);
-                st.tally.note = Some(format!("recording failed: {err}"));
-                eprintln!("line {}: recording failed: {err}", st.line.cfg.id);
-            }
-        }
+        self.write_log(st, |r, st, t| r.scan(st.line.cfg.id, entry, weight, t));
     }
 
     /// Counts what the lines did before a restart (`serve --resume`) in their statistics,
     /// without logging it again.
     pub fn with_history(self, history: Vec<Vec<Event>>) -> Self {
-        let limit = self.slots.len();
-        for (slot, events) in self.slots.iter().zip(history).take(limit) {
-            let mut st = lock(&slot.state);
-            let budget = st.line.cfg.budget.time;
-            for e in &events {
-                st.tally.observe(e, budget);
-            }
+        for (slot, events) in self.slots.iter().zip(history) {
+            Self::observe(&mut lock(&slot.state), &events);
         }
         self
     }
@@ -296,19 +298,6 @@ impl Service {
             Ok(()) | Err(mpsc::error::TrySendError::Full(_)) => true,
             Err(mpsc::error::TrySendError::Closed(_)) => false,
         });
-    }
-
-    /// Answers one request line on a connection from `peer` that needs no `hello`, as
-    /// [`Service::serve`] would (for tests and tools that drive a service in process).
-    pub async fn handle(self: &Arc<Self>, raw: &[u8], peer: SocketAddr) -> Value {
-        let (views, _) = mpsc::channel(1);
-        let mut conn = Conn {
-            peer,
-            authed: true,
-            watching: true,
-            views,
-        };
-        self.request(raw, Instant::now(), &mut conn).await.0
     }
 
     /// Answers one request line that arrived at `received` (a plan's deadline counts from it).
@@ -471,7 +460,7 @@ impl Service {
                     Event::Decision(d) => d.placement,
                     _ => None,
                 };
-                self.record(st, std::slice::from_ref(&e));
+                self.record(st, &e);
                 ack(json!({
                     "placement": placement,
                     "bin": st.line.bin_index(),
@@ -491,7 +480,7 @@ impl Service {
                     ));
                 }
                 let e = st.line.close_bin(&reason);
-                self.record(st, std::slice::from_ref(&e));
+                self.record(st, &e);
                 let Event::BinClosed(summary) = e else {
                     unreachable!("close_bin reports the closed bin")
                 };
@@ -507,7 +496,7 @@ impl Service {
             Request::Mode { mode, by } => {
                 let changed = st.line.set_mode(mode, &format!("{by} from {peer}"));
                 if let Some(e) = &changed {
-                    self.record(st, std::slice::from_ref(e));
+                    self.record(st, e);
                 }
                 ack(
                     json!({"mode": st.line.mode(), "planner": st.line.planner_name(), "changed": changed.is_some()}),
@@ -555,27 +544,28 @@ impl Service {
         received: Instant,
     ) -> Result<Value, ProtoError> {
         let slot = self.slot(line)?;
-        let fallback = |slot: &Slot| {
-            let mut st = lock(&slot.state);
+        // A plan answered under the line's lock: the production policy answers in a
+        // millisecond or two, as the line's own planner (PROD) or as a search's fallback.
+        let answer_now = |st: &mut LineState, fallback: bool| {
             let id = st.line.front_id().map(str::to_string);
-            let planned = st.line.plan_fallback();
+            let planned = if fallback {
+                st.line.plan_fallback()
+            } else {
+                let base = st.line.cfg.budget;
+                st.line.plan(&base)
+            };
             match (id, planned) {
                 (Some(id), Some(p)) => {
-                    Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received))
+                    Ok(self.placement(st, line, req, id, p, deadline_ms, received))
                 }
                 _ => Err(Self::empty_queue(line)),
             }
         };
+        let fallback = |slot: &Slot| answer_now(&mut lock(&slot.state), true);
         {
             let mut st = lock(&slot.state);
-            let Some(id) = st.line.front_id().map(str::to_string) else {
-                return Err(Self::empty_queue(line));
-            };
-            if st.line.mode() == Mode::Prod {
-                // The policy answers in a millisecond or two: under the line's lock.
-                let base = st.line.cfg.budget;
-                let p = st.line.plan(&base).expect("the queue has a parcel");
-                return Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received));
+            if st.line.front_id().is_none() || st.line.mode() == Mode::Prod {
+                return answer_now(&mut st, false);
             }
         }
         // The search must end by the deadline less the reserve, counted from when the request
@@ -601,17 +591,10 @@ impl Service {
         }
         let (search, base) = {
             let mut st = lock(&slot.state);
-            let base = st.line.cfg.budget;
             match st.line.search() {
-                Some(s) => (s, base),
-                None => {
-                    // The line was switched to PROD, or its queue emptied, while we waited.
-                    let Some(id) = st.line.front_id().map(str::to_string) else {
-                        return Err(Self::empty_queue(line));
-                    };
-                    let p = st.line.plan(&base).expect("the queue has a parcel");
-                    return Ok(self.placement(&mut st, line, req, id, p, deadline_ms, received));
-                }
+                Some(s) => (s, st.line.cfg.budget),
+                // The line was switched to PROD, or its queue emptied, while we waited.
+                None => return answer_now(&mut st, false),
             }
         };
         // The deadline caps the line's budget; it does not replace it: a line on trials keeps
