@@ -7,7 +7,7 @@ use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use packline::data::{GenOptions, Preset, generate};
 use packline::packing::{Bin, BinSpec, PackConfig};
 use packline::parcel::Parcel;
-use packline::planner::{Budget, MctsPlanner, Planner, PolicyPlanner, SearchOptions};
+use packline::planner::{Budget, LeafValue, MctsPlanner, Planner, PolicyPlanner, SearchOptions};
 use packline::policy::Model;
 
 /// A bin packed by the policy up to `stop` parcels, and the stream.
@@ -80,18 +80,26 @@ fn planners(c: &mut Criterion) {
             time: None,
             cap: None,
         };
-        let mut mpc = MctsPlanner::new(
-            "mpc",
-            model.clone(),
-            cfg,
-            SearchOptions {
-                reuse: false,
-                ..Default::default()
-            },
-        );
-        c.bench_function(&format!("mpc-n100-N4/{label}"), |b| {
-            b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
-        });
+        // The default leaf value (the policy's rollout to the end of the queue) and the
+        // critic at the leaf (`--leaf critic`).
+        for (name, leaf) in [
+            ("mpc", LeafValue::Rollout),
+            ("mpc-critic", LeafValue::Critic),
+        ] {
+            let mut mpc = MctsPlanner::new(
+                "mpc",
+                model.clone(),
+                cfg,
+                SearchOptions {
+                    reuse: false,
+                    leaf,
+                    ..Default::default()
+                },
+            );
+            c.bench_function(&format!("{name}-n100-N4/{label}"), |b| {
+                b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
+            });
+        }
     }
 }
 

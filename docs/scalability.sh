@@ -11,11 +11,20 @@ stream=$1; model=$2; out=$3; shift 3
 mkdir -p "$out"
 bin=${PACKLINE:-target/release/packline}
 methods=mpc,random-walk,mcts,rtdp
+# REDO=m1,m2: where a point's JSON exists, re-run only these methods and splice them in.
+splice=$(cd "$(dirname "$0")" && pwd)/experiments/splice.py
+point() { # NAME EVAL-FLAGS...
+  local name=$1; shift
+  if [[ -n ${REDO:-} && -f $out/$name.json ]]; then
+    "$bin" eval --stream "$stream" --model "$model" --methods "$REDO" --json "$out/$name.redo.json" "$@" > "$out/$name.redo.txt"
+    python3 "$splice" "$out/$name.json" "$out/$name.redo.json"
+  else
+    "$bin" eval --stream "$stream" --model "$model" --methods "$methods" --json "$out/$name.json" "$@" > "$out/$name.txt"
+  fi
+}
 for N in 1 2 3 4 5 6 7 8; do
-  "$bin" eval --stream "$stream" --model "$model" --methods "$methods" --lookahead "$N" --trials 100 \
-    --json "$out/N-$N.json" "$@" > "$out/N-$N.txt"
+  point "N-$N" --lookahead "$N" --trials 100 "$@"
 done
 for n in 10 30 100 300 1000; do
-  "$bin" eval --stream "$stream" --model "$model" --methods "$methods" --lookahead 4 --trials "$n" \
-    --json "$out/n-$n.json" "$@" > "$out/n-$n.txt"
+  point "n-$n" --lookahead 4 --trials "$n" "$@"
 done

@@ -8,13 +8,40 @@ usage: table.py PACKLINE OUT.md [--settings virtual,realistic] [--realistic-args
 EVAL-ARGS are passed to every run (stream, bin, model, methods, windows...). --realistic-args
 adds flags to the Realistic runs only (e.g. a gripper scaled to a small bin). Each run's JSON is
 kept beside OUT.md (OUT.d/SETTING.json) and reused if present, so a table can be rebuilt without
-re-running. Python 3 standard library only.
+re-running. With REDO=m1,m2 in the environment, an existing run re-runs only those methods (the
+ones a code change touched) and splices their rows in. Python 3 standard library only.
 """
 import json
 import os
 import shlex
 import subprocess
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import splice as splice_json  # noqa: E402
+
+
+def run(cmd):
+    print(" ".join(shlex.quote(c) for c in cmd), file=sys.stderr, flush=True)
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    sys.stderr.write(r.stdout)
+    if r.returncode != 0:
+        sys.exit("failed: %s\n%s" % (" ".join(cmd), r.stderr[-3000:]))
+
+
+def splice(path, cmd, redo):
+    """Re-runs only the methods in `redo` (those a change to the code touched) with the same
+    flags, and puts their rows in place of the old ones in `path`: the windows and the Shift
+    set are the same, since they depend on the flags only."""
+    i = cmd.index("--methods")
+    wanted = [m for m in cmd[i + 1].split(",") if m in redo]
+    if not wanted:
+        return
+    tmp = path + ".redo.json"
+    sub = cmd[:i + 1] + [",".join(wanted)] + cmd[i + 2:]
+    sub[sub.index("--json") + 1] = tmp
+    run(sub)
+    splice_json.merge(path, tmp)
 
 
 def main():
@@ -33,6 +60,8 @@ def main():
         elif opts[i] == "--realistic-args":
             extra["realistic"] = shlex.split(opts[i + 1])
         i += 2
+    # REDO=m1,m2: where a run's JSON exists, re-run only these methods and splice them in.
+    redo = [m for m in os.environ.get("REDO", "").split(",") if m]
     runs = out + ".d"
     os.makedirs(runs, exist_ok=True)
     reports = {}
@@ -40,11 +69,9 @@ def main():
         path = os.path.join(runs, s + ".json")
         cmd = [packline, "eval"] + common + ["--setting", s] + extra[s] + ["--json", path]
         if not os.path.exists(path):
-            print(" ".join(shlex.quote(c) for c in cmd), file=sys.stderr, flush=True)
-            r = subprocess.run(cmd, capture_output=True, text=True)
-            sys.stderr.write(r.stdout)
-            if r.returncode != 0:
-                sys.exit("failed: %s\n%s" % (" ".join(cmd), r.stderr[-3000:]))
+            run(cmd)
+        elif redo:
+            splice(path, cmd, redo)
         reports[s] = json.load(open(path))
     with open(out, "w") as f:
         first = reports[settings[0]]
@@ -61,6 +88,9 @@ def main():
             rule += "---:|---:|---:|---:|---:|"
         f.write(head + "\n" + rule + "\n")
         names = [m["name"] for m in first["methods"]]
+        if "--methods" in common:
+            order = common[common.index("--methods") + 1].split(",")
+            names.sort(key=lambda n: order.index(n) if n in order else len(order))
         for n in names:
             row = "| %s |" % n
             for s in settings:

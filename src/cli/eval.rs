@@ -60,6 +60,11 @@ pub(crate) struct EvalArgs {
     /// Q of an unvisited child: parent (its parent's mean, default), min or max.
     #[arg(long)]
     pub(crate) fpu: Option<packline::planner::Fpu>,
+    /// How the MPC searches value a leaf short of the queue's end: rollout (the policy places
+    /// the rest of the queue, then the critic values the end: the paper's N-step plan, default)
+    /// or critic (the critic at the leaf, as AlphaZero; mcts always does this).
+    #[arg(long)]
+    pub(crate) leaf: Option<packline::planner::LeafValue>,
     /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).
     #[arg(long, value_parser = super::values::batch)]
     pub(crate) batch: Option<usize>,
@@ -101,6 +106,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             alt_lambda: a.lambda.unwrap_or(defaults.alt_lambda),
             q_norm: a.q_norm.unwrap_or(defaults.q_norm),
             fpu: a.fpu.unwrap_or(defaults.fpu),
+            leaf: a.leaf.unwrap_or(defaults.leaf),
             batch: a.batch.unwrap_or(defaults.batch).max(1),
             bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
             reuse: !a.no_reuse,

@@ -119,6 +119,31 @@ impl std::str::FromStr for Fpu {
     }
 }
 
+/// How a new leaf short of the queue's end is valued.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LeafValue {
+    /// The paper's Q′ of a whole N-step plan: the rest of the queue is placed by the policy's
+    /// most likely placement (the production policy's plan), the shaped rewards of those steps
+    /// are added, and the critic values the state at the end of the queue.
+    Rollout,
+    /// The critic's V at the leaf itself (AlphaZero): the plan stops where the tree does.
+    Critic,
+    /// The mean of the two (AlphaGo's mixed leaf evaluation).
+    Mix,
+}
+
+impl std::str::FromStr for LeafValue {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rollout" => Ok(LeafValue::Rollout),
+            "critic" => Ok(LeafValue::Critic),
+            "mix" => Ok(LeafValue::Mix),
+            _ => Err(format!("unknown leaf `{s}`; expected rollout or critic")),
+        }
+    }
+}
+
 /// Search settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchOptions {
@@ -132,6 +157,8 @@ pub struct SearchOptions {
     pub alpha: AlphaMode,
     pub q_norm: QNorm,
     pub fpu: Fpu,
+    /// How a leaf short of the queue's end is valued.
+    pub leaf: LeafValue,
     /// Familiarity window w.
     pub window: usize,
     /// Trials when the budget names neither trials nor time.
@@ -156,6 +183,7 @@ impl Default for SearchOptions {
             alpha: AlphaMode::Calibrated,
             q_norm: QNorm::Tree,
             fpu: Fpu::Parent,
+            leaf: LeafValue::Rollout,
             window: 3,
             default_trials: 100,
             batch: 8,
@@ -216,7 +244,14 @@ struct Node {
     terminal: bool,
     /// Terminal because the queue ends here (valued by the critic), not because the bin is done.
     end_of_queue: bool,
+    /// Known from a reused tree, but its rolled-out value ended one parcel short of the new
+    /// queue's end ([`LeafValue::Rollout`]): the value is redone when a trial first reaches it.
+    stale: bool,
+    /// The value a trial ending here backs up (see [`LeafValue`]).
     value: f32,
+    /// The critic's V of this node's state (what [`LeafValue::Mix`] mixes in again when the
+    /// node is stale).
+    critic: f32,
 }
 
 impl Node {
@@ -241,7 +276,9 @@ impl Node {
             open: false,
             terminal: false,
             end_of_queue: false,
+            stale: false,
             value: 0.0,
+            critic: 0.0,
         }
     }
 
@@ -337,8 +374,9 @@ impl Tree {
     }
 
     /// The subtree under `child` as a new tree, statistics cleared (the bins are moved, not
-    /// copied: the old tree is done with).
-    fn subtree(&mut self, child: NodeId) -> Tree {
+    /// copied: the old tree is done with). With `rolled_out`, node values were plans to the old
+    /// queue's end, so every known node is marked stale.
+    fn subtree(&mut self, child: NodeId, rolled_out: bool) -> Tree {
         let mut out = Tree {
             nodes: Vec::new(),
             bins: Vec::new(),
@@ -376,6 +414,7 @@ impl Tree {
                 n.terminal = false;
                 n.end_of_queue = false;
             }
+            n.stale = rolled_out && n.known && !n.terminal;
         }
         out
     }
@@ -391,16 +430,31 @@ struct LeafEval {
 }
 
 enum Outcome {
+    /// A stale node's value, redone (its children are known).
+    Revalued(f32),
     /// The queue ends here: the critic's value.
     EndOfQueue(f32),
     /// The parcel has no valid placement: the bin is done, value 0.
     Full,
-    /// Children and the critic's value.
+    /// Children, the leaf's value and the critic's V.
     Expanded {
         cands: Vec<Placement>,
         p_pi: Vec<f32>,
         value: f32,
+        critic: f32,
     },
+}
+
+/// A plan being completed by [`MctsPlanner::complete`].
+struct Plan {
+    bin: Bin,
+    /// Index in the queue of the parcel placed next.
+    depth: usize,
+    next: Placement,
+    /// Candidates of the parcel after it.
+    cands: Vec<Placement>,
+    sum: f64,
+    done: Option<f64>,
 }
 
 /// Leaves valued in one batched network pass; fixed, so a decision does not depend on the
@@ -513,11 +567,22 @@ impl MctsPlanner {
             cands: Vec<Placement>,
             /// The queue ends here, or the bin is done (no candidates).
             end_of_queue: bool,
+            /// Known already: only the value is redone.
+            stale: bool,
         }
         let built: Vec<Built> = jobs
             .par_iter()
             .map(|&n| {
                 let node = &t[n];
+                if node.known {
+                    return Built {
+                        bin: None,
+                        reward: node.reward,
+                        cands: Vec::new(),
+                        end_of_queue: false,
+                        stale: true,
+                    };
+                }
                 let depth = node.depth as usize;
                 let (bin, reward) = match (t.bin(n), node.parent) {
                     (Some(_), _) => (None, node.reward),
@@ -544,6 +609,7 @@ impl MctsPlanner {
                     reward,
                     cands,
                     end_of_queue,
+                    stale: false,
                 }
             })
             .collect();
@@ -554,7 +620,7 @@ impl MctsPlanner {
                 let queries: Vec<StateQuery> = ns
                     .iter()
                     .zip(bs)
-                    .filter(|(_, b)| b.end_of_queue || !b.cands.is_empty())
+                    .filter(|(_, b)| !b.stale && (b.end_of_queue || !b.cands.is_empty()))
                     .map(|(&n, b)| StateQuery {
                         bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
                         cands: &b.cands,
@@ -569,10 +635,12 @@ impl MctsPlanner {
             e.value *= k;
             e
         });
-        built
+        let mut out: Vec<LeafEval> = built
             .into_iter()
             .map(|b| {
-                let outcome = if b.end_of_queue {
+                let outcome = if b.stale {
+                    Outcome::Revalued(0.0)
+                } else if b.end_of_queue {
                     Outcome::EndOfQueue(evals.next().map_or(0.0, |e| e.value))
                 } else if b.cands.is_empty() {
                     Outcome::Full
@@ -582,6 +650,7 @@ impl MctsPlanner {
                         cands: b.cands,
                         p_pi: e.policy,
                         value: e.value,
+                        critic: e.value,
                     }
                 };
                 LeafEval {
@@ -590,6 +659,116 @@ impl MctsPlanner {
                     outcome,
                 }
             })
+            .collect();
+        if self.opts.leaf != LeafValue::Critic {
+            self.roll_out(t, jobs, &mut out, queue);
+        }
+        out
+    }
+
+    /// [`LeafValue::Rollout`] and [`LeafValue::Mix`]: values each expanded (or stale) leaf by
+    /// its whole plan, the policy's placements to the end of the queue (mixed with the critic's
+    /// V at the leaf for `Mix`).
+    fn roll_out(&self, t: &Tree, jobs: &[NodeId], out: &mut [LeafEval], queue: &[Parcel]) {
+        let mut plans = Vec::new();
+        let mut at = Vec::new();
+        for (i, (e, &n)) in out.iter().zip(jobs).enumerate() {
+            let (first, critic) = match &e.outcome {
+                Outcome::Expanded {
+                    cands,
+                    p_pi,
+                    critic,
+                    ..
+                } => (cands[argmax(p_pi)], *critic),
+                Outcome::Revalued(_) => {
+                    let kids: Vec<NodeId> = t.children(n).collect();
+                    let p: Vec<f32> = kids.iter().map(|&k| t[k].p_pi).collect();
+                    (t[kids[argmax(&p)]].placement, t[n].critic)
+                }
+                Outcome::EndOfQueue(_) | Outcome::Full => continue,
+            };
+            let bin = e.bin.as_ref().or(t.bin(n)).expect("state built");
+            plans.push(Plan {
+                bin: bin.clone(),
+                depth: t[n].depth as usize,
+                next: first,
+                cands: Vec::new(),
+                sum: 0.0,
+                done: None,
+            });
+            at.push((i, critic));
+        }
+        for ((i, critic), v) in at.into_iter().zip(self.complete(plans, queue)) {
+            let v = match self.opts.leaf {
+                LeafValue::Mix => (critic + v as f32) / 2.0,
+                _ => v as f32,
+            };
+            match &mut out[i].outcome {
+                Outcome::Expanded { value, .. } | Outcome::Revalued(value) => *value = v,
+                Outcome::EndOfQueue(_) | Outcome::Full => unreachable!("only plans are rolled out"),
+            }
+        }
+    }
+
+    /// Runs each plan to the end of the queue in lockstep: place the next parcel, then (one
+    /// batched network pass per fixed chunk of the plans still going) take the policy's most
+    /// likely placement of the parcel after it, or the critic's V where the queue ends. A parcel
+    /// with no placement ends its plan with value 0 (the bin is done), as in the tree. Returns
+    /// Σ r′ of the steps plus the final V, scaled as the tree's values are.
+    fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<f64> {
+        let (lambda, scale) = (self.opts.lambda, self.value_scale);
+        loop {
+            plans
+                .par_iter_mut()
+                .filter(|p| p.done.is_none())
+                .for_each(|p| {
+                    let r = p.bin.place(&queue[p.depth], &p.next);
+                    p.sum += (r.volume - lambda * r.waste) * scale;
+                    p.depth += 1;
+                    p.cands = if p.depth < queue.len() {
+                        p.bin.candidates(&queue[p.depth], &self.cfg).placements
+                    } else {
+                        Vec::new()
+                    };
+                    if p.depth < queue.len() && p.cands.is_empty() {
+                        p.done = Some(p.sum);
+                    }
+                });
+            let going: Vec<usize> = (0..plans.len())
+                .filter(|&i| plans[i].done.is_none())
+                .collect();
+            if going.is_empty() {
+                break;
+            }
+            let evals: Vec<crate::policy::StateEval> = going
+                .par_chunks(LEAF_CHUNK)
+                .flat_map_iter(|ch| {
+                    let queries: Vec<StateQuery> = ch
+                        .iter()
+                        .map(|&i| {
+                            let p = &plans[i];
+                            StateQuery {
+                                bin: &p.bin,
+                                cands: &p.cands,
+                                queue: &queue[p.depth.min(queue.len())..],
+                            }
+                        })
+                        .collect();
+                    self.model.net.evaluate(&queries)
+                })
+                .collect();
+            for (&i, e) in going.iter().zip(evals) {
+                let p = &mut plans[i];
+                if p.depth >= queue.len() {
+                    p.done = Some(p.sum + e.value as f64 * scale);
+                } else {
+                    p.next = p.cands[argmax(&e.policy)];
+                }
+            }
+        }
+        plans
+            .into_iter()
+            .map(|p| p.done.expect("every plan ends"))
             .collect()
     }
 
@@ -601,6 +780,11 @@ impl MctsPlanner {
         t[n].reward = e.reward;
         t[n].known = true;
         match e.outcome {
+            Outcome::Revalued(v) => {
+                let node = &mut t[n];
+                node.value = v;
+                node.stale = false;
+            }
             Outcome::EndOfQueue(v) => {
                 let node = &mut t[n];
                 node.terminal = true;
@@ -612,7 +796,12 @@ impl MctsPlanner {
                 node.terminal = true;
                 node.value = 0.0;
             }
-            Outcome::Expanded { cands, p_pi, value } => {
+            Outcome::Expanded {
+                cands,
+                p_pi,
+                value,
+                critic,
+            } => {
                 let first = t.nodes.len() as u32;
                 let depth = t[n].depth + 1;
                 for (p, pr) in cands.iter().zip(&p_pi) {
@@ -623,6 +812,7 @@ impl MctsPlanner {
                 node.first_child = first;
                 node.n_children = cands.len() as u32;
                 node.value = value;
+                node.critic = critic;
             }
         }
     }
@@ -661,7 +851,11 @@ impl MctsPlanner {
             }
             paths.push(path);
         }
-        let jobs: Vec<NodeId> = leaves.iter().copied().filter(|&n| !t[n].known).collect();
+        let jobs: Vec<NodeId> = leaves
+            .iter()
+            .copied()
+            .filter(|&n| !t[n].known || t[n].stale)
+            .collect();
         let evals = self.evaluate(t, &jobs, queue);
         for (&n, e) in jobs.iter().zip(evals) {
             Self::apply(t, n, e);
@@ -809,7 +1003,8 @@ impl Planner for MctsPlanner {
             })
             .collect();
         let placement = tree[chosen].placement;
-        self.cache = (self.opts.reuse && tree.bin(chosen).is_some()).then(|| tree.subtree(chosen));
+        self.cache = (self.opts.reuse && tree.bin(chosen).is_some())
+            .then(|| tree.subtree(chosen, self.opts.leaf != LeafValue::Critic));
         Decision {
             placement: Some(placement),
             explanation: Explanation {
@@ -987,18 +1182,60 @@ mod tests {
             time: None,
             cap: None,
         };
-        let fresh = pack(&mut planner(&m, false), &s, &budget);
-        let reused = pack(&mut planner(&m, true), &s, &budget);
-        assert_eq!(placements(&fresh), placements(&reused));
-        for (f, r) in fresh.iter().zip(&reused) {
-            assert_eq!(f.explanation.trajectories, r.explanation.trajectories);
-            assert_eq!(f.explanation.trials, r.explanation.trials);
+        for leaf in [LeafValue::Rollout, LeafValue::Mix, LeafValue::Critic] {
+            let with = |reuse| {
+                let mut p = planner(&m, reuse);
+                p.opts.leaf = leaf;
+                pack(&mut p, &s, &budget)
+            };
+            let (fresh, reused) = (with(false), with(true));
+            assert_eq!(placements(&fresh), placements(&reused), "{leaf:?}");
+            for (f, r) in fresh.iter().zip(&reused) {
+                assert_eq!(f.explanation.trajectories, r.explanation.trajectories);
+                assert_eq!(f.explanation.trials, r.explanation.trials);
+            }
+            assert!(
+                reused.iter().skip(1).all(|d| d.explanation.reused),
+                "every later decision reuses the tree"
+            );
+            assert!(fresh.iter().all(|d| !d.explanation.reused));
         }
-        assert!(
-            reused.iter().skip(1).all(|d| d.explanation.reused),
-            "every later decision reuses the tree"
-        );
-        assert!(fresh.iter().all(|d| !d.explanation.reused));
+    }
+
+    /// With 3 trials the tree holds the root and two of its children. The critic values them
+    /// where they stand, so parcels further down the queue change nothing; a rollout plans them
+    /// to the end of the queue, so they change the values the decision is ranked by.
+    #[test]
+    fn a_rollout_plans_to_the_end_of_the_queue() {
+        let s = stream();
+        let m = model(&s);
+        let bin = Bin::new(BinSpec {
+            l: 10,
+            w: 10,
+            h: 10,
+        });
+        let budget = Budget {
+            trials: Some(3),
+            ..Budget::default()
+        };
+        let qs = |leaf, n: usize| -> Vec<f64> {
+            let mut p = planner(&m, false);
+            p.opts.leaf = leaf;
+            p.opts.batch = 1;
+            let d = p.decide(&bin, &s[..n], &budget);
+            d.explanation.trajectories.iter().map(|t| t.q).collect()
+        };
+        let critic = qs(LeafValue::Critic, 3);
+        assert!(!critic.is_empty());
+        assert_eq!(critic, qs(LeafValue::Critic, 8));
+        for leaf in [LeafValue::Rollout, LeafValue::Mix] {
+            let (short, long) = (qs(leaf, 3), qs(leaf, 8));
+            assert!(!short.is_empty() && !long.is_empty());
+            assert_ne!(
+                short[0], long[0],
+                "{leaf:?}: the five more parcels are in the plan"
+            );
+        }
     }
 
     #[test]

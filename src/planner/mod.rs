@@ -16,7 +16,7 @@ pub use greedy::Greedy;
 pub use kind::PlannerKind;
 pub use learned::PolicyPlanner;
 pub use lookahead::{LookaheadPlanner, SearchKind};
-pub use mcts::{AlphaMode, Fpu, MctsPlanner, QNorm, SearchOptions};
+pub use mcts::{AlphaMode, Fpu, LeafValue, MctsPlanner, QNorm, SearchOptions};
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
@@ -256,10 +256,11 @@ pub fn build_kind(
             alpha: AlphaMode::Off,
             ..s
         }),
-        // AlphaZero-style PUCT: the raw prior and the plain volume reward.
+        // AlphaZero-style PUCT: the raw prior, the plain volume reward, the critic at the leaf.
         PlannerKind::Mcts => search(SearchOptions {
             alpha: AlphaMode::Off,
             lambda: 0.0,
+            leaf: LeafValue::Critic,
             ..s
         }),
         PlannerKind::Bfs => {
