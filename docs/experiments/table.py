@@ -90,7 +90,7 @@ def main():
         names = [m["name"] for m in first["methods"]]
         if "--methods" in common:
             order = common[common.index("--methods") + 1].split(",")
-            names.sort(key=lambda n: order.index(n) if n in order else len(order))
+            names = [n for n in order if n in names]
         for n in names:
             row = "| %s |" % n
             for s in settings:

@@ -215,6 +215,7 @@ impl LookaheadPlanner {
                 bin: b,
                 cands: &[],
                 queue: &[],
+                value: true,
             })
             .collect();
         let values = self.model.net.evaluate(&queries);

@@ -4,9 +4,13 @@
 //! The root is the current bin and the first queued parcel; a node at depth k is the bin after
 //! placing the first k queued parcels, and its children are the valid placements of parcel k.
 //! A node is terminal when its parcel has no valid placement (value 0: the bin is done) or at the
-//! end of the queue, where the critic values it. The backed-up value of a trial is
-//! `Σ (R_vol − λ·R_p)` along its path plus `V` at its leaf. Selection uses Shift-Aware PUCT,
-//! `Q̂ + c·P_SA·√N(s)/(1+N(s,a))` with `P_SA = α·P_π + (1−α)/|A|`.
+//! end of the queue, where the critic values it. The backed-up value of a trial is the paper's
+//! Q′ of a whole N-step plan, `Σ_{k<N} (R_vol − λ·R_p) + V(s_N)`: the shaped rewards along its
+//! path, then, from the new leaf to the end of the queue, the rewards of the policy's most likely
+//! placements, then the critic at the end ([`LeafValue::Rollout`]). The states of that rollout
+//! are kept in the tree as known nodes, so a later trial along the policy's path does not build
+//! or value them again. Selection uses Shift-Aware PUCT, `Q̂ + c·P_SA·√N(s)/(1+N(s,a))` with
+//! `P_SA = α·P_π + (1−α)/|A|`.
 //!
 //! Where we depart from the paper's formula, and why (each measured both ways in
 //! `docs/results.md`):
@@ -19,10 +23,18 @@
 //! * **First-play value** ([`Fpu`]): an unvisited child's Q̂ is its parent's (default), the
 //!   tree's worst or its best. The paper leaves it open; with 0 and positive values, a child once
 //!   visited would beat every unvisited sibling forever.
+//! * **The leaf's value** ([`LeafValue`]). The paper backs up the value of the N-step plan, a
+//!   root-to-leaf path of its brute-force tree, and leaves open how a trial that stops short of
+//!   depth N completes it; we complete it with the policy (`--leaf rollout`, default). Valuing
+//!   the new leaf by the critic where it stands, as AlphaZero does (`--leaf critic`, what `mcts`
+//!   does), makes the search blind to every parcel past the depth its trials reach: at n = 100 the
+//!   decisions for N = 6, 7 and 8 were identical. `--leaf mix` averages the two (AlphaGo).
 //! * **Subtree reuse** keeps the chosen child's subtree as a cache of what is expensive (bins after
 //!   each placement, candidate sets, P_π, V) but not its visit statistics, which were gathered
-//!   under the old horizon. A search that reuses it therefore takes exactly the decisions a fresh
-//!   search with the same trials takes, only faster.
+//!   under the old horizon. A kept node's rolled-out value planned to the old queue's end, one
+//!   parcel short of the new one, so it is redone when a trial first reaches it. A search that
+//!   reuses the subtree therefore takes exactly the decisions a fresh search with the same
+//!   trials takes, only faster.
 //!
 //! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
 //! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's
@@ -427,6 +439,30 @@ struct LeafEval {
     /// r' of the action that led to it.
     reward: f64,
     outcome: Outcome,
+    /// The states its rollout went through, to keep in the tree (see [`Step`]).
+    chain: Vec<Step>,
+}
+
+/// One state of a rollout ([`LeafValue::Rollout`]): the bin after the policy's placement, the
+/// r′ of that placement, and what comes after it. The tree keeps them as known nodes below the
+/// leaf, so a later trial along the policy's path finds them built and valued instead of
+/// building, valuing and rolling them out again: the same numbers, computed once.
+struct Step {
+    bin: Bin,
+    reward: f64,
+    end: StepEnd,
+}
+
+enum StepEnd {
+    /// The next parcel's candidates and P_π.
+    Open {
+        cands: Vec<Placement>,
+        p_pi: Vec<f32>,
+    },
+    /// The queue ends here: the critic's V (scaled).
+    EndOfQueue(f64),
+    /// The next parcel has no placement: the bin is done.
+    Full,
 }
 
 enum Outcome {
@@ -455,6 +491,8 @@ struct Plan {
     cands: Vec<Placement>,
     sum: f64,
     done: Option<f64>,
+    /// The states it goes through, when the tree keeps them.
+    steps: Option<Vec<Step>>,
 }
 
 /// Leaves valued in one batched network pass; fixed, so a decision does not depend on the
@@ -625,6 +663,8 @@ impl MctsPlanner {
                         bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
                         cands: &b.cands,
                         queue: &queue[(t[n].depth as usize).min(queue.len())..],
+                        // A rollout values the plan's end instead.
+                        value: b.end_of_queue || self.opts.leaf != LeafValue::Rollout,
                     })
                     .collect();
                 self.model.net.evaluate(&queries)
@@ -657,6 +697,7 @@ impl MctsPlanner {
                     bin: b.bin,
                     reward: b.reward,
                     outcome,
+                    chain: Vec::new(),
                 }
             })
             .collect();
@@ -673,17 +714,23 @@ impl MctsPlanner {
         let mut plans = Vec::new();
         let mut at = Vec::new();
         for (i, (e, &n)) in out.iter().zip(jobs).enumerate() {
-            let (first, critic) = match &e.outcome {
+            // A fresh leaf's children are new, so its rollout's states can become nodes; a stale
+            // one's may be built already.
+            let (first, critic, keep) = match &e.outcome {
                 Outcome::Expanded {
                     cands,
                     p_pi,
                     critic,
                     ..
-                } => (cands[argmax(p_pi)], *critic),
+                } => (
+                    cands[argmax(p_pi)],
+                    *critic,
+                    self.opts.leaf == LeafValue::Rollout,
+                ),
                 Outcome::Revalued(_) => {
                     let kids: Vec<NodeId> = t.children(n).collect();
                     let p: Vec<f32> = kids.iter().map(|&k| t[k].p_pi).collect();
-                    (t[kids[argmax(&p)]].placement, t[n].critic)
+                    (t[kids[argmax(&p)]].placement, t[n].critic, false)
                 }
                 Outcome::EndOfQueue(_) | Outcome::Full => continue,
             };
@@ -695,14 +742,16 @@ impl MctsPlanner {
                 cands: Vec::new(),
                 sum: 0.0,
                 done: None,
+                steps: keep.then(Vec::new),
             });
             at.push((i, critic));
         }
-        for ((i, critic), v) in at.into_iter().zip(self.complete(plans, queue)) {
+        for ((i, critic), (v, chain)) in at.into_iter().zip(self.complete(plans, queue)) {
             let v = match self.opts.leaf {
                 LeafValue::Mix => (critic + v as f32) / 2.0,
                 _ => v as f32,
             };
+            out[i].chain = chain;
             match &mut out[i].outcome {
                 Outcome::Expanded { value, .. } | Outcome::Revalued(value) => *value = v,
                 Outcome::EndOfQueue(_) | Outcome::Full => unreachable!("only plans are rolled out"),
@@ -714,8 +763,9 @@ impl MctsPlanner {
     /// batched network pass per fixed chunk of the plans still going) take the policy's most
     /// likely placement of the parcel after it, or the critic's V where the queue ends. A parcel
     /// with no placement ends its plan with value 0 (the bin is done), as in the tree. Returns
-    /// Σ r′ of the steps plus the final V, scaled as the tree's values are.
-    fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<f64> {
+    /// Σ r′ of the steps plus the final V, scaled as the tree's values are, and the steps of
+    /// the plans that keep them.
+    fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<(f64, Vec<Step>)> {
         let (lambda, scale) = (self.opts.lambda, self.value_scale);
         loop {
             plans
@@ -723,15 +773,24 @@ impl MctsPlanner {
                 .filter(|p| p.done.is_none())
                 .for_each(|p| {
                     let r = p.bin.place(&queue[p.depth], &p.next);
-                    p.sum += (r.volume - lambda * r.waste) * scale;
+                    let reward = (r.volume - lambda * r.waste) * scale;
+                    p.sum += reward;
                     p.depth += 1;
                     p.cands = if p.depth < queue.len() {
                         p.bin.candidates(&queue[p.depth], &self.cfg).placements
                     } else {
                         Vec::new()
                     };
-                    if p.depth < queue.len() && p.cands.is_empty() {
+                    let full = p.depth < queue.len() && p.cands.is_empty();
+                    if full {
                         p.done = Some(p.sum);
+                    }
+                    if let Some(steps) = &mut p.steps {
+                        steps.push(Step {
+                            bin: p.bin.clone(),
+                            reward,
+                            end: StepEnd::Full,
+                        });
                     }
                 });
             let going: Vec<usize> = (0..plans.len())
@@ -751,6 +810,7 @@ impl MctsPlanner {
                                 bin: &p.bin,
                                 cands: &p.cands,
                                 queue: &queue[p.depth.min(queue.len())..],
+                                value: p.depth >= queue.len(),
                             }
                         })
                         .collect();
@@ -759,17 +819,72 @@ impl MctsPlanner {
                 .collect();
             for (&i, e) in going.iter().zip(evals) {
                 let p = &mut plans[i];
-                if p.depth >= queue.len() {
-                    p.done = Some(p.sum + e.value as f64 * scale);
+                let end = if p.depth >= queue.len() {
+                    let v = e.value as f64 * scale;
+                    p.done = Some(p.sum + v);
+                    StepEnd::EndOfQueue(v)
                 } else {
                     p.next = p.cands[argmax(&e.policy)];
+                    StepEnd::Open {
+                        cands: p.cands.clone(),
+                        p_pi: e.policy,
+                    }
+                };
+                if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
+                    last.end = end;
                 }
             }
         }
         plans
             .into_iter()
-            .map(|p| p.done.expect("every plan ends"))
+            .map(|p| {
+                (
+                    p.done.expect("every plan ends"),
+                    p.steps.unwrap_or_default(),
+                )
+            })
             .collect()
+    }
+
+    /// Keeps the states of leaf `n`'s rollout as known nodes along the policy's path below it.
+    /// Each node's value is what rolling out from it would give: the r′ after it summed in the
+    /// same order [`Self::complete`] sums them, plus the final V, so a trial that later stops
+    /// there backs up the same number a fresh expansion would.
+    fn keep_chain(t: &mut Tree, n: NodeId, first: usize, chain: Vec<Step>) {
+        let end = match chain.last().map(|s| &s.end) {
+            Some(StepEnd::EndOfQueue(v)) => *v,
+            _ => 0.0,
+        };
+        let rewards: Vec<f64> = chain.iter().map(|s| s.reward).collect();
+        let (mut parent, mut pick) = (n, first);
+        for (k, step) in chain.into_iter().enumerate() {
+            let value = rewards[k + 1..].iter().fold(0.0, |s, r| s + r) + end;
+            let c = NodeId(t[parent].first_child + pick as u32);
+            t.bins[c.0 as usize] = Some(step.bin);
+            let node = &mut t[c];
+            node.reward = step.reward;
+            node.known = true;
+            node.value = value as f32;
+            match step.end {
+                StepEnd::Open { cands, p_pi } => {
+                    pick = argmax(&p_pi);
+                    let first_child = t.nodes.len() as u32;
+                    let depth = t[c].depth + 1;
+                    for (p, pr) in cands.iter().zip(&p_pi) {
+                        t.nodes.push(Node::child(Some(c), *p, depth, *pr));
+                        t.bins.push(None);
+                    }
+                    t[c].first_child = first_child;
+                    t[c].n_children = cands.len() as u32;
+                }
+                StepEnd::EndOfQueue(_) => {
+                    t[c].terminal = true;
+                    t[c].end_of_queue = true;
+                }
+                StepEnd::Full => t[c].terminal = true,
+            }
+            parent = c;
+        }
     }
 
     /// Records what [`Self::evaluate`] found for leaf `n`.
@@ -802,6 +917,7 @@ impl MctsPlanner {
                 value,
                 critic,
             } => {
+                let pick = argmax(&p_pi);
                 let first = t.nodes.len() as u32;
                 let depth = t[n].depth + 1;
                 for (p, pr) in cands.iter().zip(&p_pi) {
@@ -813,6 +929,7 @@ impl MctsPlanner {
                 node.n_children = cands.len() as u32;
                 node.value = value;
                 node.critic = critic;
+                Self::keep_chain(t, n, pick, e.chain);
             }
         }
     }

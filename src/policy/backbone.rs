@@ -269,6 +269,9 @@ pub struct StateQuery<'a> {
     pub bin: &'a Bin,
     pub cands: &'a [Placement],
     pub queue: &'a [Parcel],
+    /// Whether V(s) is wanted too (a value pass costs about as much as a policy pass; a search
+    /// that only follows the policy skips it). Without it, [`StateEval::value`] is NaN.
+    pub value: bool,
 }
 
 /// The network's answer: P(a|s) over the candidates (empty without candidates) and V(s).
@@ -296,10 +299,10 @@ fn evaluate_batch<B: Backbone>(n: &B, states: &[StateQuery]) -> Vec<StateEval> {
     let inputs: Vec<(B::Input, bool)> = states
         .iter()
         .flat_map(|s| {
-            let value = (n.value_input(s.bin), false);
+            let value = s.value.then(|| (n.value_input(s.bin), false));
             let policy =
                 (!s.cands.is_empty()).then(|| (n.policy_input(s.bin, s.cands, s.queue), true));
-            std::iter::once(value).chain(policy)
+            value.into_iter().chain(policy)
         })
         .collect();
     let refs: Vec<(&B::Input, bool)> = inputs.iter().map(|(i, p)| (i, *p)).collect();
@@ -307,7 +310,11 @@ fn evaluate_batch<B: Backbone>(n: &B, states: &[StateQuery]) -> Vec<StateEval> {
     states
         .iter()
         .map(|s| {
-            let value = out.next().map_or(0.0, |o| o.1);
+            let value = if s.value {
+                out.next().map_or(0.0, |o| o.1)
+            } else {
+                f32::NAN
+            };
             let policy = if s.cands.is_empty() {
                 Vec::new()
             } else {
