@@ -196,7 +196,7 @@ impl Model {
             BackboneKind::Pct => {
                 let cfg: NetConfig = serde_json::from_value(f.config).map_err(config_error)?;
                 cfg.check().map_err(|e| bad(format!("field `config.{e}")))?;
-                Net::from_named(cfg, &tensors).map_err(bad)?.into()
+                Net::from_named(cfg, &tensors).map_err(tensor_error)?.into()
             }
             BackboneKind::Gopt => {
                 let cfg: GoptConfig = serde_json::from_value(f.config).map_err(config_error)?;

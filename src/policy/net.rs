@@ -1,5 +1,6 @@
 //! The policy/critic network, written out by hand: forward and backward passes on f32 matrices
-//! (matrixmultiply's sgemm) and Adam.
+//! ([`blocks::mm`]); its tensors, their initialisation and the model file's names come from
+//! [`Shapes`], and training uses the blocks' Adam, as GOPT does.
 //!
 //! PCT-style graph attention: one node per packed box (the most recent `max_boxes`), one per
 //! candidate placement and one per known parcel (the current one, plus the queued ones for the
@@ -9,9 +10,9 @@
 //! clipped by 10·tanh. The critic is an MLP on the pooled embedding of the bin alone (box nodes
 //! and one blank parcel node), so it values a bin before the next parcel is known: V(B).
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+
+use super::blocks::{self, Init, Mat, NamedTensors, Shapes, TensorError};
 
 /// Features of a packed-box node: x, y, z, dx, dy, dz, each over the bin's size.
 pub const BOX_F: usize = 6;
@@ -85,8 +86,9 @@ pub enum Head {
     Value,
 }
 
-/// Offsets of every tensor in the flat parameter vector.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Offsets of every tensor in the flat parameter vector, and the registry they were taken from
+/// ([`Shapes`]: names and shapes for the model file, initialisation).
+#[derive(Clone, Debug, PartialEq, Eq)]
 struct Layout {
     wb: usize,
     bb: usize,
@@ -108,38 +110,40 @@ struct Layout {
     bv1: usize,
     wv2: usize,
     bv2: usize,
-    total: usize,
+    shapes: Shapes,
 }
 
 impl Layout {
+    /// The tensors in the order (and with the names) of the model files: weights Glorot,
+    /// biases zero.
     fn new(c: &NetConfig) -> Self {
         let (d, h) = (c.d, c.hidden);
-        let mut at = 0;
-        let mut take = |n: usize| {
-            let o = at;
-            at += n;
-            o
+        let mut shapes = Shapes::default();
+        let mut w = |name: &str, r: usize, c: usize| {
+            let bias = name.ends_with(".b") || name.ends_with(".b1") || name.ends_with(".b2");
+            let init = if bias { Init::Zeros } else { Init::Glorot };
+            shapes.take(name, r, c, init)
         };
-        let wb = take(BOX_F * d);
-        let bb = take(d);
-        let wc = take(CAND_F * d);
-        let bc = take(d);
-        let wi = take(ITEM_F * d);
-        let bi = take(d);
-        let wq = take(d * d);
-        let wk = take(d * d);
-        let wv = take(d * d);
-        let wo = take(d * d);
-        let w1 = take(d * h);
-        let b1 = take(h);
-        let w2 = take(h * d);
-        let b2 = take(d);
-        let wpq = take(d * d);
-        let wpk = take(d * d);
-        let wv1 = take(d * h);
-        let bv1 = take(h);
-        let wv2 = take(h);
-        let bv2 = take(1);
+        let wb = w("box_embed.w", BOX_F, d);
+        let bb = w("box_embed.b", 1, d);
+        let wc = w("cand_embed.w", CAND_F, d);
+        let bc = w("cand_embed.b", 1, d);
+        let wi = w("item_embed.w", ITEM_F, d);
+        let bi = w("item_embed.b", 1, d);
+        let wq = w("attn.q", d, d);
+        let wk = w("attn.k", d, d);
+        let wv = w("attn.v", d, d);
+        let wo = w("attn.o", d, d);
+        let w1 = w("ff.w1", d, h);
+        let b1 = w("ff.b1", 1, h);
+        let w2 = w("ff.w2", h, d);
+        let b2 = w("ff.b2", 1, d);
+        let wpq = w("pointer.q", d, d);
+        let wpk = w("pointer.k", d, d);
+        let wv1 = w("critic.w1", d, h);
+        let bv1 = w("critic.b1", 1, h);
+        let wv2 = w("critic.w2", h, 1);
+        let bv2 = w("critic.b2", 1, 1);
         Layout {
             wb,
             bb,
@@ -161,39 +165,13 @@ impl Layout {
             bv1,
             wv2,
             bv2,
-            total: at,
+            shapes,
         }
-    }
-
-    /// (name, offset, rows, cols) of every tensor, for the model file.
-    fn tensors(&self, c: &NetConfig) -> Vec<(&'static str, usize, usize, usize)> {
-        let (d, h) = (c.d, c.hidden);
-        vec![
-            ("box_embed.w", self.wb, BOX_F, d),
-            ("box_embed.b", self.bb, 1, d),
-            ("cand_embed.w", self.wc, CAND_F, d),
-            ("cand_embed.b", self.bc, 1, d),
-            ("item_embed.w", self.wi, ITEM_F, d),
-            ("item_embed.b", self.bi, 1, d),
-            ("attn.q", self.wq, d, d),
-            ("attn.k", self.wk, d, d),
-            ("attn.v", self.wv, d, d),
-            ("attn.o", self.wo, d, d),
-            ("ff.w1", self.w1, d, h),
-            ("ff.b1", self.b1, 1, h),
-            ("ff.w2", self.w2, h, d),
-            ("ff.b2", self.b2, 1, d),
-            ("pointer.q", self.wpq, d, d),
-            ("pointer.k", self.wpk, d, d),
-            ("critic.w1", self.wv1, d, h),
-            ("critic.b1", self.bv1, 1, h),
-            ("critic.w2", self.wv2, h, 1),
-            ("critic.b2", self.bv2, 1, 1),
-        ]
     }
 }
 
-/// C = op(A)·op(B) + beta·C, all row-major. `a` is `ar × ac` and `b` is `br × bc` as stored.
+/// C = op(A)·op(B) + beta·C, all row-major: [`blocks::mm`] with the operands spelled out, as
+/// the hand-written passes below read. `a` is `ar × ac` and `b` is `br × bc` as stored.
 #[allow(clippy::too_many_arguments)]
 fn mm(
     a: &[f32],
@@ -207,41 +185,15 @@ fn mm(
     c: &mut [f32],
     beta: f32,
 ) {
-    let (m, k, rsa, csa) = if ta { (ac, ar, 1, ac) } else { (ar, ac, ac, 1) };
-    let (k2, n, rsb, csb) = if tb { (bc, br, 1, bc) } else { (br, bc, bc, 1) };
-    assert_eq!(k, k2, "inner dimensions");
-    assert!(
-        a.len() >= ar * ac && b.len() >= br * bc && c.len() >= m * n,
-        "matrix sizes"
+    fn op(m: Mat<'_>, t: bool) -> Mat<'_> {
+        if t { m.t() } else { m }
+    }
+    blocks::mm(
+        op(Mat::new(a, ar, ac), ta),
+        op(Mat::new(b, br, bc), tb),
+        c,
+        beta,
     );
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        for v in c[..m * n].iter_mut() {
-            *v *= beta;
-        }
-        return;
-    }
-    // SAFETY: the asserts above guarantee every index sgemm touches lies inside the slices.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
 }
 
 /// Everything the backward pass needs from the forward pass.
@@ -279,71 +231,38 @@ pub struct Net {
 }
 
 impl Net {
-    /// Fresh weights: uniform in ±√(6 / (fan_in + fan_out)), biases zero.
+    /// Fresh weights: uniform in ±√(6 / (fan_in + fan_out)), biases zero ([`Shapes::init`]).
     pub fn new(cfg: NetConfig, seed: u64) -> Self {
         let layout = Layout::new(&cfg);
-        let mut params = vec![0.0f32; layout.total];
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        for (name, off, r, c) in layout.tensors(&cfg) {
-            if name.ends_with(".b") || name.ends_with(".b1") || name.ends_with(".b2") {
-                continue;
-            }
-            let lim = (6.0 / (r + c) as f32).sqrt();
-            for p in &mut params[off..off + r * c] {
-                *p = rng.gen_range(-lim..lim);
-            }
-        }
         Net {
             cfg,
-            params,
+            params: layout.shapes.init(seed),
             layout,
         }
     }
 
     pub fn len(&self) -> usize {
-        self.layout.total
+        self.layout.shapes.total
     }
 
     pub fn is_empty(&self) -> bool {
-        self.layout.total == 0
+        self.layout.shapes.total == 0
     }
 
     /// Named tensors (name, shape, values), for saving.
-    pub fn named(&self) -> Vec<(String, [usize; 2], Vec<f32>)> {
-        self.layout
-            .tensors(&self.cfg)
-            .into_iter()
-            .map(|(n, o, r, c)| (n.to_string(), [r, c], self.params[o..o + r * c].to_vec()))
-            .collect()
+    pub fn named(&self) -> NamedTensors {
+        self.layout.shapes.named(&self.params)
     }
 
     /// Rebuilds a net from named tensors; every tensor must be present with its shape.
     pub fn from_named(
         cfg: NetConfig,
         tensors: &[(String, [usize; 2], Vec<f32>)],
-    ) -> Result<Self, String> {
+    ) -> Result<Self, TensorError> {
         let layout = Layout::new(&cfg);
-        let mut params = vec![0.0f32; layout.total];
-        for (name, off, r, c) in layout.tensors(&cfg) {
-            let t = tensors
-                .iter()
-                .find(|t| t.0 == name)
-                .ok_or_else(|| format!("tensor `{name}` is missing"))?;
-            if t.1 != [r, c] || t.2.len() != r * c {
-                return Err(format!(
-                    "tensor `{name}` has shape {:?} ({} values), expected [{r}, {c}]",
-                    t.1,
-                    t.2.len()
-                ));
-            }
-            if t.2.iter().any(|v| !v.is_finite()) {
-                return Err(format!("tensor `{name}` holds a value that is not finite"));
-            }
-            params[off..off + r * c].copy_from_slice(&t.2);
-        }
         Ok(Net {
             cfg,
-            params,
+            params: layout.shapes.from_named(tensors)?,
             layout,
         })
     }
@@ -360,7 +279,7 @@ impl Net {
     pub fn infer(&self, inputs: &[(&NetInput, Head)]) -> Vec<(Vec<f32>, f32)> {
         use super::blocks::{Mat, mm as mat_mm, softmax_rows};
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = self.layout;
+        let l = &self.layout;
         // Rows of each state: boxes, then candidates (policy only), then parcels.
         let counts: Vec<(usize, usize, usize)> = inputs
             .iter()
@@ -544,7 +463,7 @@ impl Net {
     /// The forward pass. With [`Head::Value`] only the box and parcel nodes of `inp` are used.
     pub fn forward(&self, inp: &NetInput, head: Head) -> Cache {
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = self.layout;
+        let l = &self.layout;
         let nb = inp.n_boxes();
         let nc = if head == Head::Policy {
             inp.n_cands()
@@ -785,7 +704,7 @@ impl Net {
         grad: &mut [f32],
     ) {
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = self.layout;
+        let l = &self.layout;
         let n = c.n;
         let nb = inp.n_boxes();
         let nc = if head == Head::Policy {
@@ -1056,70 +975,12 @@ impl Net {
     }
 }
 
-/// Softmax of logits (numerically stable).
-pub fn softmax(logits: &[f32]) -> Vec<f32> {
-    let mx = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let e: Vec<f32> = logits.iter().map(|l| (l - mx).exp()).collect();
-    let s: f32 = e.iter().sum();
-    e.into_iter().map(|x| x / s).collect()
-}
-
-/// Adam with bias correction.
-#[derive(Clone, Debug)]
-pub struct Adam {
-    pub lr: f32,
-    beta1: f32,
-    beta2: f32,
-    eps: f32,
-    m: Vec<f32>,
-    v: Vec<f32>,
-    t: i32,
-}
-
-impl Adam {
-    pub fn new(n: usize, lr: f32) -> Self {
-        Adam {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            m: vec![0.0; n],
-            v: vec![0.0; n],
-            t: 0,
-        }
-    }
-
-    pub fn step(&mut self, params: &mut [f32], grad: &[f32]) {
-        self.t += 1;
-        let c1 = 1.0 - self.beta1.powi(self.t);
-        let c2 = 1.0 - self.beta2.powi(self.t);
-        for i in 0..params.len() {
-            self.m[i] = self.beta1 * self.m[i] + (1.0 - self.beta1) * grad[i];
-            self.v[i] = self.beta2 * self.v[i] + (1.0 - self.beta2) * grad[i] * grad[i];
-            params[i] -= self.lr * (self.m[i] / c1) / ((self.v[i] / c2).sqrt() + self.eps);
-        }
-    }
-}
-
-/// Scales `grad` so its L2 norm is at most `max_norm`; returns the norm before clipping.
-pub fn clip_grad(grad: &mut [f32], max_norm: f32) -> f32 {
-    let norm = grad
-        .iter()
-        .map(|g| (*g as f64) * (*g as f64))
-        .sum::<f64>()
-        .sqrt() as f32;
-    if norm > max_norm && norm > 0.0 {
-        let s = max_norm / norm;
-        for g in grad.iter_mut() {
-            *g *= s;
-        }
-    }
-    norm
-}
-
 #[cfg(test)]
 mod tests {
+    use super::blocks::softmax;
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     fn random_input(rng: &mut ChaCha8Rng, nb: usize, nc: usize, ni: usize) -> NetInput {
         let mut v = |n: usize| {
@@ -1238,6 +1099,7 @@ mod tests {
         assert!(
             Net::from_named(net.cfg, &t)
                 .unwrap_err()
+                .to_string()
                 .contains("critic.b2")
         );
     }
