@@ -193,6 +193,39 @@ fn train_then_evaluate_every_learned_and_search_planner() {
             r["name"]
         );
     }
+    // The leaf values of the MPC searches: the critic where the leaf stands, and the mix.
+    for leaf in ["critic", "mix"] {
+        let out = packline(&[
+            "eval",
+            "--stream",
+            s,
+            "--bin",
+            "10x10x10",
+            "--window",
+            "150",
+            "--stride",
+            "150",
+            "--limit",
+            "1",
+            "--methods",
+            "mpc",
+            "--model",
+            m,
+            "--trials",
+            "12",
+            "--leaf",
+            leaf,
+        ]);
+        succeeded(&out);
+        assert!(String::from_utf8_lossy(&out.stdout).contains("mpc "));
+    }
+    let out = packline(&["eval", "--stream", s, "--methods", "mpc", "--leaf", "deep"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--leaf") && err.contains("rollout, critic or mix"),
+        "{err}"
+    );
     // bfs refuses a tree past its limit up front, and says how to shrink it.
     let out = packline(&[
         "eval",

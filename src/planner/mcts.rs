@@ -151,7 +151,9 @@ impl std::str::FromStr for LeafValue {
             "rollout" => Ok(LeafValue::Rollout),
             "critic" => Ok(LeafValue::Critic),
             "mix" => Ok(LeafValue::Mix),
-            _ => Err(format!("unknown leaf `{s}`; expected rollout or critic")),
+            _ => Err(format!(
+                "unknown leaf `{s}`; expected rollout, critic or mix"
+            )),
         }
     }
 }
