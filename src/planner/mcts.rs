@@ -497,9 +497,14 @@ struct Plan {
     steps: Option<Vec<Step>>,
 }
 
-/// Leaves valued in one batched network pass; fixed, so a decision does not depend on the
-/// number of threads.
-const LEAF_CHUNK: usize = 4;
+/// How many of `n` states go into one batched network pass: all of them on one thread (the
+/// fewest, largest products), an equal share per thread otherwise. A state's numbers do not
+/// depend on the others in its pass (every product is row by row, attention per state), so a
+/// decision is the same on any number of threads (`batches_decide_the_same_on_any_number_of_
+/// threads`).
+fn chunk(n: usize) -> usize {
+    n.div_ceil(rayon::current_num_threads()).max(1)
+}
 
 /// The MCTS planner family: `mpc`, `mpc-no-wsp`, `mpc-no-sapuct`, `mcts` and the `-gopt` ones.
 pub struct MctsPlanner {
@@ -653,9 +658,10 @@ impl MctsPlanner {
                 }
             })
             .collect();
+        let per = chunk(jobs.len());
         let evals: Vec<crate::policy::StateEval> = jobs
-            .par_chunks(LEAF_CHUNK)
-            .zip(built.par_chunks(LEAF_CHUNK))
+            .par_chunks(per)
+            .zip(built.par_chunks(per))
             .flat_map_iter(|(ns, bs)| {
                 let queries: Vec<StateQuery> = ns
                     .iter()
@@ -802,7 +808,7 @@ impl MctsPlanner {
                 break;
             }
             let evals: Vec<crate::policy::StateEval> = going
-                .par_chunks(LEAF_CHUNK)
+                .par_chunks(chunk(going.len()))
                 .flat_map_iter(|ch| {
                     let queries: Vec<StateQuery> = ch
                         .iter()
