@@ -3,12 +3,13 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-t2, pct-bfs, jd-t1, jd-t2, cp-t1, cp-t2, jd-sweeps, gen.
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, cp-t1, cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
 # one core's). Each run's JSON is kept (OUT.md.d/) and reused, so a stage that was stopped
 # picks up where it was. The sizes ($PCT_LIMIT, $JD_LIMIT, ...) are the ones docs/results.md
-# reports; raise them for tighter intervals.
+# reports; raise them for tighter intervals. REDO=m1,m2 re-runs only those methods of a stage
+# whose runs exist (table.py), e.g. after a change to the search.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
@@ -16,8 +17,8 @@ B=${PACKLINE:-$repo/target/release/packline}
 W=${WORK:-$repo/../scratch/results}
 T="python3 $here/table.py"
 TH=${THREADS:-1}
-PCT_LIMIT=${PCT_LIMIT:-1000}   # Table 1, Virtual: all 1000 sequences
-PCT_LIMIT2=${PCT_LIMIT2:-300}  # Table 1 Realistic and Table 2
+PCT_LIMIT=${PCT_LIMIT:-200}    # Table 1, Virtual (pct-1000: policy and mpc on all 1000)
+PCT_LIMIT2=${PCT_LIMIT2:-200}  # Table 1 Realistic and Table 2
 JD_LIMIT=${JD_LIMIT:-150}
 CP_LIMIT=${CP_LIMIT:-150}
 SWEEP_LIMIT=${SWEEP_LIMIT:-40}
@@ -51,6 +52,10 @@ for stage in "$@"; do
     pct-t1)
       $T "$B" pct-t1.md --settings virtual -- $pct $pct_gopt --limit "$PCT_LIMIT" --methods "$t1"
       $T "$B" pct-t1-real.md --settings realistic --realistic-args "$pct_real" -- $pct $pct_gopt --limit "$PCT_LIMIT2" --methods "$t1"
+      ;;
+    pct-1000)
+      # The target's own run: policy and mpc on all 1000 sequences.
+      $T "$B" pct-1000.md --settings virtual -- $pct --methods policy,mpc
       ;;
     pct-t2)
       $T "$B" pct-t2.md --realistic-args "$pct_real" -- $pct --limit "$PCT_LIMIT2" --methods "$t2"
