@@ -65,6 +65,10 @@ pub(crate) struct EvalArgs {
     /// or critic (the critic at the leaf, as AlphaZero; mcts always does this).
     #[arg(long)]
     pub(crate) leaf: Option<packline::planner::LeafValue>,
+    /// How the MCTS searches choose the move: visits (the most visited root child, default) or
+    /// best-plan (the first move of the best plan any trial found, the paper's MPC).
+    #[arg(long)]
+    pub(crate) choose: Option<packline::planner::Choose>,
     /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).
     #[arg(long, value_parser = super::values::batch)]
     pub(crate) batch: Option<usize>,
@@ -107,6 +111,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             q_norm: a.q_norm.unwrap_or(defaults.q_norm),
             fpu: a.fpu.unwrap_or(defaults.fpu),
             leaf: a.leaf.unwrap_or(defaults.leaf),
+            choose: a.choose.unwrap_or(defaults.choose),
             batch: a.batch.unwrap_or(defaults.batch).max(1),
             bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
             reuse: !a.no_reuse,

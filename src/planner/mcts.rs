@@ -158,6 +158,29 @@ impl std::str::FromStr for LeafValue {
     }
 }
 
+/// How the move is chosen once the trials are spent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Choose {
+    /// The most visited root child, then the higher mean (AlphaZero's robust child).
+    Visits,
+    /// The first move of the best plan any trial found (the paper's MPC: "execute only the
+    /// first action of the optimal trajectory"), then the more visited.
+    BestPlan,
+}
+
+impl std::str::FromStr for Choose {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "visits" => Ok(Choose::Visits),
+            "best-plan" => Ok(Choose::BestPlan),
+            _ => Err(format!(
+                "unknown choice `{s}`; expected visits or best-plan"
+            )),
+        }
+    }
+}
+
 /// Search settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchOptions {
@@ -173,6 +196,8 @@ pub struct SearchOptions {
     pub fpu: Fpu,
     /// How a leaf short of the queue's end is valued.
     pub leaf: LeafValue,
+    /// How the move is chosen.
+    pub choose: Choose,
     /// Familiarity window w.
     pub window: usize,
     /// Trials when the budget names neither trials nor time.
@@ -198,6 +223,7 @@ impl Default for SearchOptions {
             q_norm: QNorm::Tree,
             fpu: Fpu::Parent,
             leaf: LeafValue::Rollout,
+            choose: Choose::Visits,
             window: 3,
             default_trials: 100,
             batch: 8,
@@ -249,6 +275,8 @@ struct Node {
     /// Paths of the current round through this node, not yet backed up (virtual losses).
     in_flight: u32,
     value_sum: f64,
+    /// The best value backed up through this node in this search (−∞ before any).
+    best: f64,
     first_child: u32,
     n_children: u32,
     /// Children (candidates, P_π) and V are known, from this search or a reused one.
@@ -284,6 +312,7 @@ impl Node {
             visits: 0,
             in_flight: 0,
             value_sum: 0.0,
+            best: f64::NEG_INFINITY,
             first_child: 0,
             n_children: 0,
             known: false,
@@ -377,14 +406,17 @@ impl Tree {
         self.bins[n.0 as usize].as_ref()
     }
 
-    /// The order of "better" root children and best-path steps: more visits, then higher Q,
+    /// The order of "better" root children and best-path steps: more visits, then higher Q
+    /// ([`Choose::Visits`]), or the better best plan, then more visits ([`Choose::BestPlan`]);
     /// then the earlier candidate.
-    fn better(&self, a: NodeId, b: NodeId) -> std::cmp::Ordering {
+    fn better(&self, a: NodeId, b: NodeId, choose: Choose) -> std::cmp::Ordering {
         let (x, y) = (&self[a], &self[b]);
-        x.visits
-            .cmp(&y.visits)
-            .then(x.q().total_cmp(&y.q()))
-            .then(b.cmp(&a))
+        let by_visits = x.visits.cmp(&y.visits).then(x.q().total_cmp(&y.q()));
+        match choose {
+            Choose::Visits => by_visits,
+            Choose::BestPlan => x.best.total_cmp(&y.best).then(by_visits),
+        }
+        .then(b.cmp(&a))
     }
 
     /// The subtree under `child` as a new tree, statistics cleared (the bins are moved, not
@@ -421,6 +453,7 @@ impl Tree {
             n.visits = 0;
             n.in_flight = 0;
             n.value_sum = 0.0;
+            n.best = f64::NEG_INFINITY;
             n.open = false;
             // A node that ended the old queue had nothing after it; now it may.
             if n.end_of_queue {
@@ -996,6 +1029,7 @@ impl MctsPlanner {
                 node.in_flight -= 1;
                 node.visits += 1;
                 node.value_sum += total;
+                node.best = node.best.max(total);
                 let q = node.q();
                 t.bounds.add(q);
             }
@@ -1004,7 +1038,7 @@ impl MctsPlanner {
     }
 
     /// The path from `n` following the better child, to a leaf.
-    fn best_path(t: &Tree, mut n: NodeId, queue: &[Parcel]) -> Vec<Action> {
+    fn best_path(t: &Tree, mut n: NodeId, queue: &[Parcel], choose: Choose) -> Vec<Action> {
         let mut out = Vec::new();
         loop {
             out.push(Action {
@@ -1014,7 +1048,7 @@ impl MctsPlanner {
             match t
                 .children(n)
                 .filter(|&k| t[k].visits > 0)
-                .max_by(|&a, &b| t.better(a, b))
+                .max_by(|&a, &b| t.better(a, b, choose))
             {
                 Some(k) => n = k,
                 None => return out,
@@ -1112,7 +1146,7 @@ impl Planner for MctsPlanner {
             .children(ROOT)
             .filter(|&k| tree[k].visits > 0)
             .collect();
-        ranked.sort_by(|&a, &b| tree.better(b, a));
+        ranked.sort_by(|&a, &b| tree.better(b, a, self.opts.choose));
         let Some(&chosen) = ranked.first() else {
             // Out of time before any trial reached a child: the policy's move.
             return self.fallback(bin, queue, alpha, done, was_reused, start);
@@ -1121,7 +1155,7 @@ impl Planner for MctsPlanner {
             .iter()
             .take(self.opts.top_k)
             .map(|&k| Trajectory {
-                actions: Self::best_path(&tree, k, queue),
+                actions: Self::best_path(&tree, k, queue, self.opts.choose),
                 visits: tree[k].visits,
                 q: tree[k].q(),
                 prior: tree[k].prior,
@@ -1505,6 +1539,36 @@ mod tests {
                 .install(|| decisions_under(opts, 1.0, &s, &m))
         };
         assert_eq!(on(1), on(3));
+    }
+
+    /// A root child visited often with middling plans, and one visited twice that found the
+    /// best plan: the robust child is the first, the best plan's first move the second.
+    #[test]
+    fn the_move_is_the_most_visited_child_or_the_best_plans_first() {
+        let s = stream();
+        let bin = Bin::new(BinSpec {
+            l: 10,
+            w: 10,
+            h: 10,
+        });
+        let mut t = Tree::new(&bin, &s[..2]);
+        for (visits, sum, best) in [(10, 3.0, 0.4), (2, 0.8, 0.5)] {
+            let mut c = Node::child(Some(ROOT), Placement::default(), 1, 0.5);
+            c.visits = visits;
+            c.value_sum = sum;
+            c.best = best;
+            t.nodes.push(c);
+            t.bins.push(None);
+        }
+        t[ROOT].first_child = 1;
+        t[ROOT].n_children = 2;
+        let pick = |choose| {
+            t.children(ROOT)
+                .max_by(|&a, &b| t.better(a, b, choose))
+                .unwrap()
+        };
+        assert_eq!(pick(Choose::Visits), NodeId(1));
+        assert_eq!(pick(Choose::BestPlan), NodeId(2));
     }
 
     #[test]
