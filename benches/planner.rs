@@ -1,5 +1,6 @@
-//! Decision time of the learned policy and of MPC-3D-BP (n = 100 trials, N = 4) on one core,
-//! mid-episode, on the PCT benchmark bin and on the JD cage.
+//! Decision time of the learned policies (PCT-style and GOPT) and of MPC-3D-BP over each
+//! (n = 100 trials, N = 4), mid-episode, on the PCT benchmark bin and on the JD cage. Run with
+//! `RAYON_NUM_THREADS=1` for one core's numbers.
 
 use std::sync::Arc;
 
@@ -45,6 +46,7 @@ fn planners(c: &mut Criterion) {
         (
             "pct-10x10x10",
             "models/pct-discrete.json",
+            "models/gopt-pct-discrete.json",
             PackConfig::for_bin(BinSpec {
                 l: 10,
                 w: 10,
@@ -56,13 +58,15 @@ fn planners(c: &mut Criterion) {
         (
             "jd-cage",
             "models/default.json",
+            "models/gopt-default.json",
             PackConfig::default(),
             Preset::JdLike,
             25,
         ),
     ];
-    for (label, path, cfg, preset, stop) in cases {
+    for (label, path, gopt_path, cfg, preset, stop) in cases {
         let model = Arc::new(Model::load(std::path::Path::new(path)).expect("shipped model"));
+        let gopt = Arc::new(Model::load(std::path::Path::new(gopt_path)).expect("shipped model"));
         let (bin, stream, t) = mid_episode(&model, &cfg, preset, stop);
         let queue = &stream[t..t + 4];
         eprintln!(
@@ -80,15 +84,20 @@ fn planners(c: &mut Criterion) {
             time: None,
             cap: None,
         };
-        // The default leaf value (the policy's rollout to the end of the queue) and the
-        // critic at the leaf (`--leaf critic`).
-        for (name, leaf) in [
-            ("mpc", LeafValue::Rollout),
-            ("mpc-critic", LeafValue::Critic),
+        let mut gopt_policy = PolicyPlanner::new("gopt", gopt.clone(), cfg);
+        c.bench_function(&format!("gopt/{label}"), |b| {
+            b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
+        });
+        // The default leaf value (the policy's rollout to the end of the queue), the critic at
+        // the leaf (`--leaf critic`), and MPC over GOPT's prior and critic.
+        for (name, leaf, m) in [
+            ("mpc", LeafValue::Rollout, &model),
+            ("mpc-critic", LeafValue::Critic, &model),
+            ("mpc-gopt", LeafValue::Rollout, &gopt),
         ] {
             let mut mpc = MctsPlanner::new(
                 "mpc",
-                model.clone(),
+                m.clone(),
                 cfg,
                 SearchOptions {
                     reuse: false,
