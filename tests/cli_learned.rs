@@ -223,7 +223,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("--leaf") && err.contains("rollout, critic or mix"),
+        err.contains("--leaf") && err.contains("rollout, critic, mix"),
         "{err}"
     );
     // bfs refuses a tree past its limit up front, and says how to shrink it.

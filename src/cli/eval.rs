@@ -43,7 +43,7 @@ pub(crate) struct EvalArgs {
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long, value_parser = super::values::threads)]
     pub(crate) threads: Option<usize>,
-    /// Familiarity α for the Shift-Aware prior: calibrated or paper.
+    /// Familiarity α for the Shift-Aware prior.
     #[arg(long, default_value = "calibrated")]
     pub(crate) alpha: packline::planner::AlphaMode,
     /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
@@ -53,20 +53,17 @@ pub(crate) struct EvalArgs {
     /// searches; 0, the plain volume reward, for random-walk, rtdp, bfs and policy-reorder).
     #[arg(long, value_parser = super::values::lambda)]
     pub(crate) lambda: Option<f64>,
-    /// How Q is scaled before the exploration term: tree (min–max over the tree, default),
-    /// siblings (min–max over a node's children) or raw (the paper's formula).
+    /// How Q is scaled before the exploration term (default tree).
     #[arg(long)]
     pub(crate) q_norm: Option<packline::planner::QNorm>,
-    /// Q of an unvisited child: parent (its parent's mean, default), min or max.
+    /// Q of an unvisited child (default parent).
     #[arg(long)]
     pub(crate) fpu: Option<packline::planner::Fpu>,
-    /// How the MPC searches value a leaf short of the queue's end: rollout (the policy places
-    /// the rest of the queue, then the critic values the end: the paper's N-step plan, default)
-    /// or critic (the critic at the leaf, as AlphaZero; mcts always does this).
+    /// How the MPC searches value a leaf short of the queue's end (default rollout; mcts always
+    /// uses the critic).
     #[arg(long)]
     pub(crate) leaf: Option<packline::planner::LeafValue>,
-    /// How the MCTS searches choose the move: visits (the most visited root child, default) or
-    /// best-plan (the first move of the best plan any trial found, the paper's MPC).
+    /// How the MCTS searches choose the move (default visits).
     #[arg(long)]
     pub(crate) choose: Option<packline::planner::Choose>,
     /// Trials per round of the MCTS searches: leaves built and valued together (1: sequential).

@@ -61,30 +61,20 @@ use crate::parcel::Parcel;
 use crate::policy::{Model, StateQuery, argmax};
 
 /// How the familiarity α of a window is computed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum AlphaMode {
     /// The paper: the product of the item-type probabilities of the window.
     Paper,
     /// The geometric mean over the window of min(1, P(type) / E[P(type)]): 1 for parcels as
     /// common as a typical training parcel, falling towards 0 for rare ones.
     Calibrated,
-    /// α = 1 everywhere: the raw policy prior (plain PUCT).
+    /// α = 1 everywhere: the raw policy prior (plain PUCT; `mpc-no-sapuct` and `mcts`).
+    #[value(skip)]
     Off,
 }
 
-impl std::str::FromStr for AlphaMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "paper" => Ok(AlphaMode::Paper),
-            "calibrated" => Ok(AlphaMode::Calibrated),
-            _ => Err(format!("unknown alpha `{s}`; expected paper or calibrated")),
-        }
-    }
-}
-
 /// How Q is scaled before it meets the exploration term.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum QNorm {
     /// Min–max over every node value seen in this search's tree (MuZero).
     Tree,
@@ -94,22 +84,8 @@ pub enum QNorm {
     Raw,
 }
 
-impl std::str::FromStr for QNorm {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "tree" => Ok(QNorm::Tree),
-            "siblings" => Ok(QNorm::Siblings),
-            "raw" => Ok(QNorm::Raw),
-            _ => Err(format!(
-                "unknown q-norm `{s}`; expected tree, siblings or raw"
-            )),
-        }
-    }
-}
-
 /// The Q an unvisited child is selected with (first-play urgency).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Fpu {
     /// Its parent's mean value.
     Parent,
@@ -119,20 +95,8 @@ pub enum Fpu {
     Max,
 }
 
-impl std::str::FromStr for Fpu {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "parent" => Ok(Fpu::Parent),
-            "min" => Ok(Fpu::Min),
-            "max" => Ok(Fpu::Max),
-            _ => Err(format!("unknown fpu `{s}`; expected parent, min or max")),
-        }
-    }
-}
-
 /// How a new leaf short of the queue's end is valued.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum LeafValue {
     /// The paper's Q′ of a whole N-step plan: the rest of the queue is placed by the policy's
     /// most likely placement (the production policy's plan), the shaped rewards of those steps
@@ -144,41 +108,14 @@ pub enum LeafValue {
     Mix,
 }
 
-impl std::str::FromStr for LeafValue {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "rollout" => Ok(LeafValue::Rollout),
-            "critic" => Ok(LeafValue::Critic),
-            "mix" => Ok(LeafValue::Mix),
-            _ => Err(format!(
-                "unknown leaf `{s}`; expected rollout, critic or mix"
-            )),
-        }
-    }
-}
-
 /// How the move is chosen once the trials are spent.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Choose {
     /// The most visited root child, then the higher mean (AlphaZero's robust child).
     Visits,
     /// The first move of the best plan any trial found (the paper's MPC: "execute only the
     /// first action of the optimal trajectory"), then the more visited.
     BestPlan,
-}
-
-impl std::str::FromStr for Choose {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "visits" => Ok(Choose::Visits),
-            "best-plan" => Ok(Choose::BestPlan),
-            _ => Err(format!(
-                "unknown choice `{s}`; expected visits or best-plan"
-            )),
-        }
-    }
 }
 
 /// Search settings.
