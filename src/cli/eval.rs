@@ -49,8 +49,9 @@ pub(crate) struct EvalArgs {
     /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
     #[arg(long, value_parser = super::values::c_puct)]
     pub(crate) c_puct: Option<f64>,
-    /// Weight λ of the wasted-space penalty, for every search (default: 0.5 for the MPC
-    /// searches; 0, the plain volume reward, for random-walk, rtdp, bfs and policy-reorder).
+    /// Weight λ of the wasted-space penalty, for every search (default: for the MPC searches 0.5
+    /// in Virtual and 0.25 in Realistic; 0, the plain volume reward, for random-walk, rtdp, bfs
+    /// and policy-reorder).
     #[arg(long, value_parser = super::values::lambda)]
     pub(crate) lambda: Option<f64>,
     /// How Q is scaled before the exploration term (default tree).
@@ -91,7 +92,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
     let budget = a.plan.budget();
-    let defaults = packline::planner::SearchOptions::default();
+    let defaults = packline::planner::SearchOptions::for_setting(pack.setting);
     let cfg = EvalConfig {
         pack,
         window: a.window,

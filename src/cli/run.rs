@@ -103,7 +103,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
         gopt_model: models.gopt.clone(),
-        search: SearchOptions::default(),
+        search: SearchOptions::for_setting(pack.setting),
         lookahead: a.plan.lookahead.max(1),
     };
     let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;

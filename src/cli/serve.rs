@@ -76,7 +76,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             model: models.policy.clone(),
             lookahead_model: models.lookahead.clone(),
             gopt_model: models.gopt.clone(),
-            search: SearchOptions::default(),
+            search: SearchOptions::for_setting(pack.setting),
             lookahead: a.plan.lookahead.max(1),
         };
         let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;

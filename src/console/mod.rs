@@ -199,7 +199,7 @@ pub fn demo_context(
         model,
         lookahead_model: None,
         gopt_model,
-        search: SearchOptions::default(),
+        search: SearchOptions::for_setting(opts.pack.setting),
         lookahead: 4,
     }
 }

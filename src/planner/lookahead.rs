@@ -787,6 +787,12 @@ mod tests {
     fn the_alternatives_use_the_plain_volume_reward_unless_told() {
         assert_eq!(SearchOptions::default().alt_lambda, 0.0);
         assert_eq!(SearchOptions::default().lambda, 0.5);
+        let real = SearchOptions::for_setting(crate::packing::Setting::Realistic);
+        assert_eq!((real.lambda, real.alt_lambda), (0.25, 0.0));
+        assert_eq!(
+            SearchOptions::for_setting(crate::packing::Setting::Virtual),
+            SearchOptions::default()
+        );
         for kind in [
             SearchKind::Bfs,
             SearchKind::RandomWalk,

@@ -56,7 +56,7 @@ use rayon::prelude::*;
 
 use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::data::ItemTypes;
-use crate::packing::{Bin, PackConfig, Placement};
+use crate::packing::{Bin, PackConfig, Placement, Setting};
 use crate::parcel::Parcel;
 use crate::policy::{Model, StateQuery, argmax};
 
@@ -148,6 +148,21 @@ pub struct SearchOptions {
     /// States `bfs` may visit in one decision; it refuses to start when the worst case
     /// (candidate cap ^ lookahead) is above this.
     pub bfs_max_states: u64,
+}
+
+impl SearchOptions {
+    /// The defaults for a setting: λ = 0.5 in Virtual (the paper's), 0.25 in Realistic, where
+    /// the gripper's clearances leave space under parcels that the penalty cannot tell from waste
+    /// (chosen on the Realistic jd-dev set: `docs/sweeps/jd-real-lambda.md`).
+    pub fn for_setting(setting: Setting) -> Self {
+        SearchOptions {
+            lambda: match setting {
+                Setting::Virtual => 0.5,
+                Setting::Realistic => 0.25,
+            },
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for SearchOptions {
