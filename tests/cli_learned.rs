@@ -193,6 +193,43 @@ fn train_then_evaluate_every_learned_and_search_planner() {
             r["name"]
         );
     }
+    // Without --train, Shift is measured against the model's training table (the one α uses);
+    // --train F and --shift-from-stream say which table they used instead.
+    let table = v["shift_table"].as_str().unwrap();
+    assert!(
+        table.starts_with("the model's training item types") && table.contains("soup.json"),
+        "{table}"
+    );
+    let shift_line = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--stream",
+            s,
+            "--bin",
+            "10x10x10",
+            "--window",
+            "150",
+            "--stride",
+            "150",
+            "--limit",
+            "1",
+            "--methods",
+            "policy",
+            "--model",
+            m,
+        ];
+        args.extend_from_slice(extra);
+        let out = packline(&args);
+        succeeded(&out);
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        text.lines()
+            .find(|l| l.starts_with("Shift: "))
+            .unwrap_or_else(|| panic!("{text}"))
+            .to_string()
+    };
+    assert!(shift_line(&[]).contains("the model's training item types ("));
+    assert!(shift_line(&["--train", s]).contains("the item types of --train"));
+    assert!(shift_line(&["--shift-from-stream"]).contains("the evaluated stream's own item types"));
     // The leaf values of the MPC searches: the critic where the leaf stands, and the mix.
     for leaf in ["critic", "mix"] {
         let out = packline(&[
