@@ -152,16 +152,15 @@ fn train_then_evaluate_every_learned_and_search_planner() {
 
     let methods = "policy,mpc,mpc-no-wsp,mpc-no-sapuct,mcts,random-walk,rtdp,bfs,policy-reorder";
     let json = dir.path().join("r.json");
-    let out = packline(&[
-        "eval",
-        "--stream",
-        s,
-        "--bin",
-        "10x10x10",
-        "--window",
-        "150",
-        "--stride",
-        "150",
+    // Sequences of 150 of the stream in the 10³ bin.
+    let sequences = |extra: &[&str]| {
+        let mut args = vec![
+            "eval", "--stream", s, "--bin", "10x10x10", "--window", "150", "--stride", "150",
+        ];
+        args.extend_from_slice(extra);
+        packline(&args)
+    };
+    let out = sequences(&[
         "--limit",
         "2",
         "--methods",
@@ -200,28 +199,16 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         table.starts_with("the model's training item types") && table.contains("soup.json"),
         "{table}"
     );
-    let shift_line = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--stream",
-            s,
-            "--bin",
-            "10x10x10",
-            "--window",
-            "150",
-            "--stride",
-            "150",
-            "--limit",
-            "1",
-            "--methods",
-            "policy",
-            "--model",
-            m,
-        ];
+    // One sequence of the stream with the trained model: stdout of a run that must succeed.
+    let one_window = |methods: &str, extra: &[&str]| {
+        let mut args = vec!["--limit", "1", "--methods", methods, "--model", m];
         args.extend_from_slice(extra);
-        let out = packline(&args);
+        let out = sequences(&args);
         succeeded(&out);
-        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let shift_line = |extra: &[&str]| {
+        let text = one_window("policy", extra);
         text.lines()
             .find(|l| l.starts_with("Shift: "))
             .unwrap_or_else(|| panic!("{text}"))
@@ -232,29 +219,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     assert!(shift_line(&["--shift-from-stream"]).contains("the evaluated stream's own item types"));
     // The leaf values of the MPC searches: the critic where the leaf stands, and the mix.
     for leaf in ["critic", "mix"] {
-        let out = packline(&[
-            "eval",
-            "--stream",
-            s,
-            "--bin",
-            "10x10x10",
-            "--window",
-            "150",
-            "--stride",
-            "150",
-            "--limit",
-            "1",
-            "--methods",
-            "mpc",
-            "--model",
-            m,
-            "--trials",
-            "12",
-            "--leaf",
-            leaf,
-        ]);
-        succeeded(&out);
-        assert!(String::from_utf8_lossy(&out.stdout).contains("mpc "));
+        assert!(one_window("mpc", &["--trials", "12", "--leaf", leaf]).contains("mpc "));
     }
     let out = packline(&["eval", "--stream", s, "--methods", "mpc", "--leaf", "deep"]);
     assert!(!out.status.success());

@@ -99,6 +99,13 @@ pub struct Rewards {
     pub waste: f64,
 }
 
+impl Rewards {
+    /// The paper's shaped reward r′ = R_vol − λ·R_p.
+    pub fn shaped(&self, lambda: f64) -> f64 {
+        self.volume - lambda * self.waste
+    }
+}
+
 /// The feasible placements of one parcel.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CandidateSet {

@@ -76,7 +76,7 @@ impl LookaheadPlanner {
     }
 
     fn shape(&self, r: crate::packing::Rewards) -> f64 {
-        r.volume - self.lambda * r.waste
+        r.shaped(self.lambda)
     }
 
     /// Places `p` on `bin` and returns its shaped reward (the rewards `place` computes anyway).

@@ -108,6 +108,20 @@ pub enum LeafValue {
     Mix,
 }
 
+impl LeafValue {
+    /// Whether trials complete their plans (the values depend on the whole queue).
+    fn rolls_out(self) -> bool {
+        self != LeafValue::Critic
+    }
+
+    /// Whether the critic's V at the leaf itself enters the value (when it does not, the
+    /// leaf's critic pass is skipped and the rollout's states can be kept as nodes, their
+    /// values being exactly the rolled-out ones).
+    fn values_the_leaf(self) -> bool {
+        self != LeafValue::Rollout
+    }
+}
+
 /// How the move is chosen once the trials are spent.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Choose {
@@ -354,6 +368,19 @@ impl Tree {
         (node.first_child..node.first_child + node.n_children).map(NodeId)
     }
 
+    /// Gives `n` one child per candidate, with its P_π (states not built yet).
+    fn add_children(&mut self, n: NodeId, cands: &[Placement], p_pi: &[f32]) {
+        let first = self.nodes.len() as u32;
+        let depth = self[n].depth + 1;
+        for (p, pr) in cands.iter().zip(p_pi) {
+            self.nodes.push(Node::child(Some(n), *p, depth, *pr));
+            self.bins.push(None);
+        }
+        let node = &mut self[n];
+        node.first_child = first;
+        node.n_children = cands.len() as u32;
+    }
+
     fn bin(&self, n: NodeId) -> Option<&Bin> {
         self.bins[n.0 as usize].as_ref()
     }
@@ -485,8 +512,8 @@ struct Plan {
 /// How many of `n` states go into one batched network pass: all of them on one thread (the
 /// fewest, largest products), an equal share per thread otherwise. A state's numbers do not
 /// depend on the others in its pass (every product is row by row, attention per state), so a
-/// decision is the same on any number of threads (`batches_decide_the_same_on_any_number_of_
-/// threads`).
+/// decision is the same on any number of threads (the test
+/// `batches_decide_the_same_on_any_number_of_threads`).
 fn chunk(n: usize) -> usize {
     n.div_ceil(rayon::current_num_threads()).max(1)
 }
@@ -622,8 +649,7 @@ impl MctsPlanner {
                             .expect("a parent's state is built before its children")
                             .clone();
                         let r = b.place(&queue[depth - 1], &node.placement);
-                        let shaped = r.volume - self.opts.lambda * r.waste;
-                        (Some(b), shaped * self.value_scale)
+                        (Some(b), r.shaped(self.opts.lambda) * self.value_scale)
                     }
                     (None, None) => unreachable!("the root's bin is the current bin"),
                 };
@@ -643,26 +669,19 @@ impl MctsPlanner {
                 }
             })
             .collect();
-        let per = chunk(jobs.len());
-        let evals: Vec<crate::policy::StateEval> = jobs
-            .par_chunks(per)
-            .zip(built.par_chunks(per))
-            .flat_map_iter(|(ns, bs)| {
-                let queries: Vec<StateQuery> = ns
-                    .iter()
-                    .zip(bs)
-                    .filter(|(_, b)| !b.stale && (b.end_of_queue || !b.cands.is_empty()))
-                    .map(|(&n, b)| StateQuery {
-                        bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
-                        cands: &b.cands,
-                        queue: &queue[(t[n].depth as usize).min(queue.len())..],
-                        // A rollout values the plan's end instead.
-                        value: b.end_of_queue || self.opts.leaf != LeafValue::Rollout,
-                    })
-                    .collect();
-                self.model.net.evaluate(&queries)
+        let queries: Vec<StateQuery> = jobs
+            .iter()
+            .zip(&built)
+            .filter(|(_, b)| !b.stale && (b.end_of_queue || !b.cands.is_empty()))
+            .map(|(&n, b)| StateQuery {
+                bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
+                cands: &b.cands,
+                queue: &queue[(t[n].depth as usize).min(queue.len())..],
+                // A rollout values the plan's end instead.
+                value: b.end_of_queue || self.opts.leaf.values_the_leaf(),
             })
             .collect();
+        let evals = self.infer(&queries);
         let k = self.value_scale as f32;
         let mut evals = evals.into_iter().map(|mut e| {
             e.value *= k;
@@ -694,10 +713,19 @@ impl MctsPlanner {
                 }
             })
             .collect();
-        if self.opts.leaf != LeafValue::Critic {
+        if self.opts.leaf.rolls_out() {
             self.roll_out(t, jobs, &mut out, queue);
         }
         out
+    }
+
+    /// P_π and V of many states in batched network passes, one per thread's share
+    /// ([`chunk`]).
+    fn infer(&self, queries: &[StateQuery]) -> Vec<crate::policy::StateEval> {
+        queries
+            .par_chunks(chunk(queries.len()))
+            .flat_map_iter(|q| self.model.net.evaluate(q))
+            .collect()
     }
 
     /// [`LeafValue::Rollout`] and [`LeafValue::Mix`]: values each expanded (or stale) leaf by
@@ -718,7 +746,7 @@ impl MctsPlanner {
                 } => (
                     cands[argmax(p_pi)],
                     *critic,
-                    self.opts.leaf == LeafValue::Rollout,
+                    !self.opts.leaf.values_the_leaf(),
                 ),
                 Outcome::Revalued(_) => {
                     let kids: Vec<NodeId> = t.children(n).collect();
@@ -759,14 +787,14 @@ impl MctsPlanner {
     /// Σ r′ of the steps plus the final V, scaled as the tree's values are, and the steps of
     /// the plans that keep them.
     fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<(f64, Vec<Step>)> {
-        let (lambda, scale) = (self.opts.lambda, self.value_scale);
+        let scale = self.value_scale;
         loop {
             plans
                 .par_iter_mut()
                 .filter(|p| p.done.is_none())
                 .for_each(|p| {
                     let r = p.bin.place(&queue[p.depth], &p.next);
-                    let reward = (r.volume - lambda * r.waste) * scale;
+                    let reward = r.shaped(self.opts.lambda) * scale;
                     p.sum += reward;
                     p.depth += 1;
                     p.cands = if p.depth < queue.len() {
@@ -792,24 +820,19 @@ impl MctsPlanner {
             if going.is_empty() {
                 break;
             }
-            let evals: Vec<crate::policy::StateEval> = going
-                .par_chunks(chunk(going.len()))
-                .flat_map_iter(|ch| {
-                    let queries: Vec<StateQuery> = ch
-                        .iter()
-                        .map(|&i| {
-                            let p = &plans[i];
-                            StateQuery {
-                                bin: &p.bin,
-                                cands: &p.cands,
-                                queue: &queue[p.depth.min(queue.len())..],
-                                value: p.depth >= queue.len(),
-                            }
-                        })
-                        .collect();
-                    self.model.net.evaluate(&queries)
+            let queries: Vec<StateQuery> = going
+                .iter()
+                .map(|&i| {
+                    let p = &plans[i];
+                    StateQuery {
+                        bin: &p.bin,
+                        cands: &p.cands,
+                        queue: &queue[p.depth.min(queue.len())..],
+                        value: p.depth >= queue.len(),
+                    }
                 })
                 .collect();
+            let evals = self.infer(&queries);
             for (&i, e) in going.iter().zip(evals) {
                 let p = &mut plans[i];
                 let end = if p.depth >= queue.len() {
@@ -818,8 +841,9 @@ impl MctsPlanner {
                     StepEnd::EndOfQueue(v)
                 } else {
                     p.next = p.cands[argmax(&e.policy)];
+                    // The candidates are made anew at the next step: the kept step takes them.
                     StepEnd::Open {
-                        cands: p.cands.clone(),
+                        cands: std::mem::take(&mut p.cands),
                         p_pi: e.policy,
                     }
                 };
@@ -861,14 +885,7 @@ impl MctsPlanner {
             match step.end {
                 StepEnd::Open { cands, p_pi } => {
                     pick = argmax(&p_pi);
-                    let first_child = t.nodes.len() as u32;
-                    let depth = t[c].depth + 1;
-                    for (p, pr) in cands.iter().zip(&p_pi) {
-                        t.nodes.push(Node::child(Some(c), *p, depth, *pr));
-                        t.bins.push(None);
-                    }
-                    t[c].first_child = first_child;
-                    t[c].n_children = cands.len() as u32;
+                    t.add_children(c, &cands, &p_pi);
                 }
                 StepEnd::EndOfQueue(_) => {
                     t[c].terminal = true;
@@ -911,15 +928,8 @@ impl MctsPlanner {
                 critic,
             } => {
                 let pick = argmax(&p_pi);
-                let first = t.nodes.len() as u32;
-                let depth = t[n].depth + 1;
-                for (p, pr) in cands.iter().zip(&p_pi) {
-                    t.nodes.push(Node::child(Some(n), *p, depth, *pr));
-                    t.bins.push(None);
-                }
+                t.add_children(n, &cands, &p_pi);
                 let node = &mut t[n];
-                node.first_child = first;
-                node.n_children = cands.len() as u32;
                 node.value = value;
                 node.critic = critic;
                 Self::keep_chain(t, n, pick, e.chain);
@@ -1115,7 +1125,7 @@ impl Planner for MctsPlanner {
             .collect();
         let placement = tree[chosen].placement;
         self.cache = (self.opts.reuse && tree.bin(chosen).is_some())
-            .then(|| tree.subtree(chosen, self.opts.leaf != LeafValue::Critic));
+            .then(|| tree.subtree(chosen, self.opts.leaf.rolls_out()));
         Decision {
             placement: Some(placement),
             explanation: Explanation {
