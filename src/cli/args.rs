@@ -135,12 +135,13 @@ impl ModelArgs {
         if self.allow_other_bin {
             return Ok(models);
         }
-        let other = |m: &packline::policy::Model, name: String| -> Option<String> {
-            (m.bin != bin.as_array()).then(|| {
-                format!(
-                    "{name} was trained for a {}x{}x{} bin, and this run packs a {bin} one; pass --allow-other-bin to use it anyway",
-                    m.bin[0], m.bin[1], m.bin[2]
-                )
+        use packline::policy::{Model, NoModel};
+        use std::sync::Arc;
+        let other = |m: &Model, name: String| -> Option<NoModel> {
+            (m.bin != bin.as_array()).then(|| NoModel::OtherBin {
+                name,
+                trained: m.bin,
+                bin: bin.to_string(),
             })
         };
         if let Some(why) = models
@@ -149,7 +150,7 @@ impl ModelArgs {
             .ok()
             .and_then(|m| other(m, self.model_name()))
         {
-            models.policy = Err(why);
+            models.policy = Err(Arc::new(why));
         }
         let gopt_name = self
             .gopt_model
@@ -158,7 +159,7 @@ impl ModelArgs {
                 p.display().to_string()
             });
         if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
-            models.gopt = Err(why);
+            models.gopt = Err(Arc::new(why));
         }
         if let (Some(m), Some(p)) = (&models.lookahead, &self.lookahead_model)
             && let Some(why) = other(m, p.display().to_string())
@@ -175,7 +176,7 @@ impl ModelArgs {
             Some(p) => Ok(Arc::new(Model::load(p)?)),
             None => Model::default_model()
                 .map(Arc::new)
-                .map_err(|e| e.to_string()),
+                .map_err(|e| Arc::new(e.into())),
         };
         let lookahead = match &self.lookahead_model {
             Some(p) => Some(Arc::new(Model::load(p)?)),
@@ -185,7 +186,7 @@ impl ModelArgs {
             Some(p) => Ok(Arc::new(Model::load(p)?)),
             None => Model::default_gopt_model()
                 .map(Arc::new)
-                .map_err(|e| e.to_string()),
+                .map_err(|e| Arc::new(e.into())),
         };
         Ok(packline::eval::Models {
             policy,
@@ -220,14 +221,14 @@ impl LookArgs {
     /// The flags, else the config file's `[console]` defaults, else the built-in ones.
     pub(crate) fn resolve(&self, config: &packline::console::config::Config) -> Result<Look> {
         use packline::console::config;
-        let user = config::user_themes().map_err(anyhow::Error::msg)?;
+        let user = config::user_themes()?;
         let themes = config::all_themes(&user);
         let name = self
             .theme
             .as_deref()
             .or(config.console.theme.as_deref())
             .unwrap_or("dark");
-        let theme = config::find(&themes, name).map_err(anyhow::Error::msg)?;
+        let theme = config::find(&themes, name)?;
         let depth = self
             .color
             .as_deref()

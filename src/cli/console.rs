@@ -57,7 +57,7 @@ pub(crate) struct ConsoleArgs {
 pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     use packline::console::{DemoOptions, RecordTo, demo_lines, run, start};
     // $XDG_CONFIG_HOME/packline/config.toml: the operator's defaults (flags win).
-    let config = packline::console::config::load().map_err(anyhow::Error::msg)?;
+    let config = packline::console::config::load()?;
     let look = a.look.resolve(&config)?;
     let (theme, color, themes) = (look.theme, look.color, look.themes);
     let lines = a.lines.or(config.console.lines).unwrap_or(4);

@@ -18,7 +18,7 @@ pub(crate) struct ReplayArgs {
 
 pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
     let ReplayArgs { log, look } = a;
-    let config = packline::console::config::load().map_err(anyhow::Error::msg)?;
+    let config = packline::console::config::load()?;
     let look = look.resolve(&config)?;
     let contents = packline::record::read_log(&log)?;
     if let Some(stop) = &contents.stopped {

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+pub use super::theme::ConfigError;
 use super::theme::{THEMES, Theme, toml_error};
 
 /// `config.toml`.
@@ -52,34 +53,37 @@ pub fn dir() -> Option<PathBuf> {
 }
 
 /// Parses a `config.toml`'s text (`path` names it in errors).
-pub fn parse(text: &str, path: &Path) -> Result<Config, String> {
+pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
     let c: Config =
         toml::from_str(text).map_err(|e| toml_error(&path.display().to_string(), text, &e))?;
     if let Some(n) = c.console.lines
         && !(1..=9).contains(&n)
     {
-        return Err(format!(
-            "{}: [console] lines = {n}: the console shows 1 to 9 lines",
-            path.display()
-        ));
+        return Err(ConfigError::Invalid {
+            file: path.display().to_string(),
+            message: format!("[console] lines = {n}: the console shows 1 to 9 lines"),
+        });
     }
     Ok(c)
 }
 
 /// The user's `config.toml`, or the defaults when there is none.
-pub fn load() -> Result<Config, String> {
+pub fn load() -> Result<Config, ConfigError> {
     let Some(path) = dir().map(|d| d.join("config.toml")) else {
         return Ok(Config::default());
     };
     match std::fs::read_to_string(&path) {
         Ok(text) => parse(&text, &path),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Config::default()),
-        Err(e) => Err(format!("{}: {e}", path.display())),
+        Err(source) => Err(ConfigError::Read {
+            file: path.display().to_string(),
+            source,
+        }),
     }
 }
 
 /// The user's themes (`themes/*.toml` in [`dir`]), by file name.
-pub fn user_themes() -> Result<Vec<Theme>, String> {
+pub fn user_themes() -> Result<Vec<Theme>, ConfigError> {
     let Some(folder) = dir().map(|d| d.join("themes")) else {
         return Ok(Vec::new());
     };
@@ -94,7 +98,10 @@ pub fn user_themes() -> Result<Vec<Theme>, String> {
     paths
         .iter()
         .map(|p| {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let text = std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
+                file: p.display().to_string(),
+                source,
+            })?;
             let mut t = Theme::parse(&text, &p.display().to_string())?;
             t.name = p
                 .file_stem()
@@ -127,20 +134,18 @@ pub fn all_themes(user: &[Theme]) -> Vec<Theme> {
 }
 
 /// The theme called `name` among `themes`.
-pub fn find(themes: &[Theme], name: &str) -> Result<Theme, String> {
+pub fn find(themes: &[Theme], name: &str) -> Result<Theme, ConfigError> {
     themes
         .iter()
         .find(|t| t.name == name)
         .cloned()
-        .ok_or_else(|| {
-            format!(
-                "unknown theme `{name}`; themes: {}",
-                themes
-                    .iter()
-                    .map(|t| t.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+        .ok_or_else(|| ConfigError::UnknownTheme {
+            name: name.to_string(),
+            known: themes
+                .iter()
+                .map(|t| t.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
         })
 }
 
@@ -153,15 +158,19 @@ mod tests {
         let p = Path::new("/home/op/.config/packline/config.toml");
         let ok = parse("[console]\nlines = 6\ntheme = \"light\"\n", p).unwrap();
         assert_eq!(ok.console.lines, Some(6));
-        let e = parse("[console]\nlines = 6\nthemes = \"light\"\n", p).unwrap_err();
+        let e = parse("[console]\nlines = 6\nthemes = \"light\"\n", p)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("/home/op/.config/packline/config.toml: line 3"),
             "{e}"
         );
         assert!(e.contains("themes"), "{e}");
-        let e = parse("[console]\nlines = \"six\"\n", p).unwrap_err();
+        let e = parse("[console]\nlines = \"six\"\n", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2"), "{e}");
-        let e = parse("[console]\nlines = 12\n", p).unwrap_err();
+        let e = parse("[console]\nlines = 12\n", p).unwrap_err().to_string();
         assert!(e.contains("1 to 9"), "{e}");
     }
 
@@ -176,6 +185,6 @@ mod tests {
         assert_eq!(names, ["dark", "light", "high-contrast", "mono", "mine"]);
         assert!(all[0].mono, "the user's dark replaced the shipped one");
         assert_eq!(find(&all, "mine").unwrap(), mine);
-        assert!(find(&all, "nope").unwrap_err().contains("mine"));
+        assert!(find(&all, "nope").unwrap_err().to_string().contains("mine"));
     }
 }

@@ -60,8 +60,10 @@ pub struct Binding {
     /// What the status bar says (bindings without one are in the help only).
     pub hint: Option<&'static str>,
     pub what: &'static str,
-    /// The key codes (a digit binding stands for 1–9).
+    /// The key codes (a digit binding stands for 1–9), whatever modifiers are held.
     pub codes: &'static [KeyCode],
+    /// Chords with Ctrl held (`'c'`: Ctrl-C), matched before `codes`.
+    pub ctrl: &'static [char],
     pub action: Action,
     pub screens: &'static [Screen],
     /// Listed in the help panel; `false` for the second key of a pair (",", listed with ".").
@@ -91,6 +93,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some(". , decision"),
         what: "next / previous decision",
         codes: &[KeyCode::Char('.')],
+        ctrl: &[],
         action: Action::Forward,
         screens: REPLAY,
         in_help: true,
@@ -100,6 +103,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "previous decision",
         codes: &[KeyCode::Char(',')],
+        ctrl: &[],
         action: Action::Back,
         screens: REPLAY,
         in_help: false,
@@ -109,6 +113,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("> < bin"),
         what: "next / previous bin",
         codes: &[KeyCode::Char('>')],
+        ctrl: &[],
         action: Action::NextBin,
         screens: REPLAY,
         in_help: true,
@@ -118,6 +123,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "previous bin",
         codes: &[KeyCode::Char('<')],
+        ctrl: &[],
         action: Action::PrevBin,
         screens: REPLAY,
         in_help: false,
@@ -127,6 +133,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("Home End"),
         what: "first / last decision",
         codes: &[KeyCode::Home],
+        ctrl: &[],
         action: Action::First,
         screens: REPLAY,
         in_help: true,
@@ -136,6 +143,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "last decision",
         codes: &[KeyCode::End],
+        ctrl: &[],
         action: Action::Last,
         screens: REPLAY,
         in_help: false,
@@ -145,6 +153,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("Tab/1-9 line"),
         what: "next line",
         codes: &[KeyCode::Tab, KeyCode::Right, KeyCode::Char('l')],
+        ctrl: &[],
         action: Action::NextLine,
         screens: ALL,
         in_help: true,
@@ -154,6 +163,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "previous line",
         codes: &[KeyCode::BackTab, KeyCode::Left, KeyCode::Char('h')],
+        ctrl: &[],
         action: Action::PrevLine,
         screens: ALL,
         in_help: true,
@@ -163,6 +173,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "pick a line",
         codes: DIGITS,
+        ctrl: &[],
         action: Action::PickLine(0),
         screens: ALL,
         in_help: true,
@@ -172,6 +183,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "next candidate (highlighted on the height map)",
         codes: &[KeyCode::Char('j'), KeyCode::Down],
+        ctrl: &[],
         action: Action::NextCandidate,
         screens: ALL,
         in_help: true,
@@ -181,6 +193,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "previous candidate",
         codes: &[KeyCode::Char('k'), KeyCode::Up],
+        ctrl: &[],
         action: Action::PrevCandidate,
         screens: ALL,
         in_help: true,
@@ -190,6 +203,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "five candidates down / up",
         codes: &[KeyCode::PageDown],
+        ctrl: &[],
         action: Action::PageDown,
         screens: ALL,
         in_help: true,
@@ -199,6 +213,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "five candidates up",
         codes: &[KeyCode::PageUp],
+        ctrl: &[],
         action: Action::PageUp,
         screens: ALL,
         in_help: false,
@@ -208,6 +223,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("m mode"),
         what: "switch the line between PROD and MPC (asks first)",
         codes: &[KeyCode::Char('m')],
+        ctrl: &[],
         action: Action::SwitchMode,
         screens: LINES,
         in_help: true,
@@ -217,6 +233,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("space play"),
         what: "play / stop (two decisions a second at ×1)",
         codes: &[KeyCode::Char(' ')],
+        ctrl: &[],
         action: Action::Pause,
         screens: REPLAY,
         in_help: true,
@@ -226,6 +243,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("+/- speed"),
         what: "play faster / slower",
         codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
+        ctrl: &[],
         action: Action::Faster,
         screens: REPLAY,
         in_help: true,
@@ -235,6 +253,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "play slower",
         codes: &[KeyCode::Char('-')],
+        ctrl: &[],
         action: Action::Slower,
         screens: REPLAY,
         in_help: false,
@@ -244,6 +263,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("space pause"),
         what: "pause / resume",
         codes: &[KeyCode::Char(' ')],
+        ctrl: &[],
         action: Action::Pause,
         screens: LIVE,
         in_help: true,
@@ -253,6 +273,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("+/- speed"),
         what: "faster / slower",
         codes: &[KeyCode::Char('+'), KeyCode::Char('=')],
+        ctrl: &[],
         action: Action::Faster,
         screens: LIVE,
         in_help: true,
@@ -262,6 +283,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "slower",
         codes: &[KeyCode::Char('-')],
+        ctrl: &[],
         action: Action::Slower,
         screens: LIVE,
         in_help: false,
@@ -271,6 +293,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("t theme"),
         what: "next theme (dark, light, high-contrast, mono)",
         codes: &[KeyCode::Char('t')],
+        ctrl: &[],
         action: Action::Theme,
         screens: ALL,
         in_help: true,
@@ -280,6 +303,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("? help"),
         what: "this help",
         codes: &[KeyCode::Char('?')],
+        ctrl: &[],
         action: Action::Help,
         screens: ALL,
         in_help: true,
@@ -289,6 +313,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "answer yes to a question",
         codes: &[KeyCode::Char('y'), KeyCode::Enter],
+        ctrl: &[],
         action: Action::Yes,
         screens: LINES,
         in_help: true,
@@ -298,6 +323,7 @@ pub const KEYS: &[Binding] = &[
         hint: None,
         what: "answer no; close the help",
         codes: &[KeyCode::Char('n'), KeyCode::Esc],
+        ctrl: &[],
         action: Action::No,
         screens: ALL,
         in_help: true,
@@ -307,6 +333,7 @@ pub const KEYS: &[Binding] = &[
         hint: Some("q quit"),
         what: "quit",
         codes: &[KeyCode::Char('q')],
+        ctrl: &['c'],
         action: Action::Quit,
         screens: ALL,
         in_help: true,
@@ -315,12 +342,14 @@ pub const KEYS: &[Binding] = &[
 
 /// The action of key `k` on `screen`, if it has one there.
 pub fn action(screen: Screen, k: &KeyEvent) -> Option<Action> {
-    if k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL) {
-        return Some(Action::Quit);
-    }
-    let b = KEYS
-        .iter()
-        .find(|b| b.screens.contains(&screen) && b.codes.contains(&k.code))?;
+    let on_screen = KEYS.iter().filter(|b| b.screens.contains(&screen));
+    let chord = match k.code {
+        KeyCode::Char(c) if k.modifiers.contains(KeyModifiers::CONTROL) => on_screen
+            .clone()
+            .find(|b| b.ctrl.contains(&c.to_ascii_lowercase())),
+        _ => None,
+    };
+    let b = chord.or_else(|| on_screen.clone().find(|b| b.codes.contains(&k.code)))?;
     Some(match (b.action, k.code) {
         (Action::PickLine(_), KeyCode::Char(c)) => Action::PickLine(c as usize - '1' as usize),
         (a, _) => a,
@@ -380,6 +409,32 @@ mod tests {
         );
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
         assert_eq!(action(Screen::Replay, &ctrl_c), Some(Action::Quit));
+    }
+
+    #[test]
+    fn a_ctrl_chord_comes_from_the_table_the_help_names_it_in() {
+        for b in KEYS {
+            for c in b.ctrl {
+                let shown = format!("Ctrl-{}", c.to_ascii_uppercase());
+                assert!(
+                    b.keys.contains(&shown),
+                    "{}: {shown} not in the help",
+                    b.keys
+                );
+                for &screen in b.screens {
+                    let k = KeyEvent::new(KeyCode::Char(*c), KeyModifiers::CONTROL);
+                    assert_eq!(action(screen, &k), Some(b.action), "{shown} on {screen:?}");
+                }
+            }
+            if b.keys.contains("Ctrl-") {
+                assert!(!b.ctrl.is_empty(), "{}: a chord the table lacks", b.keys);
+            }
+        }
+        // Ctrl held with an unbound letter is that letter's key, as before chords were listed.
+        let ctrl_q = KeyEvent::new(KeyCode::Char('q'), KeyModifiers::CONTROL);
+        assert_eq!(action(Screen::Live, &ctrl_q), Some(Action::Quit));
+        let ctrl_m = KeyEvent::new(KeyCode::Char('m'), KeyModifiers::CONTROL);
+        assert_eq!(action(Screen::Live, &ctrl_m), Some(Action::SwitchMode));
     }
 
     #[test]

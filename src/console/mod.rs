@@ -42,8 +42,7 @@ use crate::packing::PackConfig;
 use crate::planner::{
     Budget, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
 };
-use crate::policy::BackboneKind;
-use crate::policy::Model;
+use crate::policy::ModelSlot;
 
 /// Restores the terminal when dropped, also while unwinding from a panic.
 struct TerminalGuard;
@@ -142,14 +141,7 @@ impl Default for DemoOptions {
 /// Fails when a planner cannot be built (e.g. `mpc-gopt` without a GOPT model).
 pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>, PlannerError> {
     let search = opts.planner;
-    let model = match search.needs_model() {
-        Some(BackboneKind::Gopt) => ctx.gopt_model.clone(),
-        _ => ctx.model.clone(),
-    }
-    .map_err(|why| PlannerError::NoModel {
-        planner: search.name().to_string(),
-        why,
-    })?;
+    let model = ctx.model_for(search.name(), search.needs_model())?;
     let types = Arc::new(model.item_types.clone());
     (0..opts.lines)
         .map(|i| {
@@ -187,11 +179,7 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
 }
 
 /// The planner context of the demo: the default (or given) models, default search settings.
-pub fn demo_context(
-    model: Result<Arc<Model>, String>,
-    gopt_model: Result<Arc<Model>, String>,
-    opts: &DemoOptions,
-) -> PlannerContext {
+pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions) -> PlannerContext {
     PlannerContext {
         cfg: opts.pack,
         seed: opts.seed,
@@ -240,7 +228,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
             cell_cm,
         }) => {
             let r = crate::record::Recorder::create(&path, &config, cell_cm)
-                .map_err(|e| io::Error::other(e.to_string()))?;
+                .map_err(io::Error::other)?;
             let r = Arc::new(Mutex::new(r));
             // A line that goes quiet (paused, or waiting on a slow search) still reaches disk.
             crate::record::Recorder::keep_flushed(&r, Duration::from_millis(500));

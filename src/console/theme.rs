@@ -4,6 +4,33 @@
 use ratatui::style::Color;
 use serde::Deserialize;
 
+/// A theme or config file that cannot be used, named with its file (and line and column where
+/// the TOML parser gives them).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read; the cause is the `source`.
+    #[error("{file}")]
+    Read {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML does not parse. `message` is the parser's one-line message: its `Display` also
+    /// draws the source line under it, which a status line or `{e:#}` cannot show.
+    #[error("{file}{}: {message}", at.map_or(String::new(), |(l, c)| format!(": line {l}, column {c}")))]
+    Toml {
+        file: String,
+        /// Line and column, from 1.
+        at: Option<(usize, usize)>,
+        message: String,
+    },
+    /// It parses, and a value is out of what it may be.
+    #[error("{file}: {message}")]
+    Invalid { file: String, message: String },
+    #[error("unknown theme `{name}`; themes: {known}")]
+    UnknownTheme { name: String, known: String },
+}
+
 /// One colour of a theme.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 pub struct ThemeColor {
@@ -79,21 +106,27 @@ pub const THEMES: [(&str, &str); 4] = [
 
 impl Theme {
     /// A theme from the TOML `text` of `file` (named in errors, with the line and column).
-    pub fn parse(text: &str, file: &str) -> Result<Theme, String> {
+    pub fn parse(text: &str, file: &str) -> Result<Theme, ConfigError> {
         let t: Theme = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
         if t.bands.len() < 2 {
-            return Err(format!("{file}: `bands` needs at least 2 colours"));
+            return Err(ConfigError::Invalid {
+                file: file.to_string(),
+                message: "`bands` needs at least 2 colours".into(),
+            });
         }
         Ok(t)
     }
 
-    pub fn by_name(name: &str) -> Result<Theme, String> {
-        let (_, text) = THEMES.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-            format!(
-                "unknown theme `{name}`; themes: {}",
-                THEMES.iter().map(|t| t.0).collect::<Vec<_>>().join(", ")
-            )
-        })?;
+    /// A shipped theme.
+    pub fn by_name(name: &str) -> Result<Theme, ConfigError> {
+        let (_, text) =
+            THEMES
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| ConfigError::UnknownTheme {
+                    name: name.to_string(),
+                    known: THEMES.iter().map(|t| t.0).collect::<Vec<_>>().join(", "),
+                })?;
         Theme::parse(text, &format!("themes/{name}.toml"))
     }
 
@@ -111,18 +144,19 @@ impl Theme {
     }
 }
 
-/// `file: line L, column C: message` for a TOML error in `text` (the themes and the config).
-pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> String {
-    let at = e
-        .span()
-        .map(|s| {
-            let before = &text[..s.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            format!(": line {line}, column {col}")
-        })
-        .unwrap_or_default();
-    format!("{file}{at}: {}", e.message())
+/// A TOML error in `text` of `file` (the themes and the config), with its line and column.
+pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> ConfigError {
+    let at = e.span().map(|s| {
+        let before = &text[..s.start.min(text.len())];
+        let line = before.matches('\n').count() + 1;
+        let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        (line, col)
+    });
+    ConfigError::Toml {
+        file: file.to_string(),
+        at,
+        message: e.message().to_string(),
+    }
 }
 
 /// The nearest of the 16 ANSI colours.
@@ -182,11 +216,13 @@ mod tests {
         assert!(
             Theme::by_name("nope")
                 .unwrap_err()
+                .to_string()
                 .contains("themes: dark, light")
         );
         assert!(
             Theme::parse("name = 1", "themes/x.toml")
                 .unwrap_err()
+                .to_string()
                 .starts_with("themes/x.toml")
         );
         assert_eq!(nearest16([250, 10, 10]), Color::LightRed);

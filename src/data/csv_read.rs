@@ -60,8 +60,16 @@ pub enum DataError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{file}: {message}")]
-    Io { file: String, message: String },
+    /// The header is not CSV; the cause is the `source`.
+    #[error("{file}: cannot read the header")]
+    Header {
+        file: String,
+        #[source]
+        source: csv::Error,
+    },
+    /// The file holds nothing of what was asked for (`what`: e.g. `instances`).
+    #[error("{file}: no {what}")]
+    Empty { file: String, what: &'static str },
     #[error("{file}: no {what} column (looked for {aliases}); the header has: {found}")]
     MissingColumn {
         file: String,
@@ -88,6 +96,21 @@ pub enum DataError {
         line: u64,
         message: String,
     },
+}
+
+impl DataError {
+    /// A CSV error of `file` that ends the read: [`DataError::Open`] with the I/O error when
+    /// reading failed (an endless line included), else [`DataError::Header`].
+    pub fn header(file: &str, e: csv::Error) -> DataError {
+        let file = file.to_string();
+        if !e.is_io_error() {
+            return DataError::Header { file, source: e };
+        }
+        match e.into_kind() {
+            csv::ErrorKind::Io(source) => DataError::Open { file, source },
+            _ => unreachable!("is_io_error() said it holds an I/O error"),
+        }
+    }
 }
 
 /// What a read produced: the parcels, and the rows skipped with `skip_bad_rows`.
@@ -330,21 +353,9 @@ pub fn read_parcels_from<R: Read>(
         .flexible(true)
         .trim(csv::Trim::All)
         .from_reader(std::io::BufReader::with_capacity(1 << 16, guard));
-    let io_error = |e: &csv::Error| -> Option<String> {
-        match e.kind() {
-            csv::ErrorKind::Io(io) => Some(io.to_string()),
-            _ => None,
-        }
-    };
     let headers: Vec<String> = rdr
         .headers()
-        .map_err(|e| DataError::Io {
-            file: name.to_string(),
-            message: match io_error(&e) {
-                Some(m) => m,
-                None => format!("cannot read the header: {e}"),
-            },
-        })?
+        .map_err(|e| DataError::header(name, e))?
         .iter()
         .map(|h| h.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
         .collect();
@@ -357,13 +368,10 @@ pub fn read_parcels_from<R: Read>(
             Ok(false) => break,
             Ok(true) => {}
             Err(e) => {
-                if let Some(message) = io_error(&e) {
+                if e.is_io_error() {
                     // A read error (or an endless line) ends the file: nothing after it can be
                     // read, whatever --skip-bad-rows says.
-                    return Err(DataError::Io {
-                        file: name.to_string(),
-                        message,
-                    });
+                    return Err(DataError::header(name, e));
                 }
                 let line = e.position().map(|p| p.line()).unwrap_or(line);
                 let err = DataError::Row {
@@ -577,9 +585,11 @@ mod tests {
 
     #[test]
     fn an_endless_line_stops_the_read_by_name() {
-        let e = read_parcels_from(std::io::repeat(b'0'), "zeros", &ReadOptions::default())
-            .unwrap_err()
-            .to_string();
+        let e =
+            read_parcels_from(std::io::repeat(b'0'), "zeros", &ReadOptions::default()).unwrap_err();
+        assert!(matches!(e, DataError::Open { .. }), "{e:?}");
+        // As the CLI prints it: the error, then its cause.
+        let e = format!("{:#}", anyhow::Error::from(e));
         assert_eq!(
             e,
             format!("zeros: line 1 is longer than {MAX_LINE_BYTES} bytes")

@@ -301,10 +301,7 @@ fn br_instances(path: &std::path::Path) -> Result<Vec<BrInstance>, DataError> {
     let mut rdr = csv::Reader::from_reader(file);
     let headers: Vec<String> = rdr
         .headers()
-        .map_err(|e| DataError::Io {
-            file: name.clone(),
-            message: e.to_string(),
-        })?
+        .map_err(|e| DataError::header(&name, e))?
         .iter()
         .map(|s| s.to_ascii_lowercase())
         .collect();
@@ -370,9 +367,9 @@ fn br_instances(path: &std::path::Path) -> Result<Vec<BrInstance>, DataError> {
         }
     }
     if out.is_empty() {
-        return Err(DataError::Io {
+        return Err(DataError::Empty {
             file: name,
-            message: "no instances".into(),
+            what: "instances",
         });
     }
     Ok(out)

@@ -19,16 +19,16 @@ use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, PlacedBox, verify};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{self, Budget, PlannerContext, PlannerError, SearchOptions};
-use crate::policy::Model;
+use crate::policy::{Model, ModelSlot};
 
 /// The learned models the planners may use.
 #[derive(Clone, Debug)]
 pub struct Models {
-    /// `Err` says why no model could be loaded (planners that need one then refuse to start).
-    pub policy: Result<Arc<Model>, String>,
+    /// `Err` says why there is none (planners that need one then refuse to start).
+    pub policy: ModelSlot,
     pub lookahead: Option<Arc<Model>>,
     /// GOPT's network, for `gopt` and `mpc-gopt`.
-    pub gopt: Result<Arc<Model>, String>,
+    pub gopt: ModelSlot,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.

@@ -569,13 +569,7 @@ pub fn alternative(
     kind: SearchKind,
     ctx: &super::PlannerContext,
 ) -> Result<LookaheadPlanner, super::PlannerError> {
-    let model = ctx
-        .model
-        .clone()
-        .map_err(|why| super::PlannerError::NoModel {
-            planner: kind.name().to_string(),
-            why,
-        })?;
+    let model = ctx.model_for(kind.name(), None)?;
     Ok(LookaheadPlanner::new(
         kind,
         model,
@@ -729,7 +723,12 @@ mod tests {
             known_items: Vec::new(),
             model: Ok(model()),
             lookahead_model: None,
-            gopt_model: Err("none".into()),
+            gopt_model: Err(Arc::new(crate::policy::NoModel::Load(
+                crate::policy::ModelError::Bad {
+                    file: "none".into(),
+                    message: "not given".into(),
+                },
+            ))),
             search,
             lookahead: 3,
         }
@@ -807,5 +806,29 @@ mod tests {
             });
             assert_eq!(alternative(kind, &c).unwrap().lambda(), 0.3, "{kind:?}");
         }
+    }
+
+    #[test]
+    fn a_planner_without_its_model_says_why_down_to_the_cause() {
+        let mut c = ctx(SearchOptions::default());
+        let missing =
+            crate::policy::Model::load(std::path::Path::new("/nonexistent/m.json")).unwrap_err();
+        c.model = Err(Arc::new(missing.into()));
+        for kind in [PlannerKind::Mpc, PlannerKind::Rtdp, PlannerKind::Policy] {
+            let err = build_kind(kind, &c).err().expect("refused");
+            assert!(matches!(err, PlannerError::NoModel { .. }), "{err:?}");
+            let chain = format!("{:#}", anyhow::Error::from(err));
+            assert!(
+                chain.starts_with(&format!("`{}` needs the learned policy", kind.name())),
+                "{chain}"
+            );
+            assert!(chain.contains(": /nonexistent/m.json: "), "{chain}");
+            assert!(chain.contains("No such file"), "{chain}");
+        }
+        // GOPT's slot is empty in this context: `gopt` names it, `policy` does not need it.
+        let err = build_kind(PlannerKind::MpcGopt, &ctx(SearchOptions::default()));
+        assert!(
+            format!("{:#}", anyhow::Error::from(err.err().unwrap())).contains("none: not given")
+        );
     }
 }

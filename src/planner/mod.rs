@@ -20,7 +20,7 @@ pub use mcts::{AlphaMode, Choose, Fpu, LeafValue, MctsPlanner, QNorm, SearchOpti
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
-use crate::policy::{BackboneKind, Heuristic, Model};
+use crate::policy::{BackboneKind, Heuristic, Model, ModelSlot, NoModel};
 
 /// How much a decision may spend: a number of search trials, a wall-time budget, or both
 /// (whichever runs out first). Greedy planners ignore it.
@@ -151,16 +151,42 @@ pub struct PlannerContext {
     /// Sizes of the item types known from training data, most frequent first.
     pub known_items: Vec<Dims>,
     /// The learned policy and critic (`policy`, and the prior and critic of the searches);
-    /// `Err` says why none could be loaded.
-    pub model: Result<Arc<Model>, String>,
+    /// `Err` says why there is none.
+    pub model: ModelSlot,
     /// The policy that also sees the queued parcels (`policy-lookahead`), when one was given.
     pub lookahead_model: Option<Arc<Model>>,
-    /// GOPT's network (`gopt`, `mpc-gopt`); `Err` says why none could be loaded.
-    pub gopt_model: Result<Arc<Model>, String>,
+    /// GOPT's network (`gopt`, `mpc-gopt`); `Err` says why there is none.
+    pub gopt_model: ModelSlot,
     /// Settings of the searches (`mpc` and its variants).
     pub search: SearchOptions,
     /// Lookahead queue length N the searches see (for `bfs`'s size check).
     pub lookahead: usize,
+}
+
+impl PlannerContext {
+    /// The model planner `planner` runs on: GOPT's for `Some(Gopt)`, else the policy's; or why
+    /// it cannot have it (none at hand, or one of another backbone).
+    pub fn model_for(
+        &self,
+        planner: &str,
+        backbone: Option<BackboneKind>,
+    ) -> Result<Arc<Model>, PlannerError> {
+        let gopt = backbone == Some(BackboneKind::Gopt);
+        let slot = if gopt { &self.gopt_model } else { &self.model };
+        let m = slot.clone().map_err(|why| PlannerError::NoModel {
+            planner: planner.to_string(),
+            why,
+        })?;
+        if gopt && m.net.kind() != BackboneKind::Gopt {
+            return Err(PlannerError::WrongBackbone {
+                planner: planner.to_string(),
+                backbone: BackboneKind::Gopt,
+                got: m.net.kind(),
+                model: "--gopt-model".to_string(),
+            });
+        }
+        Ok(m)
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -171,8 +197,12 @@ pub enum PlannerError {
         "`policy-lookahead` needs a model trained with queued parcels (`packline train --lookahead N`); pass it with --lookahead-model FILE"
     )]
     NoLookaheadModel,
-    #[error("`{planner}` needs the learned policy, and no model could be loaded: {why}")]
-    NoModel { planner: String, why: String },
+    #[error("`{planner}` needs the learned policy, and has none")]
+    NoModel {
+        planner: String,
+        #[source]
+        why: Arc<NoModel>,
+    },
     #[error("`{planner}` needs a {backbone} model, and {model} is a {got} model")]
     WrongBackbone {
         planner: String,
@@ -207,27 +237,7 @@ pub fn build_kind(
     ctx: &PlannerContext,
 ) -> Result<Box<dyn Planner>, PlannerError> {
     let name = kind.name();
-    let model = || -> Result<Arc<Model>, PlannerError> {
-        let (m, want) = match kind.needs_model() {
-            Some(BackboneKind::Gopt) => (&ctx.gopt_model, Some(BackboneKind::Gopt)),
-            _ => (&ctx.model, None),
-        };
-        let m = m.clone().map_err(|why| PlannerError::NoModel {
-            planner: name.to_string(),
-            why,
-        })?;
-        if let Some(want) = want
-            && m.net.kind() != want
-        {
-            return Err(PlannerError::WrongBackbone {
-                planner: name.to_string(),
-                backbone: want,
-                got: m.net.kind(),
-                model: "--gopt-model".to_string(),
-            });
-        }
-        Ok(m)
-    };
+    let model = || ctx.model_for(name, kind.needs_model());
     let search = |opts: SearchOptions| -> Result<Box<dyn Planner>, PlannerError> {
         Ok(Box::new(MctsPlanner::new(name, model()?, ctx.cfg, opts)))
     };

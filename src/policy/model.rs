@@ -72,9 +72,46 @@ pub enum ModelError {
         #[source]
         source: serde_json::Error,
     },
+    /// Field `config` does not describe a network of the file's backbone.
+    #[error("{file}: field `config`")]
+    Config {
+        file: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The tensors do not match the configuration (a missing name, a wrong shape).
+    #[error("{file}")]
+    Tensors {
+        file: String,
+        #[source]
+        source: super::blocks::TensorError,
+    },
     #[error("{file}: {message}")]
     Bad { file: String, message: String },
 }
+
+/// Why a run has no model at hand. Planners that need one refuse to start, with this as the
+/// cause (`#[source]`) of their error.
+#[derive(Debug, thiserror::Error)]
+pub enum NoModel {
+    /// It could not be loaded.
+    #[error(transparent)]
+    Load(#[from] ModelError),
+    /// It was trained for another bin, and the run did not pass `--allow-other-bin`.
+    #[error(
+        "{name} was trained for a {}x{}x{} bin, and this run packs a {bin} one; pass --allow-other-bin to use it anyway",
+        trained[0], trained[1], trained[2]
+    )]
+    OtherBin {
+        name: String,
+        trained: [u16; 3],
+        bin: String,
+    },
+}
+
+/// A model, or why there is none. `Arc` on both sides: one load serves every planner and line,
+/// and each that needs the model and has none reports the same cause.
+pub type ModelSlot = Result<std::sync::Arc<Model>, std::sync::Arc<NoModel>>;
 
 /// The learned production policy P(a|s) and critic V(s).
 #[derive(Clone, Debug)]
@@ -190,8 +227,14 @@ impl Model {
         if f.bin.contains(&0) {
             return Err(bad(format!("field `bin`: {:?} has a zero edge", f.bin)));
         }
-        let config_error = |e: serde_json::Error| bad(format!("field `config`: {e}"));
-        let tensor_error = |e: super::blocks::TensorError| bad(e.to_string());
+        let config_error = |source| ModelError::Config {
+            file: file.to_string(),
+            source,
+        };
+        let tensor_error = |source| ModelError::Tensors {
+            file: file.to_string(),
+            source,
+        };
         let net: Network = match f.backbone {
             BackboneKind::Pct => {
                 let cfg: NetConfig = serde_json::from_value(f.config).map_err(config_error)?;

@@ -12,7 +12,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::line::{BinSummary, DecisionRecord, Event, Line, ModeChange, QueueEntry};
+use crate::line::{
+    BinSummary, DecisionRecord, Event, Line, ModeChange, PlacedError, QueueEntry, ScanError,
+};
 use crate::parcel::Parcel;
 use crate::record::{LogContents, RecordError, read_log};
 
@@ -23,12 +25,13 @@ pub enum ResumeError {
     Read(#[from] RecordError),
     #[error("{file}: names {predecessor} as its predecessor (resumed_from), which is missing")]
     MissingPredecessor { file: String, predecessor: String },
-    #[error("{file}: message {index} ({topic}): {message}")]
+    #[error("{file}: message {index} ({topic})")]
     Replay {
         file: String,
         index: usize,
         topic: String,
-        message: String,
+        #[source]
+        cause: ReplayCause,
     },
     #[error(
         "{file}: holds line {line}, but this service serves lines 1 to {served}: give --lines {line} or more"
@@ -42,6 +45,22 @@ pub enum ResumeError {
         "{file}: holds placements but no scans (written before packline logged scans, or not by `serve`): nothing to rebuild the queue from"
     )]
     NoScans { file: String },
+}
+
+/// Why one logged message does not replay onto the rebuilt line.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayCause {
+    #[error("not a {kind} message")]
+    NotJson {
+        kind: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The line refuses the scan (a duplicate id, a parcel larger than the cage).
+    #[error(transparent)]
+    Scan(#[from] ScanError),
+    #[error("the placement does not replay (was the log written for another cage or setting?)")]
+    Placed(#[source] PlacedError),
 }
 
 /// The `resumed_from` a log's metadata names, if any.
@@ -110,13 +129,18 @@ pub fn rebuild(
                     served,
                 });
             };
-            let fail = |message: String| ResumeError::Replay {
+            let fail = |cause: ReplayCause| ResumeError::Replay {
                 file: log.file.clone(),
                 index,
                 topic: m.topic.clone(),
-                message,
+                cause,
             };
-            let parse_err = |e: serde_json::Error| fail(format!("not a {kind} message: {e}"));
+            let parse_err = |source: serde_json::Error| {
+                fail(ReplayCause::NotJson {
+                    kind: kind.to_string(),
+                    source,
+                })
+            };
             let i = (k - 1) as usize;
             match kind {
                 "scan" => {
@@ -130,7 +154,7 @@ pub fn rebuild(
                     p.id = s.parcel.id;
                     p.grasp = s.parcel.grasp;
                     p.weight_kg = s.weight_kg;
-                    line.scan(p).map_err(|e| fail(e.to_string()))?;
+                    line.scan(p).map_err(|e| fail(e.into()))?;
                     counts[i].scans += 1;
                 }
                 "decision" => {
@@ -138,11 +162,7 @@ pub fn rebuild(
                     let Some(p) = d.placement else { continue };
                     let e = line
                         .placed(&d.parcel.id, p.x, p.y, Some(p.z), p.orientation)
-                        .map_err(|e| {
-                            fail(format!(
-                                "{e} (was the log written for another cage or setting?)"
-                            ))
-                        })?;
+                        .map_err(|e| fail(ReplayCause::Placed(e)))?;
                     events[i].push(e);
                     counts[i].placements += 1;
                 }
