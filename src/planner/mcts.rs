@@ -381,6 +381,23 @@ impl Tree {
         node.n_children = cands.len() as u32;
     }
 
+    /// Backs up one trial along `path` (root first): the plan's value, the shaped rewards
+    /// below the root plus the leaf's value, joins every node's mean and best, lifts its
+    /// virtual loss, and widens the bounds Q is normalised by.
+    fn back_up(&mut self, path: &[NodeId]) {
+        let leaf = self[*path.last().expect("a path holds the root")].value as f64;
+        let total = leaf + path[1..].iter().map(|&p| self[p].reward).sum::<f64>();
+        for &p in path {
+            let node = &mut self[p];
+            node.in_flight -= 1;
+            node.visits += 1;
+            node.value_sum += total;
+            node.best = node.best.max(total);
+            let q = node.q();
+            self.bounds.add(q);
+        }
+    }
+
     fn bin(&self, n: NodeId) -> Option<&Bin> {
         self.bins[n.0 as usize].as_ref()
     }
@@ -984,17 +1001,7 @@ impl MctsPlanner {
             Self::open(t, n, alpha);
         }
         for path in &paths {
-            let leaf = t[*path.last().expect("a path holds the root")].value as f64;
-            let total = leaf + path[1..].iter().map(|&p| t[p].reward).sum::<f64>();
-            for &p in path {
-                let node = &mut t[p];
-                node.in_flight -= 1;
-                node.visits += 1;
-                node.value_sum += total;
-                node.best = node.best.max(total);
-                let q = node.q();
-                t.bounds.add(q);
-            }
+            t.back_up(path);
         }
         paths.len() as u32
     }
