@@ -294,10 +294,9 @@ pub fn evaluate(
     let starts = window_starts(stream.len(), cfg.window, cfg.stride, cfg.limit);
     let known = known.to_vec();
     let shift = shift_windows(stream, &starts, cfg.window, &table.types, cfg.shift_share);
-    // Fail on an unknown name before any work.
-    let probe = PlannerContext {
+    let context = |seed: u64| PlannerContext {
         cfg: cfg.pack,
-        seed: cfg.seed,
+        seed,
         known_items: known.clone(),
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
@@ -305,6 +304,8 @@ pub fn evaluate(
         search: cfg.search,
         lookahead: cfg.lookahead,
     };
+    // Fail on an unknown name before any work.
+    let probe = context(cfg.seed);
     for m in methods {
         planner::build(m, &probe)?;
     }
@@ -313,16 +314,7 @@ pub fn evaluate(
         let results: Result<Vec<WindowResult>, PlannerError> = starts
             .par_iter()
             .map(|&s| {
-                let ctx = PlannerContext {
-                    cfg: cfg.pack,
-                    seed: cfg.seed ^ (s as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-                    known_items: known.clone(),
-                    model: models.policy.clone(),
-                    lookahead_model: models.lookahead.clone(),
-                    gopt_model: models.gopt.clone(),
-                    search: cfg.search,
-                    lookahead: cfg.lookahead,
-                };
+                let ctx = context(cfg.seed ^ (s as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
                 let r = run_window(m, &ctx, stream, s, cfg);
                 if let Some(p) = &cfg.progress {
                     p.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
