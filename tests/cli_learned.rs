@@ -221,6 +221,15 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     for leaf in ["critic", "mix"] {
         assert!(one_window("mpc", &["--trials", "12", "--leaf", leaf]).contains("mpc "));
     }
+    // The familiarity window w of α: any from 1 to 16 runs; 0 is refused by the flag's name.
+    assert!(one_window("mpc", &["--trials", "12", "--alpha-window", "1"]).contains("mpc "));
+    let out = packline(&["eval", "--stream", s, "--alpha-window", "0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--alpha-window") && err.contains("1 to 16"),
+        "{err}"
+    );
     let out = packline(&["eval", "--stream", s, "--methods", "mpc", "--leaf", "deep"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

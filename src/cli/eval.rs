@@ -46,6 +46,10 @@ pub(crate) struct EvalArgs {
     /// Familiarity α for the Shift-Aware prior.
     #[arg(long, default_value = "calibrated")]
     pub(crate) alpha: packline::planner::AlphaMode,
+    /// Familiarity window w: α at a node is taken over the w parcels from its depth on (cut at
+    /// the queue's end) [default: 3].
+    #[arg(long, value_parser = super::values::alpha_window)]
+    pub(crate) alpha_window: Option<usize>,
     /// Exploration constant c of the searches (see --q-norm for the scale of Q it meets).
     #[arg(long, value_parser = super::values::c_puct)]
     pub(crate) c_puct: Option<f64>,
@@ -103,6 +107,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         seed: a.plan.seed,
         search: packline::planner::SearchOptions {
             alpha: a.alpha,
+            window: a.alpha_window.unwrap_or(defaults.window),
             c_puct: a.c_puct.unwrap_or(defaults.c_puct),
             lambda: a.lambda.unwrap_or(defaults.lambda),
             alt_lambda: a.lambda.unwrap_or(defaults.alt_lambda),

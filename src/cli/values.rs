@@ -131,6 +131,11 @@ pub fn lookahead(s: &str) -> Result<usize, String> {
     count(s, 16, "the lookahead N")
 }
 
+/// The familiarity window w: 1 to 16 parcels (the longest lookahead queue).
+pub fn alpha_window(s: &str) -> Result<usize, String> {
+    count(s, 16, "the familiarity window")
+}
+
 /// Search trials per decision: 1 to 1 000 000.
 pub fn trials(s: &str) -> Result<u32, String> {
     count(s, 1_000_000, "trials per decision").map(|v| v as u32)

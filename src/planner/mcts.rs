@@ -1558,5 +1558,8 @@ mod tests {
             familiarity(&types, &s[..4], 3, AlphaMode::Off),
             vec![1.0; 4]
         );
+        // w = 1: each position's own parcel alone.
+        let own: Vec<f64> = s[..4].iter().map(|p| types.prob(p.dims)).collect();
+        assert_eq!(familiarity(&types, &s[..4], 1, AlphaMode::Paper), own);
     }
 }
