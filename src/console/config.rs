@@ -139,14 +139,7 @@ pub fn find(themes: &[Theme], name: &str) -> Result<Theme, ConfigError> {
         .iter()
         .find(|t| t.name == name)
         .cloned()
-        .ok_or_else(|| ConfigError::UnknownTheme {
-            name: name.to_string(),
-            known: themes
-                .iter()
-                .map(|t| t.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+        .ok_or_else(|| ConfigError::unknown_theme(name, themes.iter().map(|t| t.name.as_str())))
 }
 
 #[cfg(test)]

@@ -31,6 +31,16 @@ pub enum ConfigError {
     UnknownTheme { name: String, known: String },
 }
 
+impl ConfigError {
+    /// `name` is none of the themes `known`.
+    pub fn unknown_theme<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> ConfigError {
+        ConfigError::UnknownTheme {
+            name: name.to_string(),
+            known: known.collect::<Vec<_>>().join(", "),
+        }
+    }
+}
+
 /// One colour of a theme.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 pub struct ThemeColor {
@@ -119,14 +129,10 @@ impl Theme {
 
     /// A shipped theme.
     pub fn by_name(name: &str) -> Result<Theme, ConfigError> {
-        let (_, text) =
-            THEMES
-                .iter()
-                .find(|(n, _)| *n == name)
-                .ok_or_else(|| ConfigError::UnknownTheme {
-                    name: name.to_string(),
-                    known: THEMES.iter().map(|t| t.0).collect::<Vec<_>>().join(", "),
-                })?;
+        let (_, text) = THEMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| ConfigError::unknown_theme(name, THEMES.iter().map(|t| t.0)))?;
         Theme::parse(text, &format!("themes/{name}.toml"))
     }
 

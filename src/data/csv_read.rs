@@ -99,9 +99,10 @@ pub enum DataError {
 }
 
 impl DataError {
-    /// A CSV error of `file` that ends the read: [`DataError::Open`] with the I/O error when
-    /// reading failed (an endless line included), else [`DataError::Header`].
-    pub fn header(file: &str, e: csv::Error) -> DataError {
+    /// A CSV error of `file` that ends the read (in the header, or a read error past it):
+    /// [`DataError::Open`] with the I/O error when reading failed (an endless line included),
+    /// else [`DataError::Header`].
+    pub fn from_csv(file: &str, e: csv::Error) -> DataError {
         let file = file.to_string();
         if !e.is_io_error() {
             return DataError::Header { file, source: e };
@@ -355,7 +356,7 @@ pub fn read_parcels_from<R: Read>(
         .from_reader(std::io::BufReader::with_capacity(1 << 16, guard));
     let headers: Vec<String> = rdr
         .headers()
-        .map_err(|e| DataError::header(name, e))?
+        .map_err(|e| DataError::from_csv(name, e))?
         .iter()
         .map(|h| h.trim().trim_start_matches('\u{feff}').to_ascii_lowercase())
         .collect();
@@ -371,7 +372,7 @@ pub fn read_parcels_from<R: Read>(
                 if e.is_io_error() {
                     // A read error (or an endless line) ends the file: nothing after it can be
                     // read, whatever --skip-bad-rows says.
-                    return Err(DataError::header(name, e));
+                    return Err(DataError::from_csv(name, e));
                 }
                 let line = e.position().map(|p| p.line()).unwrap_or(line);
                 let err = DataError::Row {

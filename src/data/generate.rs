@@ -301,7 +301,7 @@ fn br_instances(path: &std::path::Path) -> Result<Vec<BrInstance>, DataError> {
     let mut rdr = csv::Reader::from_reader(file);
     let headers: Vec<String> = rdr
         .headers()
-        .map_err(|e| DataError::header(&name, e))?
+        .map_err(|e| DataError::from_csv(&name, e))?
         .iter()
         .map(|s| s.to_ascii_lowercase())
         .collect();
