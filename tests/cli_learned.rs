@@ -138,6 +138,48 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("below 1"));
+    // Distil the fine-tuned model into the first (DAgger), before any PPO.
+    let distilled = dir.path().join("distilled.json");
+    let dagger = |teacher: Option<&str>| {
+        let mut args = vec![
+            "train",
+            "--train",
+            s,
+            "--out",
+            distilled.to_str().unwrap(),
+            "--bin",
+            "10x10x10",
+            "--init",
+            m,
+            "--dagger",
+            "2",
+            "--updates",
+            "0",
+            "--episodes-per-update",
+            "4",
+        ];
+        if let Some(t) = teacher {
+            args.extend_from_slice(&["--teacher", t]);
+        }
+        packline(&args)
+    };
+    let out = dagger(Some(tuned.to_str().unwrap()));
+    succeeded(&out);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        log.contains("teacher (the --teacher model") && log.contains("dagger    2/2"),
+        "{log}"
+    );
+    let out = dagger(None);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--dagger 2 needs --teacher MODEL"));
+    let out = dagger(Some(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/default.json"
+    )));
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("was trained for a [94, 80, 160] bin"), "{err}");
     // The default model (another bin) is no kin of this one.
     let out = packline(&[
         "average",

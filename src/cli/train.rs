@@ -34,6 +34,14 @@ pub(crate) struct TrainArgs {
     /// Fine-tune this model (no behaviour cloning; its network configuration is kept).
     #[arg(long)]
     pub(crate) init: Option<PathBuf>,
+    /// A trained model (either backbone) to learn from instead of MACS: behaviour cloning and
+    /// `--dagger` copy its distribution over the same candidates.
+    #[arg(long)]
+    pub(crate) teacher: Option<PathBuf>,
+    /// Rounds of DAgger distillation from `--teacher` before PPO (the student plays, the
+    /// teacher labels each state; `--episodes-per-update` episodes a round).
+    #[arg(long, default_value_t = 0)]
+    pub(crate) dagger: u64,
     /// Teacher episodes for the behaviour-cloning warm start.
     #[arg(long, default_value_t = 256)]
     pub(crate) bc_episodes: usize,
@@ -88,7 +96,30 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
         Some(p) => Some(packline::policy::Model::load(p)?.net),
         None => None,
     };
+    if a.dagger > 0 && a.teacher.is_none() {
+        bail!(
+            "--dagger {} needs --teacher MODEL: DAgger distils a trained model",
+            a.dagger
+        );
+    }
+    let teacher = match &a.teacher {
+        Some(p) => {
+            let m = packline::policy::Model::load(p)?;
+            if m.bin != pack.bin.as_array() {
+                bail!(
+                    "--teacher {} was trained for a {:?} bin, not this {:?} one",
+                    p.display(),
+                    m.bin,
+                    pack.bin.as_array()
+                );
+            }
+            Some(m.net)
+        }
+        None => None,
+    };
     let cfg = TrainConfig {
+        teacher,
+        dagger: a.dagger,
         pack,
         net: match &init {
             Some(n) => n.config(),

@@ -2,6 +2,13 @@
 //! the policy's own candidate set) as a warm start, then PPO with γ = 1, reward = volume ratio,
 //! an entropy bonus and gradient clipping. Episodes draw parcels i.i.d. from the training pool.
 //!
+//! A trained model can stand in for MACS as the teacher (`teacher`): it scores the same
+//! candidates, and the student is cloned on its whole distribution (soft targets), not only its
+//! choice. `dagger` rounds then distil on the student's own states (DAgger, Ross et al. 2011: the
+//! student plays greedily, and the teacher labels every state it reaches), before any PPO. This
+//! is how a new backbone catches up with a trained one on a small compute budget; GOPT's paper
+//! trains by PPO alone.
+//!
 //! Determinism: every episode has its own seed, gradients are summed over fixed chunks in a fixed
 //! order, so a seed and a number of updates give the same model on any number of threads. A
 //! wall-time budget only decides where that sequence stops.
@@ -57,6 +64,12 @@ pub struct TrainConfig {
     pub verbose: bool,
     /// Start from these weights (fine-tuning) instead of a fresh network and behaviour cloning.
     pub init: Option<Network>,
+    /// A trained network (either backbone) to clone instead of MACS: its distribution over the
+    /// same candidates is the target.
+    pub teacher: Option<Network>,
+    /// Rounds of DAgger distillation from the teacher, after behaviour cloning and before PPO;
+    /// each plays `episodes_per_update` episodes and runs `epochs` passes over them.
+    pub dagger: u64,
     /// Keep an exponential moving average of the weights over PPO updates with this decay
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
@@ -69,6 +82,8 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             init: None,
+            teacher: None,
+            dagger: 0,
             ema: None,
             stop: None,
             pack: PackConfig::default(),
@@ -101,6 +116,8 @@ struct Sample<I> {
     inp: I,
     vinp: I,
     action: usize,
+    /// The teacher's distribution over the candidates, when a model teaches.
+    target: Option<Vec<f32>>,
     old_logp: f32,
     ret: f32,
     adv: f32,
@@ -112,8 +129,35 @@ enum Actor {
     Sample,
     /// Take the most probable candidate.
     Greedy,
-    /// Take MACS's choice among the candidates.
+    /// Take the teacher's choice among the candidates.
     Teacher,
+    /// Take the most probable candidate, and record the teacher's distribution as the target
+    /// (DAgger). Greedy, as the planner plays the policy: sampling from a student still far from
+    /// the teacher visited states neither would reach (on PCT, a round of it took the training
+    /// utilization from 0.71 to 0.54).
+    Dagger,
+}
+
+/// Who plays `Actor::Teacher` and labels the cloned samples.
+#[derive(Clone, Copy)]
+enum Teacher<'a> {
+    /// MACS's score among the policy's own candidates (its choice is the label).
+    Macs,
+    /// A trained network over the same candidates (its distribution is the label).
+    Model(&'a Network),
+}
+
+impl Teacher<'_> {
+    fn of(cfg: &TrainConfig) -> Teacher<'_> {
+        cfg.teacher.as_ref().map_or(Teacher::Macs, Teacher::Model)
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Teacher::Macs => "MACS over the policy's candidates",
+            Teacher::Model(_) => "the --teacher model over the policy's candidates",
+        }
+    }
 }
 
 /// Parcels for one episode: drawn i.i.d. from the pool, renumbered from 0.
@@ -135,6 +179,7 @@ fn episode<B: Backbone>(
     seed: u64,
     actor: Actor,
     keep: bool,
+    teacher: Teacher<'_>,
 ) -> (Vec<Sample<B::Input>>, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Enough parcels that the bin always fills first: the bin's volume over the smallest parcel.
@@ -158,15 +203,25 @@ fn episode<B: Backbone>(
         let inp = net.policy_input(&bin, &cands.placements, queue);
         let logits = net.policy_forward(&inp).0;
         let probs = softmax(&logits);
-        let action = match actor {
-            Actor::Greedy => argmax(&probs),
-            Actor::Teacher => {
-                let scores: Vec<f64> = macs_scores(&bin, &cands.placements)
-                    .iter()
-                    .map(|s| s.score)
-                    .collect();
-                argmax(&scores)
+        let target = match (actor, teacher) {
+            (Actor::Teacher | Actor::Dagger, Teacher::Model(m)) => {
+                let q = &parcels[t..(t + 1 + m.extra_items()).min(parcels.len())];
+                Some(m.policy(&bin, &cands.placements, q))
             }
+            _ => None,
+        };
+        let action = match actor {
+            Actor::Greedy | Actor::Dagger => argmax(&probs),
+            Actor::Teacher => match &target {
+                Some(p) => argmax(p),
+                None => {
+                    let scores: Vec<f64> = macs_scores(&bin, &cands.placements)
+                        .iter()
+                        .map(|s| s.score)
+                        .collect();
+                    argmax(&scores)
+                }
+            },
             Actor::Sample => {
                 let u: f32 = rng.r#gen();
                 let mut acc = 0.0;
@@ -186,6 +241,7 @@ fn episode<B: Backbone>(
                 vinp: net.value_input(&bin),
                 inp,
                 action,
+                target,
                 old_logp: probs[action].max(1e-12).ln(),
                 ret: 0.0,
                 adv: 0.0,
@@ -245,9 +301,13 @@ fn gradient<B: Backbone>(
         let mut dlogits = vec![0.0f32; n];
         match loss {
             Loss::Clone => {
-                st.policy_loss += -logp[s.action] as f64;
+                let target = |j: usize| match &s.target {
+                    Some(t) => t[j],
+                    None => f32::from(j == s.action),
+                };
                 for j in 0..n {
-                    dlogits[j] = probs[j] - if j == s.action { 1.0 } else { 0.0 };
+                    st.policy_loss += -(target(j) * logp[j]) as f64;
+                    dlogits[j] = probs[j] - target(j);
                 }
             }
             Loss::Ppo { clip, entropy } => {
@@ -329,6 +389,7 @@ fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
                 base.wrapping_add(i),
                 Actor::Greedy,
                 false,
+                Teacher::Macs,
             )
             .1
         })
@@ -353,7 +414,8 @@ pub struct CurveRow {
 pub struct TrainOutcome {
     pub model: Model,
     pub curve: Vec<CurveRow>,
-    /// Mean utilization of the MACS teacher on the validation episodes, for reference.
+    /// Mean utilization of the teacher (MACS, or the teacher model) on the validation episodes,
+    /// for reference.
     pub teacher_validation: f64,
 }
 
@@ -493,6 +555,7 @@ fn train_backbone<B: Backbone>(
             eprintln!("{s}");
         }
     };
+    let teacher = Teacher::of(cfg);
     let teacher_validation = {
         let base = cfg.seed ^ 0x7a11_da7e_5eed;
         let u: Vec<f64> = (0..cfg.val_episodes as u64)
@@ -505,6 +568,7 @@ fn train_backbone<B: Backbone>(
                     base.wrapping_add(i),
                     Actor::Teacher,
                     false,
+                    teacher,
                 )
                 .1
             })
@@ -512,7 +576,8 @@ fn train_backbone<B: Backbone>(
         u.iter().sum::<f64>() / u.len().max(1) as f64
     };
     say(format!(
-        "teacher (MACS over the policy's candidates) on the validation episodes: {teacher_validation:.4}"
+        "teacher ({}) on the validation episodes: {teacher_validation:.4}",
+        teacher.describe()
     ));
 
     // Behaviour cloning (not when fine-tuning a trained network).
@@ -527,6 +592,7 @@ fn train_backbone<B: Backbone>(
                 cfg.seed.wrapping_mul(31).wrapping_add(i),
                 Actor::Teacher,
                 true,
+                teacher,
             )
         })
         .collect();
@@ -577,18 +643,22 @@ fn train_backbone<B: Backbone>(
     // The averaged weights (with `cfg.ema`); it is what is validated and kept.
     let mut avg = cfg.ema.map(|decay| (decay, net.clone()));
 
-    // PPO.
+    // DAgger rounds (with a teacher model), then PPO; one numbering for both.
+    let dagger = if cfg.teacher.is_some() { cfg.dagger } else { 0 };
+    let total = dagger.saturating_add(cfg.updates);
     let mut update = 0u64;
     let stopped = || {
         cfg.stop
             .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst))
     };
-    while update < cfg.updates && start.elapsed().as_secs_f64() < cfg.budget_s && !stopped() {
+    while update < total && start.elapsed().as_secs_f64() < cfg.budget_s && !stopped() {
         update += 1;
-        // With a known number of updates the learning rate decays linearly to a tenth (by update
-        // count, not wall time, so the run stays deterministic).
-        if cfg.updates != u64::MAX {
-            adam.lr = cfg.lr * (1.0 - 0.9 * (update as f32 / cfg.updates as f32));
+        let distil = update <= dagger;
+        // With a known number of updates PPO's learning rate decays linearly to a tenth (by
+        // update count, not wall time, so the run stays deterministic).
+        if !distil && cfg.updates != u64::MAX {
+            let ppo = update - dagger;
+            adam.lr = cfg.lr * (1.0 - 0.9 * (ppo as f32 / cfg.updates as f32));
         }
         let base = cfg
             .seed
@@ -602,8 +672,9 @@ fn train_backbone<B: Backbone>(
                     &cfg.pack,
                     pool,
                     base.wrapping_add(i),
-                    Actor::Sample,
+                    if distil { Actor::Dagger } else { Actor::Sample },
                     true,
+                    teacher,
                 )
             })
             .collect();
@@ -635,16 +706,15 @@ fn train_backbone<B: Backbone>(
             let mut order: Vec<&Sample<B::Input>> = samples.iter().collect();
             order.shuffle(&mut rng);
             for batch in order.chunks(cfg.minibatch) {
-                let s = step(
-                    &mut net,
-                    &mut adam,
-                    batch,
+                let loss = if distil {
+                    Loss::Clone
+                } else {
                     Loss::Ppo {
                         clip: cfg.clip,
                         entropy: cfg.entropy,
-                    },
-                    cfg,
-                );
+                    }
+                };
+                let s = step(&mut net, &mut adam, batch, loss, cfg);
                 acc.add(s);
                 batches += 1;
             }
@@ -665,10 +735,12 @@ fn train_backbone<B: Backbone>(
             best_update = update;
         }
         say(format!(
-            "update {update:>4}/{} | {} steps | utilization {train_util:.4} | entropy {:.3} | value loss {:.5}{} | {:.1} s of {:.0}",
-            cfg.updates,
+            "{} {update:>4}/{total} | {} steps | utilization {train_util:.4} | entropy {:.3} | {} {:.4} | value loss {:.5}{} | {:.1} s of {:.0}",
+            if distil { "dagger" } else { "update" },
             samples.len(),
             acc.entropy / b,
+            if distil { "cross-entropy" } else { "surrogate" },
+            acc.policy_loss / b,
             acc.value_loss / b,
             val.map(|v| format!(" | validation {v:.4} (best {best_val:.4} at {best_update})"))
                 .unwrap_or_default(),
@@ -676,7 +748,7 @@ fn train_backbone<B: Backbone>(
             cfg.budget_s
         ));
         curve.push(CurveRow {
-            phase: "ppo",
+            phase: if distil { "dagger" } else { "ppo" },
             update,
             elapsed_s: start.elapsed().as_secs_f64(),
             train_utilization: train_util,
@@ -807,5 +879,97 @@ mod tests {
         .unwrap();
         assert_eq!(raw.model.net.params(), avg.model.net.params());
         assert_ne!(a.params(), b.params());
+    }
+
+    #[test]
+    fn dagger_rounds_bring_a_gopt_student_towards_a_pct_teacher() {
+        let cfg = tiny();
+        let teacher = Network::new(cfg.net, 9);
+        let gopt = crate::policy::gopt::GoptConfig {
+            d: 8,
+            hidden: 8,
+            layers: 1,
+            max_ems: 8,
+        };
+        let mut student = crate::policy::gopt::GoptNet::new(gopt, 4);
+        // One DAgger episode: the student plays, the teacher labels every state with its
+        // distribution over the same candidates.
+        let (samples, _) = episode(
+            &student,
+            &cfg.pack,
+            &pool(),
+            5,
+            Actor::Dagger,
+            true,
+            Teacher::Model(&teacher),
+        );
+        assert!(samples.len() > 3);
+        for s in &samples {
+            let t = s
+                .target
+                .as_ref()
+                .expect("a model teacher labels every state");
+            assert_eq!(t.len(), Backbone::policy_forward(&student, &s.inp).0.len());
+            assert!((t.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+        }
+        // KL(teacher ‖ student), mean over the states.
+        let kl = |net: &crate::policy::gopt::GoptNet| {
+            samples
+                .iter()
+                .map(|s| {
+                    let p = softmax(&Backbone::policy_forward(net, &s.inp).0);
+                    let t = s.target.as_ref().unwrap();
+                    t.iter()
+                        .zip(&p)
+                        .filter(|(t, _)| **t > 0.0)
+                        .map(|(t, p)| {
+                            let (t, p) = (f64::from(*t), f64::from(p.max(1e-12)));
+                            t * (t.ln() - p.ln())
+                        })
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+                / samples.len() as f64
+        };
+        let before = kl(&student);
+        let mut adam = Adam::new(
+            student.params().len(),
+            AdamConfig {
+                lr: 1e-2,
+                ..AdamConfig::default()
+            },
+        );
+        let batch: Vec<&Sample<_>> = samples.iter().collect();
+        for _ in 0..30 {
+            step(&mut student, &mut adam, &batch, Loss::Clone, &cfg);
+        }
+        let after = kl(&student);
+        assert!(
+            after < before * 0.5,
+            "KL from the teacher went from {before:.4} to {after:.4}"
+        );
+
+        // In `train`, the rounds come before PPO and are numbered with it.
+        let run = |teacher: Option<Network>| {
+            train(
+                &pool(),
+                &TrainConfig {
+                    teacher,
+                    dagger: 3,
+                    updates: 2,
+                    ..tiny()
+                },
+            )
+            .unwrap()
+        };
+        let phases: Vec<&str> = run(Some(Network::new(cfg.net, 9)))
+            .curve
+            .iter()
+            .map(|r| r.phase)
+            .collect();
+        assert_eq!(phases, ["bc", "dagger", "dagger", "dagger", "ppo", "ppo"]);
+        // Without a teacher there is nothing to distil: PPO alone.
+        let phases: Vec<&str> = run(None).curve.iter().map(|r| r.phase).collect();
+        assert_eq!(phases, ["bc", "ppo", "ppo"]);
     }
 }
