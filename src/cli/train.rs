@@ -42,6 +42,10 @@ pub(crate) struct TrainArgs {
     /// teacher labels each state; `--episodes-per-update` episodes a round).
     #[arg(long, default_value_t = 0)]
     pub(crate) dagger: u64,
+    /// Save the last weights instead of the best validated (validation measures the greedy
+    /// policy; a critic refit, `--teacher` the `--init` model, changes the critic).
+    #[arg(long)]
+    pub(crate) keep_last: bool,
     /// Teacher episodes for the behaviour-cloning warm start.
     #[arg(long, default_value_t = 256)]
     pub(crate) bc_episodes: usize,
@@ -120,6 +124,7 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
     let cfg = TrainConfig {
         teacher,
         dagger: a.dagger,
+        keep_last: a.keep_last,
         pack,
         net: match &init {
             Some(n) => n.config(),

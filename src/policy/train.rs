@@ -70,6 +70,9 @@ pub struct TrainConfig {
     /// Rounds of DAgger distillation from the teacher, after behaviour cloning and before PPO;
     /// each plays `episodes_per_update` episodes and runs `epochs` passes over them.
     pub dagger: u64,
+    /// Keep the last weights, not the best validated: for a refit of the critic
+    /// (`teacher` = `init`), where the greedy policy's validation does not see what changes.
+    pub keep_last: bool,
     /// Keep an exponential moving average of the weights over PPO updates with this decay
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
@@ -84,6 +87,7 @@ impl Default for TrainConfig {
             init: None,
             teacher: None,
             dagger: 0,
+            keep_last: false,
             ema: None,
             stop: None,
             pack: PackConfig::default(),
@@ -760,14 +764,19 @@ fn train_backbone<B: Backbone>(
     }
     let kept = avg.as_ref().map_or(&net, |(_, a)| a);
     let final_val = validate(kept, cfg, pool);
-    if final_val > best_val {
+    if final_val > best_val || cfg.keep_last {
         best_val = final_val;
         best = kept.clone();
         best_update = update;
     }
     if stopped() {
         say(format!(
-            "stopped by a signal after update {update}; keeping the best so far"
+            "stopped by a signal after update {update}; keeping {}",
+            if cfg.keep_last {
+                "the last weights"
+            } else {
+                "the best so far"
+            }
         ));
     }
     say(format!(
@@ -968,6 +977,19 @@ mod tests {
             .map(|r| r.phase)
             .collect();
         assert_eq!(phases, ["bc", "dagger", "dagger", "dagger", "ppo", "ppo"]);
+        // `keep_last` saves the weights of the last update, whatever validation said.
+        let last = train(
+            &pool(),
+            &TrainConfig {
+                teacher: Some(Network::new(cfg.net, 9)),
+                dagger: 3,
+                updates: 2,
+                keep_last: true,
+                ..tiny()
+            },
+        )
+        .unwrap();
+        assert_eq!(last.model.provenance.updates, 5);
         // Without a teacher there is nothing to distil: PPO alone.
         let phases: Vec<&str> = run(None).curve.iter().map(|r| r.phase).collect();
         assert_eq!(phases, ["bc", "ppo", "ppo"]);
