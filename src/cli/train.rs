@@ -38,8 +38,8 @@ pub(crate) struct TrainArgs {
     /// `--dagger` copy its distribution over the same candidates.
     #[arg(long)]
     pub(crate) teacher: Option<PathBuf>,
-    /// Rounds of DAgger distillation from `--teacher` before PPO (the student plays, the
-    /// teacher labels each state; `--episodes-per-update` episodes a round).
+    /// Rounds of DAgger distillation from `--teacher` before PPO (the student plays greedily,
+    /// the teacher labels each state it reaches; `--episodes-per-update` episodes a round).
     #[arg(long, default_value_t = 0)]
     pub(crate) dagger: u64,
     /// Save the last weights instead of the best validated (validation measures the greedy
