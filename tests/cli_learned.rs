@@ -140,7 +140,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("below 1"));
     // Distil the fine-tuned model into the first (DAgger), before any PPO.
     let distilled = dir.path().join("distilled.json");
-    let dagger = |teacher: Option<&str>| {
+    let dagger = |teacher: Option<&str>, extra: &[&str]| {
         let mut args = vec![
             "train",
             "--train",
@@ -161,22 +161,32 @@ fn train_then_evaluate_every_learned_and_search_planner() {
         if let Some(t) = teacher {
             args.extend_from_slice(&["--teacher", t]);
         }
+        args.extend_from_slice(extra);
         packline(&args)
     };
-    let out = dagger(Some(tuned.to_str().unwrap()));
+    let out = dagger(Some(tuned.to_str().unwrap()), &[]);
     succeeded(&out);
     let log = String::from_utf8_lossy(&out.stderr);
     assert!(
-        log.contains("teacher (the --teacher model") && log.contains("dagger    2/2"),
+        log.contains("teacher (the pct model's policy") && log.contains("dagger    2/2"),
         "{log}"
     );
-    let out = dagger(None);
+    // Expert iteration: MPC-3D-BP over the model teaches.
+    let out = dagger(Some(tuned.to_str().unwrap()), &["--teacher-search", "8"]);
+    succeeded(&out);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        log.contains("teacher (MPC-3D-BP (N = 4, n = 8) over the pct model")
+            && log.contains("dagger    2/2"),
+        "{log}"
+    );
+    let out = dagger(None, &[]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--dagger 2 needs --teacher MODEL"));
-    let out = dagger(Some(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/models/default.json"
-    )));
+    let out = dagger(
+        Some(concat!(env!("CARGO_MANIFEST_DIR"), "/models/default.json")),
+        &[],
+    );
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("was trained for a [94, 80, 160] bin"), "{err}");

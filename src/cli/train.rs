@@ -42,6 +42,13 @@ pub(crate) struct TrainArgs {
     /// the teacher labels each state it reaches; `--episodes-per-update` episodes a round).
     #[arg(long, default_value_t = 0)]
     pub(crate) dagger: u64,
+    /// MPC-3D-BP over the `--teacher` model teaches instead of the model alone, with this many
+    /// trials per decision (expert iteration: the label is the search's visit distribution).
+    #[arg(long, value_name = "TRIALS")]
+    pub(crate) teacher_search: Option<u32>,
+    /// The queue that `--teacher-search` sees, the current parcel included (N).
+    #[arg(long, default_value_t = 4, value_parser = super::values::lookahead)]
+    pub(crate) teacher_lookahead: usize,
     /// Save the last weights instead of the best validated (validation measures the greedy
     /// policy; a critic refit, `--teacher` the `--init` model, changes the critic).
     #[arg(long)]
@@ -117,7 +124,20 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
                     pack.bin.as_array()
                 );
             }
-            Some(m.net)
+            let t: std::sync::Arc<dyn packline::policy::train::Teach> = match a.teacher_search {
+                Some(trials) => std::sync::Arc::new(packline::planner::teacher::SearchTeacher {
+                    model: std::sync::Arc::new(m),
+                    cfg: pack,
+                    opts: packline::planner::SearchOptions::for_setting(pack.setting),
+                    trials: trials.max(1),
+                    lookahead: a.teacher_lookahead,
+                }),
+                None => std::sync::Arc::new(m.net),
+            };
+            Some(t)
+        }
+        None if a.teacher_search.is_some() => {
+            bail!("--teacher-search needs --teacher MODEL: the model the search runs over")
         }
         None => None,
     };

@@ -6,6 +6,7 @@ mod kind;
 mod learned;
 pub mod lookahead;
 pub mod mcts;
+pub mod teacher;
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -29,7 +29,7 @@ use super::heuristics::macs_scores;
 use super::model::{Model, Provenance};
 use super::net::NetConfig;
 use crate::data::ItemTypes;
-use crate::packing::{Bin, PackConfig};
+use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::Parcel;
 
 #[derive(Clone, Debug)]
@@ -64,9 +64,9 @@ pub struct TrainConfig {
     pub verbose: bool,
     /// Start from these weights (fine-tuning) instead of a fresh network and behaviour cloning.
     pub init: Option<Network>,
-    /// A trained network (either backbone) to clone instead of MACS: its distribution over the
-    /// same candidates is the target.
-    pub teacher: Option<Network>,
+    /// A teacher to clone instead of MACS: a trained network (either backbone), or a search
+    /// over one (`planner::teacher`); its distribution over the same candidates is the target.
+    pub teacher: Option<std::sync::Arc<dyn Teach>>,
     /// Rounds of DAgger distillation from the teacher, after behaviour cloning and before PPO;
     /// each plays `episodes_per_update` episodes and runs `epochs` passes over them.
     pub dagger: u64,
@@ -142,24 +142,64 @@ enum Actor {
     Dagger,
 }
 
+/// A teacher's answer for one state at a time, within one episode.
+pub trait Label {
+    /// A distribution over `cands`, the candidates of `queue[0]` in `bin`; `None` when it has
+    /// none to give (the state is then not cloned).
+    fn label(&mut self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Option<Vec<f32>>;
+}
+
+/// A teacher for behaviour cloning and DAgger: a trained network, or whatever the caller builds
+/// (`policy` knows no planner; `planner::teacher` makes MPC-3D-BP one). Each episode gets its
+/// own labeller, so a teacher with state (a search tree) starts each bin afresh.
+pub trait Teach: Send + Sync + std::fmt::Debug {
+    /// Queued parcels it sees after the current one.
+    fn lookahead(&self) -> usize;
+    fn labeller(&self) -> Box<dyn Label + '_>;
+    /// What it is, for the training log.
+    fn describe(&self) -> String;
+}
+
+struct NetLabel<'a>(&'a Network);
+
+impl Label for NetLabel<'_> {
+    fn label(&mut self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Option<Vec<f32>> {
+        Some(self.0.policy(bin, cands, queue))
+    }
+}
+
+impl Teach for Network {
+    fn lookahead(&self) -> usize {
+        self.extra_items()
+    }
+
+    fn labeller(&self) -> Box<dyn Label + '_> {
+        Box::new(NetLabel(self))
+    }
+
+    fn describe(&self) -> String {
+        format!("the {} model's policy", self.kind())
+    }
+}
+
 /// Who plays `Actor::Teacher` and labels the cloned samples.
 #[derive(Clone, Copy)]
 enum Teacher<'a> {
     /// MACS's score among the policy's own candidates (its choice is the label).
     Macs,
-    /// A trained network over the same candidates (its distribution is the label).
-    Model(&'a Network),
+    /// A model or a search over the same candidates (its distribution is the label).
+    Model(&'a dyn Teach),
 }
 
 impl Teacher<'_> {
     fn of(cfg: &TrainConfig) -> Teacher<'_> {
-        cfg.teacher.as_ref().map_or(Teacher::Macs, Teacher::Model)
+        cfg.teacher.as_deref().map_or(Teacher::Macs, Teacher::Model)
     }
 
-    fn describe(self) -> &'static str {
+    fn describe(self) -> String {
         match self {
-            Teacher::Macs => "MACS over the policy's candidates",
-            Teacher::Model(_) => "the --teacher model over the policy's candidates",
+            Teacher::Macs => "MACS over the policy's candidates".into(),
+            Teacher::Model(t) => format!("{} over the policy's candidates", t.describe()),
         }
     }
 }
@@ -198,6 +238,10 @@ fn episode<B: Backbone>(
     let mut bin = Bin::new(pack.bin);
     let mut samples = Vec::new();
     let mut rewards = Vec::new();
+    let mut labeller = match (actor, teacher) {
+        (Actor::Teacher | Actor::Dagger, Teacher::Model(m)) => Some((m.labeller(), m.lookahead())),
+        _ => None,
+    };
     for t in 0..parcels.len() {
         let queue = &parcels[t..(t + 1 + net.extra_items()).min(parcels.len())];
         let cands = bin.candidates(&queue[0], pack);
@@ -207,18 +251,16 @@ fn episode<B: Backbone>(
         let inp = net.policy_input(&bin, &cands.placements, queue);
         let logits = net.policy_forward(&inp).0;
         let probs = softmax(&logits);
-        let target = match (actor, teacher) {
-            (Actor::Teacher | Actor::Dagger, Teacher::Model(m)) => {
-                let q = &parcels[t..(t + 1 + m.extra_items()).min(parcels.len())];
-                Some(m.policy(&bin, &cands.placements, q))
-            }
-            _ => None,
-        };
+        let target = labeller.as_mut().and_then(|(l, look)| {
+            let q = &parcels[t..(t + 1 + *look).min(parcels.len())];
+            l.label(&bin, &cands.placements, q)
+        });
         let action = match actor {
             Actor::Greedy | Actor::Dagger => argmax(&probs),
-            Actor::Teacher => match &target {
-                Some(p) => argmax(p),
-                None => {
+            Actor::Teacher => match (&target, teacher) {
+                (Some(p), _) => argmax(p),
+                (None, Teacher::Model(_)) => argmax(&probs),
+                (None, Teacher::Macs) => {
                     let scores: Vec<f64> = macs_scores(&bin, &cands.placements)
                         .iter()
                         .map(|s| s.score)
@@ -240,7 +282,9 @@ fn episode<B: Backbone>(
                 a
             }
         };
-        if keep {
+        // A state its teacher had no label for is not cloned.
+        let unlabelled = labeller.is_some() && target.is_none();
+        if keep && !unlabelled {
             samples.push(Sample {
                 vinp: net.value_input(&bin),
                 inp,
@@ -963,7 +1007,7 @@ mod tests {
             train(
                 &pool(),
                 &TrainConfig {
-                    teacher,
+                    teacher: teacher.map(|t| std::sync::Arc::new(t) as std::sync::Arc<dyn Teach>),
                     dagger: 3,
                     updates: 2,
                     ..tiny()
@@ -981,7 +1025,7 @@ mod tests {
         let last = train(
             &pool(),
             &TrainConfig {
-                teacher: Some(Network::new(cfg.net, 9)),
+                teacher: Some(std::sync::Arc::new(Network::new(cfg.net, 9))),
                 dagger: 3,
                 updates: 2,
                 keep_last: true,

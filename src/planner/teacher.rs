@@ -1,0 +1,157 @@
+//! MPC-3D-BP as the teacher of `packline train` (`--teacher-search`): expert iteration, as in
+//! AlphaZero, where the policy learns the search's visit distribution over its own candidates.
+//! The search runs over the `--teacher` model (its prior, critic and rollouts) with the queue
+//! the episode's draw puts behind the parcel, so the policy is taught moves made with a
+//! lookahead it cannot see itself.
+//!
+//! It lives here, not in `policy::train`, because `policy` knows no planner; it gives the
+//! trainer a `Teach`.
+
+use std::sync::Arc;
+
+use super::{Budget, MctsPlanner, Planner, SearchOptions};
+use crate::packing::{Bin, PackConfig, Placement};
+use crate::parcel::Parcel;
+use crate::policy::Model;
+use crate::policy::train::{Label, Teach};
+
+/// MPC-3D-BP over a model, with a fixed number of trials per decision.
+#[derive(Debug)]
+pub struct SearchTeacher {
+    pub model: Arc<Model>,
+    pub cfg: PackConfig,
+    pub opts: SearchOptions,
+    /// Trials per decision (n).
+    pub trials: u32,
+    /// The queue the search sees, the current parcel included (N).
+    pub lookahead: usize,
+}
+
+struct SearchLabel {
+    planner: MctsPlanner,
+    trials: u32,
+}
+
+impl Teach for SearchTeacher {
+    fn lookahead(&self) -> usize {
+        self.lookahead.max(1) - 1
+    }
+
+    fn labeller(&self) -> Box<dyn Label + '_> {
+        let opts = SearchOptions {
+            // The student's move, not the search's, is what the episode executes, so a tree
+            // kept from the last decision would be for another bin.
+            reuse: false,
+            // Every visited root child, so the label is the whole visit distribution.
+            top_k: usize::MAX,
+            ..self.opts
+        };
+        Box::new(SearchLabel {
+            planner: MctsPlanner::new("mpc", self.model.clone(), self.cfg, opts),
+            trials: self.trials,
+        })
+    }
+
+    fn describe(&self) -> String {
+        format!(
+            "MPC-3D-BP (N = {}, n = {}) over the {} model",
+            self.lookahead,
+            self.trials,
+            self.model.net.kind()
+        )
+    }
+}
+
+impl Label for SearchLabel {
+    fn label(&mut self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Option<Vec<f32>> {
+        let budget = Budget {
+            trials: Some(self.trials),
+            ..Budget::default()
+        };
+        let d = self.planner.decide(bin, queue, &budget);
+        let mut p = vec![0.0f32; cands.len()];
+        for t in &d.explanation.trajectories {
+            let first = t.actions.first()?;
+            if let Some(i) = cands.iter().position(|c| *c == first.placement) {
+                p[i] += t.visits as f32;
+            }
+        }
+        let z: f32 = p.iter().sum();
+        if z > 0.0 {
+            p.iter_mut().for_each(|x| *x /= z);
+            return Some(p);
+        }
+        // No visits to go by (the search fell back to the policy): its move alone.
+        let i = cands.iter().position(|c| Some(*c) == d.placement)?;
+        p[i] = 1.0;
+        Some(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::packing::BinSpec;
+    use crate::parcel::Dims;
+    use crate::policy::{Network, NetworkConfig};
+
+    #[test]
+    fn the_search_labels_a_state_with_its_visit_distribution_over_the_same_candidates() {
+        let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
+        let net = Network::new(
+            NetworkConfig::Pct(crate::policy::net::NetConfig {
+                d: 8,
+                hidden: 8,
+                max_boxes: 8,
+                extra_items: 0,
+            }),
+            3,
+        );
+        let parcels: Vec<Parcel> = (0..4u32)
+            .map(|i| Parcel::new(i, Dims::new(2 + (i % 2) as u16, 3, 2)))
+            .collect();
+        let model = Arc::new(Model {
+            net,
+            bin: [6, 6, 6],
+            setting: "virtual".into(),
+            stability: "support-polygon".into(),
+            item_types: crate::data::ItemTypes::from_parcels(&parcels, 1),
+            provenance: crate::policy::Provenance::default(),
+        });
+        let teacher = SearchTeacher {
+            model,
+            cfg,
+            opts: SearchOptions::default(),
+            trials: 40,
+            lookahead: 3,
+        };
+        assert_eq!(teacher.lookahead(), 2);
+        let bin = Bin::new(cfg.bin);
+        let cands = bin.candidates(&parcels[0], &cfg).placements;
+        assert!(cands.len() > 1);
+        let mut l = teacher.labeller();
+        let p = l.label(&bin, &cands, &parcels[..3]).expect("a label");
+        assert_eq!(p.len(), cands.len());
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        // It is the search's own choice that carries the most visits.
+        let mut planner = MctsPlanner::new(
+            "mpc",
+            teacher.model.clone(),
+            cfg,
+            SearchOptions {
+                reuse: false,
+                ..SearchOptions::default()
+            },
+        );
+        let budget = Budget {
+            trials: Some(40),
+            ..Budget::default()
+        };
+        let chosen = planner
+            .decide(&bin, &parcels[..3], &budget)
+            .placement
+            .unwrap();
+        let best = crate::policy::argmax(&p);
+        assert_eq!(cands[best], chosen);
+    }
+}
