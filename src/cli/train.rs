@@ -43,7 +43,7 @@ pub(crate) struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     pub(crate) dagger: u64,
     /// MPC-3D-BP over the `--teacher` model teaches instead of the model alone, with this many
-    /// trials per decision (expert iteration: the label is the search's visit distribution).
+    /// trials per decision (expert iteration: the label is the search's move).
     #[arg(long, value_name = "TRIALS")]
     pub(crate) teacher_search: Option<u32>,
     /// The queue that `--teacher-search` sees, the current parcel included (N).

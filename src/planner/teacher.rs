@@ -1,5 +1,8 @@
-//! MPC-3D-BP as the teacher of `packline train` (`--teacher-search`): expert iteration, as in
-//! AlphaZero, where the policy learns the search's visit distribution over its own candidates.
+//! MPC-3D-BP as the teacher of `packline train` (`--teacher-search`): expert iteration, where
+//! the policy learns the search's move among its own candidates. The label is the move alone,
+//! not AlphaZero's visit distribution: at n = 100 over ~100 candidates PUCT spreads most visits
+//! over moves it explored and dropped, and cloning that spread raised the PCT policy's entropy
+//! from 0.64 to 1.13 and lowered its greedy validation from 0.758 to 0.752 in 10 rounds.
 //! The search runs over the `--teacher` model (its prior, critic and rollouts) with the queue
 //! the episode's draw puts behind the parcel, so the policy is taught moves made with a
 //! lookahead it cannot see itself.
@@ -42,8 +45,6 @@ impl Teach for SearchTeacher {
             // The student's move, not the search's, is what the episode executes, so a tree
             // kept from the last decision would be for another bin.
             reuse: false,
-            // Every visited root child, so the label is the whole visit distribution.
-            top_k: usize::MAX,
             ..self.opts
         };
         Box::new(SearchLabel {
@@ -69,20 +70,8 @@ impl Label for SearchLabel {
             ..Budget::default()
         };
         let d = self.planner.decide(bin, queue, &budget);
-        let mut p = vec![0.0f32; cands.len()];
-        for t in &d.explanation.trajectories {
-            let first = t.actions.first()?;
-            if let Some(i) = cands.iter().position(|c| *c == first.placement) {
-                p[i] += t.visits as f32;
-            }
-        }
-        let z: f32 = p.iter().sum();
-        if z > 0.0 {
-            p.iter_mut().for_each(|x| *x /= z);
-            return Some(p);
-        }
-        // No visits to go by (the search fell back to the policy): its move alone.
         let i = cands.iter().position(|c| Some(*c) == d.placement)?;
+        let mut p = vec![0.0f32; cands.len()];
         p[i] = 1.0;
         Some(p)
     }
@@ -96,7 +85,7 @@ mod tests {
     use crate::policy::{Network, NetworkConfig};
 
     #[test]
-    fn the_search_labels_a_state_with_its_visit_distribution_over_the_same_candidates() {
+    fn the_search_labels_a_state_with_its_move_among_the_same_candidates() {
         let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
         let net = Network::new(
             NetworkConfig::Pct(crate::policy::net::NetConfig {
@@ -132,8 +121,9 @@ mod tests {
         let mut l = teacher.labeller();
         let p = l.label(&bin, &cands, &parcels[..3]).expect("a label");
         assert_eq!(p.len(), cands.len());
-        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
-        // It is the search's own choice that carries the most visits.
+        assert_eq!(p.iter().filter(|&&x| x == 1.0).count(), 1);
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        // The one is on the search's own move.
         let mut planner = MctsPlanner::new(
             "mpc",
             teacher.model.clone(),
