@@ -146,4 +146,67 @@ mod tests {
         let best = crate::policy::argmax(&p);
         assert_eq!(cands[best], chosen);
     }
+
+    #[test]
+    fn expert_iteration_gives_the_same_model_on_any_thread_count() {
+        use crate::policy::train::{TrainConfig, train};
+        let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
+        let pool: Vec<Parcel> = (0..30u32)
+            .map(|i| Parcel::new(i, Dims::new(1 + (i % 3) as u16, 1 + (i / 3 % 3) as u16, 2)))
+            .collect();
+        let net_cfg = NetworkConfig::Pct(crate::policy::net::NetConfig {
+            d: 8,
+            hidden: 8,
+            max_boxes: 8,
+            extra_items: 0,
+        });
+        let model = Arc::new(Model {
+            net: Network::new(net_cfg, 5),
+            bin: [6, 6, 6],
+            setting: "virtual".into(),
+            stability: "support-polygon".into(),
+            item_types: crate::data::ItemTypes::from_parcels(&pool, 1),
+            provenance: crate::policy::Provenance::default(),
+        });
+        let teacher: Arc<dyn Teach> = Arc::new(SearchTeacher {
+            model: model.clone(),
+            cfg,
+            opts: SearchOptions::default(),
+            trials: 16,
+            lookahead: 3,
+        });
+        let run = || {
+            train(
+                &pool,
+                &TrainConfig {
+                    pack: cfg,
+                    net: net_cfg,
+                    init: Some(model.net.clone()),
+                    teacher: Some(teacher.clone()),
+                    dagger: 2,
+                    updates: 0,
+                    episodes_per_update: 3,
+                    epochs: 1,
+                    minibatch: 32,
+                    val_episodes: 2,
+                    val_every: 1,
+                    keep_last: true,
+                    seed: 4,
+                    verbose: false,
+                    ..TrainConfig::default()
+                },
+            )
+            .unwrap()
+        };
+        let pool_of = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        };
+        let one = pool_of(1).install(run);
+        let two = pool_of(2).install(run);
+        assert_eq!(one.model.net.params(), two.model.net.params());
+        assert_ne!(one.model.net.params(), model.net.params());
+    }
 }
