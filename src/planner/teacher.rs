@@ -86,29 +86,33 @@ mod tests {
     use crate::parcel::Dims;
     use crate::policy::{Network, NetworkConfig};
 
-    #[test]
-    fn the_search_labels_a_state_with_its_move_among_the_same_candidates() {
-        let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
-        let net = Network::new(
-            NetworkConfig::Pct(crate::policy::net::NetConfig {
-                d: 8,
-                hidden: 8,
-                max_boxes: 8,
-                extra_items: 0,
-            }),
-            3,
-        );
-        let parcels: Vec<Parcel> = (0..4u32)
-            .map(|i| Parcel::new(i, Dims::new(2 + (i % 2) as u16, 3, 2)))
-            .collect();
-        let model = Arc::new(Model {
-            net,
+    const NET: NetworkConfig = NetworkConfig::Pct(crate::policy::net::NetConfig {
+        d: 8,
+        hidden: 8,
+        max_boxes: 8,
+        extra_items: 0,
+    });
+
+    /// A 6³ bin and an untrained model for it, whose item types are those of `parcels`.
+    fn tiny(seed: u64, parcels: &[Parcel]) -> (PackConfig, Arc<Model>) {
+        let model = Model {
+            net: Network::new(NET, seed),
             bin: [6, 6, 6],
             setting: "virtual".into(),
             stability: "support-polygon".into(),
-            item_types: crate::data::ItemTypes::from_parcels(&parcels, 1),
+            item_types: crate::data::ItemTypes::from_parcels(parcels, 1),
             provenance: crate::policy::Provenance::default(),
-        });
+        };
+        let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
+        (cfg, Arc::new(model))
+    }
+
+    #[test]
+    fn the_search_labels_a_state_with_its_move_among_the_same_candidates() {
+        let parcels: Vec<Parcel> = (0..4u32)
+            .map(|i| Parcel::new(i, Dims::new(2 + (i % 2) as u16, 3, 2)))
+            .collect();
+        let (cfg, model) = tiny(3, &parcels);
         let teacher = SearchTeacher {
             model,
             cfg,
@@ -150,24 +154,10 @@ mod tests {
     #[test]
     fn expert_iteration_gives_the_same_model_on_any_thread_count() {
         use crate::policy::train::{TrainConfig, train};
-        let cfg = PackConfig::for_bin(BinSpec { l: 6, w: 6, h: 6 });
         let pool: Vec<Parcel> = (0..30u32)
             .map(|i| Parcel::new(i, Dims::new(1 + (i % 3) as u16, 1 + (i / 3 % 3) as u16, 2)))
             .collect();
-        let net_cfg = NetworkConfig::Pct(crate::policy::net::NetConfig {
-            d: 8,
-            hidden: 8,
-            max_boxes: 8,
-            extra_items: 0,
-        });
-        let model = Arc::new(Model {
-            net: Network::new(net_cfg, 5),
-            bin: [6, 6, 6],
-            setting: "virtual".into(),
-            stability: "support-polygon".into(),
-            item_types: crate::data::ItemTypes::from_parcels(&pool, 1),
-            provenance: crate::policy::Provenance::default(),
-        });
+        let (cfg, model) = tiny(5, &pool);
         let teacher: Arc<dyn Teach> = Arc::new(SearchTeacher {
             model: model.clone(),
             cfg,
@@ -180,7 +170,7 @@ mod tests {
                 &pool,
                 &TrainConfig {
                     pack: cfg,
-                    net: net_cfg,
+                    net: NET,
                     init: Some(model.net.clone()),
                     teacher: Some(teacher.clone()),
                     dagger: 2,

@@ -120,7 +120,7 @@ struct Sample<I> {
     inp: I,
     vinp: I,
     action: usize,
-    /// The teacher's distribution over the candidates, when a model teaches.
+    /// The teacher's distribution over the candidates (cloned samples; PPO's have none).
     target: Option<Vec<f32>>,
     old_logp: f32,
     ret: f32,
@@ -149,9 +149,10 @@ pub trait Label {
     fn label(&mut self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Option<Vec<f32>>;
 }
 
-/// A teacher for behaviour cloning and DAgger: a trained network, or whatever the caller builds
-/// (`policy` knows no planner; `planner::teacher` makes MPC-3D-BP one). Each episode gets its
-/// own labeller, so a teacher with state (a search tree) starts each bin afresh.
+/// A teacher for behaviour cloning and DAgger: MACS (the default), a trained network, or
+/// whatever the caller builds (`policy` knows no planner; `planner::teacher` makes MPC-3D-BP
+/// one). Each episode gets its own labeller, so a teacher with state (a search tree) starts each
+/// bin afresh.
 pub trait Teach: Send + Sync + std::fmt::Debug {
     /// Queued parcels it sees after the current one.
     fn lookahead(&self) -> usize;
@@ -165,6 +166,32 @@ struct NetLabel<'a>(&'a Network);
 impl Label for NetLabel<'_> {
     fn label(&mut self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> Option<Vec<f32>> {
         Some(self.0.policy(bin, cands, queue))
+    }
+}
+
+/// MACS's choice among the policy's own candidates, as a one-hot label: the default teacher.
+#[derive(Debug)]
+struct Macs;
+
+impl Label for Macs {
+    fn label(&mut self, bin: &Bin, cands: &[Placement], _queue: &[Parcel]) -> Option<Vec<f32>> {
+        let scores: Vec<f64> = macs_scores(bin, cands).iter().map(|s| s.score).collect();
+        let best = argmax(&scores);
+        Some((0..cands.len()).map(|j| f32::from(j == best)).collect())
+    }
+}
+
+impl Teach for Macs {
+    fn lookahead(&self) -> usize {
+        0
+    }
+
+    fn labeller(&self) -> Box<dyn Label + '_> {
+        Box::new(Macs)
+    }
+
+    fn describe(&self) -> String {
+        "MACS".into()
     }
 }
 
@@ -182,26 +209,9 @@ impl Teach for Network {
     }
 }
 
-/// Who plays `Actor::Teacher` and labels the cloned samples.
-#[derive(Clone, Copy)]
-enum Teacher<'a> {
-    /// MACS's score among the policy's own candidates (its choice is the label).
-    Macs,
-    /// A model or a search over the same candidates (its distribution is the label).
-    Model(&'a dyn Teach),
-}
-
-impl Teacher<'_> {
-    fn of(cfg: &TrainConfig) -> Teacher<'_> {
-        cfg.teacher.as_deref().map_or(Teacher::Macs, Teacher::Model)
-    }
-
-    fn describe(self) -> String {
-        match self {
-            Teacher::Macs => "MACS over the policy's candidates".into(),
-            Teacher::Model(t) => format!("{} over the policy's candidates", t.describe()),
-        }
-    }
+/// Who plays `Actor::Teacher` and labels the cloned samples: `cfg.teacher`, else MACS.
+fn teacher_of(cfg: &TrainConfig) -> &dyn Teach {
+    cfg.teacher.as_deref().unwrap_or(&Macs)
 }
 
 /// Parcels for one episode: drawn i.i.d. from the pool, renumbered from 0.
@@ -223,7 +233,7 @@ fn episode<B: Backbone>(
     seed: u64,
     actor: Actor,
     keep: bool,
-    teacher: Teacher<'_>,
+    teacher: &dyn Teach,
 ) -> (Vec<Sample<B::Input>>, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Enough parcels that the bin always fills first: the bin's volume over the smallest parcel.
@@ -238,10 +248,8 @@ fn episode<B: Backbone>(
     let mut bin = Bin::new(pack.bin);
     let mut samples = Vec::new();
     let mut rewards = Vec::new();
-    let mut labeller = match (actor, teacher) {
-        (Actor::Teacher | Actor::Dagger, Teacher::Model(m)) => Some((m.labeller(), m.lookahead())),
-        _ => None,
-    };
+    let mut labeller = matches!(actor, Actor::Teacher | Actor::Dagger)
+        .then(|| (teacher.labeller(), teacher.lookahead()));
     for t in 0..parcels.len() {
         let queue = &parcels[t..(t + 1 + net.extra_items()).min(parcels.len())];
         let cands = bin.candidates(&queue[0], pack);
@@ -257,17 +265,8 @@ fn episode<B: Backbone>(
         });
         let action = match actor {
             Actor::Greedy | Actor::Dagger => argmax(&probs),
-            Actor::Teacher => match (&target, teacher) {
-                (Some(p), _) => argmax(p),
-                (None, Teacher::Model(_)) => argmax(&probs),
-                (None, Teacher::Macs) => {
-                    let scores: Vec<f64> = macs_scores(&bin, &cands.placements)
-                        .iter()
-                        .map(|s| s.score)
-                        .collect();
-                    argmax(&scores)
-                }
-            },
+            // A state the teacher has no label for is played by the student.
+            Actor::Teacher => argmax(target.as_deref().unwrap_or(&probs)),
             Actor::Sample => {
                 let u: f32 = rng.r#gen();
                 let mut acc = 0.0;
@@ -349,13 +348,13 @@ fn gradient<B: Backbone>(
         let mut dlogits = vec![0.0f32; n];
         match loss {
             Loss::Clone => {
-                let target = |j: usize| match &s.target {
-                    Some(t) => t[j],
-                    None => f32::from(j == s.action),
-                };
+                let target = s
+                    .target
+                    .as_ref()
+                    .expect("cloned samples carry their teacher's label");
                 for j in 0..n {
-                    st.policy_loss += -(target(j) * logp[j]) as f64;
-                    dlogits[j] = probs[j] - target(j);
+                    st.policy_loss += -(target[j] * logp[j]) as f64;
+                    dlogits[j] = probs[j] - target[j];
                 }
             }
             Loss::Ppo { clip, entropy } => {
@@ -437,7 +436,7 @@ fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
                 base.wrapping_add(i),
                 Actor::Greedy,
                 false,
-                Teacher::Macs,
+                &Macs,
             )
             .1
         })
@@ -603,7 +602,7 @@ fn train_backbone<B: Backbone>(
             eprintln!("{s}");
         }
     };
-    let teacher = Teacher::of(cfg);
+    let teacher = teacher_of(cfg);
     let teacher_validation = {
         let base = cfg.seed ^ 0x7a11_da7e_5eed;
         let u: Vec<f64> = (0..cfg.val_episodes as u64)
@@ -624,7 +623,7 @@ fn train_backbone<B: Backbone>(
         u.iter().sum::<f64>() / u.len().max(1) as f64
     };
     say(format!(
-        "teacher ({}) on the validation episodes: {teacher_validation:.4}",
+        "teacher ({} over the policy's candidates) on the validation episodes: {teacher_validation:.4}",
         teacher.describe()
     ));
 
@@ -954,7 +953,7 @@ mod tests {
             5,
             Actor::Dagger,
             true,
-            Teacher::Model(&teacher),
+            &teacher,
         );
         assert!(samples.len() > 3);
         for s in &samples {
