@@ -1,5 +1,5 @@
 //! The building blocks both backbones are made of, each a forward/backward pair over row-major
-//! f32 matrices inside one flat parameter vector: matrix products (matrixmultiply's sgemm),
+//! f32 matrices inside one flat parameter vector: matrix products ([`super::gemm`], sgemm's numbers),
 //! [`Dense`] layers, [`LayerNorm`], single-head scaled dot-product [`Attention`], the
 //! feed-forward block [`FeedForward`], the tensor registry [`Shapes`] (offsets, names for the
 //! model file, initialisation) and [`Adam`].
@@ -65,13 +65,13 @@ pub fn mm(a: Mat, b: Mat, c: &mut [f32], beta: f32) {
         }
         return;
     }
-    // SAFETY: the asserts above guarantee every index sgemm touches lies inside the slices.
+    // SAFETY: the asserts above guarantee every index the product touches lies inside the
+    // slices, and `c` is borrowed mutably apart from `a` and `b`.
     unsafe {
-        matrixmultiply::sgemm(
+        super::gemm::gemm(
             m,
             k,
             n,
-            1.0,
             a.data.as_ptr(),
             rsa,
             csa,
@@ -80,8 +80,6 @@ pub fn mm(a: Mat, b: Mat, c: &mut [f32], beta: f32) {
             csb,
             beta,
             c.as_mut_ptr(),
-            n as isize,
-            1,
         );
     }
 }

@@ -1,6 +1,6 @@
 //! Scorers of placements: the heuristics of the literature, and the learned policy P(a|s) and
 //! critic V(s) in two backbones (`net`: the PCT-style graph-attention network; `gopt`: GOPT's
-//! packing transformer, from the shared layers of `blocks`), behind one [`Backbone`] trait that
+//! packing transformer, from the shared layers of `blocks`, whose products `gemm` computes), behind one [`Backbone`] trait that
 //! training (`train`, behaviour cloning then PPO) is written over. Model files (`model`) name
 //! their backbone. Nothing here knows about `Planner`; the `planner` module turns any of these
 //! into one.
@@ -8,6 +8,7 @@
 pub mod backbone;
 pub mod blocks;
 pub mod features;
+pub mod gemm;
 pub mod gopt;
 pub mod heuristics;
 pub mod model;
