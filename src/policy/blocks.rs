@@ -68,16 +68,17 @@ pub fn mm(a: Mat, b: Mat, c: &mut [f32], beta: f32) {
     // SAFETY: the asserts above guarantee every index the product touches lies inside the
     // slices, and `c` is borrowed mutably apart from `a` and `b`.
     unsafe {
+        let op = |x: &Mat, rs, cs| super::gemm::Operand {
+            ptr: x.data.as_ptr(),
+            rs,
+            cs,
+        };
         super::gemm::gemm(
             m,
             k,
             n,
-            a.data.as_ptr(),
-            rsa,
-            csa,
-            b.data.as_ptr(),
-            rsb,
-            csb,
+            op(&a, rsa, csa),
+            op(&b, rsb, csb),
             beta,
             c.as_mut_ptr(),
         );

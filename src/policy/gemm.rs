@@ -24,47 +24,40 @@ const KC: usize = 256;
 /// keep both FMA pipes busy through the instruction's latency.
 const ROWS: usize = 6;
 
-/// `c = op(a)·op(b) + beta·c`. `a` is `m × k` read with row stride `rsa` and column stride
-/// `csa`, `b` is `k × n` likewise, `c` is `m × n` row-major.
+/// A matrix operand read in place: element `(r, c)` at `ptr[r·rs + c·cs]`.
+#[derive(Clone, Copy)]
+pub struct Operand {
+    pub ptr: *const f32,
+    pub rs: isize,
+    pub cs: isize,
+}
+
+/// `c = a·b + beta·c`, `a` of `m × k`, `b` of `k × n`, `c` of `m × n` row-major.
 ///
 /// # Safety
-/// Every `a[i·rsa + l·csa]` for `i < m`, `l < k`, every `b[l·rsb + j·csb]` for `l < k`,
-/// `j < n`, and `c[..m·n]` must lie inside the allocations the pointers point into, and `c`
-/// must not overlap `a` or `b`.
-#[allow(clippy::too_many_arguments)]
-pub unsafe fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: *const f32,
-    rsa: isize,
-    csa: isize,
-    b: *const f32,
-    rsb: isize,
-    csb: isize,
-    beta: f32,
-    c: *mut f32,
-) {
+/// Every element of `a` (`i < m`, `l < k`) and of `b` (`l < k`, `j < n`), and `c[..m·n]`, must
+/// lie inside the allocations the pointers point into, and `c` must not overlap `a` or `b`.
+pub unsafe fn gemm(m: usize, k: usize, n: usize, a: Operand, b: Operand, beta: f32, c: *mut f32) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the CPU has both features; the caller's promises cover the reads.
-            unsafe { fma::gemm(m, k, n, a, rsa, csa, b, rsb, csb, beta, c) };
+            unsafe { fma::gemm(m, k, n, a, b, beta, c) };
             return;
         }
     }
     // SAFETY: the caller's promises are sgemm's.
     unsafe {
         matrixmultiply::sgemm(
-            m, k, n, 1.0, a, rsa, csa, b, rsb, csb, beta, c, n as isize, 1,
+            m, k, n, 1.0, a.ptr, a.rs, a.cs, b.ptr, b.rs, b.cs, beta, c, n as isize, 1,
         )
     };
 }
 
 #[cfg(target_arch = "x86_64")]
 mod fma {
-    use super::{KC, ROWS};
+    use super::{KC, Operand, ROWS};
     use std::arch::x86_64::*;
     use std::cell::RefCell;
 
@@ -73,16 +66,10 @@ mod fma {
         static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
     }
 
-    /// Copies the `rows × cols` operand at `p` (strides `rs`, `cs`) row-major into `into`,
-    /// walking the source in its own order (a transposed operand column by column).
-    unsafe fn copy(
-        p: *const f32,
-        rows: usize,
-        cols: usize,
-        rs: isize,
-        cs: isize,
-        into: &mut Vec<f32>,
-    ) {
+    /// Copies the `rows × cols` operand `x` row-major into `into`, walking the source in its
+    /// own order (a transposed operand column by column).
+    unsafe fn copy(x: Operand, rows: usize, cols: usize, into: &mut Vec<f32>) {
+        let (p, rs, cs) = (x.ptr, x.rs, x.cs);
         into.clear();
         into.resize(rows * cols, 0.0);
         let out = into.as_mut_ptr();
@@ -99,18 +86,13 @@ mod fma {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn gemm(
         m: usize,
         k: usize,
         n: usize,
-        a: *const f32,
-        rsa: isize,
-        csa: isize,
-        b: *const f32,
-        rsb: isize,
-        csb: isize,
+        a: Operand,
+        b: Operand,
         beta: f32,
         c: *mut f32,
     ) {
@@ -119,18 +101,18 @@ mod fma {
         }
         SCRATCH.with(|s| {
             let (sa, sb) = &mut *s.borrow_mut();
-            let a = if csa == 1 && rsa == k as isize {
-                a
+            let a = if a.cs == 1 && a.rs == k as isize {
+                a.ptr
             } else {
                 // SAFETY: the caller's promise covers the operand.
-                unsafe { copy(a, m, k, rsa, csa, sa) };
+                unsafe { copy(a, m, k, sa) };
                 sa.as_ptr()
             };
-            let b = if csb == 1 && rsb == n as isize {
-                b
+            let b = if b.cs == 1 && b.rs == n as isize {
+                b.ptr
             } else {
                 // SAFETY: as above.
-                unsafe { copy(b, k, n, rsb, csb, sb) };
+                unsafe { copy(b, k, n, sb) };
                 sb.as_ptr()
             };
             if k == 0 {
@@ -277,7 +259,8 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     /// Every shape class the networks use (tails of rows and columns, k past one block,
-    /// transposed operands, β of 0, 1 and neither) gives sgemm's bits.
+    /// transposed operands, β of 0, 1 and neither) gives sgemm's bits. (On a CPU without AVX2
+    /// and FMA both sides are sgemm.)
     #[test]
     fn the_kernel_gives_sgemms_bits() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -299,16 +282,17 @@ mod tests {
             let (rsb, csb) = if tb { (1, k as isize) } else { (n as isize, 1) };
             let (mut ours, mut theirs) = (c0.clone(), c0);
             unsafe {
+                let op = |x: &[f32], rs, cs| Operand {
+                    ptr: x.as_ptr(),
+                    rs,
+                    cs,
+                };
                 gemm(
                     m,
                     k,
                     n,
-                    a.as_ptr(),
-                    rsa,
-                    csa,
-                    b.as_ptr(),
-                    rsb,
-                    csb,
+                    op(&a, rsa, csa),
+                    op(&b, rsb, csb),
                     beta,
                     ours.as_mut_ptr(),
                 );
