@@ -305,8 +305,9 @@ impl Net {
         // Embeddings: gather each node type's features, one product per type, scatter back.
         let embed =
             |e: &mut [f32], fdim: usize, w: usize, b: usize, parts: &[(usize, &[f32], usize)]| {
-                let mut x = Vec::new();
-                let mut at = Vec::new();
+                let total: usize = parts.iter().map(|p| p.0).sum();
+                let mut x = Vec::with_capacity(total * fdim);
+                let mut at = Vec::with_capacity(total);
                 for &(rows, feats, first) in parts {
                     x.extend_from_slice(&feats[..rows * fdim]);
                     at.extend((0..rows).map(|r| first + r));
