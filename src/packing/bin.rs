@@ -127,7 +127,7 @@ impl CandidateSet {
 }
 
 /// One cage: height map, the boxes in it and its empty maximal spaces.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Bin {
     spec: BinSpec,
     /// Height of the pile at each cell, row-major: `heights[y * l + x]`.
@@ -136,6 +136,21 @@ pub struct Bin {
     ems: EmsList,
     support: SupportGraph,
     packed_volume: u64,
+}
+
+/// A copy with room for the next placements: a search clones a bin to place one more box in
+/// it, and a copy only as long as the original regrew each of its lists at the first push.
+impl Clone for Bin {
+    fn clone(&self) -> Self {
+        Bin {
+            spec: self.spec,
+            heights: self.heights.clone(),
+            boxes: super::roomy(&self.boxes),
+            ems: self.ems.clone(),
+            support: self.support.clone(),
+            packed_volume: self.packed_volume,
+        }
+    }
 }
 
 impl Bin {
@@ -236,21 +251,16 @@ impl Bin {
         }
         raw.sort_unstable();
         raw.dedup();
-        let mut scratch = Scratch::default();
         let mut out: Vec<Placement> = Vec::with_capacity(raw.len());
-        for &(o, x, y) in &raw {
-            if let Ok(p) = self.evaluate(
-                parcel,
-                sizes.as_slice()[o as usize],
-                o,
-                x,
-                y,
-                cfg,
-                &mut scratch,
-            ) {
-                out.push(p);
+        Scratch::with(|scratch| {
+            for &(o, x, y) in &raw {
+                if let Ok(p) =
+                    self.evaluate(parcel, sizes.as_slice()[o as usize], o, x, y, cfg, scratch)
+                {
+                    out.push(p);
+                }
             }
-        }
+        });
         out.sort_unstable_by_key(|p| p.sort_key());
         // A safety offset can move two corners onto the same spot: keep one. Equal (x, y,
         // orientation) means equal z, so duplicates are neighbours in this order.
@@ -383,18 +393,24 @@ impl Bin {
                 area_corners_stable(supported, p.dx as u32 * p.dy as u32, corners)
             }
             StabilityRule::SupportPolygon => {
-                contacts_under(&self.boxes, p.footprint(), p.z, &mut scratch.contacts);
-                self.support.check(
-                    &self.boxes,
-                    p.footprint(),
-                    p.volume() as f64,
-                    &scratch.contacts,
-                    &mut scratch.hull,
-                    &mut scratch.hull_scratch,
-                    &mut scratch.deltas,
-                )
+                self.supported(p.footprint(), p.z, p.volume() as f64, scratch)
             }
         }
+    }
+
+    /// The support-polygon rule for a box of `mass` over `footprint` landing at `z`; leaves its
+    /// contacts, support polygon and load increments in `scratch`.
+    fn supported(&self, footprint: Rect, z: u16, mass: f64, scratch: &mut Scratch) -> bool {
+        contacts_under(&self.boxes, footprint, z, &mut scratch.contacts);
+        self.support.check(
+            &self.boxes,
+            footprint,
+            mass,
+            &scratch.contacts,
+            &mut scratch.hull,
+            &mut scratch.hull_scratch,
+            &mut scratch.deltas,
+        )
     }
 
     /// Places `parcel` as `p` (a placement from [`Bin::candidates`] or [`Bin::check`]) and returns
@@ -410,20 +426,12 @@ impl Bin {
             dy: p.dy,
             dz: p.dz,
         };
-        let mut scratch = Scratch::default();
-        contacts_under(&self.boxes, placed.footprint(), p.z, &mut scratch.contacts);
-        // Commit the load this box passes down (computed the same way the rule checks it).
-        self.support.check(
-            &self.boxes,
-            placed.footprint(),
-            placed.volume() as f64,
-            &scratch.contacts,
-            &mut scratch.hull,
-            &mut scratch.hull_scratch,
-            &mut scratch.deltas,
-        );
-        self.support
-            .push(&placed, &scratch.contacts, &scratch.hull, &scratch.deltas);
+        Scratch::with(|scratch| {
+            // Commit the load this box passes down (computed the same way the rule checks it).
+            self.supported(placed.footprint(), p.z, placed.volume() as f64, scratch);
+            self.support
+                .push(&placed, &scratch.contacts, &scratch.hull, &scratch.deltas);
+        });
         let l = self.spec.l as usize;
         let top = placed.top();
         for row in p.y as usize..(p.y + p.dy) as usize {
@@ -451,12 +459,24 @@ impl Bin {
     }
 }
 
+/// Buffers of the stability check, kept per thread between calls: a search checks thousands of
+/// placements a decision, and fresh buffers grew by reallocation in every one.
 #[derive(Default)]
 struct Scratch {
     contacts: Vec<Contact>,
     hull: Polygon,
     hull_scratch: HullScratch,
     deltas: Vec<LoadDelta>,
+}
+
+impl Scratch {
+    /// Runs `f` with this thread's buffers (each use clears what it fills).
+    fn with<R>(f: impl FnOnce(&mut Scratch) -> R) -> R {
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+        }
+        SCRATCH.with(|s| f(&mut s.borrow_mut()))
+    }
 }
 
 #[cfg(test)]

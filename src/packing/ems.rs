@@ -37,7 +37,7 @@ impl Ems {
 
 /// The EMS of one bin, stored as columns so the maximality scan vectorises. Every EMS reaches
 /// the ceiling, so only `z0` is stored.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Debug, PartialEq, Eq)]
 pub(crate) struct EmsList {
     ceiling: u16,
     x0: Vec<u16>,
@@ -45,6 +45,20 @@ pub(crate) struct EmsList {
     z0: Vec<u16>,
     x1: Vec<u16>,
     y1: Vec<u16>,
+}
+
+/// A copy with room to grow (see [`super::roomy`]).
+impl Clone for EmsList {
+    fn clone(&self) -> Self {
+        EmsList {
+            ceiling: self.ceiling,
+            x0: super::roomy(&self.x0),
+            y0: super::roomy(&self.y0),
+            z0: super::roomy(&self.z0),
+            x1: super::roomy(&self.x1),
+            y1: super::roomy(&self.y1),
+        }
+    }
 }
 
 impl EmsList {

@@ -24,3 +24,12 @@ pub use config::{
 pub use ems::Ems;
 pub use positions::{EmsPlacement, Position};
 pub use verify::{VerifyReport, Violation, verify};
+
+/// A copy of `v` with room for a few more: the lists of a bin grow with each placement, and a
+/// search clones a bin to place one more box in it, so a copy exactly as long as the original
+/// would be reallocated at its first push (an eighth more, at least 8).
+fn roomy<T: Clone>(v: &[T]) -> Vec<T> {
+    let mut out = Vec::with_capacity(v.len() + (v.len() / 8).max(8));
+    out.extend_from_slice(v);
+    out
+}

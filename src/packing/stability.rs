@@ -38,11 +38,22 @@ pub(crate) struct SupportNode {
 }
 
 /// The support graph of a bin: one node per placed box, in placement order.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub(crate) struct SupportGraph {
     nodes: Vec<SupportNode>,
     contacts: Vec<Contact>,
     hull_points: Vec<Point2<f64>>,
+}
+
+/// A copy with room to grow (see [`super::roomy`]).
+impl Clone for SupportGraph {
+    fn clone(&self) -> Self {
+        SupportGraph {
+            nodes: super::roomy(&self.nodes),
+            contacts: super::roomy(&self.contacts),
+            hull_points: super::roomy(&self.hull_points),
+        }
+    }
 }
 
 /// A load increment on one box: mass and its first moments about the origin.
