@@ -215,7 +215,10 @@ impl Bin {
         let mut sum = 0u64;
         for row in fp.y0 as usize..fp.y1 as usize {
             let s = &self.heights[row * l + fp.x0 as usize..row * l + fp.x1 as usize];
-            sum += s.iter().map(|&h| (z - h) as u64).sum::<u64>();
+            // Σ (z − h) as z·len − Σ h, the row's Σ h in a u32 so that it vectorises: a row
+            // has at most 65,535 cells of at most 65,535 each, and 65,535² < 2³².
+            let heights = s.iter().map(|&h| h as u32).sum::<u32>() as u64;
+            sum += z as u64 * s.len() as u64 - heights;
         }
         sum
     }
