@@ -6,7 +6,7 @@
 //! every call and finishes every partial 8 × 8 tile through a side buffer; on the cage's MPC
 //! decision that packing and the tile edges cost about a fifth of the network's time
 //! (`perf`: `pack_avx2` 8% beside the kernel's 28%). Our operands are row-major already and
-//! their right-hand sides fit the L1 cache, so this kernel reads them in place: 4 rows by 16
+//! their right-hand sides fit the L1 cache, so this kernel reads them in place: 6 rows by 16
 //! columns of `C` in registers, each a fused multiply-add chain over `k`, the last columns of a
 //! row through masked loads and stores. A transposed operand is copied row-major first.
 //!
@@ -20,8 +20,9 @@
 /// The depth of one block of the `k` sum, as matrixmultiply's `S_KC`.
 const KC: usize = 256;
 
-/// Rows of `C` per tile: 6 rows by 2 vectors is 12 accumulators, enough independent chains to
-/// keep both FMA pipes busy through the instruction's latency.
+/// Rows of `C` per tile: 6 rows by 2 vectors is 12 accumulators, independent chains enough to
+/// cover the FMA's latency (4 rows measured the same on the development machine, whose core is
+/// the limit; 6 leaves room on one with more FMA throughput).
 const ROWS: usize = 6;
 
 /// A matrix operand read in place: element `(r, c)` at `ptr[r·rs + c·cs]`.
