@@ -21,16 +21,7 @@ fn products(c: &mut Criterion) {
         let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.2 - 0.4).collect();
         let mut out = vec![0.0f32; m * n];
         let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
-        let pa = Operand {
-            ptr: a.as_ptr(),
-            rs: k as isize,
-            cs: 1,
-        };
-        let pb = Operand {
-            ptr: b.as_ptr(),
-            rs: rsb,
-            cs: csb,
-        };
+        let (pa, pb) = (Operand::new(&a, k as isize, 1), Operand::new(&b, rsb, csb));
         c.bench_function(&format!("packline/{label}"), |bench| {
             bench.iter(|| {
                 // SAFETY: a is m × k, b is k × n as read, out is m × n.

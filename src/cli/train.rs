@@ -93,10 +93,13 @@ pub(crate) struct TrainArgs {
 }
 
 pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
+    use packline::planner::SearchOptions;
+    use packline::planner::teacher::SearchTeacher;
     use packline::policy::gopt::GoptConfig;
     use packline::policy::net::NetConfig;
-    use packline::policy::train::{TrainConfig, train};
+    use packline::policy::train::{Teach, TrainConfig, train};
     use packline::policy::{BackboneKind, NetworkConfig};
+    use std::sync::Arc;
     let pack = a.pack.config()?;
     let pool = load_stream(&a.train, &a.read, &pack)?;
     let curve = a
@@ -124,15 +127,15 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
                     pack.bin.as_array()
                 );
             }
-            let t: std::sync::Arc<dyn packline::policy::train::Teach> = match a.teacher_search {
-                Some(trials) => std::sync::Arc::new(packline::planner::teacher::SearchTeacher {
-                    model: std::sync::Arc::new(m),
+            let t: Arc<dyn Teach> = match a.teacher_search {
+                Some(trials) => Arc::new(SearchTeacher {
+                    model: Arc::new(m),
                     cfg: pack,
-                    opts: packline::planner::SearchOptions::for_setting(pack.setting),
+                    opts: SearchOptions::for_setting(pack.setting),
                     trials: trials.max(1),
                     lookahead: a.teacher_lookahead,
                 }),
-                None => std::sync::Arc::new(m.net),
+                None => Arc::new(m.net),
             };
             Some(t)
         }

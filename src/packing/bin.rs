@@ -293,7 +293,7 @@ impl Bin {
             .as_slice()
             .get(orientation as usize)
             .ok_or(Infeasible::BadOrientation(orientation))?;
-        self.evaluate(parcel, d, orientation, x, y, cfg, &mut Scratch::default())
+        Scratch::with(|scratch| self.evaluate(parcel, d, orientation, x, y, cfg, scratch))
     }
 
     #[allow(clippy::too_many_arguments)]

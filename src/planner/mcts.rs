@@ -1006,19 +1006,18 @@ impl MctsPlanner {
         paths.len() as u32
     }
 
-    /// Rounds of trials until `trials` are done, the root is terminal, or the next round would
-    /// end past the deadline. Returns the trials run.
-    #[allow(clippy::too_many_arguments)]
+    /// Rounds of `opts.batch` trials until `trials` are done, the root is terminal, or the next
+    /// round would end past the deadline. Returns the trials run.
     fn search(
         &self,
         tree: &mut Tree,
         trials: u32,
-        batch: u32,
         start: Instant,
         deadline: Option<Instant>,
         queue: &[Parcel],
         alpha: &[f64],
     ) -> u32 {
+        let batch = self.opts.batch.max(1) as u32;
         let mut done = 0u32;
         while done < trials && !tree[ROOT].terminal {
             let k = batch.min(trials - done);
@@ -1102,13 +1101,11 @@ impl Planner for MctsPlanner {
         };
         let was_reused = reused.is_some();
         let mut tree = reused.unwrap_or_else(|| Tree::new(bin, queue));
-        let batch = self.opts.batch.max(1) as u32;
         // The whole search runs on one of the pool's threads: a parallel pass called from
         // outside the pool (the console's worker, `serve`, a bench) hands its work to the pool
         // and sleeps until it is back, a cross-thread wake-up per pass (a tenth of a cage
         // decision's time on one thread); from inside it, a pass on one thread runs in place.
-        let done =
-            rayon::scope(|_| self.search(&mut tree, trials, batch, start, deadline, queue, &alpha));
+        let done = rayon::scope(|_| self.search(&mut tree, trials, start, deadline, queue, &alpha));
         if tree[ROOT].terminal && tree[ROOT].n_children == 0 && tree[ROOT].known {
             self.cache = None;
             return Decision {

@@ -18,7 +18,7 @@ use super::{Budget, MctsPlanner, Planner, SearchOptions};
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::Parcel;
 use crate::policy::Model;
-use crate::policy::train::{Label, Teach};
+use crate::policy::train::{Label, Teach, one_hot};
 
 /// MPC-3D-BP over a model, with a fixed number of trials per decision.
 #[derive(Debug)]
@@ -73,9 +73,7 @@ impl Label for SearchLabel {
         };
         let d = self.planner.decide(bin, queue, &budget);
         let i = cands.iter().position(|c| Some(*c) == d.placement)?;
-        let mut p = vec![0.0f32; cands.len()];
-        p[i] = 1.0;
-        Some(p)
+        Some(one_hot(cands.len(), i))
     }
 }
 

@@ -11,6 +11,8 @@
 //! calling each path's backward in turn.
 
 use rand::{Rng, SeedableRng};
+
+use super::gemm::Operand;
 use rand_chacha::ChaCha8Rng;
 
 /// A matrix operand of [`mm`]: `rows × cols` as stored, read transposed when `t`.
@@ -56,29 +58,16 @@ pub fn mm(a: Mat, b: Mat, c: &mut [f32], beta: f32) {
         a.data.len() >= a.rows * a.cols && b.data.len() >= b.rows * b.cols && c.len() >= m * n,
         "matrix sizes"
     );
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        for v in c[..m * n].iter_mut() {
-            *v *= beta;
-        }
-        return;
-    }
     // SAFETY: the asserts above guarantee every index the product touches lies inside the
-    // slices, and `c` is borrowed mutably apart from `a` and `b`.
+    // slices, and `c` is borrowed mutably apart from `a` and `b`. Empty sides are the
+    // kernel's to handle.
     unsafe {
-        let op = |x: &Mat, rs, cs| super::gemm::Operand {
-            ptr: x.data.as_ptr(),
-            rs,
-            cs,
-        };
         super::gemm::gemm(
             m,
             k,
             n,
-            op(&a, rsa, csa),
-            op(&b, rsb, csb),
+            Operand::new(a.data, rsa, csa),
+            Operand::new(b.data, rsb, csb),
             beta,
             c.as_mut_ptr(),
         );

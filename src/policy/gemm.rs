@@ -33,6 +33,17 @@ pub struct Operand {
     pub cs: isize,
 }
 
+impl Operand {
+    /// `data` read with row stride `rs` and column stride `cs`.
+    pub fn new(data: &[f32], rs: isize, cs: isize) -> Self {
+        Operand {
+            ptr: data.as_ptr(),
+            rs,
+            cs,
+        }
+    }
+}
+
 /// `c = a·b + beta·c`, `a` of `m × k`, `b` of `k × n`, `c` of `m × n` row-major.
 ///
 /// # Safety
@@ -100,6 +111,14 @@ mod fma {
         if m == 0 || n == 0 {
             return;
         }
+        if k == 0 {
+            // C ← β·C, as sgemm does.
+            for i in 0..m * n {
+                // SAFETY: `c` holds m·n values.
+                unsafe { *c.add(i) = if beta == 0.0 { 0.0 } else { *c.add(i) * beta } };
+            }
+            return;
+        }
         SCRATCH.with(|s| {
             let (sa, sb) = &mut *s.borrow_mut();
             let a = if a.cs == 1 && a.rs == k as isize {
@@ -116,13 +135,6 @@ mod fma {
                 unsafe { copy(b, k, n, sb) };
                 sb.as_ptr()
             };
-            if k == 0 {
-                for i in 0..m * n {
-                    // SAFETY: `c` holds m·n values.
-                    unsafe { *c.add(i) = if beta == 0.0 { 0.0 } else { *c.add(i) * beta } };
-                }
-                return;
-            }
             let mut l0 = 0;
             while l0 < k {
                 let kc = KC.min(k - l0);
@@ -134,8 +146,8 @@ mod fma {
         });
     }
 
-    /// One `k` block over all of `C`: tiles of 4 rows (fewer at the bottom) by 16 columns
-    /// (8, and a masked rest, at the right).
+    /// One `k` block over all of `C`: tiles of [`ROWS`] rows (fewer at the bottom) by 16
+    /// columns (8, and a masked rest, at the right).
     #[allow(clippy::too_many_arguments)]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn block(

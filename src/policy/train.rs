@@ -169,6 +169,11 @@ impl Label for NetLabel<'_> {
     }
 }
 
+/// The label of a teacher that names one move: `i` of `n` candidates.
+pub fn one_hot(n: usize, i: usize) -> Vec<f32> {
+    (0..n).map(|j| f32::from(j == i)).collect()
+}
+
 /// MACS's choice among the policy's own candidates, as a one-hot label: the default teacher.
 #[derive(Debug)]
 struct Macs;
@@ -176,8 +181,7 @@ struct Macs;
 impl Label for Macs {
     fn label(&mut self, bin: &Bin, cands: &[Placement], _queue: &[Parcel]) -> Option<Vec<f32>> {
         let scores: Vec<f64> = macs_scores(bin, cands).iter().map(|s| s.score).collect();
-        let best = argmax(&scores);
-        Some((0..cands.len()).map(|j| f32::from(j == best)).collect())
+        Some(one_hot(cands.len(), argmax(&scores)))
     }
 }
 
