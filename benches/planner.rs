@@ -1,10 +1,11 @@
 //! Decision time of the learned policies (PCT-style and GOPT) and of MPC-3D-BP over each
 //! (n = 100 trials, N = 4), mid-episode, on the PCT benchmark bin and on the JD cage. Run with
-//! `RAYON_NUM_THREADS=1` for one core's numbers.
+//! `RAYON_NUM_THREADS=1` for one core's numbers. `mpc-reused` is the decision a line makes most:
+//! the one after a decision for the parcel before, with that decision's subtree kept.
 
 use std::sync::Arc;
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, black_box, criterion_group, criterion_main};
 use packline::data::{GenOptions, Preset, generate};
 use packline::packing::{Bin, BinSpec, PackConfig};
 use packline::parcel::Parcel;
@@ -107,6 +108,34 @@ fn planners(c: &mut Criterion) {
             );
             c.bench_function(&format!("{name}-n100-N4/{label}"), |b| {
                 b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
+            });
+        }
+        // A line's steady state: the decision after the one for the parcel before, which left
+        // its chosen subtree behind (`reuse`, the default); and the same decision, on the same
+        // bin, searched afresh. Both take the same decision; only the work differs.
+        let (before, _, t0) = mid_episode(&model, &cfg, preset, stop - 1);
+        for (name, reuse) in [("mpc-reused", true), ("mpc-fresh", false)] {
+            let after = || {
+                let mut mpc = MctsPlanner::new(
+                    "mpc",
+                    model.clone(),
+                    cfg,
+                    SearchOptions {
+                        reuse,
+                        ..Default::default()
+                    },
+                );
+                let d = mpc.decide(&before, &stream[t0..t0 + 4], &budget);
+                let mut bin = before.clone();
+                bin.place(&stream[t0], &d.placement.expect("room for it"));
+                (mpc, bin)
+            };
+            c.bench_function(&format!("{name}-n100-N4/{label}"), |b| {
+                b.iter_batched(
+                    after,
+                    |(mut mpc, bin)| black_box(mpc.decide(&bin, &stream[t0 + 1..t0 + 5], &budget)),
+                    BatchSize::PerIteration,
+                )
             });
         }
     }

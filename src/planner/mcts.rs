@@ -32,9 +32,11 @@
 //! * **Subtree reuse** keeps the chosen child's subtree as a cache of what is expensive (bins after
 //!   each placement, candidate sets, P_π, V) but not its visit statistics, which were gathered
 //!   under the old horizon. A kept node's rolled-out value planned to the old queue's end, one
-//!   parcel short of the new one, so it is redone when a trial first reaches it. A search that
-//!   reuses the subtree therefore takes exactly the decisions a fresh search with the same
-//!   trials takes, only faster.
+//!   parcel short of the new one, so it is redone when a trial first reaches it: the redone
+//!   rollout walks the states the old rollouts left along the policy's path (their r′ known)
+//!   and places, builds candidates and runs the network only from the first state not built,
+//!   which it keeps too ([`MctsPlanner::walk`]). A search that reuses the subtree therefore takes
+//!   exactly the decisions a fresh search with the same trials takes, only faster.
 //!
 //! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
 //! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's
@@ -50,6 +52,7 @@
 
 use std::ops::{Index, IndexMut};
 use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -472,6 +475,9 @@ struct LeafEval {
     outcome: Outcome,
     /// The states its rollout went through, to keep in the tree (see [`Step`]).
     chain: Vec<Step>,
+    /// For a stale leaf whose rollout went on below a known state: that state and the child
+    /// of it where the chain starts (a fresh leaf's chain starts at its own policy child).
+    chain_at: Option<(NodeId, usize)>,
 }
 
 /// One state of a rollout ([`LeafValue::Rollout`]): the bin after the policy's placement, the
@@ -512,6 +518,14 @@ enum Outcome {
     },
 }
 
+/// What [`MctsPlanner::walk`] found below a known node.
+enum Walk {
+    /// The known states reach the plan's end: its value.
+    Ends(f64),
+    /// The rollout goes on from known `node` with its child `pick`, after the r′ `sum`.
+    From { node: NodeId, pick: usize, sum: f64 },
+}
+
 /// A plan being completed by [`MctsPlanner::complete`].
 struct Plan {
     bin: Bin,
@@ -544,6 +558,8 @@ pub struct MctsPlanner {
     cache: Option<Tree>,
     /// Multiplies every reward and value (1 but in the test that the search is scale-free).
     value_scale: f64,
+    /// States the network has valued for this planner so far (the work a reused tree saves).
+    valued: AtomicU64,
 }
 
 impl MctsPlanner {
@@ -560,6 +576,7 @@ impl MctsPlanner {
             opts,
             cache: None,
             value_scale: 1.0,
+            valued: AtomicU64::new(0),
         }
     }
 
@@ -727,6 +744,7 @@ impl MctsPlanner {
                     reward: b.reward,
                     outcome,
                     chain: Vec::new(),
+                    chain_at: None,
                 }
             })
             .collect();
@@ -739,6 +757,8 @@ impl MctsPlanner {
     /// P_π and V of many states in batched network passes, one per thread's share
     /// ([`chunk`]).
     fn infer(&self, queries: &[StateQuery]) -> Vec<crate::policy::StateEval> {
+        self.valued
+            .fetch_add(queries.len() as u64, std::sync::atomic::Ordering::Relaxed);
         queries
             .par_chunks(chunk(queries.len()))
             .flat_map_iter(|q| self.model.net.evaluate(q))
@@ -750,41 +770,66 @@ impl MctsPlanner {
     /// V at the leaf for `Mix`).
     fn roll_out(&self, t: &Tree, jobs: &[NodeId], out: &mut [LeafEval], queue: &[Parcel]) {
         let mut plans = Vec::new();
-        let mut at = Vec::new();
+        // Per rolled-out leaf: its index in `out`, its critic, and its plan's value when the
+        // known states below it already reach the plan's end (else it is the next plan's).
+        let mut at: Vec<(usize, f32, Option<f64>)> = Vec::new();
+        // Stale leaves whose rollout goes on below a known state: where its states are kept.
+        let mut attach = Vec::new();
         for (i, (e, &n)) in out.iter().zip(jobs).enumerate() {
             // A fresh leaf's children are new, so its rollout's states can become nodes; a stale
             // one's may be built already.
-            let (first, critic, keep) = match &e.outcome {
+            let (from, first, sum, critic, keep) = match &e.outcome {
                 Outcome::Expanded {
                     cands,
                     p_pi,
                     critic,
                     ..
                 } => (
+                    n,
                     cands[argmax(p_pi)],
+                    0.0,
                     *critic,
                     !self.opts.leaf.values_the_leaf(),
                 ),
-                Outcome::Revalued(_) => {
-                    let kids: Vec<NodeId> = t.children(n).collect();
-                    let p: Vec<f32> = kids.iter().map(|&k| t[k].p_pi).collect();
-                    (t[kids[argmax(&p)]].placement, t[n].critic, false)
-                }
+                Outcome::Revalued(_) => match Self::walk(t, n) {
+                    Walk::Ends(v) => {
+                        at.push((i, t[n].critic, Some(v)));
+                        continue;
+                    }
+                    Walk::From { node, pick, sum } => {
+                        let next = t[NodeId(t[node].first_child + pick as u32)].placement;
+                        attach.push((i, node, pick));
+                        (
+                            node,
+                            next,
+                            sum,
+                            t[n].critic,
+                            !self.opts.leaf.values_the_leaf(),
+                        )
+                    }
+                },
                 Outcome::EndOfQueue(_) | Outcome::Full => continue,
             };
-            let bin = e.bin.as_ref().or(t.bin(n)).expect("state built");
+            let bin = if from == n { e.bin.as_ref() } else { None }
+                .or(t.bin(from))
+                .expect("state built");
             plans.push(Plan {
                 bin: bin.clone(),
-                depth: t[n].depth as usize,
+                depth: t[from].depth as usize,
                 next: first,
                 cands: Vec::new(),
-                sum: 0.0,
+                sum,
                 done: None,
                 steps: keep.then(Vec::new),
             });
-            at.push((i, critic));
+            at.push((i, critic, None));
         }
-        for ((i, critic), (v, chain)) in at.into_iter().zip(self.complete(plans, queue)) {
+        let mut completed = self.complete(plans, queue).into_iter();
+        for (i, critic, ends) in at {
+            let (v, chain) = match ends {
+                Some(v) => (v, Vec::new()),
+                None => completed.next().expect("one completed plan per plan"),
+            };
             let v = match self.opts.leaf {
                 LeafValue::Mix => (critic + v as f32) / 2.0,
                 _ => v as f32,
@@ -794,6 +839,39 @@ impl MctsPlanner {
                 Outcome::Expanded { value, .. } | Outcome::Revalued(value) => *value = v,
                 Outcome::EndOfQueue(_) | Outcome::Full => unreachable!("only plans are rolled out"),
             }
+        }
+        for (i, node, pick) in attach {
+            out[i].chain_at = Some((node, pick));
+        }
+    }
+
+    /// Where the rollout of known node `n` can start: it follows the policy's most likely child
+    /// down the states the tree already holds (a reused tree keeps the old rollouts' states),
+    /// summing their r′ in the order [`Self::complete`] sums them, so the plan's value is the
+    /// one a rollout from `n` itself computes, without placing, building candidates or running
+    /// the network again for the states it passes. At a known end of the queue (V known) or a
+    /// full bin the plan is valued; at the first state not built yet the rollout goes on.
+    fn walk(t: &Tree, n: NodeId) -> Walk {
+        let (mut m, mut sum) = (n, 0.0f64);
+        loop {
+            let kids: Vec<NodeId> = t.children(m).collect();
+            let p: Vec<f32> = kids.iter().map(|&k| t[k].p_pi).collect();
+            let pick = argmax(&p);
+            let node = &t[kids[pick]];
+            if !node.known {
+                return Walk::From { node: m, pick, sum };
+            }
+            sum += node.reward;
+            if node.terminal {
+                // A known end of the queue holds V (scaled, as the rollout's final V is); a
+                // full bin ends the plan with the rewards alone.
+                return Walk::Ends(if node.end_of_queue {
+                    sum + node.value as f64
+                } else {
+                    sum
+                });
+            }
+            m = kids[pick];
         }
     }
 
@@ -926,6 +1004,9 @@ impl MctsPlanner {
                 let node = &mut t[n];
                 node.value = v;
                 node.stale = false;
+                if let Some((m, pick)) = e.chain_at {
+                    Self::keep_chain(t, m, pick, e.chain);
+                }
             }
             Outcome::EndOfQueue(v) => {
                 let node = &mut t[n];
@@ -1333,9 +1414,17 @@ mod tests {
             let with = |reuse| {
                 let mut p = planner(&m, reuse);
                 p.opts.leaf = leaf;
-                pack(&mut p, &s, &budget)
+                let d = pack(&mut p, &s, &budget);
+                (d, p.valued.into_inner())
             };
-            let (fresh, reused) = (with(false), with(true));
+            let ((fresh, fresh_work), (reused, reused_work)) = (with(false), with(true));
+            // The kept subtree's states are not valued again: a reused rollout walks the
+            // states the old one left (with the critic at the leaf there is no rollout, and
+            // a kept node's V stands).
+            assert!(
+                reused_work * 10 < fresh_work * 9,
+                "{leaf:?}: {reused_work} states valued with the tree reused, {fresh_work} without"
+            );
             assert_eq!(placements(&fresh), placements(&reused), "{leaf:?}");
             for (f, r) in fresh.iter().zip(&reused) {
                 assert_eq!(f.explanation.trajectories, r.explanation.trajectories);
