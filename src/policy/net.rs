@@ -14,6 +14,41 @@ use serde::{Deserialize, Serialize};
 
 use super::blocks::{self, Init, Mat, NamedTensors, Shapes, TensorError};
 
+/// The buffers of [`Net::infer`], kept per thread between calls: a search runs hundreds of
+/// batched passes a decision, and fresh zeroed buffers for each were a tenth of its time in
+/// allocation, zeroing and freeing.
+#[derive(Default)]
+struct InferBuffers {
+    e: Vec<f32>,
+    x: Vec<f32>,
+    at: Vec<usize>,
+    y: Vec<f32>,
+    q: Vec<f32>,
+    k: Vec<f32>,
+    v: Vec<f32>,
+    z: Vec<f32>,
+    a: Vec<f32>,
+    f: Vec<f32>,
+    g: Vec<f32>,
+    qp: Vec<f32>,
+    rows: Vec<f32>,
+    kp: Vec<f32>,
+    hv: Vec<f32>,
+}
+
+thread_local! {
+    static INFER: std::cell::RefCell<InferBuffers> = std::cell::RefCell::default();
+}
+
+/// The first `n` floats of a kept buffer, grown when short. They hold what the last pass left,
+/// so every use writes them in full before reading them (a product with β = 0 does).
+fn kept(buf: &mut Vec<f32>, n: usize) -> &mut [f32] {
+    if buf.len() < n {
+        buf.resize(n, 0.0);
+    }
+    &mut buf[..n]
+}
+
 /// Features of a packed-box node: x, y, z, dx, dy, dz, each over the bin's size.
 pub const BOX_F: usize = 6;
 /// Features of a candidate node: x, y, z, dx, dy, dz over the bin's size, its top over the bin's
@@ -277,9 +312,34 @@ impl Net {
     /// state. Returns (logits, value) per input: logits for [`Head::Policy`], the value for
     /// [`Head::Value`] (the other left empty / 0).
     pub fn infer(&self, inputs: &[(&NetInput, Head)]) -> Vec<(Vec<f32>, f32)> {
+        INFER.with(|b| self.infer_in(inputs, &mut b.borrow_mut()))
+    }
+
+    fn infer_in(
+        &self,
+        inputs: &[(&NetInput, Head)],
+        buf: &mut InferBuffers,
+    ) -> Vec<(Vec<f32>, f32)> {
         use super::blocks::{Mat, mm as mat_mm, softmax_rows};
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
         let l = &self.layout;
+        let InferBuffers {
+            e,
+            x,
+            at,
+            y,
+            q,
+            k,
+            v,
+            z,
+            a,
+            f,
+            g,
+            qp,
+            rows,
+            kp,
+            hv,
+        } = buf;
         // Rows of each state: boxes, then candidates (policy only), then parcels.
         let counts: Vec<(usize, usize, usize)> = inputs
             .iter()
@@ -301,13 +361,13 @@ impl Net {
             })
             .collect();
         let n: usize = counts.iter().map(|&(b, c, i)| b + c + i).sum();
-        let mut e = vec![0.0f32; n * d];
+        // Every row of `e` is some node's embedding, written below.
+        let e = kept(e, n * d);
         // Embeddings: gather each node type's features, one product per type, scatter back.
-        let embed =
+        let mut embed =
             |e: &mut [f32], fdim: usize, w: usize, b: usize, parts: &[(usize, &[f32], usize)]| {
-                let total: usize = parts.iter().map(|p| p.0).sum();
-                let mut x = Vec::with_capacity(total * fdim);
-                let mut at = Vec::with_capacity(total);
+                x.clear();
+                at.clear();
                 for &(rows, feats, first) in parts {
                     x.extend_from_slice(&feats[..rows * fdim]);
                     at.extend((0..rows).map(|r| first + r));
@@ -315,14 +375,14 @@ impl Net {
                 if at.is_empty() {
                     return;
                 }
-                let mut y = vec![0.0f32; at.len() * d];
+                let y = kept(y, at.len() * d);
                 for row in y.chunks_mut(d) {
                     row.copy_from_slice(&self.params[b..b + d]);
                 }
                 mat_mm(
-                    Mat::new(&x, at.len(), fdim),
+                    Mat::new(x, at.len(), fdim),
                     Mat::new(&self.params[w..w + fdim * d], fdim, d),
-                    &mut y,
+                    y,
                     1.0,
                 );
                 for (r, &dst) in at.iter().enumerate() {
@@ -341,63 +401,63 @@ impl Net {
                 (counts[k].2, &inputs[k].0.items[..], first)
             })
             .collect();
-        embed(&mut e, BOX_F, l.wb, l.bb, &boxes);
-        embed(&mut e, CAND_F, l.wc, l.bc, &cands);
-        embed(&mut e, ITEM_F, l.wi, l.bi, &items);
+        embed(e, BOX_F, l.wb, l.bb, &boxes);
+        embed(e, CAND_F, l.wc, l.bc, &cands);
+        embed(e, ITEM_F, l.wi, l.bi, &items);
         let w = |off: usize, r: usize, c: usize| Mat::new(&self.params[off..off + r * c], r, c);
-        let en = Mat::new(&e, n, d);
-        let mut q = vec![0.0f32; n * d];
-        let mut k = vec![0.0f32; n * d];
-        let mut v = vec![0.0f32; n * d];
-        mat_mm(en, w(l.wq, d, d), &mut q, 0.0);
-        mat_mm(en, w(l.wk, d, d), &mut k, 0.0);
-        mat_mm(en, w(l.wv, d, d), &mut v, 0.0);
+        // Products with β = 0 write their output without reading it.
+        let (q, k, v) = (kept(q, n * d), kept(k, n * d), kept(v, n * d));
+        let en = Mat::new(e, n, d);
+        mat_mm(en, w(l.wq, d, d), q, 0.0);
+        mat_mm(en, w(l.wk, d, d), k, 0.0);
+        mat_mm(en, w(l.wv, d, d), v, 0.0);
         let scale = 1.0 / (d as f32).sqrt();
-        let mut z = vec![0.0f32; n * d];
-        let mut a = Vec::new();
+        let z = kept(z, n * d);
         for (idx, &(b, c, i)) in counts.iter().enumerate() {
             let (s0, m) = (starts[idx], b + c + i);
             if m == 0 {
                 continue;
             }
-            a.clear();
-            a.resize(m * m, 0.0);
+            let a = kept(a, m * m);
             mat_mm(
                 Mat::new(&q[s0 * d..(s0 + m) * d], m, d),
                 Mat::new(&k[s0 * d..(s0 + m) * d], m, d).t(),
-                &mut a,
+                a,
                 0.0,
             );
             for x in a.iter_mut() {
                 *x *= scale;
             }
-            softmax_rows(&mut a, m);
+            softmax_rows(a, m);
             mat_mm(
-                Mat::new(&a, m, m),
+                Mat::new(a, m, m),
                 Mat::new(&v[s0 * d..(s0 + m) * d], m, d),
                 &mut z[s0 * d..(s0 + m) * d],
                 0.0,
             );
         }
-        let mut h1 = e;
-        mat_mm(Mat::new(&z, n, d), w(l.wo, d, d), &mut h1, 1.0);
-        let mut f = vec![0.0f32; n * hdim];
+        // h1 = e + z·Wo, in place of e.
+        let h1 = e;
+        mat_mm(Mat::new(z, n, d), w(l.wo, d, d), h1, 1.0);
+        let f = kept(f, n * hdim);
         for row in f.chunks_mut(hdim) {
             row.copy_from_slice(self.p(l.b1, hdim));
         }
-        mat_mm(Mat::new(&h1, n, d), w(l.w1, d, hdim), &mut f, 1.0);
+        mat_mm(Mat::new(h1, n, d), w(l.w1, d, hdim), f, 1.0);
         for x in f.iter_mut() {
             *x = x.max(0.0);
         }
-        let mut h2 = h1;
+        // h2 = h1 + b2 + f·W2, in place of h1.
+        let h2 = h1;
         for row in h2.chunks_mut(d) {
             for (o, b) in row.iter_mut().zip(self.p(l.b2, d)) {
                 *o += b;
             }
         }
-        mat_mm(Mat::new(&f, n, hdim), w(l.w2, hdim, d), &mut h2, 1.0);
+        mat_mm(Mat::new(f, n, hdim), w(l.w2, hdim, d), h2, 1.0);
         // Pool per state.
-        let mut g = vec![0.0f32; inputs.len() * d];
+        g.clear();
+        g.resize(inputs.len() * d, 0.0);
         for (idx, &(b, c, i)) in counts.iter().enumerate() {
             let m = b + c + i;
             let gi = &mut g[idx * d..(idx + 1) * d];
@@ -410,20 +470,20 @@ impl Net {
                 *x /= m.max(1) as f32;
             }
         }
-        let gm = Mat::new(&g, inputs.len(), d);
+        let gm = Mat::new(g, inputs.len(), d);
         let mut out: Vec<(Vec<f32>, f32)> = vec![(Vec::new(), 0.0); inputs.len()];
         // Policy heads: one product for every state's pointer query, one for every candidate's key.
         if inputs.iter().any(|x| x.1 == Head::Policy) {
-            let mut qp = vec![0.0f32; inputs.len() * d];
-            mat_mm(gm, w(l.wpq, d, d), &mut qp, 0.0);
-            let mut rows = Vec::new();
+            let qp = kept(qp, inputs.len() * d);
+            mat_mm(gm, w(l.wpq, d, d), qp, 0.0);
+            rows.clear();
             for (idx, &(b, c, _)) in counts.iter().enumerate() {
                 let s0 = starts[idx] + b;
                 rows.extend_from_slice(&h2[s0 * d..(s0 + c) * d]);
             }
             let nc_all = rows.len() / d;
-            let mut kp = vec![0.0f32; nc_all * d];
-            mat_mm(Mat::new(&rows, nc_all, d), w(l.wpk, d, d), &mut kp, 0.0);
+            let kp = kept(kp, nc_all * d);
+            mat_mm(Mat::new(rows, nc_all, d), w(l.wpk, d, d), kp, 0.0);
             let mut at = 0;
             for (idx, &(_, c, _)) in counts.iter().enumerate() {
                 let qv = &qp[idx * d..(idx + 1) * d];
@@ -442,11 +502,11 @@ impl Net {
             }
         }
         if inputs.iter().any(|x| x.1 == Head::Value) {
-            let mut hv = vec![0.0f32; inputs.len() * hdim];
+            let hv = kept(hv, inputs.len() * hdim);
             for row in hv.chunks_mut(hdim) {
                 row.copy_from_slice(self.p(l.bv1, hdim));
             }
-            mat_mm(gm, w(l.wv1, d, hdim), &mut hv, 1.0);
+            mat_mm(gm, w(l.wv1, d, hdim), hv, 1.0);
             for (idx, (_, head)) in inputs.iter().enumerate() {
                 if *head == Head::Value {
                     out[idx].1 = hv[idx * hdim..(idx + 1) * hdim]
