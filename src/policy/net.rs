@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 use super::blocks::{self, Init, Mat, NamedTensors, Shapes, TensorError};
 
 /// The buffers of [`Net::infer`], kept per thread between calls: a search runs hundreds of
-/// batched passes a decision, and fresh zeroed buffers for each were a tenth of its time in
-/// allocation, zeroing and freeing.
+/// batched passes a decision, and allocating, zeroing and freeing fresh buffers for each cost
+/// 8% of the median cage decision in `eval` (3% of the bench's single state).
 #[derive(Default)]
 struct InferBuffers {
     e: Vec<f32>,
