@@ -113,7 +113,7 @@ fn planners(c: &mut Criterion) {
         // A line's steady state: the decision after the one for the parcel before, which left
         // its chosen subtree behind (`reuse`, the default); and the same decision, on the same
         // bin, searched afresh. Both take the same decision; only the work differs.
-        let (before, _, t0) = mid_episode(&model, &cfg, preset, stop - 1);
+        let (before, stream, t0) = mid_episode(&model, &cfg, preset, stop - 1);
         for (name, reuse) in [("mpc-reused", true), ("mpc-fresh", false)] {
             let after = || {
                 let mut mpc = MctsPlanner::new(

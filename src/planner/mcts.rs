@@ -61,7 +61,7 @@ use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, Placement, Setting};
 use crate::parcel::Parcel;
-use crate::policy::{Model, StateQuery, argmax};
+use crate::policy::{Model, StateQuery, argmax, argmax_of};
 
 /// How the familiarity α of a window is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -371,6 +371,17 @@ impl Tree {
         (node.first_child..node.first_child + node.n_children).map(NodeId)
     }
 
+    /// Child `i` of `n`, in candidate order.
+    fn child(&self, n: NodeId, i: usize) -> NodeId {
+        NodeId(self[n].first_child + i as u32)
+    }
+
+    /// Which child of `n` the policy places (the highest P_π, the first of equals), as the
+    /// rollouts choose it.
+    fn policy_child(&self, n: NodeId) -> usize {
+        argmax_of(self.children(n).map(|k| self[k].p_pi))
+    }
+
     /// Gives `n` one child per candidate, with its P_π (states not built yet).
     fn add_children(&mut self, n: NodeId, cands: &[Placement], p_pi: &[f32]) {
         let first = self.nodes.len() as u32;
@@ -473,11 +484,17 @@ struct LeafEval {
     /// r' of the action that led to it.
     reward: f64,
     outcome: Outcome,
-    /// The states its rollout went through, to keep in the tree (see [`Step`]).
-    chain: Vec<Step>,
-    /// For a stale leaf whose rollout went on below a known state: that state and the child
-    /// of it where the chain starts (a fresh leaf's chain starts at its own policy child).
-    chain_at: Option<(NodeId, usize)>,
+    /// The states its rollout went through, to keep in the tree.
+    chain: Option<Chain>,
+}
+
+/// The states of a rollout ([`Step`]), kept as known nodes from child `pick` of `parent` on,
+/// along the policy's path: `parent` is the leaf itself when it was just expanded, or the last
+/// known state a stale leaf's walk reached ([`MctsPlanner::walk`]).
+struct Chain {
+    parent: NodeId,
+    pick: usize,
+    steps: Vec<Step>,
 }
 
 /// One state of a rollout ([`LeafValue::Rollout`]): the bin after the policy's placement, the
@@ -743,8 +760,7 @@ impl MctsPlanner {
                     bin: b.bin,
                     reward: b.reward,
                     outcome,
-                    chain: Vec::new(),
-                    chain_at: None,
+                    chain: None,
                 }
             })
             .collect();
@@ -769,48 +785,55 @@ impl MctsPlanner {
     /// its whole plan, the policy's placements to the end of the queue (mixed with the critic's
     /// V at the leaf for `Mix`).
     fn roll_out(&self, t: &Tree, jobs: &[NodeId], out: &mut [LeafEval], queue: &[Parcel]) {
+        // The critic at the leaf (`Mix`) values the leaf itself, so its rollout's states are not
+        // the nodes' values and are not kept.
+        let keep = !self.opts.leaf.values_the_leaf();
         let mut plans = Vec::new();
-        // Per rolled-out leaf: its index in `out`, its critic, and its plan's value when the
-        // known states below it already reach the plan's end (else it is the next plan's).
-        let mut at: Vec<(usize, f32, Option<f64>)> = Vec::new();
-        // Stale leaves whose rollout goes on below a known state: where its states are kept.
-        let mut attach = Vec::new();
+        /// A leaf being rolled out.
+        struct Leaf {
+            /// Its index in `out`.
+            i: usize,
+            critic: f32,
+            /// Its plan's value when the known states below it already reach the plan's end;
+            /// else it is the next completed plan's.
+            ends: Option<f64>,
+            /// Where that plan's states are kept: [`Chain::parent`] and [`Chain::pick`].
+            keep_at: Option<(NodeId, usize)>,
+        }
+        let mut at: Vec<Leaf> = Vec::new();
         for (i, (e, &n)) in out.iter().zip(jobs).enumerate() {
-            // A fresh leaf's children are new, so its rollout's states can become nodes; a stale
-            // one's may be built already.
-            let (from, first, sum, critic, keep) = match &e.outcome {
+            let (from, pick, first, sum, critic) = match &e.outcome {
                 Outcome::Expanded {
                     cands,
                     p_pi,
                     critic,
                     ..
-                } => (
-                    n,
-                    cands[argmax(p_pi)],
-                    0.0,
-                    *critic,
-                    !self.opts.leaf.values_the_leaf(),
-                ),
+                } => {
+                    let pick = argmax(p_pi);
+                    (n, pick, cands[pick], 0.0, *critic)
+                }
                 Outcome::Revalued(_) => match Self::walk(t, n) {
                     Walk::Ends(v) => {
-                        at.push((i, t[n].critic, Some(v)));
+                        at.push(Leaf {
+                            i,
+                            critic: t[n].critic,
+                            ends: Some(v),
+                            keep_at: None,
+                        });
                         continue;
                     }
                     Walk::From { node, pick, sum } => {
-                        let next = t[NodeId(t[node].first_child + pick as u32)].placement;
-                        attach.push((i, node, pick));
-                        (
-                            node,
-                            next,
-                            sum,
-                            t[n].critic,
-                            !self.opts.leaf.values_the_leaf(),
-                        )
+                        let first = t[t.child(node, pick)].placement;
+                        (node, pick, first, sum, t[n].critic)
                     }
                 },
                 Outcome::EndOfQueue(_) | Outcome::Full => continue,
             };
-            let bin = if from == n { e.bin.as_ref() } else { None }
+            // A fresh leaf's bin is in its evaluation; a known state's is in the tree.
+            let bin = e
+                .bin
+                .as_ref()
+                .filter(|_| from == n)
                 .or(t.bin(from))
                 .expect("state built");
             plans.push(Plan {
@@ -822,11 +845,22 @@ impl MctsPlanner {
                 done: None,
                 steps: keep.then(Vec::new),
             });
-            at.push((i, critic, None));
+            at.push(Leaf {
+                i,
+                critic,
+                ends: None,
+                keep_at: keep.then_some((from, pick)),
+            });
         }
         let mut completed = self.complete(plans, queue).into_iter();
-        for (i, critic, ends) in at {
-            let (v, chain) = match ends {
+        for Leaf {
+            i,
+            critic,
+            ends,
+            keep_at,
+        } in at
+        {
+            let (v, steps) = match ends {
                 Some(v) => (v, Vec::new()),
                 None => completed.next().expect("one completed plan per plan"),
             };
@@ -834,14 +868,15 @@ impl MctsPlanner {
                 LeafValue::Mix => (critic + v as f32) / 2.0,
                 _ => v as f32,
             };
-            out[i].chain = chain;
+            out[i].chain = keep_at.map(|(parent, pick)| Chain {
+                parent,
+                pick,
+                steps,
+            });
             match &mut out[i].outcome {
                 Outcome::Expanded { value, .. } | Outcome::Revalued(value) => *value = v,
                 Outcome::EndOfQueue(_) | Outcome::Full => unreachable!("only plans are rolled out"),
             }
-        }
-        for (i, node, pick) in attach {
-            out[i].chain_at = Some((node, pick));
         }
     }
 
@@ -854,10 +889,9 @@ impl MctsPlanner {
     fn walk(t: &Tree, n: NodeId) -> Walk {
         let (mut m, mut sum) = (n, 0.0f64);
         loop {
-            let kids: Vec<NodeId> = t.children(m).collect();
-            let p: Vec<f32> = kids.iter().map(|&k| t[k].p_pi).collect();
-            let pick = argmax(&p);
-            let node = &t[kids[pick]];
+            let pick = t.policy_child(m);
+            let c = t.child(m, pick);
+            let node = &t[c];
             if !node.known {
                 return Walk::From { node: m, pick, sum };
             }
@@ -871,7 +905,7 @@ impl MctsPlanner {
                     sum
                 });
             }
-            m = kids[pick];
+            m = c;
         }
     }
 
@@ -958,20 +992,25 @@ impl MctsPlanner {
             .collect()
     }
 
-    /// Keeps the states of leaf `n`'s rollout as known nodes along the policy's path below it.
-    /// Each node's value is what rolling out from it would give: the r′ after it summed in the
-    /// same order [`Self::complete`] sums them, plus the final V, so a trial that later stops
-    /// there backs up the same number a fresh expansion would.
-    fn keep_chain(t: &mut Tree, n: NodeId, first: usize, chain: Vec<Step>) {
+    /// Keeps the states of a rollout as known nodes along the policy's path ([`Chain`]). Each
+    /// node's value is what rolling out from it would give: the r′ after it summed in the same
+    /// order [`Self::complete`] sums them, plus the final V, so a trial that later stops there
+    /// backs up the same number a fresh expansion would.
+    fn keep_chain(t: &mut Tree, chain: Chain) {
+        let Chain {
+            parent,
+            pick,
+            steps: chain,
+        } = chain;
         let end = match chain.last().map(|s| &s.end) {
             Some(StepEnd::EndOfQueue(v)) => *v,
             _ => 0.0,
         };
         let rewards: Vec<f64> = chain.iter().map(|s| s.reward).collect();
-        let (mut parent, mut pick) = (n, first);
+        let (mut parent, mut pick) = (parent, pick);
         for (k, step) in chain.into_iter().enumerate() {
             let value = rewards[k + 1..].iter().fold(0.0, |s, r| s + r) + end;
-            let c = NodeId(t[parent].first_child + pick as u32);
+            let c = t.child(parent, pick);
             t.bins[c.0 as usize] = Some(step.bin);
             let node = &mut t[c];
             node.reward = step.reward;
@@ -1004,9 +1043,6 @@ impl MctsPlanner {
                 let node = &mut t[n];
                 node.value = v;
                 node.stale = false;
-                if let Some((m, pick)) = e.chain_at {
-                    Self::keep_chain(t, m, pick, e.chain);
-                }
             }
             Outcome::EndOfQueue(v) => {
                 let node = &mut t[n];
@@ -1025,13 +1061,15 @@ impl MctsPlanner {
                 value,
                 critic,
             } => {
-                let pick = argmax(&p_pi);
                 t.add_children(n, &cands, &p_pi);
                 let node = &mut t[n];
                 node.value = value;
                 node.critic = critic;
-                Self::keep_chain(t, n, pick, e.chain);
             }
+        }
+        // After the leaf's own children exist: a fresh leaf's chain starts at one of them.
+        if let Some(chain) = e.chain {
+            Self::keep_chain(t, chain);
         }
     }
 

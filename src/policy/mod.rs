@@ -21,11 +21,16 @@ pub use model::{Model, ModelError, ModelSlot, NoModel, Provenance};
 
 /// Index of the first largest value (0 for an empty slice).
 pub fn argmax<T: PartialOrd + Copy>(v: &[T]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
+    argmax_of(v.iter().copied())
+}
+
+/// Index of the first largest of `items` (0 when there are none), for values not in a slice.
+pub fn argmax_of<T: PartialOrd>(items: impl IntoIterator<Item = T>) -> usize {
+    let mut best: Option<(usize, T)> = None;
+    for (i, x) in items.into_iter().enumerate() {
+        if best.as_ref().is_none_or(|(_, b)| x > *b) {
+            best = Some((i, x));
         }
     }
-    best
+    best.map_or(0, |(i, _)| i)
 }
