@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, cp-t1, cp-t2, jd-sweeps, gen.
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, cp-t1, cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
 # one core's). Each run's JSON is kept (OUT.md.d/) and reused, so a stage that was stopped
@@ -69,6 +69,10 @@ for stage in "$@"; do
       ;;
     jd-t2)
       $T "$B" jd-t2.md -- $jd --limit "$JD_LIMIT" --methods "$t2"
+      ;;
+    jd-all)
+      # The targets' own run: the methods they name on every window of the stream (2,401).
+      $T "$B" jd-all.md -- $jd $jd_gopt --methods policy,mpc,gopt,mpc-gopt
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"
