@@ -998,17 +998,16 @@ impl MctsPlanner {
     /// backs up the same number a fresh expansion would.
     fn keep_chain(t: &mut Tree, chain: Chain) {
         let Chain {
-            parent,
-            pick,
-            steps: chain,
+            mut parent,
+            mut pick,
+            steps,
         } = chain;
-        let end = match chain.last().map(|s| &s.end) {
+        let end = match steps.last().map(|s| &s.end) {
             Some(StepEnd::EndOfQueue(v)) => *v,
             _ => 0.0,
         };
-        let rewards: Vec<f64> = chain.iter().map(|s| s.reward).collect();
-        let (mut parent, mut pick) = (parent, pick);
-        for (k, step) in chain.into_iter().enumerate() {
+        let rewards: Vec<f64> = steps.iter().map(|s| s.reward).collect();
+        for (k, step) in steps.into_iter().enumerate() {
             let value = rewards[k + 1..].iter().fold(0.0, |s, r| s + r) + end;
             let c = t.child(parent, pick);
             t.bins[c.0 as usize] = Some(step.bin);
