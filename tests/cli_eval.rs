@@ -153,6 +153,98 @@ fn placements_files_let_anyone_check_a_run() {
 }
 
 #[test]
+fn per_window_rows_and_the_paired_comparison_agree_with_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = gen_stream(dir.path(), "pct-discrete", 1500, 3);
+    let rows = dir.path().join("windows.csv");
+    let json = dir.path().join("r.json");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--stream",
+            stream.to_str().unwrap(),
+            "--bin",
+            "10x10x10",
+            "--window",
+            "150",
+            "--stride",
+            "150",
+            "--train",
+            stream.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        packline(&args)
+    };
+    let out = run(&[
+        "--methods",
+        "dbl,lsah,macs",
+        "--against",
+        "dbl",
+        "--per-window",
+        rows.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("relative to dbl"), "{table}");
+    // One row per method and window; the means of the rows are the table's.
+    let text = std::fs::read_to_string(&rows).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("method,window,shift,utilization,items,bound")
+    );
+    let mut util: std::collections::BTreeMap<&str, (Vec<f64>, Vec<f64>)> = Default::default();
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let u: f64 = f[3].parse().unwrap();
+        let e = util.entry(f[0]).or_default();
+        e.0.push(u);
+        if f[2] == "true" {
+            e.1.push(u);
+        }
+    }
+    assert_eq!(util.len(), 3);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    for m in v["methods"].as_array().unwrap() {
+        let (all, shift) = &util[m["name"].as_str().unwrap()];
+        assert_eq!(all.len(), 10);
+        assert_eq!(shift.len(), 2);
+        let table_mean = m["overall"]["utilization"].as_f64().unwrap();
+        assert!((mean(all) - table_mean).abs() < 1e-5);
+    }
+    // The comparison: each other method against dbl, its gain the ratio of the means, inside
+    // its interval, and windows ahead and behind counted from the rows.
+    let paired = v["paired"].as_array().unwrap();
+    assert_eq!(paired.len(), 2);
+    for p in paired {
+        assert_eq!(p["against"], "dbl");
+        let (m, r) = (&util[p["method"].as_str().unwrap()].0, &util["dbl"].0);
+        let g = &p["overall"];
+        let rel = g["relative"].as_f64().unwrap();
+        assert!((rel - (mean(m) / mean(r) - 1.0)).abs() < 1e-4, "{g}");
+        assert!(g["low"].as_f64().unwrap() <= rel && rel <= g["high"].as_f64().unwrap());
+        let ahead = m.iter().zip(r).filter(|(a, b)| a > b).count();
+        assert_eq!(g["ahead"].as_u64().unwrap() as usize, ahead);
+    }
+    // A reference that is not run is refused before any work.
+    let out = run(&["--methods", "dbl,lsah", "--against", "policy"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--against policy") && err.contains("dbl,lsah"),
+        "{err}"
+    );
+}
+
+#[test]
 fn bad_input_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.csv");

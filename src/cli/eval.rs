@@ -40,6 +40,14 @@ pub(crate) struct EvalArgs {
     /// Write DIR/METHOD.csv with every placement.
     #[arg(long)]
     pub(crate) placements: Option<PathBuf>,
+    /// Write one CSV row per method and window: utilization, items, upper bound, whether the
+    /// window is in Shift.
+    #[arg(long)]
+    pub(crate) per_window: Option<PathBuf>,
+    /// Compare every other method with this one, window by window, with a bootstrap interval
+    /// (default: `policy` when it is among the methods).
+    #[arg(long)]
+    pub(crate) against: Option<String>,
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long, value_parser = super::values::threads)]
     pub(crate) threads: Option<usize>,
@@ -91,8 +99,20 @@ pub(crate) struct EvalArgs {
 pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     use packline::eval::{
         EvalConfig, ShiftTable, evaluate, render_table, training_tables, write_json,
-        write_placements,
+        write_per_window, write_placements,
     };
+    if let Some(m) = a.against.as_ref().filter(|m| !a.methods.contains(m)) {
+        anyhow::bail!(
+            "--against {m}: not among --methods ({}); the comparison needs its windows",
+            a.methods.join(",")
+        );
+    }
+    let against = a.against.clone().or_else(|| {
+        a.methods
+            .iter()
+            .any(|m| m == "policy")
+            .then(|| "policy".into())
+    });
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
     let budget = a.plan.budget();
@@ -120,6 +140,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             reuse: !a.no_reuse,
             ..defaults
         },
+        against,
         ..Default::default()
     };
     let models = a.models.load_for(pack.bin)?;
@@ -183,6 +204,9 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     if let Some(dir) = &a.placements {
         write_placements(&report, &stream, dir)
             .with_context(|| format!("writing placements to {}", dir.display()))?;
+    }
+    if let Some(path) = &a.per_window {
+        write_per_window(&report, path).with_context(|| format!("writing {}", path.display()))?;
     }
     let violations: usize = report.methods.iter().map(|m| m.violations).sum();
     if violations > 0 {

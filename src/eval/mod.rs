@@ -3,6 +3,7 @@
 //! and Shift (the 20% of windows least likely under the training item-type table: by default
 //! the model's own table, the one the Shift-Aware prior's α reads; see [`ShiftTable`]).
 
+pub mod paired;
 mod report;
 
 use std::collections::HashMap;
@@ -13,7 +14,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
-pub use report::{render_table, write_placements};
+pub use paired::{Gain, Paired};
+pub use report::{render_table, write_per_window, write_placements};
 
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, PlacedBox, verify};
@@ -54,6 +56,9 @@ pub struct EvalConfig {
     /// Share of windows in the Shift split (0.2).
     pub shift_share: f64,
     pub search: SearchOptions,
+    /// The method every other one is compared with, window by window ([`paired`]); no
+    /// comparison when it is not among the methods.
+    pub against: Option<String>,
     /// Counts (method, window) runs as they finish, for a progress display.
     pub progress: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
 }
@@ -77,6 +82,7 @@ impl Default for EvalConfig {
             seed: 0,
             shift_share: 0.2,
             search: SearchOptions::default(),
+            against: None,
             progress: None,
         }
     }
@@ -159,8 +165,13 @@ pub struct EvalReport {
     /// Mean upper bound over all windows and over the Shift windows.
     pub bound: [f64; 2],
     pub methods: Vec<MethodReport>,
+    /// Every other method against [`EvalConfig::against`], with bootstrap intervals.
+    pub paired: Vec<Paired>,
     #[serde(skip)]
     pub per_window: Vec<Vec<WindowResult>>,
+    /// Whether each window (in the order of `per_window`'s rows) is in the Shift split.
+    #[serde(skip)]
+    pub in_shift: Vec<bool>,
 }
 
 /// The item types of the training stream, and its most frequent sizes (for `br-rule`).
@@ -384,9 +395,46 @@ pub fn evaluate(
         shift_windows: shift.iter().filter(|s| **s).count(),
         shift_table: table.source.clone(),
         bound: [bounds(&|_| true), bounds(&|i| shift[i])],
+        paired: compare(methods, &per_method, &shift, cfg),
         methods: methods_out,
         per_window: per_method,
+        in_shift: shift,
     })
+}
+
+/// Each method other than `cfg.against` against it, overall and in Shift. The resamples are
+/// drawn from `cfg.seed`, the same ones for every method.
+fn compare(
+    methods: &[String],
+    results: &[Vec<WindowResult>],
+    shift: &[bool],
+    cfg: &EvalConfig,
+) -> Vec<Paired> {
+    let Some(r) = cfg
+        .against
+        .as_ref()
+        .and_then(|a| methods.iter().position(|m| m == a))
+    else {
+        return Vec::new();
+    };
+    let seed = cfg.seed ^ 0xb007_57a9;
+    let utils = |i: usize, only_shift: bool| -> Vec<f64> {
+        results[i]
+            .iter()
+            .zip(shift)
+            .filter(|(_, s)| !only_shift || **s)
+            .map(|(w, _)| w.utilization)
+            .collect()
+    };
+    (0..methods.len())
+        .filter(|&i| i != r)
+        .map(|i| Paired {
+            method: methods[i].clone(),
+            against: methods[r].clone(),
+            overall: paired::gain(&utils(i, false), &utils(r, false), seed),
+            shift: paired::gain(&utils(i, true), &utils(r, true), seed),
+        })
+        .collect()
 }
 
 /// Writes the report as JSON.

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::EvalReport;
+use super::{EvalReport, Gain};
 use crate::parcel::Parcel;
 
 /// The report as a plain-text table.
@@ -47,7 +47,57 @@ pub fn render_table(r: &EvalReport) -> String {
             m.violations
         ));
     }
+    if let Some(first) = r.paired.first() {
+        s.push_str(&format!(
+            "\nrelative to {} (utilization, window by window; [95% interval], {} paired bootstrap resamples of the windows; windows ahead / behind):\n",
+            first.against,
+            super::paired::RESAMPLES
+        ));
+        for p in &r.paired {
+            s.push_str(&format!(
+                "{:<16} overall {}  | Shift {}\n",
+                p.method,
+                gain_cell(p.overall.as_ref()),
+                gain_cell(p.shift.as_ref())
+            ));
+        }
+    }
     s
+}
+
+fn gain_cell(g: Option<&Gain>) -> String {
+    match g {
+        Some(g) => format!(
+            "{:>+7.2}% [{:>+6.2}%, {:>+6.2}%] {:>5} / {:<5}",
+            g.relative * 100.0,
+            g.low * 100.0,
+            g.high * 100.0,
+            g.ahead,
+            g.behind
+        ),
+        None => format!("{:<40}", "no windows"),
+    }
+}
+
+/// Writes one row per (method, window): `method,window,shift,utilization,items,bound`, so that
+/// runs made apart (the same windows, stream and seed) can be compared window by window.
+pub fn write_per_window(r: &EvalReport, path: &Path) -> std::io::Result<()> {
+    let f = std::fs::File::create(path)?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(f));
+    w.write_record(["method", "window", "shift", "utilization", "items", "bound"])?;
+    for (m, results) in r.methods.iter().zip(&r.per_window) {
+        for (res, shift) in results.iter().zip(&r.in_shift) {
+            w.write_record([
+                m.name.clone(),
+                res.start.to_string(),
+                shift.to_string(),
+                format!("{:.6}", res.utilization),
+                res.items.to_string(),
+                format!("{:.6}", res.bound),
+            ])?;
+        }
+    }
+    w.flush()
 }
 
 /// Writes `DIR/METHOD.csv`: one row per placed parcel, `window,parcel_id,x,y,z,dx,dy,dz`.
