@@ -136,6 +136,11 @@ pub fn alpha_window(s: &str) -> Result<usize, String> {
     count(s, 16, "the familiarity window")
 }
 
+/// Parcels forecast behind the queue: 0 (none) to 16.
+pub fn forecast(s: &str) -> Result<usize, String> {
+    number_in(s, 0..=16, "forecast parcels")
+}
+
 /// Search trials per decision: 1 to 1 000 000.
 pub fn trials(s: &str) -> Result<u32, String> {
     count(s, 1_000_000, "trials per decision").map(|v| v as u32)
@@ -221,6 +226,8 @@ mod tests {
         assert!(ema_decay("1").is_err());
         assert_eq!(c_puct("1.5"), Ok(1.5));
         assert_eq!(lookahead("4"), Ok(4));
+        assert!(forecast("17").unwrap_err().contains("out of range"));
+        assert_eq!((forecast("0"), forecast("4")), (Ok(0), Ok(4)));
         assert_eq!(width("64"), Ok(64));
     }
 }

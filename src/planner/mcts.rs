@@ -162,6 +162,13 @@ pub struct SearchOptions {
     pub top_k: usize,
     /// Reuse the chosen child's subtree at the next decision.
     pub reuse: bool,
+    /// Parcels forecast behind the queue before the critic values a plan's end (0: none, the
+    /// paper's `Σ r′ + V(s_N)`). Parcels come in runs of one kind, so the one behind the queue
+    /// is most likely another of the queue's last: K copies of it are placed where the policy
+    /// likes them best, their r′ added, then V; a copy with no placement ends the plan there,
+    /// as a queued parcel with none does. A departure from the paper, off by default
+    /// (`docs/sweeps/jd-forecast.md`).
+    pub forecast: usize,
     /// States `bfs` may visit in one decision; it refuses to start when the worst case
     /// (candidate cap ^ lookahead) is above this.
     pub bfs_max_states: u64,
@@ -198,6 +205,7 @@ impl Default for SearchOptions {
             batch: 8,
             top_k: 5,
             reuse: true,
+            forecast: 0,
             bfs_max_states: 2_000_000,
         }
     }
@@ -720,10 +728,23 @@ impl MctsPlanner {
                 }
             })
             .collect();
+        let forecast = self.opts.forecast > 0;
+        let mut tails = if forecast {
+            let ends = jobs
+                .iter()
+                .zip(&built)
+                .filter(|(_, b)| !b.stale && b.end_of_queue)
+                .map(|(&n, b)| b.bin.as_ref().or(t.bin(n)).expect("state built").clone())
+                .collect();
+            self.forecast(ends, queue)
+        } else {
+            Vec::new()
+        }
+        .into_iter();
         let queries: Vec<StateQuery> = jobs
             .iter()
             .zip(&built)
-            .filter(|(_, b)| !b.stale && (b.end_of_queue || !b.cands.is_empty()))
+            .filter(|(_, b)| !b.stale && ((b.end_of_queue && !forecast) || !b.cands.is_empty()))
             .map(|(&n, b)| StateQuery {
                 bin: b.bin.as_ref().or(t.bin(n)).expect("state built"),
                 cands: &b.cands,
@@ -743,6 +764,8 @@ impl MctsPlanner {
             .map(|b| {
                 let outcome = if b.stale {
                     Outcome::Revalued(0.0)
+                } else if b.end_of_queue && forecast {
+                    Outcome::EndOfQueue(tails.next().expect("one forecast per end") as f32)
                 } else if b.end_of_queue {
                     Outcome::EndOfQueue(evals.next().map_or(0.0, |e| e.value))
                 } else if b.cands.is_empty() {
@@ -943,9 +966,25 @@ impl MctsPlanner {
                         });
                     }
                 });
-            let going: Vec<usize> = (0..plans.len())
+            let mut going: Vec<usize> = (0..plans.len())
                 .filter(|&i| plans[i].done.is_none())
                 .collect();
+            if self.opts.forecast > 0 {
+                let ends: Vec<usize> = going
+                    .iter()
+                    .copied()
+                    .filter(|&i| plans[i].depth >= queue.len())
+                    .collect();
+                let bins = ends.iter().map(|&i| plans[i].bin.clone()).collect();
+                for (&i, v) in ends.iter().zip(self.forecast(bins, queue)) {
+                    let p = &mut plans[i];
+                    p.done = Some(p.sum + v);
+                    if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
+                        last.end = StepEnd::EndOfQueue(v);
+                    }
+                }
+                going.retain(|&i| plans[i].done.is_none());
+            }
             if going.is_empty() {
                 break;
             }
@@ -990,6 +1029,65 @@ impl MctsPlanner {
                 )
             })
             .collect()
+    }
+
+    /// [`SearchOptions::forecast`]: the value of each state `bins` at the queue's end, the r′ of
+    /// the forecast copies of the queue's last parcel, each placed by the policy's most likely
+    /// placement, plus V after them (or nothing after a copy with no placement: the bin is
+    /// done). Scaled as the tree's values are; in lockstep, one batched pass per copy.
+    fn forecast(&self, mut bins: Vec<Bin>, queue: &[Parcel]) -> Vec<f64> {
+        let scale = self.value_scale;
+        let last = queue.last().expect("a search has a queue");
+        let ahead = vec![last.clone(); self.opts.forecast];
+        let mut sum = vec![0.0; bins.len()];
+        let mut going: Vec<usize> = (0..bins.len()).collect();
+        for k in 0..ahead.len() {
+            let cands: Vec<Vec<Placement>> = going
+                .par_iter()
+                .map(|&i| bins[i].candidates(last, &self.cfg).placements)
+                .collect();
+            let (open, cands): (Vec<usize>, Vec<Vec<Placement>>) = going
+                .iter()
+                .copied()
+                .zip(cands)
+                .filter(|(_, c)| !c.is_empty())
+                .unzip();
+            let queries: Vec<StateQuery> = open
+                .iter()
+                .zip(&cands)
+                .map(|(&i, c)| StateQuery {
+                    bin: &bins[i],
+                    cands: c,
+                    queue: &ahead[k..],
+                    value: false,
+                })
+                .collect();
+            let picks: Vec<Placement> = self
+                .infer(&queries)
+                .iter()
+                .zip(&cands)
+                .map(|(e, c)| c[argmax(&e.policy)])
+                .collect();
+            for (&i, pick) in open.iter().zip(picks) {
+                sum[i] += bins[i].place(last, &pick).shaped(self.opts.lambda) * scale;
+            }
+            going = open;
+        }
+        let queries: Vec<StateQuery> = going
+            .iter()
+            .map(|&i| StateQuery {
+                bin: &bins[i],
+                cands: &[],
+                queue: &[],
+                value: true,
+            })
+            .collect();
+        for (&i, e) in going.iter().zip(self.infer(&queries)) {
+            sum[i] += e.value as f64 * scale;
+        }
+        // Rounded as a node's value is stored (f32), so that a plan summed through a kept end
+        // of the queue is the plan a fresh rollout sums, to the bit.
+        sum.into_iter().map(|v| v as f32 as f64).collect()
     }
 
     /// Keeps the states of a rollout as known nodes along the policy's path ([`Chain`]). Each
@@ -1447,10 +1545,16 @@ mod tests {
             time: None,
             cap: None,
         };
-        for leaf in [LeafValue::Rollout, LeafValue::Mix, LeafValue::Critic] {
+        for (leaf, forecast) in [
+            (LeafValue::Rollout, 0),
+            (LeafValue::Mix, 0),
+            (LeafValue::Critic, 0),
+            (LeafValue::Rollout, 2),
+        ] {
             let with = |reuse| {
                 let mut p = planner(&m, reuse);
                 p.opts.leaf = leaf;
+                p.opts.forecast = forecast;
                 let d = pack(&mut p, &s, &budget);
                 (d, p.valued.into_inner())
             };
@@ -1475,6 +1579,29 @@ mod tests {
         }
     }
 
+    /// The q of each trajectory one fresh decision lists, in an empty 10³ bin with `queue`,
+    /// `trials` trials and the options `set` gives the planner.
+    fn root_qs(
+        m: &Arc<Model>,
+        queue: &[Parcel],
+        trials: u32,
+        set: impl Fn(&mut MctsPlanner),
+    ) -> Vec<f64> {
+        let mut p = planner(m, false);
+        set(&mut p);
+        let bin = Bin::new(BinSpec {
+            l: 10,
+            w: 10,
+            h: 10,
+        });
+        let budget = Budget {
+            trials: Some(trials),
+            ..Budget::default()
+        };
+        let d = p.decide(&bin, queue, &budget);
+        d.explanation.trajectories.iter().map(|t| t.q).collect()
+    }
+
     /// With 3 trials the tree holds the root and two of its children. The critic values them
     /// where they stand, so parcels further down the queue change nothing; a rollout plans them
     /// to the end of the queue, so they change the values the decision is ranked by.
@@ -1482,21 +1609,11 @@ mod tests {
     fn a_rollout_plans_to_the_end_of_the_queue() {
         let s = stream();
         let m = model(&s);
-        let bin = Bin::new(BinSpec {
-            l: 10,
-            w: 10,
-            h: 10,
-        });
-        let budget = Budget {
-            trials: Some(3),
-            ..Budget::default()
-        };
-        let qs = |leaf, n: usize| -> Vec<f64> {
-            let mut p = planner(&m, false);
-            p.opts.leaf = leaf;
-            p.opts.batch = 1;
-            let d = p.decide(&bin, &s[..n], &budget);
-            d.explanation.trajectories.iter().map(|t| t.q).collect()
+        let qs = |leaf, n: usize| {
+            root_qs(&m, &s[..n], 3, |p| {
+                p.opts.leaf = leaf;
+                p.opts.batch = 1;
+            })
         };
         let critic = qs(LeafValue::Critic, 3);
         assert!(!critic.is_empty());
@@ -1509,6 +1626,20 @@ mod tests {
                 "{leaf:?}: the five more parcels are in the plan"
             );
         }
+    }
+
+    /// The forecast copies of the queue's last parcel are in a plan's value: the same search
+    /// ranks its moves by other values with them, and the paper's value (none) is the default.
+    #[test]
+    fn a_forecast_values_the_parcels_behind_the_queue() {
+        assert_eq!(SearchOptions::default().forecast, 0);
+        let s = stream();
+        let m = model(&s);
+        let qs = |forecast| root_qs(&m, &s[..3], 12, |p| p.opts.forecast = forecast);
+        let (none, two) = (qs(0), qs(2));
+        assert!(!none.is_empty() && !two.is_empty());
+        assert_ne!(none, two);
+        assert_eq!(two, qs(2), "deterministic");
     }
 
     #[test]

@@ -1,0 +1,85 @@
+#!/usr/bin/env python3
+"""Window-by-window comparison of methods from `packline eval --per-window` files.
+
+    python3 docs/experiments/paired.py RUN.csv [RUN2.csv ...] --against M [--seed S]
+
+`eval` itself compares every method with `policy` (or `--against`) inside one run; this script
+does the same for any reference and for runs made apart (the same stream, windows and seed):
+the relative gain in mean utilization overall and in Shift, the 2.5% and 97.5% points of that
+gain over 2,000 bootstrap resamples of the windows (the same windows for both methods), and the
+windows each is ahead and behind in. Its resamples are Python's, not eval's, so its intervals
+differ from eval's in the last digit; its gains do not. Standard library only.
+"""
+import argparse
+import csv
+import random
+import sys
+
+RESAMPLES = 2000
+
+
+def load(paths):
+    runs, shift = {}, {}
+    for path in paths:
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                w = int(row["window"])
+                s = row["shift"] == "true"
+                if shift.setdefault(w, s) != s:
+                    sys.exit(f"{path}: window {w}: Shift differs between the files")
+                runs.setdefault(row["method"], {})[w] = float(row["utilization"])
+    return runs, shift
+
+
+def gain(m, r, rng):
+    n = len(m)
+    if n == 0 or sum(r) <= 0:
+        return None
+    samples = []
+    for _ in range(RESAMPLES):
+        idx = [rng.randrange(n) for _ in range(n)]
+        sr = sum(r[i] for i in idx)
+        samples.append(sum(m[i] for i in idx) / sr - 1 if sr > 0 else 0.0)
+    samples.sort()
+    return (
+        sum(m) / sum(r) - 1,
+        samples[int(0.025 * RESAMPLES)],
+        samples[int(0.975 * RESAMPLES)],
+        sum(a > b for a, b in zip(m, r)),
+        sum(a < b for a, b in zip(m, r)),
+        n,
+    )
+
+
+def cell(g):
+    if g is None:
+        return "no windows"
+    rel, lo, hi, ahead, behind, n = g
+    return f"{rel * 100:+.2f}% [{lo * 100:+.2f}%, {hi * 100:+.2f}%] ahead {ahead} / behind {behind} of {n}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("files", nargs="+")
+    ap.add_argument("--against", required=True)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    runs, shift = load(a.files)
+    if a.against not in runs:
+        sys.exit(f"--against {a.against}: not in the files ({', '.join(runs)})")
+    ref = runs[a.against]
+    for name, res in runs.items():
+        if name == a.against:
+            continue
+        if res.keys() != ref.keys():
+            sys.exit(f"{name} and {a.against} were run on different windows")
+        out = []
+        for only_shift in (False, True):
+            ws = sorted(w for w in ref if shift[w] or not only_shift)
+            rng = random.Random(a.seed)
+            out.append(cell(gain([res[w] for w in ws], [ref[w] for w in ws], rng)))
+        print(f"{name} vs {a.against}: overall {out[0]}; Shift {out[1]}")
+
+
+if __name__ == "__main__":
+    main()
