@@ -3,7 +3,8 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, cp-t1, cp-t2, jd-sweeps, gen.
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, cp-t1,
+# cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
 # one core's). Each run's JSON is kept (OUT.md.d/) and reused, so a stage that was stopped
@@ -73,6 +74,21 @@ for stage in "$@"; do
     jd-all)
       # The targets' own run: the methods they name on every window of the stream (2,401).
       $T "$B" jd-all.md -- $jd $jd_gopt --methods policy,mpc,gopt,mpc-gopt
+      ;;
+    jd-t2-all)
+      # Table 2's learned searches on every window (Virtual), compared window by window: eval
+      # prints each against policy, paired.py each against mpc.
+      $T "$B" jd-t2-all.md --settings virtual -- $jd --methods policy,mpc,mpc-no-sapuct,mpc-no-wsp,mcts \
+        --per-window jd-t2-all.csv
+      python3 "$here/paired.py" jd-t2-all.csv --against mpc
+      ;;
+    jd-forecast)
+      # --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
+      $T "$B" jd-f0.md --settings virtual -- $jd --limit 600 --methods policy,mpc --per-window jd-f0.csv
+      $T "$B" jd-f4.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4.csv
+      sed 's/^mpc,/mpc-forecast-4,/' jd-f4.csv > jd-f4-named.csv
+      python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against policy
+      python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against mpc
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"

@@ -934,8 +934,9 @@ impl MctsPlanner {
 
     /// Runs each plan to the end of the queue in lockstep: place the next parcel, then (one
     /// batched network pass per fixed chunk of the plans still going) take the policy's most
-    /// likely placement of the parcel after it, or the critic's V where the queue ends. A parcel
-    /// with no placement ends its plan with value 0 (the bin is done), as in the tree. Returns
+    /// likely placement of the parcel after it, or the critic's V where the queue ends (after
+    /// the forecast parcels, with [`SearchOptions::forecast`]). A parcel with no placement ends
+    /// its plan with value 0 (the bin is done), as in the tree. Returns
     /// Σ r′ of the steps plus the final V, scaled as the tree's values are, and the steps of
     /// the plans that keep them.
     fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<(f64, Vec<Step>)> {
