@@ -941,10 +941,13 @@ impl MctsPlanner {
     /// the plans that keep them.
     fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<(f64, Vec<Step>)> {
         let scale = self.value_scale;
+        // With a forecast, a plan that reaches the queue's end waits there (not done, nothing
+        // left to place) and all of them are forecast together after the loop, in one batch.
+        let forecast = self.opts.forecast > 0;
         loop {
             plans
                 .par_iter_mut()
-                .filter(|p| p.done.is_none())
+                .filter(|p| p.done.is_none() && p.depth < queue.len())
                 .for_each(|p| {
                     let r = p.bin.place(&queue[p.depth], &p.next);
                     let reward = r.shaped(self.opts.lambda) * scale;
@@ -967,25 +970,9 @@ impl MctsPlanner {
                         });
                     }
                 });
-            let mut going: Vec<usize> = (0..plans.len())
-                .filter(|&i| plans[i].done.is_none())
+            let going: Vec<usize> = (0..plans.len())
+                .filter(|&i| plans[i].done.is_none() && (!forecast || plans[i].depth < queue.len()))
                 .collect();
-            if self.opts.forecast > 0 {
-                let ends: Vec<usize> = going
-                    .iter()
-                    .copied()
-                    .filter(|&i| plans[i].depth >= queue.len())
-                    .collect();
-                let bins = ends.iter().map(|&i| plans[i].bin.clone()).collect();
-                for (&i, v) in ends.iter().zip(self.forecast(bins, queue)) {
-                    let p = &mut plans[i];
-                    p.done = Some(p.sum + v);
-                    if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
-                        last.end = StepEnd::EndOfQueue(v);
-                    }
-                }
-                going.retain(|&i| plans[i].done.is_none());
-            }
             if going.is_empty() {
                 break;
             }
@@ -1018,6 +1005,19 @@ impl MctsPlanner {
                 };
                 if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
                     last.end = end;
+                }
+            }
+        }
+        if forecast {
+            let ends: Vec<usize> = (0..plans.len())
+                .filter(|&i| plans[i].done.is_none())
+                .collect();
+            let bins = ends.iter().map(|&i| plans[i].bin.clone()).collect();
+            for (&i, v) in ends.iter().zip(self.forecast(bins, queue)) {
+                let p = &mut plans[i];
+                p.done = Some(p.sum + v);
+                if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
+                    last.end = StepEnd::EndOfQueue(v);
                 }
             }
         }
