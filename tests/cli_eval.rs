@@ -30,6 +30,24 @@ fn gen_stream(dir: &Path, preset: &str, n: usize, seed: u64) -> PathBuf {
     path
 }
 
+/// `packline eval` on `stream` cut into sequences of 150 for the 10³ bin, as the PCT benchmark
+/// is, with `extra` flags.
+fn eval_sequences(stream: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "eval",
+        "--stream",
+        stream.to_str().unwrap(),
+        "--bin",
+        "10x10x10",
+        "--window",
+        "150",
+        "--stride",
+        "150",
+    ];
+    args.extend_from_slice(extra);
+    packline(&args)
+}
+
 fn json_without_timing(path: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
@@ -104,21 +122,15 @@ fn placements_files_let_anyone_check_a_run() {
     let dir = tempfile::tempdir().unwrap();
     let stream = gen_stream(dir.path(), "pct-discrete", 600, 2);
     let places = dir.path().join("placements");
-    let out = packline(&[
-        "eval",
-        "--stream",
-        stream.to_str().unwrap(),
-        "--methods",
-        HEURISTICS,
-        "--bin",
-        "10x10x10",
-        "--window",
-        "150",
-        "--stride",
-        "150",
-        "--placements",
-        places.to_str().unwrap(),
-    ]);
+    let out = eval_sequences(
+        &stream,
+        &[
+            "--methods",
+            HEURISTICS,
+            "--placements",
+            places.to_str().unwrap(),
+        ],
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -159,21 +171,9 @@ fn per_window_rows_and_the_paired_comparison_agree_with_the_table() {
     let rows = dir.path().join("windows.csv");
     let json = dir.path().join("r.json");
     let run = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--stream",
-            stream.to_str().unwrap(),
-            "--bin",
-            "10x10x10",
-            "--window",
-            "150",
-            "--stride",
-            "150",
-            "--train",
-            stream.to_str().unwrap(),
-        ];
+        let mut args = vec!["--train", stream.to_str().unwrap()];
         args.extend_from_slice(extra);
-        packline(&args)
+        eval_sequences(&stream, &args)
     };
     let out = run(&[
         "--methods",
