@@ -90,12 +90,21 @@ fn planners(c: &mut Criterion) {
             b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
         });
         // The default leaf value (the policy's rollout to the end of the queue), the critic at
-        // the leaf (`--leaf critic`), and MPC over GOPT's prior and critic.
-        for (name, leaf, m) in [
-            ("mpc", LeafValue::Rollout, &model),
-            ("mpc-critic", LeafValue::Critic, &model),
-            ("mpc-gopt", LeafValue::Rollout, &gopt),
+        // the leaf (`--leaf critic`), four copies of the queue's last parcel placed before V
+        // (`--forecast 4`), and MPC over GOPT's prior and critic.
+        // The forecast also at 30 trials, which its dev-set gain survives
+        // (`docs/sweeps/jd-forecast.md`).
+        for (name, leaf, forecast, trials, m) in [
+            ("mpc-n100-N4", LeafValue::Rollout, 0, 100, &model),
+            ("mpc-critic-n100-N4", LeafValue::Critic, 0, 100, &model),
+            ("mpc-forecast4-n100-N4", LeafValue::Rollout, 4, 100, &model),
+            ("mpc-forecast4-n30-N4", LeafValue::Rollout, 4, 30, &model),
+            ("mpc-gopt-n100-N4", LeafValue::Rollout, 0, 100, &gopt),
         ] {
+            let budget = Budget {
+                trials: Some(trials),
+                ..budget
+            };
             let mut mpc = MctsPlanner::new(
                 "mpc",
                 m.clone(),
@@ -103,10 +112,11 @@ fn planners(c: &mut Criterion) {
                 SearchOptions {
                     reuse: false,
                     leaf,
+                    forecast,
                     ..Default::default()
                 },
             );
-            c.bench_function(&format!("{name}-n100-N4/{label}"), |b| {
+            c.bench_function(&format!("{name}/{label}"), |b| {
                 b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
             });
         }

@@ -502,3 +502,59 @@ fn inspect_json_summarises_a_log() {
     assert_eq!(v["frames"]["line1"], serde_json::json!([0.0, 0.0, 0.0]));
     assert_eq!(v["damaged"], serde_json::json!([]));
 }
+
+#[test]
+fn a_line_runs_the_forecast_it_is_given_and_logs_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 200);
+    let run = |forecast: &str| {
+        let log = dir.path().join(format!("forecast-{forecast}.mcap"));
+        let out = packline(&[
+            "run",
+            "--stream",
+            s.to_str().unwrap(),
+            "--planner",
+            "mpc",
+            "--trials",
+            "10",
+            "--forecast",
+            forecast,
+            "--json",
+            "--record",
+            log.to_str().unwrap(),
+            "--force",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let contents = packline::record::read_log(&log).unwrap();
+        let (_, meta) = contents
+            .metadata
+            .iter()
+            .find(|(name, _)| name == "packline")
+            .expect("the log's packline metadata");
+        let config: serde_json::Value = serde_json::from_str(&meta["config"]).unwrap();
+        assert_eq!(config["forecast"], forecast.parse::<u64>().unwrap());
+        // What the bins hold (not the decision times, which differ from run to run).
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with('{'))
+            .map(|l| {
+                let bin: serde_json::Value = serde_json::from_str(l).unwrap();
+                (
+                    bin["items"].as_u64().unwrap(),
+                    bin["utilization"].to_string(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(run("0"), run("0"));
+    // The forecast reaches the line's search: the same parcels, packed otherwise.
+    assert_ne!(run("0"), run("3"));
+    let out = packline(&["run", "--stream", s.to_str().unwrap(), "--forecast", "17"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("out of range"));
+}

@@ -89,6 +89,21 @@ for stage in "$@"; do
       sed 's/^mpc,/mpc-forecast-4,/' jd-f4.csv > jd-f4-named.csv
       python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against policy
       python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against mpc
+      # At 30 trials, where a decision takes less than mpc's at 100 (benches/planner.rs).
+      $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30.csv
+      sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30.csv > jd-f4t30-named.csv
+      python3 "$here/paired.py" jd-f0.csv jd-f4t30-named.csv --against mpc
+      # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
+      $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
+      $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4-real.csv
+      sed 's/^mpc,/mpc-forecast-4,/' jd-f4-real.csv > jd-f4-real-named.csv
+      python3 "$here/paired.py" jd-f0-real.csv jd-f4-real-named.csv --against policy
+      python3 "$here/paired.py" jd-f0-real.csv jd-f4-real-named.csv --against mpc
+      $T "$B" jd-f0-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods gopt,mpc-gopt --per-window jd-f0-gopt.csv
+      $T "$B" jd-f4-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods mpc-gopt --forecast 4 --per-window jd-f4-gopt.csv
+      sed 's/^mpc-gopt,/mpc-gopt-forecast-4,/' jd-f4-gopt.csv > jd-f4-gopt-named.csv
+      python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against gopt
+      python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against mpc-gopt
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"

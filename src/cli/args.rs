@@ -320,11 +320,24 @@ pub(crate) struct PlanArgs {
     /// Seed of every random choice (the same seed gives the same run).
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
+    /// Copies of the queue's last parcel the searches place behind the queue before the critic
+    /// values a plan's end (0, the paper's value, by default; a departure: docs/results.md,
+    /// "Parcels behind the queue").
+    #[arg(long, default_value_t = 0, value_parser = super::values::forecast)]
+    pub(crate) forecast: usize,
 }
 
 impl PlanArgs {
     pub(crate) fn budget(&self) -> packline::planner::Budget {
         budget_of(self.trials, self.budget_ms)
+    }
+
+    /// The search's settings: the setting's defaults, with this command's forecast.
+    pub(crate) fn search(&self, setting: Setting) -> packline::planner::SearchOptions {
+        packline::planner::SearchOptions {
+            forecast: self.forecast,
+            ..packline::planner::SearchOptions::for_setting(setting)
+        }
     }
 }
 

@@ -50,6 +50,10 @@ pub(crate) struct ConsoleArgs {
     /// `policy` for the others).
     #[arg(long, default_value = "mpc")]
     pub(crate) planner: packline::planner::PlannerKind,
+    /// Copies of the queue's last parcel the MPC lines' search places behind the queue before
+    /// the critic values a plan's end (0, the paper's value, by default).
+    #[arg(long, default_value_t = 0, value_parser = super::values::forecast)]
+    pub(crate) forecast: usize,
     #[command(flatten)]
     pub(crate) models: ModelArgs,
 }
@@ -105,6 +109,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         budget: budget_of(Some(100), Some(a.budget_ms)),
         same_stream: a.same_stream,
         planner: a.planner,
+        forecast: a.forecast,
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {
@@ -122,6 +127,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "trials": opts.budget.trials,
                 "budget_ms": a.budget_ms,
                 "planner": a.planner.name(),
+                "forecast": a.forecast,
                 "model_hash": model.hash(),
             }),
         ),

@@ -85,11 +85,6 @@ pub(crate) struct EvalArgs {
     /// States `bfs` may build per decision; it refuses to start above it.
     #[arg(long, value_parser = super::values::at_least_one)]
     pub(crate) bfs_max_states: Option<u64>,
-    /// Copies of the queue's last parcel the MCTS searches place behind the queue before the
-    /// critic values a plan's end (default 0, the paper's value; a departure, see
-    /// docs/sweeps/jd-forecast.md).
-    #[arg(long, value_parser = super::values::forecast)]
-    pub(crate) forecast: Option<usize>,
     /// Do not reuse the chosen subtree at the next decision.
     #[arg(long)]
     pub(crate) no_reuse: bool,
@@ -121,7 +116,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
     let budget = a.plan.budget();
-    let defaults = packline::planner::SearchOptions::for_setting(pack.setting);
+    let defaults = a.plan.search(pack.setting);
     let cfg = EvalConfig {
         pack,
         window: a.window,
@@ -143,7 +138,6 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             batch: a.batch.unwrap_or(defaults.batch).max(1),
             bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
             reuse: !a.no_reuse,
-            forecast: a.forecast.unwrap_or(defaults.forecast),
             ..defaults
         },
         against,

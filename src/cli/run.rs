@@ -91,7 +91,7 @@ pub(crate) fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline:
 
 pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
     use packline::line::{Event, Line, LineConfig, VecSource};
-    use packline::planner::{PlannerContext, SearchOptions};
+    use packline::planner::PlannerContext;
     let pack = a.pack.config()?;
     let stream = run_stream(&a, &pack)?;
     let models = a.models.load_for(pack.bin)?;
@@ -103,7 +103,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
         gopt_model: models.gopt.clone(),
-        search: SearchOptions::for_setting(pack.setting),
+        search: a.plan.search(pack.setting),
         lookahead: a.plan.lookahead.max(1),
     };
     let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
@@ -128,6 +128,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                     "lookahead": cfg.lookahead,
                     "trials": a.plan.trials,
                     "budget_ms": a.plan.budget_ms,
+                    "forecast": a.plan.forecast,
                     "stream": a.stream.display().to_string(),
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                 }),

@@ -59,7 +59,7 @@ pub(crate) struct ServeArgs {
 
 pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     use packline::line::{Line, LineConfig, VecSource};
-    use packline::planner::{PlannerContext, SearchOptions};
+    use packline::planner::PlannerContext;
     let pack = a.pack.config()?;
     let models = a.models.load_for(pack.bin)?;
     let budget = a.plan.budget();
@@ -76,7 +76,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             model: models.policy.clone(),
             lookahead_model: models.lookahead.clone(),
             gopt_model: models.gopt.clone(),
-            search: SearchOptions::for_setting(pack.setting),
+            search: a.plan.search(pack.setting),
             lookahead: a.plan.lookahead.max(1),
         };
         let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;
@@ -136,6 +136,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "lookahead": a.plan.lookahead,
                     "trials": a.plan.trials,
                     "budget_ms": a.plan.budget_ms,
+                    "forecast": a.plan.forecast,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                     "resumed_from": resumed_from,
                 }),

@@ -110,6 +110,8 @@ pub struct DemoOptions {
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// The search the MPC lines run (its own policy is the PROD lines').
     pub planner: PlannerKind,
+    /// Parcels the MPC lines' search forecasts behind the queue ([`SearchOptions::forecast`]).
+    pub forecast: usize,
 }
 
 impl Default for DemoOptions {
@@ -131,6 +133,7 @@ impl Default for DemoOptions {
             same_stream: false,
             stop: None,
             planner: PlannerKind::Mpc,
+            forecast: 0,
         }
     }
 }
@@ -178,7 +181,8 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
         .collect()
 }
 
-/// The planner context of the demo: the default (or given) models, default search settings.
+/// The planner context of the demo: the default (or given) models, default search settings
+/// but for the forecast.
 pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions) -> PlannerContext {
     PlannerContext {
         cfg: opts.pack,
@@ -187,7 +191,10 @@ pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions)
         model,
         lookahead_model: None,
         gopt_model,
-        search: SearchOptions::for_setting(opts.pack.setting),
+        search: SearchOptions {
+            forecast: opts.forecast,
+            ..SearchOptions::for_setting(opts.pack.setting)
+        },
         lookahead: 4,
     }
 }
