@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, cp-t1,
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -104,6 +104,13 @@ for stage in "$@"; do
       sed 's/^mpc-gopt,/mpc-gopt-forecast-4,/' jd-f4-gopt.csv > jd-f4-gopt-named.csv
       python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against gopt
       python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against mpc-gopt
+      ;;
+    pct-forecast)
+      # --forecast 4 where the parcels are i.i.d. (no runs): the first 200 PCT sequences.
+      $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
+      $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --forecast 4 --per-window pct-f4.csv
+      sed 's/^mpc,/mpc-forecast-4,/' pct-f4.csv > pct-f4-named.csv
+      python3 "$here/paired.py" pct-f0.csv pct-f4-named.csv --against mpc
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"
