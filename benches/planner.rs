@@ -91,9 +91,8 @@ fn planners(c: &mut Criterion) {
         });
         // The default leaf value (the policy's rollout to the end of the queue), the critic at
         // the leaf (`--leaf critic`), four copies of the queue's last parcel placed before V
-        // (`--forecast 4`), and MPC over GOPT's prior and critic.
-        // The forecast also at 30 trials, which its dev-set gain survives
-        // (`docs/sweeps/jd-forecast.md`).
+        // (`--forecast 4`, also at the 30 trials its gain survives: docs/results.md), and MPC
+        // over GOPT's prior and critic.
         for (name, leaf, forecast, trials, m) in [
             ("mpc-n100-N4", LeafValue::Rollout, 0, 100, &model),
             ("mpc-critic-n100-N4", LeafValue::Critic, 0, 100, &model),

@@ -103,6 +103,8 @@ fn console_records_every_line_and_same_stream_pairs_them() {
             "20",
             "--budget-ms",
             "20",
+            "--forecast",
+            "2",
         ],
         120,
         40,
@@ -134,6 +136,11 @@ fn console_records_every_line_and_same_stream_pairs_them() {
     // Same stream: the first parcels each line placed are the same parcels.
     let c = packline_read(&log);
     assert!(c.complete, "q finishes the log");
+    assert_eq!(
+        c.config().unwrap()["forecast"],
+        2,
+        "the MPC lines' forecast"
+    );
     let firsts: Vec<Vec<(String, [u16; 3])>> = (1..=4)
         .map(|k| {
             packline::record::parcels_of_line(&c, k)

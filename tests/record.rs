@@ -529,13 +529,7 @@ fn a_line_runs_the_forecast_it_is_given_and_logs_it() {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let contents = packline::record::read_log(&log).unwrap();
-        let (_, meta) = contents
-            .metadata
-            .iter()
-            .find(|(name, _)| name == "packline")
-            .expect("the log's packline metadata");
-        let config: serde_json::Value = serde_json::from_str(&meta["config"]).unwrap();
+        let config = packline::record::read_log(&log).unwrap().config().unwrap();
         assert_eq!(config["forecast"], forecast.parse::<u64>().unwrap());
         // What the bins hold (not the decision times, which differ from run to run).
         String::from_utf8(out.stdout)

@@ -33,11 +33,7 @@ pub struct ReplayLog {
 impl ReplayLog {
     pub fn from_contents(c: &LogContents) -> Self {
         let spec = c
-            .metadata
-            .iter()
-            .find(|(n, _)| n == "packline")
-            .and_then(|(_, m)| m.get("config"))
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(s).ok())
+            .config()
             .and_then(|v| {
                 let b = v["bin"].as_array()?.clone();
                 Some(BinSpec {

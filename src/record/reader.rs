@@ -69,6 +69,19 @@ pub struct LogContents {
     pub damaged: Vec<Damage>,
 }
 
+impl LogContents {
+    /// The run's configuration the recorder wrote (`packline` metadata, `config`): the bin and
+    /// packing settings, and the command's own (planner, trials, forecast, ...). None where the
+    /// log has none or it is not JSON.
+    pub fn config(&self) -> Option<serde_json::Value> {
+        self.metadata
+            .iter()
+            .find(|(n, _)| n == "packline")
+            .and_then(|(_, m)| m.get("config"))
+            .and_then(|s| serde_json::from_str(s).ok())
+    }
+}
+
 /// Reads what can be read of a log. Errors only when the file cannot be opened or is not MCAP
 /// at all; a truncated file gives its readable part and [`LogContents::stopped`], a damaged one
 /// every intact chunk and [`LogContents::damaged`] (see [`super::scan`]).
