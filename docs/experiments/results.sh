@@ -93,6 +93,10 @@ for stage in "$@"; do
       $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30.csv
       sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30.csv > jd-f4t30-named.csv
       python3 "$here/paired.py" jd-f0.csv jd-f4t30-named.csv --against mpc
+      # --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
+      $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
+      sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30-all.csv > jd-f4t30-all-named.csv
+      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv jd-f4t30-all-named.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
       $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4-real.csv
