@@ -65,11 +65,7 @@ pub enum ReplayCause {
 
 /// The `resumed_from` a log's metadata names, if any.
 pub fn predecessor(c: &LogContents) -> Option<PathBuf> {
-    c.metadata
-        .iter()
-        .find(|(name, _)| name == "packline")
-        .and_then(|(_, m)| m.get("config"))
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(s).ok())
+    c.config()
         .and_then(|v| v["resumed_from"].as_str().map(PathBuf::from))
 }
 
