@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, cp-t1,
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -115,6 +115,33 @@ for stage in "$@"; do
       $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --forecast 4 --per-window pct-f4.csv
       sed 's/^mpc,/mpc-forecast-4,/' pct-f4.csv > pct-f4-named.csv
       python3 "$here/paired.py" pct-f0.csv pct-f4-named.csv --against mpc
+      ;;
+    jd-headroom)
+      # What more of the stream in view would give in Shift: every Shift window of jd-shift.csv
+      # (480, by the model's table) cut out as a stream of its own (shift_windows.py, from the
+      # policy's all-window rows), then mpc with the queue of N = 4, 8, 12, 16
+      # parcels and with --forecast 4, against policy; mpc-gopt with N = 4, 8, 16 against gopt.
+      # In Realistic N = 4 and 8. The "overall" columns of these runs are the Shift windows.
+      [[ -f jd-policy-all.csv ]] || "$B" eval $jd --methods policy --per-window jd-policy-all.csv > /dev/null
+      python3 "$here/shift_windows.py" jd-policy-all.csv jd-shift.csv 100 jd-shift-windows.csv
+      hr="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH"
+      $T "$B" hr-n4.md --settings virtual -- $hr --methods policy,mpc --per-window hr-n4.csv
+      $T "$B" hr-f4.md --settings virtual -- $hr --methods mpc --forecast 4 --per-window hr-f4.csv
+      for n in 8 12 16; do
+        $T "$B" "hr-n$n.md" --settings virtual -- $hr --methods mpc --lookahead "$n" --per-window "hr-n$n.csv"
+      done
+      for t in f4 n8 n12 n16; do sed "s/^mpc,/mpc-$t,/" "hr-$t.csv" > "hr-$t-named.csv"; done
+      python3 "$here/paired.py" hr-n4.csv hr-f4-named.csv hr-n8-named.csv hr-n12-named.csv hr-n16-named.csv --against policy
+      $T "$B" hr-g4.md --settings virtual -- $hr $jd_gopt --methods gopt,mpc-gopt --per-window hr-g4.csv
+      for n in 8 16; do
+        $T "$B" "hr-g$n.md" --settings virtual -- $hr $jd_gopt --methods mpc-gopt --lookahead "$n" --per-window "hr-g$n.csv"
+        sed "s/^mpc-gopt,/mpc-gopt-n$n,/" "hr-g$n.csv" > "hr-g$n-named.csv"
+      done
+      python3 "$here/paired.py" hr-g4.csv hr-g8-named.csv hr-g16-named.csv --against gopt
+      $T "$B" hr-r4.md --settings realistic -- $hr --methods policy,mpc --per-window hr-r4.csv
+      $T "$B" hr-r8.md --settings realistic -- $hr --methods mpc --lookahead 8 --per-window hr-r8.csv
+      sed 's/^mpc,/mpc-n8,/' hr-r8.csv > hr-r8-named.csv
+      python3 "$here/paired.py" hr-r4.csv hr-r8-named.csv --against policy
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"
