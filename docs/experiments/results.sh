@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, cp-t1,
+# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -142,6 +142,19 @@ for stage in "$@"; do
       $T "$B" hr-r8.md --settings realistic -- $hr --methods mpc --lookahead 8 --per-window hr-r8.csv
       sed 's/^mpc,/mpc-n8,/' hr-r8.csv > hr-r8-named.csv
       python3 "$here/paired.py" hr-r4.csv hr-r8-named.csv --against policy
+      ;;
+    jd-foreign)
+      # A shift to parcels the model never saw: jd-shift.csv's batches with a Bischoff-Ratcliff
+      # batch after every fourth (mix_batches.py), 600 windows; the same models as jd-t1.
+      [[ -f br5.csv ]] || "$B" gen --preset br --n 5000 --seed 5 > br5.csv
+      [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
+      fo="--stream jd-foreign.csv --limit 600 --threads $TH"
+      $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
+      $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --forecast 4 --per-window fo-f4.csv
+      sed 's/^mpc,/mpc-forecast-4,/' fo-f4.csv > fo-f4-named.csv
+      python3 "$here/paired.py" fo-v.csv fo-f4-named.csv --against policy
+      $T "$B" fo-g.md --settings virtual -- $fo $jd_gopt --methods gopt,mpc-gopt --per-window fo-g.csv
+      $T "$B" fo-r.md --settings realistic -- $fo --methods policy,mpc --per-window fo-r.csv
       ;;
     cp-t1)
       $T "$B" cp-t1.md -- $cp --limit "$CP_LIMIT" --methods "${t1//gopt,mpc-gopt,/}"
