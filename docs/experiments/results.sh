@@ -97,6 +97,10 @@ for stage in "$@"; do
       $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
       sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30-all.csv > jd-f4t30-all-named.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv jd-f4t30-all-named.csv --against policy
+      # ... and at 100 trials, on two threads (the numbers do not depend on it).
+      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH/--threads 2} --methods mpc --forecast 4 --per-window jd-f4-all.csv
+      sed 's/^mpc,/mpc-forecast-4,/' jd-f4-all.csv > jd-f4-all-named.csv
+      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv jd-f4-all-named.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
       $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4-real.csv
