@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Window-by-window comparison of methods from `packline eval --per-window` files.
 
-    python3 docs/experiments/paired.py RUN.csv [RUN2.csv ...] --against M [--seed S]
+    python3 docs/experiments/paired.py RUN.csv [LABEL=RUN2.csv ...] --against M [--seed S]
 
 `eval` itself compares every method with `policy` (or `--against`) inside one run; this script
 does the same for any reference and for runs made apart (the same stream, windows and seed):
 the relative gain in mean utilization overall and in Shift, the 2.5% and 97.5% points of that
 gain over 2,000 bootstrap resamples of the windows (the same windows for both methods), and the
 windows each is ahead and behind in. Its resamples are Python's, not eval's, so its intervals
-differ from eval's in the last digit; its gains do not. Standard library only.
+differ from eval's in the last digit; its gains do not. `LABEL=RUN.csv` names the one method of
+that run LABEL, so that two runs of the same method with other flags (`mpc` and `mpc --forecast
+4`) can be compared. Standard library only.
 """
 import argparse
 import csv
@@ -19,15 +21,21 @@ RESAMPLES = 2000
 
 
 def load(paths):
+    """Per method, its utilization by window; and whether each window is in Shift. A path
+    `LABEL=FILE` gives FILE's one method the name LABEL."""
     runs, shift = {}, {}
-    for path in paths:
+    for arg in paths:
+        label, _, path = arg.rpartition("=")
         with open(path, newline="") as f:
-            for row in csv.DictReader(f):
-                w = int(row["window"])
-                s = row["shift"] == "true"
-                if shift.setdefault(w, s) != s:
-                    sys.exit(f"{path}: window {w}: Shift differs between the files")
-                runs.setdefault(row["method"], {})[w] = float(row["utilization"])
+            rows = list(csv.DictReader(f))
+        if label and len({row["method"] for row in rows}) > 1:
+            sys.exit(f"{arg}: a label names a run of one method, and {path} holds several")
+        for row in rows:
+            w = int(row["window"])
+            s = row["shift"] == "true"
+            if shift.setdefault(w, s) != s:
+                sys.exit(f"{path}: window {w}: Shift differs between the files")
+            runs.setdefault(label or row["method"], {})[w] = float(row["utilization"])
     return runs, shift
 
 

@@ -86,39 +86,32 @@ for stage in "$@"; do
       # --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
       $T "$B" jd-f0.md --settings virtual -- $jd --limit 600 --methods policy,mpc --per-window jd-f0.csv
       $T "$B" jd-f4.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4.csv
-      sed 's/^mpc,/mpc-forecast-4,/' jd-f4.csv > jd-f4-named.csv
-      python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against policy
-      python3 "$here/paired.py" jd-f0.csv jd-f4-named.csv --against mpc
+      python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against policy
+      python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against mpc
       # At 30 trials, where a decision takes less than mpc's at 100 (benches/planner.rs).
       $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30.csv
-      sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30.csv > jd-f4t30-named.csv
-      python3 "$here/paired.py" jd-f0.csv jd-f4t30-named.csv --against mpc
+      python3 "$here/paired.py" jd-f0.csv mpc-forecast-4-n30=jd-f4t30.csv --against mpc
       # --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
       $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
-      sed 's/^mpc,/mpc-forecast-4-n30,/' jd-f4t30-all.csv > jd-f4t30-all-named.csv
-      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv jd-f4t30-all-named.csv --against policy
+      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4-n30=jd-f4t30-all.csv --against policy
       # ... and at 100 trials, on two threads (the numbers do not depend on it).
       $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH/--threads 2} --methods mpc --forecast 4 --per-window jd-f4-all.csv
-      sed 's/^mpc,/mpc-forecast-4,/' jd-f4-all.csv > jd-f4-all-named.csv
-      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv jd-f4-all-named.csv --against policy
+      [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4=jd-f4-all.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
       $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4-real.csv
-      sed 's/^mpc,/mpc-forecast-4,/' jd-f4-real.csv > jd-f4-real-named.csv
-      python3 "$here/paired.py" jd-f0-real.csv jd-f4-real-named.csv --against policy
-      python3 "$here/paired.py" jd-f0-real.csv jd-f4-real-named.csv --against mpc
+      python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against policy
+      python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against mpc
       $T "$B" jd-f0-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods gopt,mpc-gopt --per-window jd-f0-gopt.csv
       $T "$B" jd-f4-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods mpc-gopt --forecast 4 --per-window jd-f4-gopt.csv
-      sed 's/^mpc-gopt,/mpc-gopt-forecast-4,/' jd-f4-gopt.csv > jd-f4-gopt-named.csv
-      python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against gopt
-      python3 "$here/paired.py" jd-f0-gopt.csv jd-f4-gopt-named.csv --against mpc-gopt
+      python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against gopt
+      python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against mpc-gopt
       ;;
     pct-forecast)
       # --forecast 4 where the parcels are i.i.d. (no runs): the first 200 PCT sequences.
       $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
       $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --forecast 4 --per-window pct-f4.csv
-      sed 's/^mpc,/mpc-forecast-4,/' pct-f4.csv > pct-f4-named.csv
-      python3 "$here/paired.py" pct-f0.csv pct-f4-named.csv --against mpc
+      python3 "$here/paired.py" pct-f0.csv mpc-forecast-4=pct-f4.csv --against mpc
       ;;
     jd-headroom)
       # What more of the stream in view would give in Shift: every Shift window of jd-shift.csv
@@ -134,18 +127,16 @@ for stage in "$@"; do
       for n in 8 12 16; do
         $T "$B" "hr-n$n.md" --settings virtual -- $hr --methods mpc --lookahead "$n" --per-window "hr-n$n.csv"
       done
-      for t in f4 n8 n12 n16; do sed "s/^mpc,/mpc-$t,/" "hr-$t.csv" > "hr-$t-named.csv"; done
-      python3 "$here/paired.py" hr-n4.csv hr-f4-named.csv hr-n8-named.csv hr-n12-named.csv hr-n16-named.csv --against policy
+      python3 "$here/paired.py" hr-n4.csv mpc-f4=hr-f4.csv mpc-n8=hr-n8.csv mpc-n12=hr-n12.csv mpc-n16=hr-n16.csv \
+        --against policy
       $T "$B" hr-g4.md --settings virtual -- $hr $jd_gopt --methods gopt,mpc-gopt --per-window hr-g4.csv
       for n in 8 16; do
         $T "$B" "hr-g$n.md" --settings virtual -- $hr $jd_gopt --methods mpc-gopt --lookahead "$n" --per-window "hr-g$n.csv"
-        sed "s/^mpc-gopt,/mpc-gopt-n$n,/" "hr-g$n.csv" > "hr-g$n-named.csv"
       done
-      python3 "$here/paired.py" hr-g4.csv hr-g8-named.csv hr-g16-named.csv --against gopt
+      python3 "$here/paired.py" hr-g4.csv mpc-gopt-n8=hr-g8.csv mpc-gopt-n16=hr-g16.csv --against gopt
       $T "$B" hr-r4.md --settings realistic -- $hr --methods policy,mpc --per-window hr-r4.csv
       $T "$B" hr-r8.md --settings realistic -- $hr --methods mpc --lookahead 8 --per-window hr-r8.csv
-      sed 's/^mpc,/mpc-n8,/' hr-r8.csv > hr-r8-named.csv
-      python3 "$here/paired.py" hr-r4.csv hr-r8-named.csv --against policy
+      python3 "$here/paired.py" hr-r4.csv mpc-n8=hr-r8.csv --against policy
       ;;
     jd-foreign)
       # A shift to parcels the model never saw: jd-shift.csv's batches with a Bischoff-Ratcliff
@@ -155,8 +146,7 @@ for stage in "$@"; do
       fo="--stream jd-foreign.csv --limit 600 --threads $TH"
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
       $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --forecast 4 --per-window fo-f4.csv
-      sed 's/^mpc,/mpc-forecast-4,/' fo-f4.csv > fo-f4-named.csv
-      python3 "$here/paired.py" fo-v.csv fo-f4-named.csv --against policy
+      python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy
       $T "$B" fo-g.md --settings virtual -- $fo $jd_gopt --methods gopt,mpc-gopt --per-window fo-g.csv
       $T "$B" fo-r.md --settings realistic -- $fo --methods policy,mpc --per-window fo-r.csv
       ;;

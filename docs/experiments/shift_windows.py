@@ -10,7 +10,11 @@ evaluates exactly those windows (each starts from an empty bin, as in the full r
 headroom runs of docs/results.md use it to try costly settings on the Shift windows alone.
 """
 import csv
+import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from paired import load  # noqa: E402
 
 
 def main():
@@ -21,13 +25,8 @@ def main():
         reader = csv.reader(f)
         header = next(reader)
         parcels = list(reader)
-    starts = []
-    with open(per_window, newline="") as f:
-        first = None
-        for row in csv.DictReader(f):
-            first = first or row["method"]
-            if row["method"] == first and row["shift"] == "true":
-                starts.append(int(row["window"]))
+    _, shift = load([per_window])
+    starts = sorted(w for w, s in shift.items() if s)
     if not starts:
         sys.exit(f"{per_window}: no window is marked shift")
     id_col = header.index("id") if "id" in header else None
