@@ -1,0 +1,320 @@
+//! MPC-3D-BP: Monte Carlo Tree Search over the lookahead queue (the paper's section 5), and its
+//! AlphaZero-style and ablated variants.
+//!
+//! The root is the current bin and the first queued parcel; a node at depth k is the bin after
+//! placing the first k queued parcels, and its children are the valid placements of parcel k.
+//! A node is terminal when its parcel has no valid placement (value 0: the bin is done) or at the
+//! end of the queue, where the critic values it. The backed-up value of a trial is the paper's
+//! Q′ of a whole N-step plan, `Σ_{k<N} (R_vol − λ·R_p) + V(s_N)`: the shaped rewards along its
+//! path, then, from the new leaf to the end of the queue, the rewards of the policy's most likely
+//! placements, then the critic at the end ([`LeafValue::Rollout`]). The states of that rollout
+//! are kept in the tree as known nodes, so a later trial along the policy's path does not build
+//! or value them again. Selection uses Shift-Aware PUCT, `Q̂ + c·P_SA·√N(s)/(1+N(s,a))` with
+//! `P_SA = α·P_π + (1−α)/|A|`.
+//!
+//! Where we depart from the paper's formula, and why (each measured both ways in
+//! `docs/results.md`):
+//! * **Q̂ is normalised** ([`QNorm`]). The paper adds the raw Q, a sum of bin-volume fractions,
+//!   to `c·P·√N/(1+n)`: siblings differ by ~0.01 while the exploration term is 1–6, so the prior
+//!   alone decides and c means something different in every bin. By default Q is mapped to
+//!   [0, 1] by the min and max of the node values seen in the tree (as MuZero does);
+//!   `--q-norm siblings` normalises over a node's children instead, `--q-norm raw` is the
+//!   paper's formula.
+//! * **First-play value** ([`Fpu`]): an unvisited child's Q̂ is its parent's (default), the
+//!   tree's worst or its best. The paper leaves it open; with 0 and positive values, a child once
+//!   visited would beat every unvisited sibling forever.
+//! * **The leaf's value** ([`LeafValue`]). The paper backs up the value of the N-step plan, a
+//!   root-to-leaf path of its brute-force tree, and leaves open how a trial that stops short of
+//!   depth N completes it; we complete it with the policy (`--leaf rollout`, default). Valuing
+//!   the new leaf by the critic where it stands, as AlphaZero does (`--leaf critic`, what `mcts`
+//!   does), makes the search blind to every parcel past the depth its trials reach: at n = 100 the
+//!   decisions for N = 6, 7 and 8 were identical. `--leaf mix` averages the two (AlphaGo).
+//! * **Subtree reuse** keeps the chosen child's subtree as a cache of what is expensive (bins after
+//!   each placement, candidate sets, P_π, V) but not its visit statistics, which were gathered
+//!   under the old horizon. A kept node's rolled-out value planned to the old queue's end, one
+//!   parcel short of the new one, so it is redone when a trial first reaches it: the redone
+//!   rollout walks the states the old rollouts left along the policy's path (their r′ known)
+//!   and places, builds candidates and runs the network only from the first state not built,
+//!   which it keeps too ([`MctsPlanner::walk`]). A search that reuses the subtree therefore takes
+//!   exactly the decisions a fresh search with the same trials takes, only faster.
+//!
+//! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
+//! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's
+//! worst value), so the round's leaves differ; the new leaves are then built and valued together,
+//! spread over the rayon pool, with one batched network pass per fixed chunk of leaves
+//! ([`crate::policy::Network::evaluate`]); then every path is backed up. Selection is sequential
+//! and the chunks are fixed, so a decision depends on the batch size and the trials, never on
+//! the number of threads. `batch = 1` is plain sequential MCTS.
+//!
+//! We write the search by hand rather than take an MCTS crate: the tree must cache bins and
+//! candidate sets per node, reuse subtrees, evaluate leaves in batches through our own network,
+//! and explain every decision; the general crates (e.g. `mcts`) do none of these.
+
+mod options;
+mod rollout;
+#[cfg(test)]
+mod tests;
+mod tree;
+mod trial;
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::time::{Duration, Instant};
+
+use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
+use crate::packing::{Bin, PackConfig};
+use crate::parcel::Parcel;
+use crate::policy::{Model, argmax};
+pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
+use tree::{NodeId, ROOT, Tree};
+
+/// How many of `n` states go into one batched network pass: all of them on one thread (the
+/// fewest, largest products), an equal share per thread otherwise. A state's numbers do not
+/// depend on the others in its pass (every product is row by row, attention per state), so a
+/// decision is the same on any number of threads (the test
+/// `batches_decide_the_same_on_any_number_of_threads`).
+fn chunk(n: usize) -> usize {
+    n.div_ceil(rayon::current_num_threads()).max(1)
+}
+
+/// The MCTS planner family: `mpc`, `mpc-no-wsp`, `mpc-no-sapuct`, `mcts` and the `-gopt` ones.
+pub struct MctsPlanner {
+    name: &'static str,
+    model: Arc<Model>,
+    cfg: PackConfig,
+    opts: SearchOptions,
+    cache: Option<Tree>,
+    /// Multiplies every reward and value (1 but in the test that the search is scale-free).
+    value_scale: f64,
+    /// States the network has valued for this planner so far (the work a reused tree saves).
+    valued: AtomicU64,
+}
+
+impl MctsPlanner {
+    pub fn new(
+        name: &'static str,
+        model: Arc<Model>,
+        cfg: PackConfig,
+        opts: SearchOptions,
+    ) -> Self {
+        MctsPlanner {
+            name,
+            model,
+            cfg,
+            opts,
+            cache: None,
+            value_scale: 1.0,
+            valued: AtomicU64::new(0),
+        }
+    }
+
+    /// Rounds of `opts.batch` trials until `trials` are done, the root is terminal, or the next
+    /// round would end past the deadline. Returns the trials run.
+    fn search(
+        &self,
+        tree: &mut Tree,
+        trials: u32,
+        start: Instant,
+        deadline: Option<Instant>,
+        queue: &[Parcel],
+        alpha: &[f64],
+    ) -> u32 {
+        let batch = self.opts.batch.max(1) as u32;
+        let mut done = 0u32;
+        while done < trials && !tree[ROOT].terminal {
+            let k = batch.min(trials - done);
+            // Stop when the next round, at the mean trial time so far, would end past the
+            // deadline: the decision then lands inside its budget, not one round after it.
+            if let Some(d) = deadline {
+                let now = Instant::now();
+                let mean = if done == 0 {
+                    Duration::ZERO
+                } else {
+                    (now - start) / done
+                };
+                if now + mean * k >= d {
+                    break;
+                }
+            }
+            done += self.round(tree, k as usize, queue, alpha);
+        }
+        done
+    }
+
+    /// The path from `n` following the better child, to a leaf.
+    fn best_path(t: &Tree, mut n: NodeId, queue: &[Parcel], choose: Choose) -> Vec<Action> {
+        let mut out = Vec::new();
+        loop {
+            out.push(Action {
+                parcel: queue[t[n].depth as usize - 1].seq,
+                placement: t[n].placement,
+            });
+            match t
+                .children(n)
+                .filter(|&k| t[k].visits > 0)
+                .max_by(|&a, &b| t.better(a, b, choose))
+            {
+                Some(k) => n = k,
+                None => return out,
+            }
+        }
+    }
+
+    fn reusable(&mut self, bin: &Bin, queue: &[Parcel]) -> Option<Tree> {
+        let mut tree = self.cache.take()?;
+        let seqs: Vec<u32> = queue.iter().map(|p| p.seq).collect();
+        let n = tree.queue.len().min(seqs.len());
+        let same_queue = tree.queue[..n] == seqs[..n];
+        let same_bin = tree.bin(ROOT).is_some_and(|b| b.boxes() == bin.boxes());
+        if !(same_queue && same_bin) {
+            return None;
+        }
+        tree.queue = seqs;
+        Some(tree)
+    }
+}
+
+impl Planner for MctsPlanner {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn new_bin(&mut self) {
+        self.cache = None;
+    }
+
+    fn decide(&mut self, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
+        let start = Instant::now();
+        if queue.is_empty() {
+            return Decision::none(start.elapsed());
+        }
+        let trials = budget.trials_or(self.opts.default_trials);
+        let deadline = budget.deadline(start);
+        let alpha = familiarity(
+            &self.model.item_types,
+            queue,
+            self.opts.window,
+            self.opts.alpha,
+        );
+        let reused = if self.opts.reuse {
+            self.reusable(bin, queue)
+        } else {
+            None
+        };
+        let was_reused = reused.is_some();
+        let mut tree = reused.unwrap_or_else(|| Tree::new(bin, queue));
+        // The whole search runs on one of the pool's threads: a parallel pass called from
+        // outside the pool (the console's worker, `serve`, a bench) hands its work to the pool
+        // and sleeps until it is back, a cross-thread wake-up per pass (a tenth of a cage
+        // decision's time on one thread); from inside it, a pass on one thread runs in place.
+        let done = rayon::scope(|_| self.search(&mut tree, trials, start, deadline, queue, &alpha));
+        if tree[ROOT].terminal && tree[ROOT].n_children == 0 && tree[ROOT].known {
+            self.cache = None;
+            return Decision {
+                placement: None,
+                explanation: Explanation {
+                    alpha,
+                    trials: done,
+                    reused: was_reused,
+                    ..Default::default()
+                },
+                elapsed: start.elapsed(),
+            };
+        }
+        if budget.cap_binds()
+            && trials != u32::MAX
+            && !was_reused
+            && done < trials.div_ceil(4)
+            && !tree[ROOT].terminal
+        {
+            // Cut off by the cap before a quarter of its trials, in a fresh tree: a search that
+            // young ranks its moves on a visit or two each, so the policy's move is the better
+            // answer.
+            return self.fallback(bin, queue, alpha, done, was_reused, start);
+        }
+        let mut ranked: Vec<NodeId> = tree
+            .children(ROOT)
+            .filter(|&k| tree[k].visits > 0)
+            .collect();
+        ranked.sort_by(|&a, &b| tree.better(b, a, self.opts.choose));
+        let Some(&chosen) = ranked.first() else {
+            // Out of time before any trial reached a child: the policy's move.
+            return self.fallback(bin, queue, alpha, done, was_reused, start);
+        };
+        let trajectories: Vec<Trajectory> = ranked
+            .iter()
+            .take(self.opts.top_k)
+            .map(|&k| Trajectory {
+                actions: Self::best_path(&tree, k, queue, self.opts.choose),
+                visits: tree[k].visits,
+                q: tree[k].q(),
+                prior: tree[k].prior,
+            })
+            .collect();
+        let placement = tree[chosen].placement;
+        self.cache = (self.opts.reuse && tree.bin(chosen).is_some())
+            .then(|| tree.subtree(chosen, self.opts.leaf.rolls_out()));
+        Decision {
+            placement: Some(placement),
+            explanation: Explanation {
+                alpha,
+                trajectories,
+                chosen: Some(0),
+                trials: done,
+                reused: was_reused,
+                fell_back: false,
+            },
+            elapsed: start.elapsed(),
+        }
+    }
+}
+
+impl MctsPlanner {
+    fn fallback(
+        &mut self,
+        bin: &Bin,
+        queue: &[Parcel],
+        alpha: Vec<f64>,
+        trials: u32,
+        reused: bool,
+        start: Instant,
+    ) -> Decision {
+        self.cache = None;
+        let cands = bin.candidates(&queue[0], &self.cfg);
+        if cands.is_empty() {
+            return Decision {
+                placement: None,
+                explanation: Explanation {
+                    alpha,
+                    trials,
+                    reused,
+                    ..Default::default()
+                },
+                elapsed: start.elapsed(),
+            };
+        }
+        let probs = self.model.policy(bin, &cands.placements, queue);
+        let best = argmax(&probs);
+        let placement = cands.placements[best];
+        Decision {
+            placement: Some(placement),
+            explanation: Explanation {
+                alpha,
+                trajectories: vec![Trajectory {
+                    actions: vec![Action {
+                        parcel: queue[0].seq,
+                        placement,
+                    }],
+                    visits: 0,
+                    q: 0.0,
+                    prior: probs[best] as f64,
+                }],
+                chosen: Some(0),
+                trials,
+                reused,
+                fell_back: true,
+            },
+            elapsed: start.elapsed(),
+        }
+    }
+}

@@ -1,0 +1,407 @@
+//! The search's tests: determinism, reuse, plans to the queue's end, explanations, budgets.
+
+use super::tree::Node;
+use super::*;
+use crate::data::{GenOptions, ItemTypes, Preset, generate};
+use crate::packing::BinSpec;
+use crate::packing::Placement;
+use crate::policy::Provenance;
+use crate::policy::net::{Net, NetConfig};
+use std::time::Duration;
+
+fn model(stream: &[Parcel]) -> Arc<Model> {
+    Arc::new(Model {
+        net: Net::new(
+            NetConfig {
+                d: 16,
+                hidden: 16,
+                max_boxes: 16,
+                extra_items: 0,
+            },
+            7,
+        )
+        .into(),
+        bin: [10, 10, 10],
+        setting: "virtual".into(),
+        stability: "support-polygon".into(),
+        item_types: ItemTypes::from_parcels(stream, 1),
+        provenance: Provenance::default(),
+    })
+}
+
+/// Packs `stream` into one bin with `planner`, queue of 4; returns the decisions.
+fn pack(planner: &mut dyn Planner, stream: &[Parcel], budget: &Budget) -> Vec<Decision> {
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let mut bin = Bin::new(cfg.bin);
+    let mut out = Vec::new();
+    planner.new_bin();
+    for t in 0..stream.len() {
+        let queue = &stream[t..(t + 4).min(stream.len())];
+        let d = planner.decide(&bin, queue, budget);
+        let Some(p) = d.placement else { break };
+        bin.place(&stream[t], &p);
+        out.push(d);
+    }
+    out
+}
+
+fn stream() -> Vec<Parcel> {
+    generate(
+        Preset::PctDiscrete,
+        &GenOptions {
+            n: 60,
+            seed: 4,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
+fn planner(m: &Arc<Model>, reuse: bool) -> MctsPlanner {
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    MctsPlanner::new(
+        "mpc",
+        m.clone(),
+        cfg,
+        SearchOptions {
+            reuse,
+            ..Default::default()
+        },
+    )
+}
+
+fn placements(ds: &[Decision]) -> Vec<Placement> {
+    ds.iter().filter_map(|d| d.placement).collect()
+}
+
+#[test]
+fn same_seed_same_decisions() {
+    let s = stream();
+    let m = model(&s);
+    let budget = Budget {
+        trials: Some(40),
+        time: None,
+        cap: None,
+    };
+    let a = pack(&mut planner(&m, true), &s, &budget);
+    let b = pack(&mut planner(&m, true), &s, &budget);
+    assert!(a.len() > 10);
+    assert_eq!(placements(&a), placements(&b));
+    let trajectories = |ds: &[Decision]| {
+        ds.iter()
+            .map(|d| d.explanation.trajectories.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(trajectories(&a), trajectories(&b));
+}
+
+#[test]
+fn subtree_reuse_changes_nothing_but_the_work() {
+    let s = stream();
+    let m = model(&s);
+    let budget = Budget {
+        trials: Some(60),
+        time: None,
+        cap: None,
+    };
+    for (leaf, forecast) in [
+        (LeafValue::Rollout, 0),
+        (LeafValue::Mix, 0),
+        (LeafValue::Critic, 0),
+        (LeafValue::Rollout, 2),
+    ] {
+        let with = |reuse| {
+            let mut p = planner(&m, reuse);
+            p.opts.leaf = leaf;
+            p.opts.forecast = forecast;
+            let d = pack(&mut p, &s, &budget);
+            (d, p.valued.into_inner())
+        };
+        let ((fresh, fresh_work), (reused, reused_work)) = (with(false), with(true));
+        // The kept subtree's states are not valued again: a reused rollout walks the
+        // states the old one left (with the critic at the leaf there is no rollout, and
+        // a kept node's V stands).
+        assert!(
+            reused_work * 10 < fresh_work * 9,
+            "{leaf:?}: {reused_work} states valued with the tree reused, {fresh_work} without"
+        );
+        assert_eq!(placements(&fresh), placements(&reused), "{leaf:?}");
+        for (f, r) in fresh.iter().zip(&reused) {
+            assert_eq!(f.explanation.trajectories, r.explanation.trajectories);
+            assert_eq!(f.explanation.trials, r.explanation.trials);
+        }
+        assert!(
+            reused.iter().skip(1).all(|d| d.explanation.reused),
+            "every later decision reuses the tree"
+        );
+        assert!(fresh.iter().all(|d| !d.explanation.reused));
+    }
+}
+
+/// The q of each trajectory one fresh decision lists, in an empty 10³ bin with `queue`,
+/// `trials` trials and the options `set` gives the planner.
+fn root_qs(
+    m: &Arc<Model>,
+    queue: &[Parcel],
+    trials: u32,
+    set: impl Fn(&mut MctsPlanner),
+) -> Vec<f64> {
+    let mut p = planner(m, false);
+    set(&mut p);
+    let bin = Bin::new(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let budget = Budget {
+        trials: Some(trials),
+        ..Budget::default()
+    };
+    let d = p.decide(&bin, queue, &budget);
+    d.explanation.trajectories.iter().map(|t| t.q).collect()
+}
+
+/// With 3 trials the tree holds the root and two of its children. The critic values them
+/// where they stand, so parcels further down the queue change nothing; a rollout plans them
+/// to the end of the queue, so they change the values the decision is ranked by.
+#[test]
+fn a_rollout_plans_to_the_end_of_the_queue() {
+    let s = stream();
+    let m = model(&s);
+    let qs = |leaf, n: usize| {
+        root_qs(&m, &s[..n], 3, |p| {
+            p.opts.leaf = leaf;
+            p.opts.batch = 1;
+        })
+    };
+    let critic = qs(LeafValue::Critic, 3);
+    assert!(!critic.is_empty());
+    assert_eq!(critic, qs(LeafValue::Critic, 8));
+    for leaf in [LeafValue::Rollout, LeafValue::Mix] {
+        let (short, long) = (qs(leaf, 3), qs(leaf, 8));
+        assert!(!short.is_empty() && !long.is_empty());
+        assert_ne!(
+            short[0], long[0],
+            "{leaf:?}: the five more parcels are in the plan"
+        );
+    }
+}
+
+/// The forecast copies of the queue's last parcel are in a plan's value: the same search
+/// ranks its moves by other values with them, and the paper's value (none) is the default.
+#[test]
+fn a_forecast_values_the_parcels_behind_the_queue() {
+    assert_eq!(SearchOptions::default().forecast, 0);
+    let s = stream();
+    let m = model(&s);
+    let qs = |forecast| root_qs(&m, &s[..3], 12, |p| p.opts.forecast = forecast);
+    let (none, two) = (qs(0), qs(2));
+    assert!(!none.is_empty() && !two.is_empty());
+    assert_ne!(none, two);
+    assert_eq!(two, qs(2), "deterministic");
+}
+
+#[test]
+fn decisions_explain_themselves() {
+    let s = stream();
+    let m = model(&s);
+    let ds = pack(
+        &mut planner(&m, true),
+        &s,
+        &Budget {
+            trials: Some(50),
+            time: None,
+            cap: None,
+        },
+    );
+    let d = &ds[0];
+    assert_eq!(d.explanation.alpha.len(), 4);
+    assert!(d.explanation.alpha.iter().all(|a| (0.0..=1.0).contains(a)));
+    assert_eq!(d.explanation.trials, 50);
+    assert!(!d.explanation.trajectories.is_empty() && d.explanation.trajectories.len() <= 5);
+    let best = &d.explanation.trajectories[0];
+    assert_eq!(Some(best.actions[0].placement), d.placement);
+    assert!(
+        best.actions.len() > 1,
+        "the best trajectory looks past the first parcel"
+    );
+    let visits: u32 = d.explanation.trajectories.iter().map(|t| t.visits).sum();
+    assert!(visits <= 50);
+}
+
+#[test]
+fn a_spent_budget_falls_back_to_the_policy() {
+    let s = stream();
+    let m = model(&s);
+    let mut p = planner(&m, true);
+    let bin = Bin::new(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let d = p.decide(
+        &bin,
+        &s[..4],
+        &Budget {
+            trials: None,
+            time: Some(Duration::from_nanos(1)),
+            cap: None,
+        },
+    );
+    assert!(d.explanation.fell_back);
+    assert!(d.placement.is_some());
+    // With no budget at all it still answers, with the default trials.
+    let d = planner(&m, false).decide(&bin, &s[..4], &Budget::default());
+    assert_eq!(d.explanation.trials, 100);
+}
+
+fn decisions_under(
+    opts: SearchOptions,
+    scale: f64,
+    s: &[Parcel],
+    m: &Arc<Model>,
+) -> Vec<(Placement, Vec<u32>)> {
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let mut p = MctsPlanner::new("mpc", m.clone(), cfg, opts);
+    p.value_scale = scale;
+    let budget = Budget {
+        trials: Some(48),
+        ..Budget::default()
+    };
+    pack(&mut p, s, &budget)
+        .into_iter()
+        .take(8)
+        .map(|d| {
+            let visits = d
+                .explanation
+                .trajectories
+                .iter()
+                .map(|t| t.visits)
+                .collect();
+            (d.placement.unwrap(), visits)
+        })
+        .collect()
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+    /// Scaling every reward and value by k > 0 leaves every choice and visit count as it
+    /// was, with Q normalised over the tree or over siblings. k is a power of two, so the
+    /// scaled arithmetic is exact and the test needs no tolerance.
+    #[test]
+    fn scaling_rewards_and_values_leaves_the_choice_unchanged(
+        exp in -12i32..12,
+        seed in 0u64..1000,
+        siblings in proptest::bool::ANY,
+        batch in 1usize..6,
+    ) {
+        let s = generate(Preset::PctDiscrete, &GenOptions { n: 40, seed, ..Default::default() }).unwrap();
+        let m = model(&s);
+        let opts = SearchOptions {
+            q_norm: if siblings { QNorm::Siblings } else { QNorm::Tree },
+            batch,
+            ..Default::default()
+        };
+        let k = 2f64.powi(exp);
+        proptest::prop_assert_eq!(decisions_under(opts, 1.0, &s, &m), decisions_under(opts, k, &s, &m));
+    }
+}
+
+#[test]
+fn the_raw_formula_is_not_scale_free() {
+    // With the paper's raw Q, shrinking the values hands the choice to the prior: some
+    // decision changes. (The normalised default does not move: the property test above.)
+    let s = stream();
+    let m = model(&s);
+    let raw = SearchOptions {
+        q_norm: QNorm::Raw,
+        ..Default::default()
+    };
+    let changed = (0..6).any(|e| {
+        decisions_under(raw, 1.0, &s, &m) != decisions_under(raw, 2f64.powi(-4 * e - 4), &s, &m)
+    });
+    assert!(changed);
+}
+
+#[test]
+fn batches_decide_the_same_on_any_number_of_threads() {
+    let s = stream();
+    let m = model(&s);
+    let opts = SearchOptions {
+        batch: 8,
+        ..Default::default()
+    };
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| decisions_under(opts, 1.0, &s, &m))
+    };
+    assert_eq!(on(1), on(3));
+}
+
+/// A root child visited often with middling plans, and one visited twice that found the
+/// best plan: the robust child is the first, the best plan's first move the second.
+#[test]
+fn the_move_is_the_most_visited_child_or_the_best_plans_first() {
+    let s = stream();
+    let bin = Bin::new(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let mut t = Tree::new(&bin, &s[..2]);
+    for (visits, sum, best) in [(10, 3.0, 0.4), (2, 0.8, 0.5)] {
+        let mut c = Node::child(Some(ROOT), Placement::default(), 1, 0.5);
+        c.visits = visits;
+        c.value_sum = sum;
+        c.best = best;
+        t.nodes.push(c);
+        t.bins.push(None);
+    }
+    t[ROOT].first_child = 1;
+    t[ROOT].n_children = 2;
+    let pick = |choose| {
+        t.children(ROOT)
+            .max_by(|&a, &b| t.better(a, b, choose))
+            .unwrap()
+    };
+    assert_eq!(pick(Choose::Visits), NodeId(1));
+    assert_eq!(pick(Choose::BestPlan), NodeId(2));
+}
+
+#[test]
+fn familiarity_modes() {
+    let s = stream();
+    let types = ItemTypes::from_parcels(&s, 1);
+    let paper = familiarity(&types, &s[..4], 3, AlphaMode::Paper);
+    let cal = familiarity(&types, &s[..4], 3, AlphaMode::Calibrated);
+    // Full windows of three: a product of three small probabilities. Near the end of the
+    // queue the window holds fewer parcels, so the paper's product has fewer factors.
+    assert!(
+        paper[..2].iter().all(|a| *a > 0.0 && *a < 1e-3),
+        "{paper:?}"
+    );
+    assert!(paper[3] > paper[1]);
+    assert!(cal.iter().all(|a| *a > 0.05 && *a <= 1.0), "{cal:?}");
+    assert_eq!(
+        familiarity(&types, &s[..4], 3, AlphaMode::Off),
+        vec![1.0; 4]
+    );
+    // w = 1: each position's own parcel alone.
+    let own: Vec<f64> = s[..4].iter().map(|p| types.prob(p.dims)).collect();
+    assert_eq!(familiarity(&types, &s[..4], 1, AlphaMode::Paper), own);
+}
