@@ -10,9 +10,15 @@ use super::args::*;
 
 #[derive(Args)]
 pub(crate) struct TrainArgs {
-    /// Training parcels (CSV); episodes draw from them i.i.d.
+    /// Training parcels (CSV); episodes draw from them as `--episodes` says.
     #[arg(long)]
     pub(crate) train: PathBuf,
+    /// How episodes draw their parcels: `iid` (each parcel at random from the file, the
+    /// paper's training), `runs` (batches of 20–150 parcels over 2–12 of the file's parcels,
+    /// each in runs of 1–4 identical ones, as lines see them) or `stream` (a contiguous stretch
+    /// of the file in its order, for a time-ordered log).
+    #[arg(long, default_value = "iid")]
+    pub(crate) episodes: packline::policy::train::EpisodeDraw,
     /// Where to write the model.
     #[arg(long)]
     pub(crate) out: PathBuf,
@@ -183,6 +189,7 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
         lr: a.lr,
         entropy: a.entropy,
         ema: a.ema,
+        episodes: a.episodes,
         stop: Some(stop_flag()),
         curve: Some(curve.clone()),
         command: std::env::args().collect::<Vec<_>>().join(" "),

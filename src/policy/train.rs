@@ -77,6 +77,8 @@ pub struct TrainConfig {
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
     pub ema: Option<f32>,
+    /// How episodes (training and validation) draw their parcels from the pool.
+    pub episodes: EpisodeDraw,
     /// Set (by a signal handler) to stop after the current update and keep the best so far.
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
@@ -90,6 +92,7 @@ impl Default for TrainConfig {
             keep_last: false,
             ema: None,
             stop: None,
+            episodes: EpisodeDraw::Iid,
             pack: PackConfig::default(),
             net: NetworkConfig::Pct(NetConfig::default()),
             seed: 0,
@@ -218,22 +221,105 @@ fn teacher_of(cfg: &TrainConfig) -> &dyn Teach {
     cfg.teacher.as_deref().unwrap_or(&Macs)
 }
 
-/// Parcels for one episode: drawn i.i.d. from the pool, renumbered from 0.
-fn draw(pool: &[Parcel], rng: &mut ChaCha8Rng, n: usize) -> Vec<Parcel> {
-    (0..n)
-        .map(|i| {
-            let mut p = pool[rng.gen_range(0..pool.len())].clone();
-            p.seq = i as u32;
-            p
-        })
-        .collect()
+/// How an episode's parcels are drawn from the training parcels.
+///
+/// The paper trains on i.i.d. parcels. A line's stream comes in batches (a truck, a purchase
+/// order) of a few SKUs, each in runs of identical cases, and a critic trained on i.i.d. bins
+/// values a plan's end as if the next parcels were as mixed as the training table. `Runs` and
+/// `Stream` draw episodes the way lines see parcels (`--episodes`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EpisodeDraw {
+    /// Each parcel i.i.d. from the pool (the paper's training; the default).
+    #[default]
+    Iid,
+    /// Batches and runs made from an i.i.d. pool, as the jd-like generator makes them: a batch
+    /// of 20–150 parcels draws from 2–12 SKUs picked from the pool, each SKU in a run of 1–4
+    /// identical parcels.
+    Runs,
+    /// A contiguous stretch of the pool in its file order, from a random start (wrapping at the
+    /// end): the arrival order of a time-ordered log, runs and batches as they came.
+    Stream,
+}
+
+impl EpisodeDraw {
+    pub const ALL: [EpisodeDraw; 3] = [EpisodeDraw::Iid, EpisodeDraw::Runs, EpisodeDraw::Stream];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            EpisodeDraw::Iid => "iid",
+            EpisodeDraw::Runs => "runs",
+            EpisodeDraw::Stream => "stream",
+        }
+    }
+}
+
+impl std::fmt::Display for EpisodeDraw {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for EpisodeDraw {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown episode draw `{s}`; expected iid, runs or stream"))
+    }
+}
+
+/// The training parcels and how episodes draw from them.
+#[derive(Clone, Copy)]
+struct Pool<'a> {
+    parcels: &'a [Parcel],
+    draw: EpisodeDraw,
+}
+
+/// Parcels for one episode, drawn as `pool.draw` says, renumbered from 0.
+fn draw(pool: Pool<'_>, rng: &mut ChaCha8Rng, n: usize) -> Vec<Parcel> {
+    let parcels = pool.parcels;
+    let mut out: Vec<Parcel> = Vec::with_capacity(n);
+    match pool.draw {
+        EpisodeDraw::Iid => {
+            for _ in 0..n {
+                out.push(parcels[rng.gen_range(0..parcels.len())].clone());
+            }
+        }
+        EpisodeDraw::Runs => {
+            while out.len() < n {
+                let batch = rng.gen_range(20..=150);
+                let skus: Vec<usize> = (0..rng.gen_range(2..=12))
+                    .map(|_| rng.gen_range(0..parcels.len()))
+                    .collect();
+                let mut k = 0;
+                while k < batch && out.len() < n {
+                    let p = &parcels[skus[rng.gen_range(0..skus.len())]];
+                    for _ in 0..rng.gen_range(1..=4) {
+                        if k < batch && out.len() < n {
+                            out.push(p.clone());
+                            k += 1;
+                        }
+                    }
+                }
+            }
+        }
+        EpisodeDraw::Stream => {
+            let start = rng.gen_range(0..parcels.len());
+            out.extend((0..n).map(|i| parcels[(start + i) % parcels.len()].clone()));
+        }
+    }
+    for (i, p) in out.iter_mut().enumerate() {
+        p.seq = i as u32;
+    }
+    out
 }
 
 /// Packs one bin with `actor`; returns the samples (with returns) and the final utilization.
 fn episode<B: Backbone>(
     net: &B,
     pack: &PackConfig,
-    pool: &[Parcel],
+    pool: Pool<'_>,
     seed: u64,
     actor: Actor,
     keep: bool,
@@ -242,6 +328,7 @@ fn episode<B: Backbone>(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // Enough parcels that the bin always fills first: the bin's volume over the smallest parcel.
     let min_vol = pool
+        .parcels
         .iter()
         .map(|p| p.dims.volume())
         .min()
@@ -428,7 +515,7 @@ fn step<B: Backbone>(
 }
 
 /// Mean utilization of the greedy policy on the fixed validation episodes.
-fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: &[Parcel]) -> f64 {
+fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: Pool<'_>) -> f64 {
     let base = cfg.seed ^ 0x7a11_da7e_5eed;
     let utils: Vec<f64> = (0..cfg.val_episodes as u64)
         .into_par_iter()
@@ -535,17 +622,21 @@ struct Trained<B> {
 pub fn train(pool: &[Parcel], cfg: &TrainConfig) -> std::io::Result<TrainOutcome> {
     assert!(!pool.is_empty(), "the training pool is empty");
     let start = Instant::now();
+    let draws = Pool {
+        parcels: pool,
+        draw: cfg.episodes,
+    };
     let net = cfg
         .init
         .clone()
         .unwrap_or_else(|| Network::new(cfg.net, cfg.seed));
     let (best, t) = match net {
         Network::Pct(n) => {
-            let t = train_backbone(n, pool, cfg, start)?;
+            let t = train_backbone(n, draws, cfg, start)?;
             (Network::from(t.best.clone()), t.forget())
         }
         Network::Gopt(n) => {
-            let t = train_backbone(n, pool, cfg, start)?;
+            let t = train_backbone(n, draws, cfg, start)?;
             (Network::from(t.best.clone()), t.forget())
         }
     };
@@ -587,7 +678,7 @@ impl<B> Trained<B> {
 /// Behaviour cloning (unless fine-tuning `init`), then PPO, on one backbone.
 fn train_backbone<B: Backbone>(
     mut net: B,
-    pool: &[Parcel],
+    pool: Pool<'_>,
     cfg: &TrainConfig,
     start: Instant,
 ) -> std::io::Result<Trained<B>> {
@@ -910,6 +1001,44 @@ mod tests {
     }
 
     #[test]
+    fn episodes_in_runs_are_runs_and_training_in_runs_is_deterministic_for_a_seed() {
+        let p = pool();
+        let pool_of = |draw| Pool { parcels: &p, draw };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let runs = draw(pool_of(EpisodeDraw::Runs), &mut rng, 400);
+        assert_eq!(runs.len(), 400);
+        assert!(runs.iter().enumerate().all(|(i, q)| q.seq == i as u32));
+        // Runs repeat a parcel far more often than i.i.d. draws from 50 kinds would
+        // (about 1 in 50 consecutive pairs).
+        let repeats = |v: &[Parcel]| v.windows(2).filter(|w| w[0].dims == w[1].dims).count();
+        let iid = draw(pool_of(EpisodeDraw::Iid), &mut rng, 400);
+        assert!(repeats(&runs) > 150, "{} repeats", repeats(&runs));
+        assert!(repeats(&iid) < 40, "{} repeats", repeats(&iid));
+        // A stream stretch keeps the pool's order.
+        let stream = draw(pool_of(EpisodeDraw::Stream), &mut rng, 120);
+        let start = p.iter().position(|q| q.id == stream[0].id).unwrap();
+        for (i, q) in stream.iter().enumerate() {
+            assert_eq!(q.id, p[(start + i) % p.len()].id);
+        }
+        // Training in runs: the same seed, the same weights; another seed, others.
+        let cfg = TrainConfig {
+            episodes: EpisodeDraw::Runs,
+            ..tiny()
+        };
+        let a = train(&p, &cfg).unwrap();
+        let b = train(&p, &cfg).unwrap();
+        assert_eq!(a.model.net.params(), b.model.net.params());
+        let played = |t: &TrainOutcome| -> Vec<f64> {
+            t.curve.iter().map(|r| r.train_utilization).collect()
+        };
+        assert_eq!(played(&a), played(&b));
+        let iid_model = train(&p, &tiny()).unwrap();
+        assert_ne!(played(&a), played(&iid_model));
+        let c = train(&p, &TrainConfig { seed: 4, ..cfg }).unwrap();
+        assert_ne!(a.model.net.params(), c.model.net.params());
+    }
+
+    #[test]
     fn the_weight_average_blends_and_a_zero_decay_keeps_the_raw_weights() {
         let cfg = tiny();
         let NetworkConfig::Pct(nc) = cfg.net else {
@@ -953,7 +1082,10 @@ mod tests {
         let (samples, _) = episode(
             &student,
             &cfg.pack,
-            &pool(),
+            Pool {
+                parcels: &pool(),
+                draw: EpisodeDraw::Iid,
+            },
             5,
             Actor::Dagger,
             true,
