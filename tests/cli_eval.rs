@@ -233,6 +233,11 @@ fn per_window_rows_and_the_paired_comparison_agree_with_the_table() {
         assert!(g["low"].as_f64().unwrap() <= rel && rel <= g["high"].as_f64().unwrap());
         let ahead = m.iter().zip(r).filter(|(a, b)| a > b).count();
         assert_eq!(g["ahead"].as_u64().unwrap() as usize, ahead);
+        // Resampled in blocks of windows that share parcels: the blocks are counted.
+        let blocks = g["blocks"].as_u64().unwrap();
+        assert!((1..=10).contains(&blocks), "{g}");
+        assert_eq!(p["blocks"].as_u64().unwrap(), blocks);
+        assert!(p["block_parcels"].as_u64().unwrap() >= 1);
     }
     // A reference that is not run is refused before any work.
     let out = run(&["--methods", "dbl,lsah", "--against", "policy"]);

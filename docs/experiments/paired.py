@@ -6,8 +6,11 @@
 `eval` itself compares every method with `policy` (or `--against`) inside one run; this script
 does the same for any reference and for runs made apart (the same stream, windows and seed):
 the relative gain in mean utilization overall and in Shift, the 2.5% and 97.5% points of that
-gain over 2,000 bootstrap resamples of the windows (the same windows for both methods), and the
-windows each is ahead and behind in. Its resamples are Python's, not eval's, so its intervals
+gain over 2,000 bootstrap resamples (the same windows for both methods), and the windows each is
+ahead and behind in. As in `eval`, a resample draws whole blocks of windows, the windows whose
+starts fall in the same stretch of `--block` parcels (default 100, the window length: windows at
+stride 1 share 99 of 100 parcels and are not independent); `--block 1` is the old
+window-by-window bootstrap. Its resamples are Python's, not eval's, so its intervals
 differ from eval's in the last digit; its gains do not. `LABEL=RUN.csv` names the one method of
 that run LABEL, so that two runs of the same method with other flags (`mpc` and `mpc --forecast
 4`) can be compared. Standard library only.
@@ -39,15 +42,23 @@ def load(paths):
     return runs, shift
 
 
-def gain(m, r, rng):
+def gain(m, r, blocks, rng):
+    """m and r by window, blocks[i] window i's block (windows of a block next to each other)."""
     n = len(m)
     if n == 0 or sum(r) <= 0:
         return None
+    sums = []
+    for i in range(n):
+        if i == 0 or blocks[i] != blocks[i - 1]:
+            sums.append([0.0, 0.0])
+        sums[-1][0] += m[i]
+        sums[-1][1] += r[i]
+    k = len(sums)
     samples = []
     for _ in range(RESAMPLES):
-        idx = [rng.randrange(n) for _ in range(n)]
-        sr = sum(r[i] for i in idx)
-        samples.append(sum(m[i] for i in idx) / sr - 1 if sr > 0 else 0.0)
+        idx = [rng.randrange(k) for _ in range(k)]
+        sr = sum(sums[i][1] for i in idx)
+        samples.append(sum(sums[i][0] for i in idx) / sr - 1 if sr > 0 else 0.0)
     samples.sort()
     return (
         sum(m) / sum(r) - 1,
@@ -56,14 +67,15 @@ def gain(m, r, rng):
         sum(a > b for a, b in zip(m, r)),
         sum(a < b for a, b in zip(m, r)),
         n,
+        k,
     )
 
 
 def cell(g):
     if g is None:
         return "no windows"
-    rel, lo, hi, ahead, behind, n = g
-    return f"{rel * 100:+.2f}% [{lo * 100:+.2f}%, {hi * 100:+.2f}%] ahead {ahead} / behind {behind} of {n}"
+    rel, lo, hi, ahead, behind, n, k = g
+    return f"{rel * 100:+.2f}% [{lo * 100:+.2f}%, {hi * 100:+.2f}%] ahead {ahead} / behind {behind} of {n} ({k} blocks)"
 
 
 def main():
@@ -71,6 +83,7 @@ def main():
     ap.add_argument("files", nargs="+")
     ap.add_argument("--against", required=True)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--block", type=int, default=100, help="block length in parcels (>= the window)")
     a = ap.parse_args()
     runs, shift = load(a.files)
     if a.against not in runs:
@@ -85,7 +98,8 @@ def main():
         for only_shift in (False, True):
             ws = sorted(w for w in ref if shift[w] or not only_shift)
             rng = random.Random(a.seed)
-            out.append(cell(gain([res[w] for w in ws], [ref[w] for w in ws], rng)))
+            blocks = [w // max(a.block, 1) for w in ws]
+            out.append(cell(gain([res[w] for w in ws], [ref[w] for w in ws], blocks, rng)))
         print(f"{name} vs {a.against}: overall {out[0]}; Shift {out[1]}")
 
 

@@ -46,6 +46,12 @@ pub(crate) struct ServeArgs {
     /// LOG as its predecessor.
     #[arg(long, value_name = "LOG", requires = "record")]
     pub(crate) resume: Option<PathBuf>,
+    /// Resume from a log that lost messages in the middle (damage): parcels whose placement
+    /// was lost leave the queue, and each line whose open bin may hold parcels the log does
+    /// not closes it, so the next plan goes into a new cage. Without it such a resume is
+    /// refused, naming what was lost.
+    #[arg(long, requires = "resume")]
+    pub(crate) accept_loss: bool,
     #[command(flatten)]
     pub(crate) plan: PlanArgs,
     /// Grid cell edge in cm (for the log's height maps).
@@ -98,6 +104,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     let token = security(&a)?;
     let mut history = Vec::new();
     let mut resumed_from = None;
+    let mut lost = None;
     if let Some(old) = &a.resume {
         if a.record.as_ref().is_some_and(|r| same_file(r, old)) {
             anyhow::bail!(
@@ -107,7 +114,15 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             );
         }
         let logs = packline::serve::resume::chain(old)?;
-        let (events, counts) = packline::serve::resume::rebuild(&mut lines, &logs)?;
+        let packline::serve::resume::Resumed {
+            events,
+            counts,
+            loss,
+        } = packline::serve::resume::rebuild(&mut lines, &logs, a.accept_loss)?;
+        if !loss.is_empty() {
+            eprintln!("resuming with --accept-loss from a log that lost messages:\n{loss}");
+            lost = Some(loss.to_string());
+        }
         for (k, c) in counts.iter().enumerate() {
             eprintln!(
                 "line {}: rebuilt from {} log(s): {} scans, {} placements, {} bins closed; {} in the open bin, {} queued",
@@ -139,11 +154,15 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "forecast": a.plan.forecast,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                     "resumed_from": resumed_from,
+                    "accepted_loss": lost.is_some(),
                 }),
             );
-            Some(packline::record::Recorder::create(
-                path, &config, a.cell_cm,
-            )?)
+            let mut r = packline::record::Recorder::create(path, &config, a.cell_cm)?;
+            if let Some(l) = &lost {
+                // Warning: the resume went on past lost records (`--accept-loss`).
+                r.log(0, 3, &format!("resumed with --accept-loss: {l}"))?;
+            }
+            Some(r)
         }
         None => None,
     };

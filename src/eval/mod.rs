@@ -418,21 +418,33 @@ fn compare(
         return Vec::new();
     };
     let seed = cfg.seed ^ 0xb007_57a9;
-    let utils = |i: usize, only_shift: bool| -> Vec<f64> {
+    // Windows that share parcels go in and out of a resample together (`paired`): blocks of
+    // starts one window long at least.
+    let block_parcels = cfg.window.max(cfg.stride).max(1);
+    let pick = |i: usize, only_shift: bool| -> (Vec<f64>, Vec<usize>) {
         results[i]
             .iter()
             .zip(shift)
             .filter(|(_, s)| !only_shift || **s)
-            .map(|(w, _)| w.utilization)
-            .collect()
+            .map(|(w, _)| (w.utilization, w.start))
+            .unzip()
+    };
+    let gain = |i: usize, only_shift: bool| {
+        let ((m, starts), (r, _)) = (pick(i, only_shift), pick(r, only_shift));
+        paired::gain(&m, &r, &paired::blocks_of(&starts, block_parcels), seed)
     };
     (0..methods.len())
         .filter(|&i| i != r)
-        .map(|i| Paired {
-            method: methods[i].clone(),
-            against: methods[r].clone(),
-            overall: paired::gain(&utils(i, false), &utils(r, false), seed),
-            shift: paired::gain(&utils(i, true), &utils(r, true), seed),
+        .map(|i| {
+            let overall = gain(i, false);
+            Paired {
+                method: methods[i].clone(),
+                against: methods[r].clone(),
+                blocks: overall.as_ref().map_or(0, |g| g.blocks),
+                block_parcels,
+                overall,
+                shift: gain(i, true),
+            }
         })
         .collect()
 }

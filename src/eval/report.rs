@@ -49,9 +49,10 @@ pub fn render_table(r: &EvalReport) -> String {
     }
     if let Some(first) = r.paired.first() {
         s.push_str(&format!(
-            "\nrelative to {} (utilization, window by window; [95% interval], {} paired bootstrap resamples of the windows; windows ahead / behind):\n",
+            "\nrelative to {} (utilization, window by window; [95% interval], {} paired bootstrap resamples of blocks of windows whose starts share a stretch of {} parcels; windows ahead / behind; blocks):\n",
             first.against,
-            super::paired::RESAMPLES
+            super::paired::RESAMPLES,
+            first.block_parcels
         ));
         for p in &r.paired {
             s.push_str(&format!(
@@ -68,14 +69,15 @@ pub fn render_table(r: &EvalReport) -> String {
 fn gain_cell(g: Option<&Gain>) -> String {
     match g {
         Some(g) => format!(
-            "{:>+7.2}% [{:>+6.2}%, {:>+6.2}%] {:>5} / {:<5}",
+            "{:>+7.2}% [{:>+6.2}%, {:>+6.2}%] {:>5} / {:<5} {:>4} blocks",
             g.relative * 100.0,
             g.low * 100.0,
             g.high * 100.0,
             g.ahead,
-            g.behind
+            g.behind,
+            g.blocks
         ),
-        None => format!("{:<40}", "no windows"),
+        None => format!("{:<51}", "no windows"),
     }
 }
 

@@ -589,6 +589,15 @@ impl Line {
         Ok(e)
     }
 
+    /// Takes queued parcel `id` off the queue without placing it (a resume that lost its
+    /// placement: it is in a cage, not on the conveyor). Its id stays seen, so a re-scan is
+    /// refused. Whether it was queued.
+    pub fn forget(&mut self, id: &str) -> bool {
+        let before = self.queue.len();
+        self.queue.retain(|p| p.id != id);
+        self.queue.len() != before
+    }
+
     /// Plans the front parcel under `budget` without placing it; `None` when the queue is
     /// empty. A plan with no placement means the bin cannot take the parcel: close it.
     pub fn plan(&mut self, budget: &Budget) -> Option<(Decision, f64)> {

@@ -15,6 +15,9 @@ pub struct LogMessage {
     pub topic: String,
     pub schema: String,
     pub log_time: u64,
+    /// The writer numbers every message of a log in order (0, 1, 2, ...), whatever its
+    /// channel: a run of numbers no intact chunk holds is messages lost in the middle.
+    pub sequence: u32,
     pub data: Vec<u8>,
 }
 
@@ -130,6 +133,7 @@ pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError
             topic: ch.topic.clone(),
             schema,
             log_time: m.log_time,
+            sequence: m.sequence,
             data: m.data,
         });
     }
