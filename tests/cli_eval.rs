@@ -250,6 +250,19 @@ fn per_window_rows_and_the_paired_comparison_agree_with_the_table() {
 }
 
 #[test]
+fn a_report_that_cannot_be_written_is_an_error_naming_its_path() {
+    if !Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let s = gen_stream(dir.path(), "pct-discrete", 300, 3);
+    let out = eval_sequences(&s, &["--methods", "dbl", "--json", "/dev/full"]);
+    assert_eq!(out.status.code(), Some(1), "a full disk is not a success");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("writing /dev/full"), "{err}");
+}
+
+#[test]
 fn bad_input_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.csv");

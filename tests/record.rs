@@ -315,6 +315,30 @@ fn truncated_and_corrupt_files_are_inspected_and_recovered() {
     ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("the damaged file itself"));
+    // A hard link to it is the same file; an existing OUT, or a link there, is not
+    // overwritten without --force.
+    let hard = dir.path().join("hard.mcap");
+    std::fs::hard_link(&corrupt, &hard).unwrap();
+    let recover = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["inspect", "--recover", corrupt.to_str().unwrap()];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        packline(&args)
+    };
+    let out = recover(&hard, &[]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the damaged file itself"));
+    let kept = dir.path().join("kept.txt");
+    std::fs::write(&kept, b"keep me").unwrap();
+    let link = dir.path().join("link.mcap");
+    std::os::unix::fs::symlink(&kept, &link).unwrap();
+    for target in [&kept, &link] {
+        let out = recover(target, &[]);
+        assert_eq!(out.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--force"));
+    }
+    assert_eq!(std::fs::read(&kept).unwrap(), b"keep me");
+    assert!(recover(&kept, &["--force"]).status.success());
+    assert!(packline::record::read_log(&kept).unwrap().complete);
     // Not MCAP at all.
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"hello").unwrap();

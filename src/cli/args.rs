@@ -381,13 +381,28 @@ pub(crate) fn catch_stop_signals() {
 /// Refuses to overwrite the log at `path` unless `force`: a log is the record of what a line
 /// did, and a restarted service or a repeated command must not erase it without a word.
 pub(crate) fn new_log(path: &std::path::Path, force: bool) -> anyhow::Result<()> {
-    if !force && path.exists() {
+    // `symlink_metadata`: a link (even one to nowhere) is there too, and writing through it
+    // would overwrite whatever it names.
+    if !force && std::fs::symlink_metadata(path).is_ok() {
         anyhow::bail!(
             "{} exists: give another path, or --force to overwrite it",
             path.display()
         );
     }
     Ok(())
+}
+
+/// Whether two paths name the same file: the same device and inode (a hard link or a symlink
+/// to it counts), else the same canonical path.
+pub(crate) fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => a == b,
+        },
+    }
 }
 
 /// The token in the first line of `f` (`serve --token-file`, and the clients' `--token-file`).

@@ -20,6 +20,9 @@ pub(crate) struct InspectArgs {
     /// counts, frames, time span, where it stops, damaged ranges).
     #[arg(long, conflicts_with = "recover")]
     pub(crate) json: bool,
+    /// Overwrite an existing OUT (without it, an existing OUT, or a link there, is refused).
+    #[arg(long, requires = "recover")]
+    pub(crate) force: bool,
 }
 
 pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
@@ -28,6 +31,7 @@ pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
         recover,
         out,
         json,
+        force,
     } = a;
     if out.is_some() && !recover {
         bail!(
@@ -43,21 +47,22 @@ pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
             ExitCode::FAILURE
         });
     }
-    inspect(&log, out.as_deref())
+    inspect(&log, out.as_deref(), force)
 }
 
-fn inspect(log: &std::path::Path, recover: Option<&std::path::Path>) -> Result<ExitCode> {
+fn inspect(
+    log: &std::path::Path,
+    recover: Option<&std::path::Path>,
+    force: bool,
+) -> Result<ExitCode> {
     if let Some(out) = recover {
-        let same = match (std::fs::canonicalize(log), std::fs::canonicalize(out)) {
-            (Ok(a), Ok(b)) => a == b,
-            _ => false,
-        };
-        if same {
+        if super::args::same_file(log, out) {
             bail!(
-                "{}: the recovered copy's path is the damaged file itself; write it elsewhere",
+                "{}: the recovered copy's path is the damaged file itself (or a link to it); write it elsewhere",
                 out.display()
             );
         }
+        super::args::new_log(out, force)?;
     }
     let contents = packline::record::read_log(log)?;
     let (text, whole) = packline::record::inspect(&contents);

@@ -217,11 +217,3 @@ fn security(a: &ServeArgs) -> Result<Option<String>> {
     }
     Ok(token)
 }
-
-/// Whether `a` and `b` name the same file (the one that exists is canonicalised).
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => a == b,
-    }
-}

@@ -451,9 +451,12 @@ fn compare(
 
 /// Writes the report as JSON.
 pub fn write_json(report: &EvalReport, path: &Path) -> std::io::Result<()> {
+    use std::io::Write;
     let f = std::fs::File::create(path)?;
-    serde_json::to_writer_pretty(std::io::BufWriter::new(f), report)?;
-    Ok(())
+    let mut w = std::io::BufWriter::new(f);
+    serde_json::to_writer_pretty(&mut w, report)?;
+    // A full disk shows at the flush, not at the drop (which would swallow it).
+    w.flush()
 }
 
 #[cfg(test)]
