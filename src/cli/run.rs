@@ -117,6 +117,8 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         pack,
         lookahead: a.plan.lookahead.max(1),
         budget: a.plan.budget(),
+        alpha_window: ctx.search.window,
+        alpha: ctx.search.alpha,
     };
     let mut recorder = match &a.record {
         Some(path) => {

@@ -93,6 +93,8 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                 pack,
                 lookahead: a.plan.lookahead.max(1),
                 budget,
+                alpha_window: ctx.search.window,
+                alpha: ctx.search.alpha,
             },
             Box::new(VecSource::new(Vec::new())),
             prod,

@@ -163,6 +163,8 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
                     pack: opts.pack,
                     lookahead: ctx.lookahead,
                     budget: opts.budget,
+                    alpha_window: ctx.search.window,
+                    alpha: ctx.search.alpha,
                 },
                 Box::new(GeneratorSource::new(
                     Preset::JdLike,

@@ -227,6 +227,10 @@ pub struct LineConfig {
     /// Queue length N, the current parcel included.
     pub lookahead: usize,
     pub budget: Budget,
+    /// The familiarity window w and rule the view's α uses: the search's own
+    /// (`SearchOptions::window`, `SearchOptions::alpha`; `--alpha-window`, `--alpha`).
+    pub alpha_window: usize,
+    pub alpha: crate::planner::AlphaMode,
 }
 
 /// One packing line.
@@ -768,6 +772,8 @@ mod tests {
                 pack,
                 lookahead: 4,
                 budget: Budget::default(),
+                alpha_window: 3,
+                alpha: crate::planner::AlphaMode::Calibrated,
             },
             Box::new(VecSource::new(parcels)),
             greedy(HeuristicKind::FirstFit, pack),

@@ -49,13 +49,13 @@ pub struct LineView {
 impl LineView {
     /// The view of `line` as it stands, with what its driver tracked about it.
     pub fn of(line: &Line, tally: &Tally) -> Self {
-        // Familiarity of the queue as it stands now, whatever the mode.
+        // Familiarity of the queue as it stands now, whatever the mode, by the search's rule.
         let queue: Vec<crate::parcel::Parcel> = line.lookahead().cloned().collect();
         let alpha = crate::planner::mcts::familiarity(
             line.item_types(),
             &queue,
-            3,
-            crate::planner::AlphaMode::Calibrated,
+            line.cfg.alpha_window,
+            line.cfg.alpha,
         );
         LineView {
             id: line.cfg.id,

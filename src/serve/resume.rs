@@ -569,6 +569,8 @@ mod tests {
                 pack,
                 lookahead: 4,
                 budget: Budget::default(),
+                alpha_window: 3,
+                alpha: crate::planner::AlphaMode::Calibrated,
             },
             Box::new(VecSource::new(Vec::new())),
             greedy(),
