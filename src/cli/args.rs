@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
@@ -27,8 +27,8 @@ pub(crate) struct PackArgs {
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=6))]
     pub(crate) orientations: u8,
     /// Gripper footprint in grid cells, XxY (Realistic setting).
-    #[arg(long, default_value = "20x20")]
-    pub(crate) gripper: String,
+    #[arg(long, default_value = "20x20", value_parser = super::values::gripper)]
+    pub(crate) gripper: (u16, u16),
     /// Safety margin between the gripper and the cage walls, in grid cells (Realistic setting).
     #[arg(long, default_value_t = 5)]
     pub(crate) margin: u16,
@@ -42,17 +42,7 @@ impl PackArgs {
         if self.orientations != 2 && self.orientations != 6 {
             bail!("--orientations must be 2 or 6, got {}", self.orientations);
         }
-        let (gx, gy) = self
-            .gripper
-            .split_once(['x', 'X'])
-            .and_then(|(a, b)| Some((a.trim().parse::<u16>().ok()?, b.trim().parse::<u16>().ok()?)))
-            .filter(|&(a, b)| a > 0 && b > 0)
-            .with_context(|| {
-                format!(
-                    "--gripper `{}`: expected XxY with two positive integers, e.g. 20x20",
-                    self.gripper
-                )
-            })?;
+        let (gx, gy) = self.gripper;
         let cfg = PackConfig {
             bin: self.bin,
             orientations: if self.orientations == 6 {

@@ -127,6 +127,14 @@ fn count(s: &str, max: usize, what: &str) -> Result<usize, String> {
 }
 
 /// The lookahead queue length N (the search tree's depth): 1 to 16.
+/// A gripper footprint `XxY` in grid cells, both positive.
+pub fn gripper(s: &str) -> Result<(u16, u16), String> {
+    s.split_once(['x', 'X'])
+        .and_then(|(a, b)| Some((a.trim().parse::<u16>().ok()?, b.trim().parse::<u16>().ok()?)))
+        .filter(|&(a, b)| a > 0 && b > 0)
+        .ok_or_else(|| format!("`{s}`: expected XxY with two positive integers, e.g. 20x20"))
+}
+
 pub fn lookahead(s: &str) -> Result<usize, String> {
     count(s, 16, "the lookahead N")
 }
@@ -229,5 +237,15 @@ mod tests {
         assert!(forecast("17").unwrap_err().contains("out of range"));
         assert_eq!((forecast("0"), forecast("4")), (Ok(0), Ok(4)));
         assert_eq!(width("64"), Ok(64));
+        assert!(
+            gripper("0x0")
+                .unwrap_err()
+                .contains("two positive integers")
+        );
+        assert!(gripper("20").is_err() && gripper("ax3").is_err());
+        assert_eq!(
+            (gripper("20x20"), gripper("2X3")),
+            (Ok((20, 20)), Ok((2, 3)))
+        );
     }
 }
