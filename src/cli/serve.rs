@@ -127,12 +127,20 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         }
         for (k, c) in counts.iter().enumerate() {
             eprintln!(
-                "line {}: rebuilt from {} log(s): {} scans, {} placements, {} bins closed; {} in the open bin, {} queued",
+                "line {}: rebuilt from {} log(s): {} scans, {} placements, {} bins closed{}; {} in the open bin, {} queued",
                 k + 1,
                 logs.len(),
                 c.scans,
                 c.placements,
                 c.bins_closed,
+                if c.blind > 0 {
+                    format!(
+                        "; {} placements into a cage that rests on lost records, off the queue with it",
+                        c.blind
+                    )
+                } else {
+                    String::new()
+                },
                 lines[k].bin().boxes().len(),
                 lines[k].queue().count()
             );
@@ -160,6 +168,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                 }),
             );
             let mut r = packline::record::Recorder::create(path, &config, a.cell_cm)?;
+            r.declare_lines(a.lines as u32)?;
             if let Some(l) = &lost {
                 // Warning: the resume went on past lost records (`--accept-loss`).
                 r.log(0, 3, &format!("resumed with --accept-loss: {l}"))?;

@@ -146,6 +146,26 @@ impl Recorder {
         self.w.as_mut().ok_or(RecordError::Finished { file })
     }
 
+    /// Declares every line topic of lines 1..=`lines` now and flushes, so the first chunk
+    /// holds every channel record: a chunk damaged later then loses only its own messages,
+    /// never the channel that every later message of a topic refers to (`serve`, whose logs
+    /// are resumed from).
+    pub fn declare_lines(&mut self, lines: u32) -> Result<(), RecordError> {
+        for line in 1..=lines {
+            for topic in [
+                Topic::Scan,
+                Topic::Decision,
+                Topic::Heightmap,
+                Topic::Scene,
+                Topic::Bin,
+                Topic::Mode,
+            ] {
+                self.channel(line, topic)?;
+            }
+        }
+        self.flush()
+    }
+
     fn channel(&mut self, line: u32, topic: Topic) -> Result<u16, RecordError> {
         if let Some(&c) = self.channels.get(&(line, topic)) {
             return Ok(c);

@@ -139,13 +139,17 @@ impl std::fmt::Display for Loss {
             writeln!(f)?;
         }
         for (file, r, why) in &self.damaged {
-            writeln!(
-                f,
-                "{file}: damaged bytes {}..{} ({} bytes): {why}",
-                r.start,
-                r.end,
-                r.end - r.start
-            )?;
+            if r.is_empty() {
+                writeln!(f, "{file}: {why}")?;
+            } else {
+                writeln!(
+                    f,
+                    "{file}: damaged bytes {}..{} ({} bytes): {why}",
+                    r.start,
+                    r.end,
+                    r.end - r.start
+                )?;
+            }
         }
         let list = |v: &[String]| v.join(", ");
         for (k, l) in &self.lines {
@@ -246,11 +250,15 @@ pub fn losses(logs: &[LogContents]) -> Loss {
     let mut lines: BTreeMap<u32, Seen> = BTreeMap::new();
     let mut scans_lost: BTreeMap<u32, BTreeSet<String>> = BTreeMap::new();
     let mut overtaken: BTreeMap<u32, BTreeSet<String>> = BTreeMap::new();
+    // Whether a gap came before the message at hand (a line first heard of after one has
+    // lost its beginning).
+    let mut passed = false;
     for log in logs {
         let log_gaps = gaps(log);
         let mut next_gap = log_gaps.iter().peekable();
         for m in &log.messages {
             while next_gap.next_if(|g| g.missing.end <= m.sequence).is_some() {
+                passed = true;
                 for s in lines.values_mut() {
                     s.pending = s
                         .scanned
@@ -273,7 +281,7 @@ pub fn losses(logs: &[LogContents]) -> Loss {
                 mentioned_after: HashSet::new(),
                 pending: Vec::new(),
                 placed_after_gap: false,
-                gapped: loss.gaps.iter().any(|g| g.file != log.file),
+                gapped: passed,
             });
             if kind == "scan" {
                 for id in ids {
@@ -390,6 +398,9 @@ pub struct Rebuilt {
     pub scans: usize,
     pub placements: usize,
     pub bins_closed: usize,
+    /// Placements read but not replayed, into a cage that rests on lost records
+    /// (`--accept-loss`): those parcels left the queue with their cage.
+    pub blind: usize,
 }
 
 /// Replays `logs` (oldest first) into `lines` (line K at index K-1). Returns what each line
@@ -409,6 +420,8 @@ pub fn rebuild(
     let mut counts = vec![Rebuilt::default(); lines.len()];
     // Lines whose open bin may hold parcels the log lost (a gap since its last close).
     let mut tainted: Vec<bool> = vec![false; lines.len()];
+    // Lines placing into a cage whose lost contents a placement rests on.
+    let mut blind: Vec<bool> = vec![false; lines.len()];
     for log in logs {
         let has_scans = log.messages.iter().any(|m| m.kind() == "scan");
         let mut expect = 0u32;
@@ -475,23 +488,34 @@ pub fn rebuild(
                         line.scan(q).map_err(|e| fail(e.into()))?;
                         counts[i].scans += 1;
                     }
-                    let mut e = line.placed(&d.parcel.id, p.x, p.y, Some(p.z), p.orientation);
-                    if e.is_err() && accept_loss && tainted[i] {
-                        // It rests on (or a lost bin close came before it): what the log
-                        // lost. A new cage from here.
-                        events[i].push(line.close_bin(LOST_CAGE));
-                        counts[i].bins_closed += 1;
-                        tainted[i] = false;
-                        e = line.placed(&d.parcel.id, p.x, p.y, Some(p.z), p.orientation);
+                    if blind[i] {
+                        // Into a cage the log cannot rebuild: off the conveyor, not planned.
+                        line.forget(&d.parcel.id);
+                        counts[i].blind += 1;
+                        continue;
                     }
-                    events[i].push(e.map_err(|e| fail(ReplayCause::Placed(e)))?);
-                    counts[i].placements += 1;
+                    match line.placed(&d.parcel.id, p.x, p.y, Some(p.z), p.orientation) {
+                        Ok(e) => {
+                            events[i].push(e);
+                            counts[i].placements += 1;
+                        }
+                        Err(_) if accept_loss && tainted[i] => {
+                            // It rests on what the log lost (or a lost bin close came before
+                            // it): this cage cannot be rebuilt. Until its close is read, its
+                            // placements leave the queue.
+                            blind[i] = true;
+                            line.forget(&d.parcel.id);
+                            counts[i].blind += 1;
+                        }
+                        Err(e) => return Err(fail(ReplayCause::Placed(e))),
+                    }
                 }
                 "bin" => {
                     let b: BinSummary = serde_json::from_slice(&m.data).map_err(parse_err)?;
                     events[i].push(line.close_bin(&b.reason));
                     counts[i].bins_closed += 1;
                     tainted[i] = false;
+                    blind[i] = false;
                 }
                 _ => {
                     let c: ModeChange = serde_json::from_slice(&m.data).map_err(parse_err)?;
@@ -514,7 +538,7 @@ pub fn rebuild(
         for (i, line) in lines.iter_mut().enumerate() {
             // A gap since the open bin's last close: it may hold parcels the log lost.
             let named = loss.lines.contains_key(&(i as u32 + 1));
-            if tainted[i] && (named || counts[i].scans > 0) {
+            if (tainted[i] || blind[i]) && (named || counts[i].scans > 0) {
                 events[i].push(line.close_bin(LOST_CAGE));
                 counts[i].bins_closed += 1;
             }
