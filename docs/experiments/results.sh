@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -49,6 +49,25 @@ for stage in "$@"; do
         (head -1 "$f"; sed -n '9392,$p' "$f") > cp-test.csv
       fi
       [[ -f cp-model.json ]] || echo "cp-model.json: $B train --train cp-train.csv --out cp-model.json --budget-s 720 --updates 1500 --seed 1"
+      ;;
+    pct-nsweep)
+      # Trials n from 10 to 1000, with and without --forecast 4, on 100 PCT dev sequences.
+      [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
+      dev="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 100 --model $M/pct-discrete.json --threads $TH"
+      for f in 0 4; do for n in 10 30 100 300 1000; do
+        [[ -f pct-n$n-f$f.csv ]] || "$B" eval $dev --methods mpc --trials $n --forecast $f --per-window pct-n$n-f$f.csv > pct-n$n-f$f.txt
+      done; done
+      for f in 0 4; do python3 "$here/paired.py" n100=pct-n100-f0.csv n30=pct-n30-f$f.csv n300=pct-n300-f$f.csv n1000=pct-n1000-f$f.csv --against n100 --block 150; done
+      ;;
+    cp-forecast)
+      # The case-pick time split, 300 windows: the paper's value, reordering, and the forecast.
+      for m in iid stream; do
+        [[ -f cp-$m.json ]] || "$B" train --train cp-train.csv --out cp-$m.json --budget-s 2700 --updates 700 --seed 1 --episodes $m
+        [[ -f cp-$m-pw.csv ]] || "$B" eval --stream cp-test.csv --threads $TH --model cp-$m.json --limit 300 --methods policy,mpc,policy-reorder --per-window cp-$m-pw.csv
+      done
+      [[ -f cp-iid-f4-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --forecast 4 --per-window cp-iid-f4-pw.csv
+      [[ -f cp-iid-f4t30-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --forecast 4 --trials 30 --per-window cp-iid-f4t30-pw.csv
+      for ref in policy policy-reorder mpc; do python3 "$here/paired.py" cp-iid-pw.csv mpc-f4=cp-iid-f4-pw.csv f4t30=cp-iid-f4t30-pw.csv --against $ref; done
       ;;
     pct-t1)
       $T "$B" pct-t1.md --settings virtual -- $pct $pct_gopt --limit "$PCT_LIMIT" --methods "$t1"
