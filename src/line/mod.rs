@@ -595,11 +595,9 @@ impl Line {
 
     /// Takes queued parcel `id` off the queue without placing it (a resume that lost its
     /// placement: it is in a cage, not on the conveyor). Its id stays seen, so a re-scan is
-    /// refused. Whether it was queued.
-    pub fn forget(&mut self, id: &str) -> bool {
-        let before = self.queue.len();
+    /// refused.
+    pub fn forget(&mut self, id: &str) {
         self.queue.retain(|p| p.id != id);
-        self.queue.len() != before
     }
 
     /// Plans the front parcel under `budget` without placing it; `None` when the queue is
@@ -748,7 +746,7 @@ impl Line {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::packing::BinSpec;
     use crate::planner::{Greedy, Planner};
@@ -758,7 +756,9 @@ mod tests {
         Box::new(Greedy::new(Heuristic::new(kind, 0, vec![]), cfg))
     }
 
-    fn line(parcels: Vec<Parcel>) -> Line {
+    /// A line on a 10³ bin, first-fit in PROD (its mode) and DBL in MPC (also the resume's
+    /// tests).
+    pub(crate) fn line(parcels: Vec<Parcel>) -> Line {
         let pack = PackConfig::for_bin(BinSpec {
             l: 10,
             w: 10,

@@ -29,7 +29,7 @@ use crate::line::{
     BinSummary, DecisionRecord, Event, Line, ModeChange, PlacedError, QueueEntry, ScanError,
 };
 use crate::parcel::Parcel;
-use crate::record::{LogContents, RecordError, read_log};
+use crate::record::{LogContents, LogMessage, RecordError, read_log};
 
 /// Why a line could not be rebuilt from a log.
 #[derive(Debug, thiserror::Error)]
@@ -175,47 +175,154 @@ impl std::fmt::Display for Loss {
     }
 }
 
+/// Follows a log's message numbers (the writer numbers every message 0, 1, 2, ... whatever
+/// its channel): the one place a gap is told.
+#[derive(Default)]
+struct Numbering {
+    expect: u32,
+}
+
+impl Numbering {
+    /// The numbers missing before `m`, if any.
+    fn gap_before(&mut self, m: &LogMessage) -> Option<std::ops::Range<u32>> {
+        let gap = (m.sequence > self.expect).then_some(self.expect..m.sequence);
+        self.expect = self.expect.max(m.sequence.wrapping_add(1));
+        gap
+    }
+}
+
 /// The gaps in a log's message numbers. The first message of a log is number 0.
 pub fn gaps(log: &LogContents) -> Vec<Gap> {
-    let mut out = Vec::new();
-    let mut expect = 0u32;
+    let mut numbering = Numbering::default();
     let mut after = None;
+    let mut out = Vec::new();
     for m in &log.messages {
-        if m.sequence > expect {
+        if let Some(missing) = numbering.gap_before(m) {
             out.push(Gap {
                 file: log.file.clone(),
-                missing: expect..m.sequence,
+                missing,
                 after_ns: after,
                 before_ns: Some(m.log_time),
             });
         }
-        expect = expect.max(m.sequence.wrapping_add(1));
         after = Some(m.log_time);
     }
     out
 }
 
-/// A scan, a placement or a queue listing of one message, as the loss analysis reads it.
-fn ids_of(m: &crate::record::LogMessage) -> Option<(u32, &'static str, Vec<String>)> {
+/// What one message says of a line's parcels, as the loss analysis reads it.
+enum Mention {
+    Scan(String),
+    Decision {
+        /// The parcel, when the decision placed it.
+        placed: Option<String>,
+        /// The queue behind it.
+        queue: Vec<String>,
+    },
+}
+
+/// The line and the [`Mention`] of a scan or decision message (the others are not parsed).
+fn mention(m: &LogMessage) -> Option<(u32, Mention)> {
     let k = m.line()?;
+    let kind = m.kind();
+    if !matches!(kind, "scan" | "decision") {
+        return None;
+    }
     let v = m.json()?;
     let id = |e: &serde_json::Value| e["id"].as_str().map(str::to_string);
-    match m.kind() {
-        "scan" => Some((k, "scan", id(&v["parcel"]).into_iter().collect())),
-        "decision" => {
-            let mut ids: Vec<String> = id(&v["parcel"]).into_iter().collect();
-            if v["placement"].is_null() {
-                ids.clear();
-            }
-            let queue: Vec<String> = v["queue"]
+    let said = if kind == "scan" {
+        Mention::Scan(id(&v["parcel"])?)
+    } else {
+        Mention::Decision {
+            placed: id(&v["parcel"]).filter(|_| !v["placement"].is_null()),
+            queue: v["queue"]
                 .as_array()
                 .map(|q| q.iter().filter_map(id).collect())
-                .unwrap_or_default();
-            // The placed parcel first, then what was queued behind it.
-            ids.extend(queue);
-            Some((k, "decision", ids))
+                .unwrap_or_default(),
         }
-        _ => None,
+    };
+    Some((k, said))
+}
+
+/// One line's parcels as the loss analysis has read them so far.
+#[derive(Default)]
+struct Seen {
+    /// Scanned, in scan order, and the same as a set.
+    scanned: Vec<String>,
+    scanned_set: HashSet<String>,
+    placed: HashSet<String>,
+    /// Named by a decision since the last gap.
+    mentioned_after: HashSet<String>,
+    /// Scanned before the last gap and not placed then.
+    pending: Vec<String>,
+    placed_after_gap: bool,
+    /// A gap came before (or before the line's first message).
+    gapped: bool,
+    scans_lost: BTreeSet<String>,
+    overtaken: BTreeSet<String>,
+}
+
+impl Seen {
+    /// A gap: what is scanned and not placed is pending from here.
+    fn gap(&mut self) {
+        self.pending = self
+            .scanned
+            .iter()
+            .filter(|id| !self.placed.contains(*id))
+            .cloned()
+            .collect();
+        self.gapped = true;
+        self.placed_after_gap = false;
+        self.mentioned_after.clear();
+    }
+
+    fn read(&mut self, said: Mention) {
+        let (placed, queue) = match said {
+            Mention::Scan(id) => {
+                if self.scanned_set.insert(id.clone()) {
+                    self.scanned.push(id);
+                }
+                return;
+            }
+            Mention::Decision { placed, queue } => (placed, queue),
+        };
+        for id in placed.iter().chain(&queue) {
+            if self.gapped && !self.scanned_set.contains(id) {
+                self.scans_lost.insert(id.clone());
+            }
+            self.mentioned_after.insert(id.clone());
+        }
+        let Some(me) = placed else { return };
+        self.placed.insert(me.clone());
+        if self.gapped {
+            self.placed_after_gap = true;
+            // FIFO: a parcel scanned before this one and still pending, not named since the
+            // gap, was placed (or refused) in the lost messages.
+            if let Some(pos) = self.pending.iter().position(|p| *p == me) {
+                for id in &self.pending[..pos] {
+                    if !self.placed.contains(id) && !self.mentioned_after.contains(id) {
+                        self.overtaken.insert(id.clone());
+                    }
+                }
+            }
+        }
+    }
+
+    fn loss(self) -> LineLoss {
+        let unknown = if self.gapped && !self.placed_after_gap {
+            self.pending
+                .iter()
+                .filter(|id| !self.placed.contains(*id) && !self.mentioned_after.contains(*id))
+                .cloned()
+                .collect()
+        } else {
+            Vec::new()
+        };
+        LineLoss {
+            scans: self.scans_lost.into_iter().collect(),
+            placements: self.overtaken.into_iter().collect(),
+            unknown,
+        }
     }
 }
 
@@ -236,113 +343,46 @@ pub fn losses(logs: &[LogContents]) -> Loss {
     if loss.gaps.is_empty() {
         return loss;
     }
-    // Walk every message in order, with each gap as a point between two of them.
-    struct Seen {
-        scanned: Vec<String>,
-        scanned_set: HashSet<String>,
-        placed: HashSet<String>,
-        mentioned_after: HashSet<String>,
-        /// Scanned before the last gap and not placed then.
-        pending: Vec<String>,
-        placed_after_gap: bool,
-        gapped: bool,
-    }
+    // Walk every message in order, each gap a point between two of them.
     let mut lines: BTreeMap<u32, Seen> = BTreeMap::new();
-    let mut scans_lost: BTreeMap<u32, BTreeSet<String>> = BTreeMap::new();
-    let mut overtaken: BTreeMap<u32, BTreeSet<String>> = BTreeMap::new();
     // Whether a gap came before the message at hand (a line first heard of after one has
     // lost its beginning).
     let mut passed = false;
     for log in logs {
-        let log_gaps = gaps(log);
-        let mut next_gap = log_gaps.iter().peekable();
+        let mut numbering = Numbering::default();
         for m in &log.messages {
-            while next_gap.next_if(|g| g.missing.end <= m.sequence).is_some() {
+            if numbering.gap_before(m).is_some() {
                 passed = true;
-                for s in lines.values_mut() {
-                    s.pending = s
-                        .scanned
-                        .iter()
-                        .filter(|id| !s.placed.contains(*id))
-                        .cloned()
-                        .collect();
-                    s.gapped = true;
-                    s.placed_after_gap = false;
-                    s.mentioned_after.clear();
-                }
+                lines.values_mut().for_each(Seen::gap);
             }
-            let Some((k, kind, ids)) = ids_of(m) else {
+            let Some((k, said)) = mention(m) else {
                 continue;
             };
-            let s = lines.entry(k).or_insert_with(|| Seen {
-                scanned: Vec::new(),
-                scanned_set: HashSet::new(),
-                placed: HashSet::new(),
-                mentioned_after: HashSet::new(),
-                pending: Vec::new(),
-                placed_after_gap: false,
-                gapped: passed,
-            });
-            if kind == "scan" {
-                for id in ids {
-                    if s.scanned_set.insert(id.clone()) {
-                        s.scanned.push(id);
-                    }
-                }
-                continue;
-            }
-            let placed = m.json().is_some_and(|v| !v["placement"].is_null());
-            for (i, id) in ids.iter().enumerate() {
-                if !s.scanned_set.contains(id) && s.gapped {
-                    scans_lost.entry(k).or_default().insert(id.clone());
-                }
-                s.mentioned_after.insert(id.clone());
-                if i == 0 && placed {
-                    s.placed.insert(id.clone());
-                }
-            }
-            if placed && s.gapped {
-                s.placed_after_gap = true;
-                // FIFO: a parcel scanned before this one and still pending, not in this
-                // decision's queue, was placed (or refused) in the lost messages.
-                let me = &ids[0];
-                if let Some(pos) = s.pending.iter().position(|p| p == me) {
-                    for id in &s.pending[..pos] {
-                        if !s.placed.contains(id) && !s.mentioned_after.contains(id) {
-                            overtaken.entry(k).or_default().insert(id.clone());
-                        }
-                    }
-                }
-            }
+            lines
+                .entry(k)
+                .or_insert_with(|| Seen {
+                    gapped: passed,
+                    ..Seen::default()
+                })
+                .read(said);
         }
     }
-    for (k, s) in &lines {
-        let mut l = LineLoss {
-            scans: scans_lost
-                .remove(k)
-                .unwrap_or_default()
-                .into_iter()
-                .collect(),
-            placements: overtaken
-                .remove(k)
-                .unwrap_or_default()
-                .into_iter()
-                .collect(),
-            unknown: Vec::new(),
-        };
-        if s.gapped && !s.placed_after_gap {
-            l.unknown = s
-                .pending
-                .iter()
-                .filter(|id| !s.placed.contains(*id) && !s.mentioned_after.contains(*id))
-                .cloned()
-                .collect();
-        }
+    for (k, s) in lines {
+        let l = s.loss();
         if l != LineLoss::default() {
-            loss.lines.insert(*k, l);
+            loss.lines.insert(k, l);
         }
     }
     loss
+}
+
+/// A scanned parcel as its log record gives it.
+fn parcel_of(entry: QueueEntry, weight_kg: Option<f32>) -> Parcel {
+    let mut p = Parcel::new(0, entry.dims);
+    p.id = entry.id;
+    p.grasp = entry.grasp;
+    p.weight_kg = weight_kg;
+    p
 }
 
 /// Why one logged message does not replay onto the rebuilt line.
@@ -418,18 +458,18 @@ pub fn rebuild(
     }
     let mut events: Vec<Vec<Event>> = lines.iter().map(|_| Vec::new()).collect();
     let mut counts = vec![Rebuilt::default(); lines.len()];
-    // Lines whose open bin may hold parcels the log lost (a gap since its last close).
+    // Lines whose open bin may hold parcels the log lost (a gap since its last close). Only
+    // with `accept_loss`: without it a gap was refused above.
     let mut tainted: Vec<bool> = vec![false; lines.len()];
-    // Lines placing into a cage whose lost contents a placement rests on.
+    // Tainted lines placing into a cage whose lost contents a placement rests on.
     let mut blind: Vec<bool> = vec![false; lines.len()];
     for log in logs {
         let has_scans = log.messages.iter().any(|m| m.kind() == "scan");
-        let mut expect = 0u32;
+        let mut numbering = Numbering::default();
         for (index, m) in log.messages.iter().enumerate() {
-            if m.sequence > expect {
+            if numbering.gap_before(m).is_some() {
                 tainted.iter_mut().for_each(|t| *t = true);
             }
-            expect = expect.max(m.sequence.wrapping_add(1));
             let Some(k) = m.line() else { continue };
             let kind = m.kind();
             if !matches!(kind, "scan" | "decision" | "bin" | "mode") {
@@ -469,23 +509,17 @@ pub fn rebuild(
                         weight_kg: Option<f32>,
                     }
                     let s: Scanned = serde_json::from_slice(&m.data).map_err(parse_err)?;
-                    let mut p = Parcel::new(0, s.parcel.dims);
-                    p.id = s.parcel.id;
-                    p.grasp = s.parcel.grasp;
-                    p.weight_kg = s.weight_kg;
-                    line.scan(p).map_err(|e| fail(e.into()))?;
+                    line.scan(parcel_of(s.parcel, s.weight_kg))
+                        .map_err(|e| fail(e.into()))?;
                     counts[i].scans += 1;
                 }
                 "decision" => {
                     let d: DecisionRecord = serde_json::from_slice(&m.data).map_err(parse_err)?;
                     let Some(p) = d.placement else { continue };
-                    let queued = line.queue().any(|q| q.id == d.parcel.id);
-                    if !queued && accept_loss && tainted[i] {
+                    if tainted[i] && !line.queue().any(|q| q.id == d.parcel.id) {
                         // Its scan was lost: the placement's record has its size.
-                        let mut q = Parcel::new(0, d.parcel.dims);
-                        q.id = d.parcel.id.clone();
-                        q.grasp = d.parcel.grasp;
-                        line.scan(q).map_err(|e| fail(e.into()))?;
+                        line.scan(parcel_of(d.parcel.clone(), None))
+                            .map_err(|e| fail(e.into()))?;
                         counts[i].scans += 1;
                     }
                     if blind[i] {
@@ -499,7 +533,7 @@ pub fn rebuild(
                             events[i].push(e);
                             counts[i].placements += 1;
                         }
-                        Err(_) if accept_loss && tainted[i] => {
+                        Err(_) if tainted[i] => {
                             // It rests on what the log lost (or a lost bin close came before
                             // it): this cage cannot be rebuilt. Until its close is read, its
                             // placements leave the queue.
@@ -526,22 +560,19 @@ pub fn rebuild(
             }
         }
     }
-    if !loss.is_empty() {
-        for (i, line) in lines.iter_mut().enumerate() {
-            let Some(l) = loss.lines.get(&(i as u32 + 1)) else {
-                continue;
-            };
-            for id in l.placements.iter().chain(&l.unknown) {
-                line.forget(id);
-            }
+    for (i, line) in lines.iter_mut().enumerate() {
+        let named = loss.lines.get(&(i as u32 + 1));
+        for id in named
+            .iter()
+            .flat_map(|l| l.placements.iter().chain(&l.unknown))
+        {
+            line.forget(id);
         }
-        for (i, line) in lines.iter_mut().enumerate() {
-            // A gap since the open bin's last close: it may hold parcels the log lost.
-            let named = loss.lines.contains_key(&(i as u32 + 1));
-            if (tainted[i] || blind[i]) && (named || counts[i].scans > 0) {
-                events[i].push(line.close_bin(LOST_CAGE));
-                counts[i].bins_closed += 1;
-            }
+        // A gap since the open bin's last close (`blind` is only ever set with `tainted`):
+        // it may hold parcels the log lost.
+        if tainted[i] && (named.is_some() || counts[i].scans > 0) {
+            events[i].push(line.close_bin(LOST_CAGE));
+            counts[i].bins_closed += 1;
         }
     }
     Ok(Resumed {
@@ -566,42 +597,12 @@ pub const LOST_CAGE: &str = "records lost: the cage may hold parcels the log doe
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::line::{LineConfig, Mode, VecSource};
-    use crate::packing::{BinSpec, PackConfig};
     use crate::parcel::Dims;
-    use crate::planner::{Budget, Greedy, Planner};
-    use crate::policy::{Heuristic, HeuristicKind};
+    use crate::planner::Budget;
     use crate::record::{Recorder, read_bytes};
-    use std::sync::Arc;
 
     fn line() -> Line {
-        let pack = PackConfig::for_bin(BinSpec {
-            l: 10,
-            w: 10,
-            h: 10,
-        });
-        let greedy = || -> Box<dyn Planner> {
-            Box::new(Greedy::new(
-                Heuristic::new(HeuristicKind::FirstFit, 0, vec![]),
-                pack,
-            ))
-        };
-        Line::new(
-            LineConfig {
-                id: 1,
-                name: "line 1".into(),
-                pack,
-                lookahead: 4,
-                budget: Budget::default(),
-                alpha_window: 3,
-                alpha: crate::planner::AlphaMode::Calibrated,
-            },
-            Box::new(VecSource::new(Vec::new())),
-            greedy(),
-            greedy(),
-            Mode::Prod,
-            Arc::new(crate::data::ItemTypes::from_parcels(&[], 1)),
-        )
+        crate::line::tests::line(Vec::new())
     }
 
     /// A service's log of 20 scans (all in the first chunk) and 15 placements, flushed (a
