@@ -17,7 +17,7 @@ pub(crate) struct TrainArgs {
     /// paper's training), `runs` (batches of 20–150 parcels over 2–12 of the file's parcels,
     /// each in runs of 1–4 identical ones, as lines see them) or `stream` (a contiguous stretch
     /// of the file in its order, for a time-ordered log).
-    #[arg(long, default_value = "iid")]
+    #[arg(long, value_enum, default_value = "iid")]
     pub(crate) episodes: packline::policy::train::EpisodeDraw,
     /// Where to write the model.
     #[arg(long)]

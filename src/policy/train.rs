@@ -227,7 +227,7 @@ fn teacher_of(cfg: &TrainConfig) -> &dyn Teach {
 /// order) of a few SKUs, each in runs of identical cases, and a critic trained on i.i.d. bins
 /// values a plan's end as if the next parcels were as mixed as the training table. `Runs` and
 /// `Stream` draw episodes the way lines see parcels (`--episodes`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum EpisodeDraw {
     /// Each parcel i.i.d. from the pool (the paper's training; the default).
     #[default]
@@ -239,34 +239,6 @@ pub enum EpisodeDraw {
     /// A contiguous stretch of the pool in its file order, from a random start (wrapping at the
     /// end): the arrival order of a time-ordered log, runs and batches as they came.
     Stream,
-}
-
-impl EpisodeDraw {
-    pub const ALL: [EpisodeDraw; 3] = [EpisodeDraw::Iid, EpisodeDraw::Runs, EpisodeDraw::Stream];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            EpisodeDraw::Iid => "iid",
-            EpisodeDraw::Runs => "runs",
-            EpisodeDraw::Stream => "stream",
-        }
-    }
-}
-
-impl std::fmt::Display for EpisodeDraw {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for EpisodeDraw {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown episode draw `{s}`; expected iid, runs or stream"))
-    }
 }
 
 /// The training parcels and how episodes draw from them.
