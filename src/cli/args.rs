@@ -8,6 +8,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
+use packline::planner::{PlanEnd, SearchOptions};
 use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
 
 /// Options shared by every command that packs.
@@ -310,10 +311,15 @@ pub(crate) struct PlanArgs {
     /// Seed of every random choice (the same seed gives the same run).
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
-    /// Copies of the queue's last parcel the searches place behind the queue before the critic
-    /// values a plan's end (0, the paper's value, by default; a departure: docs/results.md,
-    /// "Parcels behind the queue").
-    #[arg(long, default_value_t = 0, value_parser = super::values::forecast)]
+    /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
+    /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
+    /// weighted by how often the stream's parcels came in runs lately) or `mix` (the mean over
+    /// continuations drawn from the recent parcels and the training table). A departure:
+    /// docs/results.md, "The plan's end".
+    #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
+    pub(crate) plan_end: PlanEnd,
+    /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end).
+    #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
 }
 
@@ -322,11 +328,12 @@ impl PlanArgs {
         budget_of(self.trials, self.budget_ms)
     }
 
-    /// The search's settings: the setting's defaults, with this command's forecast.
-    pub(crate) fn search(&self, setting: Setting) -> packline::planner::SearchOptions {
-        packline::planner::SearchOptions {
+    /// The search's settings: the setting's defaults, with this command's plan end.
+    pub(crate) fn search(&self, setting: Setting) -> SearchOptions {
+        SearchOptions {
+            plan_end: self.plan_end,
             forecast: self.forecast,
-            ..packline::planner::SearchOptions::for_setting(setting)
+            ..SearchOptions::for_setting(setting)
         }
     }
 }

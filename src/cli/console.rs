@@ -7,6 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use packline::packing::PackConfig;
+use packline::planner::{PlanEnd, SearchOptions};
 
 use super::args::*;
 
@@ -50,9 +51,11 @@ pub(crate) struct ConsoleArgs {
     /// `policy` for the others).
     #[arg(long, default_value = "mpc")]
     pub(crate) planner: packline::planner::PlannerKind,
-    /// Copies of the queue's last parcel the MPC lines' search places behind the queue before
-    /// the critic values a plan's end (0, the paper's value, by default).
-    #[arg(long, default_value_t = 0, value_parser = super::values::forecast)]
+    /// How the MPC lines' search values a plan's end past the queue (as `run --plan-end`).
+    #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
+    pub(crate) plan_end: PlanEnd,
+    /// Parcels in each continuation past the queue (as `run --forecast`).
+    #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
     #[command(flatten)]
     pub(crate) models: ModelArgs,
@@ -109,6 +112,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         budget: budget_of(Some(100), Some(a.budget_ms)),
         same_stream: a.same_stream,
         planner: a.planner,
+        plan_end: a.plan_end,
         forecast: a.forecast,
         ..DemoOptions::default()
     };
@@ -127,6 +131,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "trials": opts.budget.trials,
                 "budget_ms": a.budget_ms,
                 "planner": a.planner.name(),
+                "plan_end": a.plan_end,
                 "forecast": a.forecast,
                 "model_hash": model.hash(),
             }),

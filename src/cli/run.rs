@@ -130,6 +130,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                     "lookahead": cfg.lookahead,
                     "trials": a.plan.trials,
                     "budget_ms": a.plan.budget_ms,
+                    "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,
                     "stream": a.stream.display().to_string(),
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),

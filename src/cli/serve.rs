@@ -161,6 +161,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "lookahead": a.plan.lookahead,
                     "trials": a.plan.trials,
                     "budget_ms": a.plan.budget_ms,
+                    "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                     "resumed_from": resumed_from,

@@ -40,6 +40,7 @@ use crate::data::Preset;
 use crate::line::{GeneratorSource, Line, LineConfig, Mode};
 use crate::packing::PackConfig;
 use crate::planner::{
+    PlanEnd,
     Budget, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
 };
 use crate::policy::ModelSlot;
@@ -110,6 +111,8 @@ pub struct DemoOptions {
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// The search the MPC lines run (its own policy is the PROD lines').
     pub planner: PlannerKind,
+    /// How the MPC lines' search values a plan's end ([`SearchOptions::plan_end`]).
+    pub plan_end: PlanEnd,
     /// Parcels the MPC lines' search forecasts behind the queue ([`SearchOptions::forecast`]).
     pub forecast: usize,
 }
@@ -133,7 +136,8 @@ impl Default for DemoOptions {
             same_stream: false,
             stop: None,
             planner: PlannerKind::Mpc,
-            forecast: 0,
+            plan_end: SearchOptions::default().plan_end,
+            forecast: SearchOptions::default().forecast,
         }
     }
 }
@@ -194,6 +198,7 @@ pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions)
         lookahead_model: None,
         gopt_model,
         search: SearchOptions {
+            plan_end: opts.plan_end,
             forecast: opts.forecast,
             ..SearchOptions::for_setting(opts.pack.setting)
         },

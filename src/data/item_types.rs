@@ -77,6 +77,20 @@ impl ItemTypes {
             .unwrap_or(0)
     }
 
+    /// Each type seen in training, as one size of it (its buckets' middles, longest edge first,
+    /// at least one cell), with its count: the table to draw training-like parcels from.
+    pub fn representatives(&self) -> Vec<(Dims, u64)> {
+        let b = self.bucket;
+        let edge = |k: &str| -> u16 { k.parse::<u16>().map_or(1, |k| (k * b + b / 2).max(1)) };
+        self.counts
+            .iter()
+            .filter_map(|(key, &c)| {
+                let e: Vec<u16> = key.split('-').map(edge).collect();
+                (e.len() == 3).then(|| (Dims::new(e[0], e[1], e[2]), c))
+            })
+            .collect()
+    }
+
     /// Number of distinct types seen in training.
     pub fn distinct(&self) -> usize {
         self.counts.len()

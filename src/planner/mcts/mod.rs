@@ -51,6 +51,7 @@
 //! and explain every decision; the general crates (e.g. `mcts`) do none of these.
 
 mod options;
+mod plan_end;
 mod rollout;
 #[cfg(test)]
 mod tests;
@@ -66,6 +67,7 @@ use crate::packing::{Bin, PackConfig};
 use crate::parcel::Parcel;
 use crate::policy::{Model, argmax};
 pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
+pub use plan_end::{Continuation, PlanEnd, Recent, continuations};
 use tree::{NodeId, ROOT, Tree};
 
 /// How many of `n` states go into one batched network pass: all of them on one thread (the
@@ -88,6 +90,12 @@ pub struct MctsPlanner {
     value_scale: f64,
     /// States the network has valued for this planner so far (the work a reused tree saves).
     valued: AtomicU64,
+    /// The parcels decided lately, for the plan's end ([`plan_end`]).
+    recent: Recent,
+    /// The training table's sizes and counts ([`PlanEnd::Mix`]'s draws).
+    table: Vec<(crate::parcel::Dims, u64)>,
+    /// This decision's continuations past the queue (none: the paper's value).
+    ends: Vec<Continuation>,
 }
 
 impl MctsPlanner {
@@ -99,12 +107,19 @@ impl MctsPlanner {
     ) -> Self {
         MctsPlanner {
             name,
-            model,
-            cfg,
-            opts,
             cache: None,
             value_scale: 1.0,
             valued: AtomicU64::new(0),
+            recent: Recent::default(),
+            table: if opts.plan_end == PlanEnd::Mix {
+                model.item_types.representatives()
+            } else {
+                Vec::new()
+            },
+            ends: Vec::new(),
+            model,
+            cfg,
+            opts,
         }
     }
 
@@ -190,6 +205,15 @@ impl Planner for MctsPlanner {
         }
         let trials = budget.trials_or(self.opts.default_trials);
         let deadline = budget.deadline(start);
+        self.ends = continuations(
+            self.opts.plan_end,
+            self.opts.forecast,
+            self.opts.mix_samples,
+            &self.recent,
+            queue,
+            &self.table,
+        );
+        self.recent.arrived(&queue[0]);
         let alpha = familiarity(
             &self.model.item_types,
             queue,

@@ -4,6 +4,7 @@
 use crate::data::ItemTypes;
 use crate::packing::Setting;
 use crate::parcel::Parcel;
+pub use super::plan_end::PlanEnd;
 
 /// How the familiarity α of a window is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -104,13 +105,15 @@ pub struct SearchOptions {
     pub top_k: usize,
     /// Reuse the chosen child's subtree at the next decision.
     pub reuse: bool,
-    /// Parcels forecast behind the queue before the critic values a plan's end (0: none, the
-    /// paper's `Σ r′ + V(s_N)`). Parcels come in runs of one kind, so the one behind the queue
-    /// is most likely another of the queue's last: K copies of it are placed where the policy
-    /// likes them best, their r′ added, then V; a copy with no placement ends the plan there,
-    /// as a queued parcel with none does. A departure from the paper, off by default
-    /// (`docs/sweeps/jd-forecast.md`).
+    /// How a plan's end is valued past the queue ([`PlanEnd`]; `paper` is the paper's
+    /// `Σ r′ + V(s_N)`).
+    pub plan_end: PlanEnd,
+    /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
+    /// whatever `plan_end` says). A departure from the paper, measured in `docs/results.md`
+    /// ("The plan's end").
     pub forecast: usize,
+    /// Continuations [`PlanEnd::Mix`] averages over.
+    pub mix_samples: usize,
     /// States `bfs` may visit in one decision; it refuses to start when the worst case
     /// (candidate cap ^ lookahead) is above this.
     pub bfs_max_states: u64,
@@ -147,7 +150,9 @@ impl Default for SearchOptions {
             batch: 8,
             top_k: 5,
             reuse: true,
+            plan_end: PlanEnd::Paper,
             forecast: 0,
+            mix_samples: 4,
             bfs_max_states: 2_000_000,
         }
     }

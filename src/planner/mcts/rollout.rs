@@ -234,9 +234,10 @@ impl MctsPlanner {
     /// the plans that keep them.
     pub(super) fn complete(&self, mut plans: Vec<Plan>, queue: &[Parcel]) -> Vec<(f64, Vec<Step>)> {
         let scale = self.value_scale;
-        // With a forecast, a plan that reaches the queue's end waits there (not done, nothing
-        // left to place) and all of them are forecast together after the loop, in one batch.
-        let forecast = self.opts.forecast > 0;
+        // With continuations, a plan that reaches the queue's end waits there (not done,
+        // nothing left to place) and all of them are valued together after the loop, in one
+        // batch.
+        let forecast = !self.ends.is_empty();
         loop {
             plans
                 .par_iter_mut()
@@ -306,7 +307,7 @@ impl MctsPlanner {
                 .filter(|&i| plans[i].done.is_none())
                 .collect();
             let bins = ends.iter().map(|&i| plans[i].bin.clone()).collect();
-            for (&i, v) in ends.iter().zip(self.forecast(bins, queue)) {
+            for (&i, v) in ends.iter().zip(self.plan_end(bins)) {
                 let p = &mut plans[i];
                 p.done = Some(p.sum + v);
                 if let Some(last) = p.steps.as_mut().and_then(|s| s.last_mut()) {
@@ -325,63 +326,89 @@ impl MctsPlanner {
             .collect()
     }
 
-    /// [`SearchOptions::forecast`]: the value of each state `bins` at the queue's end, the r′ of
-    /// the forecast copies of the queue's last parcel, each placed by the policy's most likely
-    /// placement, plus V after them (or nothing after a copy with no placement: the bin is
-    /// done). Scaled as the tree's values are; in lockstep, one batched pass per copy.
-    pub(super) fn forecast(&self, mut bins: Vec<Bin>, queue: &[Parcel]) -> Vec<f64> {
+    /// The value of each state `bins` at the queue's end ([`super::plan_end`]): V alone without
+    /// continuations; else for each continuation its parcels placed by the policy's most likely
+    /// placement, their r′, plus V after them (or nothing after a parcel with no placement: the
+    /// bin is done), weighted over the continuations. Scaled as the tree's values are; every
+    /// (state, continuation) pair in lockstep, one batched pass per parcel of the longest.
+    pub(super) fn plan_end(&self, bins: Vec<Bin>) -> Vec<f64> {
         let scale = self.value_scale;
-        let last = queue.last().expect("a search has a queue");
-        let ahead = vec![last.clone(); self.opts.forecast];
-        let mut sum = vec![0.0; bins.len()];
-        let mut going: Vec<usize> = (0..bins.len()).collect();
-        for k in 0..ahead.len() {
-            let cands: Vec<Vec<Placement>> = going
+        let ends = &self.ends;
+        let per = ends.len();
+        // One state per (plan end i, continuation j), at index i·per + j.
+        let mut states: Vec<Bin> = Vec::with_capacity(bins.len() * per);
+        for b in bins.iter() {
+            states.extend(std::iter::repeat_n(b, per).cloned());
+        }
+        let of = |s: usize| &ends[s % per].parcels;
+        let mut sum = vec![0.0; states.len()];
+        let mut going: Vec<usize> = (0..states.len()).collect();
+        let longest = ends.iter().map(|c| c.parcels.len()).max().unwrap_or(0);
+        for k in 0..longest {
+            let cands: Vec<Option<Vec<Placement>>> = going
                 .par_iter()
-                .map(|&i| bins[i].candidates(last, &self.cfg).placements)
+                .map(|&s| {
+                    of(s)
+                        .get(k)
+                        .map(|p| states[s].candidates(p, &self.cfg).placements)
+                })
                 .collect();
-            let (open, cands): (Vec<usize>, Vec<Vec<Placement>>) = going
-                .iter()
-                .copied()
-                .zip(cands)
-                .filter(|(_, c)| !c.is_empty())
-                .unzip();
+            // A continuation already over waits for V; one whose parcel has no place is done.
+            let mut still = Vec::with_capacity(going.len());
+            let mut open = Vec::new();
+            let mut open_cands = Vec::new();
+            for (&s, c) in going.iter().zip(cands) {
+                match c {
+                    None => still.push(s),
+                    Some(c) if c.is_empty() => {}
+                    Some(c) => {
+                        still.push(s);
+                        open.push(s);
+                        open_cands.push(c);
+                    }
+                }
+            }
             let queries: Vec<StateQuery> = open
                 .iter()
-                .zip(&cands)
-                .map(|(&i, c)| StateQuery {
-                    bin: &bins[i],
+                .zip(&open_cands)
+                .map(|(&s, c)| StateQuery {
+                    bin: &states[s],
                     cands: c,
-                    queue: &ahead[k..],
+                    queue: &of(s)[k..],
                     value: false,
                 })
                 .collect();
             let picks: Vec<Placement> = self
                 .infer(&queries)
                 .iter()
-                .zip(&cands)
+                .zip(&open_cands)
                 .map(|(e, c)| c[argmax(&e.policy)])
                 .collect();
-            for (&i, pick) in open.iter().zip(picks) {
-                sum[i] += bins[i].place(last, &pick).shaped(self.opts.lambda) * scale;
+            for (&s, pick) in open.iter().zip(picks) {
+                sum[s] += states[s].place(&of(s)[k], &pick).shaped(self.opts.lambda) * scale;
             }
-            going = open;
+            going = still;
         }
         let queries: Vec<StateQuery> = going
             .iter()
-            .map(|&i| StateQuery {
-                bin: &bins[i],
+            .map(|&s| StateQuery {
+                bin: &states[s],
                 cands: &[],
                 queue: &[],
                 value: true,
             })
             .collect();
-        for (&i, e) in going.iter().zip(self.infer(&queries)) {
-            sum[i] += e.value as f64 * scale;
+        for (&s, e) in going.iter().zip(self.infer(&queries)) {
+            sum[s] += e.value as f64 * scale;
         }
         // Rounded as a node's value is stored (f32), so that a plan summed through a kept end
         // of the queue is the plan a fresh rollout sums, to the bit.
-        sum.into_iter().map(|v| v as f32 as f64).collect()
+        sum.chunks(per.max(1))
+            .map(|vs| {
+                let v: f64 = vs.iter().zip(ends).map(|(v, c)| c.weight * v).sum();
+                v as f32 as f64
+            })
+            .collect()
     }
 
     /// Keeps the states of a rollout as known nodes along the policy's path ([`Chain`]). Each

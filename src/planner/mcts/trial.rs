@@ -136,7 +136,7 @@ impl MctsPlanner {
                 }
             })
             .collect();
-        let forecast = self.opts.forecast > 0;
+        let forecast = !self.ends.is_empty();
         let mut tails = if forecast {
             let ends = jobs
                 .iter()
@@ -144,7 +144,7 @@ impl MctsPlanner {
                 .filter(|(_, b)| !b.stale && b.end_of_queue)
                 .map(|(&n, b)| b.bin.as_ref().or(t.bin(n)).expect("state built").clone())
                 .collect();
-            self.forecast(ends, queue)
+            self.plan_end(ends)
         } else {
             Vec::new()
         }
