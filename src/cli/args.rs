@@ -8,8 +8,8 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
-use packline::planner::{PlanEnd, SearchOptions};
 use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
+use packline::planner::{PlanEnd, SearchOptions};
 
 /// Options shared by every command that packs.
 #[derive(Args, Clone, Debug)]

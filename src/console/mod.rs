@@ -40,8 +40,7 @@ use crate::data::Preset;
 use crate::line::{GeneratorSource, Line, LineConfig, Mode};
 use crate::packing::PackConfig;
 use crate::planner::{
-    PlanEnd,
-    Budget, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
+    Budget, PlanEnd, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
 };
 use crate::policy::ModelSlot;
 

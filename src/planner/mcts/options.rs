@@ -1,10 +1,10 @@
 //! The search's settings: the departures from the paper each is named for, and the
 //! familiarity α of the Shift-Aware prior.
 
+pub use super::plan_end::PlanEnd;
 use crate::data::ItemTypes;
 use crate::packing::Setting;
 use crate::parcel::Parcel;
-pub use super::plan_end::PlanEnd;
 
 /// How the familiarity α of a window is computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -116,7 +116,10 @@ pub fn continuations(
             let p = recent.run_share(queue);
             let mut out = Vec::new();
             if p > 0.0 {
-                out.push(Continuation { weight: p, ..copies() });
+                out.push(Continuation {
+                    weight: p,
+                    ..copies()
+                });
             }
             if p < 1.0 {
                 out.push(Continuation {
@@ -162,5 +165,85 @@ pub fn continuations(
                 })
                 .collect()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parcel(seq: u32, l: u16, w: u16, h: u16) -> Parcel {
+        Parcel {
+            seq,
+            id: seq.to_string(),
+            dims: Dims::new(l, w, h),
+            grasp: None,
+            weight_kg: None,
+            batch: None,
+            origin: Default::default(),
+        }
+    }
+
+    #[test]
+    fn the_run_share_counts_repeats_of_the_history_and_the_queue_once() {
+        let mut r = Recent::default();
+        assert_eq!(r.run_share(&[]), 0.0);
+        // Four different parcels: no evidence of runs.
+        let q: Vec<Parcel> = (0..4).map(|i| parcel(i, 1 + i as u16, 2, 3)).collect();
+        assert_eq!(r.run_share(&q), 0.0);
+        for p in [parcel(0, 2, 3, 4), parcel(1, 4, 3, 2), parcel(1, 4, 3, 2)] {
+            r.arrived(&p);
+        }
+        // History 2·3·4, 4·3·2 (one size, turned; the re-plan of seq 1 is not counted again),
+        // then the queue 4·3·2 (seq 1, the history's last: counted once), 5·5·5, 5·5·5:
+        // sizes A A B B, 3 pairs, 2 repeats: 2 / (3 + 1).
+        let q = [parcel(1, 4, 3, 2), parcel(2, 5, 5, 5), parcel(3, 5, 5, 5)];
+        assert_eq!(r.run_share(&q), 2.0 / 4.0);
+        for i in 0..100 {
+            r.arrived(&parcel(10 + i, 1, 1, 1));
+        }
+        assert_eq!(r.parcels.len(), RECENT, "the history is bounded");
+    }
+
+    #[test]
+    fn continuations_are_as_each_plan_end_says() {
+        let mut r = Recent::default();
+        r.arrived(&parcel(0, 2, 2, 2));
+        let q = [parcel(1, 2, 2, 2), parcel(2, 3, 3, 3)];
+        let none = |end, k| continuations(end, k, 4, &r, &q, &[]).is_empty();
+        assert!(none(PlanEnd::Paper, 4) && none(PlanEnd::Run, 0) && none(PlanEnd::Mix, 0));
+        let f = continuations(PlanEnd::Forecast, 3, 4, &r, &q, &[]);
+        assert_eq!(f.len(), 1);
+        assert_eq!((f[0].weight, f[0].parcels.len()), (1.0, 3));
+        assert!(f[0].parcels.iter().all(|p| p == &q[1]));
+        // sizes 2 2 3: 2 pairs, 1 repeat: p = 1/3 for the copies, 2/3 for V alone.
+        let run = continuations(PlanEnd::Run, 3, 4, &r, &q, &[]);
+        assert_eq!(run.len(), 2);
+        assert_eq!((run[0].weight, run[0].parcels.len()), (1.0 / 3.0, 3));
+        assert_eq!((run[1].weight, run[1].parcels.len()), (1.0 - 1.0 / 3.0, 0));
+        // Mix with no table draws every parcel from the history and the queue; the same
+        // decision draws the same continuations.
+        let mix = continuations(PlanEnd::Mix, 5, 4, &r, &q, &[]);
+        assert_eq!(mix.len(), 4);
+        assert!(mix.iter().all(|c| c.weight == 0.25 && c.parcels.len() == 5));
+        let seen = [Dims::new(2, 2, 2), Dims::new(3, 3, 3)];
+        assert!(
+            mix.iter()
+                .flat_map(|c| &c.parcels)
+                .all(|p| seen.contains(&p.dims))
+        );
+        assert_eq!(mix, continuations(PlanEnd::Mix, 5, 4, &r, &q, &[]));
+        // With a table of one size, the draws that are not the history's are that size.
+        let table = [(Dims::new(7, 1, 1), 10)];
+        let mix = continuations(PlanEnd::Mix, 40, 1, &r, &q, &table);
+        let drawn = mix[0]
+            .parcels
+            .iter()
+            .filter(|p| p.dims == table[0].0)
+            .count();
+        assert!(
+            (5..=35).contains(&drawn),
+            "about half of 40 from the table: {drawn}"
+        );
     }
 }

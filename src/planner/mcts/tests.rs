@@ -121,6 +121,7 @@ fn subtree_reuse_changes_nothing_but_the_work() {
         let with = |reuse| {
             let mut p = planner(&m, reuse);
             p.opts.leaf = leaf;
+            p.opts.plan_end = PlanEnd::Forecast;
             p.opts.forecast = forecast;
             let d = pack(&mut p, &s, &budget);
             (d, p.valued.into_inner())
@@ -202,11 +203,89 @@ fn a_forecast_values_the_parcels_behind_the_queue() {
     assert_eq!(SearchOptions::default().forecast, 0);
     let s = stream();
     let m = model(&s);
-    let qs = |forecast| root_qs(&m, &s[..3], 12, |p| p.opts.forecast = forecast);
+    let qs = |forecast| {
+        root_qs(&m, &s[..3], 12, |p| {
+            p.opts.plan_end = PlanEnd::Forecast;
+            p.opts.forecast = forecast
+        })
+    };
     let (none, two) = (qs(0), qs(2));
     assert!(!none.is_empty() && !two.is_empty());
     assert_ne!(none, two);
     assert_eq!(two, qs(2), "deterministic");
+}
+
+/// `--plan-end run` on a tiny instance, by hand: the history and queue are A A X (one repeat
+/// in two pairs, p = 1/3); the queue's last, X, fills the 10³ bin. From an empty bin the
+/// forecast places one copy (r′ = 1: the whole bin, no waste) and the second has no place, so
+/// the bin is done there, with no V after it. The plan's end is
+/// p · 1 + (1 − p) · V(empty bin).
+#[test]
+fn the_run_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
+    let s = stream();
+    let m = model(&s);
+    let mut p = planner(&m, false);
+    let a = |seq| Parcel {
+        seq,
+        dims: crate::parcel::Dims::new(2, 3, 4),
+        ..s[0].clone()
+    };
+    let x = Parcel {
+        seq: 2,
+        dims: crate::parcel::Dims::new(10, 10, 10),
+        ..s[0].clone()
+    };
+    let mut recent = Recent::default();
+    recent.arrived(&a(0));
+    recent.arrived(&a(1));
+    p.ends = continuations(PlanEnd::Run, 2, 4, &recent, &[x.clone()], &[]);
+    let empty = Bin::new(p.cfg.bin);
+    let v = m.value(&empty) as f64;
+    let by_hand = 1.0 / 3.0 * 1.0 + 2.0 / 3.0 * v;
+    let got = p.plan_end(vec![empty.clone()]);
+    assert_eq!(got.len(), 1);
+    assert!(
+        (got[0] - by_hand).abs() < 1e-6,
+        "{} against {by_hand}",
+        got[0]
+    );
+    // Forecast alone is the copy's r′ (the weight 1), paper's end is V alone.
+    p.ends = continuations(PlanEnd::Forecast, 2, 4, &recent, &[x.clone()], &[]);
+    assert_eq!(p.plan_end(vec![empty.clone()]), vec![1.0]);
+    p.ends = vec![Continuation {
+        weight: 1.0,
+        parcels: Vec::new(),
+    }];
+    assert_eq!(p.plan_end(vec![empty]), vec![v as f32 as f64]);
+}
+
+/// Every plan end decides the same with and without the subtree kept from the last decision,
+/// and the same on a second run.
+#[test]
+fn every_plan_end_reuses_its_tree_exactly() {
+    let s = stream();
+    let m = model(&s);
+    let budget = Budget {
+        trials: Some(24),
+        time: None,
+        cap: None,
+    };
+    for end in [PlanEnd::Run, PlanEnd::Mix] {
+        let run = |reuse| {
+            let mut p = planner(&m, reuse);
+            p.opts.plan_end = end;
+            p.opts.forecast = 2;
+            p.table = m.item_types.representatives();
+            pack(&mut p, &s[..20], &budget)
+                .iter()
+                .map(|d| d.placement)
+                .collect::<Vec<_>>()
+        };
+        let fresh = run(false);
+        assert!(!fresh.is_empty());
+        assert_eq!(fresh, run(true), "{end:?}");
+        assert_eq!(fresh, run(false), "{end:?}: deterministic");
+    }
 }
 
 #[test]
