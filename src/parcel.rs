@@ -6,6 +6,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The most a parcel may weigh, in kg: a CSV row or a `scan` past it is refused (a value past
+/// f32's range would become an infinite weight).
+pub const MAX_WEIGHT_KG: f64 = 10_000.0;
+
 /// Length × width × height in grid cells.
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,

@@ -78,6 +78,9 @@ pub(crate) struct ReadArgs {
     /// Count and report bad rows (and parcels too large for the bin) instead of stopping.
     #[arg(long)]
     pub(crate) skip_bad_rows: bool,
+    /// The most parcels a file may expand to, row quantities counted (a named error past it).
+    #[arg(long, default_value_t = data::DEFAULT_MAX_PARCELS)]
+    pub(crate) max_parcels: usize,
 }
 
 impl ReadArgs {
@@ -86,6 +89,7 @@ impl ReadArgs {
             units: self.units,
             cell_cm: self.cell_cm,
             skip_bad_rows: self.skip_bad_rows,
+            max_parcels: self.max_parcels,
         })
     }
 }

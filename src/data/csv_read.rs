@@ -39,7 +39,14 @@ pub struct ReadOptions {
     pub cell_cm: f64,
     /// Count and report bad rows instead of failing on the first.
     pub skip_bad_rows: bool,
+    /// The most parcels a file may expand to, quantities counted ([`DEFAULT_MAX_PARCELS`]):
+    /// a few kilobytes of rows with large quantities must not take the machine's memory.
+    pub max_parcels: usize,
 }
+
+/// Parcels a file may expand to by default: two million, about 350 MB, ten times the largest
+/// data set we read (`pct-discrete`'s 150,000 is the largest generated one).
+pub const DEFAULT_MAX_PARCELS: usize = 2_000_000;
 
 impl Default for ReadOptions {
     fn default() -> Self {
@@ -47,6 +54,7 @@ impl Default for ReadOptions {
             units: Units::Cm,
             cell_cm: 1.0,
             skip_bad_rows: false,
+            max_parcels: DEFAULT_MAX_PARCELS,
         }
     }
 }
@@ -89,6 +97,19 @@ pub enum DataError {
         file: String,
         what: &'static str,
         columns: String,
+    },
+    /// A row whose quantity would take the file past [`ReadOptions::max_parcels`].
+    #[error(
+        "{file}:{line}: column `{column}`: {qty} more parcels would make {total}, past the \
+         limit of {max} parcels a file may expand to (--max-parcels)"
+    )]
+    TooMany {
+        file: String,
+        line: u64,
+        column: String,
+        qty: u64,
+        total: u64,
+        max: usize,
     },
     #[error("{file}:{line}: {message}")]
     Row {
@@ -399,6 +420,8 @@ pub fn read_parcels_from<R: Read>(
             report.parcels.len(),
         ) {
             Ok(mut ps) => report.parcels.append(&mut ps),
+            // A limit on the file, not a bad row: --skip-bad-rows does not pass it.
+            Err(e @ DataError::TooMany { .. }) => return Err(e),
             Err(e) if opts.skip_bad_rows => report.skipped.push(e),
             Err(e) => return Err(e),
         }
@@ -480,6 +503,21 @@ fn parse_row(
         }
         None => 1,
     };
+    let total = first_seq as u64 + qty;
+    if total > opts.max_parcels as u64 {
+        return Err(DataError::TooMany {
+            file: file.to_string(),
+            line,
+            column: cols
+                .qty
+                .and_then(|c| headers.get(c))
+                .cloned()
+                .unwrap_or_else(|| "-".into()),
+            qty,
+            total,
+            max: opts.max_parcels,
+        });
+    }
     let grasp = match cols.grasp {
         Some((cx, cy)) => {
             let gx = number(cx)? * cols.bare_scale / opts.cell_cm;
@@ -507,6 +545,15 @@ fn parse_row(
                 return Err(field_err(
                     c,
                     format!("weight must not be negative, got {v}"),
+                ));
+            }
+            if v > crate::parcel::MAX_WEIGHT_KG {
+                return Err(field_err(
+                    c,
+                    format!(
+                        "weight {v} kg is past the {} kg a parcel may weigh",
+                        crate::parcel::MAX_WEIGHT_KG
+                    ),
                 ));
             }
             Some(v as f32)
@@ -634,6 +681,35 @@ mod tests {
         )
         .unwrap();
         assert_eq!(mm.parcels[0].dims, Dims::new(60, 40, 22));
+    }
+
+    /// A few bytes of rows with large quantities stop at the limit, with a named error that
+    /// --skip-bad-rows does not pass; a weight past f32's range is refused, not infinite.
+    #[test]
+    fn quantities_stop_at_max_parcels_and_weights_stay_finite() {
+        let rows = "l,w,h,qty\n1,1,1,60000\n1,1,1,60000\n";
+        let opts = |skip| ReadOptions {
+            max_parcels: 100_000,
+            skip_bad_rows: skip,
+            ..Default::default()
+        };
+        for skip in [false, true] {
+            let e = read_parcels_from(rows.as_bytes(), "q.csv", &opts(skip)).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                "q.csv:3: column `qty`: 60000 more parcels would make 120000, past the limit \
+                 of 100000 parcels a file may expand to (--max-parcels)"
+            );
+        }
+        let r = read_parcels_from("l,w,h,qty\n1,1,1,60000\n".as_bytes(), "q.csv", &opts(false));
+        assert_eq!(r.unwrap().parcels.len(), 60_000);
+        let e = read("l,w,h,weight_kg\n1,1,1,1e39\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.csv:2: column `weight_kg`: weight 1000000000000000000000000000000000000000 kg is past"),
+            "{e}"
+        );
     }
 
     #[test]

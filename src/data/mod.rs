@@ -7,7 +7,8 @@ mod generate;
 mod item_types;
 
 pub use csv_read::{
-    DataError, ReadOptions, ReadReport, Units, oversized, read_parcels, read_parcels_from,
+    DEFAULT_MAX_PARCELS, DataError, ReadOptions, ReadReport, Units, oversized, read_parcels,
+    read_parcels_from,
 };
 pub use generate::{GenOptions, Preset, generate, write_csv};
 pub use item_types::{ItemTypes, TypeKey};

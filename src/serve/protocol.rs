@@ -221,6 +221,15 @@ pub fn parse(line: &[u8]) -> Result<Envelope, ProtoError> {
                     if w <= 0.0 {
                         return Err(bad("weight_kg", format!("must be positive, got {w}")));
                     }
+                    if w > crate::parcel::MAX_WEIGHT_KG {
+                        return Err(bad(
+                            "weight_kg",
+                            format!(
+                                "{w} kg is past the {} kg a parcel may weigh",
+                                crate::parcel::MAX_WEIGHT_KG
+                            ),
+                        ));
+                    }
                     Some(w as f32)
                 }
             };
@@ -429,6 +438,12 @@ mod tests {
         assert_eq!(e.field.as_deref(), Some("dims[1]"));
         let e = err(r#"{"type":"scan","id":"A","dims":"big"}"#);
         assert_eq!(e.field.as_deref(), Some("dims"));
+        // Finite as f64, infinite as the f32 a parcel keeps: refused, named.
+        let e = err(r#"{"type":"scan","id":"A","dims":[1,2,3],"weight_kg":1e39}"#);
+        assert_eq!(
+            (e.code, e.field.as_deref()),
+            ("bad_field", Some("weight_kg"))
+        );
         let e = err(r#"{"type":"scan","id":"A","dims":[4,4,4],"grasp":[9,1]}"#);
         assert_eq!(e.field.as_deref(), Some("grasp[0]"));
         let e = err(r#"{"type":"scan","id":"","dims":[4,4,4]}"#);
