@@ -211,6 +211,64 @@ fn beyond_loopback_a_token_is_required_and_checked() {
     assert_eq!(c.call(json!({"type": "status"}))["type"], "ack");
 }
 
+/// With a token, connections that have not said `hello` sit in seats of their own: silent ones
+/// cannot take the controller's, are refused by name past their limit, and are closed when
+/// `hello` is overdue, blank lines or not.
+#[test]
+fn silent_connections_never_take_the_controllers_seats() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("token");
+    let token = "0123456789abcdef0123456789abcdef";
+    std::fs::write(&file, format!("{token}\n")).unwrap();
+    let s = Server::start(&[
+        "--token-file",
+        file.to_str().unwrap(),
+        "--max-connections",
+        "1",
+        "--max-unauthenticated",
+        "2",
+        "--hello-timeout-s",
+        "1",
+    ]);
+    let mut controller = Conn::open(&s.addr);
+    assert_eq!(
+        controller.call(json!({"type": "hello", "token": token}))["type"],
+        "ack"
+    );
+    // Seats are taken in the order connections are accepted: these two take both
+    // unauthenticated seats, and the third is refused.
+    let mut silent = Conn::open(&s.addr);
+    let mut second = Conn::open(&s.addr);
+    let mut third = Conn::open(&s.addr);
+    let mut line = String::new();
+    third.r.read_line(&mut line).unwrap();
+    refused(
+        &serde_json::from_str(&line).unwrap(),
+        "too_many_unauthenticated",
+        None,
+    );
+    // Blank lines are not activity: `hello` is overdue all the same, and the connection is
+    // told so and closed.
+    silent.w.write_all(b"\n \n\n").unwrap();
+    let mut line = String::new();
+    silent.r.read_line(&mut line).unwrap();
+    refused(&serde_json::from_str(&line).unwrap(), "hello_timeout", None);
+    let mut rest = Vec::new();
+    assert_eq!(silent.r.read_to_end(&mut rest).unwrap(), 0);
+    let mut line = String::new();
+    second.r.read_line(&mut line).unwrap();
+    refused(&serde_json::from_str(&line).unwrap(), "hello_timeout", None);
+    assert_eq!(second.r.read_to_end(&mut rest).unwrap(), 0);
+    // The controller is served throughout; a second controller, seated among the
+    // unauthenticated now that the silent ones are gone, finds the one seat taken.
+    assert_eq!(controller.call(json!({"type": "status"}))["type"], "ack");
+    refused(
+        &Conn::open(&s.addr).call(json!({"type": "hello", "token": token})),
+        "too_many_connections",
+        None,
+    );
+}
+
 fn decisions(path: &std::path::Path) -> usize {
     match packline::record::read_log(path) {
         Ok(c) => c

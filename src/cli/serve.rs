@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use packline::serve::Limits;
 
 use super::args::*;
 
@@ -26,6 +27,14 @@ pub(crate) struct ServeArgs {
     /// Seconds a connection may send nothing (watchers excepted) before it is closed.
     #[arg(long, default_value_t = 300.0, value_parser = super::values::seconds)]
     pub(crate) idle_timeout_s: f64,
+    /// With --token-file: seconds a new connection has to say `hello` before it is closed
+    /// (blank lines do not extend it).
+    #[arg(long, default_value_t = Limits::default().hello_timeout.as_secs_f64(), value_parser = super::values::seconds)]
+    pub(crate) hello_timeout_s: f64,
+    /// With --token-file: connections open at once that have not said `hello` yet. They have
+    /// seats of their own, apart from --max-connections, so they never lock a controller out.
+    #[arg(long, default_value_t = Limits::default().max_unauthenticated as u32, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub(crate) max_unauthenticated: u32,
     /// Parcels queued on one line; more scans are refused with `queue_full`.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub(crate) max_queue: u32,
@@ -191,7 +200,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             .unwrap_or_default()
     );
     std::io::stdout().flush()?;
-    let limits = packline::serve::Limits {
+    let limits = Limits {
         max_connections: a
             .max_connections
             .map(|n| n as usize)
@@ -199,6 +208,8 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout_s),
         max_queue: a.max_queue as usize,
         token,
+        hello_timeout: std::time::Duration::from_secs_f64(a.hello_timeout_s),
+        max_unauthenticated: a.max_unauthenticated as usize,
     };
     let service = std::sync::Arc::new(
         packline::serve::Service::new(lines, recorder, limits).with_history(history),

@@ -46,6 +46,13 @@ pub struct Limits {
     pub max_queue: usize,
     /// When set, every connection's first request must be `hello` with this token.
     pub token: Option<String>,
+    /// With a token: a connection that has not said `hello` this long after it opened is
+    /// answered `hello_timeout` and closed (other lines, blank ones included, do not extend it).
+    pub hello_timeout: Duration,
+    /// With a token: connections open at once that have not said `hello` yet. They have their
+    /// own seats, apart from `max_connections`, so silent connections cannot lock a controller
+    /// out; the next one is answered `too_many_unauthenticated` and closed.
+    pub max_unauthenticated: usize,
 }
 
 impl Default for Limits {
@@ -55,6 +62,8 @@ impl Default for Limits {
             idle_timeout: Duration::from_secs(300),
             max_queue: 1000,
             token: None,
+            hello_timeout: Duration::from_secs(5),
+            max_unauthenticated: 16,
         }
     }
 }
@@ -108,7 +117,100 @@ pub struct Service {
     /// to time-sharing with the other lines' searches.
     searches: Arc<Semaphore>,
     limits: Limits,
+    /// Connections in `max_connections`' seats (all of them without a token; those that said
+    /// `hello` with one).
     open: AtomicUsize,
+    /// Connections that have not said `hello` yet (with a token).
+    unauthed: AtomicUsize,
+    /// Refusals logged lately, per line and kind ([`Bursts`]).
+    refusals: Mutex<Bursts>,
+}
+
+/// Refusals logged per line, kind and [`REFUSAL_INTERVAL`]; past it, they are counted and the
+/// count is logged once the interval is over. A controller stuck in a retry loop then writes a
+/// few lines a second to the log, not a megabyte.
+pub const REFUSALS_LOGGED: u32 = 5;
+/// See [`REFUSALS_LOGGED`].
+pub const REFUSAL_INTERVAL: Duration = Duration::from_secs(1);
+
+/// The refusals of one interval, per (line, error code): line 0 for requests not on a served
+/// line, so a client cannot grow the table with line numbers.
+#[derive(Default)]
+struct Bursts(std::collections::HashMap<(u32, &'static str), Burst>);
+
+struct Burst {
+    since: Instant,
+    logged: u32,
+    held: u64,
+}
+
+impl Bursts {
+    /// Whether this refusal is logged; and the count of the previous interval's, if it held any.
+    fn note(&mut self, line: u32, code: &'static str, now: Instant) -> (bool, Option<String>) {
+        let b = self.0.entry((line, code)).or_insert(Burst {
+            since: now,
+            logged: 0,
+            held: 0,
+        });
+        let mut summary = None;
+        if now.duration_since(b.since) >= REFUSAL_INTERVAL {
+            summary = Self::summary(line, code, b);
+            *b = Burst {
+                since: now,
+                logged: 0,
+                held: 0,
+            };
+        }
+        if b.logged < REFUSALS_LOGGED {
+            b.logged += 1;
+            (true, summary)
+        } else {
+            b.held += 1;
+            (false, summary)
+        }
+    }
+
+    fn summary(line: u32, code: &str, b: &Burst) -> Option<String> {
+        (b.held > 0).then(|| {
+            let on = if line == 0 {
+                "no served line".to_string()
+            } else {
+                format!("line {line}")
+            };
+            format!(
+                "{on}: {} more `{code}` refusals in {:.1} s, past the {REFUSALS_LOGGED} logged one by one",
+                b.held,
+                REFUSAL_INTERVAL.as_secs_f64()
+            )
+        })
+    }
+
+    /// The counts of the intervals over by `now` (every interval with `all`), which are then
+    /// forgotten.
+    fn over(&mut self, now: Instant, all: bool) -> Vec<String> {
+        let mut out = Vec::new();
+        self.0.retain(|&(line, code), b| {
+            let done = all || now.duration_since(b.since) >= REFUSAL_INTERVAL;
+            if done {
+                out.extend(Self::summary(line, code, b));
+            }
+            !done
+        });
+        out.sort();
+        out
+    }
+}
+
+/// A connection's seat in one of the service's counters, given back when it is dropped.
+struct Seat {
+    svc: Arc<Service>,
+    authed: bool,
+}
+
+impl Drop for Seat {
+    fn drop(&mut self) {
+        self.svc.counter(self.authed).fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 /// How one request line was read.
@@ -156,8 +258,9 @@ async fn read_line(
     }
 }
 
-fn lock(m: &Mutex<LineState>) -> MutexGuard<'_, LineState> {
-    // A panic while a line was held leaves a consistent line (every change is one call): go on.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic while a line (or the refusal counts) was held leaves it consistent (every change
+    // is one call): go on.
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
@@ -169,6 +272,8 @@ fn error(code: &'static str, field: Option<&str>, message: impl Into<String>) ->
 struct Conn {
     peer: SocketAddr,
     authed: bool,
+    /// Its seat: among the unauthenticated until `hello`, then among `max_connections`.
+    seat: Option<Seat>,
     watching: bool,
     views: mpsc::Sender<Arc<str>>,
 }
@@ -209,6 +314,8 @@ impl Service {
             )),
             limits,
             open: AtomicUsize::new(0),
+            unauthed: AtomicUsize::new(0),
+            refusals: Mutex::new(Bursts::default()),
         }
     }
 
@@ -322,13 +429,24 @@ impl Service {
         if let Request::Hello { token } = &env.request {
             let ok = self.limits.token.as_ref().is_none_or(|t| t == token);
             if !ok {
-                self.log(3, &format!("{}: hello with a wrong token", conn.peer));
+                self.refused(
+                    0,
+                    "unauthorized",
+                    &format!("{}: hello with a wrong token", conn.peer),
+                );
                 let e = error(
                     "unauthorized",
                     Some("token"),
                     "the token is not this service's",
                 );
                 return (error_reply(&e, None, &req), After::Close);
+            }
+            if !conn.authed {
+                match self.seat(true) {
+                    // The unauthenticated seat is given back as the new one replaces it.
+                    Ok(s) => conn.seat = Some(s),
+                    Err(e) => return (error_reply(&e, None, &req), After::Close),
+                }
             }
             conn.authed = true;
             let f = json!({"of": "hello", "lines": self.slots.len()});
@@ -365,7 +483,12 @@ impl Service {
         match self.answer(env, received, conn.peer).await {
             Ok(v) => (v, After::GoOn),
             Err(e) => {
-                self.log(3, &format!("line {line}: request refused: {e}"));
+                let key = if (1..=self.slots.len()).contains(&(line as usize)) {
+                    line
+                } else {
+                    0
+                };
+                self.refused(key, e.code, &format!("line {line}: request refused: {e}"));
                 (error_reply(&e, Some(line), &req), After::GoOn)
             }
         }
@@ -670,7 +793,7 @@ impl Service {
     }
 
     /// Serves one connection until the peer goes away, idles too long or is refused.
-    async fn connection(self: Arc<Self>, stream: TcpStream, peer: SocketAddr) {
+    async fn connection(self: Arc<Self>, stream: TcpStream, peer: SocketAddr, seat: Seat) {
         let _ = stream.set_nodelay(true);
         let (rd, mut wr) = stream.into_split();
         // Replies are never dropped (a connection has one request in flight); views are, when
@@ -692,34 +815,47 @@ impl Service {
                 }
             }
         });
+        let opened = Instant::now();
         let mut conn = Conn {
             peer,
-            authed: self.limits.token.is_none(),
+            authed: seat.authed,
+            seat: Some(seat),
             watching: false,
             views,
         };
         let mut reader = BufReader::new(rd);
         let mut buf = Vec::with_capacity(1024);
+        // Only a request counts as activity: blank lines do not put the idle timeout off.
+        let mut active = opened;
         loop {
             let read = if conn.watching {
                 read_line(&mut reader, &mut buf, MAX_LINE).await
             } else {
-                match tokio::time::timeout(
-                    self.limits.idle_timeout,
+                let (until, e) = if conn.authed {
+                    let s = self.limits.idle_timeout.as_secs_f64();
+                    let e = error(
+                        "idle_timeout",
+                        None,
+                        format!("nothing was sent for {s} s: the connection is closed"),
+                    );
+                    (active + self.limits.idle_timeout, e)
+                } else {
+                    let s = self.limits.hello_timeout.as_secs_f64();
+                    let e = error(
+                        "hello_timeout",
+                        None,
+                        format!("no `hello` with the token within {s} s: the connection is closed"),
+                    );
+                    (opened + self.limits.hello_timeout, e)
+                };
+                match tokio::time::timeout_at(
+                    until.into(),
                     read_line(&mut reader, &mut buf, MAX_LINE),
                 )
                 .await
                 {
                     Ok(r) => r,
                     Err(_) => {
-                        let e = error(
-                            "idle_timeout",
-                            None,
-                            format!(
-                                "nothing was sent for {} s: the connection is closed",
-                                self.limits.idle_timeout.as_secs_f64()
-                            ),
-                        );
                         let _ = replies.send(error_reply(&e, None, &None).to_string()).await;
                         break;
                     }
@@ -744,6 +880,7 @@ impl Service {
                     if buf.iter().all(u8::is_ascii_whitespace) {
                         continue;
                     }
+                    active = received;
                     self.request(&buf, received, &mut conn).await
                 }
             };
@@ -804,6 +941,7 @@ impl Service {
                     }
                 },
                 _ = tick.tick() => {
+                    self.log_refusals(false);
                     if stop.load(Ordering::SeqCst) {
                         return;
                     }
@@ -812,40 +950,88 @@ impl Service {
         }
     }
 
-    /// Starts a task for a new connection, or refuses it by name when there are too many.
+    /// The counter of the seats of connections that said `hello` (or need not), or of those
+    /// that have not yet.
+    fn counter(&self, authed: bool) -> &AtomicUsize {
+        if authed { &self.open } else { &self.unauthed }
+    }
+
+    /// A seat among the authenticated connections or the others, or the refusal when all of
+    /// them are taken.
+    fn seat(self: &Arc<Self>, authed: bool) -> Result<Seat, ProtoError> {
+        let (limit, code, whom) = if authed {
+            (
+                self.limits.max_connections,
+                "too_many_connections",
+                "connections open",
+            )
+        } else {
+            (
+                self.limits.max_unauthenticated,
+                "too_many_unauthenticated",
+                "connections open that have not said `hello`",
+            )
+        };
+        let taken = self.counter(authed).fetch_add(1, Ordering::SeqCst);
+        let seat = Seat {
+            svc: self.clone(),
+            authed,
+        };
+        if taken >= limit {
+            drop(seat);
+            return Err(error(
+                code,
+                None,
+                format!("this service has {limit} {whom} (its limit): try again later"),
+            ));
+        }
+        Ok(seat)
+    }
+
+    /// Logs a refusal, or counts it where [`REFUSALS_LOGGED`] of its kind were logged this
+    /// interval ([`Bursts`]).
+    fn refused(&self, line: u32, code: &'static str, message: &str) {
+        let (log, summary) = lock(&self.refusals).note(line, code, Instant::now());
+        if let Some(s) = summary {
+            self.log(3, &s);
+        }
+        if log {
+            self.log(3, message);
+        }
+    }
+
+    /// Logs the counts of the refusal intervals that are over (all of them with `all`).
+    fn log_refusals(&self, all: bool) {
+        let over = lock(&self.refusals).over(Instant::now(), all);
+        for s in over {
+            self.log(3, &s);
+        }
+    }
+
+    /// Starts a task for a new connection, or refuses it by name when its kind of seat is all
+    /// taken: with a token, a new connection sits among the unauthenticated until `hello`.
+    /// The seat is taken here, in the accept loop, so connections take seats in the order they
+    /// were accepted.
     fn admit(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
-        let open = self.open.fetch_add(1, Ordering::SeqCst);
         let me = self.clone();
+        let seat = self.seat(self.limits.token.is_none());
         tokio::spawn(async move {
-            /// Counts the connection closed however its task ends.
-            struct Open<'a>(&'a AtomicUsize);
-            impl Drop for Open<'_> {
-                fn drop(&mut self) {
-                    self.0.fetch_sub(1, Ordering::SeqCst);
+            match seat {
+                Ok(seat) => me.connection(stream, peer, seat).await,
+                Err(e) => {
+                    let mut s = stream;
+                    let line = format!("{}\n", error_reply(&e, None, &None));
+                    let _ =
+                        tokio::time::timeout(Duration::from_secs(1), s.write_all(line.as_bytes()))
+                            .await;
                 }
             }
-            let _open = Open(&me.open);
-            if open >= me.limits.max_connections {
-                let e = error(
-                    "too_many_connections",
-                    None,
-                    format!(
-                        "this service has {} connections open (its limit): try again later",
-                        me.limits.max_connections
-                    ),
-                );
-                let mut s = stream;
-                let line = format!("{}\n", error_reply(&e, None, &None));
-                let _ = tokio::time::timeout(Duration::from_secs(1), s.write_all(line.as_bytes()))
-                    .await;
-                return;
-            }
-            me.clone().connection(stream, peer).await;
         });
     }
 
     /// Finishes the log: the file is complete and indexed.
     pub fn finish(&self) -> io::Result<()> {
+        self.log_refusals(true);
         if let Some(r) = &self.recorder {
             let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
             r.finish().map_err(io::Error::other)?;
@@ -864,6 +1050,43 @@ pub fn bind(addr: &str) -> io::Result<(std::net::TcpListener, SocketAddr)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The first REFUSALS_LOGGED of a kind per line and interval are logged, the rest counted;
+    /// the count is logged when the next refusal comes after the interval, or when it is over.
+    #[test]
+    fn refusals_are_logged_a_few_a_second_then_counted() {
+        let mut b = Bursts::default();
+        let t0 = Instant::now();
+        let logged = (0..100_000)
+            .filter(|_| b.note(1, "empty_queue", t0).0)
+            .count();
+        assert_eq!(logged, REFUSALS_LOGGED as usize);
+        // Another kind, and the same kind on another line, have their own.
+        assert!(b.note(1, "queue_full", t0).0 && b.note(2, "empty_queue", t0).0);
+        assert!(b.over(t0, false).is_empty(), "the interval is not over");
+        let (log, summary) = b.note(1, "empty_queue", t0 + REFUSAL_INTERVAL);
+        assert!(log);
+        assert_eq!(
+            summary.as_deref(),
+            Some(
+                "line 1: 99995 more `empty_queue` refusals in 1.0 s, past the 5 logged one by one"
+            )
+        );
+        for _ in 0..10 {
+            b.note(0, "no_such_line", t0);
+        }
+        let over = b.over(t0 + REFUSAL_INTERVAL, false);
+        assert_eq!(
+            over,
+            [
+                "no served line: 5 more `no_such_line` refusals in 1.0 s, past the 5 logged one by one"
+            ]
+        );
+        assert!(
+            b.over(t0, true).is_empty(),
+            "nothing held past what was logged"
+        );
+    }
 
     #[tokio::test]
     async fn long_lines_are_measured_and_skipped_not_buffered() {
