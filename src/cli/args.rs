@@ -317,8 +317,9 @@ pub(crate) struct PlanArgs {
     pub(crate) seed: u64,
     /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
     /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
-    /// weighted by how often the stream's parcels came in runs lately) or `mix` (the mean over
-    /// continuations drawn from the recent parcels and the training table). A departure:
+    /// where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted
+    /// by how often they did) or `mix` (the mean over continuations drawn from the recent
+    /// parcels and the training table). A departure:
     /// docs/results.md, "The plan's end".
     #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
     pub(crate) plan_end: PlanEnd,

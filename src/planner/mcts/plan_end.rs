@@ -29,11 +29,14 @@ pub enum PlanEnd {
     /// K copies of the queue's last parcel, then V: the next parcel is another of the run the
     /// queue ends in, whatever the stream.
     Forecast,
-    /// The forecast, weighted by how often this stream's parcels have followed one of their own
-    /// size lately: `p·F + (1 − p)·V(s_N)`, with `p` the share of the recent consecutive pairs
-    /// (history and queue) that repeat a size ([`Recent::run_share`]). 0 on a stream of
-    /// i.i.d. parcels of many sizes, near 1 on a stream of long runs.
+    /// The forecast where this stream's parcels have come in runs lately, the paper's value
+    /// where not: `F` when the share `p` of the recent consecutive pairs (history and queue)
+    /// that repeat a size ([`Recent::run_share`]) is at least [`RUN_GATE`], else `V(s_N)`.
+    /// `p` is about 0.03 on the PCT benchmark's i.i.d. parcels, 0.3 on the case-pick log and
+    /// 0.6 on the jd-like stream.
     Run,
+    /// The forecast weighted by that share: `p·F + (1 − p)·V(s_N)`.
+    Blend,
     /// The mean over S continuations of K parcels drawn from the short-term mix: each parcel is
     /// one of the recent parcels (history and queue) with probability ½, else a size drawn from
     /// the training table (its type's representative, [`crate::data::ItemTypes::representatives`]).
@@ -53,6 +56,11 @@ pub struct Continuation {
 pub struct Recent {
     parcels: VecDeque<Parcel>,
 }
+
+/// The share of repeats from which [`PlanEnd::Run`] forecasts: one pair in eight, four times
+/// what chance gives on the PCT benchmark's 35 shapes, so that on i.i.d. parcels the history of
+/// [`RECENT`] parcels passes it about one decision in forty.
+pub const RUN_GATE: f64 = 0.125;
 
 /// Parcels kept in [`Recent`]: eight queues of four, enough to tell a run from chance.
 pub const RECENT: usize = 32;
@@ -112,7 +120,9 @@ pub fn continuations(
         _ if k == 0 => Vec::new(),
         PlanEnd::Paper => Vec::new(),
         PlanEnd::Forecast => vec![copies()],
-        PlanEnd::Run => {
+        PlanEnd::Run if recent.run_share(queue) >= RUN_GATE => vec![copies()],
+        PlanEnd::Run => Vec::new(),
+        PlanEnd::Blend => {
             let p = recent.run_share(queue);
             let mut out = Vec::new();
             if p > 0.0 {
@@ -216,8 +226,12 @@ mod tests {
         assert_eq!(f.len(), 1);
         assert_eq!((f[0].weight, f[0].parcels.len()), (1.0, 3));
         assert!(f[0].parcels.iter().all(|p| p == &q[1]));
-        // sizes 2 2 3: 2 pairs, 1 repeat: p = 1/3 for the copies, 2/3 for V alone.
-        let run = continuations(PlanEnd::Run, 3, 4, &r, &q, &[]);
+        // sizes 2 2 3: 2 pairs, 1 repeat: p = 1/3 for the copies, 2/3 for V alone; past the
+        // gate, so run forecasts.
+        assert_eq!(continuations(PlanEnd::Run, 3, 4, &r, &q, &[]), f);
+        let q4 = [parcel(1, 2, 2, 3), parcel(2, 3, 3, 3)];
+        assert!(continuations(PlanEnd::Run, 3, 4, &Recent::default(), &q4, &[]).is_empty());
+        let run = continuations(PlanEnd::Blend, 3, 4, &r, &q, &[]);
         assert_eq!(run.len(), 2);
         assert_eq!((run[0].weight, run[0].parcels.len()), (1.0 / 3.0, 3));
         assert_eq!((run[1].weight, run[1].parcels.len()), (1.0 - 1.0 / 3.0, 0));

@@ -215,13 +215,13 @@ fn a_forecast_values_the_parcels_behind_the_queue() {
     assert_eq!(two, qs(2), "deterministic");
 }
 
-/// `--plan-end run` on a tiny instance, by hand: the history and queue are A A X (one repeat
+/// `--plan-end blend` on a tiny instance, by hand: the history and queue are A A X (one repeat
 /// in two pairs, p = 1/3); the queue's last, X, fills the 10³ bin. From an empty bin the
 /// forecast places one copy (r′ = 1: the whole bin, no waste) and the second has no place, so
 /// the bin is done there, with no V after it. The plan's end is
 /// p · 1 + (1 − p) · V(empty bin).
 #[test]
-fn the_run_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
+fn the_blend_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
     let s = stream();
     let m = model(&s);
     let mut p = planner(&m, false);
@@ -238,7 +238,7 @@ fn the_run_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
     let mut recent = Recent::default();
     recent.arrived(&a(0));
     recent.arrived(&a(1));
-    p.ends = continuations(PlanEnd::Run, 2, 4, &recent, &[x.clone()], &[]);
+    p.ends = continuations(PlanEnd::Blend, 2, 4, &recent, &[x.clone()], &[]);
     let empty = Bin::new(p.cfg.bin);
     let v = m.value(&empty) as f64;
     let by_hand = 1.0 / 3.0 * 1.0 + 2.0 / 3.0 * v;
@@ -249,9 +249,12 @@ fn the_run_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
         "{} against {by_hand}",
         got[0]
     );
-    // Forecast alone is the copy's r′ (the weight 1), paper's end is V alone.
-    p.ends = continuations(PlanEnd::Forecast, 2, 4, &recent, &[x.clone()], &[]);
-    assert_eq!(p.plan_end(vec![empty.clone()]), vec![1.0]);
+    // Forecast alone is the copy's r′ (the weight 1), and so is run's past its gate (1/3);
+    // paper's end is V alone.
+    for end in [PlanEnd::Forecast, PlanEnd::Run] {
+        p.ends = continuations(end, 2, 4, &recent, &[x.clone()], &[]);
+        assert_eq!(p.plan_end(vec![empty.clone()]), vec![1.0]);
+    }
     p.ends = vec![Continuation {
         weight: 1.0,
         parcels: Vec::new(),
@@ -270,7 +273,7 @@ fn every_plan_end_reuses_its_tree_exactly() {
         time: None,
         cap: None,
     };
-    for end in [PlanEnd::Run, PlanEnd::Mix] {
+    for end in [PlanEnd::Run, PlanEnd::Blend, PlanEnd::Mix] {
         let run = |reuse| {
             let mut p = planner(&m, reuse);
             p.opts.plan_end = end;
