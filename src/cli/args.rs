@@ -201,7 +201,7 @@ pub(crate) struct LookArgs {
     pub(crate) theme: Option<String>,
     /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR) [default: the
     /// config file's, else auto].
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::color())]
     pub(crate) color: Option<String>,
 }
 

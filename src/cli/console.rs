@@ -49,7 +49,7 @@ pub(crate) struct ConsoleArgs {
     pub(crate) token_file: Option<std::path::PathBuf>,
     /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
     /// `policy` for the others).
-    #[arg(long, default_value = "mpc")]
+    #[arg(long, default_value = "mpc", value_parser = super::values::planner())]
     pub(crate) planner: packline::planner::PlannerKind,
     /// How the MPC lines' search values a plan's end past the queue (as `run --plan-end`).
     #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]

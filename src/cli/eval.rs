@@ -22,7 +22,7 @@ pub(crate) struct EvalArgs {
     #[arg(long, conflicts_with = "train")]
     pub(crate) shift_from_stream: bool,
     /// Comma-separated planner names.
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(long, value_delimiter = ',', required = true, value_parser = super::values::planner_name())]
     pub(crate) methods: Vec<String>,
     /// Parcels per window (one bin per window).
     #[arg(long, default_value_t = 100, value_parser = super::values::windows)]
@@ -46,7 +46,7 @@ pub(crate) struct EvalArgs {
     pub(crate) per_window: Option<PathBuf>,
     /// Compare every other method with this one, window by window, with a bootstrap interval
     /// (default: `policy` when it is among the methods).
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::planner_name())]
     pub(crate) against: Option<String>,
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long, value_parser = super::values::threads)]

@@ -23,7 +23,7 @@ pub(crate) struct RunArgs {
     #[arg(long)]
     pub(crate) switch_at: Option<u64>,
     /// The planner the line runs (`policy` and the heuristics run as PROD, the searches as MPC).
-    #[arg(long, default_value = "policy")]
+    #[arg(long, default_value = "policy", value_parser = super::values::planner_name())]
     pub(crate) planner: String,
     /// Print one JSON object per closed bin.
     #[arg(long)]

@@ -42,7 +42,7 @@ pub(crate) struct ServeArgs {
     #[arg(long, default_value_t = 1, value_parser = super::values::service_lines)]
     pub(crate) lines: usize,
     /// The planner each line starts on (`policy` and heuristics as PROD, searches as MPC).
-    #[arg(long, default_value = "mpc")]
+    #[arg(long, default_value = "mpc", value_parser = super::values::planner_name())]
     pub(crate) planner: String,
     /// Record every line to an MCAP log.
     #[arg(long)]

@@ -4,6 +4,27 @@
 use std::ops::RangeInclusive;
 use std::str::FromStr;
 
+use packline::planner::PlannerKind;
+
+/// A planner's name, one of [`PlannerKind::all`]: listed in `--help` with what each is, offered
+/// by the shell completions, and a usage error naming the flag otherwise.
+pub fn planner_name() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(
+        PlannerKind::all().map(|p| clap::builder::PossibleValue::new(p.name()).help(p.about())),
+    )
+}
+
+/// A planner, parsed as [`planner_name`] checks it.
+pub fn planner() -> impl clap::builder::TypedValueParser<Value = PlannerKind> {
+    use clap::builder::TypedValueParser;
+    planner_name().try_map(|s| s.parse::<PlannerKind>())
+}
+
+/// A colour depth (`--color`).
+pub fn color() -> clap::builder::PossibleValuesParser {
+    clap::builder::PossibleValuesParser::new(["auto", "truecolor", "256", "16", "none"])
+}
+
 /// A number in `range` (inclusive), finite.
 fn number_in<T>(s: &str, range: RangeInclusive<T>, what: &str) -> Result<T, String>
 where
