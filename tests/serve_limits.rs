@@ -396,3 +396,34 @@ fn every_request_gets_exactly_one_reply() {
         panic!("{e}");
     }
 }
+
+/// `inspect` lists a line's mode changes one per row, and past ten only the first and last
+/// five with the count between (a day of switches was one line of 6,545).
+#[test]
+fn inspect_lists_many_mode_changes_in_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("modes.mcap");
+    let s = Server::start(&[
+        "--planner",
+        "mpc",
+        "--trials",
+        "5",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    let mut c = Conn::open(&s.addr);
+    for i in 0..30 {
+        let mode = if i % 2 == 0 { "prod" } else { "mpc" };
+        let r = c.call(json!({"type": "mode", "mode": mode}));
+        assert_eq!(r["type"], "ack", "{r}");
+    }
+    drop(c);
+    assert!(s.stop().status.success());
+    let out = Command::new(BIN).arg("inspect").arg(&log).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("  line 1 mode changes: 30\n"), "{text}");
+    let rows: Vec<&str> = text.lines().filter(|l| l.contains(" at step ")).collect();
+    assert_eq!(rows.len(), 10, "{text}");
+    assert!(rows.iter().all(|r| r.starts_with("    ")));
+    assert!(text.contains("    … 20 more …\n"), "{text}");
+}

@@ -323,7 +323,17 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             .map(|m| format!("{}→{} at step {} by {}", m.from, m.to, m.step, m.by))
             .collect();
         if !switches.is_empty() {
-            let _ = writeln!(s, "  line {line} mode changes: {}", switches.join("; "));
+            // One per row; past SHOWN, the first and last halves and how many between.
+            const SHOWN: usize = 10;
+            let _ = writeln!(s, "  line {line} mode changes: {}", switches.len());
+            let n = switches.len();
+            for (i, sw) in switches.iter().enumerate() {
+                if n <= SHOWN || i < SHOWN / 2 || i >= n - SHOWN / 2 {
+                    let _ = writeln!(s, "    {sw}");
+                } else if i == SHOWN / 2 {
+                    let _ = writeln!(s, "    … {} more …", n - SHOWN);
+                }
+            }
         }
     }
     for d in &c.damaged {

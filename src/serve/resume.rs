@@ -397,7 +397,13 @@ pub enum ReplayCause {
     /// The line refuses the scan (a duplicate id, a parcel larger than the cage).
     #[error(transparent)]
     Scan(#[from] ScanError),
-    #[error("the placement does not replay (was the log written for another cage or setting?)")]
+    /// Damage and gaps are refused before anything replays, so a log that gets here reads
+    /// whole and in order.
+    #[error(
+        "the placement does not replay onto the rebuilt cage; the log reads whole and in order, so \
+         it was written for another cage or setting (compare --bin, --setting and --gripper with \
+         the log's config: `packline inspect`)"
+    )]
     Placed(#[source] PlacedError),
 }
 
