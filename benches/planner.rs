@@ -9,7 +9,9 @@ use criterion::{BatchSize, Criterion, black_box, criterion_group, criterion_main
 use packline::data::{GenOptions, Preset, generate};
 use packline::packing::{Bin, BinSpec, PackConfig};
 use packline::parcel::Parcel;
-use packline::planner::{Budget, LeafValue, MctsPlanner, Planner, PolicyPlanner, SearchOptions};
+use packline::planner::{
+    Budget, LeafValue, MctsPlanner, PlanEnd, Planner, PolicyPlanner, SearchOptions,
+};
 use packline::policy::Model;
 
 /// A bin packed by the policy up to `stop` parcels, and the stream.
@@ -89,16 +91,16 @@ fn planners(c: &mut Criterion) {
         c.bench_function(&format!("gopt/{label}"), |b| {
             b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
         });
-        // The default leaf value (the policy's rollout to the end of the queue), the critic at
-        // the leaf (`--leaf critic`), four copies of the queue's last parcel placed before V
-        // (`--forecast 4`, also at the 30 trials its gain survives: docs/results.md), and MPC
-        // over GOPT's prior and critic.
-        for (name, leaf, forecast, trials, m) in [
-            ("mpc-n100-N4", LeafValue::Rollout, 0, 100, &model),
-            ("mpc-critic-n100-N4", LeafValue::Critic, 0, 100, &model),
-            ("mpc-forecast4-n100-N4", LeafValue::Rollout, 4, 100, &model),
-            ("mpc-forecast4-n30-N4", LeafValue::Rollout, 4, 30, &model),
-            ("mpc-gopt-n100-N4", LeafValue::Rollout, 0, 100, &gopt),
+        // The default (`--plan-end run`'s gated forecast of four, 50 trials), the paper's value
+        // at its 100 trials, the critic at the leaf (`--leaf critic`), the forecast wherever
+        // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
+        let d = SearchOptions::default();
+        for (name, leaf, end, trials, m) in [
+            ("mpc-default-N4", d.leaf, d.plan_end, d.default_trials, &model),
+            ("mpc-n100-N4", LeafValue::Rollout, PlanEnd::Paper, 100, &model),
+            ("mpc-critic-n100-N4", LeafValue::Critic, PlanEnd::Paper, 100, &model),
+            ("mpc-forecast4-n100-N4", LeafValue::Rollout, PlanEnd::Forecast, 100, &model),
+            ("mpc-gopt-n100-N4", LeafValue::Rollout, PlanEnd::Paper, 100, &gopt),
         ] {
             let budget = Budget {
                 trials: Some(trials),
@@ -111,7 +113,7 @@ fn planners(c: &mut Criterion) {
                 SearchOptions {
                     reuse: false,
                     leaf,
-                    forecast,
+                    plan_end: end,
                     ..Default::default()
                 },
             );

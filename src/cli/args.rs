@@ -306,7 +306,7 @@ pub(crate) struct PlanArgs {
     /// Lookahead queue length N (the current parcel included).
     #[arg(long, default_value_t = 4, value_parser = super::values::lookahead)]
     pub(crate) lookahead: usize,
-    /// Search trials per decision (searches only; default 100 when no --budget-ms is given).
+    /// Search trials per decision (searches only) [default: 50 when no --budget-ms is given].
     #[arg(long, value_parser = super::values::trials)]
     pub(crate) trials: Option<u32>,
     /// Wall-time budget per decision, in ms (the search stops at whichever ends first).

@@ -124,7 +124,7 @@ impl Default for DemoOptions {
             seed: 1,
             pack: PackConfig::default(),
             budget: Budget {
-                trials: Some(100),
+                trials: Some(SearchOptions::default().default_trials),
                 time: Some(Duration::from_millis(200)),
                 cap: None,
             },

@@ -97,7 +97,9 @@ pub struct SearchOptions {
     pub choose: Choose,
     /// Familiarity window w.
     pub window: usize,
-    /// Trials when the budget names neither trials nor time.
+    /// Trials when the budget names neither trials nor time: 50, where the default plan end
+    /// keeps its gains on the case-pick log inside the line's 10 ms (the paper's figure is
+    /// 100; `docs/results.md`, "The plan's end").
     pub default_trials: u32,
     /// Trials per round (leaves built and valued together).
     pub batch: usize,
@@ -106,7 +108,8 @@ pub struct SearchOptions {
     /// Reuse the chosen child's subtree at the next decision.
     pub reuse: bool,
     /// How a plan's end is valued past the queue ([`PlanEnd`]; `paper` is the paper's
-    /// `Σ r′ + V(s_N)`).
+    /// `Σ r′ + V(s_N)`). `run` by default: the best on every dev set, measured against the
+    /// others in `docs/results.md` ("The plan's end").
     pub plan_end: PlanEnd,
     /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
     /// whatever `plan_end` says). A departure from the paper, measured in `docs/results.md`
@@ -146,12 +149,12 @@ impl Default for SearchOptions {
             leaf: LeafValue::Rollout,
             choose: Choose::Visits,
             window: 3,
-            default_trials: 100,
+            default_trials: 50,
             batch: 8,
             top_k: 5,
             reuse: true,
-            plan_end: PlanEnd::Paper,
-            forecast: 0,
+            plan_end: PlanEnd::Run,
+            forecast: 4,
             mix_samples: 4,
             bfs_max_states: 2_000_000,
         }

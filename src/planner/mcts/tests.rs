@@ -197,10 +197,11 @@ fn a_rollout_plans_to_the_end_of_the_queue() {
 }
 
 /// The forecast copies of the queue's last parcel are in a plan's value: the same search
-/// ranks its moves by other values with them, and the paper's value (none) is the default.
+/// ranks its moves by other values with them. The default is `run`'s gated forecast of four.
 #[test]
 fn a_forecast_values_the_parcels_behind_the_queue() {
-    assert_eq!(SearchOptions::default().forecast, 0);
+    let d = SearchOptions::default();
+    assert_eq!((d.plan_end, d.forecast), (PlanEnd::Run, 4));
     let s = stream();
     let m = model(&s);
     let qs = |forecast| {
@@ -342,7 +343,7 @@ fn a_spent_budget_falls_back_to_the_policy() {
     assert!(d.placement.is_some());
     // With no budget at all it still answers, with the default trials.
     let d = planner(&m, false).decide(&bin, &s[..4], &Budget::default());
-    assert_eq!(d.explanation.trials, 100);
+    assert_eq!(d.explanation.trials, SearchOptions::default().default_trials);
 }
 
 fn decisions_under(
