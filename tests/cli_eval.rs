@@ -321,11 +321,16 @@ fn bad_input_is_named() {
         "--bin",
         "10x10x10",
     ]);
-    assert!(!out.status.success());
+    // A usage error, named as clap names it, while the flags are parsed.
+    assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("unknown planner `nope`"), "{err}");
+    assert!(err.contains("invalid value 'nope' for '--methods"), "{err}");
     // The message lists every planner of the PlannerKind table, the searches included.
-    let known = err.split("known: ").nth(1).unwrap_or_default().trim();
+    let known = err
+        .split("[possible values: ")
+        .nth(1)
+        .and_then(|s| s.split(']').next())
+        .unwrap_or_default();
     let names: Vec<&str> = known.split(", ").collect();
     assert_eq!(names.len(), 20, "{err}");
     for name in [

@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -27,12 +27,15 @@ M=$repo/models
 mkdir -p "$W"
 cd "$W"
 
-pct="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
+# The tables of earlier stops were measured with the paper's plan end at 100 trials, the
+# defaults then; they keep them here (the default is now --plan-end run at 50 trials).
+old="--plan-end paper --trials 100"
+pct="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH $old"
 pct_gopt="--gopt-model $M/gopt-pct-discrete.json"
 pct_real="--gripper 2x2 --margin 0"
-jd="--stream jd-shift.csv --threads $TH"
+jd="--stream jd-shift.csv --threads $TH $old"
 jd_gopt="--gopt-model $M/gopt-default.json"
-cp="--stream cp-test.csv --model cp-model.json --threads $TH"
+cp="--stream cp-test.csv --model cp-model.json --threads $TH $old"
 t1="lsah,onlinebph,macs,dbl,policy,policy-reorder,gopt,mpc-gopt,mpc"
 t2="random-walk,rtdp,mcts,mpc-no-wsp,mpc-no-sapuct,policy,mpc"
 
@@ -51,22 +54,54 @@ for stage in "$@"; do
       [[ -f cp-model.json ]] || echo "cp-model.json: $B train --train cp-train.csv --out cp-model.json --budget-s 720 --updates 1500 --seed 1"
       ;;
     pct-nsweep)
-      # Trials n from 10 to 1000, with and without --forecast 4, on 100 PCT dev sequences.
+      # Trials n from 10 to 1000, with and without --plan-end forecast --forecast 4, on 100 PCT dev sequences.
       [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
       dev="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 100 --model $M/pct-discrete.json --threads $TH"
       for f in 0 4; do for n in 10 30 100 300 1000; do
-        [[ -f pct-n$n-f$f.csv ]] || "$B" eval $dev --methods mpc --trials $n --forecast $f --per-window pct-n$n-f$f.csv > pct-n$n-f$f.txt
+        [[ -f pct-n$n-f$f.csv ]] || "$B" eval $dev --methods mpc --trials $n --plan-end forecast --forecast $f --per-window pct-n$n-f$f.csv > pct-n$n-f$f.txt
       done; done
       for f in 0 4; do python3 "$here/paired.py" n100=pct-n100-f0.csv n30=pct-n30-f$f.csv n300=pct-n300-f$f.csv n1000=pct-n1000-f$f.csv --against n100 --block 150; done
+      ;;
+    plan-end)
+      # The plan-end options of `--plan-end` on every dev set at n = 100, and the default's
+      # (run) trials n; each against the paper's value and the baselines, over blocks.
+      cpx="--stream cp-test.csv --model cp-iid.json --threads $TH --limit 300"
+      pctx="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 100 --model $M/pct-discrete.json --threads $TH"
+      jdx="--stream jd-dev.csv --limit 100 --threads $TH"
+      e() { out=$1; shift; [[ -f $out-pw.csv ]] || "$B" eval "$@" --per-window $out-pw.csv > $out.txt; }
+      e cpV-base $cpx --methods policy,policy-reorder,mpc --plan-end paper --trials 100
+      e cpR-base $cpx --setting realistic --methods policy,policy-reorder,mpc --plan-end paper --trials 100
+      e jd-base $jdx --methods policy,policy-reorder,mpc --plan-end paper --trials 100
+      e pct-paper $pctx --methods mpc --plan-end paper --trials 100
+      for end in forecast run blend mix; do
+        e cpV-$end $cpx --methods mpc --plan-end $end --forecast 4 --trials 100
+        e jd-$end $jdx --methods mpc --plan-end $end --forecast 4 --trials 100
+        e pct-$end $pctx --methods mpc --plan-end $end --forecast 4 --trials 100
+        [[ $end == mix ]] || e cpR-$end $cpx --setting realistic --methods mpc --plan-end $end --forecast 4 --trials 100
+      done
+      for n in 10 30 50 300 1000; do
+        e pct-run-n$n $pctx --methods mpc --plan-end run --forecast 4 --trials $n
+        [[ $n -ge 300 ]] && continue
+        e cpV-run-n$n $cpx --methods mpc --plan-end run --forecast 4 --trials $n
+        e cpR-run-n$n $cpx --setting realistic --methods mpc --plan-end run --forecast 4 --trials $n
+        e jd-run-n$n $jdx --methods mpc --plan-end run --forecast 4 --trials $n
+      done
+      # bfs against mpc at the same λ (0.5) and the same V (the paper's end), where bfs fits.
+      e bfs-same --stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH --limit 10 --candidate-cap 12 --methods policy,mpc,bfs --lambda 0.5 --plan-end paper --trials 100
+      for s in cpV cpR jd; do
+        python3 "$here/paired.py" $s-base-pw.csv forecast=$s-forecast-pw.csv run=$s-run-pw.csv blend=$s-blend-pw.csv run50=$s-run-n50-pw.csv --against policy
+        python3 "$here/paired.py" $s-base-pw.csv forecast=$s-forecast-pw.csv run=$s-run-pw.csv blend=$s-blend-pw.csv run50=$s-run-n50-pw.csv --against policy-reorder
+      done
+      python3 "$here/paired.py" paper=pct-paper-pw.csv forecast=pct-forecast-pw.csv run=pct-run-pw.csv blend=pct-blend-pw.csv mix=pct-mix-pw.csv --against paper --block 150
       ;;
     cp-forecast)
       # The case-pick time split, 300 windows: the paper's value, reordering, and the forecast.
       for m in iid stream; do
         [[ -f cp-$m.json ]] || "$B" train --train cp-train.csv --out cp-$m.json --budget-s 2700 --updates 700 --seed 1 --episodes $m
-        [[ -f cp-$m-pw.csv ]] || "$B" eval --stream cp-test.csv --threads $TH --model cp-$m.json --limit 300 --methods policy,mpc,policy-reorder --per-window cp-$m-pw.csv
+        [[ -f cp-$m-pw.csv ]] || "$B" eval --stream cp-test.csv --threads $TH --model cp-$m.json --limit 300 $old --methods policy,mpc,policy-reorder --per-window cp-$m-pw.csv
       done
-      [[ -f cp-iid-f4-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --forecast 4 --per-window cp-iid-f4-pw.csv
-      [[ -f cp-iid-f4t30-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --forecast 4 --trials 30 --per-window cp-iid-f4t30-pw.csv
+      [[ -f cp-iid-f4-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --plan-end forecast --forecast 4 --trials 100 --per-window cp-iid-f4-pw.csv
+      [[ -f cp-iid-f4t30-pw.csv ]] || "$B" eval --stream cp-test.csv --model cp-iid.json --threads $TH --limit 300 --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window cp-iid-f4t30-pw.csv
       for ref in policy policy-reorder mpc; do python3 "$here/paired.py" cp-iid-pw.csv mpc-f4=cp-iid-f4-pw.csv f4t30=cp-iid-f4t30-pw.csv --against $ref; done
       ;;
     pct-t1)
@@ -102,47 +137,47 @@ for stage in "$@"; do
       python3 "$here/paired.py" jd-t2-all.csv --against mpc
       ;;
     jd-forecast)
-      # --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
+      # --plan-end forecast --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
       $T "$B" jd-f0.md --settings virtual -- $jd --limit 600 --methods policy,mpc --per-window jd-f0.csv
-      $T "$B" jd-f4.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4.csv
+      $T "$B" jd-f4.md --settings virtual -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against policy
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against mpc
       # At 30 trials, where a decision takes less than mpc's at 100 (benches/planner.rs).
-      $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30.csv
+      $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4-n30=jd-f4t30.csv --against mpc
-      # --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
-      $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
+      # --plan-end forecast --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
+      $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4-n30=jd-f4t30-all.csv --against policy
       # ... and at 100 trials, on two threads (the numbers do not depend on it).
-      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH/--threads 2} --methods mpc --forecast 4 --per-window jd-f4-all.csv
+      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH/--threads 2} --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4=jd-f4-all.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
-      $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --forecast 4 --per-window jd-f4-real.csv
+      $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-real.csv
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against policy
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against mpc
       $T "$B" jd-f0-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods gopt,mpc-gopt --per-window jd-f0-gopt.csv
-      $T "$B" jd-f4-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods mpc-gopt --forecast 4 --per-window jd-f4-gopt.csv
+      $T "$B" jd-f4-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods mpc-gopt --plan-end forecast --forecast 4 --per-window jd-f4-gopt.csv
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against gopt
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against mpc-gopt
       ;;
     pct-forecast)
-      # --forecast 4 where the parcels are i.i.d. (no runs): the first 200 PCT sequences.
+      # --plan-end forecast --forecast 4 where the parcels are i.i.d. (no runs): the first 200 PCT sequences.
       $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
-      $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --forecast 4 --per-window pct-f4.csv
+      $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --plan-end forecast --forecast 4 --per-window pct-f4.csv
       python3 "$here/paired.py" pct-f0.csv mpc-forecast-4=pct-f4.csv --against mpc
       ;;
     jd-headroom)
       # What more of the stream in view would give in Shift: every Shift window of jd-shift.csv
       # (480, by the model's table) cut out as a stream of its own (shift_windows.py, from the
       # policy's all-window rows), then mpc with the queue of N = 4, 8, 12, 16
-      # parcels and with --forecast 4, against policy; mpc-gopt with N = 4, 8, 16 against gopt.
+      # parcels and with --plan-end forecast --forecast 4, against policy; mpc-gopt with N = 4, 8, 16 against gopt.
       # In Realistic N = 4 and 8. The "overall" columns of these runs are the Shift windows.
       [[ -f jd-policy-all.csv ]] || "$B" eval $jd --methods policy --per-window jd-policy-all.csv > /dev/null
       python3 "$here/shift_windows.py" jd-policy-all.csv jd-shift.csv 100 jd-shift-windows.csv
       hr="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH"
       $T "$B" hr-n4.md --settings virtual -- $hr --methods policy,mpc --per-window hr-n4.csv
-      $T "$B" hr-f4.md --settings virtual -- $hr --methods mpc --forecast 4 --per-window hr-f4.csv
+      $T "$B" hr-f4.md --settings virtual -- $hr --methods mpc --plan-end forecast --forecast 4 --per-window hr-f4.csv
       for n in 8 12 16; do
         $T "$B" "hr-n$n.md" --settings virtual -- $hr --methods mpc --lookahead "$n" --per-window "hr-n$n.csv"
       done
@@ -164,7 +199,7 @@ for stage in "$@"; do
       [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
       fo="--stream jd-foreign.csv --limit 600 --threads $TH"
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
-      $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --forecast 4 --per-window fo-f4.csv
+      $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
       python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy
       $T "$B" fo-g.md --settings virtual -- $fo $jd_gopt --methods gopt,mpc-gopt --per-window fo-g.csv
       $T "$B" fo-r.md --settings realistic -- $fo --methods policy,mpc --per-window fo-r.csv
