@@ -96,11 +96,41 @@ fn planners(c: &mut Criterion) {
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
         for (name, leaf, end, trials, m) in [
-            ("mpc-default-N4", d.leaf, d.plan_end, d.default_trials, &model),
-            ("mpc-n100-N4", LeafValue::Rollout, PlanEnd::Paper, 100, &model),
-            ("mpc-critic-n100-N4", LeafValue::Critic, PlanEnd::Paper, 100, &model),
-            ("mpc-forecast4-n100-N4", LeafValue::Rollout, PlanEnd::Forecast, 100, &model),
-            ("mpc-gopt-n100-N4", LeafValue::Rollout, PlanEnd::Paper, 100, &gopt),
+            (
+                "mpc-default-N4",
+                d.leaf,
+                d.plan_end,
+                d.default_trials,
+                &model,
+            ),
+            (
+                "mpc-n100-N4",
+                LeafValue::Rollout,
+                PlanEnd::Paper,
+                100,
+                &model,
+            ),
+            (
+                "mpc-critic-n100-N4",
+                LeafValue::Critic,
+                PlanEnd::Paper,
+                100,
+                &model,
+            ),
+            (
+                "mpc-forecast4-n100-N4",
+                LeafValue::Rollout,
+                PlanEnd::Forecast,
+                100,
+                &model,
+            ),
+            (
+                "mpc-gopt-n100-N4",
+                LeafValue::Rollout,
+                PlanEnd::Paper,
+                100,
+                &gopt,
+            ),
         ] {
             let budget = Budget {
                 trials: Some(trials),

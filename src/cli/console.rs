@@ -109,7 +109,10 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         fps: a.fps.max(1),
         seed: a.seed,
         rate: a.rate,
-        budget: budget_of(Some(SearchOptions::default().default_trials), Some(a.budget_ms)),
+        budget: budget_of(
+            Some(SearchOptions::default().default_trials),
+            Some(a.budget_ms),
+        ),
         same_stream: a.same_stream,
         planner: a.planner,
         plan_end: a.plan_end,

@@ -239,7 +239,7 @@ fn the_blend_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
     let mut recent = Recent::default();
     recent.arrived(&a(0));
     recent.arrived(&a(1));
-    p.ends = continuations(PlanEnd::Blend, 2, 4, &recent, &[x.clone()], &[]);
+    p.ends = continuations(PlanEnd::Blend, 2, 4, &recent, std::slice::from_ref(&x), &[]);
     let empty = Bin::new(p.cfg.bin);
     let v = m.value(&empty) as f64;
     let by_hand = 1.0 / 3.0 * 1.0 + 2.0 / 3.0 * v;
@@ -253,7 +253,7 @@ fn the_blend_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
     // Forecast alone is the copy's r′ (the weight 1), and so is run's past its gate (1/3);
     // paper's end is V alone.
     for end in [PlanEnd::Forecast, PlanEnd::Run] {
-        p.ends = continuations(end, 2, 4, &recent, &[x.clone()], &[]);
+        p.ends = continuations(end, 2, 4, &recent, std::slice::from_ref(&x), &[]);
         assert_eq!(p.plan_end(vec![empty.clone()]), vec![1.0]);
     }
     p.ends = vec![Continuation {
@@ -343,7 +343,10 @@ fn a_spent_budget_falls_back_to_the_policy() {
     assert!(d.placement.is_some());
     // With no budget at all it still answers, with the default trials.
     let d = planner(&m, false).decide(&bin, &s[..4], &Budget::default());
-    assert_eq!(d.explanation.trials, SearchOptions::default().default_trials);
+    assert_eq!(
+        d.explanation.trials,
+        SearchOptions::default().default_trials
+    );
 }
 
 fn decisions_under(
