@@ -99,7 +99,11 @@ pub fn read_log(path: &Path) -> Result<LogContents, RecordError> {
 
 /// [`read_log`] on a log's bytes; `file` names it in messages.
 pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError> {
-    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+    // A damaged leading magic is damage, not another kind of file, where the header record
+    // follows it or the file ends with the closing magic.
+    let magic = bytes.get(..MAGIC.len()) == Some(MAGIC);
+    let header = bytes.get(MAGIC.len()) == Some(&1);
+    if bytes.len() < MAGIC.len() || !(magic || header || bytes.ends_with(MAGIC)) {
         return Err(RecordError::NotMcap { file });
     }
     let scan = Scan::of(bytes);

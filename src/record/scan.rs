@@ -328,10 +328,24 @@ fn resumes_at(b: &[u8], pos: usize) -> bool {
 }
 
 impl Scan {
-    /// Reads `b`, which starts with the MCAP magic (checked by the caller).
+    /// Reads `b`, an MCAP file whose leading magic may be damaged (the caller checks that it
+    /// is one).
+    ///
+    /// After damage it resumes at the next chunk that verifies, searching from the end of the
+    /// last chunk read: a flipped length in a record between chunks (a message index, say) can
+    /// frame the next records wrongly and fail only past the next chunk's start, and a search
+    /// from the failure would drop that intact chunk.
     pub fn of(b: &[u8]) -> Scan {
         let mut s = Scan::default();
+        if b.get(..MAGIC.len()) != Some(MAGIC) {
+            s.damaged.push(Damage {
+                range: 0..MAGIC.len().min(b.len()) as u64,
+                reason: "the leading magic is damaged".into(),
+            });
+        }
         let mut pos = MAGIC.len();
+        // Where the last record that verified (a chunk, by its CRC and sizes) ended.
+        let mut sure = pos;
         while pos < b.len() {
             if b.len() - pos == MAGIC.len() && &b[pos..] == MAGIC {
                 break;
@@ -345,18 +359,26 @@ impl Scan {
                     if op == OP_FOOTER && &b[end..] == MAGIC {
                         s.footer = true;
                     }
+                    if op == OP_CHUNK {
+                        sure = end;
+                    }
                     pos = end;
                 }
                 Err(reason) => {
-                    // Search forward for the next place reading can resume.
-                    let next = (pos + 1..b.len().saturating_sub(8)).find(|&p| resumes_at(b, p));
+                    // Search forward for the next place reading can resume, from the last
+                    // record that verified (or just past this one, if it was that).
+                    let from = if sure < pos { sure } else { pos + 1 };
+                    let next = (from..b.len().saturating_sub(8)).find(|&p| resumes_at(b, p));
                     match next {
                         Some(p) => {
                             s.damaged.push(Damage {
-                                range: pos as u64..p as u64,
+                                range: pos.min(from) as u64..p.max(pos + 1) as u64,
                                 reason,
                             });
+                            // What was taken from p on is read again from there.
+                            s.messages.retain(|m| m.offset < p as u64);
                             pos = p;
+                            sure = p;
                         }
                         None => {
                             let tail = s.last_good_tail(b, pos);
@@ -430,6 +452,8 @@ impl Scan {
                     .push(metadata(body).ok_or("a bad metadata record")?);
                 Ok(())
             }
+            // Private records (the spec reserves 0x80 and up for them): not ours, not damage.
+            0x80..=0xFF => Ok(()),
             other => Err(format!("unknown opcode {other:#04x}")),
         }
     }
@@ -454,6 +478,88 @@ mod tests {
         assert!(s.messages.len() > 100);
         assert_eq!(s.schemas.len(), crate::record::SCHEMAS.len());
         assert!(s.channels.values().any(|c| c.topic == "/line/1/decision"));
+    }
+
+    /// The top-level records of an intact file: (offset, opcode, end).
+    fn records(b: &[u8]) -> Vec<(usize, u8, usize)> {
+        let mut out = Vec::new();
+        let mut pos = MAGIC.len();
+        while pos + MAGIC.len() < b.len() {
+            let (op, _, end) = frame(b, pos).expect("an intact file frames");
+            out.push((pos, op, end));
+            pos = end;
+        }
+        out
+    }
+
+    /// The record-header sweep: every opcode byte and every length byte of every top-level
+    /// record of a sample log, flipped by several masks. Every chunk the flip did not touch is
+    /// read whole (its messages all kept), and no message is kept that the intact file lacks.
+    /// The chunks are counted by framing the intact file, apart from the reader under test.
+    #[test]
+    fn the_record_header_sweep_keeps_every_intact_chunk() {
+        let b = sample("jd-policy-then-mpc.mcap");
+        let recs = records(&b);
+        let whole = Scan::of(&b);
+        let per_chunk =
+            |offset: usize| whole.messages.iter().filter(move |m| m.offset == offset as u64);
+        let chunks: Vec<(usize, usize)> = recs
+            .iter()
+            .filter(|r| r.1 == OP_CHUNK)
+            .map(|r| (r.0, r.2))
+            .collect();
+        assert!(chunks.len() > 5, "{} chunks", chunks.len());
+        let (mut flips, mut dropped, mut damaged) = (0, Vec::new(), 0);
+        for &(at, _, _) in &recs {
+            for byte in at..at + 9 {
+                for mask in [0x01u8, 0x80, 0xff] {
+                    let mut d = b.clone();
+                    d[byte] ^= mask;
+                    flips += 1;
+                    let s = Scan::of(&d);
+                    damaged += usize::from(!s.damaged.is_empty());
+                    for m in &s.messages {
+                        assert!(whole.messages.contains(m), "flip {byte}^{mask:#x}: a message the file lacks");
+                    }
+                    for &(c0, c1) in chunks.iter().filter(|c| !(c.0..c.1).contains(&byte)) {
+                        let kept = per_chunk(c0).filter(|m| s.messages.contains(m)).count();
+                        if kept != per_chunk(c0).count() {
+                            dropped.push(format!("{byte}^{mask:#x}: chunk {c0}..{c1}"));
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "record-header sweep: {flips} flips over {} records ({} chunks), {damaged} read as damaged, {} intact chunks dropped",
+            recs.len(),
+            chunks.len(),
+            dropped.len()
+        );
+        assert!(dropped.is_empty(), "intact chunks dropped: {dropped:?}");
+        assert!(flips > 500, "{flips} flips");
+    }
+
+    #[test]
+    fn a_damaged_magic_or_a_private_record_loses_nothing() {
+        let b = sample("jd-mpc.mcap");
+        let whole = Scan::of(&b);
+        let mut d = b.clone();
+        d[0] ^= 0xff;
+        let s = Scan::of(&d);
+        assert_eq!(s.messages, whole.messages, "every chunk after a damaged magic");
+        assert_eq!(s.damaged.len(), 1);
+        assert_eq!(s.damaged[0].range, 0..8);
+        // A private record (opcode 0x80) after the header is skipped, not damage.
+        let first = records(&b)[0].2;
+        let mut p = b[..first].to_vec();
+        p.push(0x80);
+        p.extend_from_slice(&3u64.to_le_bytes());
+        p.extend_from_slice(b"abc");
+        p.extend_from_slice(&b[first..]);
+        let s = Scan::of(&p);
+        assert!(s.damaged.is_empty(), "{:?}", s.damaged);
+        assert_eq!(s.messages.len(), whole.messages.len());
     }
 
     #[test]
