@@ -378,7 +378,10 @@ impl Scan {
                             // What was taken from p on is read again from there.
                             s.messages.retain(|m| m.offset < p as u64);
                             pos = p;
-                            sure = p;
+                            // A later failure searches on from past p, never from p again (a
+                            // data-end record found before damage in the summary would be found
+                            // again and again).
+                            sure = p + 1;
                         }
                         None => {
                             let tail = s.last_good_tail(b, pos);
@@ -492,34 +495,41 @@ mod tests {
         out
     }
 
-    /// The record-header sweep: every opcode byte and every length byte of every top-level
-    /// record of a sample log, flipped by several masks. Every chunk the flip did not touch is
-    /// read whole (its messages all kept), and no message is kept that the intact file lacks.
-    /// The chunks are counted by framing the intact file, apart from the reader under test.
-    #[test]
-    fn the_record_header_sweep_keeps_every_intact_chunk() {
-        let b = sample("jd-policy-then-mpc.mcap");
+    /// The record-header sweep on a sample log: the first `bytes` header bytes (the opcode,
+    /// then the length's, lowest first) of every top-level record, each flipped by every mask.
+    /// Every chunk the flip did not touch must be read whole (its messages all kept), and no
+    /// message may be kept that the intact file lacks. The chunks are counted by framing the
+    /// intact file, apart from the reader under test. Returns (flips, read as damaged).
+    fn sweep(name: &str, bytes: usize, masks: &[u8]) -> (usize, usize) {
+        let b = sample(name);
         let recs = records(&b);
         let whole = Scan::of(&b);
-        let per_chunk =
-            |offset: usize| whole.messages.iter().filter(move |m| m.offset == offset as u64);
+        let per_chunk = |offset: usize| {
+            whole
+                .messages
+                .iter()
+                .filter(move |m| m.offset == offset as u64)
+        };
         let chunks: Vec<(usize, usize)> = recs
             .iter()
             .filter(|r| r.1 == OP_CHUNK)
             .map(|r| (r.0, r.2))
             .collect();
         assert!(chunks.len() > 5, "{} chunks", chunks.len());
-        let (mut flips, mut dropped, mut damaged) = (0, Vec::new(), 0);
+        let (mut flips, mut damaged, mut dropped) = (0, 0, Vec::new());
         for &(at, _, _) in &recs {
-            for byte in at..at + 9 {
-                for mask in [0x01u8, 0x80, 0xff] {
+            for byte in at..at + bytes {
+                for &mask in masks {
                     let mut d = b.clone();
                     d[byte] ^= mask;
                     flips += 1;
                     let s = Scan::of(&d);
                     damaged += usize::from(!s.damaged.is_empty());
                     for m in &s.messages {
-                        assert!(whole.messages.contains(m), "flip {byte}^{mask:#x}: a message the file lacks");
+                        assert!(
+                            whole.messages.contains(m),
+                            "{name}: flip {byte}^{mask:#x}: a message the file lacks"
+                        );
                     }
                     for &(c0, c1) in chunks.iter().filter(|c| !(c.0..c.1).contains(&byte)) {
                         let kept = per_chunk(c0).filter(|m| s.messages.contains(m)).count();
@@ -531,13 +541,38 @@ mod tests {
             }
         }
         eprintln!(
-            "record-header sweep: {flips} flips over {} records ({} chunks), {damaged} read as damaged, {} intact chunks dropped",
+            "record-header sweep of {name}: {flips} flips over {} records ({} chunks), {damaged} read as damaged, {} intact chunks dropped",
             recs.len(),
             chunks.len(),
             dropped.len()
         );
-        assert!(dropped.is_empty(), "intact chunks dropped: {dropped:?}");
-        assert!(flips > 500, "{flips} flips");
+        assert!(
+            dropped.is_empty(),
+            "{name}: intact chunks dropped: {dropped:?}"
+        );
+        (flips, damaged)
+    }
+
+    /// The sweep's opcode and low length bytes, where a flip frames the next records wrongly
+    /// rather than failing at once (the full sweep is the ignored test below).
+    #[test]
+    fn the_record_header_sweep_keeps_every_intact_chunk() {
+        let (flips, damaged) = sweep("pct-policy.mcap", 3, &[0x01, 0xff]);
+        assert!(
+            flips > 200 && damaged > flips / 2,
+            "{flips} flips, {damaged} damaged"
+        );
+    }
+
+    /// Every opcode and length byte of every record of every sample log, by three masks
+    /// (about 10,000 reads; a few minutes): `cargo test --release --lib full_record_header_sweep
+    /// -- --ignored --nocapture` prints the figures.
+    #[test]
+    #[ignore]
+    fn full_record_header_sweep() {
+        for name in ["jd-mpc.mcap", "jd-policy-then-mpc.mcap", "pct-policy.mcap"] {
+            sweep(name, 9, &[0x01, 0x80, 0xff]);
+        }
     }
 
     #[test]
@@ -547,7 +582,10 @@ mod tests {
         let mut d = b.clone();
         d[0] ^= 0xff;
         let s = Scan::of(&d);
-        assert_eq!(s.messages, whole.messages, "every chunk after a damaged magic");
+        assert_eq!(
+            s.messages, whole.messages,
+            "every chunk after a damaged magic"
+        );
         assert_eq!(s.damaged.len(), 1);
         assert_eq!(s.damaged[0].range, 0..8);
         // A private record (opcode 0x80) after the header is skipped, not damage.
