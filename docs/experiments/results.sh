@@ -197,7 +197,7 @@ for stage in "$@"; do
       # batch after every fourth (mix_batches.py), 600 windows; the same models as jd-t1.
       [[ -f br5.csv ]] || "$B" gen --preset br --n 5000 --seed 5 > br5.csv
       [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
-      fo="--stream jd-foreign.csv --limit 600 --threads $TH"
+      fo="--stream jd-foreign.csv --limit 600 --threads $TH $old"
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
       $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
       python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy

@@ -30,6 +30,19 @@ pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
         );
     }
     let replay = packline::console::replay::ReplayLog::from_contents(&contents);
+    if !contents.damaged.is_empty() || !replay.losses.is_empty() {
+        let bytes: u64 = contents
+            .damaged
+            .iter()
+            .map(|d| d.range.end - d.range.start)
+            .sum();
+        let lost: u32 = replay.losses.iter().map(|l| l.messages).sum();
+        eprintln!(
+            "{}: damaged ({} stretch(es), {bytes} bytes skipped, {lost} messages lost); replaying what was read, each bin after a loss marked",
+            log.display(),
+            contents.damaged.len().max(replay.losses.len()),
+        );
+    }
     if replay.lines.is_empty() {
         bail!("{}: no line decisions to replay", log.display());
     }

@@ -28,6 +28,17 @@ pub struct LoggedLine {
 pub struct ReplayLog {
     pub spec: BinSpec,
     pub lines: Vec<LoggedLine>,
+    /// The log's lost stretches: the messages missing from its numbering, between the log
+    /// times of the messages read around them (see [`crate::serve::resume::gaps`]).
+    pub losses: Vec<Lost>,
+}
+
+/// Messages a damaged log lost, between two log times (ns).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lost {
+    pub messages: u32,
+    pub after_ns: u64,
+    pub before_ns: u64,
 }
 
 impl ReplayLog {
@@ -81,7 +92,47 @@ impl ReplayLog {
             })
             .filter(|l| !l.decisions.is_empty())
             .collect();
-        ReplayLog { spec, lines }
+        let losses = crate::serve::resume::gaps(c)
+            .into_iter()
+            .map(|g| Lost {
+                messages: g.missing.end - g.missing.start,
+                after_ns: g.after_ns.unwrap_or(0),
+                before_ns: g.before_ns.unwrap_or(u64::MAX),
+            })
+            .collect();
+        ReplayLog {
+            spec,
+            lines,
+            losses,
+        }
+    }
+
+    /// The note of a view whose bin may lack placements: a lost stretch of the log after the
+    /// line's previous bin and before this decision.
+    fn loss_note(&self, line: &LoggedLine, k: usize) -> Option<String> {
+        let (t, rec) = &line.decisions[k];
+        let since = line.decisions[..k]
+            .iter()
+            .rev()
+            .find(|(_, d)| d.bin != rec.bin)
+            .map_or(0, |(bt, _)| *bt);
+        let lost: Vec<&Lost> = self
+            .losses
+            .iter()
+            .filter(|l| l.after_ns < *t && l.before_ns > since)
+            .collect();
+        let first = lost.first()?;
+        let n: u32 = lost.iter().map(|l| l.messages).sum();
+        let end = lost.last().map_or(first.before_ns, |l| l.before_ns);
+        let from = if first.after_ns == 0 {
+            "the log's start".to_string()
+        } else {
+            utc(first.after_ns)
+        };
+        Some(format!(
+            "the log lost {n} messages between {from} and {}: this bin may lack placements",
+            utc(end.min(*t))
+        ))
     }
 
     /// The view of line `li` just after its decision `k`.
@@ -137,7 +188,7 @@ impl ReplayLog {
             behind: false,
             steps: rec.step,
             finished: false,
-            note: None,
+            note: self.loss_note(line, k),
         })
     }
 
@@ -343,6 +394,42 @@ mod tests {
             };
             assert!((filled - rebuilt).abs() < 1e-9, "decision {k}");
         }
+    }
+
+    /// A damaged chunk's decisions are gone: the views of the bins they belonged to say so, the
+    /// bins before the loss do not.
+    #[test]
+    fn a_damaged_log_marks_the_bins_after_its_loss() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sample-logs/jd-mpc.mcap");
+        let mut b = std::fs::read(&path).unwrap();
+        let whole =
+            ReplayLog::from_contents(&crate::record::read_bytes(&b, "whole".into()).unwrap());
+        assert!(whole.losses.is_empty());
+        assert!(
+            (0..whole.lines[0].decisions.len()).all(|k| whole.view(0, k).unwrap().note.is_none())
+        );
+        b[221_825] = 0xc9;
+        let c = crate::record::read_bytes(&b, "damaged".into()).unwrap();
+        assert!(!c.damaged.is_empty());
+        let log = ReplayLog::from_contents(&c);
+        assert_eq!(log.losses.len(), 1, "{:?}", log.losses);
+        let lost = &log.losses[0];
+        assert!(lost.messages > 0);
+        let d = &log.lines[0].decisions;
+        let after = d.iter().position(|(t, _)| *t > lost.after_ns).unwrap();
+        let note = log
+            .view(0, after)
+            .unwrap()
+            .note
+            .expect("the bin after the loss is marked");
+        assert!(
+            note.contains(&format!("lost {} messages", lost.messages)),
+            "{note}"
+        );
+        assert!(
+            log.view(0, 0).unwrap().note.is_none(),
+            "a bin before the loss is not"
+        );
     }
 
     #[test]
