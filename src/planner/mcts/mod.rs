@@ -67,7 +67,8 @@ use crate::packing::{Bin, PackConfig};
 use crate::parcel::Parcel;
 use crate::policy::{Model, argmax};
 pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
-pub use plan_end::{Continuation, PlanEnd, Recent, continuations};
+pub use plan_end::PlanEnd;
+use plan_end::{Continuation, Recent, continuations};
 use tree::{NodeId, ROOT, Tree};
 
 /// How many of `n` states go into one batched network pass: all of them on one thread (the

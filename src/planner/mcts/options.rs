@@ -1,7 +1,7 @@
 //! The search's settings: the departures from the paper each is named for, and the
 //! familiarity α of the Shift-Aware prior.
 
-pub use super::plan_end::PlanEnd;
+use super::plan_end::PlanEnd;
 use crate::data::ItemTypes;
 use crate::packing::Setting;
 use crate::parcel::Parcel;

@@ -335,11 +335,12 @@ impl MctsPlanner {
         let scale = self.value_scale;
         let ends = &self.ends;
         let per = ends.len();
-        // One state per (plan end i, continuation j), at index i·per + j.
-        let mut states: Vec<Bin> = Vec::with_capacity(bins.len() * per);
-        for b in bins.iter() {
-            states.extend(std::iter::repeat_n(b, per).cloned());
-        }
+        // One state per (plan end i, continuation j), at index i·per + j; the last of each
+        // end's is its own bin, moved (one continuation, the forecast's, clones nothing).
+        let mut states: Vec<Bin> = bins
+            .into_iter()
+            .flat_map(|b| std::iter::repeat_n(b, per))
+            .collect();
         let of = |s: usize| &ends[s % per].parcels;
         let mut sum = vec![0.0; states.len()];
         let mut going: Vec<usize> = (0..states.len()).collect();
