@@ -271,11 +271,17 @@ fn error(code: &'static str, field: Option<&str>, message: impl Into<String>) ->
 /// What a connection knows about itself.
 struct Conn {
     peer: SocketAddr,
-    authed: bool,
     /// Its seat: among the unauthenticated until `hello`, then among `max_connections`.
-    seat: Option<Seat>,
+    seat: Seat,
     watching: bool,
     views: mpsc::Sender<Arc<str>>,
+}
+
+impl Conn {
+    /// Whether it may make requests: it said `hello` with the token, or none is needed.
+    fn authed(&self) -> bool {
+        self.seat.authed
+    }
 }
 
 /// What to do after a reply.
@@ -417,7 +423,7 @@ impl Service {
         let env = match parse(raw) {
             Ok(e) => e,
             Err(e) => {
-                let after = if conn.authed {
+                let after = if conn.authed() {
                     After::GoOn
                 } else {
                     After::Close
@@ -441,18 +447,17 @@ impl Service {
                 );
                 return (error_reply(&e, None, &req), After::Close);
             }
-            if !conn.authed {
+            if !conn.authed() {
                 match self.seat(true) {
                     // The unauthenticated seat is given back as the new one replaces it.
-                    Ok(s) => conn.seat = Some(s),
+                    Ok(s) => conn.seat = s,
                     Err(e) => return (error_reply(&e, None, &req), After::Close),
                 }
             }
-            conn.authed = true;
             let f = json!({"of": "hello", "lines": self.slots.len()});
             return (reply("ack", None, &req, f), After::GoOn);
         }
-        if !conn.authed {
+        if !conn.authed() {
             let e = error(
                 "unauthorized",
                 None,
@@ -818,8 +823,7 @@ impl Service {
         let opened = Instant::now();
         let mut conn = Conn {
             peer,
-            authed: seat.authed,
-            seat: Some(seat),
+            seat,
             watching: false,
             views,
         };
@@ -831,31 +835,32 @@ impl Service {
             let read = if conn.watching {
                 read_line(&mut reader, &mut buf, MAX_LINE).await
             } else {
-                let (until, e) = if conn.authed {
-                    let s = self.limits.idle_timeout.as_secs_f64();
-                    let e = error(
-                        "idle_timeout",
-                        None,
-                        format!("nothing was sent for {s} s: the connection is closed"),
-                    );
-                    (active + self.limits.idle_timeout, e)
+                // An authenticated connection's time runs from its last request, the others'
+                // (`hello` due) from when it opened.
+                let authed = conn.authed();
+                let (since, limit) = if authed {
+                    (active, self.limits.idle_timeout)
                 } else {
-                    let s = self.limits.hello_timeout.as_secs_f64();
-                    let e = error(
-                        "hello_timeout",
-                        None,
-                        format!("no `hello` with the token within {s} s: the connection is closed"),
-                    );
-                    (opened + self.limits.hello_timeout, e)
+                    (opened, self.limits.hello_timeout)
                 };
                 match tokio::time::timeout_at(
-                    until.into(),
+                    (since + limit).into(),
                     read_line(&mut reader, &mut buf, MAX_LINE),
                 )
                 .await
                 {
                     Ok(r) => r,
                     Err(_) => {
+                        let s = limit.as_secs_f64();
+                        let e = if authed {
+                            let m = format!("nothing was sent for {s} s: the connection is closed");
+                            error("idle_timeout", None, m)
+                        } else {
+                            let m = format!(
+                                "no `hello` with the token within {s} s: the connection is closed"
+                            );
+                            error("hello_timeout", None, m)
+                        };
                         let _ = replies.send(error_reply(&e, None, &None).to_string()).await;
                         break;
                     }
