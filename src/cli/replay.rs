@@ -36,7 +36,7 @@ pub(crate) fn exec(a: ReplayArgs) -> Result<ExitCode> {
             .iter()
             .map(|d| d.range.end - d.range.start)
             .sum();
-        let lost: u32 = replay.losses.iter().map(|l| l.messages).sum();
+        let lost: usize = replay.losses.iter().map(|g| g.missing.len()).sum();
         eprintln!(
             "{}: damaged ({} stretch(es), {bytes} bytes skipped, {lost} messages lost); replaying what was read, each bin after a loss marked",
             log.display(),

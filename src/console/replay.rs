@@ -15,7 +15,7 @@ use crate::line::Mode;
 use crate::line::{BinSummary, DecisionRecord};
 use crate::packing::{Bin, BinSpec};
 use crate::parcel::Parcel;
-use crate::record::LogContents;
+use crate::record::{Gap, LogContents};
 
 /// One logged line: its decisions and closed bins, with their log times.
 pub struct LoggedLine {
@@ -29,16 +29,8 @@ pub struct ReplayLog {
     pub spec: BinSpec,
     pub lines: Vec<LoggedLine>,
     /// The log's lost stretches: the messages missing from its numbering, between the log
-    /// times of the messages read around them (see [`crate::serve::resume::gaps`]).
-    pub losses: Vec<Lost>,
-}
-
-/// Messages a damaged log lost, between two log times (ns).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Lost {
-    pub messages: u32,
-    pub after_ns: u64,
-    pub before_ns: u64,
+    /// times of the messages read around them ([`crate::record::gaps`]).
+    pub losses: Vec<Gap>,
 }
 
 impl ReplayLog {
@@ -92,18 +84,10 @@ impl ReplayLog {
             })
             .filter(|l| !l.decisions.is_empty())
             .collect();
-        let losses = crate::serve::resume::gaps(c)
-            .into_iter()
-            .map(|g| Lost {
-                messages: g.missing.end - g.missing.start,
-                after_ns: g.after_ns.unwrap_or(0),
-                before_ns: g.before_ns.unwrap_or(u64::MAX),
-            })
-            .collect();
         ReplayLog {
             spec,
             lines,
-            losses,
+            losses: crate::record::gaps(c),
         }
     }
 
@@ -116,19 +100,15 @@ impl ReplayLog {
             .rev()
             .find(|(_, d)| d.bin != rec.bin)
             .map_or(0, |(bt, _)| *bt);
-        let lost: Vec<&Lost> = self
+        let lost: Vec<&Gap> = self
             .losses
             .iter()
-            .filter(|l| l.after_ns < *t && l.before_ns > since)
+            .filter(|g| g.after_ns.unwrap_or(0) < *t && g.before_ns.is_none_or(|b| b > since))
             .collect();
         let first = lost.first()?;
-        let n: u32 = lost.iter().map(|l| l.messages).sum();
-        let end = lost.last().map_or(first.before_ns, |l| l.before_ns);
-        let from = if first.after_ns == 0 {
-            "the log's start".to_string()
-        } else {
-            utc(first.after_ns)
-        };
+        let n: usize = lost.iter().map(|g| g.missing.len()).sum();
+        let end = lost.last().and_then(|g| g.before_ns).unwrap_or(*t);
+        let from = first.after_ns.map_or("the log's start".to_string(), utc);
         Some(format!(
             "the log lost {n} messages between {from} and {}: this bin may lack placements",
             utc(end.min(*t))
@@ -414,16 +394,19 @@ mod tests {
         let log = ReplayLog::from_contents(&c);
         assert_eq!(log.losses.len(), 1, "{:?}", log.losses);
         let lost = &log.losses[0];
-        assert!(lost.messages > 0);
+        assert!(!lost.missing.is_empty());
         let d = &log.lines[0].decisions;
-        let after = d.iter().position(|(t, _)| *t > lost.after_ns).unwrap();
+        let after = d
+            .iter()
+            .position(|(t, _)| *t > lost.after_ns.unwrap())
+            .unwrap();
         let note = log
             .view(0, after)
             .unwrap()
             .note
             .expect("the bin after the loss is marked");
         assert!(
-            note.contains(&format!("lost {} messages", lost.messages)),
+            note.contains(&format!("lost {} messages", lost.missing.len())),
             "{note}"
         );
         assert!(

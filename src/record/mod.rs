@@ -11,10 +11,12 @@
 //! a type on every field, items on every array). A metadata record `packline` holds the version
 //! and the full configuration.
 
+mod numbering;
 mod reader;
 pub mod scan;
 mod writer;
 
+pub use numbering::{Gap, Numbering, gaps};
 pub use reader::{
     LogContents, LogMessage, Replay, Stop, frames, inspect, inspect_json, parcels_of_line,
     read_bytes, read_log, recover,

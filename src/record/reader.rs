@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use super::RecordError;
-use super::scan::{Damage, MAGIC, Scan};
+use super::scan::{Damage, MAGIC, OP_HEADER, Scan};
 use crate::line::{BinSummary, ModeChange};
 use crate::parcel::{Dims, Parcel};
 
@@ -102,7 +102,7 @@ pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError
     // A damaged leading magic is damage, not another kind of file, where the header record
     // follows it or the file ends with the closing magic.
     let magic = bytes.get(..MAGIC.len()) == Some(MAGIC);
-    let header = bytes.get(MAGIC.len()) == Some(&1);
+    let header = bytes.get(MAGIC.len()) == Some(&OP_HEADER);
     if bytes.len() < MAGIC.len() || !(magic || header || bytes.ends_with(MAGIC)) {
         return Err(RecordError::NotMcap { file });
     }

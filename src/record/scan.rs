@@ -27,7 +27,7 @@ pub const MAX_CHUNK: u64 = 256 << 20;
 /// The largest compression ratio accepted for a chunk.
 const MAX_RATIO: u64 = 256;
 
-const OP_HEADER: u8 = 0x01;
+pub(super) const OP_HEADER: u8 = 0x01;
 const OP_FOOTER: u8 = 0x02;
 const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;

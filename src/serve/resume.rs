@@ -29,7 +29,7 @@ use crate::line::{
     BinSummary, DecisionRecord, Event, Line, ModeChange, PlacedError, QueueEntry, ScanError,
 };
 use crate::parcel::Parcel;
-use crate::record::{LogContents, LogMessage, RecordError, read_log};
+use crate::record::{Gap, LogContents, LogMessage, Numbering, RecordError, gaps, read_log};
 
 /// Why a line could not be rebuilt from a log.
 #[derive(Debug, thiserror::Error)]
@@ -72,17 +72,6 @@ pub enum ResumeError {
 
 /// The most logs a resume chain may hold.
 pub const MAX_CHAIN: usize = 1000;
-
-/// A run of messages a log lost in the middle: sequence numbers no intact chunk holds.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Gap {
-    pub file: String,
-    /// The sequence numbers missing.
-    pub missing: std::ops::Range<u32>,
-    /// The log times of the messages read just before and just after (ns).
-    pub after_ns: Option<u64>,
-    pub before_ns: Option<u64>,
-}
 
 /// What the logs of a resume lost, and which parcels that touches.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -173,41 +162,6 @@ impl std::fmt::Display for Loss {
         }
         write!(f, "{} gap(s) in the log's messages", self.gaps.len())
     }
-}
-
-/// Follows a log's message numbers (the writer numbers every message 0, 1, 2, ... whatever
-/// its channel): the one place a gap is told.
-#[derive(Default)]
-struct Numbering {
-    expect: u32,
-}
-
-impl Numbering {
-    /// The numbers missing before `m`, if any.
-    fn gap_before(&mut self, m: &LogMessage) -> Option<std::ops::Range<u32>> {
-        let gap = (m.sequence > self.expect).then_some(self.expect..m.sequence);
-        self.expect = self.expect.max(m.sequence.wrapping_add(1));
-        gap
-    }
-}
-
-/// The gaps in a log's message numbers. The first message of a log is number 0.
-pub fn gaps(log: &LogContents) -> Vec<Gap> {
-    let mut numbering = Numbering::default();
-    let mut after = None;
-    let mut out = Vec::new();
-    for m in &log.messages {
-        if let Some(missing) = numbering.gap_before(m) {
-            out.push(Gap {
-                file: log.file.clone(),
-                missing,
-                after_ns: after,
-                before_ns: Some(m.log_time),
-            });
-        }
-        after = Some(m.log_time);
-    }
-    out
 }
 
 /// What one message says of a line's parcels, as the loss analysis reads it.
