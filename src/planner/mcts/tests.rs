@@ -78,6 +78,14 @@ fn planner(m: &Arc<Model>, reuse: bool) -> MctsPlanner {
     )
 }
 
+/// A budget of `n` trials, nothing else.
+fn trials(n: u32) -> Budget {
+    Budget {
+        trials: Some(n),
+        ..Budget::default()
+    }
+}
+
 fn placements(ds: &[Decision]) -> Vec<Placement> {
     ds.iter().filter_map(|d| d.placement).collect()
 }
@@ -86,11 +94,7 @@ fn placements(ds: &[Decision]) -> Vec<Placement> {
 fn same_seed_same_decisions() {
     let s = stream();
     let m = model(&s);
-    let budget = Budget {
-        trials: Some(40),
-        time: None,
-        cap: None,
-    };
+    let budget = trials(40);
     let a = pack(&mut planner(&m, true), &s, &budget);
     let b = pack(&mut planner(&m, true), &s, &budget);
     assert!(a.len() > 10);
@@ -107,11 +111,7 @@ fn same_seed_same_decisions() {
 fn subtree_reuse_changes_nothing_but_the_work() {
     let s = stream();
     let m = model(&s);
-    let budget = Budget {
-        trials: Some(60),
-        time: None,
-        cap: None,
-    };
+    let budget = trials(60);
     for (leaf, forecast) in [
         (LeafValue::Rollout, 0),
         (LeafValue::Mix, 0),
@@ -148,13 +148,8 @@ fn subtree_reuse_changes_nothing_but_the_work() {
 }
 
 /// The q of each trajectory one fresh decision lists, in an empty 10³ bin with `queue`,
-/// `trials` trials and the options `set` gives the planner.
-fn root_qs(
-    m: &Arc<Model>,
-    queue: &[Parcel],
-    trials: u32,
-    set: impl Fn(&mut MctsPlanner),
-) -> Vec<f64> {
+/// `n` trials and the options `set` gives the planner.
+fn root_qs(m: &Arc<Model>, queue: &[Parcel], n: u32, set: impl Fn(&mut MctsPlanner)) -> Vec<f64> {
     let mut p = planner(m, false);
     set(&mut p);
     let bin = Bin::new(BinSpec {
@@ -162,11 +157,7 @@ fn root_qs(
         w: 10,
         h: 10,
     });
-    let budget = Budget {
-        trials: Some(trials),
-        ..Budget::default()
-    };
-    let d = p.decide(&bin, queue, &budget);
+    let d = p.decide(&bin, queue, &trials(n));
     d.explanation.trajectories.iter().map(|t| t.q).collect()
 }
 
@@ -269,11 +260,7 @@ fn the_blend_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
 fn every_plan_end_reuses_its_tree_exactly() {
     let s = stream();
     let m = model(&s);
-    let budget = Budget {
-        trials: Some(24),
-        time: None,
-        cap: None,
-    };
+    let budget = trials(24);
     for end in [PlanEnd::Run, PlanEnd::Blend, PlanEnd::Mix] {
         let run = |reuse| {
             let mut p = planner(&m, reuse);
@@ -296,15 +283,7 @@ fn every_plan_end_reuses_its_tree_exactly() {
 fn decisions_explain_themselves() {
     let s = stream();
     let m = model(&s);
-    let ds = pack(
-        &mut planner(&m, true),
-        &s,
-        &Budget {
-            trials: Some(50),
-            time: None,
-            cap: None,
-        },
-    );
+    let ds = pack(&mut planner(&m, true), &s, &trials(50));
     let d = &ds[0];
     assert_eq!(d.explanation.alpha.len(), 4);
     assert!(d.explanation.alpha.iter().all(|a| (0.0..=1.0).contains(a)));
@@ -362,10 +341,7 @@ fn decisions_under(
     });
     let mut p = MctsPlanner::new("mpc", m.clone(), cfg, opts);
     p.value_scale = scale;
-    let budget = Budget {
-        trials: Some(48),
-        ..Budget::default()
-    };
+    let budget = trials(48);
     pack(&mut p, s, &budget)
         .into_iter()
         .take(8)
