@@ -51,10 +51,11 @@ pub struct Continuation {
 }
 
 /// The parcels a planner has decided lately, oldest first, across bins: the stream's recent
-/// past, which the queue alone is too short to show.
+/// past, which the queue alone is too short to show. Each is kept as its position and size,
+/// all the plan end reads of it.
 #[derive(Clone, Debug, Default)]
 pub struct Recent {
-    parcels: VecDeque<Parcel>,
+    parcels: VecDeque<(u32, Dims)>,
 }
 
 /// The share of repeats from which [`PlanEnd::Run`] forecasts: one pair in eight, four times
@@ -68,30 +69,31 @@ pub const RECENT: usize = 32;
 impl Recent {
     /// Notes the parcel a decision is about (once: a re-plan for the same parcel adds nothing).
     pub fn arrived(&mut self, p: &Parcel) {
-        if self.parcels.back().is_some_and(|q| q.seq == p.seq) {
+        if self.parcels.back().is_some_and(|&(seq, _)| seq == p.seq) {
             return;
         }
-        self.parcels.push_back(p.clone());
+        self.parcels.push_back((p.seq, p.dims));
         if self.parcels.len() > RECENT {
             self.parcels.pop_front();
         }
     }
 
-    /// The recent parcels before `queue`, then `queue` (a queue's parcels already in the history,
-    /// as its head is, are not counted twice).
-    fn with<'a>(&'a self, queue: &'a [Parcel]) -> impl Iterator<Item = &'a Parcel> + 'a {
+    /// The sizes of the recent parcels before `queue`, then of `queue` (a queue's parcel
+    /// already in the history, as its head is after a re-plan, is not counted twice).
+    fn with<'a>(&'a self, queue: &'a [Parcel]) -> impl Iterator<Item = Dims> + 'a {
         let head = queue.first().map(|p| p.seq);
         self.parcels
             .iter()
-            .filter(move |p| Some(p.seq) != head)
-            .chain(queue)
+            .filter(move |&&(seq, _)| Some(seq) != head)
+            .map(|&(_, d)| d)
+            .chain(queue.iter().map(|p| p.dims))
     }
 
     /// The share of consecutive pairs of the recent parcels and the queue where the second is
     /// the first's size (in any orientation): `same / (pairs + 1)`, so that a queue alone of
     /// four different parcels gives 0 and a short history counts for less than a long one.
     pub fn run_share(&self, queue: &[Parcel]) -> f64 {
-        let sizes: Vec<[u16; 3]> = self.with(queue).map(|p| p.dims.sorted_desc()).collect();
+        let sizes: Vec<[u16; 3]> = self.with(queue).map(|d| d.sorted_desc()).collect();
         let pairs = sizes.len().saturating_sub(1);
         let same = sizes.windows(2).filter(|w| w[0] == w[1]).count();
         same as f64 / (pairs + 1) as f64
@@ -140,7 +142,7 @@ pub fn continuations(
             out
         }
         PlanEnd::Mix => {
-            let pool: Vec<&Parcel> = recent.with(queue).collect();
+            let pool: Vec<Dims> = recent.with(queue).collect();
             let total: u64 = table.iter().map(|&(_, c)| c).sum();
             let mut rng = ChaCha8Rng::seed_from_u64(0x6d69_7800 ^ u64::from(queue[0].seq));
             let samples = samples.max(1);
@@ -150,7 +152,7 @@ pub fn continuations(
                     parcels: (0..k)
                         .map(|i| {
                             let dims = if total == 0 || rng.gen_bool(0.5) {
-                                pool[rng.gen_range(0..pool.len())].dims
+                                pool[rng.gen_range(0..pool.len())]
                             } else {
                                 let mut r = rng.gen_range(0..total);
                                 table
