@@ -37,9 +37,13 @@ pub(crate) struct ConsoleArgs {
     /// Overwrite the `--record` log if it exists (without it, an existing log is refused).
     #[arg(long, requires = "record")]
     pub(crate) force: bool,
-    /// Every line gets the same parcels; the A/B panel shows the paired MPC − PROD difference.
-    #[arg(long)]
+    /// Every line gets the same parcels, so the A/B panel compares the modes on the same parcels
+    /// (the demo's default; kept so that older command lines work).
+    #[arg(long, conflicts_with = "own_streams")]
     pub(crate) same_stream: bool,
+    /// Each line gets its own parcels; the A/B panel then says its rows are not comparable.
+    #[arg(long)]
+    pub(crate) own_streams: bool,
     /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
     #[arg(long)]
     pub(crate) connect: Option<String>,
@@ -70,12 +74,12 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     let lines = a.lines.or(config.console.lines).unwrap_or(4);
     // The config's `connect` is a default for the plain console, not for a recording demo.
     let connect = a.connect.clone().or_else(|| {
-        (a.record.is_none() && !a.same_stream)
+        (a.record.is_none() && !a.same_stream && !a.own_streams)
             .then(|| config.console.connect.clone())
             .flatten()
     });
     if let Some(addr) = &connect {
-        if a.record.is_some() || a.same_stream {
+        if a.record.is_some() || a.same_stream || a.own_streams {
             bail!(
                 "--connect shows a service's lines: record them with `packline serve --record`, and feed them what you like"
             );
@@ -113,7 +117,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
             Some(SearchOptions::default().default_trials),
             Some(a.budget_ms),
         ),
-        same_stream: a.same_stream,
+        same_stream: !a.own_streams,
         planner: a.planner,
         plan_end: a.plan_end,
         forecast: a.forecast,

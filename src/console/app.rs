@@ -1,6 +1,6 @@
 //! Console state and what each key does.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crossterm::event::{KeyCode, KeyEvent, MouseButton, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
@@ -8,8 +8,36 @@ use ratatui::layout::Rect;
 use super::keys::{self, Action, Screen};
 use super::theme::{ColorMode, Theme};
 use super::worker::WorkerCommand;
-use crate::line::LineView;
-use crate::line::Mode;
+use crate::line::{ClosedBin, LineView, Mode, merge_closed};
+
+/// A simulated line that has sent nothing for this long, while it runs, is shown as stale.
+pub const STALE_AFTER: Duration = Duration::from_secs(5);
+
+/// Closed bins the console keeps per line for the A/B (the latest; a line closes one about
+/// every 30 parcels, so this is days of a line at its rate).
+pub const HISTORY_BINS: usize = 100_000;
+
+/// What reaches the console from its lines.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Update {
+    /// A line's view, after a change.
+    View(Box<LineView>),
+    /// The connection to the lines' service is lost, with why, and being retried.
+    Lost(String),
+    /// It is back.
+    Back,
+}
+
+/// The connection to a service's lines (simulated lines are always `Up`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Link {
+    Up,
+    /// Down since `since_ns` (wall clock, ns since the Unix epoch), with why.
+    Down {
+        since_ns: u64,
+        why: String,
+    },
+}
 
 /// A question the operator must answer before it takes effect.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,6 +71,11 @@ pub struct App {
     pub themes: Vec<Theme>,
     pub color_mode: ColorMode,
     pub last_update: Option<Instant>,
+    /// When each line's last view came: on this machine's clock, and the wall clock (ns).
+    pub updated: Vec<Option<(Instant, u64)>>,
+    /// Each line's closed bins seen so far (at most [`HISTORY_BINS`]), for the A/B.
+    pub history: Vec<Vec<ClosedBin>>,
+    pub link: Link,
     /// In replay: where the cursor stands, for the status bar.
     pub replay: Option<String>,
     /// Every line packs the same parcels: the A/B panel adds the paired difference.
@@ -83,12 +116,28 @@ impl App {
             themes: super::config::all_themes(&[]),
             color_mode: ColorMode::auto(),
             last_update: None,
+            updated: vec![None; n],
+            history: vec![Vec::new(); n],
+            link: Link::Up,
             replay: None,
             paired: false,
             source: None,
             screen: Screen::Live,
             candidate: None,
             hits: Hits::default(),
+        }
+    }
+
+    /// Text in theme colour `c`; without colour, bold and reversed (it still stands out).
+    pub fn fg(&self, c: super::theme::ThemeColor) -> ratatui::style::Style {
+        use ratatui::style::{Modifier, Style};
+        match self
+            .color
+            .then(|| self.theme.color(c, self.color_mode))
+            .flatten()
+        {
+            Some(col) => Style::default().fg(col),
+            None => Style::default().add_modifier(Modifier::REVERSED),
         }
     }
 
@@ -100,10 +149,71 @@ impl App {
     }
 
     pub fn update(&mut self, v: LineView) {
-        if let Some(slot) = self.views.get_mut((v.id as usize).wrapping_sub(1)) {
+        let i = (v.id as usize).wrapping_sub(1);
+        if let Some(slot) = self.views.get_mut(i) {
+            if let Some(h) = self.history.get_mut(i) {
+                merge_closed(h, &v, HISTORY_BINS);
+            }
             *slot = Some(v);
-            self.last_update = Some(Instant::now());
+            let now = Instant::now();
+            self.last_update = Some(now);
+            if let Some(u) = self.updated.get_mut(i) {
+                *u = Some((now, crate::record::now_ns()));
+            }
         }
+    }
+
+    /// Takes in what came from the lines.
+    pub fn apply(&mut self, u: Update) {
+        match u {
+            Update::View(v) => self.update(*v),
+            Update::Lost(why) => {
+                if self.link == Link::Up {
+                    self.link = Link::Down {
+                        since_ns: crate::record::now_ns(),
+                        why,
+                    };
+                }
+            }
+            Update::Back => self.link = Link::Up,
+        }
+    }
+
+    /// Seconds since line `i`'s last view, if it has sent one.
+    pub fn age(&self, i: usize) -> Option<f64> {
+        self.updated
+            .get(i)
+            .copied()
+            .flatten()
+            .map(|(t, _)| t.elapsed().as_secs_f64())
+    }
+
+    /// Whether line `i`'s data are stale, and since when (wall clock, ns): the connection is
+    /// down (since its last view, or the loss where it sent none), or a running simulated line
+    /// has sent nothing for [`STALE_AFTER`]. A replay, a paused demo and a finished line are
+    /// never stale.
+    pub fn stale(&self, i: usize) -> Option<u64> {
+        let last = self.updated.get(i).copied().flatten();
+        if let Link::Down { since_ns, .. } = &self.link {
+            return Some(last.map_or(*since_ns, |(_, w)| w.min(*since_ns)));
+        }
+        let running = self.screen == Screen::Live
+            && self.replay.is_none()
+            && !self.paused
+            && self
+                .views
+                .get(i)
+                .and_then(|v| v.as_ref())
+                .is_some_and(|v| !v.finished);
+        match last {
+            Some((t, w)) if running && t.elapsed() >= STALE_AFTER => Some(w),
+            _ => None,
+        }
+    }
+
+    /// The closed bins of every line, for the A/B.
+    pub fn histories(&self) -> Vec<&[ClosedBin]> {
+        self.history.iter().map(|h| h.as_slice()).collect()
     }
 
     /// Trajectories shown for the selected line's last decision.

@@ -17,7 +17,7 @@ mod ui;
 mod worker;
 
 pub use crate::line::LineView;
-pub use app::{App, Command as UiCommand, Confirm};
+pub use app::{App, Command as UiCommand, Confirm, Link, Update};
 pub use heightmap::HeightMapWidget;
 pub use input::{Gone, Input, detach_if_hung_up};
 pub use remote::connect;
@@ -104,7 +104,7 @@ pub struct DemoOptions {
     pub color: theme::ColorMode,
     /// The themes `t` cycles through (the shipped ones, then the user's).
     pub themes: Vec<theme::Theme>,
-    /// Every line gets the same parcels (for a paired A/B comparison).
+    /// Every line gets the same parcels (for a paired A/B comparison; the demo's default).
     pub same_stream: bool,
     /// Set (by a signal handler) when the console must quit as if `q` were pressed.
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
@@ -132,7 +132,7 @@ impl Default for DemoOptions {
             theme: theme::Theme::by_name("dark").expect("the dark theme ships"),
             themes: config::all_themes(&[]),
             color: theme::ColorMode::auto(),
-            same_stream: false,
+            same_stream: true,
             stop: None,
             planner: PlannerKind::Mpc,
             plan_end: SearchOptions::default().plan_end,
@@ -211,7 +211,8 @@ pub struct Links {
     pub names: Vec<String>,
     /// Where each line's commands go (index = line index).
     pub commands: Vec<Sender<WorkerCommand>>,
-    pub views: Receiver<LineView>,
+    /// The lines' views, and news of the connection to them.
+    pub views: Receiver<Update>,
     /// Shown in the status bar: what is being recorded, or where the lines are.
     pub status: Option<String>,
     /// Every line packs the same parcels: the A/B panel shows the paired difference.
@@ -249,7 +250,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         }
         None => None,
     };
-    let (tx, rx) = mpsc::channel::<LineView>();
+    let (tx, rx) = mpsc::channel::<Update>();
     let workers: Vec<Worker> = lines
         .into_iter()
         .map(|l| {
@@ -312,9 +313,12 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
     shown.and(finished)
 }
 
+/// The longest the screen goes without a redraw (the data age ticks on it).
+const TICK: Duration = Duration::from_millis(500);
+
 fn show(
     app: &mut App,
-    rx: &Receiver<LineView>,
+    rx: &Receiver<Update>,
     commands: &[Sender<WorkerCommand>],
     fps: u32,
     stop: Option<&'static std::sync::atomic::AtomicBool>,
@@ -326,8 +330,12 @@ fn show(
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;
     loop {
-        while let Ok(v) = rx.try_recv() {
-            app.update(v);
+        while let Ok(u) = rx.try_recv() {
+            app.apply(u);
+            dirty = true;
+        }
+        // The data age and a stale mark move on while nothing arrives.
+        if last_draw.elapsed() >= TICK {
             dirty = true;
         }
         if dirty && last_draw.elapsed() >= frame {

@@ -2,7 +2,8 @@
 //! ones are, with mode switches sent to the service (which logs them with the console's
 //! address). It speaks through `serve::client`, on a small tokio runtime of its own: one task
 //! holds the connection, waiting at once on the service's views and on the operator's
-//! switches. A lost connection is shown on every line and retried each second.
+//! switches. A lost connection is told to the console ([`Update::Lost`]: its lines are shown
+//! stale) and retried each second.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -12,8 +13,8 @@ use std::time::Duration;
 use serde_json::Value;
 use tokio::sync::{mpsc, watch};
 
-use super::Links;
 use super::worker::WorkerCommand;
+use super::{Links, Update};
 use crate::line::{LineView, Mode};
 use crate::serve::{Client, Message, refusal, request};
 
@@ -40,18 +41,9 @@ async fn attach(addr: &str, token: Option<&str>) -> io::Result<(Client, Vec<(u32
 struct Session {
     addr: String,
     token: Option<String>,
-    views: Sender<LineView>,
+    views: Sender<Update>,
     switches: mpsc::UnboundedReceiver<(u32, Mode)>,
     stop: watch::Receiver<bool>,
-}
-
-/// Shows `note` on every line last seen.
-fn note_all(last: &BTreeMap<u32, LineView>, tx: &Sender<LineView>, note: &str) -> bool {
-    last.values().all(|v| {
-        let mut v = v.clone();
-        v.note = Some(note.to_string());
-        tx.send(v).is_ok()
-    })
 }
 
 impl Session {
@@ -63,7 +55,7 @@ impl Session {
                 return;
             }
             let lost = format!("connection to {} lost; reconnecting", self.addr);
-            if !note_all(&last, &self.views, &lost) {
+            if self.views.send(Update::Lost(lost)).is_err() {
                 return;
             }
             // Retry each second until the service is back or the console quits.
@@ -74,6 +66,9 @@ impl Session {
                 }
                 if let Ok((c, _)) = attach(&self.addr, self.token.as_deref()).await {
                     client = c;
+                    if self.views.send(Update::Back).is_err() {
+                        return;
+                    }
                     break;
                 }
             }
@@ -87,7 +82,7 @@ impl Session {
                 m = client.read() => match m {
                     Ok(Message::View(v)) => {
                         last.insert(v.id, (*v).clone());
-                        if self.views.send(*v).is_err() {
+                        if self.views.send(Update::View(v)).is_err() {
                             return false;
                         }
                     }
@@ -123,7 +118,7 @@ impl Session {
             "service refused: {}",
             v["message"].as_str().unwrap_or("")
         ));
-        self.views.send(view).is_ok()
+        self.views.send(Update::View(Box::new(view))).is_ok()
     }
 }
 
@@ -138,7 +133,7 @@ pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
     if lines.is_empty() {
         return Err(io::Error::other(format!("{addr} serves no lines")));
     }
-    let (tx, rx) = channel::<LineView>();
+    let (tx, rx) = channel::<Update>();
     let (switch_tx, switch_rx) = mpsc::unbounded_channel();
     let (stop_tx, stop_rx) = watch::channel(false);
     let session = Session {

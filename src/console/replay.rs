@@ -31,10 +31,16 @@ pub struct ReplayLog {
     /// The log's lost stretches: the messages missing from its numbering, between the log
     /// times of the messages read around them ([`crate::record::gaps`]).
     pub losses: Vec<Gap>,
+    /// Its lines packed the same parcels (the console's `--same-stream`, in the log's
+    /// configuration): the A/B is paired.
+    pub same_stream: bool,
 }
 
 impl ReplayLog {
     pub fn from_contents(c: &LogContents) -> Self {
+        let same_stream = c
+            .config()
+            .is_some_and(|v| v["same_stream"].as_bool() == Some(true));
         let spec = c
             .config()
             .and_then(|v| {
@@ -87,6 +93,7 @@ impl ReplayLog {
         ReplayLog {
             spec,
             lines,
+            same_stream,
             losses: crate::record::gaps(c),
         }
     }
@@ -139,17 +146,11 @@ impl ReplayLog {
                 }
             }
         }
-        let closed = line
-            .bins
+        let mut tally = crate::line::Tally::default();
+        line.bins
             .iter()
             .filter(|(bt, _)| bt <= t)
-            .map(|(_, b)| crate::line::ClosedBin {
-                mode: b.mode,
-                utilization: b.utilization,
-                items: b.items,
-                ms_median: b.ms_median,
-            })
-            .collect();
+            .for_each(|(_, b)| tally.close(b));
         Some(LineView {
             id: line.id,
             name: format!("line {}", line.id),
@@ -163,11 +164,13 @@ impl ReplayLog {
             alpha: rec.decision.explanation.alpha.clone(),
             decision: Some(rec.decision.clone()),
             utilization: rec.utilization,
-            closed,
+            closed: tally.closed.into_iter().collect(),
+            totals: tally.totals,
             ms: rec.ms,
             behind: false,
             steps: rec.step,
             finished: false,
+            behind_feed: 0,
             note: self.loss_note(line, k),
         })
     }
@@ -267,6 +270,7 @@ pub fn run(
     app.set_theme(theme, color);
     app.themes = themes;
     app.screen = Screen::Replay;
+    app.paired = log.same_stream;
     let mut pos: Vec<usize> = vec![0; log.lines.len()];
     for (i, _) in log.lines.iter().enumerate() {
         if let Some(v) = log.view(i, 0) {

@@ -58,6 +58,28 @@ pub struct Theme {
     pub dim: ThemeColor,
     pub mark: ThemeColor,
     pub bands: Vec<ThemeColor>,
+    /// What must be acted on now: stale data, a lost connection, a line behind its feed.
+    #[serde(default = "alert")]
+    pub alert: ThemeColor,
+    /// What deserves a look: a low familiarity, a shift alarm.
+    #[serde(default = "warn")]
+    pub warn: ThemeColor,
+}
+
+/// A theme's `alert` colour where it names none: red.
+fn alert() -> ThemeColor {
+    ThemeColor {
+        rgb: [220, 50, 47],
+        c256: 160,
+    }
+}
+
+/// A theme's `warn` colour where it names none: amber.
+fn warn() -> ThemeColor {
+    ThemeColor {
+        rgb: [215, 153, 33],
+        c256: 172,
+    }
 }
 
 /// How many colours the terminal gets.

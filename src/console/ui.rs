@@ -10,7 +10,7 @@ use super::app::{App, Confirm};
 use super::fit;
 use super::heightmap::{HeightMapWidget, SHADES};
 use super::keys::{self, Screen};
-use crate::line::stats::{ModeSummary, mode_summary, paired_difference};
+use crate::line::ab;
 use crate::line::{LineView, Mode};
 
 pub const MIN_W: u16 = 80;
@@ -53,7 +53,26 @@ pub fn draw(f: &mut Frame, app: &App) {
         .split(mid[1]);
     lookahead(f, view, right[0]);
     candidates(f, app, view, right[1]);
-    ab(f, app, view, rows[2]);
+    ab(f, app, rows[2]);
+    if let Some(ns) = app.stale(app.selected) {
+        // Stale panels are dimmed and say since when, on their top border.
+        let mark = format!(" {} ", stale_since(ns));
+        for r in [mid[0], right[0], right[1], rows[2]] {
+            f.buffer_mut()
+                .set_style(r, Style::default().add_modifier(Modifier::DIM));
+            let w = (mark.chars().count() as u16).min(r.width.saturating_sub(2));
+            let at = Rect::new(r.x + r.width.saturating_sub(w + 1), r.y, w, 1);
+            f.render_widget(
+                Paragraph::new(Span::styled(
+                    mark.clone(),
+                    app.fg(app.theme.alert)
+                        .add_modifier(Modifier::BOLD)
+                        .remove_modifier(Modifier::DIM),
+                )),
+                at,
+            );
+        }
+    }
     status(f, app, rows[3]);
     if app.help {
         help(f, app, area);
@@ -79,7 +98,9 @@ fn tabs(f: &mut Frame, app: &App, area: Rect) {
         let util = v
             .map(|v| format!("{:.0}%", v.utilization * 100.0))
             .unwrap_or_default();
-        let warn = if v.is_some_and(|v| v.behind) {
+        let warn = if app.stale(i).is_some() {
+            " STALE"
+        } else if v.is_some_and(|v| v.behind || v.behind_feed > 0) {
             " ⚠"
         } else {
             ""
@@ -375,107 +396,229 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     f.render_widget(t, area);
 }
 
-fn ab(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+/// `0.664 [0.612, 0.716]`, or the value alone without an interval.
+fn with_interval(x: f64, i: Option<(f64, f64)>) -> String {
+    match i {
+        Some((lo, hi)) => format!("{x:.3} [{lo:.3}, {hi:.3}]"),
+        None => format!("{x:.3}"),
+    }
+}
+
+/// The A/B rows: paired on the same parcels where every line packs the same stream, else each
+/// mode's own bins, labelled as not comparable (see [`crate::line::ab`]). The last row is the
+/// verdict, with the lines that fell behind their feed.
+fn ab_rows(app: &App) -> (Vec<fit::Column>, String, Style) {
+    let lines = app.histories();
+    let prod = ab::mode_summary(&lines, Mode::Prod);
+    let mpc = ab::mode_summary(&lines, Mode::Mpc);
+    let mixed = ab::mixed(&lines);
+    let (cols, verdict, style) = match app.paired.then(|| ab::paired(&lines)).flatten() {
+        Some(p) if app.paired => {
+            let row = |r: &ab::ModeRow| {
+                if p.blocks == 0 {
+                    ["–".to_string(), "–".to_string()]
+                } else {
+                    [
+                        format!("{:.1}", r.cages_per_1000),
+                        with_interval(r.utilization, r.interval),
+                    ]
+                }
+            };
+            let (rp, rm) = (row(&p.prod), row(&p.mpc));
+            let delta = match (p.blocks, p.interval) {
+                (0, _) => "–".to_string(),
+                (_, Some((lo, hi))) => format!(
+                    "{:+.1} pp [{:+.1}, {:+.1}]",
+                    p.delta * 100.0,
+                    lo * 100.0,
+                    hi * 100.0
+                ),
+                (_, None) => format!("{:+.1} pp", p.delta * 100.0),
+            };
+            let cages = if p.blocks == 0 {
+                "–".to_string()
+            } else {
+                format!("{:+.1}", p.mpc.cages_per_1000 - p.prod.cages_per_1000)
+            };
+            let style = match p.verdict {
+                ab::Verdict::Ahead => app.fg(app.theme.highlight),
+                ab::Verdict::Behind => app.fg(app.theme.alert),
+                _ => Style::default().add_modifier(Modifier::DIM),
+            };
+            let cols = vec![
+                fit::Column::new("mode", vec!["PROD".into(), "MPC".into(), "Δ".into()], 9),
+                fit::Column::new(
+                    "bins",
+                    vec![
+                        prod.bins.to_string(),
+                        mpc.bins.to_string(),
+                        if mixed > 0 {
+                            format!("{} paired, {mixed} mixed", p.bins)
+                        } else {
+                            format!("{} paired", p.bins)
+                        },
+                    ],
+                    8,
+                ),
+                fit::Column::new(
+                    "cages/1k parcels",
+                    vec![rp[0].clone(), rm[0].clone(), cages],
+                    6,
+                ),
+                fit::Column::new(
+                    "utilization, same parcels, 95%",
+                    vec![rp[1].clone(), rm[1].clone(), delta],
+                    7,
+                ),
+                fit::Column::new(
+                    "ms",
+                    vec![
+                        format!("{:.2}", prod.ms),
+                        format!("{:.2}", mpc.ms),
+                        String::new(),
+                    ],
+                    2,
+                ),
+            ];
+            (cols, p.verdict_text(), style)
+        }
+        _ => {
+            let row = |m: &ab::ModeSummary| {
+                if m.bins == 0 {
+                    ["–".to_string(), "–".to_string(), "–".to_string()]
+                } else {
+                    [
+                        with_interval(m.utilization, m.interval),
+                        format!("{:.1}", m.items),
+                        format!("{:.2}", m.ms),
+                    ]
+                }
+            };
+            let (rp, rm) = (row(&prod), row(&mpc));
+            let cols = vec![
+                fit::Column::new("mode", vec!["PROD".into(), "MPC".into()], 9),
+                fit::Column::new("bins", vec![prod.bins.to_string(), mpc.bins.to_string()], 8),
+                fit::Column::new("utilization 95%", vec![rp[0].clone(), rm[0].clone()], 7),
+                fit::Column::new("items/bin", vec![rp[1].clone(), rm[1].clone()], 5),
+                fit::Column::new("decision ms", vec![rp[2].clone(), rm[2].clone()], 4),
+            ];
+            let mut text = if app.paired {
+                "too few bins: none closed yet".to_string()
+            } else {
+                "not comparable: each line packs its own parcels (--same-stream pairs them)"
+                    .to_string()
+            };
+            if mixed > 0 {
+                text = format!("{mixed} mixed · {text}");
+            }
+            (cols, text, Style::default().add_modifier(Modifier::DIM))
+        }
+    };
+    let behind: Vec<String> = app
+        .views
+        .iter()
+        .flatten()
+        .filter(|v| v.behind_feed > 0)
+        .map(|v| format!("{} ({} parcels)", v.id, v.behind_feed))
+        .collect();
+    if behind.is_empty() {
+        (cols, verdict, style)
+    } else {
+        let warn = format!("{verdict} · ⚠ behind the feed: line {}", behind.join(", "));
+        (cols, warn, app.fg(app.theme.alert))
+    }
+}
+
+/// The verdict without its parenthesis or the feed's line numbers, for a narrow panel.
+fn short_verdict(v: &str) -> String {
+    let v = v.split(" (").next().unwrap_or(v);
+    v.split(" · ⚠").next().unwrap_or(v).to_string() + if v.contains("⚠") { " ⚠" } else { "" }
+}
+
+fn ab(f: &mut Frame, app: &App, area: Rect) {
     let parts = Layout::default()
         .direction(Direction::Horizontal)
-        .constraints([Constraint::Percentage(62), Constraint::Percentage(38)])
+        .constraints([Constraint::Percentage(70), Constraint::Percentage(30)])
         .split(area);
-    // One row per mode, then the paired difference: (mode, bins, utilization, items, ms).
-    let mut rows: Vec<[String; 5]> = Vec::new();
-    for mode in [Mode::Prod, Mode::Mpc] {
-        let ModeSummary {
-            bins,
-            utilization: (m, ci),
-            items,
-            ms,
-        } = mode_summary(&app.views, mode);
-        let dash = |s: String| {
-            if bins == 0 { "–".to_string() } else { s }
-        };
-        rows.push([
-            mode.label().to_string(),
-            bins.to_string(),
-            dash(format!("{:.3} ± {:.3}", m, ci)),
-            dash(format!("{items:.1}")),
-            dash(format!("{ms:.2}")),
-        ]);
-    }
-    if app.paired {
-        rows.push(match paired_difference(&app.views) {
-            Some(d) => [
-                "Δ".to_string(),
-                d.pairs.to_string(),
-                format!("{:+.3} ± {:.3}", d.utilization.0, d.utilization.1),
-                format!("{:+.1}", d.items),
-                "–".to_string(),
-            ],
-            None => ["Δ", "0", "–", "–", "–"].map(str::to_string),
-        });
-    }
-    let col = |header, keep, j: usize| {
-        fit::Column::new(header, rows.iter().map(|r| r[j].clone()).collect(), keep)
-    };
-    let cols = vec![
-        col("mode", 9, 0),
-        col("bins", 8, 1),
-        col("utilization 95%", 7, 2),
-        col("items/bin", 5, 3),
-        col("decision ms", 4, 4),
-    ];
+    let (cols, verdict, style) = ab_rows(app);
     let inner = parts[0].width.saturating_sub(2);
     let (cols, widths, _) = fit::columns(cols, inner);
+    let n = cols.first().map_or(0, |c| c.cells.len());
+    let rows: Vec<Row> = (0..n)
+        .map(|r| Row::new(cols.iter().map(|c| Cell::from(c.cells[r].clone()))))
+        .collect();
     let titles = if app.paired {
         vec![
-            " A/B over all lines (closed bins; Δ = MPC − PROD, same parcels) ".to_string(),
-            " A/B (Δ = MPC − PROD, same parcels) ".to_string(),
-            " A/B (Δ = MPC − PROD) ".to_string(),
+            " A/B on the same parcels (Δ = MPC − PROD; blocks of 3 bins) ".to_string(),
+            " A/B, same parcels (Δ = MPC − PROD) ".to_string(),
+            " A/B, same parcels ".to_string(),
             " A/B ".to_string(),
         ]
     } else {
         vec![
-            " A/B over all lines (closed bins) ".to_string(),
-            " A/B (closed bins) ".to_string(),
+            " A/B over all lines (closed bins, not paired) ".to_string(),
+            " A/B (not paired) ".to_string(),
             " A/B ".to_string(),
         ]
     };
-    let t = Table::new(
-        (0..rows.len()).map(|r| Row::new(cols.iter().map(|c| Cell::from(c.cells[r].clone())))),
-        widths,
-    )
-    .header(
+    let block = Block::default()
+        .borders(Borders::ALL)
+        .title(fit::title(&titles, inner));
+    let body = block.inner(parts[0]);
+    f.render_widget(block, parts[0]);
+    let split = Layout::default()
+        .direction(Direction::Vertical)
+        .constraints([Constraint::Min(1), Constraint::Length(1)])
+        .split(body);
+    let t = Table::new(rows, widths).header(
         Row::new(cols.iter().map(|c| c.header))
             .style(Style::default().add_modifier(Modifier::BOLD)),
-    )
-    .block(
-        Block::default()
-            .borders(Borders::ALL)
-            .title(fit::title(&titles, inner)),
     );
-    f.render_widget(t, parts[0]);
-    let data: Vec<u64> = view
-        .map(|v| {
-            v.closed
-                .iter()
-                .map(|c| (c.utilization * 100.0).round() as u64)
-                .collect()
-        })
-        .unwrap_or_default();
+    f.render_widget(t, split[0]);
+    // The verdict takes the panel's whole width, in words that shorten where it is narrow.
+    let verdict = fit::title(&[verdict.clone(), short_verdict(&verdict)], body.width);
+    f.render_widget(
+        Paragraph::new(Span::styled(verdict, style.add_modifier(Modifier::BOLD))),
+        split[1],
+    );
+    let history = app
+        .history
+        .get(app.selected)
+        .map_or(&[][..], |h| h.as_slice());
+    let room = parts[1].width.saturating_sub(2) as usize;
+    let data: Vec<u64> = history[history.len().saturating_sub(room)..]
+        .iter()
+        .map(|c| (c.utilization * 100.0).round() as u64)
+        .collect();
+    let spark_titles = [
+        " closed-bin utilization % ".to_string(),
+        " bin utilization % ".to_string(),
+        " util % ".to_string(),
+    ];
     let spark = Sparkline::default()
         .block(
             Block::default()
                 .borders(Borders::ALL)
-                .title(" closed-bin utilization % "),
+                .title(fit::title(&spark_titles, room as u16)),
         )
         .data(&data)
         .max(100);
     f.render_widget(spark, parts[1]);
 }
 
+/// `STALE since 12:34:56 UTC`: the wall-clock time of day of `ns` since the Unix epoch.
+fn stale_since(ns: u64) -> String {
+    let day = super::replay::utc(ns);
+    format!("STALE since {} UTC", &day[11..19])
+}
+
 fn status(f: &mut Frame, app: &App, area: Rect) {
     let age = app
-        .last_update
-        .map(|t| format!("{:.1}s", t.elapsed().as_secs_f64()))
+        .age(app.selected)
+        .or_else(|| app.last_update.map(|t| t.elapsed().as_secs_f64()))
+        .map(|t| format!("{t:.1}s"))
         .unwrap_or_else(|| "–".into());
+    let stale = app.stale(app.selected);
     let keys = if app.confirm.is_some() {
         "y confirm · n cancel".to_string()
     } else if app.help {
@@ -496,7 +639,14 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
                 format!("live ×{}", app.speed)
             };
             let view = app.views.get(app.selected).and_then(|v| v.as_ref());
-            let note = view.and_then(|v| v.note.clone());
+            let mut note: Vec<String> = Vec::new();
+            if let Some(ns) = stale {
+                note.push(stale_since(ns));
+                if let super::app::Link::Down { why, .. } = &app.link {
+                    note.push(why.clone());
+                }
+            }
+            note.extend(view.and_then(|v| v.note.clone()));
             // The parts in the order they are given up when the line is narrow: the theme's
             // name, the data age, then the recording's folder (its file name stays).
             let theme = format!("theme {}", app.theme.name);
@@ -515,7 +665,7 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
                 vec![Some(pace.clone())],
             ];
             let join = |parts: &[Option<String>]| {
-                let mut v: Vec<String> = note.iter().cloned().collect();
+                let mut v: Vec<String> = note.clone();
                 v.extend(parts.iter().flatten().cloned());
                 v.join(" │ ")
             };
@@ -535,7 +685,9 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
     };
     let emphasis =
         app.paused && app.replay.is_none() || app.views.iter().flatten().any(|v| v.note.is_some());
-    let state_style = if emphasis {
+    let state_style = if stale.is_some() {
+        app.fg(app.theme.alert).add_modifier(Modifier::BOLD)
+    } else if emphasis {
         Style::default().add_modifier(Modifier::BOLD | Modifier::REVERSED)
     } else {
         Style::default().add_modifier(Modifier::BOLD)
@@ -607,8 +759,8 @@ fn help(f: &mut Frame, app: &App, area: Rect) {
 mod tests {
     use super::*;
     use crate::data::{GenOptions, ItemTypes, Preset, generate};
+    use crate::line::{BinSummary, Event, Line, LineConfig, VecSource};
     use crate::line::{ClosedBin, LineView, Tally};
-    use crate::line::{Event, Line, LineConfig, VecSource};
     use crate::packing::PackConfig;
     use crate::planner::{Budget, Greedy};
     use crate::policy::{Heuristic, HeuristicKind};
@@ -658,28 +810,23 @@ mod tests {
                 mode,
                 types,
             );
-            let (mut closed, mut last) = (Vec::new(), None);
+            let mut tally = Tally {
+                ms: 0.5,
+                ..Tally::default()
+            };
             for _ in 0..60 {
                 for e in line.step() {
                     match e {
-                        Event::Decision(d) => last = Some(d.decision),
+                        Event::Decision(d) => tally.last = Some(d.decision),
                         // Wall times vary run to run; the snapshots show a fixed one.
-                        Event::BinClosed(b) => closed.push(ClosedBin {
-                            mode: b.mode,
-                            utilization: b.utilization,
-                            items: b.items,
+                        Event::BinClosed(b) => tally.close(&BinSummary {
                             ms_median: 0.5,
+                            ..b
                         }),
                         _ => {}
                     }
                 }
             }
-            let tally = Tally {
-                closed,
-                last,
-                ms: 0.5,
-                ..Tally::default()
-            };
             views.push(LineView::of(&line, &tally));
         }
         let mut app = App::new(views.iter().map(|v| v.name.clone()).collect());
@@ -688,6 +835,7 @@ mod tests {
             app.update(v);
         }
         app.last_update = None;
+        app.updated.iter_mut().for_each(|u| *u = None);
         app
     }
 
@@ -774,58 +922,58 @@ mod tests {
         KeyEvent::new(c, KeyModifiers::NONE)
     }
 
-    fn cb(mode: Mode, utilization: f64, items: usize, ms_median: f64) -> ClosedBin {
-        ClosedBin {
-            mode,
-            utilization,
-            items,
-            ms_median,
-        }
+    /// `n` bins of `items` parcels and utilization `u`, back to back from parcel 0.
+    fn bins(mode: Mode, n: usize, items: usize, u: f64) -> Vec<ClosedBin> {
+        (0..n)
+            .map(|i| ClosedBin {
+                bin: i as u32,
+                mode,
+                mixed: false,
+                first: (i * items) as u64,
+                utilization: u,
+                items,
+                ms_median: 1.0,
+            })
+            .collect()
     }
 
+    /// The A/B panel: the verdict in words, `too few bins` first, and the unpaired rows
+    /// labelled as not comparable.
     #[test]
-    fn paired_difference_pairs_bin_k_across_modes() {
+    fn the_ab_panel_ends_on_a_verdict() {
         let mut a = app();
-        let base = a.views[0].clone().unwrap();
-        let with = |id, closed: Vec<crate::line::ClosedBin>| {
-            Some(LineView {
-                id,
-                closed,
-                ..base.clone()
-            })
-        };
-        a.views = vec![
-            with(
-                1,
-                vec![cb(Mode::Prod, 0.5, 20, 0.1), cb(Mode::Prod, 0.6, 22, 0.1)],
-            ),
-            with(
-                2,
-                vec![cb(Mode::Mpc, 0.7, 24, 5.0), cb(Mode::Mpc, 0.6, 21, 5.0)],
-            ),
-            // Bin 2 closed only in MPC: no pair.
-            with(
-                3,
-                vec![
-                    cb(Mode::Mpc, 0.5, 20, 5.0),
-                    cb(Mode::Mpc, 0.8, 25, 5.0),
-                    cb(Mode::Mpc, 0.9, 30, 5.0),
-                ],
-            ),
-        ];
-        let d = paired_difference(&a.views).unwrap();
-        assert_eq!(d.pairs, 2);
-        // Bin 0: (0.7 + 0.5) / 2 − 0.5 = 0.1; bin 1: (0.6 + 0.8) / 2 − 0.6 = 0.1.
-        assert!((d.utilization.0 - 0.1).abs() < 1e-12, "{d:?}");
-        assert!(d.utilization.1.abs() < 1e-12, "{d:?}");
-        // Items: (22 − 20 + 23 − 22) / 2 = 1.5.
-        assert!((d.items - 1.5).abs() < 1e-12, "{d:?}");
         a.paired = true;
+        a.history = vec![
+            bins(Mode::Prod, 6, 10, 0.6),
+            bins(Mode::Prod, 6, 10, 0.6),
+            bins(Mode::Mpc, 4, 15, 0.9),
+            bins(Mode::Mpc, 4, 15, 0.9),
+        ];
+        let s = screen(&a, 120, 40);
+        assert!(s.contains("too few bins: 6 of 15 compared"), "{s}");
+        assert!(s.contains("same parcels"), "{s}");
+        a.history = vec![
+            bins(Mode::Prod, 30, 10, 0.6),
+            bins(Mode::Prod, 30, 10, 0.6),
+            bins(Mode::Mpc, 20, 15, 0.9),
+            bins(Mode::Mpc, 20, 15, 0.9),
+        ];
         let s = screen(&a, 120, 40);
         assert!(
-            s.contains("+0.100 ± 0.000") && s.contains("MPC − PROD, same parcels"),
+            s.contains("MPC ahead: +30.0 pp [+30.0, +30.0], 30 bins"),
             "{s}"
         );
+        assert!(
+            s.contains("100.0") && s.contains("66.7"),
+            "cages per 1k: {s}"
+        );
+        a.paired = false;
+        let s = screen(&a, 120, 40);
+        assert!(
+            s.contains("not comparable: each line packs its own parcels"),
+            "{s}"
+        );
+        assert!(s.contains("0.600 [0.600, 0.600]"), "{s}");
     }
 
     #[test]
@@ -908,6 +1056,7 @@ mod replay_tests {
         v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
         app.update(v);
         app.last_update = None;
+        app.updated.iter_mut().for_each(|u| *u = None);
         app.replay = Some(position.into());
         app.screen = Screen::Replay;
         app

@@ -1,11 +1,17 @@
 //! One simulated line on its own thread: steps it at the operator's speed, records it if asked,
 //! and sends the UI a [`LineView`] after every step.
+//!
+//! The line's feed is a conveyor clock: parcels arrive at `rate × speed` per second while the
+//! line runs. The line decides the next parcel as soon as it has arrived; a line whose decisions
+//! take longer than the feed's period falls behind it, and its view says by how many parcels
+//! ([`LineView::behind_feed`], past [`FEED_SLACK`]).
 
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use super::Update;
 use crate::line::{Event, Line, LineView, Mode, Tally};
 use crate::record::Recorder;
 
@@ -18,6 +24,10 @@ pub enum WorkerCommand {
     Speed(f64),
     Quit,
 }
+
+/// Parcels a line may lag its feed by before its view says it is behind (a lookahead's worth:
+/// the conveyor holds them).
+pub const FEED_SLACK: u64 = 4;
 
 /// A recorder shared by the lines of one console.
 pub type SharedRecorder = Arc<Mutex<Recorder>>;
@@ -32,11 +42,22 @@ pub struct Worker {
 /// The state of one worker thread.
 struct Runner {
     line: Line,
-    ui: Sender<LineView>,
+    ui: Sender<Update>,
     recorder: Option<SharedRecorder>,
     tally: Tally,
     paused: bool,
     speed: f64,
+    /// Parcels the feed has brought since the start (the conveyor clock), and when it last
+    /// moved.
+    fed: f64,
+    clock: Instant,
+    /// Parcels a second at speed ×1.
+    rate: f64,
+}
+
+/// The feed's parcels a second now.
+fn rate_of(r: &Runner) -> f64 {
+    r.rate * r.speed
 }
 
 impl Runner {
@@ -68,19 +89,41 @@ impl Runner {
                     self.send();
                 }
             }
-            WorkerCommand::Pause(p) => self.paused = p,
-            WorkerCommand::Speed(s) => self.speed = s,
+            WorkerCommand::Pause(p) => {
+                self.feed(rate_of(self));
+                self.paused = p;
+            }
+            WorkerCommand::Speed(s) => {
+                self.feed(rate_of(self));
+                self.speed = s;
+            }
             WorkerCommand::Quit => return false,
         }
         true
     }
 
     fn send(&self) -> bool {
-        self.ui.send(LineView::of(&self.line, &self.tally)).is_ok()
+        self.ui
+            .send(Update::View(Box::new(LineView::of(
+                &self.line,
+                &self.tally,
+            ))))
+            .is_ok()
+    }
+
+    /// Moves the conveyor clock to now, at `rate` parcels a second (none while paused).
+    fn feed(&mut self, rate: f64) {
+        let now = Instant::now();
+        if !self.paused {
+            self.fed += now.duration_since(self.clock).as_secs_f64() * rate;
+        }
+        self.clock = now;
     }
 
     fn run(mut self, rx: Receiver<WorkerCommand>, rate: f64) {
         let budget = self.line.cfg.budget.time;
+        self.rate = rate;
+        self.clock = Instant::now();
         loop {
             while let Ok(c) = rx.try_recv() {
                 if !self.command(c) {
@@ -99,23 +142,26 @@ impl Runner {
                     Err(_) => return,
                 }
             }
-            let t0 = Instant::now();
+            self.feed(rate_of(&self));
             let events = self.line.step();
             self.record(&events);
             for e in &events {
                 self.tally.observe(e, budget);
             }
+            self.feed(rate_of(&self));
+            let lag = (self.fed.floor() as u64).saturating_sub(self.line.steps());
+            self.tally.behind_feed = if lag > FEED_SLACK { lag } else { 0 };
             if !self.send() {
                 return;
             }
-            let period = Duration::from_secs_f64(1.0 / (rate * self.speed).max(0.01));
-            let until = t0 + period;
-            // Wait out the period, answering commands as they come.
+            // Wait for the next parcel to arrive, answering commands as they come.
             loop {
-                let left = until.saturating_duration_since(Instant::now());
-                if left.is_zero() || self.paused {
+                self.feed(rate_of(&self));
+                let due = (self.line.steps() + 1) as f64 - self.fed;
+                if due <= 0.0 || self.paused {
                     break;
                 }
+                let left = Duration::from_secs_f64(due / rate_of(&self).max(0.01));
                 match rx.recv_timeout(left) {
                     Ok(c) => {
                         if !self.command(c) {
@@ -133,7 +179,7 @@ impl Runner {
 /// Starts `line` on a thread, recording it to `recorder` if given.
 pub fn spawn_line(
     line: Line,
-    ui: Sender<LineView>,
+    ui: Sender<Update>,
     rate: f64,
     recorder: Option<SharedRecorder>,
 ) -> Worker {
@@ -146,6 +192,10 @@ pub fn spawn_line(
         tally: Tally::default(),
         paused: false,
         speed: 1.0,
+        // The first parcel is on the conveyor when the line starts.
+        fed: 1.0,
+        clock: Instant::now(),
+        rate,
     };
     let handle = std::thread::spawn(move || runner.run(rx, rate));
     Worker { name, tx, handle }

@@ -13,10 +13,11 @@ use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{Budget, Decision, Planner};
 
+pub mod ab;
 pub mod headless;
 pub mod stats;
 mod view;
-pub use view::{ClosedBin, LineView, Tally};
+pub use view::{BinTotals, ClosedBin, LineView, RECENT_BINS, Tally, merge_closed};
 
 /// Which planner a line runs: the production policy or the MPC planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

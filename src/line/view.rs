@@ -1,23 +1,97 @@
 //! What a watcher (the console, a remote client) sees of a line, and the running tally a line's
 //! driver keeps to build it.
+//!
+//! A view is bounded: it carries the line's last [`RECENT_BINS`] closed bins and running totals,
+//! never its whole history, so that a line that has closed 10,000 bins costs a watcher what one
+//! that closed 64 does. A console keeps the history it has seen itself ([`merge_closed`]).
 
+use std::collections::VecDeque;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Event, Line, Mode, QueueEntry};
+use super::{BinSummary, Event, Line, Mode, QueueEntry};
 use crate::packing::{BinSpec, Placement};
 use crate::planner::Decision;
+
+/// Closed bins a line's view carries (the latest ones); the totals count all of them.
+pub const RECENT_BINS: usize = 64;
 
 /// A closed bin as the A/B panel counts it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ClosedBin {
+    /// The bin's index on its line.
+    #[serde(default)]
+    pub bin: u32,
     /// The mode the bin closed in.
     pub mode: Mode,
+    /// Decisions were taken in both modes (a switch while it was open): it counts for neither.
+    #[serde(default)]
+    pub mixed: bool,
+    /// Parcels the line placed in its bins before this one (where it starts in the stream).
+    #[serde(default)]
+    pub first: u64,
     pub utilization: f64,
     pub items: usize,
     /// Median decision time over the bin, ms.
     pub ms_median: f64,
+}
+
+impl ClosedBin {
+    /// The bin `b` closed, with `first` parcels placed on its line before it.
+    pub fn of(b: &BinSummary, first: u64) -> Self {
+        ClosedBin {
+            bin: b.bin,
+            mode: b.mode,
+            mixed: b.prod_decisions > 0 && b.mpc_decisions > 0,
+            first,
+            utilization: b.utilization,
+            items: b.items,
+            ms_median: b.ms_median,
+        }
+    }
+
+    /// The mode the bin counts for in the A/B: `None` for a `mixed` one.
+    pub fn counts_for(&self) -> Option<Mode> {
+        (!self.mixed).then_some(self.mode)
+    }
+
+    /// One past its last parcel's place in the stream.
+    pub fn end(&self) -> u64 {
+        self.first + self.items as u64
+    }
+}
+
+/// The closed bins of a line, all of them: how many, and in which mode.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BinTotals {
+    pub prod: u32,
+    pub mpc: u32,
+    pub mixed: u32,
+    /// Parcels placed in closed bins.
+    pub parcels: u64,
+}
+
+impl BinTotals {
+    pub fn bins(&self) -> u32 {
+        self.prod + self.mpc + self.mixed
+    }
+}
+
+/// Adds the closed bins of a view to `history` (a console's record of one line): the view's
+/// bins replace what `history` holds from the first of them on, and bins past the line's open
+/// bin are dropped (a replay stepped back). Keeps at most `cap` bins, the latest.
+pub fn merge_closed(history: &mut Vec<ClosedBin>, view: &LineView, cap: usize) {
+    if let Some(first) = view.closed.first() {
+        let keep = history.partition_point(|c| c.bin < first.bin);
+        history.truncate(keep);
+        history.extend(view.closed.iter().copied());
+    }
+    let open = history.partition_point(|c| c.bin < view.bin_index);
+    history.truncate(open);
+    if history.len() > cap {
+        history.drain(..history.len() - cap);
+    }
 }
 
 /// A line as it stands: sent to the console after every change.
@@ -35,12 +109,20 @@ pub struct LineView {
     pub alpha: Vec<f64>,
     pub decision: Option<Decision>,
     pub utilization: f64,
+    /// The last [`RECENT_BINS`] closed bins, oldest first.
     pub closed: Vec<ClosedBin>,
+    /// Every closed bin, counted.
+    #[serde(default)]
+    pub totals: BinTotals,
     pub ms: f64,
     /// The last decision ran past the line's time budget.
     pub behind: bool,
     pub steps: u64,
     pub finished: bool,
+    /// Parcels the feed has brought that the line has not decided yet, past its queue (a
+    /// simulated line whose decisions take longer than its feed's period falls behind).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub behind_feed: u64,
     /// Something the operator must know about the line (a recording that stopped, a lost link).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
@@ -70,11 +152,13 @@ impl LineView {
             alpha,
             decision: tally.last.clone(),
             utilization: line.bin().utilization(),
-            closed: tally.closed.clone(),
+            closed: tally.closed.iter().copied().collect(),
+            totals: tally.totals,
             ms: tally.ms,
             behind: tally.behind,
             steps: line.steps(),
             finished: line.is_finished(),
+            behind_feed: tally.behind_feed,
             note: tally.note.clone(),
         }
     }
@@ -84,14 +168,33 @@ impl LineView {
 /// whether it ran late.
 #[derive(Clone, Debug, Default)]
 pub struct Tally {
-    pub closed: Vec<ClosedBin>,
+    /// The last [`RECENT_BINS`] closed bins.
+    pub closed: VecDeque<ClosedBin>,
+    pub totals: BinTotals,
     pub last: Option<Decision>,
     pub ms: f64,
     pub behind: bool,
     pub note: Option<String>,
+    /// See [`LineView::behind_feed`].
+    pub behind_feed: u64,
 }
 
 impl Tally {
+    /// Counts the closed bin `b`.
+    pub fn close(&mut self, b: &BinSummary) {
+        let c = ClosedBin::of(b, self.totals.parcels);
+        self.totals.parcels += b.items as u64;
+        match c.counts_for() {
+            Some(Mode::Prod) => self.totals.prod += 1,
+            Some(Mode::Mpc) => self.totals.mpc += 1,
+            None => self.totals.mixed += 1,
+        }
+        if self.closed.len() == RECENT_BINS {
+            self.closed.pop_front();
+        }
+        self.closed.push_back(c);
+    }
+
     /// Takes in one event; `budget` is the line's time budget per decision.
     pub fn observe(&mut self, e: &Event, budget: Option<Duration>) {
         match e {
@@ -101,13 +204,12 @@ impl Tally {
                 self.behind = budget.is_some_and(|b| d.ms > b.as_secs_f64() * 1e3 * 1.05);
                 self.last = Some(d.decision.clone());
             }
-            Event::BinClosed(b) => self.closed.push(ClosedBin {
-                mode: b.mode,
-                utilization: b.utilization,
-                items: b.items,
-                ms_median: b.ms_median,
-            }),
+            Event::BinClosed(b) => self.close(b),
             _ => {}
         }
     }
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
