@@ -401,3 +401,78 @@ fn the_config_file_sets_defaults_and_adds_themes() {
     assert!(!out.status.success());
     assert!(err.contains("config.toml: line 3"), "{err}");
 }
+
+/// The demo's A/B on the same parcels (its default): `too few bins` while fewer than five
+/// blocks of bins are compared, then a verdict in words. A tiny budget and a fast feed.
+#[test]
+fn the_same_stream_ab_says_too_few_bins_then_gives_a_verdict() {
+    let mut t = Term::start(
+        BIN,
+        &[
+            "console",
+            "--rate",
+            "300",
+            "--budget-ms",
+            "2",
+            "--forecast",
+            "0",
+        ],
+        120,
+        40,
+    );
+    t.wait_for(&["A/B on the same parcels", "too few bins: "], LONG);
+    // Some verdict, whichever it is: the one-liner names the compared bins.
+    let start = Instant::now();
+    let verdict = loop {
+        let s = t.screen();
+        if let Some(l) = s.lines().find(|l| {
+            l.contains("MPC ahead: ")
+                || l.contains("MPC behind: ")
+                || l.contains("not yet: the interval holds 0")
+        }) {
+            break l.to_string();
+        }
+        assert!(start.elapsed() < LONG * 2, "no verdict:\n{s}");
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert!(
+        verdict.contains(" pp [") && verdict.contains(" bins"),
+        "{verdict}"
+    );
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}
+
+/// The data age of the status bar, in seconds.
+fn data_age(screen: &str) -> Option<f64> {
+    let at = screen.find("data age ")? + "data age ".len();
+    let rest = &screen[at..];
+    rest[..rest.find('s')?].parse().ok()
+}
+
+/// The service goes away: within a few seconds the console marks its lines `STALE`, and the
+/// data age counts up while it stays away.
+#[test]
+fn a_lost_service_makes_the_console_show_stale_data() {
+    let server = common::Server::start(&["--lines", "1", "--trials", "5"]);
+    let addr = server.addr.clone();
+    let mut t = Term::start(BIN, &["console", "--connect", &addr], 120, 40);
+    t.wait_for(&["1 line 1", "data age"], LONG);
+    drop(server);
+    let s = t.wait_for(&["STALE since", "lost; reconnecting"], SHORT);
+    let first = data_age(&s).unwrap_or_else(|| panic!("no data age:\n{s}"));
+    let start = Instant::now();
+    loop {
+        let s = t.screen();
+        if data_age(&s).is_some_and(|a| a >= first + 1.0) && s.contains("STALE since") {
+            break;
+        }
+        assert!(
+            start.elapsed() < SHORT,
+            "the data age stays at {first}:\n{s}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}

@@ -43,7 +43,7 @@ struct Cli {
 const EXAMPLES: &[(&str, &str)] = &[
     (
         "console",
-        "  packline                                  the demo: 4 lines, half PROD, half MPC\n  packline --lines 8 --same-stream          an A/B of MPC against PROD on the same parcels\n  packline console --record demo.mcap       record every line (replay it with `packline replay`)\n  packline console --connect 127.0.0.1:7878   the lines of a running `packline serve`",
+        "  packline                                  the demo: 4 lines, half PROD, half MPC\n  packline --lines 8                        an A/B of MPC against PROD on the same parcels\n  packline console --record demo.mcap       record every line (replay it with `packline replay`)\n  packline console --connect 127.0.0.1:7878   the lines of a running `packline serve`",
     ),
     (
         "replay",

@@ -640,8 +640,9 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             };
             let view = app.views.get(app.selected).and_then(|v| v.as_ref());
             let mut note: Vec<String> = Vec::new();
+            // Stale data say so first, with their age (which then is not repeated).
             if let Some(ns) = stale {
-                note.push(stale_since(ns));
+                note.push(format!("{}, data age {age}", stale_since(ns)));
                 if let super::app::Link::Down { why, .. } = &app.link {
                     note.push(why.clone());
                 }
@@ -650,16 +651,16 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             // The parts in the order they are given up when the line is narrow: the theme's
             // name, the data age, then the recording's folder (its file name stays).
             let theme = format!("theme {}", app.theme.name);
-            let age = format!("data age {age}");
+            let age = stale.is_none().then(|| format!("data age {age}"));
             let short_src = app.source.as_ref().map(|s| short_path(s));
             let candidates = [
                 vec![
                     Some(pace.clone()),
-                    Some(age.clone()),
+                    age.clone(),
                     Some(theme),
                     app.source.clone(),
                 ],
-                vec![Some(pace.clone()), Some(age.clone()), app.source.clone()],
+                vec![Some(pace.clone()), age.clone(), app.source.clone()],
                 vec![Some(pace.clone()), app.source.clone()],
                 vec![Some(pace.clone()), short_src.clone()],
                 vec![Some(pace.clone())],

@@ -819,6 +819,58 @@ pub(crate) mod tests {
         );
     }
 
+    /// A switch while a bin is open makes that bin `mixed`: the tally counts it for neither
+    /// mode, and the A/B leaves it out; the bins before and after count for their modes.
+    #[test]
+    fn a_switch_mid_bin_makes_that_bin_mixed() {
+        let parcels = generate(
+            Preset::PctDiscrete,
+            &GenOptions {
+                n: 300,
+                seed: 3,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut l = line(parcels);
+        let mut tally = Tally::default();
+        let step = |l: &mut Line, tally: &mut Tally| {
+            for e in l.step() {
+                tally.observe(&e, None);
+            }
+        };
+        // Bin 0 closes in PROD; then three decisions into bin 1, switch to MPC.
+        while tally.closed.is_empty() {
+            step(&mut l, &mut tally);
+        }
+        for _ in 0..3 {
+            step(&mut l, &mut tally);
+        }
+        assert_eq!(l.bin_index(), 1);
+        let e = l.set_mode(Mode::Mpc, "test").unwrap();
+        tally.observe(&e, None);
+        while !l.is_finished() {
+            step(&mut l, &mut tally);
+        }
+        let closed: Vec<ClosedBin> = tally.closed.iter().copied().collect();
+        assert!(closed.len() >= 4, "{closed:?}");
+        assert_eq!(closed[0].counts_for(), Some(Mode::Prod));
+        assert!(closed[1].mixed, "{:?}", closed[1]);
+        assert_eq!(closed[1].counts_for(), None);
+        assert!(
+            closed[2..]
+                .iter()
+                .all(|c| c.counts_for() == Some(Mode::Mpc))
+        );
+        assert_eq!(tally.totals.mixed, 1);
+        assert_eq!(tally.totals.prod, 1);
+        // Each bin starts where the last one ended.
+        assert!(closed.windows(2).all(|w| w[1].first == w[0].end()));
+        let lines = [&closed[..]];
+        assert_eq!(ab::mode_summary(&lines, Mode::Prod).bins, 1);
+        assert_eq!(ab::mixed(&lines), 1);
+    }
+
     #[test]
     fn a_mode_switch_takes_effect_at_the_next_decision_and_is_reported() {
         let parcels = generate(

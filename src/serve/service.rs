@@ -17,7 +17,7 @@
 
 use std::io;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -88,7 +88,9 @@ pub fn default_max_connections() -> usize {
 struct LineState {
     line: Line,
     tally: Tally,
-    watchers: Vec<mpsc::Sender<Arc<str>>>,
+    watchers: Vec<Arc<Mailbox>>,
+    /// The line changed since its view was last posted to its watchers.
+    changed: bool,
 }
 
 struct Slot {
@@ -106,8 +108,46 @@ pub fn reserve_ms(deadline_ms: f64) -> f64 {
 /// Below this much search time a plan goes straight to the production policy's move.
 const MIN_SEARCH: Duration = Duration::from_millis(1);
 
-/// Views queued for a watcher that reads slowly; older ones are dropped, not buffered.
-const WATCH_QUEUE: usize = 64;
+/// What a watcher has not read yet: the latest view of each line, nothing older. A view that
+/// arrives before the last one of its line was written replaces it (and is counted), so a
+/// watcher that reads slowly, or never, holds at most one view per line.
+struct Mailbox {
+    latest: Mutex<Vec<Option<Arc<str>>>>,
+    ready: tokio::sync::Notify,
+    /// Views replaced before they were written.
+    dropped: AtomicU64,
+    /// The connection has ended: the lines stop posting to it.
+    closed: AtomicBool,
+}
+
+impl Mailbox {
+    fn new(lines: usize) -> Self {
+        Mailbox {
+            latest: Mutex::new(vec![None; lines]),
+            ready: tokio::sync::Notify::new(),
+            dropped: AtomicU64::new(0),
+            closed: AtomicBool::new(false),
+        }
+    }
+
+    /// Posts `view` of line index `i`, replacing one not yet written.
+    fn post(&self, i: usize, view: &Arc<str>) {
+        let mut latest = self.latest.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(slot) = latest.get_mut(i) {
+            if slot.replace(view.clone()).is_some() {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        drop(latest);
+        self.ready.notify_one();
+    }
+
+    /// The views posted since the last call, in line order.
+    fn take(&self) -> Vec<Arc<str>> {
+        let mut latest = self.latest.lock().unwrap_or_else(|e| e.into_inner());
+        latest.iter_mut().filter_map(Option::take).collect()
+    }
+}
 
 /// Lines served to line controllers.
 pub struct Service {
@@ -274,7 +314,7 @@ struct Conn {
     /// Its seat: among the unauthenticated until `hello`, then among `max_connections`.
     seat: Seat,
     watching: bool,
-    views: mpsc::Sender<Arc<str>>,
+    views: Arc<Mailbox>,
 }
 
 impl Conn {
@@ -308,6 +348,7 @@ impl Service {
                         line,
                         tally: Tally::default(),
                         watchers: Vec::new(),
+                        changed: false,
                     }),
                     gate: tokio::sync::Mutex::new(()),
                 })
@@ -399,18 +440,36 @@ impl Service {
         }
     }
 
+    /// Marks the line changed: its view goes to its watchers once the request is answered
+    /// ([`Self::post_views`]).
     fn publish(st: &mut LineState) {
-        if st.watchers.is_empty() {
-            return;
+        st.changed = true;
+    }
+
+    /// Posts the view of every changed line to its watchers: the view is taken under the line's
+    /// lock (it is bounded: the last [`crate::line::RECENT_BINS`] closed bins, not the line's
+    /// history), serialised outside it, once, and shared by every watcher.
+    fn post_views(&self) {
+        for (i, s) in self.slots.iter().enumerate() {
+            let (view, to) = {
+                let mut st = lock(&s.state);
+                if !st.changed {
+                    continue;
+                }
+                st.changed = false;
+                st.watchers.retain(|w| !w.closed.load(Ordering::Relaxed));
+                if st.watchers.is_empty() {
+                    continue;
+                }
+                (LineView::of(&st.line, &st.tally), st.watchers.clone())
+            };
+            let msg: Arc<str> = json!({"type": "view", "line": view.id, "view": view})
+                .to_string()
+                .into();
+            for w in &to {
+                w.post(i, &msg);
+            }
         }
-        let view = LineView::of(&st.line, &st.tally);
-        let msg: Arc<str> = json!({"type": "view", "line": view.id, "view": view})
-            .to_string()
-            .into();
-        st.watchers.retain(|w| match w.try_send(msg.clone()) {
-            Ok(()) | Err(mpsc::error::TrySendError::Full(_)) => true,
-            Err(mpsc::error::TrySendError::Closed(_)) => false,
-        });
     }
 
     /// Answers one request line that arrived at `received` (a plan's deadline counts from it).
@@ -507,6 +566,7 @@ impl Service {
             st.watchers.push(conn.views.clone());
             Self::publish(&mut st);
         }
+        self.post_views();
     }
 
     async fn answer(
@@ -630,7 +690,8 @@ impl Service {
                     json!({"mode": st.line.mode(), "planner": st.line.planner_name(), "changed": changed.is_some()}),
                 )
             }
-            Request::Status => ack(Self::state(st)),
+            // Nothing changed: no view to post.
+            Request::Status => return Ok(ack(Self::state(st))),
             Request::Plan { .. } | Request::Watch | Request::Hello { .. } => {
                 unreachable!("answered above")
             }
@@ -652,7 +713,9 @@ impl Service {
             "items": l.bin().boxes().len(),
             "utilization": l.bin().utilization(),
             "steps": l.steps(),
-            "bins_closed": st.tally.closed.len(),
+            "bins_closed": st.tally.totals.bins(),
+            "watchers": st.watchers.len(),
+            "views_dropped": st.watchers.iter().map(|w| w.dropped.load(Ordering::Relaxed)).sum::<u64>(),
         })
     }
 
@@ -804,19 +867,24 @@ impl Service {
         // Replies are never dropped (a connection has one request in flight); views are, when
         // the watcher reads too slowly.
         let (replies, mut reply_rx) = mpsc::channel::<String>(4);
-        let (views, mut view_rx) = mpsc::channel::<Arc<str>>(WATCH_QUEUE);
+        let views = Arc::new(Mailbox::new(self.slots.len()));
+        let mailbox = views.clone();
         let writer = tokio::spawn(async move {
             loop {
-                let msg: Vec<u8> = tokio::select! {
+                let msgs: Vec<Vec<u8>> = tokio::select! {
                     biased;
                     r = reply_rx.recv() => match r {
-                        Some(m) => m.into_bytes(),
+                        Some(m) => vec![m.into_bytes()],
                         None => return,
                     },
-                    Some(v) = view_rx.recv() => v.as_bytes().to_vec(),
+                    _ = mailbox.ready.notified() => {
+                        mailbox.take().iter().map(|v| v.as_bytes().to_vec()).collect()
+                    }
                 };
-                if wr.write_all(&msg).await.is_err() || wr.write_all(b"\n").await.is_err() {
-                    return;
+                for msg in msgs {
+                    if wr.write_all(&msg).await.is_err() || wr.write_all(b"\n").await.is_err() {
+                        return;
+                    }
                 }
             }
         });
@@ -886,7 +954,9 @@ impl Service {
                         continue;
                     }
                     active = received;
-                    self.request(&buf, received, &mut conn).await
+                    let answered = self.request(&buf, received, &mut conn).await;
+                    self.post_views();
+                    answered
                 }
             };
             if replies.send(reply.to_string()).await.is_err() {
@@ -897,6 +967,17 @@ impl Service {
                 After::Close => break,
                 After::Watch => self.watch(&mut conn),
             }
+        }
+        conn.views.closed.store(true, Ordering::Relaxed);
+        let dropped = conn.views.dropped.load(Ordering::Relaxed);
+        if conn.watching && dropped > 0 {
+            self.log(
+                2,
+                &format!(
+                    "{}: watcher gone; {dropped} views were replaced by newer ones before it read them",
+                    conn.peer
+                ),
+            );
         }
         drop(replies);
         drop(conn);
