@@ -133,10 +133,10 @@ impl Mailbox {
     /// Posts `view` of line index `i`, replacing one not yet written.
     fn post(&self, i: usize, view: &Arc<str>) {
         let mut latest = self.latest.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(slot) = latest.get_mut(i) {
-            if slot.replace(view.clone()).is_some() {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-            }
+        if let Some(slot) = latest.get_mut(i)
+            && slot.replace(view.clone()).is_some()
+        {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
         }
         drop(latest);
         self.ready.notify_one();
