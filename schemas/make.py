@@ -312,6 +312,13 @@ PACKLINE = {
         "step": integer("The first decision taken in the new mode", minimum=0),
         "from": MODE, "to": MODE,
         "by": string("Who switched: an operator, a controller, the command line")}),
+    "packline.ShiftAlarm": packline("ShiftAlarm", "A line's shift alarm raised or cleared: the parcels it decided lately were unusual for it (familiarity below the threshold for a run of decisions), or usual again", {
+        "line": integer(minimum=0),
+        "step": integer("The decision that raised or cleared it", minimum=0),
+        "on": boolean("Raised (true) or cleared (false)"),
+        "alpha": num("Mean familiarity over the run that raised or cleared it", minimum=0, maximum=1),
+        "parcels": integer("Decisions in that run", minimum=1),
+        "threshold": num("The familiarity below which a decision counts as unusual", minimum=0, maximum=1)}),
     "packline.Scan": packline("Scan", "A parcel the line controller's scanner reported: it joined the line's queue", {
         "line": integer(minimum=0),
         "parcel": queue_entry("The parcel as queued"),

@@ -476,3 +476,34 @@ fn a_lost_service_makes_the_console_show_stale_data() {
     t.send(&["q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
 }
+
+/// A replay of a log with a shift alarm (`sample-logs/jd-shift-alarm.mcap`: the jd-like pool,
+/// then boxes the model never saw, then the pool): the alarm shows on the tab and under the
+/// lookahead while it is on, and is gone once it has cleared.
+#[test]
+fn a_replay_shows_the_shift_alarm_of_its_log() {
+    let log = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample-logs/jd-shift-alarm.mcap"
+    );
+    let mut t = Term::start(BIN, &["replay", log], 120, 40);
+    t.wait_for(&["replay: decision 1/400 · bin 0", "1 line 1 MPC"], LONG);
+    assert!(!t.screen().contains("SHIFT"), "{}", t.screen());
+    // Bin by bin into the unusual stretch.
+    let start = Instant::now();
+    loop {
+        let s = t.screen();
+        if s.contains("SHIFT ALARM since decision 158") {
+            assert!(s.contains("1 line 1 MPC") && s.contains(" SHIFT"), "{s}");
+            break;
+        }
+        assert!(start.elapsed() < LONG, "no alarm:\n{s}");
+        t.send(&[">"]);
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    t.send(&["End"]);
+    t.wait_for(&["replay: decision 400/400"], SHORT);
+    t.wait_without(&["SHIFT"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(SHORT), Some(0));
+}

@@ -22,6 +22,8 @@ pub struct LoggedLine {
     pub id: u32,
     pub decisions: Vec<(u64, DecisionRecord)>,
     pub bins: Vec<(u64, BinSummary)>,
+    /// Its shift alarms, raised and cleared, in order.
+    pub alarms: Vec<crate::line::ShiftAlarm>,
 }
 
 /// A log ready to replay.
@@ -67,6 +69,7 @@ impl ReplayLog {
                 let mine = c.messages.iter().filter(|m| m.line() == Some(id));
                 let mut decisions = Vec::new();
                 let mut bins = Vec::new();
+                let mut alarms = Vec::new();
                 for m in mine {
                     match m.kind() {
                         "decision" => {
@@ -79,6 +82,11 @@ impl ReplayLog {
                                 bins.push((m.log_time, b));
                             }
                         }
+                        "alarm" => {
+                            if let Ok(a) = serde_json::from_slice(&m.data) {
+                                alarms.push(a);
+                            }
+                        }
                         _ => {}
                     }
                 }
@@ -86,6 +94,7 @@ impl ReplayLog {
                     id,
                     decisions,
                     bins,
+                    alarms,
                 }
             })
             .filter(|l| !l.decisions.is_empty())
@@ -163,6 +172,7 @@ impl ReplayLog {
             queue: rec.queue.clone(),
             alpha: rec.decision.explanation.alpha.clone(),
             decision: Some(rec.decision.clone()),
+            decided: Some(rec.parcel.clone()),
             utilization: rec.utilization,
             closed: tally.closed.into_iter().collect(),
             totals: tally.totals,
@@ -171,6 +181,11 @@ impl ReplayLog {
             steps: rec.step,
             finished: false,
             behind_feed: 0,
+            shift_alarm: line
+                .alarms
+                .iter()
+                .rfind(|a| a.step <= rec.step)
+                .and_then(|a| a.on.then_some(a.step)),
             note: self.loss_note(line, k),
         })
     }

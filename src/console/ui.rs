@@ -51,7 +51,7 @@ pub fn draw(f: &mut Frame, app: &App) {
         .direction(Direction::Vertical)
         .constraints([Constraint::Length(7), Constraint::Min(4)])
         .split(mid[1]);
-    lookahead(f, view, right[0]);
+    lookahead(f, app, view, right[0]);
     candidates(f, app, view, right[1]);
     ab(f, app, rows[2]);
     if let Some(ns) = app.stale(app.selected) {
@@ -105,11 +105,13 @@ fn tabs(f: &mut Frame, app: &App, area: Rect) {
         } else {
             ""
         };
+        let shift = v.is_some_and(|v| v.shift_alarm.is_some());
+        let (alarm, alarm_short) = if shift { (" SHIFT", "!") } else { ("", "") };
         match level {
-            0 => format!("{} {name} {mode} {util}{warn}", i + 1),
-            1 => format!("{} {mode} {util}{warn}", i + 1),
-            2 => format!("{} {short} {util}", i + 1),
-            _ => format!("{}{short}", i + 1),
+            0 => format!("{} {name} {mode} {util}{alarm}{warn}", i + 1),
+            1 => format!("{} {mode} {util}{alarm}{warn}", i + 1),
+            2 => format!("{} {short} {util}{alarm_short}", i + 1),
+            _ => format!("{}{short}{alarm_short}", i + 1),
         }
     };
     let fits = |level: usize| {
@@ -160,7 +162,11 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     let titles = match view {
         Some(v) => vec![
             format!(
-                " height map: {} bin {} ({}×{}×{}) ",
+                " height map: {} bin {} ({}×{}×{} cm; y ↓ from the top edge) ",
+                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+            ),
+            format!(
+                " height map: {} bin {} ({}×{}×{} cm) ",
                 v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
             ),
             format!(
@@ -182,7 +188,11 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     };
     let parts = Layout::default()
         .direction(Direction::Vertical)
-        .constraints([Constraint::Min(3), Constraint::Length(1)])
+        .constraints([
+            Constraint::Min(3),
+            Constraint::Length(1),
+            Constraint::Length(1),
+        ])
         .split(inner);
     let marks = v
         .decision
@@ -228,45 +238,106 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         mark,
     };
     f.render_widget(w, parts[0]);
+    // The x axis under the map (origin 0 at the left, the cage's length at the right, in cm),
+    // then the map's markers, as many as fit whole: the chosen move's outline, the candidates'
+    // first moves, the selected candidate (reversed).
+    let outline = if bands.is_empty() { "#" } else { "▪" };
+    let markers = [
+        format!(" {outline} placed"),
+        " ◆ candidates".to_string(),
+        " ▌reversed: selected".to_string(),
+    ];
+    // The axis's ends sit under the map's ends (its origin 0 at the left, the cage's length at
+    // the right); the markers go between them, as many as fit.
+    let map_w = v.bin.l.min(parts[0].width) as usize;
+    let (left, right) = ("0 x→ ".to_string(), format!(" {} cm", v.bin.l));
+    let room = map_w.saturating_sub(left.chars().count() + right.chars().count());
+    let mut middle = String::new();
+    for m in &markers {
+        if middle.chars().count() + m.chars().count() <= room {
+            middle.push_str(m);
+        }
+    }
+    let gap = room - middle.chars().count();
+    let dim = Style::default().add_modifier(Modifier::DIM);
+    f.render_widget(
+        Paragraph::new(TextLine::from(vec![
+            Span::styled(left, dim),
+            Span::raw(middle),
+            Span::raw(" ".repeat(gap)),
+            Span::styled(right, dim),
+        ])),
+        parts[1],
+    );
     let step = v.bin.h as usize / (SHADES.len() - 1);
-    // Whole entries only: a band without its label (or a label cut short) would misread.
-    let mut legend: Vec<Span> = Vec::new();
-    let room = parts[1].width as usize;
-    let mut used = 0;
-    for (i, shade) in SHADES.iter().enumerate() {
-        let label = if i == 0 {
-            " 0 ".to_string()
-        } else {
-            format!(" ≤{} ", (i * step).min(v.bin.h as usize))
-        };
-        used += 2 + label.chars().count();
-        if used > room {
-            break;
-        }
-        match bands.get(i) {
-            Some(c) => legend.push(Span::styled("██", Style::default().fg(*c))),
-            None => legend.push(Span::raw(shade.to_string().repeat(2))),
-        }
+    // Every band with its label, never some: spaced where there is room, packed where not.
+    let room = parts[2].width as usize;
+    let swatch = |i: usize| match bands.get(i) {
+        Some(c) => Span::styled("██", Style::default().fg(*c)),
+        None => Span::raw(SHADES[i].to_string().repeat(2)),
+    };
+    let top = |i: usize| (i * step).min(v.bin.h as usize);
+    let spaced: Vec<(Span, String)> = (0..SHADES.len())
+        .map(|i| {
+            let label = if i == 0 {
+                " 0 ".to_string()
+            } else {
+                format!(" ≤{} ", top(i))
+            };
+            (swatch(i), label)
+        })
+        .collect();
+    let packed: Vec<(Span, String)> = (0..SHADES.len())
+        .map(|i| (swatch(i), top(i).to_string()))
+        .collect();
+    let width = |head: &str, l: &[(Span, String)]| {
+        head.chars().count() + l.iter().map(|(_, t)| 2 + t.chars().count()).sum::<usize>()
+    };
+    let (head, bands_legend) = if width("cm ", &spaced) <= room {
+        ("cm ", spaced)
+    } else {
+        ("≤cm ", packed)
+    };
+    let mut legend: Vec<Span> = vec![Span::raw(head)];
+    for (sw, label) in bands_legend {
+        legend.push(sw);
         legend.push(Span::raw(label));
     }
-    if used + 13 <= room {
-        legend.push(Span::raw(" ◆ candidates"));
-    }
-    f.render_widget(Paragraph::new(TextLine::from(legend)), parts[1]);
+    f.render_widget(Paragraph::new(TextLine::from(legend)), parts[2]);
 }
 
-fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
-    let block = Block::default().borders(Borders::ALL).title(" lookahead ");
+/// Familiarity α below which a parcel is shown in the theme's `warn` colour (the shift alarm's
+/// threshold).
+pub const LOW_ALPHA: f64 = crate::line::SHIFT_ALARM_ALPHA;
+
+fn lookahead(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+    let titles = [
+        " lookahead (α: how usual the parcels from here are for this line, 1 = as usual) "
+            .to_string(),
+        " lookahead (α: how usual for this line, 1 = as usual) ".to_string(),
+        " lookahead (α 1 = usual) ".to_string(),
+        " lookahead ".to_string(),
+    ];
+    let mut block = Block::default()
+        .borders(Borders::ALL)
+        .title(fit::title(&titles, area.width.saturating_sub(2)));
     let Some(v) = view else {
         f.render_widget(block, area);
         return;
     };
+    if let Some(step) = v.shift_alarm {
+        // The line's parcels have been unusual for a while: said on the panel's lower border.
+        block = block.title_bottom(Span::styled(
+            format!(" SHIFT ALARM since decision {step}: unusual parcels, MPC matters most "),
+            app.fg(app.theme.warn).add_modifier(Modifier::BOLD),
+        ));
+    }
     let q = &v.queue;
     let col = |header, keep, cell: &dyn Fn(usize) -> String| {
         fit::Column::new(header, (0..q.len()).map(cell).collect(), keep)
     };
     let alpha = |k: usize| v.alpha.get(k).copied();
-    // Dropped in this order when narrow: the α bar, the volume, the type, P(type).
+    // Dropped in this order when narrow: the α bar, the volume, the size class, its share.
     let cols = vec![
         col("#", 9, &|k| k.to_string()),
         col("parcel", 8, &|k| printable(&q[k].id)),
@@ -275,8 +346,13 @@ fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
             format!("{}×{}×{}", d.l, d.w, d.h)
         }),
         col("volume", 2, &|k| q[k].dims.volume().to_string()),
-        col("type", 3, &|k| q[k].item_type.clone()),
-        col("P(type)", 5, &|k| format!("{:.4}", q[k].p_type)),
+        // The item type as a size: the class of parcels of about this size.
+        col("type ≈", 3, &|k| match q[k].type_size {
+            Some([a, b, c]) => format!("{a}×{b}×{c}"),
+            None => q[k].item_type.clone(),
+        }),
+        // How often that size came in the training parcels.
+        col("seen", 5, &|k| format!("{:.2}%", q[k].p_type * 100.0)),
         col("α", 6, &|k| {
             alpha(k)
                 .map(|a| format!("{a:.2}"))
@@ -285,8 +361,19 @@ fn lookahead(f: &mut Frame, view: Option<&LineView>, area: Rect) {
         col("", 1, &|k| alpha(k).map(|a| bar(a, 6)).unwrap_or_default()),
     ];
     let (cols, widths, _) = fit::columns(cols, area.width.saturating_sub(2));
+    let warn = app.fg(app.theme.warn);
     let rows: Vec<Row> = (0..q.len())
-        .map(|k| Row::new(cols.iter().map(|c| Cell::from(c.cells[k].clone()))))
+        .map(|k| {
+            let low = alpha(k).is_some_and(|a| a < LOW_ALPHA);
+            Row::new(cols.iter().map(|c| {
+                let cell = Cell::from(c.cells[k].clone());
+                if low && (c.header == "α" || c.header.is_empty()) {
+                    cell.style(warn)
+                } else {
+                    cell
+                }
+            }))
+        })
         .collect();
     let t = Table::new(rows, widths)
         .header(
@@ -305,24 +392,40 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
         width: area.width.saturating_sub(2),
         height: area.height.saturating_sub(3),
     });
+    // A search's trajectories, or the policy's own ranking (a PROD line searches nothing: its
+    // candidates are the policy's top moves with their probabilities).
+    let searched = view
+        .and_then(|v| v.decision.as_ref())
+        .is_some_and(|d| d.explanation.trajectories.iter().any(|t| t.visits > 0));
     let titles = match view.and_then(|v| v.decision.as_ref().map(|d| (v, d))) {
         Some((v, d)) => {
             let e = &d.explanation;
-            let what = if v.mode == Mode::Mpc {
+            let what = if searched {
                 "trajectories"
             } else {
-                "policy's top candidates"
+                "policy's top moves"
             };
+            let of = v
+                .decided
+                .as_ref()
+                .map(|p| format!(" for {}", printable(&p.id)))
+                .unwrap_or_default();
             let flags = format!(
                 "{}{}",
                 if e.reused { ", reused tree" } else { "" },
                 if e.fell_back { ", FELL BACK" } else { "" }
             );
             let fell = if e.fell_back { ", FELL BACK" } else { "" };
+            let cost = if searched {
+                format!("{} trials, {:.1} ms", e.trials, v.ms)
+            } else {
+                format!("{:.1} ms", v.ms)
+            };
             vec![
-                format!(" {what} : {} trials, {:.1} ms{flags} ", e.trials, v.ms),
-                format!(" candidates: {} trials, {:.1} ms{fell} ", e.trials, v.ms),
-                format!(" {} trials, {:.1} ms{fell} ", e.trials, v.ms),
+                format!(" {what}{of} (placed): {cost}{flags} "),
+                format!(" {what}{of}: {cost}{fell} "),
+                format!(" {what}{of} "),
+                format!(" {cost}{fell} "),
                 " candidates ".to_string(),
             ]
         }
@@ -347,12 +450,20 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
             };
             format!("{mark}{}", i + 1)
         }),
-        // At least one whole action: `parcel@(x,y)o<orientation>`.
+        // At least one whole action: `parcel@(x,y)o<orientation>` (the help explains it).
         fit::Column::flexible("actions (parcel@(x,y)o)", 8, 14),
-        col("visits", 6, &|i| ts[i].visits.to_string()),
-        col("Q", 5, &|i| format!("{:.3}", ts[i].q)),
-        col("prior", 4, &|i| format!("{:.3}", ts[i].prior)),
     ];
+    let cols = if searched {
+        let mut c = cols;
+        c.push(col("visits", 6, &|i| ts[i].visits.to_string()));
+        c.push(col("Q", 5, &|i| format!("{:.3}", ts[i].q)));
+        c.push(col("prior", 4, &|i| format!("{:.3}", ts[i].prior)));
+        c
+    } else {
+        let mut c = cols;
+        c.push(col("probability", 6, &|i| format!("{:.3}", ts[i].prior)));
+        c
+    };
     let (cols, widths, flex) = fit::columns(cols, area.width.saturating_sub(2));
     let rows: Vec<Row> = ts
         .iter()

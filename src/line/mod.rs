@@ -151,6 +151,9 @@ pub struct QueueEntry {
     pub grasp: Option<[f32; 2]>,
     pub item_type: String,
     pub p_type: f64,
+    /// The item type as a size: its size class's smallest edges (grid cells, longest first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub type_size: Option<[u16; 3]>,
 }
 
 /// One decision of a line, with everything that explains it.
@@ -201,12 +204,83 @@ pub struct ModeChange {
     pub by: String,
 }
 
+/// Mean familiarity α below which the shift alarm is raised (the console also colours parcels
+/// below it with the theme's `warn`). On i.i.d. parcels of the line's own mix the mean of 20
+/// hovers about 0.5 (the jd-like pool); a batch of unseen sizes takes it near 0.1.
+pub const SHIFT_ALARM_ALPHA: f64 = 0.3;
+/// Mean familiarity at or above which a raised alarm clears (apart from the raising threshold,
+/// so that a mean that hovers near one does not toggle the alarm).
+pub const SHIFT_CLEAR_ALPHA: f64 = 0.4;
+/// The decisions whose mean familiarity the shift alarm watches.
+pub const SHIFT_ALARM_PARCELS: usize = 20;
+
+/// The line's shift alarm raised or cleared: the mean familiarity α of the last
+/// [`SHIFT_ALARM_PARCELS`] parcels it decided fell below [`SHIFT_ALARM_ALPHA`] (the parcels are
+/// unusual for the line: the moment the paper says MPC matters most), or rose back to
+/// [`SHIFT_CLEAR_ALPHA`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShiftAlarm {
+    pub line: u32,
+    /// The decision that raised (or cleared) it.
+    pub step: u64,
+    /// Raised (`true`) or cleared.
+    pub on: bool,
+    /// Mean α over the last `parcels` decisions.
+    pub alpha: f64,
+    pub parcels: usize,
+    /// The threshold it crossed: [`SHIFT_ALARM_ALPHA`] raising, [`SHIFT_CLEAR_ALPHA`] clearing.
+    pub threshold: f64,
+}
+
+/// The familiarity of the last decisions, for the shift alarm.
+#[derive(Clone, Debug, Default)]
+struct ShiftWatch {
+    on: bool,
+    last: VecDeque<f64>,
+}
+
+impl ShiftWatch {
+    /// Counts a decision of familiarity `alpha`; the alarm's change, if this one makes it.
+    fn observe(&mut self, line: u32, step: u64, alpha: f64) -> Option<ShiftAlarm> {
+        if self.last.len() == SHIFT_ALARM_PARCELS {
+            self.last.pop_front();
+        }
+        self.last.push_back(alpha);
+        if self.last.len() < SHIFT_ALARM_PARCELS {
+            return None;
+        }
+        let mean = self.last.iter().sum::<f64>() / self.last.len() as f64;
+        let low = if self.on {
+            mean < SHIFT_CLEAR_ALPHA
+        } else {
+            mean < SHIFT_ALARM_ALPHA
+        };
+        if low == self.on {
+            return None;
+        }
+        self.on = low;
+        Some(ShiftAlarm {
+            line,
+            step,
+            on: low,
+            alpha: mean,
+            parcels: self.last.len(),
+            threshold: if low {
+                SHIFT_ALARM_ALPHA
+            } else {
+                SHIFT_CLEAR_ALPHA
+            },
+        })
+    }
+}
+
 /// Telemetry of one step.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum Event {
     Decision(Box<DecisionRecord>),
     BinClosed(BinSummary),
     ModeChanged(ModeChange),
+    ShiftAlarm(ShiftAlarm),
     /// A parcel that fits no empty bin either; it is set aside.
     Rejected {
         line: u32,
@@ -262,6 +336,10 @@ pub struct Line {
     scans: u32,
     /// The ids of the parcels in the open bin.
     bin_ids: std::collections::HashSet<String>,
+    shift: ShiftWatch,
+    /// Events a decision made beside its own (a shift alarm), for the next [`Line::step`] or
+    /// [`Line::take_events`].
+    pending: Vec<Event>,
 }
 
 /// A planner with the bin it last planned for: it is told of a new bin before its next
@@ -379,6 +457,8 @@ impl Line {
             seen_order: VecDeque::new(),
             scans: 0,
             bin_ids: Default::default(),
+            shift: ShiftWatch::default(),
+            pending: Vec::new(),
         }
     }
 
@@ -426,6 +506,7 @@ impl Line {
             grasp: p.grasp,
             item_type: self.types.label(p.dims),
             p_type: self.types.prob(p.dims),
+            type_size: Some(self.types.type_of(p.dims).map(|k| k * self.types.bucket)),
         }
     }
 
@@ -625,6 +706,12 @@ impl Line {
         self.queue.front().map(|p| p.id.as_str())
     }
 
+    /// The events the last decision made beside its own (a shift alarm); [`Line::step`] returns
+    /// them itself, a line driven by [`Line::placed`] has them here.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.pending)
+    }
+
     /// What the arm did with queued parcel `id`: it went to `(x, y)` in `orientation` (and, if
     /// the controller says so, at height `z`). The placement is checked as any other; a valid
     /// one is placed and logged with the plan made for it, if any.
@@ -683,6 +770,17 @@ impl Line {
     /// Places `parcel` at `p` (already checked) and returns the decision's telemetry.
     fn commit(&mut self, parcel: Parcel, p: Placement, d: Decision, ms: f64) -> Event {
         let entry = self.entry(&parcel);
+        // The decided parcel's familiarity, by the search's own window and rule.
+        let w = self.cfg.alpha_window.max(1);
+        let mut window = vec![parcel.clone()];
+        window.extend(self.queue.iter().take(w - 1).cloned());
+        let alpha = crate::planner::mcts::familiarity(&self.types, &window, w, self.cfg.alpha)
+            .first()
+            .copied()
+            .unwrap_or(1.0);
+        if let Some(a) = self.shift.observe(self.cfg.id, self.step, alpha) {
+            self.pending.push(Event::ShiftAlarm(a));
+        }
         self.bin.place(&parcel, &p);
         self.bin_ids.insert(parcel.id.clone());
         self.last_placed = Some(p);
@@ -741,7 +839,11 @@ impl Line {
                 reason: "does not fit an empty bin".into(),
             }),
         }
+        events.append(&mut self.pending);
         self.step += 1;
+        // The queue stands full again at once: the console shows the N parcels the next
+        // decision sees.
+        self.refill(&mut events);
         events
     }
 }
@@ -817,6 +919,27 @@ pub(crate) mod tests {
                 .iter()
                 .all(|b| b.reason == "full" && b.utilization > 0.3)
         );
+    }
+
+    /// The alarm rises when the mean of the last 20 decisions' α falls below 0.3 and clears
+    /// only once it is back at 0.4: a mean that hovers between the two does not toggle it.
+    #[test]
+    fn the_shift_alarm_rises_on_a_low_mean_and_clears_with_hysteresis() {
+        let mut w = ShiftWatch::default();
+        let mut seen = Vec::new();
+        let alphas = std::iter::repeat_n(0.6, 30)
+            .chain(std::iter::repeat_n(0.05, 30))
+            .chain(std::iter::repeat_n(0.35, 40))
+            .chain(std::iter::repeat_n(0.9, 30));
+        for (step, a) in alphas.enumerate() {
+            if let Some(e) = w.observe(1, step as u64, a) {
+                seen.push((e.step, e.on, e.threshold));
+            }
+        }
+        // Raised once the mean of 20 is under 0.3: with j low ones, 0.6·(20 − j) + 0.05·j < 6
+        // at j = 11 (step 40); the stretch of 0.35 (between the thresholds) keeps it;
+        // the 0.9s lift the mean to 0.4 once (0.35·(20 − k) + 0.9·k) / 20 ≥ 0.4, k ≥ 2 (step 101).
+        assert_eq!(seen, vec![(40, true, 0.3), (101, false, 0.4)], "{seen:?}");
     }
 
     /// A switch while a bin is open makes that bin `mixed`: the tally counts it for neither

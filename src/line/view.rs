@@ -108,6 +108,9 @@ pub struct LineView {
     pub queue: Vec<QueueEntry>,
     pub alpha: Vec<f64>,
     pub decision: Option<Decision>,
+    /// The parcel `decision` decided (placed or set aside), with the queue it saw.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decided: Option<QueueEntry>,
     pub utilization: f64,
     /// The last [`RECENT_BINS`] closed bins, oldest first.
     pub closed: Vec<ClosedBin>,
@@ -119,6 +122,9 @@ pub struct LineView {
     pub behind: bool,
     pub steps: u64,
     pub finished: bool,
+    /// The shift alarm is on, since this decision ([`super::ShiftAlarm`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift_alarm: Option<u64>,
     /// Parcels the feed has brought that the line has not decided yet, past its queue (a
     /// simulated line whose decisions take longer than its feed's period falls behind).
     #[serde(default, skip_serializing_if = "is_zero")]
@@ -151,6 +157,7 @@ impl LineView {
             queue: line.lookahead_entries(),
             alpha,
             decision: tally.last.clone(),
+            decided: tally.decided.clone(),
             utilization: line.bin().utilization(),
             closed: tally.closed.iter().copied().collect(),
             totals: tally.totals,
@@ -159,6 +166,7 @@ impl LineView {
             steps: line.steps(),
             finished: line.is_finished(),
             behind_feed: tally.behind_feed,
+            shift_alarm: tally.shift_alarm,
             note: tally.note.clone(),
         }
     }
@@ -168,6 +176,8 @@ impl LineView {
 /// whether it ran late.
 #[derive(Clone, Debug, Default)]
 pub struct Tally {
+    /// The parcel of the last decision.
+    pub decided: Option<QueueEntry>,
     /// The last [`RECENT_BINS`] closed bins.
     pub closed: VecDeque<ClosedBin>,
     pub totals: BinTotals,
@@ -177,6 +187,8 @@ pub struct Tally {
     pub note: Option<String>,
     /// See [`LineView::behind_feed`].
     pub behind_feed: u64,
+    /// See [`LineView::shift_alarm`].
+    pub shift_alarm: Option<u64>,
 }
 
 impl Tally {
@@ -203,8 +215,10 @@ impl Tally {
                 // 5% grace: a decision that lands just on its budget is not behind.
                 self.behind = budget.is_some_and(|b| d.ms > b.as_secs_f64() * 1e3 * 1.05);
                 self.last = Some(d.decision.clone());
+                self.decided = Some(d.parcel.clone());
             }
             Event::BinClosed(b) => self.close(b),
+            Event::ShiftAlarm(a) => self.shift_alarm = a.on.then_some(a.step),
             _ => {}
         }
     }

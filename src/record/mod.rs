@@ -4,7 +4,8 @@
 //! Topics per line K: `/line/K/decision` (`packline.Decision`), `/line/K/heightmap`
 //! (`foxglove.Grid`, heights as float32 metres), `/line/K/scene` (`foxglove.SceneUpdate`: the
 //! cage as a wireframe and one entity per parcel, with its id and item type),
-//! `/line/K/bin` (`packline.BinSummary`, at each close), `/line/K/mode` (`packline.ModeChange`);
+//! `/line/K/bin` (`packline.BinSummary`, at each close), `/line/K/mode` (`packline.ModeChange`),
+//! `/line/K/alarm` (`packline.ShiftAlarm`, when the shift alarm is raised or cleared);
 //! `/tf` (`foxglove.FrameTransform`, `world` to each `lineK`, the cages side by side along x) and
 //! `/log` (`foxglove.Log`). All JSON-encoded with JSON-schema schemas (the files under
 //! `schemas/`, made by `schemas/make.py` in the plain form Foxglove's parser accepts: no `$ref`,
@@ -25,7 +26,7 @@ pub use scan::Damage;
 pub use writer::{Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.
-pub const SCHEMAS: [(&str, &str); 8] = [
+pub const SCHEMAS: [(&str, &str); 9] = [
     (
         "packline.Decision",
         include_str!("../../schemas/packline.Decision.json"),
@@ -57,6 +58,10 @@ pub const SCHEMAS: [(&str, &str); 8] = [
     (
         "packline.Scan",
         include_str!("../../schemas/packline.Scan.json"),
+    ),
+    (
+        "packline.ShiftAlarm",
+        include_str!("../../schemas/packline.ShiftAlarm.json"),
     ),
 ];
 

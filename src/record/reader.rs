@@ -326,6 +326,24 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
             .filter_map(|m| serde_json::from_slice::<ModeChange>(&m.data).ok())
             .map(|m| format!("{}→{} at step {} by {}", m.from, m.to, m.step, m.by))
             .collect();
+        let alarms: Vec<String> = c
+            .messages
+            .iter()
+            .filter(|m| m.line() == Some(*line) && m.kind() == "alarm")
+            .filter_map(|m| serde_json::from_slice::<crate::line::ShiftAlarm>(&m.data).ok())
+            .map(|a| {
+                format!(
+                    "{} at decision {} (mean familiarity {:.2} over the last {})",
+                    if a.on { "raised" } else { "cleared" },
+                    a.step,
+                    a.alpha,
+                    a.parcels
+                )
+            })
+            .collect();
+        if !alarms.is_empty() {
+            let _ = writeln!(s, "  line {line} shift alarm: {}", alarms.join("; "));
+        }
         if !switches.is_empty() {
             // One per row; past SHOWN, the first and last halves and how many between.
             const SHOWN: usize = 10;

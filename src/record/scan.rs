@@ -479,7 +479,8 @@ mod tests {
             "{s:?}"
         );
         assert!(s.messages.len() > 100);
-        assert_eq!(s.schemas.len(), crate::record::SCHEMAS.len());
+        // Every schema of the log is one we write (the sample logs predate the alarm's).
+        assert!(s.schemas.len() >= crate::record::SCHEMAS.len() - 1, "{s:?}");
         assert!(s.channels.values().any(|c| c.topic == "/line/1/decision"));
     }
 

@@ -22,6 +22,7 @@ enum Topic {
     Mode,
     Transform,
     Scan,
+    Alarm,
 }
 
 impl Topic {
@@ -33,6 +34,7 @@ impl Topic {
             Topic::Bin => "bin",
             Topic::Mode => "mode",
             Topic::Scan => "scan",
+            Topic::Alarm => "alarm",
             Topic::Transform => return "/tf".to_string(),
         };
         format!("/line/{line}/{t}")
@@ -47,6 +49,7 @@ impl Topic {
             Topic::Scene => 4,
             Topic::Transform => 6,
             Topic::Scan => 7,
+            Topic::Alarm => 8,
         }
     }
 }
@@ -376,6 +379,21 @@ impl Recorder {
                     ),
                 )?;
                 self.flush()?;
+            }
+            Event::ShiftAlarm(a) => {
+                self.put_json(a.line, Topic::Alarm, t_ns, a)?;
+                let m = if a.on {
+                    format!(
+                        "line {}: SHIFT ALARM at decision {}: mean familiarity {:.2} over the last {} parcels, below {}",
+                        a.line, a.step, a.alpha, a.parcels, a.threshold
+                    )
+                } else {
+                    format!(
+                        "line {}: shift alarm cleared at decision {}: mean familiarity {:.2} over the last {} parcels",
+                        a.line, a.step, a.alpha, a.parcels
+                    )
+                };
+                self.log(t_ns, if a.on { 3 } else { 2 }, &m)?;
             }
             Event::Rejected {
                 line,

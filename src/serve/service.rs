@@ -649,6 +649,9 @@ impl Service {
                     _ => None,
                 };
                 self.record(st, &e);
+                for a in st.line.take_events() {
+                    self.record(st, &a);
+                }
                 ack(json!({
                     "placement": placement,
                     "bin": st.line.bin_index(),
