@@ -110,7 +110,7 @@ fn console_records_every_line_and_same_stream_pairs_them() {
         40,
     );
     // The status bar says it records, and the A/B panel has its paired row.
-    t.wait_for(&["4 line 4 MPC", "REC ", "MPC − PROD, same parcels"], LONG);
+    t.wait_for(&["4 line 4 MPC", "REC ", "A/B on the same parcels"], LONG);
     t.send(&["m"]);
     t.wait_for(&["Switch line 1"], SHORT);
     t.send(&["y"]);
@@ -504,6 +504,34 @@ fn a_replay_shows_the_shift_alarm_of_its_log() {
     t.send(&["End"]);
     t.wait_for(&["replay: decision 400/400"], SHORT);
     t.wait_without(&["SHIFT"], SHORT);
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(SHORT), Some(0));
+}
+
+/// `TERM=dumb` gets a plain message and exit 1, not a full screen of escapes; a real terminal
+/// gets click-and-drag mouse reporting (1000, 1002, 1006), never any-motion tracking (1003),
+/// and Ctrl-L redraws rather than moving to the next line.
+#[test]
+fn a_dumb_terminal_gets_a_message_and_the_mouse_never_tracks_motion() {
+    let mut t = Term::start_with(BIN, &[], 120, 40, &[("TERM", "dumb")]);
+    let s = t.wait_for(&["TERM=dumb"], LONG);
+    assert!(!s.contains("height map"), "{s}");
+    assert_eq!(t.wait_exit(SHORT), Some(1));
+
+    let mut t = Term::start(BIN, &["--rate", "20"], 120, 40);
+    t.wait_for(&["1 line 1 PROD", "height map"], LONG);
+    let raw = t.raw();
+    assert!(
+        raw.contains("\x1b[?1000h") && raw.contains("\x1b[?1006h"),
+        "{raw:?}"
+    );
+    assert!(!raw.contains("\x1b[?1003h"), "any-motion tracking is on");
+    // Ctrl-L then `l`: line 2 (were Ctrl-L `l`, line 3), as the mode question says.
+    t.send(&["C-l", "l"]);
+    t.wait_for(&["height map: line 2 bin"], SHORT);
+    t.send(&["m"]);
+    t.wait_for(&["Switch line 2 to MPC?"], SHORT);
+    t.send(&["n"]);
     t.send(&["q"]);
     assert_eq!(t.wait_exit(SHORT), Some(0));
 }

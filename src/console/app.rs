@@ -54,6 +54,25 @@ pub enum Command {
     /// A replay step (`Forward`, `Back`, `NextBin`, `PrevBin`, `First`, `Last`) on the selected
     /// line, for the replay loop to apply.
     Replay(Action),
+    /// Clear the terminal and draw the whole frame again.
+    Redraw,
+    /// Turn mouse capture on or off.
+    Mouse(bool),
+}
+
+/// Events the console keeps for its events list (the latest).
+pub const EVENTS_KEPT: usize = 1000;
+
+/// Something that happened on a line or to the connection, for the events list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConsoleEvent {
+    /// Wall clock, ns since the Unix epoch.
+    pub at_ns: u64,
+    /// The line (0-based) it is about, if one.
+    pub line: Option<usize>,
+    pub what: String,
+    /// Something to act on (an alert), rather than news.
+    pub alert: bool,
 }
 
 pub struct App {
@@ -76,6 +95,12 @@ pub struct App {
     /// Each line's closed bins seen so far (at most [`HISTORY_BINS`]), for the A/B.
     pub history: Vec<Vec<ClosedBin>>,
     pub link: Link,
+    /// What happened, oldest first (at most [`EVENTS_KEPT`]).
+    pub events: std::collections::VecDeque<ConsoleEvent>,
+    /// The events list is open, scrolled this many events back from the latest.
+    pub events_open: Option<usize>,
+    /// Mouse capture is on (`M` turns it off, giving the terminal its text selection back).
+    pub mouse_on: bool,
     /// In replay: where the cursor stands, for the status bar.
     pub replay: Option<String>,
     /// Every line packs the same parcels: the A/B panel adds the paired difference.
@@ -119,6 +144,9 @@ impl App {
             updated: vec![None; n],
             history: vec![Vec::new(); n],
             link: Link::Up,
+            events: Default::default(),
+            events_open: None,
+            mouse_on: true,
             replay: None,
             paired: false,
             source: None,
@@ -148,8 +176,87 @@ impl App {
         self.color_mode = mode;
     }
 
+    /// Adds an event to the list.
+    pub fn event(&mut self, line: Option<usize>, what: String, alert: bool) {
+        if self.events.len() == EVENTS_KEPT {
+            self.events.pop_front();
+        }
+        self.events.push_back(ConsoleEvent {
+            at_ns: crate::record::now_ns(),
+            line,
+            what,
+            alert,
+        });
+    }
+
+    /// The events a new view of line `i` tells, against the one it replaces.
+    fn events_of(&mut self, i: usize, v: &LineView) {
+        let name = self.names.get(i).cloned().unwrap_or_default();
+        let old = self.views.get(i).cloned().flatten();
+        let Some(old) = old else {
+            self.event(Some(i), format!("{name}: first view ({})", v.mode), false);
+            return;
+        };
+        if old.mode != v.mode {
+            let by = v
+                .switched_by
+                .as_deref()
+                .map(|b| format!(" by {b}"))
+                .unwrap_or_default();
+            self.event(
+                Some(i),
+                format!("{name}: switched {} → {}{by}", old.mode, v.mode),
+                false,
+            );
+        }
+        if old.shift_alarm.is_none()
+            && let Some(step) = v.shift_alarm
+        {
+            self.event(
+                Some(i),
+                format!("{name}: SHIFT ALARM at decision {step}: unusual parcels"),
+                true,
+            );
+        } else if old.shift_alarm.is_some() && v.shift_alarm.is_none() {
+            self.event(Some(i), format!("{name}: shift alarm cleared"), false);
+        }
+        let fell = |x: &LineView| x.decision.as_ref().is_some_and(|d| d.explanation.fell_back);
+        if v.steps != old.steps && fell(v) {
+            self.event(
+                Some(i),
+                format!("{name}: decision {} fell back to the policy", v.steps),
+                true,
+            );
+        }
+        if v.behind && (!old.behind || v.steps != old.steps) {
+            self.event(
+                Some(i),
+                format!("{name}: late decision: {:.1} ms over its budget", v.ms),
+                true,
+            );
+        }
+        if v.behind_feed > 0 && old.behind_feed == 0 {
+            self.event(
+                Some(i),
+                format!("{name}: behind its feed by {} parcels", v.behind_feed),
+                true,
+            );
+        }
+        if v.note != old.note
+            && let Some(n) = &v.note
+        {
+            self.event(Some(i), format!("{name}: {n}"), true);
+        }
+        if v.finished && !old.finished {
+            self.event(Some(i), format!("{name}: stream ended"), false);
+        }
+    }
+
     pub fn update(&mut self, v: LineView) {
         let i = (v.id as usize).wrapping_sub(1);
+        if i < self.views.len() && self.screen != Screen::Replay {
+            self.events_of(i, &v);
+        }
         if let Some(slot) = self.views.get_mut(i) {
             if let Some(h) = self.history.get_mut(i) {
                 merge_closed(h, &v, HISTORY_BINS);
@@ -169,13 +276,19 @@ impl App {
             Update::View(v) => self.update(*v),
             Update::Lost(why) => {
                 if self.link == Link::Up {
+                    self.event(None, why.clone(), true);
                     self.link = Link::Down {
                         since_ns: crate::record::now_ns(),
                         why,
                     };
                 }
             }
-            Update::Back => self.link = Link::Up,
+            Update::Back => {
+                if self.link != Link::Up {
+                    self.event(None, "reconnected".to_string(), false);
+                }
+                self.link = Link::Up;
+            }
         }
     }
 
@@ -304,6 +417,20 @@ impl App {
                 _ => vec![],
             };
         }
+        if let Some(back) = self.events_open {
+            let last = self.events.len().saturating_sub(1);
+            match action {
+                Action::Quit => return vec![Command::Quit],
+                Action::No | Action::Events => self.events_open = None,
+                Action::NextCandidate => self.events_open = Some(back.saturating_sub(1)),
+                Action::PrevCandidate => self.events_open = Some((back + 1).min(last)),
+                Action::PageDown => self.events_open = Some(back.saturating_sub(10)),
+                Action::PageUp => self.events_open = Some((back + 10).min(last)),
+                Action::Redraw => return vec![Command::Redraw],
+                _ => {}
+            }
+            return vec![];
+        }
         if self.help {
             match action {
                 Action::No | Action::Help | Action::Quit if k.code != KeyCode::Char('c') => {
@@ -384,6 +511,15 @@ impl App {
             | Action::PrevBin
             | Action::First
             | Action::Last => vec![Command::Replay(action)],
+            Action::Events => {
+                self.events_open = Some(0);
+                vec![]
+            }
+            Action::Mouse => {
+                self.mouse_on = !self.mouse_on;
+                vec![Command::Mouse(self.mouse_on)]
+            }
+            Action::Redraw => vec![Command::Redraw],
             Action::Yes | Action::No => vec![],
         }
     }

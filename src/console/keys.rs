@@ -47,6 +47,12 @@ pub enum Action {
     /// Five candidates down / up.
     PageDown,
     PageUp,
+    /// Redraw the whole screen (Ctrl-L).
+    Redraw,
+    /// Mouse capture on / off (off gives the terminal's text selection back).
+    Mouse,
+    /// The events list (mode switches, reconnects, fallbacks, late plans, alarms).
+    Events,
     /// Answer yes to the open question.
     Yes,
     /// Answer no, or close the help.
@@ -321,10 +327,50 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "n Esc",
         hint: None,
-        what: "answer no; close the help",
+        what: "answer no; close the help or the events",
         codes: &[KeyCode::Char('n'), KeyCode::Esc],
         ctrl: &[],
         action: Action::No,
+        screens: LINES,
+        in_help: true,
+    },
+    Binding {
+        keys: "Esc",
+        hint: None,
+        what: "close the help or the events",
+        codes: &[KeyCode::Esc, KeyCode::Char('n')],
+        ctrl: &[],
+        action: Action::No,
+        screens: REPLAY,
+        in_help: true,
+    },
+    Binding {
+        keys: "e",
+        hint: Some("e events"),
+        what: "events: switches, reconnects, fallbacks, late plans, alarms (j/k scroll)",
+        codes: &[KeyCode::Char('e')],
+        ctrl: &[],
+        action: Action::Events,
+        screens: ALL,
+        in_help: true,
+    },
+    Binding {
+        keys: "M",
+        hint: None,
+        what: "mouse on / off (off: the terminal selects text again)",
+        codes: &[KeyCode::Char('M')],
+        ctrl: &[],
+        action: Action::Mouse,
+        screens: ALL,
+        in_help: true,
+    },
+    Binding {
+        keys: "Ctrl-L",
+        hint: None,
+        what: "redraw the screen",
+        codes: &[],
+        ctrl: &['l'],
+        action: Action::Redraw,
         screens: ALL,
         in_help: true,
     },
@@ -374,6 +420,45 @@ pub fn hints(screen: Screen) -> String {
         .join(" · ")
 }
 
+/// The same hints by their keys alone (`Tab/1-9 m space +/- t ? q`), for a narrow status bar:
+/// every key of the screen stays, only the words go.
+pub fn short_hints(screen: Screen) -> String {
+    KEYS.iter()
+        .filter(|b| b.screens.contains(&screen))
+        .filter_map(|b| b.hint)
+        .map(|h| h.rsplit_once(' ').map_or(h, |(k, _)| k))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// What the screen's marks and words mean, for the help panel.
+pub const GLOSSARY: &[(&str, &str)] = &[
+    (
+        "α",
+        "familiarity: how usual the parcels from here are for this line (1 = as usual; under 0.3 in the warn colour)",
+    ),
+    (
+        "SHIFT",
+        "shift alarm: the mean α of the last 20 decisions is under 0.3 (cleared at 0.4)",
+    ),
+    (
+        "P@(x,y)oK",
+        "parcel P at x, y cm from the cage's corner at the map's top left (x →, y ↓), orientation K",
+    ),
+    (
+        "▶ / reversed",
+        "the move the planner chose / the candidate you selected",
+    ),
+    (
+        "▪ or #, ◆",
+        "the placed move's outline; the candidates' first moves",
+    ),
+    (
+        "STALE",
+        "not live: the service is unreachable, or the line has sent nothing for 5 s",
+    ),
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -386,15 +471,16 @@ mod tests {
     fn every_screen_gets_its_own_keys() {
         assert_eq!(
             hints(Screen::Live),
-            "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · q quit"
+            "Tab/1-9 line · m mode · space pause · +/- speed · t theme · ? help · e events · q quit"
         );
+        assert_eq!(short_hints(Screen::Live), "Tab/1-9 m space +/- t ? e q");
         assert_eq!(
             hints(Screen::Attached),
-            "Tab/1-9 line · m mode · t theme · ? help · q quit"
+            "Tab/1-9 line · m mode · t theme · ? help · e events · q quit"
         );
         assert_eq!(
             hints(Screen::Replay),
-            ". , decision · > < bin · Home End · Tab/1-9 line · space play · +/- speed · t theme · ? help · q quit"
+            ". , decision · > < bin · Home End · Tab/1-9 line · space play · +/- speed · t theme · ? help · e events · q quit"
         );
         assert_eq!(action(Screen::Replay, &key(KeyCode::Char('m'))), None);
         assert_eq!(action(Screen::Attached, &key(KeyCode::Char(' '))), None);
@@ -409,6 +495,15 @@ mod tests {
         );
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
         assert_eq!(action(Screen::Replay, &ctrl_c), Some(Action::Quit));
+        // Ctrl-L redraws (it is not `l`, the next line).
+        let ctrl_l = KeyEvent::new(KeyCode::Char('l'), KeyModifiers::CONTROL);
+        assert_eq!(action(Screen::Live, &ctrl_l), Some(Action::Redraw));
+        // Replay asks nothing: its help has no "answer no".
+        assert!(
+            help(Screen::Replay)
+                .iter()
+                .all(|(_, w)| !w.contains("answer"))
+        );
     }
 
     #[test]

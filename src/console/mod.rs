@@ -44,6 +44,20 @@ use crate::planner::{
 };
 use crate::policy::ModelSlot;
 
+/// Mouse capture on or off: clicks (1000) and drags (1002) in SGR coordinates (1006), never
+/// any-motion tracking (1003), so that the terminal's own selection works with Shift held
+/// (and, with `M`, without).
+fn mouse(on: bool) -> io::Result<()> {
+    use std::io::Write;
+    let mut out = io::stdout();
+    if on {
+        out.write_all(b"\x1b[?1000h\x1b[?1002h\x1b[?1006h")?;
+    } else {
+        out.write_all(b"\x1b[?1006l\x1b[?1002l\x1b[?1000l")?;
+    }
+    out.flush()
+}
+
 /// Restores the terminal when dropped, also while unwinding from a panic.
 struct TerminalGuard;
 
@@ -55,13 +69,17 @@ impl TerminalGuard {
                 "the console needs a terminal (stdin and stdout are not both one); for a line without one, use `packline run` or `packline serve`",
             ));
         }
+        // A terminal that cannot address the cursor gets a plain message, not escapes.
+        let term = std::env::var("TERM").unwrap_or_default();
+        if term.is_empty() || term == "dumb" {
+            return Err(io::Error::other(format!(
+                "the console draws a full screen, and this terminal (TERM={}) cannot; run it in a terminal such as xterm, or use `packline inspect` (logs), `packline run` or `packline serve` for plain text",
+                if term.is_empty() { "unset" } else { &term }
+            )));
+        }
         enable_raw_mode()?;
-        execute!(
-            io::stdout(),
-            EnterAlternateScreen,
-            crossterm::cursor::Hide,
-            crossterm::event::EnableMouseCapture
-        )?;
+        execute!(io::stdout(), EnterAlternateScreen, crossterm::cursor::Hide)?;
+        mouse(true)?;
         Ok(TerminalGuard)
     }
 }
@@ -69,12 +87,8 @@ impl TerminalGuard {
 impl Drop for TerminalGuard {
     fn drop(&mut self) {
         let _ = disable_raw_mode();
-        let _ = execute!(
-            io::stdout(),
-            crossterm::event::DisableMouseCapture,
-            LeaveAlternateScreen,
-            crossterm::cursor::Show
-        );
+        let _ = mouse(false);
+        let _ = execute!(io::stdout(), LeaveAlternateScreen, crossterm::cursor::Show);
     }
 }
 
@@ -378,6 +392,8 @@ fn show(
                             }
                             // Live and attached screens have no replay keys.
                             UiCommand::Replay(_) => {}
+                            UiCommand::Redraw => terminal.clear()?,
+                            UiCommand::Mouse(on) => mouse(on)?,
                         }
                     }
                     dirty = true;

@@ -181,6 +181,7 @@ impl ReplayLog {
             steps: rec.step,
             finished: false,
             behind_feed: 0,
+            switched_by: None,
             shift_alarm: line
                 .alarms
                 .iter()
@@ -343,6 +344,8 @@ pub fn run(
             match cmd {
                 Command::Quit => return Ok(()),
                 Command::Replay(step) if total > 0 => pos[li] = log.step(li, pos[li], step),
+                Command::Redraw => terminal.clear()?,
+                Command::Mouse(on) => super::mouse(on)?,
                 _ => {}
             }
         }

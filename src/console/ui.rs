@@ -14,6 +14,8 @@ use crate::line::ab;
 use crate::line::{LineView, Mode};
 
 pub const MIN_W: u16 = 80;
+/// Terminal rows from which the events pane is on the main screen.
+pub const EVENTS_PANE_FROM: u16 = 48;
 pub const MIN_H: u16 = 24;
 
 fn bar(v: f64, width: usize) -> String {
@@ -31,12 +33,19 @@ pub fn draw(f: &mut Frame, app: &App) {
         f.render_widget(Paragraph::new(msg).wrap(Wrap { trim: true }), area);
         return;
     }
+    // A tall terminal also gets the events pane (a short one has them behind `e`).
+    let events_rows = if area.height >= EVENTS_PANE_FROM {
+        (area.height / 6).clamp(6, 12)
+    } else {
+        0
+    };
     let rows = Layout::default()
         .direction(Direction::Vertical)
         .constraints([
             Constraint::Length(1),
             Constraint::Min(10),
             Constraint::Length(7),
+            Constraint::Length(events_rows),
             Constraint::Length(1),
         ])
         .split(area);
@@ -73,7 +82,25 @@ pub fn draw(f: &mut Frame, app: &App) {
             );
         }
     }
-    status(f, app, rows[3]);
+    if events_rows > 0 {
+        events(f, app, rows[3], 0, " events ");
+    }
+    status(f, app, rows[4]);
+    if let Some(back) = app.events_open {
+        let r = centred(
+            area,
+            area.width.saturating_sub(6),
+            area.height.saturating_sub(4),
+        );
+        f.render_widget(Clear, r);
+        events(
+            f,
+            app,
+            r,
+            back,
+            " events (j/k PgUp/PgDn scroll · e or Esc close) ",
+        );
+    }
     if app.help {
         help(f, app, area);
     }
@@ -717,6 +744,42 @@ fn ab(f: &mut Frame, app: &App, area: Rect) {
     f.render_widget(spark, parts[1]);
 }
 
+/// The events list in `area`, newest at the bottom, `back` events scrolled up from the latest.
+fn events(f: &mut Frame, app: &App, area: Rect, back: usize, title: &str) {
+    let block = Block::default()
+        .borders(Borders::ALL)
+        .title(title.to_string());
+    let inner = block.inner(area);
+    f.render_widget(block, area);
+    let n = inner.height as usize;
+    let end = app.events.len().saturating_sub(back);
+    let start = end.saturating_sub(n);
+    let lines: Vec<TextLine> = app
+        .events
+        .range(start..end)
+        .map(|e| {
+            let at = &super::replay::utc(e.at_ns)[11..19];
+            let style = if e.alert {
+                app.fg(app.theme.alert)
+            } else {
+                Style::default()
+            };
+            TextLine::from(vec![
+                Span::styled(
+                    format!("{at} "),
+                    Style::default().add_modifier(Modifier::DIM),
+                ),
+                Span::styled(printable(&e.what), style),
+            ])
+        })
+        .collect();
+    if lines.is_empty() {
+        f.render_widget(Paragraph::new("nothing yet"), inner);
+    } else {
+        f.render_widget(Paragraph::new(lines), inner);
+    }
+}
+
 /// `STALE since 12:34:56 UTC`: the wall-clock time of day of `ns` since the Unix epoch.
 fn stale_since(ns: u64) -> String {
     let day = super::replay::utc(ns);
@@ -790,10 +853,14 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
         }
     };
     let width = |s: &str| s.chars().count();
-    let keys = if width(&state) + 3 + width(&keys) <= area.width as usize {
+    // Where the words do not fit, the keys alone: every key of the screen stays.
+    let keys = if width(&state) + 3 + width(&keys) <= area.width as usize
+        || app.confirm.is_some()
+        || app.help
+    {
         keys
     } else {
-        "? help · q quit".to_string()
+        keys::short_hints(app.screen)
     };
     let emphasis =
         app.paused && app.replay.is_none() || app.views.iter().flatten().any(|v| v.note.is_some());
@@ -855,14 +922,37 @@ fn centred(area: Rect, w: u16, h: u16) -> Rect {
 
 fn help(f: &mut Frame, app: &App, area: Rect) {
     let rows = keys::help(app.screen);
-    let r = centred(area, 64, rows.len() as u16 + 2);
-    f.render_widget(Clear, r);
-    let lines: Vec<TextLine> = rows
+    let mut lines: Vec<TextLine> = rows
         .iter()
         .map(|(k, d)| TextLine::from(format!("{k:<12} {d}")))
         .collect();
+    // What the marks mean, where the terminal has the room (80×24 shows the keys).
+    let width = area.width.saturating_sub(4).min(110);
+    let inner = width.saturating_sub(2).max(1) as usize;
+    let rows_of = |t: &str| t.chars().count().div_ceil(inner).max(1);
+    let glossary: Vec<String> = keys::GLOSSARY
+        .iter()
+        .map(|(k, d)| format!("{k:<12} {d}"))
+        .collect();
+    let keys_rows: usize = lines.iter().map(|l| rows_of(&l.to_string())).sum();
+    let with = keys_rows + 2 + glossary.iter().map(|g| rows_of(g)).sum::<usize>();
+    let (w, height) = if (area.height as usize) >= with + 2 {
+        lines.push(TextLine::from(""));
+        lines.push(TextLine::from(Span::styled(
+            "on the screen",
+            Style::default().add_modifier(Modifier::BOLD),
+        )));
+        lines.extend(glossary.into_iter().map(TextLine::from));
+        (width, with)
+    } else {
+        (64, rows.len())
+    };
+    let r = centred(area, w, height as u16 + 2);
+    f.render_widget(Clear, r);
     f.render_widget(
-        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" keys ")),
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: false })
+            .block(Block::default().borders(Borders::ALL).title(" keys ")),
         r,
     );
 }
@@ -948,6 +1038,8 @@ mod tests {
         }
         app.last_update = None;
         app.updated.iter_mut().for_each(|u| *u = None);
+        // Their wall-clock times differ run to run.
+        app.events.clear();
         app
     }
 
@@ -1169,6 +1261,8 @@ mod replay_tests {
         app.update(v);
         app.last_update = None;
         app.updated.iter_mut().for_each(|u| *u = None);
+        // Their wall-clock times differ run to run.
+        app.events.clear();
         app.replay = Some(position.into());
         app.screen = Screen::Replay;
         app

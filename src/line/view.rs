@@ -122,6 +122,9 @@ pub struct LineView {
     pub behind: bool,
     pub steps: u64,
     pub finished: bool,
+    /// Who made the line's last mode switch (`console operator from …`, `controller`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switched_by: Option<String>,
     /// The shift alarm is on, since this decision ([`super::ShiftAlarm`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shift_alarm: Option<u64>,
@@ -167,6 +170,7 @@ impl LineView {
             finished: line.is_finished(),
             behind_feed: tally.behind_feed,
             shift_alarm: tally.shift_alarm,
+            switched_by: tally.switched_by.clone(),
             note: tally.note.clone(),
         }
     }
@@ -189,6 +193,8 @@ pub struct Tally {
     pub behind_feed: u64,
     /// See [`LineView::shift_alarm`].
     pub shift_alarm: Option<u64>,
+    /// See [`LineView::switched_by`].
+    pub switched_by: Option<String>,
 }
 
 impl Tally {
@@ -219,6 +225,7 @@ impl Tally {
             }
             Event::BinClosed(b) => self.close(b),
             Event::ShiftAlarm(a) => self.shift_alarm = a.on.then_some(a.step),
+            Event::ModeChanged(m) => self.switched_by = Some(m.by.clone()),
             _ => {}
         }
     }

@@ -16,12 +16,17 @@ pub struct Term {
     child: Box<dyn Child + Send + Sync>,
     writer: Option<Box<dyn Write + Send>>,
     screen: Arc<Mutex<vt100::Parser>>,
+    /// The first bytes the program wrote (up to [`RAW_KEPT`]), for checks on its escapes.
+    raw: Arc<Mutex<Vec<u8>>>,
     /// Keeps the pty open until the test is done with it (or hangs it up).
     master: Option<Box<dyn portable_pty::MasterPty + Send>>,
     /// The screen reader: told to stop, it closes its copy of the pty's master side.
     reading: Arc<AtomicBool>,
     reader: Option<std::thread::JoinHandle<()>>,
 }
+
+/// Bytes of the program's output kept raw.
+const RAW_KEPT: usize = 1 << 16;
 
 /// The bytes a terminal sends for a key, by the name tmux uses for it (or the text itself).
 pub fn key(name: &str) -> Vec<u8> {
@@ -39,6 +44,7 @@ pub fn key(name: &str) -> Vec<u8> {
         "PageUp" => b"\x1b[5~".to_vec(),
         "PageDown" => b"\x1b[6~".to_vec(),
         "C-c" => b"\x03".to_vec(),
+        "C-l" => b"\x0c".to_vec(),
         text => text.as_bytes().to_vec(),
     }
 }
@@ -89,6 +95,8 @@ impl Term {
         let writer = pair.master.take_writer().expect("the pty writes");
         let screen = Arc::new(Mutex::new(vt100::Parser::new(rows, cols, 0)));
         let sink = screen.clone();
+        let raw = Arc::new(Mutex::new(Vec::new()));
+        let raw_sink = raw.clone();
         let reading = Arc::new(AtomicBool::new(true));
         let go_on = reading.clone();
         let reader_fd = std::os::fd::AsRawFd::as_raw_fd(&reader);
@@ -100,7 +108,13 @@ impl Term {
                 }
                 match reader.read(&mut buf) {
                     Ok(0) | Err(_) => break,
-                    Ok(n) => sink.lock().expect("the screen lock").process(&buf[..n]),
+                    Ok(n) => {
+                        let mut r = raw_sink.lock().expect("the raw lock");
+                        let room = RAW_KEPT.saturating_sub(r.len());
+                        r.extend_from_slice(&buf[..n.min(room)]);
+                        drop(r);
+                        sink.lock().expect("the screen lock").process(&buf[..n]);
+                    }
                 }
             }
         });
@@ -108,6 +122,7 @@ impl Term {
             child,
             writer: Some(writer),
             screen,
+            raw,
             master: Some(pair.master),
             reading,
             reader: Some(handle),
@@ -135,6 +150,11 @@ impl Term {
     }
 
     /// The text drawn in reverse video, one line per row that has any (a selection).
+    /// The first bytes the program wrote, escapes and all (lossy UTF-8).
+    pub fn raw(&self) -> String {
+        String::from_utf8_lossy(&self.raw.lock().expect("the raw lock")).into_owned()
+    }
+
     pub fn reversed(&self) -> String {
         let parser = self.screen.lock().expect("the screen lock");
         let screen = parser.screen();
