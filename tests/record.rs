@@ -226,6 +226,7 @@ fn sigterm_finishes_the_file() {
             "policy",
             "--rate",
             "200",
+            "--realtime",
             "--record",
             log.to_str().unwrap(),
         ])

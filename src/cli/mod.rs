@@ -10,6 +10,7 @@ mod eval;
 mod feed;
 mod generate;
 mod inspect;
+mod layout;
 mod progress;
 mod replay;
 mod run;
@@ -86,6 +87,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "  packline feed --stream s.csv --lines 4 --rate 5 --deadline-ms 50",
     ),
     (
+        "layout",
+        "  packline layout --lines 8 > layout.json   import it in Foxglove (Layout → Import from file)",
+    ),
+    (
         "completions",
         "  packline completions bash > ~/.local/share/bash-completion/completions/packline",
     ),
@@ -125,6 +130,8 @@ enum Command {
     Serve(serve::ServeArgs),
     /// A line-controller stand-in: play a CSV stream into a `packline serve`.
     Feed(feed::FeedArgs),
+    /// The Foxglove layout for a log of K lines, on stdout (`packline layout --lines 8 > layout.json`).
+    Layout(layout::LayoutArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
     Completions(completions::CompletionsArgs),
     /// The man page (roff) on stdout (`packline man > packline.1 && man -l packline.1`).
@@ -163,6 +170,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Inspect(a) => inspect::exec(a),
         Command::Gen(a) => generate::exec(a),
         Command::Check(a) => check::exec(a),
+        Command::Layout(a) => layout::exec(a),
         Command::Completions(a) => completions::exec(a),
         Command::Man => completions::man(),
     }

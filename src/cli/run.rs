@@ -28,9 +28,15 @@ pub(crate) struct RunArgs {
     /// Print one JSON object per closed bin.
     #[arg(long)]
     pub(crate) json: bool,
-    /// Parcels per second (default: as fast as it can).
-    #[arg(long, value_parser = super::values::rate)]
-    pub(crate) rate: Option<f64>,
+    /// The conveyor's parcels per second: the log's clock (`--record` stamps decision k at k /
+    /// RATE seconds after the start, so Foxglove plays it back at line speed), and with
+    /// `--realtime` the run's pace.
+    #[arg(long, default_value_t = packline::line::LINE_RATE, value_parser = super::values::rate)]
+    pub(crate) rate: f64,
+    /// Wait for each parcel in real time at `--rate` (without it, the run goes as fast as the
+    /// planner does, on the simulated clock).
+    #[arg(long)]
+    pub(crate) realtime: bool,
     /// Record the line to an MCAP log.
     #[arg(long)]
     pub(crate) record: Option<PathBuf>,
@@ -155,13 +161,17 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
     );
     let how = packline::line::headless::Drive {
         switch_at: a.switch_at,
-        period: a.rate.map(|r| std::time::Duration::from_secs_f64(1.0 / r)),
+        period: a
+            .realtime
+            .then(|| std::time::Duration::from_secs_f64(1.0 / a.rate)),
     };
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
+    let start_ns = packline::record::now_ns();
     let stats = packline::line::headless::drive(&mut line, how, stop_flag(), |line, events| {
         if let Some(r) = recorder.as_mut() {
-            let t = packline::record::now_ns();
+            // The conveyor clock: decision k at k / rate seconds from the start.
+            let t = start_ns + (line.steps() as f64 / a.rate * 1e9) as u64;
             for e in events {
                 r.record(e, line.bin(), line.bin_index(), t)?;
             }

@@ -443,7 +443,7 @@ pub const GLOSSARY: &[(&str, &str)] = &[
     ),
     (
         "P@(x,y)oK",
-        "parcel P at x, y cm from the cage's corner at the map's top left (x →, y ↓), orientation K",
+        "parcel P (its place in the stream) at x, y cm from the cage's corner at the map's top left (x →, y ↓), orientation K",
     ),
     (
         "▶ / reversed",

@@ -354,8 +354,14 @@ fn lookahead(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
     };
     if let Some(step) = v.shift_alarm {
         // The line's parcels have been unusual for a while: said on the panel's lower border.
-        block = block.title_bottom(Span::styled(
+        let alarm = [
             format!(" SHIFT ALARM since decision {step}: unusual parcels, MPC matters most "),
+            format!(" SHIFT ALARM since decision {step}: unusual parcels "),
+            format!(" SHIFT ALARM since decision {step} "),
+            " SHIFT ALARM ".to_string(),
+        ];
+        block = block.title_bottom(Span::styled(
+            fit::title(&alarm, area.width.saturating_sub(2)),
             app.fg(app.theme.warn).add_modifier(Modifier::BOLD),
         ));
     }
@@ -432,10 +438,19 @@ fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
             } else {
                 "policy's top moves"
             };
+            // The actions name parcels by their place in the stream; the title gives the id too
+            // where it is not the same.
             let of = v
                 .decided
                 .as_ref()
-                .map(|p| format!(" for {}", printable(&p.id)))
+                .map(|p| {
+                    let id = printable(&p.id);
+                    if id == p.seq.to_string() || id == format!("P{}", p.seq) {
+                        format!(" for {id}")
+                    } else {
+                        format!(" for {} (id {id})", p.seq)
+                    }
+                })
                 .unwrap_or_default();
             let flags = format!(
                 "{}{}",

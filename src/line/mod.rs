@@ -19,6 +19,9 @@ pub mod stats;
 mod view;
 pub use view::{BinTotals, ClosedBin, LineView, RECENT_BINS, Tally, merge_closed};
 
+/// Parcels per second a real line's arm places: 900 an hour (`run`'s conveyor clock).
+pub const LINE_RATE: f64 = 0.25;
+
 /// Which planner a line runs: the production policy or the MPC planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Mode {

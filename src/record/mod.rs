@@ -12,11 +12,13 @@
 //! a type on every field, items on every array). A metadata record `packline` holds the version
 //! and the full configuration.
 
+mod layout;
 mod numbering;
 mod reader;
 pub mod scan;
 mod writer;
 
+pub use layout::foxglove_layout;
 pub use numbering::{Gap, Numbering, gaps};
 pub use reader::{
     LogContents, LogMessage, Replay, Stop, frames, inspect, inspect_json, parcels_of_line,

@@ -54,6 +54,25 @@ impl Topic {
     }
 }
 
+/// A parcel's colour in the scene, from its place in the stream alone: the same at every
+/// decision (golden-ratio hues, so neighbours differ), whatever else is in the bin.
+pub(crate) fn parcel_color(seq: u32) -> (f64, f64, f64) {
+    let h = (seq as f64 * 0.618_033_988_749_895).fract() * 6.0;
+    let (s, v) = (0.55, 0.9);
+    let c = v * s;
+    let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    (r + m, g + m, b + m)
+}
+
 /// Standard base64 (RFC 4648, with padding), for `bytes` fields in JSON messages.
 pub fn base64(data: &[u8]) -> String {
     use base64::Engine;
@@ -269,7 +288,6 @@ impl Recorder {
         let frame = format!("line{line}");
         let no_parcels = HashMap::new();
         let known = self.parcels.get(&line).unwrap_or(&no_parcels);
-        let n = bin.boxes().len().max(1) as f64;
         let entity = |id: String, metadata: Vec<serde_json::Value>| {
             json!({
                 "timestamp": stamp(t_ns), "frame_id": frame, "id": id,
@@ -290,8 +308,8 @@ impl Recorder {
             "colors": [], "indices": []
         }]);
         entities.push(cage);
-        for (i, b) in bin.boxes().iter().enumerate() {
-            let shade = 0.35 + 0.6 * (i as f64 / n);
+        for b in bin.boxes() {
+            let (r, g, bl) = parcel_color(b.parcel);
             let (id, item_type) = known
                 .get(&b.parcel)
                 .cloned()
@@ -310,7 +328,7 @@ impl Recorder {
                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
                 },
                 "size": {"x": b.dx as f64 * m, "y": b.dy as f64 * m, "z": b.dz as f64 * m},
-                "color": {"r": 0.85 * shade, "g": 0.55 * shade, "b": 0.25, "a": 0.9}
+                "color": {"r": r, "g": g, "b": bl, "a": 0.9}
             }]);
             entities.push(e);
         }
