@@ -584,3 +584,33 @@ fn a_feed_reconnects_when_its_service_comes_back() {
     }
     assert!(again.wait().unwrap().success());
 }
+
+/// `serve --sync`: a placement is on the disk when its ack is sent. The service is killed
+/// (SIGKILL) right after the third ack, well inside the log's 2 s flush window, and the log
+/// still holds all three placements.
+#[test]
+fn with_sync_every_acked_placement_is_in_the_log_after_a_kill() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("sync.mcap");
+    let mut server = Server::start(&["--record", log.to_str().unwrap(), "--sync"]);
+    let mut c = Conn::open(&server.addr);
+    for i in 0..3 {
+        let id = format!("p{i}");
+        let r = c.call(json!({"type": "scan", "id": id, "dims": [20, 20, 20]}));
+        assert_eq!(r["type"], "ack", "{r}");
+        let r = c.call(json!({"type": "placed", "id": id, "x": i * 20, "y": 0, "orientation": 0}));
+        assert_eq!(r["type"], "ack", "{r}");
+    }
+    // SAFETY: a signal to our own child.
+    unsafe {
+        common::libc_kill(server.child.id() as i32, 9);
+    }
+    let _ = server.child.wait();
+    let c = packline::record::read_log(&log).expect("the log reads up to where it stops");
+    let placed = c
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/line/1/decision")
+        .count();
+    assert_eq!(placed, 3, "every acknowledged placement is in the log");
+}

@@ -35,6 +35,10 @@ pub(crate) struct ServeArgs {
     /// seats of their own, apart from --max-connections, so they never lock a controller out.
     #[arg(long, default_value_t = Limits::default().max_unauthenticated as u32, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub(crate) max_unauthenticated: u32,
+    /// fsync the --record log before each `placed` ack, so that no acknowledged placement is
+    /// lost even if the machine crashes (without it, at most the last 2 s of the log may be).
+    #[arg(long, requires = "record")]
+    pub(crate) sync: bool,
     /// Parcels queued on one line; more scans are refused with `queue_full`.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub(crate) max_queue: u32,
@@ -210,6 +214,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         token,
         hello_timeout: std::time::Duration::from_secs_f64(a.hello_timeout_s),
         max_unauthenticated: a.max_unauthenticated as usize,
+        sync: a.sync,
     };
     let service = std::sync::Arc::new(
         packline::serve::Service::new(lines, recorder, limits).with_history(history),

@@ -86,6 +86,8 @@ fn stamp(t_ns: u64) -> serde_json::Value {
 /// Writes the telemetry of one or more lines to an MCAP file.
 pub struct Recorder {
     w: Option<mcap::Writer<BufWriter<File>>>,
+    /// The log's file again, for `fsync` ([`Recorder::sync`]).
+    file: File,
     path: PathBuf,
     schema_ids: [u16; SCHEMAS.len()],
     channels: HashMap<(u32, Topic), u16>,
@@ -117,6 +119,10 @@ impl Recorder {
             file: file_name.clone(),
             source,
         })?;
+        let file = f.try_clone().map_err(|source| RecordError::Io {
+            file: file_name.clone(),
+            source,
+        })?;
         let mut w = mcap::WriteOptions::new()
             .profile("")
             .library(format!("packline {}", env!("CARGO_PKG_VERSION")))
@@ -143,6 +149,7 @@ impl Recorder {
         w.flush().map_err(err)?;
         Ok(Recorder {
             w: Some(w),
+            file,
             path: path.to_path_buf(),
             schema_ids,
             channels: HashMap::new(),
@@ -476,6 +483,16 @@ impl Recorder {
             return Err(self.err(e));
         }
         Ok(())
+    }
+
+    /// Flushes and `fsync`s the log: what was recorded so far is on the disk, and survives a
+    /// crash of the machine, not only of the process (`serve --sync`, before each `placed` ack).
+    pub fn sync(&mut self) -> Result<(), RecordError> {
+        self.flush()?;
+        self.file.sync_data().map_err(|source| RecordError::Io {
+            file: self.path.display().to_string(),
+            source,
+        })
     }
 
     /// Writes the summary and footer: the file is complete and indexed.

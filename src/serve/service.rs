@@ -53,6 +53,11 @@ pub struct Limits {
     /// own seats, apart from `max_connections`, so silent connections cannot lock a controller
     /// out; the next one is answered `too_many_unauthenticated` and closed.
     pub max_unauthenticated: usize,
+    /// `fsync` the log before each `placed` ack (`serve --sync`): an acknowledged placement is
+    /// on the disk. Without it a placement reaches the disk within the log's 2 s flush window
+    /// (a chunk is finished at least every 2 s and at every bin close), and a crash of the
+    /// machine (not of the process) may lose the last window.
+    pub sync: bool,
 }
 
 impl Default for Limits {
@@ -64,6 +69,7 @@ impl Default for Limits {
             token: None,
             hello_timeout: Duration::from_secs(5),
             max_unauthenticated: 16,
+            sync: false,
         }
     }
 }
@@ -405,6 +411,25 @@ impl Service {
         }
     }
 
+    /// `fsync`s the log (`--sync`); a failure refuses the ack: the placement is in the line,
+    /// but the controller is told it may not be on the disk.
+    fn sync_log(&self, line: u32) -> Result<(), ProtoError> {
+        let Some(r) = &self.recorder else {
+            return Ok(());
+        };
+        let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+        r.sync().map_err(|e| {
+            error(
+                "log_not_durable",
+                None,
+                format!(
+                    "line {line}: the placement is made, but the log could not be synced to disk: {}",
+                    crate::record::error_chain(&e)
+                ),
+            )
+        })
+    }
+
     /// Counts `e` and logs it.
     fn record(&self, st: &mut LineState, e: &Event) {
         Self::observe(st, std::slice::from_ref(e));
@@ -651,6 +676,9 @@ impl Service {
                 self.record(st, &e);
                 for a in st.line.take_events() {
                     self.record(st, &a);
+                }
+                if self.limits.sync {
+                    self.sync_log(line)?;
                 }
                 ack(json!({
                     "placement": placement,
