@@ -371,7 +371,7 @@ pub fn predecessor(c: &LogContents) -> Option<PathBuf> {
 pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
     let key = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
     let mut read: HashSet<PathBuf> = HashSet::from([key(path)]);
-    let mut logs = vec![read_log(path)?];
+    let mut logs = vec![lean(read_log(path)?)];
     while let Some(prev) = predecessor(logs.last().expect("one log at least")) {
         let file = logs.last().expect("one log").file.clone();
         if !prev.exists() {
@@ -386,10 +386,22 @@ pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
         if logs.len() >= MAX_CHAIN {
             return Err(ResumeError::TooLong { file });
         }
-        logs.push(read_log(&prev)?);
+        logs.push(lean(read_log(&prev)?));
     }
     logs.reverse();
     Ok(logs)
+}
+
+/// `log` without the payloads a resume never reads (height maps, scenes, transforms: nine
+/// tenths of a log, decompressed). Their headers stay, for the log's numbering ([`gaps`]), so
+/// a chain of many sessions costs what its scans and decisions do, not its whole history.
+fn lean(mut log: LogContents) -> LogContents {
+    for m in &mut log.messages {
+        if !matches!(m.kind(), "scan" | "decision" | "bin" | "mode" | "alarm") {
+            m.data = Vec::new();
+        }
+    }
+    log
 }
 
 /// What one line was rebuilt to.
