@@ -535,3 +535,39 @@ fn a_dumb_terminal_gets_a_message_and_the_mouse_never_tracks_motion() {
     t.send(&["q"]);
     assert_eq!(t.wait_exit(SHORT), Some(0));
 }
+
+/// A console whose token is a viewer's: the status bar says so, the `m` key is not offered,
+/// and pressing it asks nothing (the events list says why).
+#[test]
+fn a_viewer_console_shows_its_role_and_cannot_switch_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let tokens = dir.path().join("tokens.txt");
+    std::fs::write(
+        &tokens,
+        "operator alice 1123456789abcdef01\nviewer wall 2123456789abcdef01\n",
+    )
+    .unwrap();
+    let mine = dir.path().join("wall.txt");
+    std::fs::write(&mine, "2123456789abcdef01\n").unwrap();
+    let server = common::Server::start(&["--token-file", tokens.to_str().unwrap()]);
+    let mut t = Term::start(
+        BIN,
+        &[
+            "console",
+            "--connect",
+            &server.addr,
+            "--token-file",
+            mine.to_str().unwrap(),
+        ],
+        120,
+        40,
+    );
+    let s = t.wait_for(&["1 line 1 MPC", "role viewer (no mode switches)"], LONG);
+    assert!(!s.contains("m mode"), "{s}");
+    t.send(&["m"]);
+    t.send(&["e"]);
+    t.wait_for(&["may not switch modes"], SHORT);
+    assert!(!t.screen().contains("Switch line 1"), "{}", t.screen());
+    t.send(&["Escape", "q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}

@@ -614,3 +614,77 @@ fn with_sync_every_acked_placement_is_in_the_log_after_a_kill() {
         .count();
     assert_eq!(placed, 3, "every acknowledged placement is in the log");
 }
+
+/// A tokens file with roles: a viewer watches but may not switch (`forbidden`, named), an
+/// operator switches and the log says who (role and token name, never the token), a controller
+/// places; a bare one-token file keeps working as before (tested throughout `serve_limits`).
+#[test]
+fn roles_bound_what_a_token_may_do_and_the_log_names_who_switched() {
+    let dir = tempfile::tempdir().unwrap();
+    let tokens = dir.path().join("tokens.txt");
+    std::fs::write(
+        &tokens,
+        "# role name token\ncontroller plc 0123456789abcdef01\noperator alice 1123456789abcdef01\nviewer wall 2123456789abcdef01\n",
+    )
+    .unwrap();
+    let log = dir.path().join("roles.mcap");
+    let server = Server::start(&[
+        "--token-file",
+        tokens.to_str().unwrap(),
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    let hello = |c: &mut Conn, t: &str| c.call(json!({"type": "hello", "token": t}));
+    let mut viewer = Conn::open(&server.addr);
+    let h = hello(&mut viewer, "2123456789abcdef01");
+    assert_eq!(
+        (h["role"].as_str(), h["name"].as_str()),
+        (Some("viewer"), Some("wall")),
+        "{h}"
+    );
+    assert_eq!(viewer.call(json!({"type": "status"}))["type"], "ack");
+    let r = viewer.call(json!({"type": "mode", "mode": "PROD"}));
+    refused(&r, "forbidden", None);
+    assert!(
+        r["message"].as_str().unwrap().contains("role viewer")
+            && r["message"]
+                .as_str()
+                .unwrap()
+                .contains("needs the operator role"),
+        "{r}"
+    );
+    refused(
+        &viewer.call(json!({"type": "scan", "id": "a", "dims": [10, 10, 10]})),
+        "forbidden",
+        None,
+    );
+    let mut op = Conn::open(&server.addr);
+    assert_eq!(hello(&mut op, "1123456789abcdef01")["role"], "operator");
+    refused(&op.call(json!({"type": "plan"})), "forbidden", None);
+    let r = op.call(json!({"type": "mode", "mode": "PROD", "by": "shift lead"}));
+    assert_eq!(r["type"], "ack", "{r}");
+    let mut plc = Conn::open(&server.addr);
+    assert_eq!(hello(&mut plc, "0123456789abcdef01")["role"], "controller");
+    let r = plc.call(json!({"type": "scan", "id": "a", "dims": [10, 10, 10]}));
+    assert_eq!(r["type"], "ack", "{r}");
+    drop((viewer, op, plc));
+    assert!(server.stop().status.success());
+    let c = packline::record::read_log(&log).unwrap();
+    let switch = c
+        .messages
+        .iter()
+        .find(|m| m.topic == "/line/1/mode")
+        .expect("the switch is logged");
+    let v: Value = serde_json::from_slice(&switch.data).unwrap();
+    let by = v["by"].as_str().unwrap();
+    assert!(
+        by.starts_with("shift lead from 127.0.0.1:")
+            && by.ends_with("(role operator, token alice)"),
+        "{v}"
+    );
+    let text = String::from_utf8_lossy(&std::fs::read(&log).unwrap()).into_owned();
+    assert!(
+        !text.contains("1123456789abcdef01"),
+        "the token itself is never logged"
+    );
+}

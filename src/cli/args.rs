@@ -412,7 +412,15 @@ pub(crate) fn read_token(f: &std::path::Path) -> anyhow::Result<String> {
     use anyhow::Context;
     let text = std::fs::read_to_string(f)
         .with_context(|| format!("reading the token file {}", f.display()))?;
-    let t = text.lines().next().unwrap_or("").trim().to_string();
+    // The first line that is not a comment; in a service's roles file (`ROLE NAME TOKEN`) the
+    // token is its last word.
+    let t = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .find(|l| !l.is_empty())
+        .and_then(|l| l.split_whitespace().last())
+        .unwrap_or("")
+        .to_string();
     if t.len() < 16 {
         anyhow::bail!(
             "{}: line 1: the token is {} characters; use at least 16 (e.g. `openssl rand -hex 16`)",

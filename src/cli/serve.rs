@@ -16,8 +16,10 @@ pub(crate) struct ServeArgs {
     /// beyond loopback needs --token-file.
     #[arg(long, default_value = "127.0.0.1:7878")]
     pub(crate) listen: String,
-    /// A file whose first line is the token every connection must send in `hello` first.
-    /// Required when --listen is not a loopback address.
+    /// The tokens every connection must send in `hello` first: one bare token (it may do
+    /// everything), or lines `ROLE NAME TOKEN` with roles viewer (watch, status), operator (also
+    /// mode) and controller (also scan, plan, placed, bin_closed). Required when --listen is
+    /// not a loopback address.
     #[arg(long, value_name = "FILE")]
     pub(crate) token_file: Option<PathBuf>,
     /// Connections open at once; more are refused with `too_many_connections` [default:
@@ -211,7 +213,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             .unwrap_or_else(packline::serve::default_max_connections),
         idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout_s),
         max_queue: a.max_queue as usize,
-        token,
+        tokens: token,
         hello_timeout: std::time::Duration::from_secs_f64(a.hello_timeout_s),
         max_unauthenticated: a.max_unauthenticated as usize,
         sync: a.sync,
@@ -228,8 +230,17 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
 
 /// The token connections must present, read from --token-file; an address beyond loopback
 /// without one is refused: anyone who reaches the port could switch modes and close bins.
-fn security(a: &ServeArgs) -> Result<Option<String>> {
-    let token = a.token_file.as_deref().map(read_token).transpose()?;
+fn security(a: &ServeArgs) -> Result<Option<packline::serve::roles::Tokens>> {
+    let token = a
+        .token_file
+        .as_deref()
+        .map(|f| {
+            let text = std::fs::read_to_string(f)
+                .with_context(|| format!("reading the token file {}", f.display()))?;
+            packline::serve::roles::Tokens::parse(&text, &f.display().to_string())
+                .map_err(anyhow::Error::msg)
+        })
+        .transpose()?;
     use std::net::ToSocketAddrs;
     let addrs: Vec<std::net::SocketAddr> = a
         .listen

@@ -99,6 +99,8 @@ pub struct App {
     pub events: std::collections::VecDeque<ConsoleEvent>,
     /// The events list is open, scrolled this many events back from the latest.
     pub events_open: Option<usize>,
+    /// The role the service gave the console's token (`None`: demo lines, or no token).
+    pub role: Option<String>,
     /// Mouse capture is on (`M` turns it off, giving the terminal its text selection back).
     pub mouse_on: bool,
     /// In replay: where the cursor stands, for the status bar.
@@ -147,6 +149,7 @@ impl App {
             events: Default::default(),
             events_open: None,
             mouse_on: true,
+            role: None,
             replay: None,
             paired: false,
             source: None,
@@ -174,6 +177,11 @@ impl App {
         self.color = !theme.mono && mode != ColorMode::None;
         self.theme = theme;
         self.color_mode = mode;
+    }
+
+    /// Whether the console's token may switch a line's mode (a `viewer` may not).
+    pub fn may_switch(&self) -> bool {
+        self.role.as_deref() != Some("viewer")
     }
 
     /// Adds an event to the list.
@@ -469,6 +477,15 @@ impl App {
             }
             Action::PageUp => {
                 self.move_candidate(-5);
+                vec![]
+            }
+            Action::SwitchMode if !self.may_switch() => {
+                let role = self.role.clone().unwrap_or_default();
+                self.event(
+                    Some(self.selected),
+                    format!("m: this console's token (role {role}) may not switch modes"),
+                    true,
+                );
                 vec![]
             }
             Action::SwitchMode => {

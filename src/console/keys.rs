@@ -413,8 +413,13 @@ pub fn help(screen: Screen) -> Vec<(&'static str, &'static str)> {
 
 /// The status bar's key hints on `screen`.
 pub fn hints(screen: Screen) -> String {
+    hints_but(screen, &[])
+}
+
+/// The hints on `screen` but those of `denied` (keys the console's role may not use).
+pub fn hints_but(screen: Screen, denied: &[Action]) -> String {
     KEYS.iter()
-        .filter(|b| b.screens.contains(&screen))
+        .filter(|b| b.screens.contains(&screen) && !denied.contains(&b.action))
         .filter_map(|b| b.hint)
         .collect::<Vec<_>>()
         .join(" · ")

@@ -231,6 +231,8 @@ pub struct Links {
     pub status: Option<String>,
     /// Every line packs the same parcels: the A/B panel shows the paired difference.
     pub paired: bool,
+    /// The role the service gave the console's token (`viewer` may not switch modes).
+    pub role: Option<String>,
     /// Simulated lines ([`keys::Screen::Live`]: pause and speed reach them) or a service's
     /// ([`keys::Screen::Attached`]: a real line controller sets their pace).
     pub screen: keys::Screen,
@@ -300,6 +302,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         views: rx,
         status,
         paired: opts.same_stream,
+        role: None,
         screen: keys::Screen::Live,
         finish,
     })
@@ -313,6 +316,7 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
         views: rx,
         status,
         paired,
+        role,
         screen,
         finish,
     } = links;
@@ -320,6 +324,7 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
     app.set_theme(opts.theme.clone(), opts.color);
     app.themes = opts.themes.clone();
     app.paired = paired;
+    app.role = role;
     app.source = status;
     app.screen = screen;
     let shown = show(&mut app, &rx, &commands, opts.fps, opts.stop);

@@ -130,6 +130,7 @@ pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
         .enable_all()
         .build()?;
     let (client, lines) = rt.block_on(attach(addr, token.as_deref()))?;
+    let client_role = client.role.clone();
     if lines.is_empty() {
         return Err(io::Error::other(format!("{addr} serves no lines")));
     }
@@ -166,12 +167,14 @@ pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
     }
     let names = lines.iter().map(|(_, n)| n.clone()).collect();
     let finish_cmds = commands.clone();
+    let role = client_role;
     Ok(Links {
         names,
         commands,
         views: rx,
         status: Some(format!("service {addr}")),
         paired: false,
+        role,
         screen: super::keys::Screen::Attached,
         finish: Box::new(move || {
             let _ = stop_tx.send(true);

@@ -812,8 +812,10 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
         "y confirm · n cancel".to_string()
     } else if app.help {
         "Esc close help".to_string()
-    } else {
+    } else if app.may_switch() {
         keys::hints(app.screen)
+    } else {
+        keys::hints_but(app.screen, &[keys::Action::SwitchMode])
     };
     // The state first (it matters most), then the key hints; where the line is too narrow for
     // all the hints, the short ones (`?` lists the rest), so no state is ever cut.
@@ -839,6 +841,13 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             note.extend(view.and_then(|v| v.note.clone()));
             // The parts in the order they are given up when the line is narrow: the theme's
             // name, the data age, then the recording's folder (its file name stays).
+            if let Some(role) = &app.role {
+                note.push(if app.may_switch() {
+                    format!("role {role}")
+                } else {
+                    format!("role {role} (no mode switches)")
+                });
+            }
             let theme = format!("theme {}", app.theme.name);
             let age = stale.is_none().then(|| format!("data age {age}"));
             let short_src = app.source.as_ref().map(|s| short_path(s));

@@ -78,6 +78,9 @@ pub struct Client {
     lines: tokio::io::Lines<BufReader<OwnedReadHalf>>,
     writer: OwnedWriteHalf,
     addr: String,
+    /// The role the service gave this connection's token at `hello` (`viewer`, `operator`,
+    /// `controller`, `all`); `None` without a token.
+    pub role: Option<String>,
 }
 
 fn proto(msg: impl Into<String>) -> io::Error {
@@ -107,9 +110,11 @@ impl Client {
             lines: BufReader::new(r).lines(),
             writer: w,
             addr: addr.to_string(),
+            role: None,
         };
         if let Some(t) = token {
-            c.expect(&request::hello(t)).await?;
+            let v = c.expect(&request::hello(t)).await?;
+            c.role = v["role"].as_str().map(str::to_string);
         }
         Ok(c)
     }

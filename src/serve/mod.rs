@@ -5,6 +5,7 @@
 pub mod client;
 pub mod protocol;
 pub mod resume;
+pub mod roles;
 mod service;
 
 pub use client::{Client, FeedOptions, FeedReport, Message, feed_line, refusal, request};

@@ -29,6 +29,7 @@ use tokio::sync::{Semaphore, mpsc};
 use super::protocol::{
     Envelope, MAX_LINE, ProtoError, Request, error_reply, parse, reply, type_name,
 };
+use super::roles::Role;
 use crate::line::{Event, Line, LineView, Mode, PlacedError, ScanError, Tally};
 use crate::parcel::Parcel;
 use crate::planner::Decision;
@@ -44,8 +45,9 @@ pub struct Limits {
     pub idle_timeout: Duration,
     /// Parcels queued on one line; the next scan is refused with `queue_full`.
     pub max_queue: usize,
-    /// When set, every connection's first request must be `hello` with this token.
-    pub token: Option<String>,
+    /// When set, every connection's first request must be `hello` with one of these tokens,
+    /// and its role bounds what the connection may do ([`super::roles`]).
+    pub tokens: Option<super::roles::Tokens>,
     /// With a token: a connection that has not said `hello` this long after it opened is
     /// answered `hello_timeout` and closed (other lines, blank ones included, do not extend it).
     pub hello_timeout: Duration,
@@ -66,7 +68,7 @@ impl Default for Limits {
             max_connections: default_max_connections(),
             idle_timeout: Duration::from_secs(300),
             max_queue: 1000,
-            token: None,
+            tokens: None,
             hello_timeout: Duration::from_secs(5),
             max_unauthenticated: 16,
             sync: false,
@@ -317,6 +319,9 @@ fn error(code: &'static str, field: Option<&str>, message: impl Into<String>) ->
 /// What a connection knows about itself.
 struct Conn {
     peer: SocketAddr,
+    /// What its token may do, and the token's name (all, and no name, without a tokens file).
+    role: Role,
+    name: String,
     /// Its seat: among the unauthenticated until `hello`, then among `max_connections`.
     seat: Seat,
     watching: bool,
@@ -517,8 +522,11 @@ impl Service {
         };
         let (line, req) = (env.line, env.req.clone());
         if let Request::Hello { token } = &env.request {
-            let ok = self.limits.token.as_ref().is_none_or(|t| t == token);
-            if !ok {
+            let grant = match &self.limits.tokens {
+                None => Some((Role::All, String::new())),
+                Some(t) => t.find(token).map(|g| (g.role, g.name.clone())),
+            };
+            let Some((role, name)) = grant else {
                 self.refused(
                     0,
                     "unauthorized",
@@ -530,7 +538,9 @@ impl Service {
                     "the token is not this service's",
                 );
                 return (error_reply(&e, None, &req), After::Close);
-            }
+            };
+            conn.role = role;
+            conn.name = name;
             if !conn.authed() {
                 match self.seat(true) {
                     // The unauthenticated seat is given back as the new one replaces it.
@@ -538,7 +548,7 @@ impl Service {
                     Err(e) => return (error_reply(&e, None, &req), After::Close),
                 }
             }
-            let f = json!({"of": "hello", "lines": self.slots.len()});
+            let f = json!({"of": "hello", "lines": self.slots.len(), "role": role.label(), "name": conn.name});
             return (reply("ack", None, &req, f), After::GoOn);
         }
         if !conn.authed() {
@@ -548,6 +558,30 @@ impl Service {
                 "this service needs `hello` with its token before any other request",
             );
             return (error_reply(&e, None, &req), After::Close);
+        }
+        if !conn.role.permits(&env.request) {
+            let of = type_name(&env.request);
+            let e = error(
+                "forbidden",
+                None,
+                format!(
+                    "this token ({}, role {}) may not `{of}`: that needs the {} role",
+                    conn.name,
+                    conn.role.label(),
+                    Role::needed(&env.request).label()
+                ),
+            );
+            self.refused(
+                0,
+                "forbidden",
+                &format!(
+                    "{} ({} {}): `{of}` refused",
+                    conn.peer,
+                    conn.role.label(),
+                    conn.name
+                ),
+            );
+            return (error_reply(&e, Some(line), &req), After::GoOn);
         }
         if let Request::Watch = env.request {
             if conn.watching {
@@ -569,7 +603,19 @@ impl Service {
             let f = json!({"of": "watch", "lines": lines});
             return (reply("ack", None, &req, f), After::Watch);
         }
-        match self.answer(env, received, conn.peer).await {
+        // Who made it, for the log: the peer, and with a tokens file the role and the token's
+        // name (never the token).
+        let from = if self.limits.tokens.is_some() {
+            format!(
+                "{} (role {}, token {})",
+                conn.peer,
+                conn.role.label(),
+                conn.name
+            )
+        } else {
+            conn.peer.to_string()
+        };
+        match self.answer(env, received, &from).await {
             Ok(v) => (v, After::GoOn),
             Err(e) => {
                 let key = if (1..=self.slots.len()).contains(&(line as usize)) {
@@ -598,7 +644,7 @@ impl Service {
         self: &Arc<Self>,
         env: Envelope,
         received: Instant,
-        peer: SocketAddr,
+        peer: &str,
     ) -> Result<Value, ProtoError> {
         let Envelope { line, req, request } = env;
         let of = type_name(&request);
@@ -922,6 +968,12 @@ impl Service {
         let opened = Instant::now();
         let mut conn = Conn {
             peer,
+            role: if self.limits.tokens.is_none() {
+                Role::All
+            } else {
+                Role::Viewer
+            },
+            name: String::new(),
             seat,
             watching: false,
             views,
@@ -1131,7 +1183,7 @@ impl Service {
     /// were accepted.
     fn admit(self: &Arc<Self>, stream: TcpStream, peer: SocketAddr) {
         let me = self.clone();
-        let seat = self.seat(self.limits.token.is_none());
+        let seat = self.seat(self.limits.tokens.is_none());
         tokio::spawn(async move {
             match seat {
                 Ok(seat) => me.connection(stream, peer, seat).await,

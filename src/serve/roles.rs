@@ -1,0 +1,233 @@
+//! Who may do what on a service: the tokens of `--token-file`, each with a role and a name.
+//!
+//! The file holds one token per line, `ROLE NAME TOKEN` (`#` starts a comment):
+//!
+//! ```text
+//! # role      name      token
+//! controller  plc-dock3 9f2c4e1a7b3d5f60a1b2c3d4
+//! operator    alice     0d1e2f3a4b5c6d7e8f901234
+//! viewer      wallboard 5a6b7c8d9e0f1a2b3c4d5e6f
+//! ```
+//!
+//! - `viewer`: `watch`, `status`;
+//! - `operator`: also `mode` (switch a line between PROD and MPC);
+//! - `controller`: also `scan`, `plan`, `placed`, `bin_closed` (a line controller; it may switch
+//!   modes too, as `feed --switch` and a controller's own logic do).
+//!
+//! A file of one bare token (the first line, one word) is the old form: that token may do
+//! everything, with the name `token`. A request beyond the token's role is refused with
+//! `forbidden`; every mode switch is logged with the role and the token's name (never the token)
+//! beside the peer's address.
+
+use super::protocol::Request;
+
+/// Characters a token needs at least.
+pub const MIN_TOKEN: usize = 16;
+
+/// What a token may do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Viewer,
+    Operator,
+    Controller,
+    /// A single-token file's token: everything.
+    All,
+}
+
+impl Role {
+    pub fn label(self) -> &'static str {
+        match self {
+            Role::Viewer => "viewer",
+            Role::Operator => "operator",
+            Role::Controller => "controller",
+            Role::All => "all",
+        }
+    }
+
+    /// Whether the role may switch a line's mode.
+    pub fn may_switch(self) -> bool {
+        !matches!(self, Role::Viewer)
+    }
+
+    /// Whether the role may make `request`.
+    pub fn permits(self, request: &Request) -> bool {
+        match request {
+            Request::Hello { .. } | Request::Watch | Request::Status => true,
+            Request::Mode { .. } => self.may_switch(),
+            Request::Scan { .. }
+            | Request::Plan { .. }
+            | Request::Placed { .. }
+            | Request::BinClosed { .. } => matches!(self, Role::Controller | Role::All),
+        }
+    }
+
+    /// The least role that may make `request`, for a refusal's message.
+    pub fn needed(request: &Request) -> Role {
+        match request {
+            Request::Hello { .. } | Request::Watch | Request::Status => Role::Viewer,
+            Request::Mode { .. } => Role::Operator,
+            _ => Role::Controller,
+        }
+    }
+}
+
+impl std::str::FromStr for Role {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "viewer" => Ok(Role::Viewer),
+            "operator" => Ok(Role::Operator),
+            "controller" => Ok(Role::Controller),
+            _ => Err(format!(
+                "unknown role `{s}`; expected viewer, operator or controller"
+            )),
+        }
+    }
+}
+
+/// One token of the file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Grant {
+    pub role: Role,
+    pub name: String,
+    token: String,
+}
+
+/// The tokens a service accepts.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Tokens(Vec<Grant>);
+
+impl Tokens {
+    /// One token that may do everything (a single-token file, or `Limits` built in code).
+    pub fn single(token: &str) -> Tokens {
+        Tokens(vec![Grant {
+            role: Role::All,
+            name: "token".into(),
+            token: token.to_string(),
+        }])
+    }
+
+    /// The tokens of `text`, the contents of `file` (named, with the line, in errors).
+    pub fn parse(text: &str, file: &str) -> Result<Tokens, String> {
+        let rows: Vec<(usize, Vec<&str>)> = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                (
+                    i + 1,
+                    l.split('#')
+                        .next()
+                        .unwrap_or("")
+                        .split_whitespace()
+                        .collect(),
+                )
+            })
+            .filter(|(_, w): &(usize, Vec<&str>)| !w.is_empty())
+            .collect();
+        let short = |n: usize, t: &str| {
+            format!(
+                "{file}: line {n}: the token is {} characters; use at least {MIN_TOKEN} (e.g. `openssl rand -hex 16`)",
+                t.chars().count()
+            )
+        };
+        match rows.as_slice() {
+            [] => Err(format!("{file}: no token in the file")),
+            [(n, w)] if w.len() == 1 => {
+                if w[0].chars().count() < MIN_TOKEN {
+                    return Err(short(*n, w[0]));
+                }
+                Ok(Tokens::single(w[0]))
+            }
+            _ => {
+                let mut out: Vec<Grant> = Vec::new();
+                for (n, w) in &rows {
+                    let [role, name, token] = w.as_slice() else {
+                        return Err(format!(
+                            "{file}: line {n}: expected `ROLE NAME TOKEN` (role viewer, operator or controller), found {} fields",
+                            w.len()
+                        ));
+                    };
+                    let role: Role = role.parse().map_err(|e| format!("{file}: line {n}: {e}"))?;
+                    if token.chars().count() < MIN_TOKEN {
+                        return Err(short(*n, token));
+                    }
+                    if out.iter().any(|g| g.token == *token) {
+                        return Err(format!(
+                            "{file}: line {n}: this token is already on an earlier line"
+                        ));
+                    }
+                    if out.iter().any(|g| g.name == *name) {
+                        return Err(format!(
+                            "{file}: line {n}: the name `{name}` is already on an earlier line"
+                        ));
+                    }
+                    out.push(Grant {
+                        role,
+                        name: name.to_string(),
+                        token: token.to_string(),
+                    });
+                }
+                Ok(Tokens(out))
+            }
+        }
+    }
+
+    /// The grant of `token`, if it is one of these (compared in full, not by prefix).
+    pub fn find(&self, token: &str) -> Option<&Grant> {
+        self.0.iter().find(|g| g.token == token)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::line::Mode;
+
+    #[test]
+    fn a_roles_file_parses_and_each_role_may_what_it_says() {
+        let t = Tokens::parse(
+            "# role name token\ncontroller plc 0123456789abcdef01\noperator alice 1123456789abcdef01 # the shift lead\n\nviewer wall 2123456789abcdef01\n",
+            "tokens.txt",
+        )
+        .unwrap();
+        let g = t.find("1123456789abcdef01").unwrap();
+        assert_eq!((g.role, g.name.as_str()), (Role::Operator, "alice"));
+        assert!(t.find("1123456789abcdef0").is_none(), "no prefix match");
+        let mode = Request::Mode {
+            mode: Mode::Mpc,
+            by: "x".into(),
+        };
+        let plan = Request::Plan { deadline_ms: None };
+        assert!(!Role::Viewer.permits(&mode) && Role::Viewer.permits(&Request::Status));
+        assert!(Role::Operator.permits(&mode) && !Role::Operator.permits(&plan));
+        assert!(Role::Controller.permits(&plan) && Role::Controller.permits(&mode));
+        assert!(Role::All.permits(&plan));
+        assert_eq!(Role::needed(&mode), Role::Operator);
+    }
+
+    #[test]
+    fn a_single_token_file_still_works_and_bad_files_name_the_line() {
+        let t = Tokens::parse("0123456789abcdef01\n", "t").unwrap();
+        assert_eq!(t.find("0123456789abcdef01").unwrap().role, Role::All);
+        let e = Tokens::parse("viewer wall short\n", "t.txt").unwrap_err();
+        assert!(
+            e.starts_with("t.txt: line 1: the token is 5 characters"),
+            "{e}"
+        );
+        let e = Tokens::parse(
+            "viewer a 0123456789abcdef01\nboss b 1123456789abcdef01\n",
+            "t",
+        )
+        .unwrap_err();
+        assert!(e.contains("line 2: unknown role `boss`"), "{e}");
+        let e = Tokens::parse("viewer a 0123456789abcdef01\nviewer b\n", "t").unwrap_err();
+        assert!(e.contains("line 2: expected `ROLE NAME TOKEN`"), "{e}");
+        let e = Tokens::parse(
+            "viewer a 0123456789abcdef01\noperator b 0123456789abcdef01\n",
+            "t",
+        )
+        .unwrap_err();
+        assert!(e.contains("already on an earlier line"), "{e}");
+        assert!(Tokens::parse("# nothing\n", "t").is_err());
+    }
+}
