@@ -221,6 +221,14 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     let service = std::sync::Arc::new(
         packline::serve::Service::new(lines, recorder, limits).with_history(history),
     );
+    // The resume read the whole chain of logs and has let it go; give that memory back to the
+    // system, so that a service resumed many times does not hold its history's peak (glibc
+    // keeps freed small blocks otherwise).
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free memory of the allocator to the system.
+    unsafe {
+        libc::malloc_trim(0);
+    }
     service
         .run(listener, stop_flag())
         .context("serving the lines")?;
