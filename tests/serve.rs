@@ -688,3 +688,57 @@ fn roles_bound_what_a_token_may_do_and_the_log_names_who_switched() {
         "the token itself is never logged"
     );
 }
+
+/// `site status --json` against two services, one of whose lines was switched to PROD, and a
+/// third address where nothing listens: every line of the two, with its mode, and one `down`
+/// row; exit 1 because one controller is down. The table form has the same rows.
+#[test]
+fn site_status_lists_every_line_of_every_controller_with_its_mode() {
+    let a = Server::start(&["--lines", "2"]);
+    let b = Server::start(&["--lines", "1", "--planner", "policy"]);
+    let mut c = Conn::open(&a.addr);
+    let r = c.call(json!({"type": "mode", "line": 2, "mode": "PROD"}));
+    assert_eq!(r["type"], "ack", "{r}");
+    // A port that was free a moment ago: nothing listens there.
+    let gone = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let dead = gone.local_addr().unwrap().to_string();
+    drop(gone);
+    let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["site", "status", "--json", "--wait-s", "2"])
+        .args(["--connect", &format!("dock-1={}", a.addr)])
+        .args(["--connect", &format!("dock-2={}", b.addr)])
+        .args(["--connect", &format!("dock-3={dead}")])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "a controller is down: {text}");
+    let rows: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mode = |line: &str| {
+        rows.iter()
+            .find(|r| r["line"] == line)
+            .map(|r| r["mode"].clone())
+            .unwrap_or_else(|| panic!("no row for {line}: {text}"))
+    };
+    assert_eq!(mode("dock-1/1"), "MPC");
+    assert_eq!(mode("dock-1/2"), "PROD");
+    assert_eq!(mode("dock-2/1"), "PROD");
+    let down = rows.iter().find(|r| r["controller"] == "dock-3").unwrap();
+    assert!(
+        down["state"].as_str().unwrap().starts_with("down"),
+        "{down}"
+    );
+    assert_eq!(rows.len(), 4, "{text}");
+    let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["site", "status", "--connect", &format!("dock-1={}", a.addr)])
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{table}");
+    assert!(
+        table.starts_with("line ") && table.contains("dock-1/2") && table.contains("PROD"),
+        "{table}"
+    );
+}

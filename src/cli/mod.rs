@@ -15,6 +15,7 @@ mod progress;
 mod replay;
 mod run;
 mod serve;
+mod site;
 mod train;
 pub mod values;
 
@@ -87,6 +88,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "  packline feed --stream s.csv --lines 4 --rate 5 --deadline-ms 50",
     ),
     (
+        "site",
+        "  packline site status --connect dock-2=10.0.0.12:7878 --connect dock-3=10.0.0.13:7878\n  packline site watch --connect dock-2=10.0.0.12:7878 --json   a JSON object per changed line",
+    ),
+    (
         "layout",
         "  packline layout --lines 8 > layout.json   import it in Foxglove (Layout → Import from file)",
     ),
@@ -130,6 +135,8 @@ enum Command {
     Serve(serve::ServeArgs),
     /// A line-controller stand-in: play a CSV stream into a `packline serve`.
     Feed(feed::FeedArgs),
+    /// Every line of a site's controllers at once, headless: `site status`, `site watch`.
+    Site(site::SiteArgs),
     /// The Foxglove layout for a log of K lines, on stdout (`packline layout --lines 8 > layout.json`).
     Layout(layout::LayoutArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
@@ -162,6 +169,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Console(a) => console::exec(a),
         Command::Serve(a) => serve::exec(a),
         Command::Feed(a) => feed::exec(a),
+        Command::Site(a) => site::exec(a),
         Command::Replay(a) => replay::exec(a),
         Command::Run(a) => run::exec(a),
         Command::Eval(a) => eval::exec(a),

@@ -7,6 +7,7 @@ pub mod protocol;
 pub mod resume;
 pub mod roles;
 mod service;
+pub mod site;
 
 pub use client::{Client, FeedOptions, FeedReport, Message, feed_line, refusal, request};
 pub use protocol::{MAX_LINE, ProtoError, Request, parse};
