@@ -193,6 +193,10 @@ fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
                 v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
             ),
             format!(
+                " height map: {} bin {} ({}×{}×{} cm, y↓) ",
+                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+            ),
+            format!(
                 " height map: {} bin {} ({}×{}×{} cm) ",
                 v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
             ),

@@ -234,3 +234,89 @@ impl Tally {
 fn is_zero(n: &u64) -> bool {
     *n == 0
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(bin: u32, mode: Mode, items: usize) -> BinSummary {
+        BinSummary {
+            line: 1,
+            bin,
+            mode,
+            planner: "mpc".into(),
+            items,
+            utilization: 0.5,
+            prod_decisions: if mode == Mode::Prod { items } else { 0 },
+            mpc_decisions: if mode == Mode::Mpc { items } else { 0 },
+            ms_median: 1.0,
+            ms_p99: 2.0,
+            reason: "full".into(),
+        }
+    }
+
+    /// A line that has closed 10,000 bins keeps (and sends) the last 64 and counts them all;
+    /// a console merging its views keeps the whole run, each bin once.
+    #[test]
+    fn the_tally_keeps_the_last_bins_and_counts_them_all() {
+        let mut t = Tally::default();
+        let mut history = Vec::new();
+        for b in 0..10_000u32 {
+            let mode = if b % 3 == 0 { Mode::Prod } else { Mode::Mpc };
+            t.close(&summary(b, mode, 30));
+            let view = LineView {
+                closed: t.closed.iter().copied().collect(),
+                bin_index: b + 1,
+                ..view_stub()
+            };
+            merge_closed(&mut history, &view, usize::MAX);
+        }
+        assert_eq!(t.closed.len(), RECENT_BINS);
+        assert_eq!(t.closed.front().unwrap().bin, 10_000 - RECENT_BINS as u32);
+        assert_eq!(t.totals.bins(), 10_000);
+        assert_eq!((t.totals.prod, t.totals.mpc), (3334, 6666));
+        assert_eq!(t.totals.parcels, 300_000);
+        assert_eq!(history.len(), 10_000);
+        assert!(
+            history
+                .windows(2)
+                .all(|w| w[1].bin == w[0].bin + 1 && w[1].first == w[0].end())
+        );
+        // A replay stepped back: bins past the open one go.
+        let back = LineView {
+            closed: Vec::new(),
+            bin_index: 5000,
+            ..view_stub()
+        };
+        merge_closed(&mut history, &back, usize::MAX);
+        assert_eq!(history.len(), 5000);
+    }
+
+    fn view_stub() -> LineView {
+        LineView {
+            id: 1,
+            name: "line 1".into(),
+            mode: Mode::Mpc,
+            planner: "mpc".into(),
+            bin: crate::packing::BinSpec::JD_CAGE,
+            bin_index: 0,
+            heights: Vec::new(),
+            last: None,
+            queue: Vec::new(),
+            alpha: Vec::new(),
+            decision: None,
+            decided: None,
+            utilization: 0.0,
+            closed: Vec::new(),
+            totals: BinTotals::default(),
+            ms: 0.0,
+            behind: false,
+            steps: 0,
+            finished: false,
+            switched_by: None,
+            shift_alarm: None,
+            behind_feed: 0,
+            note: None,
+        }
+    }
+}
