@@ -1,14 +1,10 @@
 //! `packline gen` and `packline eval` as a user runs them.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn packline(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_packline"))
-        .args(args)
-        .output()
-        .expect("packline runs")
-}
+mod common;
+use common::packline;
 
 fn gen_stream(dir: &Path, preset: &str, n: usize, seed: u64) -> PathBuf {
     let out = packline(&[

@@ -2,12 +2,8 @@
 
 use std::process::{Command, Output};
 
-fn packline(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_packline"))
-        .args(args)
-        .output()
-        .expect("packline runs")
-}
+mod common;
+use common::packline;
 
 /// Asserts that a run succeeded, showing its stderr if not.
 fn succeeded(out: &Output) {

@@ -2,21 +2,11 @@
 //! files are inspected and recovered, and a logged line can be re-run under another planner.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_packline")
-}
-
-fn packline(args: &[&str]) -> Output {
-    Command::new(bin())
-        .args(args)
-        .output()
-        .expect("packline runs")
-}
-
 mod common;
+use common::{bin, packline};
 
 fn python(args: &[&str]) -> serde_json::Value {
     let out = Command::new(common::python())

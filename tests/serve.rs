@@ -10,20 +10,10 @@ use serde_json::{Value, json};
 
 mod common;
 use common::{Conn, Server, refused};
+use common::{bin, packline};
 
 /// The learned policy trained for the 10x10x10 bin these tests pack.
 const PCT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_packline")
-}
-
-fn packline(args: &[&str]) -> Output {
-    Command::new(bin())
-        .args(args)
-        .output()
-        .expect("packline runs")
-}
 
 fn stream(dir: &Path, n: usize, seed: u64) -> PathBuf {
     let out = packline(&[

@@ -1,11 +1,24 @@
-//! What the integration tests share: `packline serve` on a free port, the tests' Python, and
-//! a real pseudo-terminal for the console.
+//! What the integration tests share: the binary (`packline ARGS`), `packline serve` on a free
+//! port, the tests' Python, and a real pseudo-terminal for the console.
 #![allow(dead_code)]
 
 pub mod term;
 
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, Command, Output, Stdio};
+
+/// The packline binary under test.
+pub fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_packline")
+}
+
+/// Runs `packline ARGS` to its end.
+pub fn packline(args: &[&str]) -> Output {
+    Command::new(bin())
+        .args(args)
+        .output()
+        .expect("packline runs")
+}
 
 unsafe extern "C" {
     #[link_name = "kill"]
