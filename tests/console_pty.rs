@@ -114,9 +114,11 @@ fn console_records_every_line_and_same_stream_pairs_them() {
     t.send(&["m"]);
     t.wait_for(&["Switch line 1"], SHORT);
     t.send(&["y"]);
-    t.wait_for(&["1 line 1 MPC"], LONG);
-    // Wait for line 1's first decisions in MPC mode to be on screen before quitting.
-    std::thread::sleep(Duration::from_secs(2));
+    // Line 1's first decisions in MPC mode are on screen (its search's trajectories).
+    t.wait_for(
+        &["1 line 1 MPC", "height map: line 1", "trajectories for"],
+        LONG,
+    );
     t.send(&["q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
 

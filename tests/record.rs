@@ -224,7 +224,12 @@ fn sigterm_finishes_the_file() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Signal it once its log has its first chunks on disk (it runs 25 s at --realtime 200/s).
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) < 4096 {
+        assert!(Instant::now() < deadline, "the log never grew");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     // SAFETY: sending a signal to our own child process.
     unsafe {
         libc_kill(child.id() as i32, 15);

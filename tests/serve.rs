@@ -252,11 +252,19 @@ fn a_controller_killed_mid_stream_reconnects_and_the_log_loses_nothing() {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1200));
+    // Kill the feed once the line has placed a few parcels (not after a guessed time).
+    let mut c = Conn::open(&server.addr);
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while c.call(json!({"type": "status"}))["steps"].as_u64().unwrap() <= 10 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the feed placed nothing"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     first.kill().unwrap();
     first.wait().unwrap();
     // The line kept its state: status shows where it stands.
-    let mut c = Conn::open(&server.addr);
     let st = c.call(json!({"type": "status"}));
     let steps = st["steps"].as_u64().unwrap();
     assert!(steps > 10 && steps < 400, "killed mid-stream: {st}");
