@@ -164,6 +164,23 @@ def abuser(addr, stop, rng):
         stop.wait(0.5)
 
 
+def check_resume(c, what, expected, window, failures):
+    """Checks each line's rebuilt steps against `expected` (acknowledged placements), allowing
+    `window[line]` fewer without --sync and one more (the placement in flight at the kill);
+    sets `expected` to what was rebuilt and returns the placements lost."""
+    lost = 0
+    for line in expected:
+        steps = c.call({"type": "status", "line": line})["steps"]
+        missing = expected[line] - steps
+        allowed = 0 if SYNC else window.get(line, 0)
+        if missing < -1 or missing > allowed:
+            failures.append(f"{what} line {line}: {expected[line]} acknowledged, {steps} "
+                            f"rebuilt (the window allows {allowed})")
+        lost += max(missing, 0)
+        expected[line] = steps
+    return lost
+
+
 def main():
     rng = random.Random(SEED)
     tmp = tempfile.mkdtemp(prefix="soak-")
@@ -181,18 +198,7 @@ def main():
         p, addr = start(tmp, k)
         # The invariant: what the lines rebuilt against what was acknowledged.
         c = Conn(addr)
-        lost = 0
-        for line in range(1, LINES + 1):
-            steps = c.call({"type": "status", "line": line})["steps"]
-            missing = expected[line] - steps
-            window = acked_window.get(line, 0) if k > 0 else 0
-            # One more than acknowledged is the placement in flight at the kill: logged (and
-            # with --sync, synced) but its ack never read.
-            if missing < -1 or (SYNC and missing > 0) or missing > window:
-                failures.append(f"session {k} line {line}: {expected[line]} acknowledged, "
-                                f"{steps} rebuilt (the window allows {0 if SYNC else window})")
-            lost += max(missing, 0)
-            expected[line] = steps
+        lost = check_resume(c, f"session {k}", expected, acked_window if k > 0 else {}, failures)
         total_lost += lost
         stop = threading.Event()
         acked = {line: 0 for line in range(1, LINES + 1)}
@@ -241,15 +247,7 @@ def main():
     # The last session's kill, checked by one more resume.
     p, addr = start(tmp, k)
     c = Conn(addr)
-    lost = 0
-    for line in range(1, LINES + 1):
-        steps = c.call({"type": "status", "line": line})["steps"]
-        missing = expected[line] - steps
-        window = acked_window.get(line, 0)
-        if missing < -1 or (SYNC and missing > 0) or missing > window:
-            failures.append(f"final resume line {line}: {expected[line]} acknowledged, "
-                            f"{steps} rebuilt")
-        lost += max(missing, 0)
+    lost = check_resume(c, "final resume", expected, acked_window, failures)
     total_lost += lost
     p.send_signal(signal.SIGTERM)
     p.wait()
