@@ -479,8 +479,7 @@ mod tests {
             "{s:?}"
         );
         assert!(s.messages.len() > 100);
-        // Every schema of the log is one we write (the sample logs predate the alarm's).
-        assert!(s.schemas.len() >= crate::record::SCHEMAS.len() - 1, "{s:?}");
+        assert_eq!(s.schemas.len(), crate::record::SCHEMAS.len());
         assert!(s.channels.values().any(|c| c.topic == "/line/1/decision"));
     }
 
@@ -605,9 +604,13 @@ mod tests {
     fn damage_in_one_chunk_loses_that_chunk_only() {
         let b = sample("jd-mpc.mcap");
         let whole = Scan::of(&b);
-        // Byte 221825 set to 0xc9 made the old reader allocate 4 EiB.
+        // A byte in the middle of a middle chunk (a flip there once made the reader allocate
+        // 4 EiB).
+        let chunks: Vec<_> = records(&b).into_iter().filter(|r| r.1 == 0x06).collect();
+        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+        let (start, _, end) = chunks[chunks.len() / 2];
         let mut d = b.clone();
-        d[221_825] = 0xc9;
+        d[(start + end) / 2] ^= 0x36;
         let s = Scan::of(&d);
         assert!(!s.damaged.is_empty(), "the damage is reported");
         assert!(s.messages.len() < whole.messages.len());
