@@ -410,7 +410,8 @@ mod tests {
         assert!(
             (0..whole.lines[0].decisions.len()).all(|k| whole.view(0, k).unwrap().note.is_none())
         );
-        b[221_825] = 0xc9;
+        let at = crate::record::scan::tests::middle_of_a_middle_chunk(&b);
+        b[at] ^= 0x36;
         let c = crate::record::read_bytes(&b, "damaged".into()).unwrap();
         assert!(!c.damaged.is_empty());
         let log = ReplayLog::from_contents(&c);

@@ -463,7 +463,7 @@ impl Scan {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn sample(name: &str) -> Vec<u8> {
@@ -481,6 +481,14 @@ mod tests {
         assert!(s.messages.len() > 100);
         assert_eq!(s.schemas.len(), crate::record::SCHEMAS.len());
         assert!(s.channels.values().any(|c| c.topic == "/line/1/decision"));
+    }
+
+    /// A byte in the middle of the middle chunk of an intact log (for damage tests).
+    pub(crate) fn middle_of_a_middle_chunk(b: &[u8]) -> usize {
+        let chunks: Vec<_> = records(b).into_iter().filter(|r| r.1 == 0x06).collect();
+        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+        let (start, _, end) = chunks[chunks.len() / 2];
+        (start + end) / 2
     }
 
     /// The top-level records of an intact file: (offset, opcode, end).
@@ -606,11 +614,8 @@ mod tests {
         let whole = Scan::of(&b);
         // A byte in the middle of a middle chunk (a flip there once made the reader allocate
         // 4 EiB).
-        let chunks: Vec<_> = records(&b).into_iter().filter(|r| r.1 == 0x06).collect();
-        assert!(chunks.len() >= 3, "{} chunks", chunks.len());
-        let (start, _, end) = chunks[chunks.len() / 2];
         let mut d = b.clone();
-        d[(start + end) / 2] ^= 0x36;
+        d[middle_of_a_middle_chunk(&b)] ^= 0x36;
         let s = Scan::of(&d);
         assert!(!s.damaged.is_empty(), "the damage is reported");
         assert!(s.messages.len() < whole.messages.len());
