@@ -97,12 +97,13 @@ struct LineState {
     line: Line,
     tally: Tally,
     watchers: Vec<Arc<Mailbox>>,
-    /// The line changed since its view was last posted to its watchers.
-    changed: bool,
 }
 
 struct Slot {
     state: Mutex<LineState>,
+    /// The line changed since its view was last posted to its watchers: read without the
+    /// line's lock, so posting after a request locks only the lines it changed.
+    changed: AtomicBool,
     /// Held by the search running on this line.
     gate: tokio::sync::Mutex<()>,
 }
@@ -359,8 +360,8 @@ impl Service {
                         line,
                         tally: Tally::default(),
                         watchers: Vec::new(),
-                        changed: false,
                     }),
+                    changed: AtomicBool::new(false),
                     gate: tokio::sync::Mutex::new(()),
                 })
                 .collect(),
@@ -472,8 +473,8 @@ impl Service {
 
     /// Marks the line changed: its view goes to its watchers once the request is answered
     /// ([`Self::post_views`]).
-    fn publish(st: &mut LineState) {
-        st.changed = true;
+    fn publish(slot: &Slot) {
+        slot.changed.store(true, Ordering::SeqCst);
     }
 
     /// Posts the view of every changed line to its watchers: the view is taken under the line's
@@ -481,12 +482,11 @@ impl Service {
     /// history), serialised outside it, once, and shared by every watcher.
     fn post_views(&self) {
         for (i, s) in self.slots.iter().enumerate() {
+            if !s.changed.swap(false, Ordering::SeqCst) {
+                continue;
+            }
             let (view, to) = {
                 let mut st = lock(&s.state);
-                if !st.changed {
-                    continue;
-                }
-                st.changed = false;
                 st.watchers.retain(|w| !w.closed.load(Ordering::Relaxed));
                 if st.watchers.is_empty() {
                     continue;
@@ -633,9 +633,8 @@ impl Service {
     fn watch(&self, conn: &mut Conn) {
         conn.watching = true;
         for s in &self.slots {
-            let mut st = lock(&s.state);
-            st.watchers.push(conn.views.clone());
-            Self::publish(&mut st);
+            lock(&s.state).watchers.push(conn.views.clone());
+            Self::publish(s);
         }
         self.post_views();
     }
@@ -773,7 +772,7 @@ impl Service {
                 unreachable!("answered above")
             }
         };
-        Self::publish(st);
+        Self::publish(slot);
         Ok(out)
     }
 
@@ -933,7 +932,9 @@ impl Service {
                 "explanation": e,
             }),
         );
-        Self::publish(st);
+        if let Ok(slot) = self.slot(line) {
+            Self::publish(slot);
+        }
         v
     }
 
