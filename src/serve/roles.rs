@@ -24,8 +24,8 @@ use super::protocol::Request;
 /// Characters a token needs at least.
 pub const MIN_TOKEN: usize = 16;
 
-/// What a token may do.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What a token may do: each role may what the ones before it may, and more.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Role {
     Viewer,
     Operator,
@@ -46,27 +46,23 @@ impl Role {
 
     /// Whether the role may switch a line's mode.
     pub fn may_switch(self) -> bool {
-        !matches!(self, Role::Viewer)
+        self >= Role::Operator
     }
 
     /// Whether the role may make `request`.
     pub fn permits(self, request: &Request) -> bool {
-        match request {
-            Request::Hello { .. } | Request::Watch | Request::Status => true,
-            Request::Mode { .. } => self.may_switch(),
-            Request::Scan { .. }
-            | Request::Plan { .. }
-            | Request::Placed { .. }
-            | Request::BinClosed { .. } => matches!(self, Role::Controller | Role::All),
-        }
+        self >= Role::needed(request)
     }
 
-    /// The least role that may make `request`, for a refusal's message.
+    /// The least role that may make `request`.
     pub fn needed(request: &Request) -> Role {
         match request {
             Request::Hello { .. } | Request::Watch | Request::Status => Role::Viewer,
             Request::Mode { .. } => Role::Operator,
-            _ => Role::Controller,
+            Request::Scan { .. }
+            | Request::Plan { .. }
+            | Request::Placed { .. }
+            | Request::BinClosed { .. } => Role::Controller,
         }
     }
 }

@@ -41,7 +41,7 @@ impl std::str::FromStr for Controller {
 }
 
 /// One line of the site, as the overview shows it.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct LineRow {
     pub controller: String,
     /// `controller/line`.
@@ -70,8 +70,7 @@ pub struct LineRow {
 
 impl LineRow {
     fn of(controller: &str, v: &LineView) -> Self {
-        let recent: Vec<_> = v.closed.to_vec();
-        let s = ab::mode_summary(&[&recent], v.mode);
+        let s = ab::mode_summary(&[&v.closed], v.mode);
         let alpha =
             (!v.alpha.is_empty()).then(|| v.alpha.iter().sum::<f64>() / v.alpha.len() as f64);
         LineRow {
@@ -93,13 +92,7 @@ impl LineRow {
             controller: controller.to_string(),
             line: format!("{controller}/*"),
             state: format!("down: {why}"),
-            mode: None,
-            bins: None,
-            utilization: None,
-            familiarity: None,
-            shift_alarm: None,
-            late: None,
-            steps: None,
+            ..LineRow::default()
         }
     }
 
