@@ -89,7 +89,6 @@ pub struct App {
     /// The themes `t` cycles through.
     pub themes: Vec<Theme>,
     pub color_mode: ColorMode,
-    pub last_update: Option<Instant>,
     /// When each line's last view came: on this machine's clock, and the wall clock (ns).
     pub updated: Vec<Option<(Instant, u64)>>,
     /// Each line's closed bins seen so far (at most [`HISTORY_BINS`]), for the A/B.
@@ -142,7 +141,6 @@ impl App {
             theme: Theme::by_name("dark").expect("the dark theme ships"),
             themes: super::config::all_themes(&[]),
             color_mode: ColorMode::auto(),
-            last_update: None,
             updated: vec![None; n],
             history: vec![Vec::new(); n],
             link: Link::Up,
@@ -270,10 +268,8 @@ impl App {
                 merge_closed(h, &v, HISTORY_BINS);
             }
             *slot = Some(v);
-            let now = Instant::now();
-            self.last_update = Some(now);
             if let Some(u) = self.updated.get_mut(i) {
-                *u = Some((now, crate::record::now_ns()));
+                *u = Some((Instant::now(), crate::record::now_ns()));
             }
         }
     }
@@ -298,6 +294,15 @@ impl App {
                 self.link = Link::Up;
             }
         }
+    }
+
+    /// Seconds since the last view of any line, if one has come.
+    pub fn since_any(&self) -> Option<f64> {
+        self.updated
+            .iter()
+            .flatten()
+            .map(|(t, _)| t.elapsed().as_secs_f64())
+            .reduce(f64::min)
     }
 
     /// Seconds since line `i`'s last view, if it has sent one.

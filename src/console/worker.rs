@@ -55,11 +55,6 @@ struct Runner {
     rate: f64,
 }
 
-/// The feed's parcels a second now.
-fn rate_of(r: &Runner) -> f64 {
-    r.rate * r.speed
-}
-
 impl Runner {
     /// Records `events`; a recording that fails stops recording this line and says so on screen.
     fn record(&mut self, events: &[Event]) {
@@ -89,12 +84,13 @@ impl Runner {
                     self.send();
                 }
             }
+            // The clock runs at the old pace up to the change.
             WorkerCommand::Pause(p) => {
-                self.feed(rate_of(self));
+                self.feed();
                 self.paused = p;
             }
             WorkerCommand::Speed(s) => {
-                self.feed(rate_of(self));
+                self.feed();
                 self.speed = s;
             }
             WorkerCommand::Quit => return false,
@@ -111,18 +107,22 @@ impl Runner {
             .is_ok()
     }
 
-    /// Moves the conveyor clock to now, at `rate` parcels a second (none while paused).
-    fn feed(&mut self, rate: f64) {
+    /// The feed's parcels a second now.
+    fn pace(&self) -> f64 {
+        self.rate * self.speed
+    }
+
+    /// Moves the conveyor clock to now, at the current pace (none while paused).
+    fn feed(&mut self) {
         let now = Instant::now();
         if !self.paused {
-            self.fed += now.duration_since(self.clock).as_secs_f64() * rate;
+            self.fed += now.duration_since(self.clock).as_secs_f64() * self.pace();
         }
         self.clock = now;
     }
 
-    fn run(mut self, rx: Receiver<WorkerCommand>, rate: f64) {
+    fn run(mut self, rx: Receiver<WorkerCommand>) {
         let budget = self.line.cfg.budget.time;
-        self.rate = rate;
         self.clock = Instant::now();
         loop {
             while let Ok(c) = rx.try_recv() {
@@ -142,13 +142,12 @@ impl Runner {
                     Err(_) => return,
                 }
             }
-            self.feed(rate_of(&self));
             let events = self.line.step();
             self.record(&events);
             for e in &events {
                 self.tally.observe(e, budget);
             }
-            self.feed(rate_of(&self));
+            self.feed();
             let lag = (self.fed.floor() as u64).saturating_sub(self.line.steps());
             self.tally.behind_feed = if lag > FEED_SLACK { lag } else { 0 };
             if !self.send() {
@@ -156,12 +155,12 @@ impl Runner {
             }
             // Wait for the next parcel to arrive, answering commands as they come.
             loop {
-                self.feed(rate_of(&self));
+                self.feed();
                 let due = (self.line.steps() + 1) as f64 - self.fed;
                 if due <= 0.0 || self.paused {
                     break;
                 }
-                let left = Duration::from_secs_f64(due / rate_of(&self).max(0.01));
+                let left = Duration::from_secs_f64(due / self.pace().max(0.01));
                 match rx.recv_timeout(left) {
                     Ok(c) => {
                         if !self.command(c) {
@@ -197,6 +196,6 @@ pub fn spawn_line(
         clock: Instant::now(),
         rate,
     };
-    let handle = std::thread::spawn(move || runner.run(rx, rate));
+    let handle = std::thread::spawn(move || runner.run(rx));
     Worker { name, tx, handle }
 }
