@@ -564,13 +564,14 @@ fn with_interval(x: f64, i: Option<(f64, f64)>) -> String {
 /// The A/B rows: paired on the same parcels where every line packs the same stream, else each
 /// mode's own bins, labelled as not comparable (see [`crate::line::ab`]). The last row is the
 /// verdict, with the lines that fell behind their feed.
-fn ab_rows(app: &App) -> (Vec<fit::Column>, String, Style) {
+/// The verdict comes in two wordings, the long one first and one for a narrow panel.
+fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
     let lines = app.histories();
     let prod = ab::mode_summary(&lines, Mode::Prod);
     let mpc = ab::mode_summary(&lines, Mode::Mpc);
     let mixed = ab::mixed(&lines);
     let (cols, verdict, style) = match app.paired.then(|| ab::paired(&lines)).flatten() {
-        Some(p) if app.paired => {
+        Some(p) => {
             let row = |r: &ab::ModeRow| {
                 if p.blocks == 0 {
                     ["–".to_string(), "–".to_string()]
@@ -637,7 +638,7 @@ fn ab_rows(app: &App) -> (Vec<fit::Column>, String, Style) {
                     2,
                 ),
             ];
-            (cols, p.verdict_text(), style)
+            (cols, [p.verdict_text(), p.verdict_head()], style)
         }
         _ => {
             let row = |m: &ab::ModeSummary| {
@@ -659,15 +660,21 @@ fn ab_rows(app: &App) -> (Vec<fit::Column>, String, Style) {
                 fit::Column::new("items/bin", vec![rp[1].clone(), rm[1].clone()], 5),
                 fit::Column::new("decision ms", vec![rp[2].clone(), rm[2].clone()], 4),
             ];
-            let mut text = if app.paired {
-                "too few bins: none closed yet".to_string()
+            let text = if app.paired {
+                let t = "too few bins: none closed yet";
+                [t.to_string(), t.to_string()]
             } else {
-                "not comparable: each line packs its own parcels (--same-stream pairs them)"
-                    .to_string()
+                let short = "not comparable: each line packs its own parcels";
+                [
+                    format!("{short} (--same-stream pairs them)"),
+                    short.to_string(),
+                ]
             };
-            if mixed > 0 {
-                text = format!("{mixed} mixed · {text}");
-            }
+            let text = if mixed > 0 {
+                text.map(|t| format!("{mixed} mixed · {t}"))
+            } else {
+                text
+            };
             (cols, text, Style::default().add_modifier(Modifier::DIM))
         }
     };
@@ -681,15 +688,13 @@ fn ab_rows(app: &App) -> (Vec<fit::Column>, String, Style) {
     if behind.is_empty() {
         (cols, verdict, style)
     } else {
-        let warn = format!("{verdict} · ⚠ behind the feed: line {}", behind.join(", "));
+        let [long, short] = verdict;
+        let warn = [
+            format!("{long} · ⚠ behind the feed: line {}", behind.join(", ")),
+            format!("{short} ⚠"),
+        ];
         (cols, warn, app.fg(app.theme.alert))
     }
-}
-
-/// The verdict without its parenthesis or the feed's line numbers, for a narrow panel.
-fn short_verdict(v: &str) -> String {
-    let v = v.split(" (").next().unwrap_or(v);
-    v.split(" · ⚠").next().unwrap_or(v).to_string() + if v.contains("⚠") { " ⚠" } else { "" }
 }
 
 fn ab(f: &mut Frame, app: &App, area: Rect) {
@@ -733,7 +738,7 @@ fn ab(f: &mut Frame, app: &App, area: Rect) {
     );
     f.render_widget(t, split[0]);
     // The verdict takes the panel's whole width, in words that shorten where it is narrow.
-    let verdict = fit::title(&[verdict.clone(), short_verdict(&verdict)], body.width);
+    let verdict = fit::title(&verdict, body.width);
     f.render_widget(
         Paragraph::new(Span::styled(verdict, style.add_modifier(Modifier::BOLD))),
         split[1],
@@ -808,7 +813,7 @@ fn stale_since(ns: u64) -> String {
 fn status(f: &mut Frame, app: &App, area: Rect) {
     let age = app
         .age(app.selected)
-        .or_else(|| app.last_update.map(|t| t.elapsed().as_secs_f64()))
+        .or_else(|| app.since_any())
         .map(|t| format!("{t:.1}s"))
         .unwrap_or_else(|| "–".into());
     let stale = app.stale(app.selected);
@@ -1064,7 +1069,6 @@ mod tests {
         for v in views {
             app.update(v);
         }
-        app.last_update = None;
         app.updated.iter_mut().for_each(|u| *u = None);
         // Their wall-clock times differ run to run.
         app.events.clear();
@@ -1287,7 +1291,6 @@ mod replay_tests {
         v.ms = 0.5;
         v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
         app.update(v);
-        app.last_update = None;
         app.updated.iter_mut().for_each(|u| *u = None);
         // Their wall-clock times differ run to run.
         app.events.clear();

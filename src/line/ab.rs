@@ -80,6 +80,15 @@ pub struct Paired {
 }
 
 impl Paired {
+    /// The verdict's words alone, for a narrow panel: [`Paired::verdict_text`] without the
+    /// figures of `not yet`.
+    pub fn verdict_head(&self) -> String {
+        match self.verdict {
+            Verdict::NotYet => "not yet: the interval holds 0".to_string(),
+            _ => self.verdict_text(),
+        }
+    }
+
     /// The verdict in words, e.g. `MPC ahead: +4.1 pp [+1.2, +7.0], 74 bins`.
     pub fn verdict_text(&self) -> String {
         let pp = |x: f64| format!("{:+.1}", x * 100.0);
@@ -97,7 +106,8 @@ impl Paired {
             Verdict::Ahead => with("ahead"),
             Verdict::Behind => with("behind"),
             Verdict::NotYet => format!(
-                "not yet: the interval holds 0 ({} pp [{}, {}], {} bins)",
+                "{} ({} pp [{}, {}], {} bins)",
+                self.verdict_head(),
                 pp(self.delta),
                 pp(self.interval.map_or(0.0, |i| i.0)),
                 pp(self.interval.map_or(0.0, |i| i.1)),
