@@ -216,13 +216,7 @@ fn console_attached_to_a_service_switches_its_line() {
     let _ = feed.kill();
     let _ = feed.wait();
     assert!(server.stop().status.success());
-    let c = packline::record::read_log(&log).unwrap();
-    let switch = c
-        .messages
-        .iter()
-        .find(|m| m.topic == "/line/1/mode")
-        .expect("the switch is logged");
-    let v: serde_json::Value = serde_json::from_slice(&switch.data).unwrap();
+    let v = common::first_mode_switch(&log, 1);
     assert_eq!(v["to"], "PROD", "{v}");
     // Who switched, and from which address.
     let by = v["by"].as_str().unwrap();

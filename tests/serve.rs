@@ -667,13 +667,7 @@ fn roles_bound_what_a_token_may_do_and_the_log_names_who_switched() {
     assert_eq!(r["type"], "ack", "{r}");
     drop((viewer, op, plc));
     assert!(server.stop().status.success());
-    let c = packline::record::read_log(&log).unwrap();
-    let switch = c
-        .messages
-        .iter()
-        .find(|m| m.topic == "/line/1/mode")
-        .expect("the switch is logged");
-    let v: Value = serde_json::from_slice(&switch.data).unwrap();
+    let v = common::first_mode_switch(&log, 1);
     let by = v["by"].as_str().unwrap();
     assert!(
         by.starts_with("shift lead from 127.0.0.1:")

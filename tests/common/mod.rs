@@ -20,6 +20,18 @@ pub fn packline(args: &[&str]) -> Output {
         .expect("packline runs")
 }
 
+/// The first mode switch of `line` in the log at `log` (its `packline.ModeChange` as JSON).
+pub fn first_mode_switch(log: &std::path::Path, line: u32) -> serde_json::Value {
+    let c = packline::record::read_log(log).expect("the log reads");
+    let topic = format!("/line/{line}/mode");
+    let m = c
+        .messages
+        .iter()
+        .find(|m| m.topic == topic)
+        .expect("the switch is logged");
+    serde_json::from_slice(&m.data).expect("a switch is JSON")
+}
+
 unsafe extern "C" {
     #[link_name = "kill"]
     pub fn libc_kill(pid: i32, sig: i32) -> i32;
