@@ -107,6 +107,11 @@ pub(crate) struct ModelArgs {
     /// GOPT's network, for `gopt` and `mpc-gopt` (made with `packline train --backbone gopt`).
     #[arg(long)]
     pub(crate) gopt_model: Option<PathBuf>,
+    /// A model whose critic values the searches' plan ends instead of the prior's own; repeat it
+    /// for an ensemble (`mean − κ·sd`, κ from --pessimism). The prior's critic takes part only
+    /// if its file is listed too. A departure: docs/results.md, "Critics apart".
+    #[arg(long = "critic", value_name = "FILE")]
+    pub(crate) critics: Vec<PathBuf>,
     /// Use a model trained for another bin size (GOPT's inputs are normalised to the bin, so it
     /// may carry over; the PCT-style net's are too, but it was not built to).
     #[arg(long)]
@@ -156,6 +161,11 @@ impl ModelArgs {
         if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
             models.gopt = Err(Arc::new(why));
         }
+        for (m, p) in models.critics.iter().zip(&self.critics) {
+            if let Some(why) = other(m, p.display().to_string()) {
+                bail!(why);
+            }
+        }
         if let (Some(m), Some(p)) = (&models.lookahead, &self.lookahead_model)
             && let Some(why) = other(m, p.display().to_string())
         {
@@ -183,10 +193,16 @@ impl ModelArgs {
                 .map(Arc::new)
                 .map_err(|e| Arc::new(e.into())),
         };
+        let critics = self
+            .critics
+            .iter()
+            .map(|p| Ok(Arc::new(Model::load(p)?)))
+            .collect::<Result<_>>()?;
         Ok(packline::eval::Models {
             policy,
             lookahead,
             gopt,
+            critics,
         })
     }
 }
@@ -326,6 +342,9 @@ pub(crate) struct PlanArgs {
     /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end).
     #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
+    /// κ of the --critic ensemble's value, `mean − κ·sd` over the critics (0: their mean).
+    #[arg(long, default_value_t = SearchOptions::default().pessimism, value_parser = super::values::pessimism)]
+    pub(crate) pessimism: f64,
 }
 
 impl PlanArgs {
@@ -338,6 +357,7 @@ impl PlanArgs {
         SearchOptions {
             plan_end: self.plan_end,
             forecast: self.forecast,
+            pessimism: self.pessimism,
             ..SearchOptions::for_setting(setting)
         }
     }

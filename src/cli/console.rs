@@ -152,7 +152,12 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         stop: Some(stop_flag()),
         ..opts
     };
-    let ctx = packline::console::demo_context(models.policy.clone(), models.gopt.clone(), &opts);
+    let ctx = packline::console::demo_context(
+        models.policy.clone(),
+        models.gopt.clone(),
+        models.critics.clone(),
+        &opts,
+    );
     let lines = demo_lines(&ctx, &opts)?;
     let links = start(lines, &opts, record).with_context(|| match &a.record {
         Some(p) => format!("starting the lines, recording to {}", p.display()),

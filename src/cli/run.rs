@@ -109,6 +109,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
         gopt_model: models.gopt.clone(),
+        critics: models.critics.clone(),
         search: a.plan.search(pack.setting),
         lookahead: a.plan.lookahead.max(1),
     };

@@ -165,6 +165,11 @@ pub fn alpha_window(s: &str) -> Result<usize, String> {
     count(s, 16, "the familiarity window")
 }
 
+/// κ of the critics' ensemble: 0 to 10.
+pub fn pessimism(s: &str) -> Result<f64, String> {
+    real_in(s, 0.0..=10.0, "the pessimism κ")
+}
+
 /// Parcels forecast behind the queue: 0 (none) to 16.
 pub fn forecast(s: &str) -> Result<usize, String> {
     number_in(s, 0..=16, "forecast parcels")

@@ -202,7 +202,12 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
 
 /// The planner context of the demo: the default (or given) models, default search settings
 /// but for the forecast.
-pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions) -> PlannerContext {
+pub fn demo_context(
+    model: ModelSlot,
+    gopt_model: ModelSlot,
+    critics: Vec<Arc<crate::policy::Model>>,
+    opts: &DemoOptions,
+) -> PlannerContext {
     PlannerContext {
         cfg: opts.pack,
         seed: opts.seed,
@@ -216,6 +221,7 @@ pub fn demo_context(model: ModelSlot, gopt_model: ModelSlot, opts: &DemoOptions)
             ..SearchOptions::for_setting(opts.pack.setting)
         },
         lookahead: 4,
+        critics,
     }
 }
 

@@ -31,6 +31,8 @@ pub struct Models {
     pub lookahead: Option<Arc<Model>>,
     /// GOPT's network, for `gopt` and `mpc-gopt`.
     pub gopt: ModelSlot,
+    /// Critics that value the searches' plan ends in place of the prior's (`--critic`).
+    pub critics: Vec<Arc<Model>>,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.
@@ -312,6 +314,7 @@ pub fn evaluate(
         model: models.policy.clone(),
         lookahead_model: models.lookahead.clone(),
         gopt_model: models.gopt.clone(),
+        critics: models.critics.clone(),
         search: cfg.search,
         lookahead: cfg.lookahead,
     };

@@ -731,6 +731,7 @@ mod tests {
             ))),
             search,
             lookahead: 3,
+            critics: Vec::new(),
         }
     }
 

@@ -160,6 +160,9 @@ pub struct PlannerContext {
     pub gopt_model: ModelSlot,
     /// Settings of the searches (`mpc` and its variants).
     pub search: SearchOptions,
+    /// Models whose critics value the searches' plan ends in place of the prior's
+    /// (`--critic`, [`mcts`]'s `critics`); empty: the prior's own.
+    pub critics: Vec<Arc<Model>>,
     /// Lookahead queue length N the searches see (for `bfs`'s size check).
     pub lookahead: usize,
 }
@@ -240,7 +243,9 @@ pub fn build_kind(
     let name = kind.name();
     let model = || ctx.model_for(name, kind.needs_model());
     let search = |opts: SearchOptions| -> Result<Box<dyn Planner>, PlannerError> {
-        Ok(Box::new(MctsPlanner::new(name, model()?, ctx.cfg, opts)))
+        Ok(Box::new(
+            MctsPlanner::new(name, model()?, ctx.cfg, opts).with_critics(ctx.critics.clone()),
+        ))
     };
     let s = ctx.search;
     let alternative = |k: SearchKind| -> Result<Box<dyn Planner>, PlannerError> {

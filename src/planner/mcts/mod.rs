@@ -50,6 +50,7 @@
 //! candidate sets per node, reuse subtrees, evaluate leaves in batches through our own network,
 //! and explain every decision; the general crates (e.g. `mcts`) do none of these.
 
+mod critics;
 mod options;
 mod plan_end;
 mod rollout;
@@ -66,6 +67,7 @@ use super::{Action, Budget, Decision, Explanation, Planner, Trajectory};
 use crate::packing::{Bin, PackConfig};
 use crate::parcel::Parcel;
 use crate::policy::{Model, argmax};
+pub use critics::ensemble;
 pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
 pub use plan_end::PlanEnd;
 use plan_end::{Continuation, Recent, continuations};
@@ -97,6 +99,9 @@ pub struct MctsPlanner {
     table: Vec<(crate::parcel::Dims, u64)>,
     /// This decision's continuations past the queue (none: the paper's value).
     ends: Vec<Continuation>,
+    /// The models that value the plan's end in place of the prior's own critic ([`critics`]);
+    /// empty: the prior's.
+    critics: Vec<Arc<Model>>,
 }
 
 impl MctsPlanner {
@@ -118,10 +123,18 @@ impl MctsPlanner {
                 Vec::new()
             },
             ends: Vec::new(),
+            critics: Vec::new(),
             model,
             cfg,
             opts,
         }
+    }
+
+    /// Values the plan's ends with `critics` (their ensemble, [`critics::ensemble`]) instead of
+    /// the prior's own critic; none keeps the prior's.
+    pub fn with_critics(mut self, critics: Vec<Arc<Model>>) -> Self {
+        self.critics = critics;
+        self
     }
 
     /// Rounds of `opts.batch` trials until `trials` are done, the root is terminal, or the next

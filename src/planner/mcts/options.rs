@@ -117,6 +117,9 @@ pub struct SearchOptions {
     pub forecast: usize,
     /// Continuations [`PlanEnd::Mix`] averages over.
     pub mix_samples: usize,
+    /// κ of the critics' ensemble, `mean − κ·sd` ([`super::critics`]; 0 without critics or
+    /// with one).
+    pub pessimism: f64,
     /// States `bfs` may visit in one decision; it refuses to start when the worst case
     /// (candidate cap ^ lookahead) is above this.
     pub bfs_max_states: u64,
@@ -156,6 +159,7 @@ impl Default for SearchOptions {
             plan_end: PlanEnd::Run,
             forecast: 4,
             mix_samples: 4,
+            pessimism: 0.0,
             bfs_max_states: 2_000_000,
         }
     }

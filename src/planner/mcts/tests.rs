@@ -6,6 +6,7 @@ use crate::data::{GenOptions, ItemTypes, Preset, generate};
 use crate::packing::BinSpec;
 use crate::packing::Placement;
 use crate::policy::Provenance;
+use crate::policy::StateQuery;
 use crate::policy::net::{Net, NetConfig};
 use std::time::Duration;
 
@@ -466,4 +467,91 @@ fn familiarity_modes() {
     // w = 1: each position's own parcel alone.
     let own: Vec<f64> = s[..4].iter().map(|p| types.prob(p.dims)).collect();
     assert_eq!(familiarity(&types, &s[..4], 1, AlphaMode::Paper), own);
+}
+
+/// `model` with other weights (seed `seed`), for a critic apart from the prior.
+fn other_model(stream: &[Parcel], seed: u64) -> Arc<Model> {
+    let m = model(stream);
+    Arc::new(Model {
+        net: Net::new(
+            NetConfig {
+                d: 16,
+                hidden: 16,
+                max_boxes: 16,
+                extra_items: 0,
+            },
+            seed,
+        )
+        .into(),
+        ..(*m).clone()
+    })
+}
+
+#[test]
+fn critics_apart_value_the_plan_end_by_their_ensemble() {
+    let s = stream();
+    let m = model(&s);
+    let (a, b) = (other_model(&s, 11), other_model(&s, 12));
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    // A bin with two parcels in it, and the candidates of the third.
+    let mut bin = Bin::new(cfg.bin);
+    for p in &s[..2] {
+        let c = bin.candidates(p, &cfg).placements;
+        bin.place(p, &c[0]);
+    }
+    let cands = bin.candidates(&s[2], &cfg).placements;
+    let q = [
+        StateQuery {
+            bin: &bin,
+            cands: &cands,
+            queue: &s[2..4],
+            value: true,
+        },
+        StateQuery {
+            bin: &bin,
+            cands: &[],
+            queue: &[],
+            value: true,
+        },
+        StateQuery {
+            bin: &bin,
+            cands: &cands,
+            queue: &s[2..4],
+            value: false,
+        },
+    ];
+    let own = planner(&m, false).infer(&q);
+    let (va, vb) = (a.value(&bin) as f64, b.value(&bin) as f64);
+    assert_ne!(va, vb);
+    for kappa in [0.0, 1.0] {
+        let mut p = planner(&m, false).with_critics(vec![a.clone(), b.clone()]);
+        p.opts.pessimism = kappa;
+        let got = p.infer(&q);
+        // By hand: two critics, mean (va + vb) / 2, sd |va − vb| / 2.
+        let want = (va + vb) / 2.0 - kappa * (va - vb).abs() / 2.0;
+        for i in 0..2 {
+            assert!((got[i].value as f64 - want).abs() < 1e-5, "{kappa} {i}");
+        }
+        assert!(got[2].value.is_nan(), "no value asked, none given");
+        // The prior is the prior's model's, whatever the critics.
+        for i in 0..3 {
+            assert_eq!(got[i].policy, own[i].policy);
+        }
+    }
+    // One critic, the prior's own model: what the search without critics does.
+    let budget = trials(30);
+    let mine = pack(&mut planner(&m, true), &s, &budget);
+    let same = pack(
+        &mut planner(&m, true).with_critics(vec![m.clone()]),
+        &s,
+        &budget,
+    );
+    assert_eq!(placements(&mine), placements(&same));
+    // Another critic changes what the search prefers somewhere.
+    let other = pack(&mut planner(&m, true).with_critics(vec![a]), &s, &budget);
+    assert_ne!(placements(&mine), placements(&other));
 }

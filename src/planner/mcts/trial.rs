@@ -203,13 +203,47 @@ impl MctsPlanner {
 
     /// P_π and V of many states in batched network passes, one per thread's share
     /// ([`chunk`]).
+    ///
+    /// With separate critics ([`MctsPlanner::with_critics`]) the prior's model gives P_π only,
+    /// and V is the critics' mean less [`SearchOptions::pessimism`] times their spread.
     pub(super) fn infer(&self, queries: &[StateQuery]) -> Vec<crate::policy::StateEval> {
         self.valued
             .fetch_add(queries.len() as u64, std::sync::atomic::Ordering::Relaxed);
-        queries
-            .par_chunks(chunk(queries.len()))
-            .flat_map_iter(|q| self.model.net.evaluate(q))
-            .collect()
+        let by = |net: &crate::policy::Network, qs: &[StateQuery]| -> Vec<_> {
+            qs.par_chunks(chunk(qs.len()))
+                .flat_map_iter(|q| net.evaluate(q))
+                .collect()
+        };
+        if self.critics.is_empty() {
+            return by(&self.model.net, queries);
+        }
+        let priors: Vec<StateQuery> = queries
+            .iter()
+            .map(|q| StateQuery { value: false, ..*q })
+            .collect();
+        let mut out = by(&self.model.net, &priors);
+        let valued: Vec<usize> = (0..queries.len()).filter(|&i| queries[i].value).collect();
+        if valued.is_empty() {
+            return out;
+        }
+        let states: Vec<StateQuery> = valued
+            .iter()
+            .map(|&i| StateQuery {
+                cands: &[],
+                queue: &[],
+                ..queries[i]
+            })
+            .collect();
+        let values: Vec<Vec<f32>> = self
+            .critics
+            .iter()
+            .map(|c| by(&c.net, &states).into_iter().map(|e| e.value).collect())
+            .collect();
+        for (k, &i) in valued.iter().enumerate() {
+            let vs = values.iter().map(|v| v[k] as f64);
+            out[i].value = super::critics::ensemble(vs, self.opts.pessimism) as f32;
+        }
+        out
     }
 
     /// Records what [`Self::evaluate`] found for leaf `n`.
