@@ -15,8 +15,11 @@ use crate::planner::{Budget, Decision, Planner};
 
 pub mod ab;
 pub mod headless;
+mod seen;
 pub mod stats;
 mod view;
+
+use seen::SeenIds;
 pub use view::{BinTotals, ClosedBin, LineView, RECENT_BINS, Tally, merge_closed};
 
 /// Parcels per second a real line's arm places: 900 an hour (`run`'s conveyor clock).
@@ -333,8 +336,7 @@ pub struct Line {
     /// The last plan made for an externally driven line: (parcel seq, decision, ms).
     planned: Option<(u32, Decision, f64)>,
     /// Ids scanned lately (queued or placed), to refuse a duplicate scan.
-    seen: std::collections::HashSet<String>,
-    seen_order: VecDeque<String>,
+    seen: SeenIds,
     /// Scans accepted so far (the next scanned parcel's `seq`).
     scans: u32,
     /// The ids of the parcels in the open bin.
@@ -422,9 +424,6 @@ pub enum PlacedError {
     },
 }
 
-/// How many scanned ids a line remembers to refuse duplicates.
-const SEEN_IDS: usize = 100_000;
-
 impl Line {
     pub fn new(
         cfg: LineConfig,
@@ -457,7 +456,6 @@ impl Line {
             last_placed: None,
             planned: None,
             seen: Default::default(),
-            seen_order: VecDeque::new(),
             scans: 0,
             bin_ids: Default::default(),
             shift: ShiftWatch::default(),
@@ -666,13 +664,7 @@ impl Line {
         }
         p.seq = self.scans;
         self.scans += 1;
-        self.seen.insert(p.id.clone());
-        self.seen_order.push_back(p.id.clone());
-        if self.seen_order.len() > SEEN_IDS
-            && let Some(old) = self.seen_order.pop_front()
-        {
-            self.seen.remove(&old);
-        }
+        self.seen.insert(&p.id);
         let e = self.entry(&p);
         self.queue.push_back(p);
         Ok(e)
@@ -701,7 +693,7 @@ impl Line {
 
     /// The id of the last parcel scanned (a reconnecting controller goes on after it).
     pub fn last_scan(&self) -> Option<&str> {
-        self.seen_order.back().map(String::as_str)
+        self.seen.last()
     }
 
     /// The id of the parcel at the front of the queue.

@@ -371,7 +371,9 @@ pub fn predecessor(c: &LogContents) -> Option<PathBuf> {
 pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
     let key = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
     let mut read: HashSet<PathBuf> = HashSet::from([key(path)]);
-    let mut logs = vec![lean(read_log(path)?)];
+    // The log resumed from keeps its decisions whole (the lines' last plans are shown again);
+    // the older ones only what the rebuild reads.
+    let mut logs = vec![lean(read_log(path)?, true)];
     while let Some(prev) = predecessor(logs.last().expect("one log at least")) {
         let file = logs.last().expect("one log").file.clone();
         if !prev.exists() {
@@ -386,7 +388,7 @@ pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
         if logs.len() >= MAX_CHAIN {
             return Err(ResumeError::TooLong { file });
         }
-        logs.push(lean(read_log(&prev)?));
+        logs.push(lean(read_log(&prev)?, false));
     }
     logs.reverse();
     Ok(logs)
@@ -395,12 +397,27 @@ pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
 /// `log` without the payloads a resume never reads (height maps, scenes, transforms: nine
 /// tenths of a log, decompressed). Their headers stay, for the log's numbering ([`gaps`]), so
 /// a chain of many sessions costs what its scans and decisions do, not its whole history.
-fn lean(mut log: LogContents) -> LogContents {
+/// Without `explanations` a decision also drops its plan's trajectories (most of its bytes):
+/// only the last decision of a line is ever shown again, and it is in the newest log.
+fn lean(mut log: LogContents, explanations: bool) -> LogContents {
     for m in &mut log.messages {
-        if !matches!(m.kind(), "scan" | "decision" | "bin" | "mode" | "alarm") {
-            m.data = Vec::new();
+        match m.kind() {
+            "decision" if !explanations => {
+                if let Ok(mut v) = serde_json::from_slice::<serde_json::Value>(&m.data)
+                    && let Some(t) = v.pointer_mut("/decision/explanation/trajectories")
+                {
+                    *t = serde_json::Value::Array(Vec::new());
+                    if let Ok(bytes) = serde_json::to_vec(&v) {
+                        m.data = bytes;
+                    }
+                }
+            }
+            "scan" | "decision" | "bin" | "mode" | "alarm" => {}
+            _ => m.data = Vec::new(),
         }
+        m.data.shrink_to_fit();
     }
+    log.messages.shrink_to_fit();
     log
 }
 
