@@ -533,13 +533,13 @@ fn critics_apart_value_the_plan_end_by_their_ensemble() {
         let got = p.infer(&q);
         // By hand: two critics, mean (va + vb) / 2, sd |va − vb| / 2.
         let want = (va + vb) / 2.0 - kappa * (va - vb).abs() / 2.0;
-        for i in 0..2 {
-            assert!((got[i].value as f64 - want).abs() < 1e-5, "{kappa} {i}");
+        for (i, e) in got[..2].iter().enumerate() {
+            assert!((e.value as f64 - want).abs() < 1e-5, "{kappa} {i}");
         }
         assert!(got[2].value.is_nan(), "no value asked, none given");
         // The prior is the prior's model's, whatever the critics.
-        for i in 0..3 {
-            assert_eq!(got[i].policy, own[i].policy);
+        for (e, o) in got.iter().zip(&own) {
+            assert_eq!(e.policy, o.policy);
         }
     }
     // One critic, the prior's own model: what the search without critics does.
