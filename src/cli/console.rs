@@ -44,10 +44,12 @@ pub(crate) struct ConsoleArgs {
     /// Each line gets its own parcels; the A/B panel then says its rows are not comparable.
     #[arg(long)]
     pub(crate) own_streams: bool,
-    /// Watch the lines of a running `packline serve` at this address instead of simulated ones.
-    #[arg(long)]
-    pub(crate) connect: Option<String>,
-    /// With --connect (or the config file's `connect`): the service's token file (`serve
+    /// Watch the lines of a running `packline serve` at this address instead of simulated
+    /// ones. Repeat it for a site (`NAME=ADDR`, e.g. `dock-3=10.0.0.7:7878`): the console then
+    /// opens on the site overview, its lines named `NAME/LINE` (or the config's `[site]`).
+    #[arg(long, value_name = "[NAME=]ADDR")]
+    pub(crate) connect: Vec<packline::serve::site::Controller>,
+    /// With --connect (or the config file's `connect`): the services' token file (`serve
     /// --token-file`), sent in `hello`.
     #[arg(long, value_name = "FILE")]
     pub(crate) token_file: Option<std::path::PathBuf>,
@@ -73,12 +75,28 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     let (theme, color, themes) = (look.theme, look.color, look.themes);
     let lines = a.lines.or(config.console.lines).unwrap_or(4);
     // The config's `connect` is a default for the plain console, not for a recording demo.
-    let connect = a.connect.clone().or_else(|| {
-        (a.record.is_none() && !a.same_stream && !a.own_streams)
-            .then(|| config.console.connect.clone())
-            .flatten()
-    });
-    if let Some(addr) = &connect {
+    let token = a.token_file.as_deref().map(read_token).transpose()?;
+    let plain = a.record.is_none() && !a.same_stream && !a.own_streams;
+    let mut site: Vec<packline::console::Watched> = a
+        .connect
+        .iter()
+        .map(|c| (c.clone(), token.clone()))
+        .collect();
+    if site.is_empty() && plain {
+        if !config.site.controllers.is_empty() {
+            for c in &config.site.controllers {
+                let t = c.token_file.as_deref().map(read_token).transpose()?;
+                let ctl = packline::serve::site::Controller {
+                    name: c.name.clone(),
+                    addr: c.addr.clone(),
+                };
+                site.push((ctl, t.or_else(|| token.clone())));
+            }
+        } else if let Some(addr) = &config.console.connect {
+            site.push((addr.parse().map_err(anyhow::Error::msg)?, token.clone()));
+        }
+    }
+    if !site.is_empty() {
         if a.record.is_some() || a.same_stream || a.own_streams {
             bail!(
                 "--connect shows a service's lines: record them with `packline serve --record`, and feed them what you like"
@@ -91,9 +109,9 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
             fps: a.fps.max(1),
             ..DemoOptions::default()
         };
-        let token = a.token_file.as_deref().map(read_token).transpose()?;
-        let links = packline::console::connect(addr, token)
-            .with_context(|| format!("connecting to packline serve at {addr}"))?;
+        let addrs: Vec<&str> = site.iter().map(|c| c.0.addr.as_str()).collect();
+        let links = packline::console::connect_site(&site)
+            .with_context(|| format!("connecting to packline serve at {}", addrs.join(", ")))?;
         run(links, &opts).context("running the console")?;
         return Ok(ExitCode::SUCCESS);
     }

@@ -22,10 +22,11 @@ pub const HISTORY_BINS: usize = 100_000;
 pub enum Update {
     /// A line's view, after a change.
     View(Box<LineView>),
-    /// The connection to the lines' service is lost, with why, and being retried.
-    Lost(String),
+    /// The connection to a service (the index of [`App::controllers`]; 0 with one) is lost,
+    /// with why, and being retried.
+    Lost(usize, String),
     /// It is back.
-    Back,
+    Back(usize),
 }
 
 /// The connection to a service's lines (simulated lines are always `Up`).
@@ -93,7 +94,14 @@ pub struct App {
     pub updated: Vec<Option<(Instant, u64)>>,
     /// Each line's closed bins seen so far (at most [`HISTORY_BINS`]), for the A/B.
     pub history: Vec<Vec<ClosedBin>>,
-    pub link: Link,
+    /// The connection to each service (one for the demo, a replay or one `--connect`).
+    pub links: Vec<Link>,
+    /// The services' names (a site console's controllers; one unnamed otherwise).
+    pub controllers: Vec<String>,
+    /// The service each line is on (index into [`Self::links`]).
+    pub controller_of: Vec<usize>,
+    /// The site overview, when the console watches more than one service.
+    pub overview: Option<super::overview::Overview>,
     /// What happened, oldest first (at most [`EVENTS_KEPT`]).
     pub events: std::collections::VecDeque<ConsoleEvent>,
     /// The events list is open, scrolled this many events back from the latest.
@@ -143,7 +151,10 @@ impl App {
             color_mode: ColorMode::auto(),
             updated: vec![None; n],
             history: vec![Vec::new(); n],
-            link: Link::Up,
+            links: vec![Link::Up],
+            controllers: vec![String::new()],
+            controller_of: vec![0; n],
+            overview: None,
             events: Default::default(),
             events_open: None,
             mouse_on: true,
@@ -278,20 +289,30 @@ impl App {
     pub fn apply(&mut self, u: Update) {
         match u {
             Update::View(v) => self.update(*v),
-            Update::Lost(why) => {
-                if self.link == Link::Up {
-                    self.event(None, why.clone(), true);
-                    self.link = Link::Down {
+            Update::Lost(c, why) => {
+                if let Some(link) = self.links.get_mut(c)
+                    && *link == Link::Up
+                {
+                    *link = Link::Down {
                         since_ns: crate::record::now_ns(),
-                        why,
+                        why: why.clone(),
                     };
+                    self.event(None, why, true);
                 }
             }
-            Update::Back => {
-                if self.link != Link::Up {
-                    self.event(None, "reconnected".to_string(), false);
+            Update::Back(c) => {
+                if let Some(link) = self.links.get_mut(c)
+                    && *link != Link::Up
+                {
+                    *link = Link::Up;
+                    let name = &self.controllers[c];
+                    let what = if name.is_empty() {
+                        "reconnected".to_string()
+                    } else {
+                        format!("{name}: reconnected")
+                    };
+                    self.event(None, what, false);
                 }
-                self.link = Link::Up;
             }
         }
     }
@@ -320,7 +341,7 @@ impl App {
     /// never stale.
     pub fn stale(&self, i: usize) -> Option<u64> {
         let last = self.updated.get(i).copied().flatten();
-        if let Link::Down { since_ns, .. } = &self.link {
+        if let Link::Down { since_ns, .. } = self.link_of(i) {
             return Some(last.map_or(*since_ns, |(_, w)| w.min(*since_ns)));
         }
         let running = self.screen == Screen::Live
@@ -335,6 +356,24 @@ impl App {
             Some((t, w)) if running && t.elapsed() >= STALE_AFTER => Some(w),
             _ => None,
         }
+    }
+
+    /// The connection line `i` comes over.
+    pub fn link_of(&self, i: usize) -> &Link {
+        let c = self.controller_of.get(i).copied().unwrap_or(0);
+        self.links.get(c).unwrap_or(&Link::Up)
+    }
+
+    /// Watches `controllers` (names), line `i` on `controller_of[i]`: the site console, which
+    /// opens on the overview when there is more than one.
+    pub fn set_controllers(&mut self, controllers: Vec<String>, controller_of: Vec<usize>) {
+        self.links = vec![Link::Up; controllers.len().max(1)];
+        if controllers.len() > 1 {
+            self.overview = Some(super::overview::Overview::default());
+            self.screen = Screen::Site;
+        }
+        self.controllers = controllers;
+        self.controller_of = controller_of;
     }
 
     /// The closed bins of every line, for the A/B.
@@ -412,6 +451,11 @@ impl App {
     /// Handles one key by the key table ([`super::keys`]) of the current screen; returns what
     /// the console loop must do.
     pub fn key(&mut self, k: KeyEvent) -> Vec<Command> {
+        if self.screen == Screen::Site
+            && let Some(done) = self.overview_key(k)
+        {
+            return done;
+        }
         let n = self.names.len().max(1);
         let Some(action) = keys::action(self.screen, &k) else {
             return vec![];
@@ -542,7 +586,18 @@ impl App {
                 vec![Command::Mouse(self.mouse_on)]
             }
             Action::Redraw => vec![Command::Redraw],
-            Action::Yes | Action::No => vec![],
+            // A site console's line detail: back to the overview.
+            Action::No if self.overview.is_some() => {
+                self.screen = Screen::Site;
+                vec![]
+            }
+            Action::Yes
+            | Action::No
+            | Action::Open
+            | Action::Sort
+            | Action::SortBack
+            | Action::Filter
+            | Action::CommandLine => vec![],
         }
     }
 }

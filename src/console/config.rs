@@ -9,6 +9,12 @@
 //!   theme = "high-contrast"    # a shipped theme or one of the user's
 //!   color = "256"              # auto, truecolor, 256, 16 or none
 //!   connect = "10.0.0.5:7878"  # attach to this service instead of the demo
+//!
+//!   [site]                     # the site console: several services at once
+//!   controllers = [
+//!     { name = "dock-1", addr = "10.0.0.5:7878", token_file = "/etc/packline/dock-1.token" },
+//!     { name = "dock-2", addr = "10.0.0.6:7878" },
+//!   ]
 //!   ```
 //!
 //! - `themes/NAME.toml` adds a theme NAME, in the format of the shipped ones (`themes/` in the
@@ -30,6 +36,26 @@ use super::theme::{THEMES, Theme, toml_error};
 pub struct Config {
     #[serde(default)]
     pub console: ConsoleDefaults,
+    #[serde(default)]
+    pub site: Site,
+}
+
+/// The `[site]` table: the services a plain `packline console` watches at once.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Site {
+    #[serde(default)]
+    pub controllers: Vec<SiteController>,
+}
+
+/// One of `[site] controllers`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SiteController {
+    pub name: String,
+    pub addr: String,
+    /// Its token file (`serve --token-file`), if it has one.
+    pub token_file: Option<PathBuf>,
 }
 
 /// The `[console]` table.
@@ -63,6 +89,22 @@ pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
             file: path.display().to_string(),
             message: format!("[console] lines = {n}: the console shows 1 to 9 lines"),
         });
+    }
+    for s in &c.site.controllers {
+        if let Err(e) = s.addr.parse::<crate::serve::site::Controller>()
+            && !s.name.is_empty()
+        {
+            return Err(ConfigError::Invalid {
+                file: path.display().to_string(),
+                message: format!("[site] controller {}: addr: {e}", s.name),
+            });
+        }
+        if s.name.is_empty() || s.name.contains('/') {
+            return Err(ConfigError::Invalid {
+                file: path.display().to_string(),
+                message: format!("[site] controller `{}`: a name, without `/`", s.name),
+            });
+        }
     }
     Ok(c)
 }

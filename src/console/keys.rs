@@ -14,6 +14,8 @@ pub enum Screen {
     Attached,
     /// A log (`packline replay`).
     Replay,
+    /// The site overview (`console --connect A --connect B …`): one row per line.
+    Site,
 }
 
 /// What a key asks for.
@@ -53,6 +55,15 @@ pub enum Action {
     Mouse,
     /// The events list (mode switches, reconnects, fallbacks, late plans, alarms).
     Events,
+    /// The overview: open the selected row's line.
+    Open,
+    /// The overview: sort by the next column / the other way.
+    Sort,
+    SortBack,
+    /// The overview: filter rows by name (`/`).
+    Filter,
+    /// The overview: a `:` command (`:line NAME`, `:mode NAME prod|mpc`).
+    CommandLine,
     /// Answer yes to the open question.
     Yes,
     /// Answer no, or close the help.
@@ -76,7 +87,8 @@ pub struct Binding {
     pub in_help: bool,
 }
 
-const ALL: &[Screen] = &[Screen::Live, Screen::Attached, Screen::Replay];
+const ALL: &[Screen] = &[Screen::Live, Screen::Attached, Screen::Replay, Screen::Site];
+const SITE: &[Screen] = &[Screen::Site];
 const LIVE: &[Screen] = &[Screen::Live];
 const LINES: &[Screen] = &[Screen::Live, Screen::Attached];
 const REPLAY: &[Screen] = &[Screen::Replay];
@@ -94,6 +106,56 @@ const DIGITS: &[KeyCode] = &[
 
 /// Every key of the console, in the order the status bar and the help list them.
 pub const KEYS: &[Binding] = &[
+    Binding {
+        keys: "Enter",
+        hint: Some("Enter open"),
+        what: "open the selected line (Esc comes back)",
+        codes: &[KeyCode::Enter],
+        ctrl: &[],
+        action: Action::Open,
+        screens: SITE,
+        in_help: true,
+    },
+    Binding {
+        keys: "s S",
+        hint: Some("s sort"),
+        what: "sort by the next column / the other way",
+        codes: &[KeyCode::Char('s')],
+        ctrl: &[],
+        action: Action::Sort,
+        screens: SITE,
+        in_help: true,
+    },
+    Binding {
+        keys: "S",
+        hint: None,
+        what: "sort the other way",
+        codes: &[KeyCode::Char('S')],
+        ctrl: &[],
+        action: Action::SortBack,
+        screens: SITE,
+        in_help: false,
+    },
+    Binding {
+        keys: "/",
+        hint: Some("/ filter"),
+        what: "filter the lines by name (Enter keeps it, Esc clears it)",
+        codes: &[KeyCode::Char('/')],
+        ctrl: &[],
+        action: Action::Filter,
+        screens: SITE,
+        in_help: true,
+    },
+    Binding {
+        keys: ":",
+        hint: Some(": command"),
+        what: ":line NAME opens a line, :mode NAME prod|mpc switches it (Tab completes NAME)",
+        codes: &[KeyCode::Char(':')],
+        ctrl: &[],
+        action: Action::CommandLine,
+        screens: SITE,
+        in_help: true,
+    },
     Binding {
         keys: ". ,",
         hint: Some(". , decision"),
@@ -337,11 +399,11 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "Esc",
         hint: None,
-        what: "close the help or the events",
+        what: "close the help or the events; clear the overview's filter",
         codes: &[KeyCode::Esc, KeyCode::Char('n')],
         ctrl: &[],
         action: Action::No,
-        screens: REPLAY,
+        screens: &[Screen::Replay, Screen::Site],
         in_help: true,
     },
     Binding {

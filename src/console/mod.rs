@@ -10,6 +10,7 @@ mod fit;
 mod heightmap;
 mod input;
 pub mod keys;
+pub mod overview;
 mod remote;
 pub mod replay;
 pub mod theme;
@@ -20,7 +21,7 @@ pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm, Link, Update};
 pub use heightmap::HeightMapWidget;
 pub use input::{Gone, Input, detach_if_hung_up};
-pub use remote::connect;
+pub use remote::{Watched, connect, connect_site};
 pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
 
 use std::io;
@@ -242,6 +243,10 @@ pub struct Links {
     /// Simulated lines ([`keys::Screen::Live`]: pause and speed reach them) or a service's
     /// ([`keys::Screen::Attached`]: a real line controller sets their pace).
     pub screen: keys::Screen,
+    /// The services' names (a site console's; one, unnamed, otherwise) and the service of
+    /// each line (index into them).
+    pub controllers: Vec<String>,
+    pub controller_of: Vec<usize>,
     /// Stops the lines and finishes what they leave (the recording).
     pub finish: Box<dyn FnOnce() -> io::Result<()>>,
 }
@@ -284,7 +289,8 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
             )
         })
         .collect();
-    let names = workers.iter().map(|w| w.name.clone()).collect();
+    let names: Vec<String> = workers.iter().map(|w| w.name.clone()).collect();
+    let n = names.len();
     let commands = workers.iter().map(|w| w.tx.clone()).collect();
     let status = recorder.as_ref().map(|(p, _)| format!("REC {p}"));
     let finish = Box::new(move || {
@@ -310,6 +316,8 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         paired: opts.same_stream,
         role: None,
         screen: keys::Screen::Live,
+        controllers: vec![String::new()],
+        controller_of: vec![0; n],
         finish,
     })
 }
@@ -324,15 +332,18 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
         paired,
         role,
         screen,
+        controllers,
+        controller_of,
         finish,
     } = links;
     let mut app = App::new(names);
+    app.screen = screen;
+    app.set_controllers(controllers, controller_of);
     app.set_theme(opts.theme.clone(), opts.color);
     app.themes = opts.themes.clone();
     app.paired = paired;
     app.role = role;
     app.source = status;
-    app.screen = screen;
     let shown = show(&mut app, &rx, &commands, opts.fps, opts.stop);
     let finished = finish();
     shown.and(finished)

@@ -16,6 +16,7 @@ use tokio::sync::{mpsc, watch};
 use super::worker::WorkerCommand;
 use super::{Links, Update};
 use crate::line::{LineView, Mode};
+use crate::serve::site::Controller;
 use crate::serve::{Client, Message, refusal, request};
 
 /// Connects (saying `hello` with `token` if given), asks to watch, and returns the client with
@@ -39,6 +40,12 @@ async fn attach(addr: &str, token: Option<&str>) -> io::Result<(Client, Vec<(u32
 
 /// What the connection's task is given.
 struct Session {
+    /// The service's index among the console's ([`super::App::controllers`]).
+    controller: usize,
+    /// Added to the service's line ids to make the console's (a site console numbers all the
+    /// services' lines in one run); `lines` of them are shown, views of others are dropped.
+    offset: u32,
+    lines: u32,
     addr: String,
     token: Option<String>,
     views: Sender<Update>,
@@ -55,7 +62,11 @@ impl Session {
                 return;
             }
             let lost = format!("connection to {} lost; reconnecting", self.addr);
-            if self.views.send(Update::Lost(lost)).is_err() {
+            if self
+                .views
+                .send(Update::Lost(self.controller, lost))
+                .is_err()
+            {
                 return;
             }
             // Retry each second until the service is back or the console quits.
@@ -66,7 +77,7 @@ impl Session {
                 }
                 if let Ok((c, _)) = attach(&self.addr, self.token.as_deref()).await {
                     client = c;
-                    if self.views.send(Update::Back).is_err() {
+                    if self.views.send(Update::Back(self.controller)).is_err() {
                         return;
                     }
                     break;
@@ -80,8 +91,12 @@ impl Session {
         loop {
             tokio::select! {
                 m = client.read() => match m {
-                    Ok(Message::View(v)) => {
+                    Ok(Message::View(mut v)) => {
+                        if v.id == 0 || v.id > self.lines {
+                            continue;
+                        }
                         last.insert(v.id, (*v).clone());
+                        v.id += self.offset;
                         if self.views.send(Update::View(v)).is_err() {
                             return false;
                         }
@@ -114,6 +129,7 @@ impl Session {
         else {
             return true;
         };
+        view.id += self.offset;
         view.note = Some(format!(
             "service refused: {}",
             v["message"].as_str().unwrap_or("")
@@ -122,60 +138,133 @@ impl Session {
     }
 }
 
+/// One service a site console watches (lines are shown `NAME/LINE`), with its token.
+pub type Watched = (Controller, Option<String>);
+
 /// Attaches the console to the service at `addr` (with its token, if it has one).
 pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
+    connect_site(&[(
+        Controller {
+            name: String::new(),
+            addr: addr.to_string(),
+        },
+        token,
+    )])
+}
+
+/// Attaches the console to every service of `site`, one connection each, each reconnecting on
+/// its own. With more than one, lines are named `controller/line` and the console opens on the
+/// site overview. A service that cannot be reached at the start is shown as one line,
+/// `NAME/*`, down; its lines appear when the console is started again with it up (the
+/// console's lines are fixed at its start). At least one service must answer.
+pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .thread_name("console-remote")
         .enable_all()
         .build()?;
-    let (client, lines) = rt.block_on(attach(addr, token.as_deref()))?;
-    let client_role = client.role.clone();
-    if lines.is_empty() {
-        return Err(io::Error::other(format!("{addr} serves no lines")));
-    }
+    let named = site.len() > 1;
     let (tx, rx) = channel::<Update>();
-    let (switch_tx, switch_rx) = mpsc::unbounded_channel();
     let (stop_tx, stop_rx) = watch::channel(false);
-    let session = Session {
-        addr: addr.to_string(),
-        token,
-        views: tx,
-        switches: switch_rx,
-        stop: stop_rx,
-    };
-    rt.spawn(session.run(client));
-    // The UI sends each line's commands on its own channel; a thread per line turns them into
-    // switches for the connection's task.
+    let mut names = Vec::new();
+    let mut controller_of = Vec::new();
     let mut commands = Vec::new();
-    for (id, _) in &lines {
-        let (ctx, crx) = channel::<WorkerCommand>();
-        let (id, switches) = (*id, switch_tx.clone());
-        std::thread::spawn(move || {
-            for c in crx {
-                match c {
-                    WorkerCommand::SetMode(m) => {
-                        let _ = switches.send((id, m));
-                    }
-                    WorkerCommand::Quit => return,
-                    // The line controller sets the pace of a real line.
-                    WorkerCommand::Pause(_) | WorkerCommand::Speed(_) => {}
-                }
+    let mut role = None;
+    let mut down = Vec::new();
+    let mut errors = Vec::new();
+    for (c, (ctl, token)) in site.iter().enumerate() {
+        let attached = rt.block_on(attach(&ctl.addr, token.as_deref()));
+        let (client, lines) = match attached {
+            Ok((client, lines)) if !lines.is_empty() => (Some(client), lines),
+            Ok(_) => {
+                errors.push(format!("{} serves no lines", ctl.addr));
+                (None, Vec::new())
             }
-        });
-        commands.push(ctx);
+            Err(e) => {
+                errors.push(format!("{}: {e}", ctl.addr));
+                (None, Vec::new())
+            }
+        };
+        let offset = names.len() as u32;
+        // A site's lines are `controller/ID` (`dock-3/2`): one word, for `:` commands.
+        let prefix = |id: &str, n: &str| {
+            if named {
+                format!("{}/{id}", ctl.name)
+            } else {
+                n.to_string()
+            }
+        };
+        let (switch_tx, switch_rx) = mpsc::unbounded_channel();
+        let session = Session {
+            controller: c,
+            offset,
+            lines: lines.len() as u32,
+            addr: ctl.addr.clone(),
+            token: token.clone(),
+            views: tx.clone(),
+            switches: switch_rx,
+            stop: stop_rx.clone(),
+        };
+        let Some(client) = client else {
+            // Shown as down until the console is started again with it up.
+            names.push(prefix("*", "*"));
+            controller_of.push(c);
+            let (ctx, _) = channel::<WorkerCommand>();
+            commands.push(ctx);
+            down.push((c, errors.last().cloned().unwrap_or_default()));
+            continue;
+        };
+        if role.is_none() {
+            role = client.role.clone();
+        }
+        rt.spawn(session.run(client));
+        // The UI sends each line's commands on its own channel; a thread per line turns them
+        // into switches for the connection's task.
+        for (id, name) in &lines {
+            let (ctx, crx) = channel::<WorkerCommand>();
+            let (id, switches) = (*id, switch_tx.clone());
+            std::thread::spawn(move || {
+                for c in crx {
+                    match c {
+                        WorkerCommand::SetMode(m) => {
+                            let _ = switches.send((id, m));
+                        }
+                        WorkerCommand::Quit => return,
+                        // The line controller sets the pace of a real line.
+                        WorkerCommand::Pause(_) | WorkerCommand::Speed(_) => {}
+                    }
+                }
+            });
+            commands.push(ctx);
+            names.push(prefix(&id.to_string(), name));
+            controller_of.push(c);
+        }
     }
-    let names = lines.iter().map(|(_, n)| n.clone()).collect();
+    if down.len() == site.len() {
+        return Err(io::Error::other(errors.join("; ")));
+    }
+    for (c, why) in down {
+        let _ = tx.send(Update::Lost(
+            c,
+            format!("{}: down at the start ({why})", site[c].0.name),
+        ));
+    }
     let finish_cmds = commands.clone();
-    let role = client_role;
+    let status = if named {
+        format!("site of {} services", site.len())
+    } else {
+        format!("service {}", site[0].0.addr)
+    };
     Ok(Links {
         names,
         commands,
         views: rx,
-        status: Some(format!("service {addr}")),
+        status: Some(status),
         paired: false,
         role,
         screen: super::keys::Screen::Attached,
+        controllers: site.iter().map(|c| c.0.name.clone()).collect(),
+        controller_of,
         finish: Box::new(move || {
             let _ = stop_tx.send(true);
             for c in &finish_cmds {

@@ -39,6 +39,16 @@ pub fn draw(f: &mut Frame, app: &App) {
     } else {
         0
     };
+    if app.screen == Screen::Site {
+        let [table, ev] =
+            Layout::vertical([Constraint::Min(6), Constraint::Length(events_rows)]).areas(area);
+        super::overview::draw(f, app, table);
+        if events_rows > 0 {
+            events(f, app, ev, 0, " events ");
+        }
+        overlays(f, app, area);
+        return;
+    }
     let rows = Layout::default()
         .direction(Direction::Vertical)
         .constraints([
@@ -86,6 +96,11 @@ pub fn draw(f: &mut Frame, app: &App) {
         events(f, app, rows[3], 0, " events ");
     }
     status(f, app, rows[4]);
+    overlays(f, app, area);
+}
+
+/// The events list, the help and the question, over whatever screen is drawn.
+fn overlays(f: &mut Frame, app: &App, area: Rect) {
     if let Some(back) = app.events_open {
         let r = centred(
             area,
@@ -843,7 +858,7 @@ fn status(f: &mut Frame, app: &App, area: Rect) {
             // Stale data say so first, with their age (which then is not repeated).
             if let Some(ns) = stale {
                 note.push(format!("{}, data age {age}", stale_since(ns)));
-                if let super::app::Link::Down { why, .. } = &app.link {
+                if let super::app::Link::Down { why, .. } = app.link_of(app.selected) {
                     note.push(why.clone());
                 }
             }

@@ -69,7 +69,7 @@ pub struct LineRow {
 }
 
 impl LineRow {
-    fn of(controller: &str, v: &LineView) -> Self {
+    pub fn of(controller: &str, v: &LineView) -> Self {
         let s = ab::mode_summary(&[&v.closed], v.mode);
         let alpha =
             (!v.alpha.is_empty()).then(|| v.alpha.iter().sum::<f64>() / v.alpha.len() as f64);
@@ -87,7 +87,7 @@ impl LineRow {
         }
     }
 
-    fn down(controller: &str, why: &str) -> Self {
+    pub fn down(controller: &str, why: &str) -> Self {
         LineRow {
             controller: controller.to_string(),
             line: format!("{controller}/*"),

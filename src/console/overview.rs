@@ -1,0 +1,567 @@
+//! The site overview: every line of every service a console watches, one row each (the
+//! console's first screen with more than one `--connect`).
+//!
+//! A row is the headless `site status` row ([`crate::serve::site::LineRow`], the same columns
+//! from the same bounded views) with the data's age and the A/B of the line's service: MPC
+//! against PROD over the service's lines, by the line A/B's rules ([`crate::line::ab`]:
+//! blocks of bins, the interval, `mixed` bins left out) where its lines pack the same parcels,
+//! else the difference of the modes' mean utilization, marked unpaired. Rows sort by any column
+//! (`s` the next, `S` the other way), `/` filters them by line name, and `:` takes commands in
+//! k9s style: `:line NAME` opens a line, `:mode NAME prod|mpc` switches it, Tab completes a line
+//! name. Enter opens the selected row's line; Esc there comes back.
+
+use crossterm::event::{KeyCode, KeyEvent};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Modifier, Style};
+use ratatui::text::{Line as TextLine, Span};
+use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table};
+
+use super::app::{App, Command, Link};
+use super::keys::Action;
+use super::worker::WorkerCommand;
+use crate::line::{Mode, ab};
+use crate::serve::site::LineRow;
+
+/// The overview's columns, in order (what `s` cycles through).
+pub const COLUMNS: [&str; 9] = [
+    "line",
+    "mode",
+    "bins",
+    "util",
+    "Δ vs PROD",
+    "alpha",
+    "shift",
+    "plans",
+    "link",
+];
+
+/// What the operator is typing at the bottom of the overview.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Prompt {
+    Filter(String),
+    Command(String),
+}
+
+/// The overview's state: sort, filter, the prompt, the selected row.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overview {
+    /// The column rows sort by ([`COLUMNS`]), and whether from the largest.
+    pub sort: usize,
+    pub reverse: bool,
+    /// Only lines whose name holds this (case-insensitive).
+    pub filter: String,
+    pub prompt: Option<Prompt>,
+    /// The selected row among those shown.
+    pub row: usize,
+    /// What the last command said.
+    pub said: Option<String>,
+}
+
+/// One row: the line (index into the app's lines), the shared row, and the overview's own
+/// columns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SiteRow {
+    pub line: usize,
+    pub name: String,
+    pub row: LineRow,
+    /// MPC − PROD utilization on the line's service, and whether paired.
+    pub delta: Option<(f64, bool)>,
+    /// Seconds since the line's last view.
+    pub age: Option<f64>,
+    pub stale: bool,
+}
+
+/// The A/B of service `c`'s lines: (MPC − PROD, paired).
+fn service_delta(app: &App, c: usize) -> Option<(f64, bool)> {
+    let lines: Vec<usize> = (0..app.names.len())
+        .filter(|&i| app.controller_of.get(i) == Some(&c))
+        .collect();
+    let hist: Vec<&[crate::line::ClosedBin]> =
+        lines.iter().map(|&i| app.history[i].as_slice()).collect();
+    if app.paired {
+        return ab::paired(&hist).and_then(|p| p.interval.map(|_| (p.delta, true)));
+    }
+    let prod = ab::mode_summary(&hist, Mode::Prod);
+    let mpc = ab::mode_summary(&hist, Mode::Mpc);
+    (prod.bins > 0 && mpc.bins > 0).then(|| (mpc.utilization - prod.utilization, false))
+}
+
+/// Every line's row, filtered and sorted as `o` says.
+pub fn rows(app: &App, o: &Overview) -> Vec<SiteRow> {
+    let deltas: Vec<Option<(f64, bool)>> = (0..app.links.len())
+        .map(|c| service_delta(app, c))
+        .collect();
+    let needle = o.filter.to_lowercase();
+    let mut out: Vec<SiteRow> = (0..app.names.len())
+        .filter(|&i| app.names[i].to_lowercase().contains(&needle))
+        .map(|i| {
+            let c = app.controller_of.get(i).copied().unwrap_or(0);
+            let controller = app.controllers.get(c).cloned().unwrap_or_default();
+            let view = app.views.get(i).and_then(|v| v.as_ref());
+            let mut row = match (app.link_of(i), view) {
+                (Link::Down { why, .. }, _) => LineRow::down(&controller, why),
+                (Link::Up, Some(v)) => LineRow::of(&controller, v),
+                (Link::Up, None) => LineRow {
+                    state: "no view yet".into(),
+                    ..LineRow::down(&controller, "")
+                },
+            };
+            if matches!(app.link_of(i), Link::Down { .. })
+                && let Some(v) = view
+            {
+                // Down, but its last view still says what it was doing.
+                let state = row.state.clone();
+                row = LineRow::of(&controller, v);
+                row.state = state;
+            }
+            row.line = app.names[i].clone();
+            let is_mpc = row.mode == Some(Mode::Mpc);
+            SiteRow {
+                line: i,
+                name: app.names[i].clone(),
+                delta: deltas.get(c).copied().flatten().filter(|_| is_mpc),
+                age: app.age(i),
+                stale: app.stale(i).is_some(),
+                row,
+            }
+        })
+        .collect();
+    let key = |r: &SiteRow| -> (String, f64) {
+        let num = |x: Option<f64>| x.unwrap_or(f64::NEG_INFINITY);
+        match o.sort {
+            0 => (r.name.clone(), 0.0),
+            1 => (r.row.mode.map_or("", |m| m.label()).to_string(), 0.0),
+            2 => (String::new(), num(r.row.bins.map(f64::from))),
+            3 => (String::new(), num(r.row.utilization)),
+            4 => (String::new(), num(r.delta.map(|d| d.0))),
+            5 => (String::new(), num(r.row.familiarity)),
+            6 => (String::new(), num(r.row.shift_alarm.map(|s| s as f64))),
+            7 => (String::new(), num(r.row.late.map(|l| l as u8 as f64))),
+            _ => (r.row.state.clone(), num(r.age)),
+        }
+    };
+    out.sort_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0)
+            .then(ka.1.total_cmp(&kb.1))
+            .then(a.name.cmp(&b.name))
+    });
+    if o.reverse {
+        out.reverse();
+    }
+    out
+}
+
+/// The line names that start with `prefix`, for Tab; their longest common start.
+pub fn complete(names: &[String], prefix: &str) -> Option<String> {
+    let hits: Vec<&String> = names.iter().filter(|n| n.starts_with(prefix)).collect();
+    let first = hits.first()?;
+    let mut common = first.to_string();
+    for h in &hits[1..] {
+        while !h.starts_with(&common) {
+            common.pop();
+        }
+    }
+    Some(common)
+}
+
+/// What a `:` command asks for.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SiteCommand {
+    /// Open line k's detail.
+    Open(usize),
+    /// Switch line k to the mode.
+    Mode(usize, Mode),
+}
+
+/// Parses `:line NAME` and `:mode NAME prod|mpc` against the console's line names.
+pub fn parse(names: &[String], text: &str) -> Result<SiteCommand, String> {
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let line = |w: Option<&&str>| -> Result<usize, String> {
+        let w = w.ok_or("which line? e.g. dock-3/2")?;
+        names
+            .iter()
+            .position(|n| n == w)
+            .ok_or_else(|| format!("no line `{w}` (Tab completes a name)"))
+    };
+    match words.first().copied() {
+        Some("line" | "l") if words.len() == 2 => Ok(SiteCommand::Open(line(words.get(1))?)),
+        Some("mode" | "m") if words.len() == 3 => {
+            let mode = match words[2].to_lowercase().as_str() {
+                "prod" | "policy" => Mode::Prod,
+                "mpc" => Mode::Mpc,
+                m => return Err(format!("mode `{m}`: prod or mpc")),
+            };
+            Ok(SiteCommand::Mode(line(words.get(1))?, mode))
+        }
+        Some("line" | "l") => Err("usage: line NAME".into()),
+        Some("mode" | "m") => Err("usage: mode NAME prod|mpc".into()),
+        Some(w) => Err(format!(
+            "unknown command `{w}`: line NAME, mode NAME prod|mpc"
+        )),
+        None => Err("line NAME, mode NAME prod|mpc".into()),
+    }
+}
+
+impl App {
+    /// A key on the overview: the prompt takes it first, then the overview's own keys, then
+    /// the console's (theme, help, events, quit).
+    pub fn overview_key(&mut self, k: KeyEvent) -> Option<Vec<Command>> {
+        let mut o = self.overview.take()?;
+        let out = self.overview_key_in(&mut o, k);
+        self.overview = Some(o);
+        out
+    }
+
+    fn overview_key_in(&mut self, o: &mut Overview, k: KeyEvent) -> Option<Vec<Command>> {
+        if let Some(p) = o.prompt.take() {
+            let (text, filter) = match &p {
+                Prompt::Filter(t) => (t.clone(), true),
+                Prompt::Command(t) => (t.clone(), false),
+            };
+            let again = |t: String| {
+                Some(if filter {
+                    Prompt::Filter(t)
+                } else {
+                    Prompt::Command(t)
+                })
+            };
+            match k.code {
+                KeyCode::Esc => {
+                    if filter {
+                        o.filter.clear();
+                    }
+                }
+                KeyCode::Enter if filter => o.filter = text,
+                KeyCode::Enter => return Some(self.run_command(o, &text)),
+                KeyCode::Backspace => {
+                    let mut t = text;
+                    t.pop();
+                    if filter {
+                        o.filter = t.clone();
+                    }
+                    o.prompt = again(t);
+                }
+                KeyCode::Tab if !filter => {
+                    let (head, last) = match text.rsplit_once(' ') {
+                        Some((h, l)) => (format!("{h} "), l.to_string()),
+                        None => (String::new(), text.clone()),
+                    };
+                    let done = complete(&self.names, &last).unwrap_or(last);
+                    o.prompt = again(format!("{head}{done}"));
+                }
+                KeyCode::Char(c) => {
+                    let t = format!("{text}{c}");
+                    if filter {
+                        o.filter = t.clone();
+                        o.row = 0;
+                    }
+                    o.prompt = again(t);
+                }
+                _ => o.prompt = Some(p),
+            }
+            return Some(vec![]);
+        }
+        if self.help || self.events_open.is_some() || self.confirm.is_some() {
+            return None;
+        }
+        let shown = rows(self, o).len();
+        match super::keys::action(super::keys::Screen::Site, &k)? {
+            Action::Filter => o.prompt = Some(Prompt::Filter(o.filter.clone())),
+            Action::CommandLine => o.prompt = Some(Prompt::Command(String::new())),
+            Action::Sort => o.sort = (o.sort + 1) % COLUMNS.len(),
+            Action::SortBack => o.reverse = !o.reverse,
+            Action::NextCandidate => o.row = (o.row + 1).min(shown.saturating_sub(1)),
+            Action::PrevCandidate => o.row = o.row.saturating_sub(1),
+            Action::PageDown => o.row = (o.row + 10).min(shown.saturating_sub(1)),
+            Action::PageUp => o.row = o.row.saturating_sub(10),
+            Action::No if !o.filter.is_empty() => o.filter.clear(),
+            Action::Open => {
+                if let Some(r) = rows(self, o).get(o.row) {
+                    self.open_line(r.line);
+                }
+            }
+            _ => return None,
+        }
+        Some(vec![])
+    }
+
+    /// Opens line `i`'s detail (today's screen); Esc there comes back.
+    fn open_line(&mut self, i: usize) {
+        self.selected = i;
+        self.candidate = None;
+        self.screen = super::keys::Screen::Attached;
+    }
+
+    fn run_command(&mut self, o: &mut Overview, text: &str) -> Vec<Command> {
+        match parse(&self.names, text) {
+            Ok(SiteCommand::Open(i)) => {
+                o.said = None;
+                self.open_line(i);
+                vec![]
+            }
+            Ok(SiteCommand::Mode(_, _)) if !self.may_switch() => {
+                let role = self.role.clone().unwrap_or_default();
+                o.said = Some(format!(
+                    ":mode: this console's token (role {role}) may not switch modes"
+                ));
+                vec![]
+            }
+            Ok(SiteCommand::Mode(i, m)) => {
+                o.said = Some(format!("{}: switching to {m}", self.names[i]));
+                self.event(
+                    Some(i),
+                    format!("{}: asked to switch to {m}", self.names[i]),
+                    false,
+                );
+                vec![Command::ToLine(i, WorkerCommand::SetMode(m))]
+            }
+            Err(e) => {
+                o.said = Some(e);
+                vec![]
+            }
+        }
+    }
+}
+
+/// Draws the overview in `area`.
+pub fn draw(f: &mut Frame, app: &App, area: Rect) {
+    let Some(o) = &app.overview else { return };
+    let [table_area, foot] =
+        Layout::vertical([Constraint::Min(3), Constraint::Length(2)]).areas(area);
+    let rows = rows(app, o);
+    let up = app.links.iter().filter(|l| **l == Link::Up).count();
+    let title = format!(
+        " site: {} services ({} up), {} lines{} · sorted by {}{} ",
+        app.links.len(),
+        up,
+        app.names.len(),
+        if o.filter.is_empty() {
+            String::new()
+        } else {
+            format!(", {} shown (/{})", rows.len(), o.filter)
+        },
+        COLUMNS[o.sort],
+        if o.reverse { " ↓" } else { "" }
+    );
+    let f3 = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.3}"));
+    let body: Vec<Row> = rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let link = match (&r.row.state[..], r.age) {
+                ("up", Some(a)) if r.stale => format!("STALE {a:.0}s"),
+                ("up", Some(a)) => format!("up {a:.0}s"),
+                ("up", None) => "up".to_string(),
+                (s, Some(a)) => format!("STALE {a:.0}s · {s}"),
+                (s, None) => s.to_string(),
+            };
+            let delta = match r.delta {
+                Some((d, paired)) => {
+                    format!("{:+.1} pp{}", d * 100.0, if paired { "" } else { " unp." })
+                }
+                None => "–".to_string(),
+            };
+            let cells = vec![
+                Cell::from(r.name.clone()),
+                Cell::from(r.row.mode.map_or("–", |m| m.label())),
+                Cell::from(r.row.bins.map_or("–".to_string(), |b| b.to_string())),
+                Cell::from(f3(r.row.utilization)),
+                Cell::from(delta),
+                Cell::from(f3(r.row.familiarity)),
+                Cell::from(
+                    r.row
+                        .shift_alarm
+                        .map_or("–".to_string(), |s| format!("SHIFT {s}")),
+                ),
+                Cell::from(match r.row.late {
+                    Some(true) => "late",
+                    Some(false) => "ok",
+                    None => "–",
+                }),
+                Cell::from(link),
+            ];
+            let mut style = Style::default();
+            if r.stale || r.row.state != "up" {
+                style = app.fg(app.theme.alert);
+            } else if r.row.shift_alarm.is_some() || r.row.late == Some(true) {
+                style = app.fg(app.theme.warn);
+            }
+            if k == o.row {
+                style = style.add_modifier(Modifier::REVERSED);
+            }
+            Row::new(cells).style(style)
+        })
+        .collect();
+    let header = Row::new(COLUMNS.iter().enumerate().map(|(i, c)| {
+        let s = Style::default().add_modifier(Modifier::BOLD);
+        Cell::from(*c).style(if i == o.sort {
+            s.add_modifier(Modifier::UNDERLINED)
+        } else {
+            s
+        })
+    }));
+    let widths = [
+        Constraint::Length(14),
+        Constraint::Length(5),
+        Constraint::Length(5),
+        Constraint::Length(6),
+        Constraint::Length(13),
+        Constraint::Length(6),
+        Constraint::Length(11),
+        Constraint::Length(5),
+        Constraint::Min(20),
+    ];
+    f.render_widget(
+        Table::new(body, widths)
+            .header(header)
+            .block(Block::default().borders(Borders::ALL).title(title)),
+        table_area,
+    );
+    let prompt = match &o.prompt {
+        Some(Prompt::Filter(t)) => format!("/{t}▏"),
+        Some(Prompt::Command(t)) => format!(":{t}▏"),
+        None => o.said.clone().unwrap_or_else(|| {
+            "Enter open · s/S sort · / filter · :line NAME · :mode NAME prod|mpc · e events · ? help · q quit"
+                .to_string()
+        }),
+    };
+    f.render_widget(
+        Paragraph::new(vec![TextLine::from(Span::raw(prompt))]),
+        foot,
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crossterm::event::KeyModifiers;
+
+    fn names() -> Vec<String> {
+        ["dock-1/1", "dock-1/2", "dock-2/1", "dock-2/3"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+
+    #[test]
+    fn commands_name_lines_and_modes() {
+        let n = names();
+        assert_eq!(parse(&n, "line dock-2/3"), Ok(SiteCommand::Open(3)));
+        assert_eq!(
+            parse(&n, "mode dock-2/3 mpc"),
+            Ok(SiteCommand::Mode(3, Mode::Mpc))
+        );
+        assert_eq!(
+            parse(&n, "m dock-1/1 PROD"),
+            Ok(SiteCommand::Mode(0, Mode::Prod))
+        );
+        assert!(
+            parse(&n, "mode dock-9/1 mpc")
+                .unwrap_err()
+                .contains("no line `dock-9/1`")
+        );
+        assert!(
+            parse(&n, "mode dock-2/3 fast")
+                .unwrap_err()
+                .contains("prod or mpc")
+        );
+        assert!(parse(&n, "reboot").unwrap_err().contains("unknown command"));
+        assert_eq!(complete(&n, "dock-2/"), Some("dock-2/".into()));
+        assert_eq!(complete(&n, "dock-2/3"), Some("dock-2/3".into()));
+        assert_eq!(complete(&n, "dock-1"), Some("dock-1/".into()));
+        assert_eq!(complete(&n, "x"), None);
+    }
+
+    fn key(c: KeyCode) -> KeyEvent {
+        KeyEvent::new(c, KeyModifiers::NONE)
+    }
+
+    fn site() -> App {
+        let mut a = App::new(names());
+        a.set_controllers(vec!["dock-1".into(), "dock-2".into()], vec![0, 0, 1, 1]);
+        a
+    }
+
+    #[test]
+    fn typing_a_mode_command_with_tab_switches_that_line() {
+        let mut a = site();
+        assert_eq!(a.screen, super::super::keys::Screen::Site);
+        let mut sent = Vec::new();
+        for k in [
+            ":", "m", "o", "d", "e", " ", "d", "o", "c", "k", "-", "2", "/", "3",
+        ] {
+            let c = k.chars().next().unwrap();
+            sent.extend(a.key(key(KeyCode::Char(c))));
+        }
+        sent.extend(a.key(key(KeyCode::Char(' '))));
+        for c in "mpc".chars() {
+            sent.extend(a.key(key(KeyCode::Char(c))));
+        }
+        assert!(sent.is_empty());
+        assert_eq!(
+            a.key(key(KeyCode::Enter)),
+            vec![Command::ToLine(3, WorkerCommand::SetMode(Mode::Mpc))]
+        );
+        // Tab completes the line's name.
+        for c in ":line dock-1/".chars() {
+            a.key(key(KeyCode::Char(c)));
+        }
+        a.key(key(KeyCode::Char('2')));
+        a.key(key(KeyCode::Tab));
+        a.key(key(KeyCode::Enter));
+        assert_eq!(
+            (a.selected, a.screen),
+            (1, super::super::keys::Screen::Attached)
+        );
+        // Esc goes back to the overview.
+        a.key(key(KeyCode::Esc));
+        assert_eq!(a.screen, super::super::keys::Screen::Site);
+        // A viewer's :mode is refused, and nothing is sent.
+        a.role = Some("viewer".into());
+        for c in ":mode dock-1/1 mpc".chars() {
+            a.key(key(KeyCode::Char(c)));
+        }
+        assert!(a.key(key(KeyCode::Enter)).is_empty());
+        assert!(
+            a.overview
+                .as_ref()
+                .unwrap()
+                .said
+                .as_ref()
+                .unwrap()
+                .contains("role viewer")
+        );
+    }
+
+    #[test]
+    fn the_filter_and_the_sort_choose_and_order_the_rows() {
+        let mut a = site();
+        for c in "//2".chars() {
+            a.key(key(KeyCode::Char(c)));
+        }
+        a.key(key(KeyCode::Enter));
+        let o = a.overview.clone().unwrap();
+        let shown: Vec<String> = rows(&a, &o).into_iter().map(|r| r.name).collect();
+        assert_eq!(shown, ["dock-1/2"]);
+        a.key(key(KeyCode::Esc));
+        a.key(key(KeyCode::Char('S')));
+        let o = a.overview.clone().unwrap();
+        let shown: Vec<String> = rows(&a, &o).into_iter().map(|r| r.name).collect();
+        assert_eq!(shown, ["dock-2/3", "dock-2/1", "dock-1/2", "dock-1/1"]);
+        // A service that goes down: its lines say so.
+        a.apply(super::super::app::Update::Lost(1, "dock-2 lost".into()));
+        let rows = rows(&a, &o);
+        assert!(
+            rows.iter()
+                .filter(|r| r.name.starts_with("dock-2"))
+                .all(|r| r.row.state.starts_with("down"))
+        );
+        assert!(
+            rows.iter()
+                .filter(|r| r.name.starts_with("dock-1"))
+                .all(|r| !r.row.state.starts_with("down"))
+        );
+    }
+}
