@@ -567,3 +567,82 @@ fn a_viewer_console_shows_its_role_and_cannot_switch_modes() {
     t.send(&["Escape", "q"]);
     assert_eq!(t.wait_exit(LONG), Some(0));
 }
+
+/// The site console over three services: `:mode dock-2/3 prod` (Tab completing the name)
+/// switches that line on that service only, whose log records the switch with the role and the
+/// token's name; a service that goes down is shown down, its lines STALE, the rest live.
+#[test]
+fn a_site_console_switches_one_line_of_one_service_and_shows_a_service_down() {
+    let dir = tempfile::tempdir().unwrap();
+    let tokens = dir.path().join("tokens.txt");
+    std::fs::write(&tokens, "operator lead 3123456789abcdef01\n").unwrap();
+    let mine = dir.path().join("lead.txt");
+    std::fs::write(&mine, "3123456789abcdef01\n").unwrap();
+    let logs: Vec<_> = (1..=3)
+        .map(|k| dir.path().join(format!("dock-{k}.mcap")))
+        .collect();
+    let servers: Vec<common::Server> = logs
+        .iter()
+        .map(|log| {
+            common::Server::start(&[
+                "--lines",
+                "3",
+                "--token-file",
+                tokens.to_str().unwrap(),
+                "--record",
+                log.to_str().unwrap(),
+            ])
+        })
+        .collect();
+    let connects: Vec<String> = servers
+        .iter()
+        .enumerate()
+        .map(|(k, s)| format!("dock-{}={}", k + 1, s.addr))
+        .collect();
+    let mut args = vec!["console", "--token-file", mine.to_str().unwrap()];
+    for c in &connects {
+        args.extend(["--connect", c.as_str()]);
+    }
+    let mut t = Term::start(BIN, &args, 120, 40);
+    t.wait_for(
+        &["site: 3 services (3 up), 9 lines", "dock-2/3", "dock-3/1"],
+        LONG,
+    );
+    t.send(&[":mode dock-2/", "Tab"]);
+    t.wait_for(&[":mode dock-2/"], SHORT);
+    t.send(&["3 prod", "Enter"]);
+    let s = t.wait_for(&["dock-2/3       PROD"], LONG);
+    for other in [
+        "dock-1/3       MPC",
+        "dock-2/2       MPC",
+        "dock-3/3       MPC",
+    ] {
+        assert!(s.contains(other), "{other}:\n{s}");
+    }
+    // dock-3 goes down: its rows say so, the others stay up.
+    let mut servers = servers;
+    let third = servers.pop().unwrap();
+    assert!(third.stop().status.success());
+    let s = t.wait_for(&["site: 3 services (2 up)", "STALE"], LONG);
+    let rows: Vec<&str> = s.lines().filter(|l| l.contains("dock-")).collect();
+    for r in &rows {
+        assert_eq!(r.contains("dock-3/"), r.contains("down"), "{r}");
+    }
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+    for s in servers {
+        assert!(s.stop().status.success());
+    }
+    let v = common::first_mode_switch(&logs[1], 3);
+    assert_eq!(v["to"], "PROD", "{v}");
+    let by = v["by"].as_str().unwrap();
+    assert!(
+        by.contains("role operator") && by.contains("token lead"),
+        "{v}"
+    );
+    let c = packline::record::read_log(&logs[0]).unwrap();
+    assert!(
+        !c.messages.iter().any(|m| m.topic.ends_with("/mode")),
+        "dock-1 not switched"
+    );
+}
