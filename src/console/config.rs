@@ -188,6 +188,26 @@ pub fn find(themes: &[Theme], name: &str) -> Result<Theme, ConfigError> {
 mod tests {
     use super::*;
 
+    /// Every `config.toml` example of the README parses as written, `[site]` included.
+    #[test]
+    fn the_readme_config_examples_parse() {
+        let readme = include_str!("../../README.md");
+        let blocks: Vec<&str> = readme
+            .split("```toml\n")
+            .skip(1)
+            .map(|b| b.split("```").next().unwrap_or(""))
+            .collect();
+        assert!(blocks.len() >= 2, "the README has its config examples");
+        let mut sites = 0;
+        for b in blocks {
+            let c = parse(b, Path::new("README.md")).unwrap_or_else(|e| panic!("{e}\n{b}"));
+            sites += c.site.controllers.len();
+        }
+        assert!(sites >= 2, "the [site] example names its controllers");
+        let bad = "[site]\ncontrollers = [{ name = \"a/b\", addr = \"h:1\" }]\n";
+        assert!(parse(bad, Path::new("c.toml")).is_err());
+    }
+
     #[test]
     fn a_bad_config_names_its_file_line_and_field() {
         let p = Path::new("/home/op/.config/packline/config.toml");
