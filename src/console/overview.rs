@@ -84,7 +84,7 @@ fn service_delta(app: &App, c: usize) -> Option<(f64, bool)> {
     }
     let prod = ab::mode_summary(&hist, Mode::Prod);
     let mpc = ab::mode_summary(&hist, Mode::Mpc);
-    (prod.bins > 0 && mpc.bins > 0).then(|| (mpc.utilization - prod.utilization, false))
+    (prod.bins > 0 && mpc.bins > 0).then_some((mpc.utilization - prod.utilization, false))
 }
 
 /// Every line's row, filtered and sorted as `o` says.
