@@ -15,7 +15,7 @@ use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line as TextLine, Span};
-use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table};
+use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
 use super::app::{App, Command, Link};
 use super::keys::Action;
@@ -413,11 +413,14 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         Constraint::Length(5),
         Constraint::Min(20),
     ];
-    f.render_widget(
+    // The selected row stays in sight however many rows there are (the table scrolls to it).
+    let mut state = TableState::default().with_selected(Some(o.row.min(rows.len().saturating_sub(1))));
+    f.render_stateful_widget(
         Table::new(body, widths)
             .header(header)
             .block(Block::default().borders(Borders::ALL).title(title)),
         table_area,
+        &mut state,
     );
     let prompt = match &o.prompt {
         Some(Prompt::Filter(t)) => format!("/{t}▏"),
@@ -563,5 +566,33 @@ mod tests {
                 .filter(|r| r.name.starts_with("dock-1"))
                 .all(|r| !r.row.state.starts_with("down"))
         );
+    }
+
+    #[test]
+    fn the_selected_row_stays_in_sight_among_160_lines() {
+        let names: Vec<String> = (0..160)
+            .map(|i| format!("dock-{:02}/{}", i / 8 + 1, i % 8 + 1))
+            .collect();
+        let mut a = App::new(names);
+        a.set_controllers(
+            (1..=20).map(|c| format!("dock-{c:02}")).collect(),
+            (0..160).map(|i| i / 8).collect(),
+        );
+        for _ in 0..150 {
+            a.key(key(KeyCode::Down));
+        }
+        let backend = ratatui::backend::TestBackend::new(120, 40);
+        let mut t = ratatui::Terminal::new(backend).unwrap();
+        t.draw(|f| draw(f, &a, f.area())).unwrap();
+        let text: String = t
+            .backend()
+            .buffer()
+            .content()
+            .iter()
+            .map(|c| c.symbol())
+            .collect();
+        assert!(text.contains("dock-19/7"), "row 150 is shown");
+        assert!(!text.contains("dock-01/1 "), "the first rows scrolled away");
+        assert!(text.contains("20 services (20 up), 160 lines"));
     }
 }
