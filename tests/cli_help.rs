@@ -58,6 +58,38 @@ fn completions_and_the_man_page_name_every_command() {
     for cmd in &cmds {
         assert!(man.contains(cmd.as_str()), "the man page lacks {cmd}");
     }
+    for section in [
+        ".SH KEYS",
+        ".SH FILES",
+        ".SH ENVIRONMENT",
+        ".SH EXIT STATUS",
+    ] {
+        assert!(man.contains(section), "the man page lacks {section}");
+    }
+    assert!(
+        man.contains(":mode NAME prod|mpc"),
+        "the site overview's keys"
+    );
+    // With --dir, every page the main one names is there.
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, _) = packline(&["man", "--dir", dir.path().to_str().unwrap()]);
+    assert!(ok);
+    let main = std::fs::read_to_string(dir.path().join("packline.1")).unwrap();
+    assert_eq!(main, man, "the same main page either way");
+    let mut named = 0;
+    for part in main.split("packline\\-").skip(1) {
+        let Some((page, _)) = part.split_once("(1)") else {
+            continue;
+        };
+        let file = format!("packline-{}.1", page.replace("\\-", "-"));
+        assert!(
+            dir.path().join(&file).exists(),
+            "{file} is named and missing"
+        );
+        named += 1;
+    }
+    assert!(named >= cmds.len(), "{named} pages named");
+    assert!(dir.path().join("packline-site-status.1").exists());
     // A shell that does not exist is a usage error (exit 2), named.
     let out = Command::new(env!("CARGO_BIN_EXE_packline"))
         .args(["completions", "cmd.exe"])

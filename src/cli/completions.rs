@@ -1,5 +1,5 @@
-//! `packline completions SHELL` and `packline man`: shell completions and the man page, both
-//! generated from the clap definition (so they list every command, flag and planner name).
+//! `packline completions SHELL`: shell completions, generated from the clap definition (so they
+//! list every command, flag and planner name).
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -20,16 +20,5 @@ pub(crate) fn exec(a: CompletionsArgs) -> Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     clap_complete::generate(a.shell, &mut cmd, "packline", &mut out);
     out.flush().context("writing the completions")?;
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Writes the man page (roff) to stdout: `packline man > packline.1; man -l packline.1`.
-pub(crate) fn man() -> Result<ExitCode> {
-    let cmd = super::command();
-    let mut out = std::io::stdout().lock();
-    clap_mangen::Man::new(cmd)
-        .render(&mut out)
-        .context("writing the man page")?;
-    out.flush().context("writing the man page")?;
     Ok(ExitCode::SUCCESS)
 }

@@ -11,6 +11,7 @@ mod feed;
 mod generate;
 mod inspect;
 mod layout;
+mod man;
 mod progress;
 mod replay;
 mod run;
@@ -141,8 +142,9 @@ enum Command {
     Layout(layout::LayoutArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
     Completions(completions::CompletionsArgs),
-    /// The man page (roff) on stdout (`packline man > packline.1 && man -l packline.1`).
-    Man,
+    /// The man pages (roff): the main one on stdout (`packline man > packline.1 && man -l
+    /// packline.1`), or one per command into `--dir`.
+    Man(man::ManArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -180,7 +182,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Check(a) => check::exec(a),
         Command::Layout(a) => layout::exec(a),
         Command::Completions(a) => completions::exec(a),
-        Command::Man => completions::man(),
+        Command::Man(a) => man::exec(a),
     }
 }
 

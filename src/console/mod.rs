@@ -349,6 +349,9 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
     shown.and(finished)
 }
 
+/// How often the loop looks for news of the lines while it waits on the keyboard.
+const POLL: Duration = Duration::from_millis(5);
+
 /// The longest the screen goes without a redraw (the data age ticks on it).
 const TICK: Duration = Duration::from_millis(500);
 
@@ -382,11 +385,15 @@ fn show(
             last_draw = Instant::now();
             dirty = false;
         }
+        // Waiting on the keyboard, look at the lines every few ms: a change is drawn at the
+        // next frame, not a whole frame after it came (a site's overview within 100 ms of a
+        // change, `docs/site_scale.py`).
         let wait = if dirty {
             frame.saturating_sub(last_draw.elapsed())
         } else {
             frame
-        };
+        }
+        .min(POLL);
         // A signal or a terminal that went away ends the console as `q` does.
         let Ok(event) = input.next(wait) else {
             return Ok(());

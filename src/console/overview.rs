@@ -414,7 +414,8 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         Constraint::Min(20),
     ];
     // The selected row stays in sight however many rows there are (the table scrolls to it).
-    let mut state = TableState::default().with_selected(Some(o.row.min(rows.len().saturating_sub(1))));
+    let mut state =
+        TableState::default().with_selected(Some(o.row.min(rows.len().saturating_sub(1))));
     f.render_stateful_widget(
         Table::new(body, widths)
             .header(header)
