@@ -87,6 +87,43 @@ fn service_delta(app: &App, c: usize) -> Option<(f64, bool)> {
     (prod.bins > 0 && mpc.bins > 0).then_some((mpc.utilization - prod.utilization, false))
 }
 
+/// The site's A/B, in words: MPC − PROD stratified by service (each service's difference of
+/// its modes' pure bins, weighted by those bins), by the line A/B's rules: `mixed` bins count
+/// for neither mode, and lines that pack their own parcels get no verdict.
+pub fn site_ab(app: &App) -> String {
+    let (mut sum, mut weight, mut services, mut mixed) = (0.0, 0.0, 0, 0);
+    for c in 0..app.links.len() {
+        let hist: Vec<&[crate::line::ClosedBin]> = (0..app.names.len())
+            .filter(|&i| app.controller_of.get(i) == Some(&c))
+            .map(|i| app.history[i].as_slice())
+            .collect();
+        mixed += ab::mixed(&hist);
+        let (prod, mpc) = (
+            ab::mode_summary(&hist, Mode::Prod),
+            ab::mode_summary(&hist, Mode::Mpc),
+        );
+        if prod.bins > 0 && mpc.bins > 0 {
+            let w = (prod.bins + mpc.bins) as f64;
+            sum += w * (mpc.utilization - prod.utilization);
+            weight += w;
+            services += 1;
+        }
+    }
+    let mixed = if mixed > 0 {
+        format!(" · {mixed} mixed bins left out")
+    } else {
+        String::new()
+    };
+    if services == 0 {
+        return format!("site A/B: no service has closed bins in both modes yet{mixed}");
+    }
+    format!(
+        "site A/B: MPC − PROD {:+.1} pp, stratified over {services} service{} with both modes · not comparable: each line packs its own parcels, no verdict{mixed}",
+        100.0 * sum / weight,
+        if services == 1 { "" } else { "s" }
+    )
+}
+
 /// Every line's row, filtered and sorted as `o` says.
 pub fn rows(app: &App, o: &Overview) -> Vec<SiteRow> {
     let deltas: Vec<Option<(f64, bool)>> = (0..app.links.len())
@@ -432,7 +469,10 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         }),
     };
     f.render_widget(
-        Paragraph::new(vec![TextLine::from(Span::raw(prompt))]),
+        Paragraph::new(vec![
+            TextLine::from(Span::raw(site_ab(app))),
+            TextLine::from(Span::raw(prompt)),
+        ]),
         foot,
     );
 }
@@ -595,5 +635,36 @@ mod tests {
         assert!(text.contains("dock-19/7"), "row 150 is shown");
         assert!(!text.contains("dock-01/1 "), "the first rows scrolled away");
         assert!(text.contains("20 services (20 up), 160 lines"));
+    }
+
+    #[test]
+    fn the_site_ab_is_stratified_by_service_and_leaves_mixed_bins_out() {
+        use crate::line::ClosedBin;
+        let bin = |mode, utilization, mixed| ClosedBin {
+            bin: 0,
+            mode,
+            mixed,
+            first: 0,
+            utilization,
+            items: 10,
+            ms_median: 1.0,
+        };
+        let mut a = site();
+        assert!(site_ab(&a).contains("no service has closed bins in both modes"));
+        // dock-1: PROD 0.50 ×2, MPC 0.60 ×2 (+10 pp, weight 4); dock-2: PROD 0.70, MPC 0.65
+        // and a mixed bin (−5 pp, weight 2). Stratified: (4·10 − 2·5) / 6 = +5.0 pp.
+        a.history[0] = vec![bin(Mode::Prod, 0.5, false), bin(Mode::Prod, 0.5, false)];
+        a.history[1] = vec![bin(Mode::Mpc, 0.6, false), bin(Mode::Mpc, 0.6, false)];
+        a.history[2] = vec![bin(Mode::Prod, 0.7, false)];
+        a.history[3] = vec![bin(Mode::Mpc, 0.65, false), bin(Mode::Mpc, 0.1, true)];
+        let t = site_ab(&a);
+        assert!(
+            t.contains("MPC − PROD +5.0 pp, stratified over 2 services"),
+            "{t}"
+        );
+        assert!(
+            t.contains("1 mixed bins left out") && t.contains("no verdict"),
+            "{t}"
+        );
     }
 }
