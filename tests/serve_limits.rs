@@ -149,12 +149,14 @@ fn an_idle_connection_is_closed_and_told_why() {
     // A watcher sends nothing by design, and stays.
     let mut w = Conn::open(&s.addr);
     assert_eq!(w.call(json!({"type": "watch"}))["type"], "ack");
+    // A connection opened after the watch, and silent, is closed: by then the watcher has been
+    // silent past the timeout too (a condition, not a sleep).
+    let mut quiet = Conn::open(&s.addr);
+    assert_eq!(quiet.call(json!({"type": "status"}))["type"], "ack");
+    let mut line = String::new();
+    quiet.r.read_line(&mut line).unwrap();
+    refused(&serde_json::from_str(&line).unwrap(), "idle_timeout", None);
     let mut b = Conn::open(&s.addr);
-    let deadline = Instant::now() + Duration::from_secs(1);
-    while Instant::now() < deadline {
-        assert_eq!(b.call(json!({"type": "status"}))["type"], "ack");
-        std::thread::sleep(Duration::from_millis(100));
-    }
     assert_eq!(scan(&mut b, 1, "seen-by-the-watcher")["type"], "ack");
     let mut got = false;
     for _ in 0..10 {
