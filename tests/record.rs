@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 mod common;
 use common::{bin, packline};
+use packline::record::Topic;
 
 fn python(args: &[&str]) -> serde_json::Value {
     let out = Command::new(common::python())
@@ -160,15 +161,23 @@ fn a_killed_recording_can_be_read_up_to_its_last_flush() {
     let decisions = ours
         .messages
         .iter()
-        .filter(|m| m.kind() == "decision")
+        .filter(|m| m.kind() == Some(Topic::Decision))
         .count();
-    let bins = ours.messages.iter().filter(|m| m.kind() == "bin").count();
+    let bins = ours
+        .messages
+        .iter()
+        .filter(|m| m.kind() == Some(Topic::Bin))
+        .count();
     assert!(
         bins >= 1 && decisions > 10,
         "{bins} bins, {decisions} decisions read"
     );
     // Every flushed decision is whole.
-    for m in ours.messages.iter().filter(|m| m.kind() == "decision") {
+    for m in ours
+        .messages
+        .iter()
+        .filter(|m| m.kind() == Some(Topic::Decision))
+    {
         let v = m.json().expect("decision messages are JSON");
         assert!(v["placement"].is_object());
     }
@@ -389,10 +398,19 @@ fn the_replay_cursor_seeks_by_time_and_steps_both_ways() {
     let back = r.step_back().unwrap().log_time;
     assert_eq!(fwd, back);
     assert_eq!(r.cursor, mid);
-    let d1 = r.forward_to(|m| m.kind() == "decision").unwrap().log_time;
-    let d2 = r.forward_to(|m| m.kind() == "decision").unwrap().log_time;
+    let d1 = r
+        .forward_to(|m| m.kind() == Some(Topic::Decision))
+        .unwrap()
+        .log_time;
+    let d2 = r
+        .forward_to(|m| m.kind() == Some(Topic::Decision))
+        .unwrap()
+        .log_time;
     assert!(d2 >= d1);
-    let b = r.back_to(|m| m.kind() == "decision").unwrap().log_time;
+    let b = r
+        .back_to(|m| m.kind() == Some(Topic::Decision))
+        .unwrap()
+        .log_time;
     assert_eq!(b, d1);
     r.seek_time(0);
     assert!(r.step_back().is_none());

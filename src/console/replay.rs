@@ -15,7 +15,7 @@ use crate::line::Mode;
 use crate::line::{BinSummary, DecisionRecord};
 use crate::packing::{Bin, BinSpec};
 use crate::parcel::Parcel;
-use crate::record::{Gap, LogContents};
+use crate::record::{Gap, LogContents, Topic};
 
 /// One logged line: its decisions and closed bins, with their log times.
 pub struct LoggedLine {
@@ -72,17 +72,17 @@ impl ReplayLog {
                 let mut alarms = Vec::new();
                 for m in mine {
                     match m.kind() {
-                        "decision" => {
+                        Some(Topic::Decision) => {
                             if let Ok(d) = serde_json::from_slice::<DecisionRecord>(&m.data) {
                                 decisions.push((m.log_time, d));
                             }
                         }
-                        "bin" => {
+                        Some(Topic::Bin) => {
                             if let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) {
                                 bins.push((m.log_time, b));
                             }
                         }
-                        "alarm" => {
+                        Some(Topic::Alarm) => {
                             if let Ok(a) = serde_json::from_slice(&m.data) {
                                 alarms.push(a);
                             }

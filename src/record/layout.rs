@@ -5,6 +5,7 @@
 
 use serde_json::{Value, json};
 
+use super::Topic;
 use crate::packing::BinSpec;
 
 /// The layout for `lines` lines of cages `bin` whose grid cells are `cell_m` metres, laid side
@@ -20,9 +21,9 @@ pub fn foxglove_layout(lines: u32, bin: BinSpec, cell_m: f64) -> Value {
     let round = |x: f64| (x * 1000.0).round() / 1000.0;
     let mut topics = serde_json::Map::new();
     for k in 1..=lines {
-        topics.insert(format!("/line/{k}/scene"), json!({"visible": true}));
+        topics.insert(Topic::Scene.path(k), json!({"visible": true}));
         topics.insert(
-            format!("/line/{k}/heightmap"),
+            Topic::Heightmap.path(k),
             json!({
                 "visible": true,
                 "colorMode": "colormap",
@@ -37,7 +38,7 @@ pub fn foxglove_layout(lines: u32, bin: BinSpec, cell_m: f64) -> Value {
     let paths: Vec<Value> = (1..=lines)
         .map(|k| {
             json!({
-                "value": format!("/line/{k}/bin.utilization"),
+                "value": format!("{}.utilization", Topic::Bin.path(k)),
                 "enabled": true,
                 "timestampMethod": "receiveTime",
                 "label": format!("line {k}")

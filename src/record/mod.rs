@@ -16,6 +16,7 @@ mod layout;
 mod numbering;
 mod reader;
 pub mod scan;
+mod topic;
 mod writer;
 
 pub use layout::foxglove_layout;
@@ -25,6 +26,7 @@ pub use reader::{
     read_bytes, read_log, recover,
 };
 pub use scan::Damage;
+pub use topic::Topic;
 pub use writer::{Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.

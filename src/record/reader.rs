@@ -4,8 +4,8 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use super::RecordError;
 use super::scan::{Damage, MAGIC, OP_HEADER, Scan};
+use super::{RecordError, Topic};
 use crate::line::{BinSummary, ModeChange};
 use crate::parcel::{Dims, Parcel};
 
@@ -36,9 +36,9 @@ impl LogMessage {
     pub fn line(&self) -> Option<u32> {
         line_of(&self.topic)
     }
-    /// The last part of the topic: `decision`, `heightmap`, `scene`, `bin`, `mode` or `log`.
-    pub fn kind(&self) -> &str {
-        self.topic.rsplit('/').next().unwrap_or("")
+    /// Which of packline's topics it is on ([`Topic`]); `None` for another's.
+    pub fn kind(&self) -> Option<Topic> {
+        Topic::of(&self.topic)
     }
     pub fn json(&self) -> Option<serde_json::Value> {
         serde_json::from_slice(&self.data).ok()
@@ -291,7 +291,7 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
         for m in c
             .messages
             .iter()
-            .filter(|m| m.line() == Some(*line) && m.kind() == "bin")
+            .filter(|m| m.line() == Some(*line) && m.kind() == Some(Topic::Bin))
         {
             let Ok(b) = serde_json::from_slice::<BinSummary>(&m.data) else {
                 continue;
@@ -322,14 +322,14 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
         let switches: Vec<String> = c
             .messages
             .iter()
-            .filter(|m| m.line() == Some(*line) && m.kind() == "mode")
+            .filter(|m| m.line() == Some(*line) && m.kind() == Some(Topic::Mode))
             .filter_map(|m| serde_json::from_slice::<ModeChange>(&m.data).ok())
             .map(|m| format!("{}→{} at step {} by {}", m.from, m.to, m.step, m.by))
             .collect();
         let alarms: Vec<String> = c
             .messages
             .iter()
-            .filter(|m| m.line() == Some(*line) && m.kind() == "alarm")
+            .filter(|m| m.line() == Some(*line) && m.kind() == Some(Topic::Alarm))
             .filter_map(|m| serde_json::from_slice::<crate::line::ShiftAlarm>(&m.data).ok())
             .map(|a| {
                 format!(
@@ -458,7 +458,7 @@ pub fn parcels_of_line(c: &LogContents, line: u32) -> Vec<Parcel> {
     for m in c
         .messages
         .iter()
-        .filter(|m| m.line() == Some(line) && m.kind() == "decision")
+        .filter(|m| m.line() == Some(line) && m.kind() == Some(Topic::Decision))
     {
         let Some(v) = m.json() else { continue };
         let p = &v["parcel"];

@@ -9,49 +9,16 @@ use std::time::{Duration, Instant};
 
 use serde_json::json;
 
-use super::{RecordError, SCHEMAS};
+use super::{RecordError, SCHEMAS, Topic};
 use crate::line::Event;
 use crate::packing::Bin;
 
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-enum Topic {
-    Decision,
-    Heightmap,
-    Scene,
-    Bin,
-    Mode,
-    Transform,
-    Scan,
-    Alarm,
-}
-
-impl Topic {
-    fn path(self, line: u32) -> String {
-        let t = match self {
-            Topic::Decision => "decision",
-            Topic::Heightmap => "heightmap",
-            Topic::Scene => "scene",
-            Topic::Bin => "bin",
-            Topic::Mode => "mode",
-            Topic::Scan => "scan",
-            Topic::Alarm => "alarm",
-            Topic::Transform => return "/tf".to_string(),
-        };
-        format!("/line/{line}/{t}")
-    }
-
-    fn schema(self) -> usize {
-        match self {
-            Topic::Decision => 0,
-            Topic::Bin => 1,
-            Topic::Mode => 2,
-            Topic::Heightmap => 3,
-            Topic::Scene => 4,
-            Topic::Transform => 6,
-            Topic::Scan => 7,
-            Topic::Alarm => 8,
-        }
-    }
+/// Where `topic`'s schema is in [`SCHEMAS`] (found by its name).
+fn schema_index(topic: Topic) -> usize {
+    SCHEMAS
+        .iter()
+        .position(|(n, _)| *n == topic.schema())
+        .expect("every topic's schema is in SCHEMAS (the test in topic.rs)")
 }
 
 /// A parcel's colour in the scene, from its place in the stream alone: the same at every
@@ -136,7 +103,12 @@ impl Recorder {
                 .map_err(err)?;
         }
         let log_channel = w
-            .add_channel(schema_ids[5], "/log", "json", &BTreeMap::new())
+            .add_channel(
+                schema_ids[schema_index(Topic::Log)],
+                &Topic::Log.path(0),
+                "json",
+                &BTreeMap::new(),
+            )
             .map_err(err)?;
         let mut meta = BTreeMap::new();
         meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
@@ -199,7 +171,7 @@ impl Recorder {
         if let Some(&c) = self.channels.get(&(line, topic)) {
             return Ok(c);
         }
-        let schema = self.schema_ids[topic.schema()];
+        let schema = self.schema_ids[schema_index(topic)];
         let mut meta = BTreeMap::new();
         if topic != Topic::Transform {
             meta.insert("line".to_string(), line.to_string());

@@ -29,7 +29,7 @@ use crate::line::{
     BinSummary, DecisionRecord, Event, Line, ModeChange, PlacedError, QueueEntry, ScanError,
 };
 use crate::parcel::Parcel;
-use crate::record::{Gap, LogContents, LogMessage, Numbering, RecordError, gaps, read_log};
+use crate::record::{Gap, LogContents, LogMessage, Numbering, RecordError, Topic, gaps, read_log};
 
 /// Why a line could not be rebuilt from a log.
 #[derive(Debug, thiserror::Error)]
@@ -178,13 +178,13 @@ enum Mention {
 /// The line and the [`Mention`] of a scan or decision message (the others are not parsed).
 fn mention(m: &LogMessage) -> Option<(u32, Mention)> {
     let k = m.line()?;
-    let kind = m.kind();
-    if !matches!(kind, "scan" | "decision") {
+    let kind = m.kind()?;
+    if !matches!(kind, Topic::Scan | Topic::Decision) {
         return None;
     }
     let v = m.json()?;
     let id = |e: &serde_json::Value| e["id"].as_str().map(str::to_string);
-    let said = if kind == "scan" {
+    let said = if kind == Topic::Scan {
         Mention::Scan(id(&v["parcel"])?)
     } else {
         Mention::Decision {
@@ -402,7 +402,7 @@ pub fn chain(path: &Path) -> Result<Vec<LogContents>, ResumeError> {
 fn lean(mut log: LogContents, explanations: bool) -> LogContents {
     for m in &mut log.messages {
         match m.kind() {
-            "decision" if !explanations => {
+            Some(Topic::Decision) if !explanations => {
                 if let Ok(mut v) = serde_json::from_slice::<serde_json::Value>(&m.data)
                     && let Some(t) = v.pointer_mut("/decision/explanation/trajectories")
                 {
@@ -412,7 +412,7 @@ fn lean(mut log: LogContents, explanations: bool) -> LogContents {
                     }
                 }
             }
-            "scan" | "decision" | "bin" | "mode" | "alarm" => {}
+            Some(Topic::Scan | Topic::Decision | Topic::Bin | Topic::Mode | Topic::Alarm) => {}
             _ => m.data = Vec::new(),
         }
         m.data.shrink_to_fit();
@@ -453,18 +453,18 @@ pub fn rebuild(
     // Tainted lines placing into a cage whose lost contents a placement rests on.
     let mut blind: Vec<bool> = vec![false; lines.len()];
     for log in logs {
-        let has_scans = log.messages.iter().any(|m| m.kind() == "scan");
+        let has_scans = log.messages.iter().any(|m| m.kind() == Some(Topic::Scan));
         let mut numbering = Numbering::default();
         for (index, m) in log.messages.iter().enumerate() {
             if numbering.gap_before(m).is_some() {
                 tainted.iter_mut().for_each(|t| *t = true);
             }
             let Some(k) = m.line() else { continue };
-            let kind = m.kind();
-            if !matches!(kind, "scan" | "decision" | "bin" | "mode") {
+            let Some(kind @ (Topic::Scan | Topic::Decision | Topic::Bin | Topic::Mode)) = m.kind()
+            else {
                 continue;
-            }
-            if kind == "decision" && !has_scans {
+            };
+            if kind == Topic::Decision && !has_scans {
                 return Err(ResumeError::NoScans {
                     file: log.file.clone(),
                 });
@@ -485,13 +485,13 @@ pub fn rebuild(
             };
             let parse_err = |source: serde_json::Error| {
                 fail(ReplayCause::NotJson {
-                    kind: kind.to_string(),
+                    kind: kind.name().to_string(),
                     source,
                 })
             };
             let i = (k - 1) as usize;
             match kind {
-                "scan" => {
+                Topic::Scan => {
                     #[derive(serde::Deserialize)]
                     struct Scanned {
                         parcel: QueueEntry,
@@ -502,7 +502,7 @@ pub fn rebuild(
                         .map_err(|e| fail(e.into()))?;
                     counts[i].scans += 1;
                 }
-                "decision" => {
+                Topic::Decision => {
                     let d: DecisionRecord = serde_json::from_slice(&m.data).map_err(parse_err)?;
                     let Some(p) = d.placement else { continue };
                     if tainted[i] && !line.queue().any(|q| q.id == d.parcel.id) {
@@ -533,7 +533,7 @@ pub fn rebuild(
                         Err(e) => return Err(fail(ReplayCause::Placed(e))),
                     }
                 }
-                "bin" => {
+                Topic::Bin => {
                     let b: BinSummary = serde_json::from_slice(&m.data).map_err(parse_err)?;
                     events[i].push(line.close_bin(&b.reason));
                     counts[i].bins_closed += 1;
