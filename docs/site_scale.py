@@ -3,6 +3,7 @@
 Standard library only.
 
     python3 docs/site_scale.py [PACKLINE] [--services 20] [--lines 8] [--rate 1] [--seconds 30]
+                               [--fps 10]
 
 Starts SERVICES `packline serve --lines LINES --trials 1` on this machine, a `packline feed
 --lines LINES --rate RATE` into each (RATE parcels a second per line: 0.25 is a real line), and
@@ -44,6 +45,7 @@ SERVICES = opt("--services", 20, int)
 LINES = opt("--lines", 8, int)
 RATE = opt("--rate", 1.0)
 SECONDS = opt("--seconds", 30.0)
+FPS = opt("--fps", 10, int)
 
 
 def start_service():
@@ -129,7 +131,7 @@ def main():
                                str(LINES), "--rate", str(RATE)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for _, a in services]
-    argv = [BIN, "console"]
+    argv = [BIN, "console", "--fps", str(FPS)]
     for k, (_, a) in enumerate(services):
         argv += ["--connect", f"dock-{k + 1:02}={a}"]
     con = Pty(argv)
@@ -143,7 +145,7 @@ def main():
         c1, b1, t1 = cpu_s(con.p.pid), con.bytes, time.time()
         dt = t1 - t0
         print(f"site of {SERVICES} services x {LINES} lines = {total} lines, each fed "
-              f"{RATE} parcels/s, console at 120x40:")
+              f"{RATE} parcels/s, console at 120x40 and --fps {FPS}:")
         print(f"  console CPU {100 * (c1 - c0) / dt:.1f}% of one core; "
               f"{(b1 - b0) / dt / 1024:.1f} KiB/s to its terminal over {dt:.0f} s")
         # One line on screen, then switch it at its service and time the redraw.
@@ -174,7 +176,8 @@ def main():
             time.sleep(0.6)
         lat.sort()
         print(f"  a mode switch at the service shown on the console: median "
-              f"{lat[len(lat) // 2]:.0f} ms, max {lat[-1]:.0f} ms (10 switches)")
+              f"{lat[len(lat) // 2]:.0f} ms, max {lat[-1]:.0f} ms (10 switches: "
+              f"{', '.join(f'{x:.0f}' for x in lat)})")
         con.send(b"q")
         con.p.wait(timeout=10)
     finally:
