@@ -464,8 +464,20 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         Some(Prompt::Filter(t)) => format!("/{t}▏"),
         Some(Prompt::Command(t)) => format!(":{t}▏"),
         None => o.said.clone().unwrap_or_else(|| {
-            "Enter open · s/S sort · / filter · :line NAME · :mode NAME prod|mpc · e events · ? help · q quit"
-                .to_string()
+            // A viewer's token may not switch modes: `:mode` is not offered.
+            let mode = if app.may_switch() {
+                " · :mode NAME prod|mpc"
+            } else {
+                ""
+            };
+            let role = app
+                .role
+                .as_ref()
+                .map(|r| format!(" · role {r}"))
+                .unwrap_or_default();
+            format!(
+                "Enter open · s/S sort · / filter · :line NAME{mode} · e events · ? help · q quit{role}"
+            )
         }),
     };
     f.render_widget(
@@ -609,6 +621,31 @@ mod tests {
         );
     }
 
+    /// The overview drawn at 120×40, as text.
+    fn render(a: &App) -> String {
+        let backend = ratatui::backend::TestBackend::new(120, 40);
+        let mut t = ratatui::Terminal::new(backend).unwrap();
+        t.draw(|f| draw(f, a, f.area())).unwrap();
+        t.backend()
+            .buffer()
+            .content()
+            .iter()
+            .map(|c| c.symbol())
+            .collect()
+    }
+
+    #[test]
+    fn a_viewer_is_not_offered_mode_switches() {
+        let mut a = site();
+        assert!(render(&a).contains(":mode NAME prod|mpc"));
+        a.role = Some("viewer".into());
+        let text = render(&a);
+        assert!(
+            !text.contains(":mode") && text.contains("role viewer"),
+            "{text}"
+        );
+    }
+
     #[test]
     fn the_selected_row_stays_in_sight_among_160_lines() {
         let names: Vec<String> = (0..160)
@@ -622,16 +659,7 @@ mod tests {
         for _ in 0..150 {
             a.key(key(KeyCode::Down));
         }
-        let backend = ratatui::backend::TestBackend::new(120, 40);
-        let mut t = ratatui::Terminal::new(backend).unwrap();
-        t.draw(|f| draw(f, &a, f.area())).unwrap();
-        let text: String = t
-            .backend()
-            .buffer()
-            .content()
-            .iter()
-            .map(|c| c.symbol())
-            .collect();
+        let text = render(&a);
         assert!(text.contains("dock-19/7"), "row 150 is shown");
         assert!(!text.contains("dock-01/1 "), "the first rows scrolled away");
         assert!(text.contains("20 services (20 up), 160 lines"));
