@@ -646,3 +646,35 @@ fn a_site_console_switches_one_line_of_one_service_and_shows_a_service_down() {
         "dock-1 not switched"
     );
 }
+
+/// A service that is down when the site console starts is one row, `NAME/*`; when it comes up,
+/// its lines take that row's place and take `:mode`.
+#[test]
+fn a_service_down_at_the_start_joins_the_site_console_when_it_comes_up() {
+    let up = common::Server::start(&["--lines", "2"]);
+    // A free port, for a service that is not there yet.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let late_addr = format!("127.0.0.1:{port}");
+    let (a, b) = (format!("dock-1={}", up.addr), format!("dock-2={late_addr}"));
+    let mut t = Term::start(BIN, &["console", "--connect", &a, "--connect", &b], 120, 40);
+    t.wait_for(
+        &["site: 2 services (1 up), 3 lines", "dock-2/*", "down"],
+        LONG,
+    );
+    let late = common::Server::start_at(&late_addr, &["--lines", "2"]);
+    t.wait_for(&["site: 2 services (2 up), 4 lines", "dock-2/2"], LONG);
+    t.send(&[":mode dock-2/2 prod", "Enter"]);
+    let s = t.wait_for(&["dock-2/2       PROD"], LONG);
+    assert!(
+        s.contains("dock-2/1       MPC") && !s.contains("dock-2/*"),
+        "{s}"
+    );
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+    assert!(late.stop().status.success());
+    assert!(up.stop().status.success());
+}

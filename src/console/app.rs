@@ -18,10 +18,19 @@ pub const STALE_AFTER: Duration = Duration::from_secs(5);
 pub const HISTORY_BINS: usize = 100_000;
 
 /// What reaches the console from its lines.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub enum Update {
     /// A line's view, after a change.
     View(Box<LineView>),
+    /// A view from service `c` (a site console's), with the service's own line id.
+    ViewOf(usize, Box<LineView>),
+    /// A service that was down at the start answers: its lines, named, and where each line's
+    /// commands go. They take the place of its one `NAME/*` row.
+    Joined {
+        controller: usize,
+        names: Vec<String>,
+        commands: Vec<std::sync::mpsc::Sender<WorkerCommand>>,
+    },
     /// The connection to a service (the index of [`App::controllers`]; 0 with one) is lost,
     /// with why, and being retried.
     Lost(usize, String),
@@ -100,6 +109,11 @@ pub struct App {
     pub controllers: Vec<String>,
     /// The service each line is on (index into [`Self::links`]).
     pub controller_of: Vec<usize>,
+    /// The console's index of each service's first line (its line K is at `offsets[c] + K − 1`).
+    pub offsets: Vec<u32>,
+    /// Lines that stand for a service down at the start (`NAME/*`) and have been replaced by its
+    /// lines: not shown.
+    pub retired: Vec<bool>,
     /// The site overview, when the console watches more than one service.
     pub overview: Option<super::overview::Overview>,
     /// What happened, oldest first (at most [`EVENTS_KEPT`]).
@@ -154,6 +168,8 @@ impl App {
             links: vec![Link::Up],
             controllers: vec![String::new()],
             controller_of: vec![0; n],
+            offsets: vec![0],
+            retired: vec![false; n],
             overview: None,
             events: Default::default(),
             events_open: None,
@@ -289,6 +305,15 @@ impl App {
     pub fn apply(&mut self, u: Update) {
         match u {
             Update::View(v) => self.update(*v),
+            Update::ViewOf(c, mut v) => {
+                if let Some(base) = self.offsets.get(c) {
+                    v.id += base;
+                    self.update(*v);
+                }
+            }
+            Update::Joined {
+                controller, names, ..
+            } => self.join(controller, names),
             Update::Lost(c, why) => {
                 if let Some(link) = self.links.get_mut(c)
                     && *link == Link::Up
@@ -364,9 +389,39 @@ impl App {
         self.links.get(c).unwrap_or(&Link::Up)
     }
 
-    /// Watches `controllers` (names), line `i` on `controller_of[i]`: the site console, which
-    /// opens on the overview when there is more than one.
-    pub fn set_controllers(&mut self, controllers: Vec<String>, controller_of: Vec<usize>) {
+    /// Service `c`'s lines, named, after it was down at the start: appended (the lines before
+    /// keep their places and keys), its `NAME/*` row retired. The console loop has added their
+    /// commands in the same order ([`Update::Joined`]).
+    pub fn join(&mut self, c: usize, names: Vec<String>) {
+        for i in 0..self.names.len() {
+            if self.controller_of[i] == c {
+                self.retired[i] = true;
+            }
+        }
+        if let Some(o) = self.offsets.get_mut(c) {
+            *o = self.names.len() as u32;
+        }
+        let name = self.controllers.get(c).cloned().unwrap_or_default();
+        self.event(None, format!("{name}: up, {} lines", names.len()), false);
+        for n in names {
+            self.names.push(n);
+            self.views.push(None);
+            self.updated.push(None);
+            self.history.push(Vec::new());
+            self.controller_of.push(c);
+            self.retired.push(false);
+        }
+    }
+
+    /// Watches `controllers` (names), line `i` on `controller_of[i]`, service `c`'s first line
+    /// at `offsets[c]`: the site console, which opens on the overview when there is more than
+    /// one.
+    pub fn set_controllers(
+        &mut self,
+        controllers: Vec<String>,
+        controller_of: Vec<usize>,
+        offsets: Vec<u32>,
+    ) {
         self.links = vec![Link::Up; controllers.len().max(1)];
         if controllers.len() > 1 {
             self.overview = Some(super::overview::Overview::default());
@@ -374,6 +429,7 @@ impl App {
         }
         self.controllers = controllers;
         self.controller_of = controller_of;
+        self.offsets = offsets;
     }
 
     /// The closed bins of every line, for the A/B.

@@ -247,6 +247,8 @@ pub struct Links {
     /// each line (index into them).
     pub controllers: Vec<String>,
     pub controller_of: Vec<usize>,
+    /// The index of each service's first line.
+    pub offsets: Vec<u32>,
     /// Stops the lines and finishes what they leave (the recording).
     pub finish: Box<dyn FnOnce() -> io::Result<()>>,
 }
@@ -318,6 +320,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         screen: keys::Screen::Live,
         controllers: vec![String::new()],
         controller_of: vec![0; n],
+        offsets: vec![0],
         finish,
     })
 }
@@ -334,17 +337,18 @@ pub fn run(links: Links, opts: &DemoOptions) -> io::Result<()> {
         screen,
         controllers,
         controller_of,
+        offsets,
         finish,
     } = links;
     let mut app = App::new(names);
     app.screen = screen;
-    app.set_controllers(controllers, controller_of);
+    app.set_controllers(controllers, controller_of, offsets);
     app.set_theme(opts.theme.clone(), opts.color);
     app.themes = opts.themes.clone();
     app.paired = paired;
     app.role = role;
     app.source = status;
-    let shown = show(&mut app, &rx, &commands, opts.fps, opts.stop);
+    let shown = show(&mut app, &rx, commands, opts.fps, opts.stop);
     let finished = finish();
     shown.and(finished)
 }
@@ -358,7 +362,7 @@ const TICK: Duration = Duration::from_millis(500);
 fn show(
     app: &mut App,
     rx: &Receiver<Update>,
-    commands: &[Sender<WorkerCommand>],
+    mut commands: Vec<Sender<WorkerCommand>>,
     fps: u32,
     stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {
@@ -369,7 +373,11 @@ fn show(
     let mut dirty = true;
     let mut last_draw = Instant::now() - frame;
     loop {
-        while let Ok(u) = rx.try_recv() {
+        while let Ok(mut u) = rx.try_recv() {
+            // A late service's lines: their commands go where their lines are appended.
+            if let Update::Joined { commands: c, .. } = &mut u {
+                commands.append(c);
+            }
             app.apply(u);
             dirty = true;
         }
@@ -415,7 +423,7 @@ fn show(
                                 }
                             }
                             UiCommand::ToAll(c) => {
-                                for w in commands {
+                                for w in &commands {
                                     let _ = w.send(c.clone());
                                 }
                             }

@@ -131,6 +131,7 @@ pub fn rows(app: &App, o: &Overview) -> Vec<SiteRow> {
         .collect();
     let needle = o.filter.to_lowercase();
     let mut out: Vec<SiteRow> = (0..app.names.len())
+        .filter(|&i| !app.retired.get(i).copied().unwrap_or(false))
         .filter(|&i| app.names[i].to_lowercase().contains(&needle))
         .map(|i| {
             let c = app.controller_of.get(i).copied().unwrap_or(0);
@@ -373,7 +374,7 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         " site: {} services ({} up), {} lines{} · sorted by {}{} ",
         app.links.len(),
         up,
-        app.names.len(),
+        app.retired.iter().filter(|r| !**r).count(),
         if o.filter.is_empty() {
             String::new()
         } else {
@@ -536,7 +537,11 @@ mod tests {
 
     fn site() -> App {
         let mut a = App::new(names());
-        a.set_controllers(vec!["dock-1".into(), "dock-2".into()], vec![0, 0, 1, 1]);
+        a.set_controllers(
+            vec!["dock-1".into(), "dock-2".into()],
+            vec![0, 0, 1, 1],
+            vec![0, 2],
+        );
         a
     }
 
@@ -655,6 +660,7 @@ mod tests {
         a.set_controllers(
             (1..=20).map(|c| format!("dock-{c:02}")).collect(),
             (0..160).map(|i| i / 8).collect(),
+            (0..20).map(|c| c * 8).collect(),
         );
         for _ in 0..150 {
             a.key(key(KeyCode::Down));
@@ -693,6 +699,54 @@ mod tests {
         assert!(
             t.contains("1 mixed bins left out") && t.contains("no verdict"),
             "{t}"
+        );
+    }
+
+    #[test]
+    fn a_service_down_at_the_start_joins_with_its_lines_when_it_answers() {
+        use super::super::app::Update;
+        // dock-1 has two lines; dock-2 was down at the start: one row, dock-2/*.
+        let mut a = App::new(vec![
+            "dock-1/1".into(),
+            "dock-1/2".into(),
+            "dock-2/*".into(),
+        ]);
+        a.set_controllers(
+            vec!["dock-1".into(), "dock-2".into()],
+            vec![0, 0, 1],
+            vec![0, 2],
+        );
+        a.apply(Update::Lost(1, "dock-2: down at the start".into()));
+        let o = a.overview.clone().unwrap();
+        let names = |a: &App| -> Vec<String> { rows(a, &o).into_iter().map(|r| r.name).collect() };
+        assert_eq!(names(&a), ["dock-1/1", "dock-1/2", "dock-2/*"]);
+        a.apply(Update::Joined {
+            controller: 1,
+            names: vec!["dock-2/1".into(), "dock-2/2".into()],
+            commands: Vec::new(),
+        });
+        a.apply(Update::Back(1));
+        assert_eq!(names(&a), ["dock-1/1", "dock-1/2", "dock-2/1", "dock-2/2"]);
+        // Its views, with the service's own ids, land on its lines.
+        let v: crate::line::LineView = serde_json::from_value(serde_json::json!({
+            "id": 2, "name": "line 2", "mode": "MPC", "planner": "mpc",
+            "bin": {"l": 10, "w": 10, "h": 10}, "bin_index": 0, "heights": [], "last": null,
+            "queue": [], "alpha": [], "decision": null, "utilization": 0.0, "closed": [],
+            "ms": 0.0, "behind": false, "steps": 0, "finished": false
+        }))
+        .unwrap();
+        a.apply(Update::ViewOf(1, Box::new(v)));
+        assert_eq!(a.views[4].as_ref().map(|v| v.mode), Some(Mode::Mpc));
+        assert!(a.views[3].is_none() && a.views[1].is_none());
+        assert_eq!(a.link_of(4), &Link::Up);
+        // `:mode` reaches the joined line by its new index.
+        let mut out = Vec::new();
+        for c in ":mode dock-2/2 prod".chars() {
+            out.extend(a.key(key(KeyCode::Char(c))));
+        }
+        assert_eq!(
+            a.key(key(KeyCode::Enter)),
+            vec![Command::ToLine(4, WorkerCommand::SetMode(Mode::Prod))]
         );
     }
 }

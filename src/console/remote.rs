@@ -42,10 +42,13 @@ async fn attach(addr: &str, token: Option<&str>) -> io::Result<(Client, Vec<(u32
 struct Session {
     /// The service's index among the console's ([`super::App::controllers`]).
     controller: usize,
-    /// Added to the service's line ids to make the console's (a site console numbers all the
-    /// services' lines in one run); `lines` of them are shown, views of others are dropped.
-    offset: u32,
+    /// The service's lines the console shows (views of others are dropped); none yet for a
+    /// service that was down at the start, until it answers ([`Update::Joined`]).
     lines: u32,
+    /// Where the lines' mode switches come in, for the lines of a late service.
+    switch_tx: mpsc::UnboundedSender<(u32, Mode)>,
+    /// Whether it is a site's service (its lines named `NAME/ID`), and its name.
+    name: Option<String>,
     addr: String,
     token: Option<String>,
     views: Sender<Update>,
@@ -54,6 +57,38 @@ struct Session {
 }
 
 impl Session {
+    /// Waits for a service that was down at the start, then runs as [`Self::run`].
+    async fn join(mut self) {
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                _ = self.stop.changed() => return,
+            }
+            if let Ok((client, lines)) = attach(&self.addr, self.token.as_deref()).await
+                && !lines.is_empty()
+            {
+                self.lines = lines.len() as u32;
+                let joined = Update::Joined {
+                    controller: self.controller,
+                    names: lines
+                        .iter()
+                        .map(|(id, n)| line_name(self.name.as_deref(), *id, n))
+                        .collect(),
+                    commands: lines
+                        .iter()
+                        .map(|(id, _)| switch_forwarder(*id, self.switch_tx.clone()))
+                        .collect(),
+                };
+                if self.views.send(joined).is_err()
+                    || self.views.send(Update::Back(self.controller)).is_err()
+                {
+                    return;
+                }
+                return self.run(client).await;
+            }
+        }
+    }
+
     /// Runs until the console quits.
     async fn run(mut self, mut client: Client) {
         let mut last: BTreeMap<u32, LineView> = BTreeMap::new();
@@ -91,13 +126,12 @@ impl Session {
         loop {
             tokio::select! {
                 m = client.read() => match m {
-                    Ok(Message::View(mut v)) => {
+                    Ok(Message::View(v)) => {
                         if v.id == 0 || v.id > self.lines {
                             continue;
                         }
                         last.insert(v.id, (*v).clone());
-                        v.id += self.offset;
-                        if self.views.send(Update::View(v)).is_err() {
+                        if self.views.send(Update::ViewOf(self.controller, v)).is_err() {
                             return false;
                         }
                     }
@@ -129,12 +163,13 @@ impl Session {
         else {
             return true;
         };
-        view.id += self.offset;
         view.note = Some(format!(
             "service refused: {}",
             v["message"].as_str().unwrap_or("")
         ));
-        self.views.send(Update::View(Box::new(view))).is_ok()
+        self.views
+            .send(Update::ViewOf(self.controller, Box::new(view)))
+            .is_ok()
     }
 }
 
@@ -155,8 +190,9 @@ pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
 /// Attaches the console to every service of `site`, one connection each, each reconnecting on
 /// its own. With more than one, lines are named `controller/line` and the console opens on the
 /// site overview. A service that cannot be reached at the start is shown as one line,
-/// `NAME/*`, down; its lines appear when the console is started again with it up (the
-/// console's lines are fixed at its start). At least one service must answer.
+/// `NAME/*`, down (the console keeps trying it each second, and when it answers its lines join
+/// the console's).
+/// At least one service must answer.
 pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -168,6 +204,7 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
     let (stop_tx, stop_rx) = watch::channel(false);
     let mut names = Vec::new();
     let mut controller_of = Vec::new();
+    let mut offsets = Vec::new();
     let mut commands = Vec::new();
     let mut role = None;
     let mut down = Vec::new();
@@ -185,58 +222,40 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
                 (None, Vec::new())
             }
         };
-        let offset = names.len() as u32;
-        // A site's lines are `controller/ID` (`dock-3/2`): one word, for `:` commands.
-        let prefix = |id: &str, n: &str| {
-            if named {
-                format!("{}/{id}", ctl.name)
-            } else {
-                n.to_string()
-            }
-        };
+        let name = named.then(|| ctl.name.clone());
         let (switch_tx, switch_rx) = mpsc::unbounded_channel();
         let session = Session {
             controller: c,
-            offset,
             lines: lines.len() as u32,
+            switch_tx: switch_tx.clone(),
+            name: name.clone(),
             addr: ctl.addr.clone(),
             token: token.clone(),
             views: tx.clone(),
             switches: switch_rx,
             stop: stop_rx.clone(),
         };
+        offsets.push(names.len() as u32);
         let Some(client) = client else {
-            // Shown as down until the console is started again with it up.
-            names.push(prefix("*", "*"));
+            // One row, down, until the service answers: then its lines join.
+            names.push(match &name {
+                Some(n) => format!("{n}/*"),
+                None => "*".to_string(),
+            });
             controller_of.push(c);
             let (ctx, _) = channel::<WorkerCommand>();
             commands.push(ctx);
             down.push((c, errors.last().cloned().unwrap_or_default()));
+            rt.spawn(session.join());
             continue;
         };
         if role.is_none() {
             role = client.role.clone();
         }
         rt.spawn(session.run(client));
-        // The UI sends each line's commands on its own channel; a thread per line turns them
-        // into switches for the connection's task.
-        for (id, name) in &lines {
-            let (ctx, crx) = channel::<WorkerCommand>();
-            let (id, switches) = (*id, switch_tx.clone());
-            std::thread::spawn(move || {
-                for c in crx {
-                    match c {
-                        WorkerCommand::SetMode(m) => {
-                            let _ = switches.send((id, m));
-                        }
-                        WorkerCommand::Quit => return,
-                        // The line controller sets the pace of a real line.
-                        WorkerCommand::Pause(_) | WorkerCommand::Speed(_) => {}
-                    }
-                }
-            });
-            commands.push(ctx);
-            names.push(prefix(&id.to_string(), name));
+        for (id, n) in &lines {
+            commands.push(switch_forwarder(*id, switch_tx.clone()));
+            names.push(line_name(name.as_deref(), *id, n));
             controller_of.push(c);
         }
     }
@@ -265,6 +284,7 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
         screen: super::keys::Screen::Attached,
         controllers: site.iter().map(|c| c.0.name.clone()).collect(),
         controller_of,
+        offsets,
         finish: Box::new(move || {
             let _ = stop_tx.send(true);
             for c in &finish_cmds {
@@ -274,4 +294,34 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
             Ok(())
         }),
     })
+}
+
+/// A line's name in the console: `NAME/ID` for a site's service, else the service's own name.
+fn line_name(service: Option<&str>, id: u32, own: &str) -> String {
+    match service {
+        Some(s) => format!("{s}/{id}"),
+        None => own.to_string(),
+    }
+}
+
+/// The channel the UI sends line `id`'s commands on: a thread turns them into mode switches for
+/// the connection's task (the line controller sets a real line's pace, so pause and speed do
+/// nothing).
+fn switch_forwarder(
+    id: u32,
+    switches: mpsc::UnboundedSender<(u32, Mode)>,
+) -> std::sync::mpsc::Sender<WorkerCommand> {
+    let (ctx, crx) = channel::<WorkerCommand>();
+    std::thread::spawn(move || {
+        for c in crx {
+            match c {
+                WorkerCommand::SetMode(m) => {
+                    let _ = switches.send((id, m));
+                }
+                WorkerCommand::Quit => return,
+                WorkerCommand::Pause(_) | WorkerCommand::Speed(_) => {}
+            }
+        }
+    });
+    ctx
 }

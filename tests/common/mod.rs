@@ -46,9 +46,14 @@ pub struct Server {
 impl Server {
     /// Starts `packline serve --listen 127.0.0.1:0 ARGS` and reads where it listens.
     pub fn start(args: &[&str]) -> Server {
+        Server::start_at("127.0.0.1:0", args)
+    }
+
+    /// Starts `packline serve --listen LISTEN ARGS` and reads where it listens.
+    pub fn start_at(listen: &str, args: &[&str]) -> Server {
         let mut child = Command::new(env!("CARGO_BIN_EXE_packline"))
             .arg("serve")
-            .args(["--listen", "127.0.0.1:0"])
+            .args(["--listen", listen])
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
