@@ -1,0 +1,60 @@
+use super::*;
+use crate::console::replay::ReplayLog;
+
+/// The replay screen of sample log `name` at decision `k` (0-based), with the status-bar
+/// position `position`; wall times fixed, as they vary run to run.
+fn replay_app(name: &str, k: usize, position: &str) -> App {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sample-logs")
+        .join(name);
+    let log = ReplayLog::from_contents(&crate::record::read_log(&path).unwrap());
+    let mut app = App::new(vec!["line 1".into()]);
+    app.color = false;
+    let mut v = log.view(0, k).unwrap();
+    v.ms = 0.5;
+    v.closed.iter_mut().for_each(|c| c.ms_median = 0.5);
+    app.update(v);
+    app.updated.iter_mut().for_each(|u| *u = None);
+    // Their wall-clock times differ run to run.
+    app.events.clear();
+    app.replay = Some(position.into());
+    app.screen = Screen::Replay;
+    app
+}
+
+#[test]
+fn replay_step() {
+    // One step forward from the first decision, as `.` does.
+    let app = replay_app("pct-policy.mcap", 1, "replay: decision 2/300 · bin 0");
+    let text = super::tests::screen(&app, 120, 40);
+    insta::assert_snapshot!(text);
+}
+
+/// The replay screen at every size: values whole and the position always shown.
+#[test]
+fn replay_at_every_size() {
+    let position = "replay: decision 41/150 · bin 0 · 2026-12-16 09:00:00.000 UTC";
+    let app = replay_app("jd-mpc.mcap", 40, position);
+    for (w, h) in [(80u16, 24u16), (100, 30), (120, 40), (200, 60)] {
+        let text = super::tests::screen(&app, w, h);
+        assert!(text.contains("decision 41/150"), "{w}x{h}:\n{text}");
+        let v = app.views[0].as_ref().unwrap();
+        for q in &v.queue {
+            let dims = format!("{}×{}×{}", q.dims.l, q.dims.w, q.dims.h);
+            assert!(text.contains(&dims), "{w}x{h}: {dims} cut:\n{text}");
+        }
+        insta::assert_snapshot!(format!("replay_{w}x{h}"), text);
+    }
+}
+
+#[test]
+fn a_long_recording_path_gives_way_to_its_file_name() {
+    let mut app = App::new(vec!["line 1".into()]);
+    app.color = false;
+    app.source =
+        Some("REC /var/lib/packline/recordings/2026-12-16/line-controller-7/demo.mcap".into());
+    let text = super::tests::screen(&app, 80, 24);
+    let last = text.lines().last().unwrap();
+    assert!(last.contains("REC demo.mcap"), "{last}");
+    assert!(last.starts_with("live ×1"), "{last}");
+}

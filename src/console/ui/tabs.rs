@@ -1,0 +1,78 @@
+//! The tab bar: one tab per line, its mode and state.
+
+use ratatui::Frame;
+use ratatui::layout::Rect;
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::Line as TextLine;
+use ratatui::widgets::Tabs;
+
+use super::super::app::App;
+
+pub(super) fn tabs(f: &mut Frame, app: &App, area: Rect) {
+    // The longest wording at which every tab fits: a tab is never pushed off the screen.
+    let label = |i: usize, name: &str, level: usize| {
+        let v = app.views.get(i).and_then(|v| v.as_ref());
+        let mode = v.map(|v| v.mode.label()).unwrap_or("…");
+        let short = mode.chars().next().unwrap_or('…');
+        let util = v
+            .map(|v| format!("{:.0}%", v.utilization * 100.0))
+            .unwrap_or_default();
+        let warn = if app.stale(i).is_some() {
+            " STALE"
+        } else if v.is_some_and(|v| v.behind || v.behind_feed > 0) {
+            " ⚠"
+        } else {
+            ""
+        };
+        let shift = v.is_some_and(|v| v.shift_alarm.is_some());
+        let (alarm, alarm_short) = if shift { (" SHIFT", "!") } else { ("", "") };
+        match level {
+            0 => format!("{} {name} {mode} {util}{alarm}{warn}", i + 1),
+            1 => format!("{} {mode} {util}{alarm}{warn}", i + 1),
+            2 => format!("{} {short} {util}{alarm_short}", i + 1),
+            _ => format!("{}{short}{alarm_short}", i + 1),
+        }
+    };
+    let fits = |level: usize| {
+        let w: usize = app
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| label(i, n, level).chars().count() + 3)
+            .sum();
+        w.saturating_sub(1) <= area.width as usize
+    };
+    let level = (0..3).find(|&l| fits(l)).unwrap_or(3);
+    let titles: Vec<TextLine> = app
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| TextLine::from(label(i, name, level)))
+        .collect();
+    let style = if app.color {
+        Style::default()
+            .fg(Color::Yellow)
+            .add_modifier(Modifier::BOLD)
+    } else {
+        Style::default().add_modifier(Modifier::REVERSED)
+    };
+    // Where each tab lands (Tabs pads a title by one column each side, divides by one), for
+    // mouse clicks.
+    let mut spans = Vec::with_capacity(titles.len());
+    let mut x = area.x;
+    for t in &titles {
+        let start = x;
+        x = x.saturating_add(t.width() as u16 + 2);
+        spans.push((start, x.min(area.x + area.width)));
+        x = x.saturating_add(1);
+    }
+    app.hits.tabs.set(area);
+    *app.hits.tab_spans.borrow_mut() = spans;
+    f.render_widget(
+        Tabs::new(titles)
+            .select(app.selected)
+            .highlight_style(style)
+            .divider("│"),
+        area,
+    );
+}
