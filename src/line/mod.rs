@@ -6,299 +6,32 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use serde::{Deserialize, Serialize};
-
-use crate::data::{GenOptions, ItemTypes, Preset, generate};
+use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};
 use crate::planner::{Budget, Decision, Planner};
 
 pub mod ab;
 pub mod headless;
+mod mode;
+mod records;
+mod search;
 mod seen;
+mod shift;
+mod source;
 pub mod stats;
 mod view;
 
+pub use mode::*;
+pub use records::*;
+pub use search::*;
 use seen::SeenIds;
+pub use shift::*;
+pub use source::*;
 pub use view::{BinTotals, ClosedBin, LineView, RECENT_BINS, Tally, merge_closed};
 
 /// Parcels per second a real line's arm places: 900 an hour (`run`'s conveyor clock).
 pub const LINE_RATE: f64 = 0.25;
-
-/// Which planner a line runs: the production policy or the MPC planner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Mode {
-    #[serde(rename = "PROD")]
-    Prod,
-    #[serde(rename = "MPC")]
-    Mpc,
-}
-
-impl Mode {
-    pub fn label(self) -> &'static str {
-        match self {
-            Mode::Prod => "PROD",
-            Mode::Mpc => "MPC",
-        }
-    }
-    pub fn other(self) -> Mode {
-        match self {
-            Mode::Prod => Mode::Mpc,
-            Mode::Mpc => Mode::Prod,
-        }
-    }
-}
-
-impl std::fmt::Display for Mode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.label())
-    }
-}
-
-/// A line's starting mode, its PROD planner and its MPC planner.
-pub type LinePlanners = (Mode, Box<dyn Planner>, Box<dyn Planner>);
-
-/// The two planners of a line whose active planner is `name`, and the mode it starts in: a
-/// search runs as MPC with its own policy as PROD (`mpc-gopt` with `gopt`, the others with
-/// `policy`); anything else runs as PROD with its search as MPC (`gopt` with `mpc-gopt`, the
-/// others with `mpc`), or `first-fit` where the other one cannot be built, e.g. without a model.
-pub fn planners(
-    name: &str,
-    ctx: &crate::planner::PlannerContext,
-) -> Result<LinePlanners, crate::planner::PlannerError> {
-    use crate::planner::{PlannerKind, build_kind};
-    use crate::policy::HeuristicKind;
-    let kind: PlannerKind = name.parse()?;
-    let active = build_kind(kind, ctx)?;
-    let other = build_kind(kind.partner(), ctx).unwrap_or_else(|_| {
-        build_kind(PlannerKind::Heuristic(HeuristicKind::FirstFit), ctx)
-            .expect("heuristics always build")
-    });
-    Ok(if kind.is_search() {
-        (Mode::Mpc, other, active)
-    } else {
-        (Mode::Prod, active, other)
-    })
-}
-
-/// Where a line's parcels come from.
-pub trait ParcelSource: Send {
-    /// The next parcel, or `None` when the stream has ended.
-    fn next_parcel(&mut self) -> Option<Parcel>;
-}
-
-/// A finite stream (a CSV file, the parcels of a logged line).
-pub struct VecSource {
-    parcels: std::vec::IntoIter<Parcel>,
-}
-
-impl VecSource {
-    pub fn new(parcels: Vec<Parcel>) -> Self {
-        VecSource {
-            parcels: parcels.into_iter(),
-        }
-    }
-}
-
-impl ParcelSource for VecSource {
-    fn next_parcel(&mut self) -> Option<Parcel> {
-        self.parcels.next()
-    }
-}
-
-/// An endless generated stream, made a chunk at a time from derived seeds.
-pub struct GeneratorSource {
-    preset: Preset,
-    seed: u64,
-    chunk: u64,
-    buffer: VecDeque<Parcel>,
-    next_seq: u32,
-}
-
-impl GeneratorSource {
-    pub fn new(preset: Preset, seed: u64) -> Self {
-        GeneratorSource {
-            preset,
-            seed,
-            chunk: 0,
-            buffer: VecDeque::new(),
-            next_seq: 0,
-        }
-    }
-}
-
-impl ParcelSource for GeneratorSource {
-    fn next_parcel(&mut self) -> Option<Parcel> {
-        if self.buffer.is_empty() {
-            let opts = GenOptions {
-                n: 2000,
-                seed: self.seed.wrapping_mul(0x9e37_79b9).wrapping_add(self.chunk),
-                ..Default::default()
-            };
-            self.chunk += 1;
-            self.buffer.extend(generate(self.preset, &opts).ok()?);
-        }
-        let mut p = self.buffer.pop_front()?;
-        p.seq = self.next_seq;
-        p.id = format!("P{}", self.next_seq);
-        self.next_seq += 1;
-        Some(p)
-    }
-}
-
-/// A queued parcel as the console and the log show it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct QueueEntry {
-    pub id: String,
-    pub seq: u32,
-    pub dims: Dims,
-    /// The grasp point the scanner gave, if any (in the parcel's own frame, grid cells).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub grasp: Option<[f32; 2]>,
-    pub item_type: String,
-    pub p_type: f64,
-    /// The item type as a size: its size class's smallest edges (grid cells, longest first).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub type_size: Option<[u16; 3]>,
-}
-
-/// One decision of a line, with everything that explains it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DecisionRecord {
-    pub line: u32,
-    pub bin: u32,
-    pub step: u64,
-    pub mode: Mode,
-    pub planner: String,
-    pub parcel: QueueEntry,
-    /// Left out of the JSON when the bin could not take the parcel.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub placement: Option<Placement>,
-    pub queue: Vec<QueueEntry>,
-    pub decision: Decision,
-    /// Wall time of the decision in ms, as the line measured it.
-    pub ms: f64,
-    /// Utilization of the current bin after the placement.
-    pub utilization: f64,
-}
-
-/// A closed bin.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BinSummary {
-    pub line: u32,
-    pub bin: u32,
-    pub mode: Mode,
-    pub planner: String,
-    pub items: usize,
-    pub utilization: f64,
-    /// Decisions in this bin taken under each mode.
-    pub prod_decisions: usize,
-    pub mpc_decisions: usize,
-    pub ms_median: f64,
-    pub ms_p99: f64,
-    /// Why it was closed: `full` (the next parcel did not fit) or `end of stream`.
-    pub reason: String,
-}
-
-/// A mode switch and who asked for it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ModeChange {
-    pub line: u32,
-    pub step: u64,
-    pub from: Mode,
-    pub to: Mode,
-    pub by: String,
-}
-
-/// Mean familiarity α below which the shift alarm is raised (the console also colours parcels
-/// below it with the theme's `warn`). On i.i.d. parcels of the line's own mix the mean of 20
-/// hovers about 0.5 (the jd-like pool); a batch of unseen sizes takes it near 0.1.
-pub const SHIFT_ALARM_ALPHA: f64 = 0.3;
-/// Mean familiarity at or above which a raised alarm clears (apart from the raising threshold,
-/// so that a mean that hovers near one does not toggle the alarm).
-pub const SHIFT_CLEAR_ALPHA: f64 = 0.4;
-/// The decisions whose mean familiarity the shift alarm watches.
-pub const SHIFT_ALARM_PARCELS: usize = 20;
-
-/// The line's shift alarm raised or cleared: the mean familiarity α of the last
-/// [`SHIFT_ALARM_PARCELS`] parcels it decided fell below [`SHIFT_ALARM_ALPHA`] (the parcels are
-/// unusual for the line: the moment the paper says MPC matters most), or rose back to
-/// [`SHIFT_CLEAR_ALPHA`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ShiftAlarm {
-    pub line: u32,
-    /// The decision that raised (or cleared) it.
-    pub step: u64,
-    /// Raised (`true`) or cleared.
-    pub on: bool,
-    /// Mean α over the last `parcels` decisions.
-    pub alpha: f64,
-    pub parcels: usize,
-    /// The threshold it crossed: [`SHIFT_ALARM_ALPHA`] raising, [`SHIFT_CLEAR_ALPHA`] clearing.
-    pub threshold: f64,
-}
-
-/// The familiarity of the last decisions, for the shift alarm.
-#[derive(Clone, Debug, Default)]
-struct ShiftWatch {
-    on: bool,
-    last: VecDeque<f64>,
-}
-
-impl ShiftWatch {
-    /// Counts a decision of familiarity `alpha`; the alarm's change, if this one makes it.
-    fn observe(&mut self, line: u32, step: u64, alpha: f64) -> Option<ShiftAlarm> {
-        if self.last.len() == SHIFT_ALARM_PARCELS {
-            self.last.pop_front();
-        }
-        self.last.push_back(alpha);
-        if self.last.len() < SHIFT_ALARM_PARCELS {
-            return None;
-        }
-        let mean = self.last.iter().sum::<f64>() / self.last.len() as f64;
-        let low = if self.on {
-            mean < SHIFT_CLEAR_ALPHA
-        } else {
-            mean < SHIFT_ALARM_ALPHA
-        };
-        if low == self.on {
-            return None;
-        }
-        self.on = low;
-        Some(ShiftAlarm {
-            line,
-            step,
-            on: low,
-            alpha: mean,
-            parcels: self.last.len(),
-            threshold: if low {
-                SHIFT_ALARM_ALPHA
-            } else {
-                SHIFT_CLEAR_ALPHA
-            },
-        })
-    }
-}
-
-/// Telemetry of one step.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub enum Event {
-    Decision(Box<DecisionRecord>),
-    BinClosed(BinSummary),
-    ModeChanged(ModeChange),
-    ShiftAlarm(ShiftAlarm),
-    /// A parcel that fits no empty bin either; it is set aside.
-    Rejected {
-        line: u32,
-        step: u64,
-        parcel: QueueEntry,
-        reason: String,
-    },
-    /// The stream has ended.
-    Finished {
-        line: u32,
-    },
-}
 
 #[derive(Clone, Debug)]
 pub struct LineConfig {
@@ -345,56 +78,6 @@ pub struct Line {
     /// Events a decision made beside its own (a shift alarm), for the next [`Line::step`] or
     /// [`Line::take_events`].
     pending: Vec<Event>,
-}
-
-/// A planner with the bin it last planned for: it is told of a new bin before its next
-/// decision, so closing a bin never waits for a search that holds it.
-pub struct PlannerSlot {
-    planner: Box<dyn Planner>,
-    bin_index: u32,
-}
-
-impl PlannerSlot {
-    fn decide(&mut self, bin_index: u32, bin: &Bin, queue: &[Parcel], budget: &Budget) -> Decision {
-        if self.bin_index != bin_index {
-            self.planner.new_bin();
-            self.bin_index = bin_index;
-        }
-        self.planner.decide(bin, queue, budget)
-    }
-}
-
-/// The MPC planner of a line, shared with its searches.
-pub type SharedPlanner = Arc<std::sync::Mutex<PlannerSlot>>;
-
-fn lock_planner(p: &SharedPlanner) -> std::sync::MutexGuard<'_, PlannerSlot> {
-    // A search that panicked leaves a planner whose next decision starts afresh: go on.
-    p.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// A search on a snapshot of a line ([`Line::search`]), run with [`Search::run`] on any thread
-/// while the line goes on answering; its result is kept with [`Line::adopt`].
-pub struct Search {
-    seq: u32,
-    bin_index: u32,
-    items: usize,
-    bin: Bin,
-    queue: Vec<Parcel>,
-    planner: SharedPlanner,
-}
-
-impl Search {
-    /// The parcel it plans.
-    pub fn parcel_id(&self) -> &str {
-        &self.queue[0].id
-    }
-
-    /// Runs the search under `budget`: the decision and its ms.
-    pub fn run(&self, budget: &Budget) -> (Decision, f64) {
-        let t0 = std::time::Instant::now();
-        let d = lock_planner(&self.planner).decide(self.bin_index, &self.bin, &self.queue, budget);
-        (d, t0.elapsed().as_secs_f64() * 1e3)
-    }
 }
 
 /// Why a scan from a line controller was refused.
@@ -846,6 +529,7 @@ impl Line {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::data::{GenOptions, Preset, generate};
     use crate::packing::BinSpec;
     use crate::planner::{Greedy, Planner};
     use crate::policy::{Heuristic, HeuristicKind};
