@@ -38,8 +38,8 @@ pub(super) fn lock_planner(p: &SharedPlanner) -> std::sync::MutexGuard<'_, Plann
     p.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A search on a snapshot of a line ([`Line::search`]), run with [`Search::run`] on any thread
-/// while the line goes on answering; its result is kept with [`Line::adopt`].
+/// A search on a snapshot of a line ([`super::Line::search`]), run with [`Search::run`] on any thread
+/// while the line goes on answering; its result is kept with [`super::Line::adopt`].
 pub struct Search {
     pub(super) seq: u32,
     pub(super) bin_index: u32,

@@ -18,7 +18,7 @@ pub struct Limits {
     /// Parcels queued on one line; the next scan is refused with `queue_full`.
     pub max_queue: usize,
     /// When set, every connection's first request must be `hello` with one of these tokens,
-    /// and its role bounds what the connection may do ([`super::roles`]).
+    /// and its role bounds what the connection may do ([`crate::serve::roles`]).
     pub tokens: Option<crate::serve::roles::Tokens>,
     /// With a token: a connection that has not said `hello` this long after it opened is
     /// answered `hello_timeout` and closed (other lines, blank ones included, do not extend it).
