@@ -756,6 +756,16 @@ pub fn clip_grad(grad: &mut [f32], max_norm: f32) -> f32 {
 /// tensor of `shapes`, the relative error of the gradient as a vector,
 /// ‖numeric − analytic‖ / max(‖numeric‖ + ‖analytic‖, 1): one entry at a time would drown the
 /// small entries of a deep net in f32 rounding, while a wrong formula shows in the whole tensor.
+/// Checks one size of a network's configuration (both backbones'; here, beside the blocks they
+/// are built of, so that the networks need not import the model file's module): `Err("name`: what")` when out of range.
+pub(crate) fn check_size(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{name}`: {v} is out of range ({lo} to {hi})"))
+    }
+}
+
 #[cfg(test)]
 pub fn fd_errors(
     params: &mut [f32],

@@ -316,15 +316,6 @@ impl Model {
     }
 }
 
-/// Checks one size of a network's configuration: `Err("name`: what")` when out of range.
-pub(crate) fn check_size(name: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
-    if (lo..=hi).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!("{name}`: {v} is out of range ({lo} to {hi})"))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

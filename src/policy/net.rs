@@ -74,7 +74,7 @@ impl NetConfig {
     /// Every size in a range a line controller can hold: checked before a model file's tensors
     /// are allocated.
     pub fn check(&self) -> Result<(), String> {
-        use super::model::check_size;
+        use super::blocks::check_size;
         check_size("d", self.d, 1, 4096)?;
         check_size("hidden", self.hidden, 1, 16384)?;
         check_size("max_boxes", self.max_boxes, 1, 4096)?;
