@@ -250,18 +250,7 @@ fn security(a: &ServeArgs) -> Result<Option<packline::serve::roles::Tokens>> {
                 .map_err(anyhow::Error::msg)
         })
         .transpose()?;
-    use std::net::ToSocketAddrs;
-    let addrs: Vec<std::net::SocketAddr> = a
-        .listen
-        .to_socket_addrs()
-        .map(Iterator::collect)
-        .unwrap_or_default();
-    let loopback = !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback());
-    if !loopback && token.is_none() {
-        anyhow::bail!(
-            "--listen {} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/protocol.md)",
-            a.listen
-        );
-    }
+    packline::serve::roles::require_tokens_beyond_loopback(&a.listen, token.as_ref())
+        .map_err(anyhow::Error::msg)?;
     Ok(token)
 }

@@ -174,9 +174,38 @@ impl Tokens {
     }
 }
 
+/// The rule of who may reach a service: an address beyond loopback must have tokens (every
+/// connection then says `hello` with one first). `Err` says why, naming `listen`.
+pub fn require_tokens_beyond_loopback(listen: &str, tokens: Option<&Tokens>) -> Result<(), String> {
+    use std::net::ToSocketAddrs;
+    let addrs: Vec<std::net::SocketAddr> = listen
+        .to_socket_addrs()
+        .map(Iterator::collect)
+        .unwrap_or_default();
+    let loopback = !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback());
+    if !loopback && tokens.is_none() {
+        return Err(format!(
+            "--listen {listen} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/protocol.md)"
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn beyond_loopback_tokens_are_required() {
+        let t = Tokens::parse("a123456789abcdef01\n", "t").unwrap();
+        assert!(require_tokens_beyond_loopback("127.0.0.1:0", None).is_ok());
+        assert!(require_tokens_beyond_loopback("0.0.0.0:0", Some(&t)).is_ok());
+        let e = require_tokens_beyond_loopback("0.0.0.0:0", None).unwrap_err();
+        assert!(
+            e.contains("--listen 0.0.0.0:0") && e.contains("--token-file"),
+            "{e}"
+        );
+    }
     use crate::line::Mode;
 
     #[test]
