@@ -98,8 +98,7 @@ pub(crate) struct EvalArgs {
 
 pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     use packline::eval::{
-        EvalConfig, ShiftTable, evaluate, render_table, training_tables, write_json,
-        write_per_window, write_placements,
+        EvalConfig, evaluate, render_table, write_json, write_per_window, write_placements,
     };
     if let Some(m) = a.against.as_ref().filter(|m| !a.methods.contains(m)) {
         anyhow::bail!(
@@ -145,44 +144,26 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     };
     let models = a.models.load_for(pack.bin)?;
     // Shift is "unlikely under the training data": --train's table, else the model's own.
-    let (table, known) = match (&a.train, a.shift_from_stream, &models.policy) {
-        (Some(t), _, _) => {
-            let train = load_stream(t, &a.read, &pack)?;
-            let (types, known) = training_tables(&train, &pack);
-            let source = format!("the item types of --train {}", t.display());
-            (ShiftTable { types, source }, known)
-        }
-        (None, true, _) | (None, false, Err(_)) => {
-            let (types, known) = training_tables(&stream, &pack);
-            let source = if a.shift_from_stream {
-                format!(
-                    "the evaluated stream's own item types ({})",
-                    a.stream.display()
-                )
-            } else {
-                format!(
-                    "the evaluated stream's own item types ({}; no model to take the training table from)",
-                    a.stream.display()
-                )
-            };
-            (ShiftTable { types, source }, known)
-        }
-        (None, false, Ok(m)) => {
-            let known = training_tables(&stream, &pack).1;
-            let source = format!(
-                "the model's training item types ({}, {} parcels)",
-                a.models.model_name(),
-                m.item_types.total
-            );
-            (
-                ShiftTable {
-                    types: m.item_types.clone(),
-                    source,
-                },
-                known,
-            )
-        }
+    let train = a
+        .train
+        .as_ref()
+        .map(|t| load_stream(t, &a.read, &pack))
+        .transpose()?;
+    let from = match (&train, a.shift_from_stream, &models.policy) {
+        (Some(t), _, _) => packline::eval::ShiftFrom::Train(
+            t,
+            a.train
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+        ),
+        (None, false, Ok(m)) => packline::eval::ShiftFrom::Model(m, a.models.model_name()),
+        (None, asked, _) => packline::eval::ShiftFrom::Stream {
+            name: a.stream.display().to_string(),
+            asked,
+        },
     };
+    let (table, known) = packline::eval::shift_table(&stream, from, &pack);
     let mut cfg = cfg;
     let progress =
         super::progress::Runs::start(cfg.runs(stream.len(), a.methods.len()), "windows × methods");

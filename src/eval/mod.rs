@@ -189,6 +189,58 @@ pub fn training_tables(train: &[Parcel], cfg: &PackConfig) -> (ItemTypes, Vec<Di
     (types, known.into_iter().take(256).map(|(d, _)| d).collect())
 }
 
+/// Where the Shift split takes its item-type table from: "unlikely under the training data".
+pub enum ShiftFrom<'a> {
+    /// The parcels of `--train` (named).
+    Train(&'a [Parcel], String),
+    /// The model's own training table (the model's file named).
+    Model(&'a Model, String),
+    /// The evaluated stream itself (named): asked for, or for want of a model.
+    Stream { name: String, asked: bool },
+}
+
+/// The Shift split's table and where it came from, and the frequent sizes `br-rule` knows: from
+/// `--train` if given, else the model's training table unless the stream's own is asked for
+/// or there is no model (the frequent sizes then come from the stream).
+pub fn shift_table(
+    stream: &[Parcel],
+    from: ShiftFrom,
+    cfg: &PackConfig,
+) -> (ShiftTable, Vec<Dims>) {
+    match from {
+        ShiftFrom::Train(train, name) => {
+            let (types, known) = training_tables(train, cfg);
+            let source = format!("the item types of --train {name}");
+            (ShiftTable { types, source }, known)
+        }
+        ShiftFrom::Stream { name, asked } => {
+            let (types, known) = training_tables(stream, cfg);
+            let source = if asked {
+                format!("the evaluated stream's own item types ({name})")
+            } else {
+                format!(
+                    "the evaluated stream's own item types ({name}; no model to take the training table from)"
+                )
+            };
+            (ShiftTable { types, source }, known)
+        }
+        ShiftFrom::Model(m, name) => {
+            let known = training_tables(stream, cfg).1;
+            let source = format!(
+                "the model's training item types ({name}, {} parcels)",
+                m.item_types.total
+            );
+            (
+                ShiftTable {
+                    types: m.item_types.clone(),
+                    source,
+                },
+                known,
+            )
+        }
+    }
+}
+
 /// The windows of the Shift split: the `share` with the lowest mean log-probability.
 pub fn shift_windows(
     stream: &[Parcel],
