@@ -16,13 +16,13 @@ use packline::planner::{PlanEnd, SearchOptions};
 #[command(next_help_heading = "Packing")]
 pub(crate) struct PackArgs {
     /// Bin size in grid cells, LxWxH.
-    #[arg(long, default_value = "94x80x160")]
+    #[arg(long, default_value_t = PackConfig::default().bin)]
     pub(crate) bin: BinSpec,
     /// virtual or realistic (adds the gripper's safety envelope).
-    #[arg(long, default_value = "virtual")]
+    #[arg(long, default_value_t = PackConfig::default().setting)]
     pub(crate) setting: Setting,
     /// Stability rule: support-polygon, area-corners or none.
-    #[arg(long, default_value = "support-polygon")]
+    #[arg(long, default_value_t = PackConfig::default().stability)]
     pub(crate) stability: StabilityRule,
     /// Allowed orientations: 2 (horizontal rotations) or 6.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=6))]
@@ -31,10 +31,10 @@ pub(crate) struct PackArgs {
     #[arg(long, default_value = "20x20", value_parser = super::values::gripper)]
     pub(crate) gripper: (u16, u16),
     /// Safety margin between the gripper and the cage walls, in grid cells (Realistic setting).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = PackConfig::default().gripper.margin)]
     pub(crate) margin: u16,
     /// At most this many candidate placements per decision.
-    #[arg(long, default_value_t = 120, value_parser = super::values::candidate_cap)]
+    #[arg(long, default_value_t = PackConfig::default().candidate_cap, value_parser = super::values::candidate_cap)]
     pub(crate) candidate_cap: usize,
 }
 
