@@ -21,7 +21,7 @@ pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm, Link, Update};
 pub use heightmap::HeightMapWidget;
 pub use input::{Gone, Input, detach_if_hung_up};
-pub use remote::{Watched, connect, connect_site};
+pub use remote::{Watched, connect_site};
 pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
 
 use std::io;

@@ -1,9 +1,9 @@
-//! The console attached to a running `packline serve`: the service's lines, shown as simulated
-//! ones are, with mode switches sent to the service (which logs them with the console's
-//! address). It speaks through `serve::client`, on a small tokio runtime of its own: one task
-//! holds the connection, waiting at once on the service's views and on the operator's
-//! switches. A lost connection is told to the console ([`Update::Lost`]: its lines are shown
-//! stale) and retried each second.
+//! The console attached to running `packline serve`s (one, or a site's): the services' lines,
+//! shown as simulated ones are, with mode switches sent to their service (which logs them with
+//! the console's address). It speaks through `serve::client`, on a small tokio runtime of its
+//! own: one task per service holds its connection, waiting at once on the service's views and
+//! on the operator's switches. A lost connection is told to the console ([`Update::Lost`]: that
+//! service's lines are shown stale) and retried each second.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -176,23 +176,11 @@ impl Session {
 /// One service a site console watches (lines are shown `NAME/LINE`), with its token.
 pub type Watched = (Controller, Option<String>);
 
-/// Attaches the console to the service at `addr` (with its token, if it has one).
-pub fn connect(addr: &str, token: Option<String>) -> io::Result<Links> {
-    connect_site(&[(
-        Controller {
-            name: String::new(),
-            addr: addr.to_string(),
-        },
-        token,
-    )])
-}
-
-/// Attaches the console to every service of `site`, one connection each, each reconnecting on
-/// its own. With more than one, lines are named `controller/line` and the console opens on the
-/// site overview. A service that cannot be reached at the start is shown as one line,
-/// `NAME/*`, down (the console keeps trying it each second, and when it answers its lines join
-/// the console's).
-/// At least one service must answer.
+/// Attaches the console to every service of `site` (one for `console --connect ADDR`), one
+/// connection each, each reconnecting on its own. With more than one, lines are named
+/// `controller/ID` and the console opens on the site overview. A service that cannot be
+/// reached at the start is shown as one line, `NAME/*`, down; the console keeps trying it each
+/// second, and when it answers its lines join the console's. At least one service must answer.
 pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
