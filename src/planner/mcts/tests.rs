@@ -11,6 +11,12 @@ use crate::policy::net::{Net, NetConfig};
 use std::time::Duration;
 
 fn model(stream: &[Parcel]) -> Arc<Model> {
+    other_model(stream, 7)
+}
+
+/// The test model with the weights of seed `seed` (7 is [`model`]'s), for a critic apart from
+/// the prior.
+fn other_model(stream: &[Parcel], seed: u64) -> Arc<Model> {
     Arc::new(Model {
         net: Net::new(
             NetConfig {
@@ -19,7 +25,7 @@ fn model(stream: &[Parcel]) -> Arc<Model> {
                 max_boxes: 16,
                 extra_items: 0,
             },
-            7,
+            seed,
         )
         .into(),
         bin: [10, 10, 10],
@@ -467,24 +473,6 @@ fn familiarity_modes() {
     // w = 1: each position's own parcel alone.
     let own: Vec<f64> = s[..4].iter().map(|p| types.prob(p.dims)).collect();
     assert_eq!(familiarity(&types, &s[..4], 1, AlphaMode::Paper), own);
-}
-
-/// `model` with other weights (seed `seed`), for a critic apart from the prior.
-fn other_model(stream: &[Parcel], seed: u64) -> Arc<Model> {
-    let m = model(stream);
-    Arc::new(Model {
-        net: Net::new(
-            NetConfig {
-                d: 16,
-                hidden: 16,
-                max_boxes: 16,
-                extra_items: 0,
-            },
-            seed,
-        )
-        .into(),
-        ..(*m).clone()
-    })
 }
 
 #[test]
