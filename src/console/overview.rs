@@ -137,22 +137,16 @@ pub fn rows(app: &App, o: &Overview) -> Vec<SiteRow> {
             let c = app.controller_of.get(i).copied().unwrap_or(0);
             let controller = app.controllers.get(c).cloned().unwrap_or_default();
             let view = app.views.get(i).and_then(|v| v.as_ref());
-            let mut row = match (app.link_of(i), view) {
-                (Link::Down { why, .. }, _) => LineRow::down(&controller, why),
-                (Link::Up, Some(v)) => LineRow::of(&controller, v),
-                (Link::Up, None) => LineRow {
-                    state: "no view yet".into(),
-                    ..LineRow::down(&controller, "")
-                },
+            // The last view says what the line was doing, even with its service down.
+            let mut row = match view {
+                Some(v) => LineRow::of(&controller, v),
+                None => LineRow::down(&controller, ""),
             };
-            if matches!(app.link_of(i), Link::Down { .. })
-                && let Some(v) = view
-            {
-                // Down, but its last view still says what it was doing.
-                let state = row.state.clone();
-                row = LineRow::of(&controller, v);
-                row.state = state;
-            }
+            row.state = match (app.link_of(i), view) {
+                (Link::Down { why, .. }, _) => format!("down: {why}"),
+                (Link::Up, None) => "no view yet".into(),
+                (Link::Up, Some(_)) => row.state,
+            };
             row.line = app.names[i].clone();
             let is_mpc = row.mode == Some(Mode::Mpc);
             SiteRow {
