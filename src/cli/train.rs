@@ -59,6 +59,12 @@ pub(crate) struct TrainArgs {
     /// policy; a critic refit, `--teacher` the `--init` model, changes the critic).
     #[arg(long)]
     pub(crate) keep_last: bool,
+    /// Refit only the critic of `--init` on the returns of the episodes the teacher plays
+    /// (`--teacher`, with `--teacher-search` the search over it; MACS without one), drawn as
+    /// `--episodes` says; `--updates` rounds of `--episodes-per-update` episodes. The policy
+    /// stays bit for bit the `--init` model's.
+    #[arg(long, requires = "init")]
+    pub(crate) fit_critic: bool,
     /// Teacher episodes for the behaviour-cloning warm start.
     #[arg(long, default_value_t = 256)]
     pub(crate) bc_episodes: usize,
@@ -154,6 +160,7 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
         teacher,
         dagger: a.dagger,
         keep_last: a.keep_last,
+        fit_critic: a.fit_critic,
         pack,
         net: match &init {
             Some(n) => n.config(),

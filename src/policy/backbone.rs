@@ -75,6 +75,9 @@ pub trait Backbone: Clone + Send + Sync {
     /// Inference on many inputs at once, each for the policy (`true`: logits) or the critic
     /// (`false`: the value); returns (logits, value) per input.
     fn infer(&self, inputs: &[(&Self::Input, bool)]) -> Vec<(Vec<f32>, f32)>;
+    /// The parameters of the critic's own head (the layers after the pooled embedding): all a
+    /// critic refit trains, so the policy's numbers stay bit for bit the same.
+    fn critic_head(&self) -> Vec<std::ops::Range<usize>>;
 }
 
 impl Backbone for Net {
@@ -117,6 +120,9 @@ impl Backbone for Net {
             .collect();
         Net::infer(self, &heads)
     }
+    fn critic_head(&self) -> Vec<std::ops::Range<usize>> {
+        self.shapes().ranges("critic.")
+    }
 }
 
 impl Backbone for GoptNet {
@@ -154,6 +160,9 @@ impl Backbone for GoptNet {
     }
     fn infer(&self, inputs: &[(&GoptInput, bool)]) -> Vec<(Vec<f32>, f32)> {
         GoptNet::infer(self, inputs)
+    }
+    fn critic_head(&self) -> Vec<std::ops::Range<usize>> {
+        self.shapes().ranges("critic.")
     }
 }
 

@@ -136,6 +136,16 @@ impl Shapes {
         offset
     }
 
+    /// The ranges of `params` that the tensors named `prefix…` occupy (e.g. `critic.`: the
+    /// critic's own head, which a critic refit trains with every other tensor frozen).
+    pub fn ranges(&self, prefix: &str) -> Vec<std::ops::Range<usize>> {
+        self.tensors
+            .iter()
+            .filter(|t| t.name.starts_with(prefix))
+            .map(|t| t.offset..t.offset + t.rows * t.cols)
+            .collect()
+    }
+
     /// Fresh parameters from `seed`.
     pub fn init(&self, seed: u64) -> Vec<f32> {
         let mut params = vec![0.0f32; self.total];

@@ -316,6 +316,11 @@ impl GoptNet {
         self.len() == 0
     }
 
+    /// The registry of its tensors: names, shapes and offsets.
+    pub fn shapes(&self) -> &Shapes {
+        &self.layout.shapes
+    }
+
     pub fn named(&self) -> NamedTensors {
         self.layout.shapes.named(&self.params)
     }

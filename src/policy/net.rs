@@ -302,6 +302,11 @@ impl Net {
         })
     }
 
+    /// The registry of its tensors: names, shapes and offsets.
+    pub fn shapes(&self) -> &Shapes {
+        &self.layout.shapes
+    }
+
     fn p(&self, off: usize, len: usize) -> &[f32] {
         &self.params[off..off + len]
     }

@@ -13,6 +13,7 @@
 //! order, so a seed and a number of updates give the same model on any number of threads. A
 //! wall-time budget only decides where that sequence stops.
 
+mod critic_fit;
 mod curve;
 mod episode;
 mod loss;
@@ -89,6 +90,9 @@ pub struct TrainConfig {
     /// (e.g. 0.99) and validate and keep that average instead of the raw weights: PPO's policy
     /// swings from update to update, and the average sits nearer the middle of the swing.
     pub ema: Option<f32>,
+    /// Refit only the critic's head on the returns of the teacher's episodes, `updates` rounds
+    /// ([`critic_fit`]); needs `init`.
+    pub fit_critic: bool,
     /// How episodes (training and validation) draw their parcels from the pool.
     pub episodes: EpisodeDraw,
     /// Set (by a signal handler) to stop after the current update and keep the best so far.
@@ -102,6 +106,7 @@ impl Default for TrainConfig {
             teacher: None,
             dagger: 0,
             keep_last: false,
+            fit_critic: false,
             ema: None,
             stop: None,
             episodes: EpisodeDraw::Iid,
@@ -203,8 +208,22 @@ impl<B> Trained<B> {
     }
 }
 
-/// Behaviour cloning (unless fine-tuning `init`), then PPO, on one backbone.
+/// Trains one backbone: the policy and critic, or the critic's head alone.
 fn train_backbone<B: Backbone>(
+    net: B,
+    pool: Pool<'_>,
+    cfg: &TrainConfig,
+    start: Instant,
+) -> std::io::Result<Trained<B>> {
+    if cfg.fit_critic {
+        critic_fit::fit_critic(net, pool, cfg, start)
+    } else {
+        policy_and_critic(net, pool, cfg, start)
+    }
+}
+
+/// Behaviour cloning (unless fine-tuning `init`), then PPO, on one backbone.
+fn policy_and_critic<B: Backbone>(
     mut net: B,
     pool: Pool<'_>,
     cfg: &TrainConfig,

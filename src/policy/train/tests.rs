@@ -241,3 +241,35 @@ fn dagger_rounds_bring_a_gopt_student_towards_a_pct_teacher() {
     let phases: Vec<&str> = run(None).curve.iter().map(|r| r.phase).collect();
     assert_eq!(phases, ["bc", "ppo", "ppo"]);
 }
+
+#[test]
+fn a_critic_refit_moves_the_critic_alone_and_lowers_its_held_out_error() {
+    let p = pool();
+    let base = train(&p, &tiny()).unwrap().model.net;
+    let cfg = TrainConfig {
+        init: Some(base.clone()),
+        fit_critic: true,
+        updates: 6,
+        episodes: EpisodeDraw::Runs,
+        lr: 3e-3,
+        ..tiny()
+    };
+    let a = train(&p, &cfg).unwrap();
+    let b = train(&p, &cfg).unwrap();
+    // Deterministic for a seed.
+    assert_eq!(a.model.net.params(), b.model.net.params());
+    let head = match &base {
+        Network::Pct(n) => Backbone::critic_head(n),
+        Network::Gopt(_) => unreachable!("tiny() is pct"),
+    };
+    let in_head = |i: usize| head.iter().any(|r| r.contains(&i));
+    let (old, new) = (base.params(), a.model.net.params());
+    // Every tensor outside the critic's head is bit for bit the init model's ...
+    assert!((0..old.len()).filter(|&i| !in_head(i)).all(|i| old[i].to_bits() == new[i].to_bits()));
+    // ... and the head learnt: the rows are critic rows, and a kept round beat the init critic.
+    assert!((0..old.len()).any(|i| in_head(i) && old[i] != new[i]));
+    assert!(a.curve.iter().all(|r| r.phase == "critic"));
+    let held_out: Vec<f64> = a.curve.iter().filter_map(|r| r.validation).collect();
+    assert_eq!(held_out.len(), 6);
+    assert!(a.model.provenance.updates > 0, "no round beat the init critic: {held_out:?}");
+}
