@@ -1181,4 +1181,86 @@ mod tests {
         let p = softmax(&c.logits);
         assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
     }
+
+    /// The shipped cage model's numbers on a fixed mid-episode state, written down from the
+    /// network as it stood before it was rebuilt on `blocks` (stop 40): the rebuild's gate.
+    #[test]
+    fn the_shipped_model_gives_the_numbers_it_always_gave() {
+        use crate::packing::{Bin, PackConfig};
+        use crate::parcel::{Dims, Parcel};
+        use crate::policy::Model;
+        let m = Model::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/default.json"
+        )))
+        .unwrap();
+        let crate::policy::Network::Pct(net) = &m.net else {
+            panic!("default.json is a pct model")
+        };
+        let cfg = PackConfig::default();
+        let mut bin = Bin::new(cfg.bin);
+        let parcels: Vec<Parcel> = (0..40u32)
+            .map(|i| {
+                let d = |k: u32, lo: u16| lo + ((i * k + 7) % 23) as u16;
+                Parcel::new(i, Dims::new(d(5, 12), d(11, 10), d(3, 8)))
+            })
+            .collect();
+        for p in &parcels[..12] {
+            let c = bin.candidates(p, &cfg);
+            if let Some(first) = c.placements.first() {
+                bin.place(p, first);
+            }
+        }
+        let cands = bin.candidates(&parcels[12], &cfg);
+        let pin =
+            super::super::features::policy_input(&bin, &cands.placements, &parcels[12..], &net.cfg);
+        let vin = super::super::features::value_input(&bin, &net.cfg);
+        let out = net.infer(&[(&pin, Head::Policy), (&vin, Head::Value)]);
+        let fw = (
+            net.forward(&pin, Head::Policy),
+            net.forward(&vin, Head::Value),
+        );
+        // Written down from the hand-written passes of stop 39.
+        let logits = [
+            0.64846456f32,
+            0.68316424,
+            6.5708456,
+            0.95970154,
+            6.7137737,
+            4.126776,
+            1.2154758,
+            1.2247151,
+            1.234188,
+            -7.4696264,
+            -5.692837,
+            -7.9300156,
+            -5.920494,
+            -8.379953,
+            -8.009928,
+            -9.393772,
+            -9.354387,
+            -9.464292,
+            -9.740537,
+            -9.757235,
+            -9.762198,
+            -9.744058,
+            -9.890608,
+            -9.617247,
+            -9.841553,
+            -9.828577,
+            -9.921432,
+            -8.918314,
+        ];
+        let value = 0.41214195f32;
+        assert_eq!(bin.boxes().len(), 12);
+        for got in [&out[0].0, &fw.0.logits] {
+            assert_eq!(got.len(), logits.len());
+            for (a, b) in got.iter().zip(&logits) {
+                assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
+            }
+        }
+        for got in [out[1].1, fw.1.value] {
+            assert!((got - value).abs() <= 1e-6, "{got} vs {value}");
+        }
+    }
 }

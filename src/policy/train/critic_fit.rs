@@ -135,8 +135,13 @@ pub(super) fn fit_critic<B: Backbone>(
             eprintln!("{s}");
         }
     };
-    let (held_out, teacher_validation) =
-        teacher_targets(&net, cfg, pool, cfg.seed ^ 0x7a11_da7e_5eed, cfg.val_episodes);
+    let (held_out, teacher_validation) = teacher_targets(
+        &net,
+        cfg,
+        pool,
+        cfg.seed ^ 0x7a11_da7e_5eed,
+        cfg.val_episodes,
+    );
     let mut best_mse = value_mse(&net, &held_out);
     say(format!(
         "critic refit: {} ({teacher_validation:.4} on the validation episodes) plays; \

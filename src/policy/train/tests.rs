@@ -1,4 +1,3 @@
-
 use super::episode::draw;
 use super::*;
 use crate::packing::BinSpec;
@@ -265,11 +264,18 @@ fn a_critic_refit_moves_the_critic_alone_and_lowers_its_held_out_error() {
     let in_head = |i: usize| head.iter().any(|r| r.contains(&i));
     let (old, new) = (base.params(), a.model.net.params());
     // Every tensor outside the critic's head is bit for bit the init model's ...
-    assert!((0..old.len()).filter(|&i| !in_head(i)).all(|i| old[i].to_bits() == new[i].to_bits()));
+    assert!(
+        (0..old.len())
+            .filter(|&i| !in_head(i))
+            .all(|i| old[i].to_bits() == new[i].to_bits())
+    );
     // ... and the head learnt: the rows are critic rows, and a kept round beat the init critic.
     assert!((0..old.len()).any(|i| in_head(i) && old[i] != new[i]));
     assert!(a.curve.iter().all(|r| r.phase == "critic"));
     let held_out: Vec<f64> = a.curve.iter().filter_map(|r| r.validation).collect();
     assert_eq!(held_out.len(), 6);
-    assert!(a.model.provenance.updates > 0, "no round beat the init critic: {held_out:?}");
+    assert!(
+        a.model.provenance.updates > 0,
+        "no round beat the init critic: {held_out:?}"
+    );
 }
