@@ -94,10 +94,10 @@ impl Backbone for Net {
         self.cfg.extra_items
     }
     fn policy_input(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> NetInput {
-        features::policy_input(bin, cands, queue, &self.cfg)
+        features::pct::policy_input(bin, cands, queue, self.cfg.sight())
     }
     fn value_input(&self, bin: &Bin) -> NetInput {
-        features::value_input(bin, &self.cfg)
+        features::pct::value_input(bin, self.cfg.sight())
     }
     fn policy_forward(&self, inp: &NetInput) -> (Vec<f32>, Self::Cache) {
         let c = self.forward(inp, Head::Policy);
@@ -139,10 +139,10 @@ impl Backbone for GoptNet {
         0
     }
     fn policy_input(&self, bin: &Bin, cands: &[Placement], queue: &[Parcel]) -> GoptInput {
-        gopt::policy_input(bin, cands, &queue[0])
+        features::gopt::policy_input(bin, cands, &queue[0])
     }
     fn value_input(&self, bin: &Bin) -> GoptInput {
-        gopt::value_input(bin, &self.cfg)
+        features::gopt::value_input(bin, self.cfg.max_ems)
     }
     fn policy_forward(&self, inp: &GoptInput) -> (Vec<f32>, Self::Cache) {
         let c = GoptNet::policy_forward(self, inp);

@@ -450,6 +450,19 @@ impl Attention {
         Attention { q, k, v, o, d }
     }
 
+    /// The attention weights `a (nq × nk) = softmax(q·kᵀ/√d)` of projected queries `q`
+    /// (nq × d) and keys `k` (nk × d), row by row.
+    pub fn weights(&self, q: &[f32], nq: usize, k: &[f32], nk: usize, a: &mut [f32]) {
+        let d = self.d;
+        let a = &mut a[..nq * nk];
+        mm(Mat::new(q, nq, d), Mat::new(k, nk, d).t(), a, 0.0);
+        let scale = 1.0 / (d as f32).sqrt();
+        for s in a.iter_mut() {
+            *s *= scale;
+        }
+        softmax_rows(a, nk);
+    }
+
     /// The attention output (nq × d), without residual.
     pub fn forward(
         &self,
@@ -464,17 +477,7 @@ impl Attention {
         let c_k = self.k.forward(p, xkv, nk);
         let c_v = self.v.forward(p, xkv, nk);
         let mut a = vec![0.0; nq * nk];
-        mm(
-            Mat::new(&c_q, nq, d),
-            Mat::new(&c_k, nk, d).t(),
-            &mut a,
-            0.0,
-        );
-        let scale = 1.0 / (d as f32).sqrt();
-        for s in a.iter_mut() {
-            *s *= scale;
-        }
-        softmax_rows(&mut a, nk);
+        self.weights(&c_q, nq, &c_k, nk, &mut a);
         let mut z = vec![0.0; nq * d];
         mm(Mat::new(&a, nq, nk), Mat::new(&c_v, nk, d), &mut z, 0.0);
         let out = self.o.forward(p, &z, nq);
@@ -507,7 +510,6 @@ impl Attention {
         let q = self.q.forward(p, xq, nq);
         let k = self.k.forward(p, xkv, nk);
         let v = self.v.forward(p, xkv, nk);
-        let scale = 1.0 / (d as f32).sqrt();
         let mut z = vec![0.0; nq * d];
         let mut a = Vec::new();
         for (&(q0, qn), &(k0, kn)) in segq.iter().zip(segkv) {
@@ -516,16 +518,8 @@ impl Attention {
             }
             a.clear();
             a.resize(qn * kn, 0.0);
-            mm(
-                Mat::new(&q[q0 * d..(q0 + qn) * d], qn, d),
-                Mat::new(&k[k0 * d..(k0 + kn) * d], kn, d).t(),
-                &mut a,
-                0.0,
-            );
-            for s in a.iter_mut() {
-                *s *= scale;
-            }
-            softmax_rows(&mut a, kn);
+            let (qs, ks) = (&q[q0 * d..(q0 + qn) * d], &k[k0 * d..(k0 + kn) * d]);
+            self.weights(qs, qn, ks, kn, &mut a);
             mm(
                 Mat::new(&a, qn, kn),
                 Mat::new(&v[k0 * d..(k0 + kn) * d], kn, d),

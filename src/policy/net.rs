@@ -1,6 +1,7 @@
-//! The policy/critic network, written out by hand: forward and backward passes on f32 matrices
-//! ([`blocks::mm`]); its tensors, their initialisation and the model file's names come from
-//! [`Shapes`], and training uses the blocks' Adam, as GOPT does.
+//! The policy/critic network (PCT-style), built from the layers in [`super::blocks`] as GOPT's
+//! is: every tensor is registered once in [`Shapes`] by the layer that owns it (names and shapes
+//! for the model file, initialisation, offsets), and the forward and backward passes are the
+//! layers' own. Training uses the blocks' Adam.
 //!
 //! PCT-style graph attention: one node per packed box (the most recent `max_boxes`), one per
 //! candidate placement and one per known parcel (the current one, plus the queued ones for the
@@ -12,7 +13,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::blocks::{self, Init, Mat, NamedTensors, Shapes, TensorError};
+use super::features::pct::Sight;
+pub use super::features::pct::{BOX_F, CAND_F, ITEM_F, NetInput};
+
+use super::blocks::{
+    self, Attention, AttnCache, Dense, FeedForward, Mat, NamedTensors, Shapes, TensorError,
+    add_into, mean_rows, relu,
+};
 
 /// The buffers of [`Net::infer`], kept per thread between calls: a search runs hundreds of
 /// batched passes a decision, and allocating, zeroing and freeing fresh buffers for each cost
@@ -41,21 +48,13 @@ thread_local! {
 }
 
 /// The first `n` floats of a kept buffer, grown when short. They hold what the last pass left,
-/// so every use writes them in full before reading them (a product with β = 0 does).
+/// so every use writes them in full before reading them.
 fn kept(buf: &mut Vec<f32>, n: usize) -> &mut [f32] {
     if buf.len() < n {
         buf.resize(n, 0.0);
     }
     &mut buf[..n]
 }
-
-/// Features of a packed-box node: x, y, z, dx, dy, dz, each over the bin's size.
-pub const BOX_F: usize = 6;
-/// Features of a candidate node: x, y, z, dx, dy, dz over the bin's size, its top over the bin's
-/// height, and the wasted space under it over (footprint area × bin height).
-pub const CAND_F: usize = 8;
-/// Features of a parcel node: l, w, h over the bin's size, volume share, queue position.
-pub const ITEM_F: usize = 5;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NetConfig {
@@ -82,6 +81,16 @@ impl NetConfig {
     }
 }
 
+impl NetConfig {
+    /// How much of a state the network is shown.
+    pub fn sight(&self) -> Sight {
+        Sight {
+            max_boxes: self.max_boxes,
+            extra_items: self.extra_items,
+        }
+    }
+}
+
 impl Default for NetConfig {
     fn default() -> Self {
         NetConfig {
@@ -93,26 +102,6 @@ impl Default for NetConfig {
     }
 }
 
-/// One state as the network sees it: row-major feature matrices.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct NetInput {
-    pub boxes: Vec<f32>,
-    pub cands: Vec<f32>,
-    pub items: Vec<f32>,
-}
-
-impl NetInput {
-    pub fn n_boxes(&self) -> usize {
-        self.boxes.len() / BOX_F
-    }
-    pub fn n_cands(&self) -> usize {
-        self.cands.len() / CAND_F
-    }
-    pub fn n_items(&self) -> usize {
-        self.items.len() / ITEM_F
-    }
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Head {
     /// Pointer logits over the candidate nodes.
@@ -121,30 +110,20 @@ pub enum Head {
     Value,
 }
 
-/// Offsets of every tensor in the flat parameter vector, and the registry they were taken from
-/// ([`Shapes`]: names and shapes for the model file, initialisation).
+/// The network's layers, each holding the offsets of its tensors, and the registry they were
+/// taken from. The tensors' names and order are the model files' (`ff.w1`, not blocks'
+/// `ff.1.w`), so every shipped model loads unchanged.
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct Layout {
-    wb: usize,
-    bb: usize,
-    wc: usize,
-    bc: usize,
-    wi: usize,
-    bi: usize,
-    wq: usize,
-    wk: usize,
-    wv: usize,
-    wo: usize,
-    w1: usize,
-    b1: usize,
-    w2: usize,
-    b2: usize,
-    wpq: usize,
-    wpk: usize,
-    wv1: usize,
-    bv1: usize,
-    wv2: usize,
-    bv2: usize,
+    box_embed: Dense,
+    cand_embed: Dense,
+    item_embed: Dense,
+    attn: Attention,
+    ff: FeedForward,
+    pointer_q: Dense,
+    pointer_k: Dense,
+    critic1: Dense,
+    critic2: Dense,
     shapes: Shapes,
 }
 
@@ -153,97 +132,71 @@ impl Layout {
     /// biases zero.
     fn new(c: &NetConfig) -> Self {
         let (d, h) = (c.d, c.hidden);
-        let mut shapes = Shapes::default();
-        let mut w = |name: &str, r: usize, c: usize| {
-            let bias = name.ends_with(".b") || name.ends_with(".b1") || name.ends_with(".b2");
-            let init = if bias { Init::Zeros } else { Init::Glorot };
-            shapes.take(name, r, c, init)
+        let mut s = Shapes::default();
+        let box_embed = Dense::with_bias(&mut s, "box_embed", BOX_F, d);
+        let cand_embed = Dense::with_bias(&mut s, "cand_embed", CAND_F, d);
+        let item_embed = Dense::with_bias(&mut s, "item_embed", ITEM_F, d);
+        let attn = Attention::new(&mut s, "attn", d);
+        let ff = FeedForward {
+            l1: Dense::new(&mut s, "ff.w1", Some("ff.b1"), d, h),
+            l2: Dense::new(&mut s, "ff.w2", Some("ff.b2"), h, d),
         };
-        let wb = w("box_embed.w", BOX_F, d);
-        let bb = w("box_embed.b", 1, d);
-        let wc = w("cand_embed.w", CAND_F, d);
-        let bc = w("cand_embed.b", 1, d);
-        let wi = w("item_embed.w", ITEM_F, d);
-        let bi = w("item_embed.b", 1, d);
-        let wq = w("attn.q", d, d);
-        let wk = w("attn.k", d, d);
-        let wv = w("attn.v", d, d);
-        let wo = w("attn.o", d, d);
-        let w1 = w("ff.w1", d, h);
-        let b1 = w("ff.b1", 1, h);
-        let w2 = w("ff.w2", h, d);
-        let b2 = w("ff.b2", 1, d);
-        let wpq = w("pointer.q", d, d);
-        let wpk = w("pointer.k", d, d);
-        let wv1 = w("critic.w1", d, h);
-        let bv1 = w("critic.b1", 1, h);
-        let wv2 = w("critic.w2", h, 1);
-        let bv2 = w("critic.b2", 1, 1);
+        let pointer_q = Dense::new(&mut s, "pointer.q", None, d, d);
+        let pointer_k = Dense::new(&mut s, "pointer.k", None, d, d);
+        let critic1 = Dense::new(&mut s, "critic.w1", Some("critic.b1"), d, h);
+        let critic2 = Dense::new(&mut s, "critic.w2", Some("critic.b2"), h, 1);
         Layout {
-            wb,
-            bb,
-            wc,
-            bc,
-            wi,
-            bi,
-            wq,
-            wk,
-            wv,
-            wo,
-            w1,
-            b1,
-            w2,
-            b2,
-            wpq,
-            wpk,
-            wv1,
-            bv1,
-            wv2,
-            bv2,
-            shapes,
+            box_embed,
+            cand_embed,
+            item_embed,
+            attn,
+            ff,
+            pointer_q,
+            pointer_k,
+            critic1,
+            critic2,
+            shapes: s,
         }
+    }
+
+    /// The three node types in node order: their embedding, their features' width, and where
+    /// an input keeps them.
+    fn node_types(&self) -> [NodeType<'_>; 3] {
+        [
+            (&self.box_embed, BOX_F, |i| &i.boxes),
+            (&self.cand_embed, CAND_F, |i| &i.cands),
+            (&self.item_embed, ITEM_F, |i| &i.items),
+        ]
     }
 }
 
-/// C = op(A)·op(B) + beta·C, all row-major: [`blocks::mm`] with the operands spelled out, as
-/// the hand-written passes below read. `a` is `ar × ac` and `b` is `br × bc` as stored.
-#[allow(clippy::too_many_arguments)]
-fn mm(
-    a: &[f32],
-    ar: usize,
-    ac: usize,
-    ta: bool,
-    b: &[f32],
-    br: usize,
-    bc: usize,
-    tb: bool,
-    c: &mut [f32],
-    beta: f32,
-) {
-    fn op(m: Mat<'_>, t: bool) -> Mat<'_> {
-        if t { m.t() } else { m }
-    }
-    blocks::mm(
-        op(Mat::new(a, ar, ac), ta),
-        op(Mat::new(b, br, bc), tb),
-        c,
-        beta,
-    );
+/// A node type: its embedding, its features' width, and where an input keeps its features.
+type NodeType<'a> = (&'a Dense, usize, fn(&NetInput) -> &[f32]);
+
+/// Node counts of one state for `head`: (boxes, candidates, parcels); the critic sees no
+/// candidates.
+fn counts(inp: &NetInput, head: Head) -> [usize; 3] {
+    let nc = match head {
+        Head::Policy => inp.n_cands(),
+        Head::Value => 0,
+    };
+    [inp.n_boxes(), nc, inp.n_items()]
 }
 
 /// Everything the backward pass needs from the forward pass.
 #[derive(Clone, Debug, Default)]
 pub struct Cache {
     n: usize,
+    /// Node embeddings, (n, d).
     e: Vec<f32>,
-    q: Vec<f32>,
-    k: Vec<f32>,
-    v: Vec<f32>,
-    a: Vec<f32>,
-    z: Vec<f32>,
+    attn: AttnCache,
+    /// After attention's residual, (n, d).
     h1: Vec<f32>,
+    /// The feed-forward's hidden activations, (n, hidden).
     f: Vec<f32>,
+    /// After the feed-forward's residual, (n, d).
     h2: Vec<f32>,
+    /// The pooled embedding, (d).
     g: Vec<f32>,
     // policy head
     qp: Vec<f32>,
@@ -251,7 +204,7 @@ pub struct Cache {
     tanh: Vec<f32>,
     /// Pointer logits over the candidates (policy head).
     pub logits: Vec<f32>,
-    // value head
+    // value head: the critic's hidden activations (after ReLU)
     hv: Vec<f32>,
     /// The critic's value (value head).
     pub value: f32,
@@ -262,13 +215,14 @@ pub struct Cache {
 pub struct Net {
     pub cfg: NetConfig,
     pub params: Vec<f32>,
-    layout: Layout,
+    /// Boxed: its layers' offsets are 600 bytes, which a `Network` enum need not carry inline.
+    layout: Box<Layout>,
 }
 
 impl Net {
     /// Fresh weights: uniform in ±√(6 / (fan_in + fan_out)), biases zero ([`Shapes::init`]).
     pub fn new(cfg: NetConfig, seed: u64) -> Self {
-        let layout = Layout::new(&cfg);
+        let layout = Box::new(Layout::new(&cfg));
         Net {
             cfg,
             params: layout.shapes.init(seed),
@@ -294,7 +248,7 @@ impl Net {
         cfg: NetConfig,
         tensors: &[(String, [usize; 2], Vec<f32>)],
     ) -> Result<Self, TensorError> {
-        let layout = Layout::new(&cfg);
+        let layout = Box::new(Layout::new(&cfg));
         Ok(Net {
             cfg,
             params: layout.shapes.from_named(tensors)?,
@@ -307,8 +261,19 @@ impl Net {
         &self.layout.shapes
     }
 
-    fn p(&self, off: usize, len: usize) -> &[f32] {
-        &self.params[off..off + len]
+    /// A pointer logit, `10·tanh(k·q / √d)`, before the clip's 10 (returns the tanh).
+    fn pointer(&self, k: &[f32], q: &[f32]) -> f32 {
+        let scale = 1.0 / (self.cfg.d as f32).sqrt();
+        (k.iter().zip(q).map(|(a, b)| a * b).sum::<f32>() * scale).tanh()
+    }
+
+    /// The critic's output from its hidden pre-activations `h` (ReLU applied here): the last
+    /// layer as a dot product, in the order every shipped number was computed.
+    fn critic_out(&self, h: &[f32]) -> f32 {
+        let l2 = &self.layout.critic2;
+        let w = &self.params[l2.w..l2.w + l2.inp];
+        let b = l2.b.map_or(0.0, |b| self.params[b]);
+        h.iter().zip(w).map(|(a, b)| a.max(0.0) * b).sum::<f32>() + b
     }
 
     /// Inference on many states at once, each with its head: the same numbers as [`Net::forward`]
@@ -325,9 +290,8 @@ impl Net {
         inputs: &[(&NetInput, Head)],
         buf: &mut InferBuffers,
     ) -> Vec<(Vec<f32>, f32)> {
-        use super::blocks::{Mat, mm as mat_mm, softmax_rows};
         let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = &self.layout;
+        let (l, p) = (&self.layout, &self.params[..]);
         let InferBuffers {
             e,
             x,
@@ -346,180 +310,101 @@ impl Net {
             hv,
         } = buf;
         // Rows of each state: boxes, then candidates (policy only), then parcels.
-        let counts: Vec<(usize, usize, usize)> = inputs
-            .iter()
-            .map(|(inp, head)| {
-                let nc = if *head == Head::Policy {
-                    inp.n_cands()
-                } else {
-                    0
-                };
-                (inp.n_boxes(), nc, inp.n_items())
-            })
-            .collect();
+        let counts: Vec<[usize; 3]> = inputs.iter().map(|(i, h)| counts(i, *h)).collect();
         let starts: Vec<usize> = counts
             .iter()
-            .scan(0, |at, &(b, c, i)| {
+            .scan(0, |at, c| {
                 let s = *at;
-                *at += b + c + i;
+                *at += c.iter().sum::<usize>();
                 Some(s)
             })
             .collect();
-        let n: usize = counts.iter().map(|&(b, c, i)| b + c + i).sum();
+        let n: usize = counts.iter().flatten().sum();
         // Every row of `e` is some node's embedding, written below.
         let e = kept(e, n * d);
         // Embeddings: gather each node type's features, one product per type, scatter back.
-        let mut embed =
-            |e: &mut [f32], fdim: usize, w: usize, b: usize, parts: &[(usize, &[f32], usize)]| {
-                x.clear();
-                at.clear();
-                for &(rows, feats, first) in parts {
-                    x.extend_from_slice(&feats[..rows * fdim]);
-                    at.extend((0..rows).map(|r| first + r));
-                }
-                if at.is_empty() {
-                    return;
-                }
-                let y = kept(y, at.len() * d);
-                for row in y.chunks_mut(d) {
-                    row.copy_from_slice(&self.params[b..b + d]);
-                }
-                mat_mm(
-                    Mat::new(x, at.len(), fdim),
-                    Mat::new(&self.params[w..w + fdim * d], fdim, d),
-                    y,
-                    1.0,
-                );
-                for (r, &dst) in at.iter().enumerate() {
-                    e[dst * d..(dst + 1) * d].copy_from_slice(&y[r * d..(r + 1) * d]);
-                }
-            };
-        let boxes: Vec<(usize, &[f32], usize)> = (0..inputs.len())
-            .map(|k| (counts[k].0, &inputs[k].0.boxes[..], starts[k]))
-            .collect();
-        let cands: Vec<(usize, &[f32], usize)> = (0..inputs.len())
-            .map(|k| (counts[k].1, &inputs[k].0.cands[..], starts[k] + counts[k].0))
-            .collect();
-        let items: Vec<(usize, &[f32], usize)> = (0..inputs.len())
-            .map(|k| {
-                let first = starts[k] + counts[k].0 + counts[k].1;
-                (counts[k].2, &inputs[k].0.items[..], first)
-            })
-            .collect();
-        embed(e, BOX_F, l.wb, l.bb, &boxes);
-        embed(e, CAND_F, l.wc, l.bc, &cands);
-        embed(e, ITEM_F, l.wi, l.bi, &items);
-        let w = |off: usize, r: usize, c: usize| Mat::new(&self.params[off..off + r * c], r, c);
-        // Products with β = 0 write their output without reading it.
+        for (t, (layer, fdim, feats)) in l.node_types().into_iter().enumerate() {
+            x.clear();
+            at.clear();
+            for (s, (inp, _)) in inputs.iter().enumerate() {
+                let rows = counts[s][t];
+                x.extend_from_slice(&feats(inp)[..rows * fdim]);
+                let first = starts[s] + counts[s][..t].iter().sum::<usize>();
+                at.extend(first..first + rows);
+            }
+            if at.is_empty() {
+                continue;
+            }
+            let y = kept(y, at.len() * d);
+            layer.forward_into(p, x, at.len(), y, false);
+            for (r, &dst) in at.iter().enumerate() {
+                e[dst * d..(dst + 1) * d].copy_from_slice(&y[r * d..(r + 1) * d]);
+            }
+        }
+        // Attention within each state, its projections one product over every state's rows.
         let (q, k, v) = (kept(q, n * d), kept(k, n * d), kept(v, n * d));
-        let en = Mat::new(e, n, d);
-        mat_mm(en, w(l.wq, d, d), q, 0.0);
-        mat_mm(en, w(l.wk, d, d), k, 0.0);
-        mat_mm(en, w(l.wv, d, d), v, 0.0);
-        let scale = 1.0 / (d as f32).sqrt();
+        l.attn.q.forward_into(p, e, n, q, false);
+        l.attn.k.forward_into(p, e, n, k, false);
+        l.attn.v.forward_into(p, e, n, v, false);
         let z = kept(z, n * d);
-        for (idx, &(b, c, i)) in counts.iter().enumerate() {
-            let (s0, m) = (starts[idx], b + c + i);
+        for (idx, c) in counts.iter().enumerate() {
+            let (s0, m) = (starts[idx], c.iter().sum::<usize>());
             if m == 0 {
                 continue;
             }
+            let span = s0 * d..(s0 + m) * d;
             let a = kept(a, m * m);
-            mat_mm(
-                Mat::new(&q[s0 * d..(s0 + m) * d], m, d),
-                Mat::new(&k[s0 * d..(s0 + m) * d], m, d).t(),
-                a,
-                0.0,
-            );
-            for x in a.iter_mut() {
-                *x *= scale;
-            }
-            softmax_rows(a, m);
-            mat_mm(
+            l.attn.weights(&q[span.clone()], m, &k[span.clone()], m, a);
+            blocks::mm(
                 Mat::new(a, m, m),
-                Mat::new(&v[s0 * d..(s0 + m) * d], m, d),
-                &mut z[s0 * d..(s0 + m) * d],
+                Mat::new(&v[span.clone()], m, d),
+                &mut z[span],
                 0.0,
             );
         }
         // h1 = e + z·Wo, in place of e.
         let h1 = e;
-        mat_mm(Mat::new(z, n, d), w(l.wo, d, d), h1, 1.0);
+        l.attn.o.forward_into(p, z, n, h1, true);
         let f = kept(f, n * hdim);
-        for row in f.chunks_mut(hdim) {
-            row.copy_from_slice(self.p(l.b1, hdim));
-        }
-        mat_mm(Mat::new(h1, n, d), w(l.w1, d, hdim), f, 1.0);
-        for x in f.iter_mut() {
-            *x = x.max(0.0);
-        }
+        l.ff.l1.forward_into(p, h1, n, f, false);
+        relu(f);
         // h2 = h1 + b2 + f·W2, in place of h1.
         let h2 = h1;
-        for row in h2.chunks_mut(d) {
-            for (o, b) in row.iter_mut().zip(self.p(l.b2, d)) {
-                *o += b;
-            }
-        }
-        mat_mm(Mat::new(f, n, hdim), w(l.w2, hdim, d), h2, 1.0);
+        l.ff.l2.forward_into(p, f, n, h2, true);
         // Pool per state.
         g.clear();
-        g.resize(inputs.len() * d, 0.0);
-        for (idx, &(b, c, i)) in counts.iter().enumerate() {
-            let m = b + c + i;
-            let gi = &mut g[idx * d..(idx + 1) * d];
-            for r in starts[idx]..starts[idx] + m {
-                for (x, y) in gi.iter_mut().zip(&h2[r * d..(r + 1) * d]) {
-                    *x += y;
-                }
-            }
-            for x in gi.iter_mut() {
-                *x /= m.max(1) as f32;
-            }
+        for (idx, c) in counts.iter().enumerate() {
+            let m = c.iter().sum::<usize>();
+            g.extend(mean_rows(&h2[starts[idx] * d..], m, d));
         }
-        let gm = Mat::new(g, inputs.len(), d);
         let mut out: Vec<(Vec<f32>, f32)> = vec![(Vec::new(), 0.0); inputs.len()];
         // Policy heads: one product for every state's pointer query, one for every candidate's key.
         if inputs.iter().any(|x| x.1 == Head::Policy) {
             let qp = kept(qp, inputs.len() * d);
-            mat_mm(gm, w(l.wpq, d, d), qp, 0.0);
+            l.pointer_q.forward_into(p, g, inputs.len(), qp, false);
             rows.clear();
-            for (idx, &(b, c, _)) in counts.iter().enumerate() {
-                let s0 = starts[idx] + b;
-                rows.extend_from_slice(&h2[s0 * d..(s0 + c) * d]);
+            for (idx, c) in counts.iter().enumerate() {
+                let s0 = starts[idx] + c[0];
+                rows.extend_from_slice(&h2[s0 * d..(s0 + c[1]) * d]);
             }
             let nc_all = rows.len() / d;
             let kp = kept(kp, nc_all * d);
-            mat_mm(Mat::new(rows, nc_all, d), w(l.wpk, d, d), kp, 0.0);
+            l.pointer_k.forward_into(p, rows, nc_all, kp, false);
             let mut at = 0;
-            for (idx, &(_, c, _)) in counts.iter().enumerate() {
+            for (idx, c) in counts.iter().enumerate() {
                 let qv = &qp[idx * d..(idx + 1) * d];
-                out[idx].0 = (0..c)
-                    .map(|j| {
-                        let u: f32 = kp[(at + j) * d..(at + j + 1) * d]
-                            .iter()
-                            .zip(qv)
-                            .map(|(a, b)| a * b)
-                            .sum::<f32>()
-                            * scale;
-                        10.0 * u.tanh()
-                    })
+                out[idx].0 = (0..c[1])
+                    .map(|j| 10.0 * self.pointer(&kp[(at + j) * d..(at + j + 1) * d], qv))
                     .collect();
-                at += c;
+                at += c[1];
             }
         }
         if inputs.iter().any(|x| x.1 == Head::Value) {
             let hv = kept(hv, inputs.len() * hdim);
-            for row in hv.chunks_mut(hdim) {
-                row.copy_from_slice(self.p(l.bv1, hdim));
-            }
-            mat_mm(gm, w(l.wv1, d, hdim), hv, 1.0);
+            l.critic1.forward_into(p, g, inputs.len(), hv, false);
             for (idx, (_, head)) in inputs.iter().enumerate() {
                 if *head == Head::Value {
-                    out[idx].1 = hv[idx * hdim..(idx + 1) * hdim]
-                        .iter()
-                        .zip(self.p(l.wv2, hdim))
-                        .map(|(a, b)| a.max(0.0) * b)
-                        .sum::<f32>()
-                        + self.params[l.bv2];
+                    out[idx].1 = self.critic_out(&hv[idx * hdim..(idx + 1) * hdim]);
                 }
             }
         }
@@ -528,231 +413,51 @@ impl Net {
 
     /// The forward pass. With [`Head::Value`] only the box and parcel nodes of `inp` are used.
     pub fn forward(&self, inp: &NetInput, head: Head) -> Cache {
-        let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = &self.layout;
-        let nb = inp.n_boxes();
-        let nc = if head == Head::Policy {
-            inp.n_cands()
-        } else {
-            0
-        };
-        let ni = inp.n_items();
-        let n = nb + nc + ni;
+        let d = self.cfg.d;
+        let (l, p) = (&self.layout, &self.params[..]);
+        let counts = counts(inp, head);
+        let n: usize = counts.iter().sum();
+        let mut e = vec![0.0; n * d];
+        let mut first = 0;
+        for ((layer, fdim, feats), rows) in l.node_types().into_iter().zip(counts) {
+            if rows > 0 {
+                let x = &feats(inp)[..rows * fdim];
+                layer.forward_into(p, x, rows, &mut e[first * d..(first + rows) * d], false);
+            }
+            first += rows;
+        }
+        let (att, attn) = l.attn.forward(p, &e, n, &e, n);
+        let mut h1 = e.clone();
+        add_into(&mut h1, &att);
+        // h2 = h1 + b2 + relu(h1·W1 + b1)·W2, the bias added before the product as `infer` does.
+        let mut f = l.ff.l1.forward(p, &h1, n);
+        relu(&mut f);
+        let mut h2 = h1.clone();
+        l.ff.l2.forward_into(p, &f, n, &mut h2, true);
+        let g = mean_rows(&h2, n, d);
         let mut c = Cache {
             n,
+            e,
+            attn,
+            h1,
+            f,
+            h2,
+            g,
             ..Default::default()
         };
-        // Embeddings.
-        c.e = vec![0.0; n * d];
-        let mut embed = |rows: usize, x: &[f32], fdim: usize, w: usize, b: usize, start: usize| {
-            if rows == 0 {
-                return;
-            }
-            let out = &mut c.e[start * d..(start + rows) * d];
-            for r in 0..rows {
-                out[r * d..(r + 1) * d].copy_from_slice(&self.params[b..b + d]);
-            }
-            mm(
-                x,
-                rows,
-                fdim,
-                false,
-                &self.params[w..w + fdim * d],
-                fdim,
-                d,
-                false,
-                out,
-                1.0,
-            );
-        };
-        embed(nb, &inp.boxes, BOX_F, l.wb, l.bb, 0);
-        embed(nc, &inp.cands, CAND_F, l.wc, l.bc, nb);
-        embed(ni, &inp.items, ITEM_F, l.wi, l.bi, nb + nc);
-        // Attention.
-        c.q = vec![0.0; n * d];
-        c.k = vec![0.0; n * d];
-        c.v = vec![0.0; n * d];
-        mm(
-            &c.e,
-            n,
-            d,
-            false,
-            self.p(l.wq, d * d),
-            d,
-            d,
-            false,
-            &mut c.q,
-            0.0,
-        );
-        mm(
-            &c.e,
-            n,
-            d,
-            false,
-            self.p(l.wk, d * d),
-            d,
-            d,
-            false,
-            &mut c.k,
-            0.0,
-        );
-        mm(
-            &c.e,
-            n,
-            d,
-            false,
-            self.p(l.wv, d * d),
-            d,
-            d,
-            false,
-            &mut c.v,
-            0.0,
-        );
-        c.a = vec![0.0; n * n];
-        mm(&c.q, n, d, false, &c.k, n, d, true, &mut c.a, 0.0);
-        let scale = 1.0 / (d as f32).sqrt();
-        for row in c.a.chunks_mut(n) {
-            let mut mx = f32::NEG_INFINITY;
-            for s in row.iter_mut() {
-                *s *= scale;
-                mx = mx.max(*s);
-            }
-            let mut sum = 0.0;
-            for s in row.iter_mut() {
-                *s = (*s - mx).exp();
-                sum += *s;
-            }
-            for s in row.iter_mut() {
-                *s /= sum;
-            }
-        }
-        c.z = vec![0.0; n * d];
-        mm(&c.a, n, n, false, &c.v, n, d, false, &mut c.z, 0.0);
-        c.h1 = c.e.clone();
-        mm(
-            &c.z,
-            n,
-            d,
-            false,
-            self.p(l.wo, d * d),
-            d,
-            d,
-            false,
-            &mut c.h1,
-            1.0,
-        );
-        // Feed-forward.
-        c.f = vec![0.0; n * hdim];
-        for r in 0..n {
-            c.f[r * hdim..(r + 1) * hdim].copy_from_slice(self.p(l.b1, hdim));
-        }
-        mm(
-            &c.h1,
-            n,
-            d,
-            false,
-            self.p(l.w1, d * hdim),
-            d,
-            hdim,
-            false,
-            &mut c.f,
-            1.0,
-        );
-        for v in c.f.iter_mut() {
-            *v = v.max(0.0);
-        }
-        c.h2 = c.h1.clone();
-        for r in 0..n {
-            for (o, b) in c.h2[r * d..(r + 1) * d].iter_mut().zip(self.p(l.b2, d)) {
-                *o += b;
-            }
-        }
-        mm(
-            &c.f,
-            n,
-            hdim,
-            false,
-            self.p(l.w2, hdim * d),
-            hdim,
-            d,
-            false,
-            &mut c.h2,
-            1.0,
-        );
-        // Pool.
-        c.g = vec![0.0; d];
-        for r in 0..n {
-            for (g, v) in c.g.iter_mut().zip(&c.h2[r * d..(r + 1) * d]) {
-                *g += v;
-            }
-        }
-        for g in c.g.iter_mut() {
-            *g /= n.max(1) as f32;
-        }
         match head {
             Head::Policy => {
-                c.qp = vec![0.0; d];
-                mm(
-                    &c.g,
-                    1,
-                    d,
-                    false,
-                    self.p(l.wpq, d * d),
-                    d,
-                    d,
-                    false,
-                    &mut c.qp,
-                    0.0,
-                );
-                c.kp = vec![0.0; nc * d];
-                mm(
-                    &c.h2[nb * d..(nb + nc) * d],
-                    nc,
-                    d,
-                    false,
-                    self.p(l.wpk, d * d),
-                    d,
-                    d,
-                    false,
-                    &mut c.kp,
-                    0.0,
-                );
-                c.tanh = (0..nc)
-                    .map(|j| {
-                        let u: f32 = c.kp[j * d..(j + 1) * d]
-                            .iter()
-                            .zip(&c.qp)
-                            .map(|(a, b)| a * b)
-                            .sum::<f32>()
-                            * scale;
-                        u.tanh()
-                    })
-                    .collect();
+                let [nb, nc, _] = counts;
+                c.qp = l.pointer_q.forward(p, &c.g, 1);
+                c.kp = l.pointer_k.forward(p, &c.h2[nb * d..(nb + nc) * d], nc);
+                c.tanh = c.kp.chunks(d).map(|k| self.pointer(k, &c.qp)).collect();
                 c.logits = c.tanh.iter().map(|t| 10.0 * t).collect();
             }
             Head::Value => {
-                c.hv = self.p(l.bv1, hdim).to_vec();
-                mm(
-                    &c.g,
-                    1,
-                    d,
-                    false,
-                    self.p(l.wv1, d * hdim),
-                    d,
-                    hdim,
-                    false,
-                    &mut c.hv,
-                    1.0,
-                );
-                for v in c.hv.iter_mut() {
-                    *v = v.max(0.0);
-                }
-                c.value =
-                    c.hv.iter()
-                        .zip(self.p(l.wv2, hdim))
-                        .map(|(a, b)| a * b)
-                        .sum::<f32>()
-                        + self.params[l.bv2];
+                let h = l.critic1.forward(p, &c.g, 1);
+                c.value = self.critic_out(&h);
+                c.hv = h;
+                relu(&mut c.hv);
             }
         }
         c
@@ -769,275 +474,59 @@ impl Net {
         dvalue: f32,
         grad: &mut [f32],
     ) {
-        let (d, hdim) = (self.cfg.d, self.cfg.hidden);
-        let l = &self.layout;
+        let d = self.cfg.d;
+        let (l, p) = (&self.layout, &self.params[..]);
+        let counts = counts(inp, head);
+        let [nb, nc, _] = counts;
         let n = c.n;
-        let nb = inp.n_boxes();
-        let nc = if head == Head::Policy {
-            inp.n_cands()
-        } else {
-            0
-        };
-        let ni = inp.n_items();
-        let scale = 1.0 / (d as f32).sqrt();
         let mut dg = vec![0.0f32; d];
         let mut dh2 = vec![0.0f32; n * d];
         match head {
             Head::Policy => {
-                // logit = 10·tanh(u), u = kp·qp·scale.
+                // logit = 10·tanh(u), u = kp·qp / √d.
+                let scale = 1.0 / (d as f32).sqrt();
                 let du: Vec<f32> = (0..nc)
                     .map(|j| dlogits[j] * 10.0 * (1.0 - c.tanh[j] * c.tanh[j]) * scale)
                     .collect();
                 let mut dqp = vec![0.0f32; d];
-                mm(&du, 1, nc, false, &c.kp, nc, d, false, &mut dqp, 0.0);
+                blocks::mm(Mat::new(&du, 1, nc), Mat::new(&c.kp, nc, d), &mut dqp, 0.0);
                 let mut dkp = vec![0.0f32; nc * d];
-                mm(&du, nc, 1, false, &c.qp, 1, d, false, &mut dkp, 0.0);
-                mm(
-                    &c.g,
-                    d,
-                    1,
-                    false,
-                    &dqp,
-                    1,
-                    d,
-                    false,
-                    &mut grad[l.wpq..l.wpq + d * d],
-                    1.0,
-                );
-                mm(
-                    &dqp,
-                    1,
-                    d,
-                    false,
-                    self.p(l.wpq, d * d),
-                    d,
-                    d,
-                    true,
-                    &mut dg,
-                    1.0,
-                );
-                mm(
-                    &c.h2[nb * d..(nb + nc) * d],
-                    nc,
-                    d,
-                    true,
-                    &dkp,
-                    nc,
-                    d,
-                    false,
-                    &mut grad[l.wpk..l.wpk + d * d],
-                    1.0,
-                );
-                mm(
-                    &dkp,
-                    nc,
-                    d,
-                    false,
-                    self.p(l.wpk, d * d),
-                    d,
-                    d,
-                    true,
-                    &mut dh2[nb * d..(nb + nc) * d],
-                    1.0,
-                );
+                blocks::mm(Mat::new(&du, nc, 1), Mat::new(&c.qp, 1, d), &mut dkp, 0.0);
+                l.pointer_q.backward(p, &c.g, &dqp, 1, grad, Some(&mut dg));
+                let cands = nb * d..(nb + nc) * d;
+                let dcands = &mut dh2[cands.clone()];
+                l.pointer_k
+                    .backward(p, &c.h2[cands], &dkp, nc, grad, Some(dcands));
             }
             Head::Value => {
-                grad[l.bv2] += dvalue;
-                let mut dpre = vec![0.0f32; hdim];
-                for j in 0..hdim {
-                    grad[l.wv2 + j] += c.hv[j] * dvalue;
-                    if c.hv[j] > 0.0 {
-                        dpre[j] = self.params[l.wv2 + j] * dvalue;
-                    }
-                }
-                for j in 0..hdim {
-                    grad[l.bv1 + j] += dpre[j];
-                }
-                mm(
-                    &c.g,
-                    d,
-                    1,
-                    false,
-                    &dpre,
-                    1,
-                    hdim,
-                    false,
-                    &mut grad[l.wv1..l.wv1 + d * hdim],
-                    1.0,
-                );
-                mm(
-                    &dpre,
-                    1,
-                    hdim,
-                    false,
-                    self.p(l.wv1, d * hdim),
-                    d,
-                    hdim,
-                    true,
-                    &mut dg,
-                    1.0,
-                );
+                let mut dh = vec![0.0f32; l.critic2.inp];
+                l.critic2
+                    .backward(p, &c.hv, &[dvalue], 1, grad, Some(&mut dh));
+                blocks::relu_backward(&c.hv, &mut dh);
+                l.critic1.backward(p, &c.g, &dh, 1, grad, Some(&mut dg));
             }
         }
         // Mean pool.
         let inv = 1.0 / n.max(1) as f32;
-        for r in 0..n {
-            for (o, g) in dh2[r * d..(r + 1) * d].iter_mut().zip(&dg) {
+        for row in dh2.chunks_mut(d) {
+            for (o, g) in row.iter_mut().zip(&dg) {
                 *o += g * inv;
             }
         }
-        // Feed-forward: h2 = h1 + relu(h1 w1 + b1) w2 + b2.
+        // h2 = h1 + FF(h1).
         let mut dh1 = dh2.clone();
-        for r in 0..n {
-            for j in 0..d {
-                grad[l.b2 + j] += dh2[r * d + j];
-            }
-        }
-        mm(
-            &c.f,
-            n,
-            hdim,
-            true,
-            &dh2,
-            n,
-            d,
-            false,
-            &mut grad[l.w2..l.w2 + hdim * d],
-            1.0,
-        );
-        let mut dpre1 = vec![0.0f32; n * hdim];
-        mm(
-            &dh2,
-            n,
-            d,
-            false,
-            self.p(l.w2, hdim * d),
-            hdim,
-            d,
-            true,
-            &mut dpre1,
-            0.0,
-        );
-        for (dp, f) in dpre1.iter_mut().zip(&c.f) {
-            if *f <= 0.0 {
-                *dp = 0.0;
-            }
-        }
-        for r in 0..n {
-            for j in 0..hdim {
-                grad[l.b1 + j] += dpre1[r * hdim + j];
-            }
-        }
-        mm(
-            &c.h1,
-            n,
-            d,
-            true,
-            &dpre1,
-            n,
-            hdim,
-            false,
-            &mut grad[l.w1..l.w1 + d * hdim],
-            1.0,
-        );
-        mm(
-            &dpre1,
-            n,
-            hdim,
-            false,
-            self.p(l.w1, d * hdim),
-            d,
-            hdim,
-            true,
-            &mut dh1,
-            1.0,
-        );
-        // Attention: h1 = e + (softmax(q kᵀ·scale) v) wo.
+        l.ff.backward(p, &c.h1, &c.f, &dh2, n, grad, &mut dh1);
+        // h1 = e + SelfAttn(e).
         let mut de = dh1.clone();
-        mm(
-            &c.z,
-            n,
-            d,
-            true,
-            &dh1,
-            n,
-            d,
-            false,
-            &mut grad[l.wo..l.wo + d * d],
-            1.0,
-        );
-        let mut dz = vec![0.0f32; n * d];
-        mm(
-            &dh1,
-            n,
-            d,
-            false,
-            self.p(l.wo, d * d),
-            d,
-            d,
-            true,
-            &mut dz,
-            0.0,
-        );
-        let mut da = vec![0.0f32; n * n];
-        mm(&dz, n, d, false, &c.v, n, d, true, &mut da, 0.0);
-        let mut dv = vec![0.0f32; n * d];
-        mm(&c.a, n, n, true, &dz, n, d, false, &mut dv, 0.0);
-        // Softmax backward, row by row, folding in the score scale.
-        let mut ds = da;
-        for (drow, arow) in ds.chunks_mut(n).zip(c.a.chunks(n)) {
-            let dot: f32 = drow.iter().zip(arow).map(|(x, y)| x * y).sum();
-            for (x, y) in drow.iter_mut().zip(arow) {
-                *x = y * (*x - dot) * scale;
-            }
-        }
-        let mut dq = vec![0.0f32; n * d];
-        mm(&ds, n, n, false, &c.k, n, d, false, &mut dq, 0.0);
-        let mut dk = vec![0.0f32; n * d];
-        mm(&ds, n, n, true, &c.q, n, d, false, &mut dk, 0.0);
-        for (w, dx) in [(l.wq, &dq), (l.wk, &dk), (l.wv, &dv)] {
-            mm(
-                &c.e,
-                n,
-                d,
-                true,
-                dx,
-                n,
-                d,
-                false,
-                &mut grad[w..w + d * d],
-                1.0,
-            );
-            mm(dx, n, d, false, self.p(w, d * d), d, d, true, &mut de, 1.0);
-        }
+        l.attn
+            .backward(p, &c.attn, &c.e, n, &c.e, n, &dh1, grad, &mut de, None);
         // Embeddings.
-        let mut embed_back =
-            |rows: usize, x: &[f32], fdim: usize, w: usize, b: usize, start: usize| {
-                if rows == 0 {
-                    return;
-                }
-                let dpart = &de[start * d..(start + rows) * d];
-                for r in 0..rows {
-                    for j in 0..d {
-                        grad[b + j] += dpart[r * d + j];
-                    }
-                }
-                mm(
-                    x,
-                    rows,
-                    fdim,
-                    true,
-                    dpart,
-                    rows,
-                    d,
-                    false,
-                    &mut grad[w..w + fdim * d],
-                    1.0,
-                );
-            };
-        embed_back(nb, &inp.boxes, BOX_F, l.wb, l.bb, 0);
-        embed_back(nc, &inp.cands, CAND_F, l.wc, l.bc, nb);
-        embed_back(ni, &inp.items, ITEM_F, l.wi, l.bi, nb + nc);
+        let mut first = 0;
+        for ((layer, fdim, feats), rows) in l.node_types().into_iter().zip(counts) {
+            let x = &feats(inp)[..rows * fdim];
+            layer.backward(p, x, &de[first * d..(first + rows) * d], rows, grad, None);
+            first += rows;
+        }
     }
 }
 
@@ -1212,9 +701,13 @@ mod tests {
             }
         }
         let cands = bin.candidates(&parcels[12], &cfg);
-        let pin =
-            super::super::features::policy_input(&bin, &cands.placements, &parcels[12..], &net.cfg);
-        let vin = super::super::features::value_input(&bin, &net.cfg);
+        let pin = super::super::features::pct::policy_input(
+            &bin,
+            &cands.placements,
+            &parcels[12..],
+            net.cfg.sight(),
+        );
+        let vin = super::super::features::pct::value_input(&bin, net.cfg.sight());
         let out = net.infer(&[(&pin, Head::Policy), (&vin, Head::Value)]);
         let fw = (
             net.forward(&pin, Head::Policy),

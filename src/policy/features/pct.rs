@@ -1,11 +1,47 @@
-//! What the network sees of a state: feature rows for packed boxes, candidate placements and
-//! known parcels, every length over the bin's size.
+//! What the PCT-style network sees of a state: feature rows for packed boxes, candidate
+//! placements and known parcels, every length over the bin's size.
 
-use super::net::{BOX_F, CAND_F, ITEM_F, NetConfig, NetInput};
 use crate::packing::{Bin, Placement};
 use crate::parcel::Parcel;
 
-fn push_boxes(bin: &Bin, cfg: &NetConfig, out: &mut Vec<f32>) {
+/// Features of a packed-box node: x, y, z, dx, dy, dz, each over the bin's size.
+pub const BOX_F: usize = 6;
+/// Features of a candidate node: x, y, z, dx, dy, dz over the bin's size, its top over the bin's
+/// height, and the wasted space under it over (footprint area × bin height).
+pub const CAND_F: usize = 8;
+/// Features of a parcel node: l, w, h over the bin's size, volume share, queue position.
+pub const ITEM_F: usize = 5;
+
+/// One state as the network sees it: row-major feature matrices.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NetInput {
+    pub boxes: Vec<f32>,
+    pub cands: Vec<f32>,
+    pub items: Vec<f32>,
+}
+
+impl NetInput {
+    pub fn n_boxes(&self) -> usize {
+        self.boxes.len() / BOX_F
+    }
+    pub fn n_cands(&self) -> usize {
+        self.cands.len() / CAND_F
+    }
+    pub fn n_items(&self) -> usize {
+        self.items.len() / ITEM_F
+    }
+}
+
+/// How much of a state a network is shown (its configuration's part that features need).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sight {
+    /// Packed boxes shown: the most recent ones.
+    pub max_boxes: usize,
+    /// Queued parcels shown besides the current one.
+    pub extra_items: usize,
+}
+
+fn push_boxes(bin: &Bin, cfg: Sight, out: &mut Vec<f32>) {
     let s = bin.spec();
     let (l, w, h) = (s.l as f32, s.w as f32, s.h as f32);
     let boxes = bin.boxes();
@@ -37,7 +73,7 @@ fn item_row(bin: &Bin, p: &Parcel, position: usize, n: usize) -> [f32; ITEM_F] {
 
 /// The policy's input: boxes, the candidates of `queue[0]`, and `queue[0]` plus up to
 /// `cfg.extra_items` queued parcels.
-pub fn policy_input(bin: &Bin, cands: &[Placement], queue: &[Parcel], cfg: &NetConfig) -> NetInput {
+pub fn policy_input(bin: &Bin, cands: &[Placement], queue: &[Parcel], cfg: Sight) -> NetInput {
     let mut inp = NetInput::default();
     push_boxes(bin, cfg, &mut inp.boxes);
     let s = bin.spec();
@@ -67,7 +103,7 @@ pub fn policy_input(bin: &Bin, cands: &[Placement], queue: &[Parcel], cfg: &NetC
 }
 
 /// The critic's input: the boxes and one blank parcel node (the next parcel is not known).
-pub fn value_input(bin: &Bin, cfg: &NetConfig) -> NetInput {
+pub fn value_input(bin: &Bin, cfg: Sight) -> NetInput {
     let mut inp = NetInput::default();
     push_boxes(bin, cfg, &mut inp.boxes);
     inp.items.extend_from_slice(&[0.0; ITEM_F]);
