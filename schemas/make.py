@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Writes the JSON schemas of packline's MCAP logs (schemas/*.json). Python 3 standard library.
+"""Writes the Foxglove schemas of packline's MCAP logs (schemas/foxglove.*.json). Python 3
+standard library. (The packline.* schemas are derived from the Rust types that write the
+messages: src/record/schemas.rs.)
 
     python3 schemas/make.py          # rewrite the files
     python3 schemas/make.py --check  # exit 1 if a file differs from what this script makes
@@ -10,9 +12,7 @@ form: no `$ref` (every definition written out where it is used), a single `type`
 So this script builds each schema from small definitions and writes them out in full.
 
 The `foxglove.*` schemas follow Foxglove's published message definitions (foxglove/schemas)
-field for field: names, types, enumerations and required fields. The `packline.*` schemas are
-our own messages; a field that may be missing (a parcel with no placement) is left out of the
-message rather than sent as null.
+field for field: names, types, enumerations and required fields.
 """
 import json
 import sys
@@ -235,102 +235,10 @@ FOXGLOVE = {
         "file": string("Source file"), "line": integer("Source line", minimum=0)}),
 }
 
-# --- packline's own messages --------------------------------------------------------------
-
-MODE = string_enum(["PROD", "MPC"], "PROD: the production policy; MPC: the MPC planner")
-
-
-def dims():
-    return obj("packline.Dims", "Parcel size in grid cells",
-               {a: integer(minimum=1) for a in ("l", "w", "h")})
-
-
-def queue_entry(d):
-    return obj("packline.QueueEntry", d, {
-        "id": string("The parcel's id"), "seq": integer("Its position in the stream", minimum=0),
-        "dims": dims(), "item_type": string("Its item type"),
-        "p_type": num("Probability of its item type under the training data", minimum=0, maximum=1)})
-
-
-def placement(d):
-    return obj("packline.Placement", d, {
-        "x": integer(minimum=0), "y": integer(minimum=0), "z": integer(minimum=0),
-        "dx": integer(minimum=1), "dy": integer(minimum=1), "dz": integer(minimum=1),
-        "orientation": integer("Index of the orientation", minimum=0),
-        "offset": array(integer(), "Grasp offset from the wall (x, y), Realistic setting",
-                        minItems=2, maxItems=2)})
-
-
-TRAJECTORY = obj("packline.Trajectory", "A path of the search tree from the root", {
-    "actions": array(obj("packline.Action", "One placement on the path", {
-        "parcel": integer("The parcel's seq", minimum=0),
-        "placement": placement("Where it goes")}), "The placements, first parcel first"),
-    "visits": integer("Visits of the path's first node", minimum=0),
-    "q": num("Its mean value"), "prior": num("Its prior")})
-
-EXPLANATION = obj("packline.Explanation", "Why the decision came out as it did", {
-    "alpha": array(num(minimum=0, maximum=1), "Familiarity of the window starting at each queued parcel"),
-    "trajectories": array(TRAJECTORY, "The best trajectories, best first"),
-    "chosen": integer("Index of the executed trajectory (absent: none)", minimum=0),
-    "trials": integer("Search trials", minimum=0),
-    "reused": boolean("The tree was carried over from the previous decision"),
-    "fell_back": boolean("The search had nothing in time; the policy's move was taken")},
-    required=["alpha", "trajectories", "trials", "reused", "fell_back"])
-
-
-def packline(name, d, props, required=None):
-    s = obj("packline." + name, d, props, required)
-    s["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    return s
-
-
-PACKLINE = {
-    "packline.Decision": packline("Decision", "One placement decision of a packing line, with everything that explains it", {
-        "line": integer(minimum=0), "bin": integer("Index of the bin on this line", minimum=0),
-        "step": integer(minimum=0), "mode": MODE, "planner": string("The planner's name"),
-        "parcel": queue_entry("The parcel placed"),
-        "placement": placement("Where it went (absent: the bin could not take it)"),
-        "queue": array(queue_entry("A queued parcel"), "The lookahead queue, the current parcel first"),
-        "decision": obj("packline.PlannerDecision", "The planner's answer", {
-            "placement": placement("Its placement (absent: none)"),
-            "explanation": EXPLANATION,
-            "elapsed": num("ms the planner spent", minimum=0)},
-            required=["explanation", "elapsed"]),
-        "ms": num("Decision wall time in ms, as the line measured it", minimum=0),
-        "utilization": num("Utilization of the bin after the placement", minimum=0, maximum=1)},
-        required=["line", "bin", "step", "mode", "planner", "parcel", "queue", "decision", "ms", "utilization"]),
-    "packline.BinSummary": packline("BinSummary", "A bin closed by a packing line", {
-        "line": integer(minimum=0), "bin": integer(minimum=0),
-        "mode": with_description(MODE, "Mode when the bin closed"),
-        "planner": string(), "items": integer(minimum=0),
-        "utilization": num(minimum=0, maximum=1),
-        "prod_decisions": integer(minimum=0), "mpc_decisions": integer(minimum=0),
-        "ms_median": num(minimum=0), "ms_p99": num(minimum=0),
-        "reason": string_enum(["full", "end of stream"], "Why the bin closed")}),
-    "packline.ModeChange": packline("ModeChange", "A line switched between the production policy and the MPC planner", {
-        "line": integer(minimum=0),
-        "step": integer("The first decision taken in the new mode", minimum=0),
-        "from": MODE, "to": MODE,
-        "by": string("Who switched: an operator, a controller, the command line")}),
-    "packline.ShiftAlarm": packline("ShiftAlarm", "A line's shift alarm raised or cleared: the parcels it decided lately were unusual for it (familiarity below the threshold for a run of decisions), or usual again", {
-        "line": integer(minimum=0),
-        "step": integer("The decision that raised or cleared it", minimum=0),
-        "on": boolean("Raised (true) or cleared (false)"),
-        "alpha": num("Mean familiarity over the run that raised or cleared it", minimum=0, maximum=1),
-        "parcels": integer("Decisions in that run", minimum=1),
-        "threshold": num("The familiarity below which a decision counts as unusual", minimum=0, maximum=1)}),
-    "packline.Scan": packline("Scan", "A parcel the line controller's scanner reported: it joined the line's queue", {
-        "line": integer(minimum=0),
-        "parcel": queue_entry("The parcel as queued"),
-        "weight_kg": num("Its weight, if the scanner gave one", exclusiveMinimum=0)},
-        required=["line", "parcel"]),
-}
-
-
 def main():
     check = "--check" in sys.argv[1:]
     stale = []
-    for name, schema in {**PACKLINE, **FOXGLOVE}.items():
+    for name, schema in FOXGLOVE.items():
         path = HERE / (name + ".json")
         text = json.dumps(schema, indent=1) + "\n"
         if check:

@@ -12,11 +12,25 @@ pub const MAX_WEIGHT_KG: f64 = 10_000.0;
 
 /// Length × width × height in grid cells.
 #[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    schemars::JsonSchema,
 )]
 pub struct Dims {
+    #[schemars(range(min = 1))]
     pub l: u16,
+    #[schemars(range(min = 1))]
     pub w: u16,
+    #[schemars(range(min = 1))]
     pub h: u16,
 }
 

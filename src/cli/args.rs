@@ -213,7 +213,7 @@ impl ModelArgs {
 pub(crate) struct LookArgs {
     /// Theme: dark, light, high-contrast, mono (the TOML files in themes/) or one of the user's
     /// ($XDG_CONFIG_HOME/packline/themes/NAME.toml) [default: the config file's, else dark].
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::theme())]
     pub(crate) theme: Option<String>,
     /// Colour depth: auto, truecolor, 256, 16 or none (auto honours NO_COLOR) [default: the
     /// config file's, else auto].
@@ -314,6 +314,14 @@ pub(crate) fn summarise(out: &mut impl Write, json: bool, text: &str) -> Result<
     Ok(())
 }
 
+/// `--trials`' help, its default taken from the search options.
+fn trials_help() -> String {
+    format!(
+        "Search trials per decision (searches only) [default: {} when no --budget-ms is given]",
+        packline::planner::SearchOptions::default().default_trials
+    )
+}
+
 /// How a planner plans: the lookahead it sees, its budget per decision (trials, wall time, or
 /// both: whichever ends first) and the seed of its random choices.
 #[derive(Args, Clone, Copy, Debug)]
@@ -322,8 +330,9 @@ pub(crate) struct PlanArgs {
     /// Lookahead queue length N (the current parcel included).
     #[arg(long, default_value_t = 4, value_parser = super::values::lookahead)]
     pub(crate) lookahead: usize,
-    /// Search trials per decision (searches only) [default: 50 when no --budget-ms is given].
-    #[arg(long, value_parser = super::values::trials)]
+    /// Search trials per decision (searches only), when no --budget-ms is given: the search
+    /// options' default (the help shows it from there).
+    #[arg(long, value_parser = super::values::trials, help = trials_help())]
     pub(crate) trials: Option<u32>,
     /// Wall-time budget per decision, in ms (the search stops at whichever ends first).
     #[arg(long, value_parser = super::values::millis)]

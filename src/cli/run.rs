@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::Args;
 
 use packline::packing::PackConfig;
@@ -55,44 +55,22 @@ pub(crate) struct RunArgs {
 
 /// The parcels of a run: a CSV stream, or the parcels one line of an MCAP log saw.
 pub(crate) fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline::parcel::Parcel>> {
-    let is_mcap = a
-        .stream
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
-    if !is_mcap {
-        if a.line.is_some() {
-            bail!(
-                "--line K re-runs a line of an MCAP log; {} is not one",
-                a.stream.display()
-            );
+    use packline::record::{StreamChoice, logged_line};
+    match StreamChoice::of(&a.stream, a.line)? {
+        StreamChoice::Csv => load_stream(&a.stream, &a.read, pack),
+        StreamChoice::LoggedLine(line) => {
+            let (parcels, stopped) = logged_line(&a.stream, line)?;
+            if let Some(stop) = stopped {
+                eprintln!(
+                    "{}: read up to byte {} ({}); re-running what was read",
+                    a.stream.display(),
+                    stop.offset,
+                    stop.reason
+                );
+            }
+            Ok(parcels)
         }
-        return load_stream(&a.stream, &a.read, pack);
     }
-    let line = a.line.with_context(|| {
-        format!(
-            "{}: an MCAP stream needs --line K (which logged line to re-run)",
-            a.stream.display()
-        )
-    })?;
-    let contents = packline::record::read_log(&a.stream)?;
-    if let Some(stop) = &contents.stopped {
-        eprintln!(
-            "{}: read up to byte {} ({}); re-running what was read",
-            a.stream.display(),
-            stop.offset,
-            stop.reason
-        );
-    }
-    let parcels = packline::record::parcels_of_line(&contents, line);
-    if parcels.is_empty() {
-        let lines: std::collections::BTreeSet<u32> =
-            contents.messages.iter().filter_map(|m| m.line()).collect();
-        bail!(
-            "{}: line {line} has no decisions in this log (lines: {lines:?})",
-            a.stream.display()
-        );
-    }
-    Ok(parcels)
 }
 
 pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {

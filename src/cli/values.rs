@@ -20,6 +20,20 @@ pub fn planner() -> impl clap::builder::TypedValueParser<Value = PlannerKind> {
     planner_name().try_map(|s| s.parse::<PlannerKind>())
 }
 
+/// A theme name (`--theme`): the shipped themes and the user's
+/// (`$XDG_CONFIG_HOME/packline/themes/NAME.toml`), listed when the command line is parsed, so an
+/// unknown name exits 2 naming them and completions offer them. A user theme file that does not
+/// parse is left out here and named by its error when the console starts.
+pub fn theme() -> clap::builder::PossibleValuesParser {
+    use packline::console::config;
+    let user = config::user_themes().unwrap_or_default();
+    clap::builder::PossibleValuesParser::new(
+        config::all_themes(&user)
+            .into_iter()
+            .map(|t| clap::builder::PossibleValue::new(t.name)),
+    )
+}
+
 /// A colour depth (`--color`).
 pub fn color() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(["auto", "truecolor", "256", "16", "none"])

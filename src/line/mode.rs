@@ -5,10 +5,12 @@ use serde::{Deserialize, Serialize};
 use crate::planner::Planner;
 
 /// Which planner a line runs: the production policy or the MPC planner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 pub enum Mode {
+    /// The production policy.
     #[serde(rename = "PROD")]
     Prod,
+    /// The MPC planner.
     #[serde(rename = "MPC")]
     Mpc,
 }

@@ -41,13 +41,18 @@ impl PlacedBox {
 }
 
 /// One feasible way to place a parcel: min corner, oriented size and orientation id.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct Placement {
     pub x: u16,
     pub y: u16,
     pub z: u16,
+    #[schemars(range(min = 1))]
     pub dx: u16,
+    #[schemars(range(min = 1))]
     pub dy: u16,
+    #[schemars(range(min = 1))]
     pub dz: u16,
     /// Index into [`crate::packing::OrientationSet::of`] for the parcel.
     pub orientation: u8,

@@ -70,14 +70,15 @@ impl Budget {
 }
 
 /// One action of a trajectory: which parcel goes where.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Action {
+    /// The parcel's seq.
     pub parcel: u32,
     pub placement: Placement,
 }
 
 /// A root-to-leaf path the planner considered (a single action for greedy planners).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Trajectory {
     pub actions: Vec<Action>,
     pub visits: u32,
@@ -88,9 +89,10 @@ pub struct Trajectory {
 }
 
 /// Why a decision came out as it did; the console shows it and the recorder logs it.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Explanation {
     /// Familiarity α of the window starting at each queued parcel (empty when unused).
+    #[schemars(inner(range(min = 0.0, max = 1.0)))]
     pub alpha: Vec<f64>,
     /// The best trajectories, best first.
     pub trajectories: Vec<Trajectory>,
@@ -105,13 +107,15 @@ pub struct Explanation {
 }
 
 /// A planner's answer for the first parcel of the queue.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Decision {
     /// `None` when the parcel has no valid placement: the bin is done (left out of the JSON).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub placement: Option<Placement>,
     pub explanation: Explanation,
+    /// Time the planner spent, in ms.
     #[serde(serialize_with = "ser_ms", deserialize_with = "de_ms")]
+    #[schemars(with = "f64", range(min = 0.0))]
     pub elapsed: Duration,
 }
 

@@ -16,6 +16,8 @@ mod layout;
 mod numbering;
 mod reader;
 pub mod scan;
+pub mod schemas;
+mod stream;
 mod topic;
 mod writer;
 
@@ -26,6 +28,7 @@ pub use reader::{
     read_bytes, read_log, recover,
 };
 pub use scan::Damage;
+pub use stream::{StreamChoice, StreamError, is_log, logged_line};
 pub use topic::Topic;
 pub use writer::{Recorder, base64};
 

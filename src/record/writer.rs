@@ -326,10 +326,11 @@ impl Recorder {
         weight_kg: Option<f32>,
         t_ns: u64,
     ) -> Result<(), RecordError> {
-        let mut v = json!({"line": line, "parcel": parcel});
-        if let Some(w) = weight_kg {
-            v["weight_kg"] = json!(w);
-        }
+        let v = crate::line::ScanRecord {
+            line,
+            parcel,
+            weight_kg,
+        };
         self.put_json(line, Topic::Scan, t_ns, &v)
     }
 
