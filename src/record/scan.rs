@@ -33,7 +33,9 @@ const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
+const OP_MESSAGE_INDEX: u8 = 0x07;
 const OP_METADATA: u8 = 0x0C;
+const OP_SUMMARY_OFFSET: u8 = 0x0E;
 const OP_DATA_END: u8 = 0x0F;
 
 /// A schema record.
@@ -327,6 +329,16 @@ fn resumes_at(b: &[u8], pos: usize) -> bool {
     }
 }
 
+/// Whether a message index body is exactly its frame: a channel id (u16), then the byte length
+/// (u32) of its (timestamp, offset) pairs, 16 bytes each, and nothing more.
+fn message_index_frames(body: &[u8]) -> bool {
+    let Some(len) = body.get(2..6) else {
+        return false;
+    };
+    let len = u32::from_le_bytes(len.try_into().unwrap_or([0; 4])) as usize;
+    len % 16 == 0 && body.len() == 6 + len
+}
+
 impl Scan {
     /// Reads `b`, an MCAP file whose leading magic may be damaged (the caller checks that it
     /// is one).
@@ -423,7 +435,17 @@ impl Scan {
     /// Takes one top-level record.
     fn take(&mut self, op: u8, body: &[u8], offset: u64) -> Result<(), String> {
         match op {
-            OP_HEADER | OP_FOOTER | OP_DATA_END | 0x07..=0x0B | 0x0D | 0x0E => Ok(()),
+            // Records of a fixed frame are checked against it: a flipped length in one of them
+            // (a message index sits after every chunk) can otherwise frame a stretch holding an
+            // intact chunk as its body and step over the chunk unseen.
+            OP_MESSAGE_INDEX => message_index_frames(body)
+                .then_some(())
+                .ok_or_else(|| "a message index whose length does not frame it".into()),
+            OP_DATA_END if body.len() != 4 => Err("a data-end record of the wrong length".into()),
+            OP_SUMMARY_OFFSET if body.len() != 17 => {
+                Err("a summary-offset record of the wrong length".into())
+            }
+            OP_HEADER | OP_FOOTER | OP_DATA_END | 0x08..=0x0B | 0x0D | OP_SUMMARY_OFFSET => Ok(()),
             OP_SCHEMA => {
                 let (id, sc) = schema(body).ok_or("a bad schema record")?;
                 self.schemas.insert(id, sc);
@@ -626,5 +648,44 @@ pub(crate) mod tests {
         for m in &s.messages {
             assert!(whole.messages.contains(m), "no damaged message is kept");
         }
+    }
+
+    /// A message index whose damaged length frames the stretch up to a later record as its
+    /// body: taken unchecked, it stepped over the chunk in that stretch unseen and nothing read
+    /// as damaged (the sweep found one such flip on the stop-40 sample logs, a length's second
+    /// byte ^ 0xff landing on a record boundary in the summary). Checked against its frame, it
+    /// is damage, and reading resumes at the chunk.
+    #[test]
+    fn a_message_index_with_a_damaged_length_does_not_step_over_the_next_chunk() {
+        let b = sample("pct-policy.mcap");
+        let recs = records(&b);
+        let last_chunk = recs.iter().rposition(|r| r.1 == OP_CHUNK).unwrap();
+        let index = recs[..last_chunk]
+            .iter()
+            .rposition(|r| r.1 == OP_MESSAGE_INDEX)
+            .unwrap();
+        let data_end = recs.iter().position(|r| r.1 == OP_DATA_END).unwrap();
+        let whole = Scan::of(&b);
+        let in_chunk = |s: &Scan| {
+            s.messages
+                .iter()
+                .filter(|m| m.offset == recs[last_chunk].0 as u64)
+                .count()
+        };
+        assert!(in_chunk(&whole) > 0);
+        // The index's length now ends its "body" exactly where the data-end record starts.
+        let at = recs[index].0;
+        let len = (recs[data_end].0 - at - 9) as u64;
+        let mut d = b.clone();
+        d[at + 1..at + 9].copy_from_slice(&len.to_le_bytes());
+        let s = Scan::of(&d);
+        assert!(!s.damaged.is_empty(), "the damaged length reads as damage");
+        assert_eq!(
+            in_chunk(&s),
+            in_chunk(&whole),
+            "the chunk after it is read whole"
+        );
+        assert!(!message_index_frames(&d[at + 9..recs[data_end].0]));
+        assert!(message_index_frames(&b[at + 9..recs[index].2]));
     }
 }
