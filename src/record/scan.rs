@@ -329,6 +329,31 @@ fn resumes_at(b: &[u8], pos: usize) -> bool {
     }
 }
 
+/// Takes a schema or channel defined outside chunks (the summary's copies among them), which
+/// no CRC covers: for an id not yet defined it is the definition (a chunk read later, whose CRC
+/// verified it, still overrides it); one that contradicts what a chunk already gave is damage,
+/// and the chunk's stands (a flipped byte in the summary's copy of a channel's topic would
+/// otherwise file every message of that channel under a topic it never had).
+fn define_outside<T: PartialEq>(
+    defined: &mut BTreeMap<u16, T>,
+    id: u16,
+    v: T,
+    range: std::ops::Range<u64>,
+    what: &str,
+    damaged: &mut Vec<Damage>,
+) {
+    match defined.get(&id) {
+        None => {
+            defined.insert(id, v);
+        }
+        Some(known) if *known != v => damaged.push(Damage {
+            range,
+            reason: format!("a {what} record outside chunks contradicts the chunks' {what} {id}"),
+        }),
+        Some(_) => {}
+    }
+}
+
 /// Whether a message index body is exactly its frame: a channel id (u16), then the byte length
 /// (u32) of its (timestamp, offset) pairs, 16 bytes each, and nothing more.
 fn message_index_frames(body: &[u8]) -> bool {
@@ -448,12 +473,28 @@ impl Scan {
             OP_HEADER | OP_FOOTER | OP_DATA_END | 0x08..=0x0B | 0x0D | OP_SUMMARY_OFFSET => Ok(()),
             OP_SCHEMA => {
                 let (id, sc) = schema(body).ok_or("a bad schema record")?;
-                self.schemas.insert(id, sc);
+                let range = offset..offset + 9 + body.len() as u64;
+                define_outside(
+                    &mut self.schemas,
+                    id,
+                    sc,
+                    range,
+                    "schema",
+                    &mut self.damaged,
+                );
                 Ok(())
             }
             OP_CHANNEL => {
                 let (id, ch) = channel(body).ok_or("a bad channel record")?;
-                self.channels.insert(id, ch);
+                let range = offset..offset + 9 + body.len() as u64;
+                define_outside(
+                    &mut self.channels,
+                    id,
+                    ch,
+                    range,
+                    "channel",
+                    &mut self.damaged,
+                );
                 Ok(())
             }
             OP_MESSAGE => {
@@ -687,5 +728,24 @@ pub(crate) mod tests {
         );
         assert!(!message_index_frames(&d[at + 9..recs[data_end].0]));
         assert!(message_index_frames(&b[at + 9..recs[index].2]));
+    }
+
+    /// A flipped byte in the summary's copy of a channel's topic (no CRC covers it) filed that
+    /// channel's messages under the damaged topic (the fuzz test found it on the stop-40 sample
+    /// logs). The chunks' channel stands, and the contradiction is damage.
+    #[test]
+    fn a_damaged_summary_channel_does_not_rename_the_chunks_messages() {
+        let b = sample("pct-policy.mcap");
+        let recs = records(&b);
+        let summary_channel = recs.iter().rposition(|r| r.1 == OP_CHANNEL).unwrap();
+        let (at, _, end) = recs[summary_channel];
+        let topic = b[at..end].windows(6).position(|w| w == b"/line/").unwrap() + at + 2;
+        let mut d = b.clone();
+        d[topic] = 0x1b;
+        let (whole, s) = (Scan::of(&b), Scan::of(&d));
+        assert_eq!(s.channels, whole.channels);
+        assert_eq!(s.messages, whole.messages);
+        assert_eq!(s.damaged.len(), 1, "{:?}", s.damaged);
+        assert!(s.damaged[0].reason.contains("contradicts"));
     }
 }
