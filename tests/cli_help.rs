@@ -90,6 +90,17 @@ fn completions_and_the_man_page_name_every_command() {
     }
     assert!(named >= cmds.len(), "{named} pages named");
     assert!(dir.path().join("packline-site-status.1").exists());
+    // Every page says how it exits; the console's and replay's pages carry their screens' keys.
+    for e in std::fs::read_dir(dir.path()).unwrap() {
+        let text = std::fs::read_to_string(e.unwrap().path()).unwrap();
+        assert!(text.contains(".SH EXIT STATUS"));
+    }
+    let page = |n: &str| std::fs::read_to_string(dir.path().join(n)).unwrap();
+    let console = page("packline-console.1");
+    assert!(console.contains(".SH KEYS (the site overview") && console.contains(".SH ENVIRONMENT"));
+    assert!(!console.contains("KEYS (packline replay)"));
+    assert!(page("packline-replay.1").contains(".SH KEYS (packline replay)"));
+    assert!(!page("packline-eval.1").contains(".SH KEYS"));
     // A shell that does not exist is a usage error (exit 2), named.
     let out = Command::new(env!("CARGO_BIN_EXE_packline"))
         .args(["completions", "cmd.exe"])
@@ -99,7 +110,7 @@ fn completions_and_the_man_page_name_every_command() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cmd.exe"));
 }
 
-/// Planner and colour names are checked while the flags are parsed: a wrong one is a usage
+/// Planner, theme and colour names are checked while the flags are parsed: a wrong one is a usage
 /// error (exit 2) that names the flag and lists the names.
 #[test]
 fn names_are_checked_at_the_door() {
@@ -118,6 +129,8 @@ fn names_are_checked_at_the_door() {
             "bogus",
         ],
         &["console", "--color", "purple"],
+        &["console", "--theme", "neon"],
+        &["replay", "x.mcap", "--theme", "neon"],
         &["run", "--stream", "x.csv", "--plan-end", "psychic"],
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_packline"))
@@ -136,5 +149,27 @@ fn names_are_checked_at_the_door() {
     assert!(
         help.contains("mpc-no-sapuct") && help.contains("BPP-k"),
         "--methods lists the planners"
+    );
+}
+
+/// The user's themes are names `--theme` takes too: listed when the command line is parsed.
+#[test]
+fn the_users_themes_are_listed_at_the_door() {
+    let home = tempfile::tempdir().unwrap();
+    let themes = home.path().join("packline/themes");
+    std::fs::create_dir_all(&themes).unwrap();
+    let dark =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/themes/dark.toml")).unwrap();
+    std::fs::write(themes.join("plant.toml"), dark).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["console", "--theme", "neon"])
+        .env("XDG_CONFIG_HOME", home.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("plant") && err.contains("high-contrast"),
+        "{err}"
     );
 }

@@ -38,8 +38,19 @@ fn tagged(out: &mut String, title: &str, rows: &[(String, String)]) {
     }
 }
 
-/// The main page's own sections.
-fn extra() -> String {
+/// The sections a page adds to clap's: the console's keys on the screens the command shows,
+/// FILES and ENVIRONMENT for the commands that read them (the console, replay, the main page),
+/// and EXIT STATUS on every page.
+fn extra(page_name: &str) -> String {
+    let (screens, looks): (&[Screen], bool) = match page_name {
+        "packline" => (
+            &[Screen::Live, Screen::Attached, Screen::Site, Screen::Replay],
+            true,
+        ),
+        "packline-console" => (&[Screen::Live, Screen::Attached, Screen::Site], true),
+        "packline-replay" => (&[Screen::Replay], true),
+        _ => (&[], false),
+    };
     let mut out = String::new();
     for (screen, name) in [
         (Screen::Live, "KEYS (the console on simulated lines)"),
@@ -52,7 +63,10 @@ fn extra() -> String {
             "KEYS (the site overview, several \\-\\-connect)",
         ),
         (Screen::Replay, "KEYS (packline replay)"),
-    ] {
+    ]
+    .into_iter()
+    .filter(|(screen, _)| screens.contains(screen))
+    {
         let rows: Vec<(String, String)> = keys::help(screen)
             .into_iter()
             .map(|(k, w)| (k.to_string(), w.to_string()))
@@ -63,50 +77,52 @@ fn extra() -> String {
         }
     }
     let s = |a: &str, b: &str| (a.to_string(), b.to_string());
-    tagged(
-        &mut out,
-        "FILES",
-        &[
-            s(
-                "$XDG_CONFIG_HOME/packline/config.toml",
-                "The console's defaults ([console]: lines, theme, color, connect) and the site console's services ([site] controllers); flags win. Without XDG_CONFIG_HOME, ~/.config/packline/.",
-            ),
-            s(
-                "$XDG_CONFIG_HOME/packline/themes/NAME.toml",
-                "A theme of the user's, in the format of the shipped ones; t cycles through them after the shipped themes.",
-            ),
-            s(
-                "models/default.json, models/gopt-default.json",
-                "The learned models compiled into packline (--model and --gopt-model give others).",
-            ),
-            s(
-                "TOKEN FILE (serve \\-\\-token-file)",
-                "One bare token (every role), or lines ROLE NAME TOKEN with ROLE viewer, operator or controller; # starts a comment.",
-            ),
-        ],
-    );
-    tagged(
-        &mut out,
-        "ENVIRONMENT",
-        &[
-            s(
-                "NO_COLOR",
-                "When set and not empty, the console draws without colour.",
-            ),
-            s(
-                "TERM, COLORTERM",
-                "The console's colour depth under --color auto; TERM=dumb gets a message instead of the console.",
-            ),
-            s(
-                "XDG_CONFIG_HOME, HOME",
-                "Where config.toml and the user's themes are (see FILES).",
-            ),
-            s(
-                "RAYON_NUM_THREADS",
-                "Worker threads of eval, train and the searches' batched passes (default: one per core).",
-            ),
-        ],
-    );
+    if looks {
+        tagged(
+            &mut out,
+            "FILES",
+            &[
+                s(
+                    "$XDG_CONFIG_HOME/packline/config.toml",
+                    "The console's defaults ([console]: lines, theme, color, connect) and the site console's services ([site] controllers); flags win. Without XDG_CONFIG_HOME, ~/.config/packline/.",
+                ),
+                s(
+                    "$XDG_CONFIG_HOME/packline/themes/NAME.toml",
+                    "A theme of the user's, in the format of the shipped ones; t cycles through them after the shipped themes.",
+                ),
+                s(
+                    "models/default.json, models/gopt-default.json",
+                    "The learned models compiled into packline (--model and --gopt-model give others).",
+                ),
+                s(
+                    "TOKEN FILE (serve \\-\\-token-file)",
+                    "One bare token (every role), or lines ROLE NAME TOKEN with ROLE viewer, operator or controller; # starts a comment.",
+                ),
+            ],
+        );
+        tagged(
+            &mut out,
+            "ENVIRONMENT",
+            &[
+                s(
+                    "NO_COLOR",
+                    "When set and not empty, the console draws without colour.",
+                ),
+                s(
+                    "TERM, COLORTERM",
+                    "The console's colour depth under --color auto; TERM=dumb gets a message instead of the console.",
+                ),
+                s(
+                    "XDG_CONFIG_HOME, HOME",
+                    "Where config.toml and the user's themes are (see FILES).",
+                ),
+                s(
+                    "RAYON_NUM_THREADS",
+                    "Worker threads of eval, train and the searches' batched passes (default: one per core).",
+                ),
+            ],
+        );
+    }
     tagged(
         &mut out,
         "EXIT STATUS",
@@ -126,9 +142,10 @@ fn extra() -> String {
     out
 }
 
-/// Renders `cmd`'s page as `clap_mangen::Man::render` does, the main page's own sections
-/// before its version.
-fn page(cmd: clap::Command, main: bool, w: &mut dyn Write) -> std::io::Result<()> {
+/// Renders `cmd`'s page as `clap_mangen::Man::render` does, the page's own sections
+/// ([`extra`]) before its version.
+fn page(cmd: clap::Command, w: &mut dyn Write) -> std::io::Result<()> {
+    let name = cmd.get_display_name().unwrap_or(cmd.get_name()).to_string();
     let has_args = cmd.get_arguments().any(|a| !a.is_hide_set());
     let has_subs = cmd.get_subcommands().any(|s| !s.is_hide_set());
     let has_after = cmd.get_after_long_help().is_some() || cmd.get_after_help().is_some();
@@ -147,9 +164,7 @@ fn page(cmd: clap::Command, main: bool, w: &mut dyn Write) -> std::io::Result<()
     if has_after {
         man.render_extra_section(w)?;
     }
-    if main {
-        w.write_all(extra().as_bytes())?;
-    }
+    w.write_all(extra(&name).as_bytes())?;
     if has_version {
         man.render_version_section(w)?;
     }
@@ -167,7 +182,7 @@ fn pages(cmd: &clap::Command, dir: &std::path::Path) -> Result<usize> {
         let path = dir.join(format!("{name}.1"));
         let mut f =
             std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
-        page(sub, false, &mut f).with_context(|| format!("writing {}", path.display()))?;
+        page(sub, &mut f).with_context(|| format!("writing {}", path.display()))?;
         f.flush()
             .with_context(|| format!("writing {}", path.display()))?;
         n += 1;
@@ -182,7 +197,7 @@ pub(crate) fn exec(a: ManArgs) -> Result<ExitCode> {
     match &a.dir {
         None => {
             let mut out = std::io::stdout().lock();
-            page(cmd, true, &mut out).context("writing the man page")?;
+            page(cmd, &mut out).context("writing the man page")?;
             out.flush().context("writing the man page")?;
         }
         Some(dir) => {
@@ -191,7 +206,7 @@ pub(crate) fn exec(a: ManArgs) -> Result<ExitCode> {
             let main = dir.join("packline.1");
             let mut f = std::fs::File::create(&main)
                 .with_context(|| format!("writing {}", main.display()))?;
-            page(cmd, true, &mut f).with_context(|| format!("writing {}", main.display()))?;
+            page(cmd, &mut f).with_context(|| format!("writing {}", main.display()))?;
             f.flush()
                 .with_context(|| format!("writing {}", main.display()))?;
             eprintln!("wrote {} pages into {}", n + 1, dir.display());
