@@ -361,7 +361,7 @@ fn message_index_frames(body: &[u8]) -> bool {
         return false;
     };
     let len = u32::from_le_bytes(len.try_into().unwrap_or([0; 4])) as usize;
-    len % 16 == 0 && body.len() == 6 + len
+    len.is_multiple_of(16) && body.len() == 6 + len
 }
 
 impl Scan {
