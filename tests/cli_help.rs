@@ -132,6 +132,10 @@ fn names_are_checked_at_the_door() {
         &["console", "--theme", "neon"],
         &["replay", "x.mcap", "--theme", "neon"],
         &["run", "--stream", "x.csv", "--plan-end", "psychic"],
+        &["run", "--stream", "x.csv", "--setting", "moon"],
+        &["run", "--stream", "x.csv", "--stability", "glue"],
+        &["run", "--stream", "x.csv", "--orientations", "5"],
+        &["gen", "--preset", "foo"],
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_packline"))
             .args(args)

@@ -19,13 +19,13 @@ pub(crate) struct PackArgs {
     #[arg(long, default_value_t = PackConfig::default().bin)]
     pub(crate) bin: BinSpec,
     /// virtual or realistic (adds the gripper's safety envelope).
-    #[arg(long, default_value_t = PackConfig::default().setting)]
+    #[arg(long, default_value_t = PackConfig::default().setting, value_parser = super::values::setting())]
     pub(crate) setting: Setting,
     /// Stability rule: support-polygon, area-corners or none.
-    #[arg(long, default_value_t = PackConfig::default().stability)]
+    #[arg(long, default_value_t = PackConfig::default().stability, value_parser = super::values::stability())]
     pub(crate) stability: StabilityRule,
     /// Allowed orientations: 2 (horizontal rotations) or 6.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=6))]
+    #[arg(long, default_value_t = 2, value_parser = super::values::orientations())]
     pub(crate) orientations: u8,
     /// Gripper footprint in grid cells, XxY (Realistic setting).
     #[arg(long, default_value = "20x20", value_parser = super::values::gripper)]

@@ -12,7 +12,7 @@ use packline::data::{self, GenOptions, Preset};
 #[derive(Args)]
 pub(crate) struct GenArgs {
     /// jd-like, pct-discrete, zhao-rs or br.
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::preset())]
     pub(crate) preset: Preset,
     /// Number of parcels.
     #[arg(long, default_value_t = 1000, value_parser = super::values::windows)]

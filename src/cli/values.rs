@@ -34,6 +34,43 @@ pub fn theme() -> clap::builder::PossibleValuesParser {
     )
 }
 
+/// A flag whose type parses its own names: the names listed (so an unknown one exits 2 naming
+/// them, and completions offer them), then parsed by the type.
+fn named<T>(names: &'static [&'static str]) -> impl clap::builder::TypedValueParser<Value = T>
+where
+    T: FromStr + Clone + Send + Sync + 'static,
+    T::Err: std::fmt::Display,
+{
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(names)
+        .try_map(|s| s.parse::<T>().map_err(|e| e.to_string()))
+}
+
+/// The packing setting's names (`--setting`).
+pub const SETTINGS: &[&str] = &["virtual", "realistic"];
+/// The stability rules' names (`--stability`).
+pub const STABILITY_RULES: &[&str] = &["support-polygon", "area-corners", "none"];
+/// The stream generator's presets (`gen --preset`).
+pub const PRESETS: &[&str] = &["jd-like", "pct-discrete", "zhao-rs", "br"];
+
+pub fn setting() -> impl clap::builder::TypedValueParser<Value = packline::packing::Setting> {
+    named(SETTINGS)
+}
+
+pub fn stability() -> impl clap::builder::TypedValueParser<Value = packline::packing::StabilityRule>
+{
+    named(STABILITY_RULES)
+}
+
+pub fn preset() -> impl clap::builder::TypedValueParser<Value = packline::data::Preset> {
+    named(PRESETS)
+}
+
+/// The orientation sets (`--orientations`): 2 (horizontal rotations) or 6.
+pub fn orientations() -> impl clap::builder::TypedValueParser<Value = u8> {
+    named(&["2", "6"])
+}
+
 /// A colour depth (`--color`).
 pub fn color() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(["auto", "truecolor", "256", "16", "none"])
@@ -256,6 +293,23 @@ pub fn fps(s: &str) -> Result<u32, String> {
 
 #[cfg(test)]
 mod tests {
+
+    /// Every listed name parses, and prints back as itself: the lists hold the types' names.
+    #[test]
+    fn the_listed_names_are_the_types_names() {
+        use packline::data::Preset;
+        use packline::packing::{Setting, StabilityRule};
+        for n in SETTINGS {
+            assert_eq!(n.parse::<Setting>().unwrap().to_string(), *n);
+        }
+        for n in STABILITY_RULES {
+            assert_eq!(n.parse::<StabilityRule>().unwrap().to_string(), *n);
+        }
+        for n in PRESETS {
+            assert!(n.parse::<Preset>().is_ok(), "{n}");
+        }
+    }
+
     use super::*;
 
     #[test]
