@@ -65,6 +65,10 @@ pub(crate) struct TrainArgs {
     /// stays bit for bit the `--init` model's.
     #[arg(long, requires = "init")]
     pub(crate) fit_critic: bool,
+    /// With --fit-critic, the whole network learns from the value's error, not the critic's
+    /// head alone: the policy changes, so use the result as `--critic` beside the shipped prior.
+    #[arg(long, requires = "fit_critic")]
+    pub(crate) critic_backbone: bool,
     /// Teacher episodes for the behaviour-cloning warm start.
     #[arg(long, default_value_t = 256)]
     pub(crate) bc_episodes: usize,
@@ -161,6 +165,7 @@ pub(crate) fn exec(a: TrainArgs) -> Result<ExitCode> {
         dagger: a.dagger,
         keep_last: a.keep_last,
         fit_critic: a.fit_critic,
+        critic_backbone: a.critic_backbone,
         pack,
         net: match &init {
             Some(n) => n.config(),

@@ -9,7 +9,9 @@
 //!
 //! Only the head after the pooled embedding (`critic.*`) learns, so the policy's logits stay bit
 //! for bit those of the `--init` model, and the model file is a drop-in `--model` whose prior is
-//! the shipped one. Each round plays `episodes_per_update` teacher episodes and takes `epochs`
+//! the shipped one. With `critic_backbone` the whole network learns from the value's error (the
+//! embeddings and attention too, so the policy changes): a critic apart from the prior, for
+//! `--critic`. Each round plays `episodes_per_update` teacher episodes and takes `epochs`
 //! passes over them plus as many samples again drawn from earlier rounds (search episodes are
 //! dear, so they are reused). The best round by the value's squared error on fixed held-out
 //! teacher episodes is kept (`keep_last` keeps the last); the curve's `validation_utilization`
@@ -120,7 +122,11 @@ pub(super) fn fit_critic<B: Backbone>(
     cfg: &TrainConfig,
     start: Instant,
 ) -> std::io::Result<Trained<B>> {
-    let head = net.critic_head();
+    let head = if cfg.critic_backbone {
+        vec![0..net.params().len()]
+    } else {
+        net.critic_head()
+    };
     let mut adam = Adam::new(
         net.params().len(),
         AdamConfig {

@@ -93,6 +93,9 @@ pub struct TrainConfig {
     /// Refit only the critic's head on the returns of the teacher's episodes, `updates` rounds
     /// ([`critic_fit`]); needs `init`.
     pub fit_critic: bool,
+    /// With `fit_critic`, the whole network learns from the value's error, not the head alone:
+    /// the policy changes, so the result is for `--critic` (a critic apart from the prior).
+    pub critic_backbone: bool,
     /// How episodes (training and validation) draw their parcels from the pool.
     pub episodes: EpisodeDraw,
     /// Set (by a signal handler) to stop after the current update and keep the best so far.
@@ -107,6 +110,7 @@ impl Default for TrainConfig {
             dagger: 0,
             keep_last: false,
             fit_critic: false,
+            critic_backbone: false,
             ema: None,
             stop: None,
             episodes: EpisodeDraw::Iid,

@@ -279,3 +279,28 @@ fn a_critic_refit_moves_the_critic_alone_and_lowers_its_held_out_error() {
         "no round beat the init critic: {held_out:?}"
     );
 }
+
+#[test]
+fn a_critic_refit_with_its_backbone_moves_the_shared_layers_too() {
+    let p = pool();
+    let base = train(&p, &tiny()).unwrap().model.net;
+    let cfg = TrainConfig {
+        init: Some(base.clone()),
+        fit_critic: true,
+        critic_backbone: true,
+        updates: 3,
+        lr: 3e-3,
+        ..tiny()
+    };
+    let a = train(&p, &cfg).unwrap();
+    let head = match &base {
+        Network::Pct(n) => Backbone::critic_head(n),
+        Network::Gopt(_) => unreachable!("tiny() is pct"),
+    };
+    let (old, new) = (base.params(), a.model.net.params());
+    let moved_outside =
+        (0..old.len()).any(|i| !head.iter().any(|r| r.contains(&i)) && old[i] != new[i]);
+    assert!(a.model.provenance.updates > 0, "a round beat the init critic");
+    assert!(moved_outside, "the shared layers learnt too");
+    assert!(a.curve.iter().all(|r| r.phase == "critic"));
+}
