@@ -123,7 +123,7 @@ pub(super) fn fit_critic<B: Backbone>(
     start: Instant,
 ) -> std::io::Result<Trained<B>> {
     let head = if cfg.critic_backbone {
-        vec![0..net.params().len()]
+        std::iter::once(0..net.params().len()).collect()
     } else {
         net.critic_head()
     };
