@@ -11,25 +11,44 @@ use packline::planner::{PlanEnd, SearchOptions};
 
 use super::args::*;
 
+/// The demo's defaults, which the flags' defaults (and their help) are taken from.
+fn demo() -> packline::console::DemoOptions {
+    packline::console::DemoOptions::default()
+}
+
+/// The demo's wall-time budget per MPC decision, in ms.
+fn demo_budget_ms() -> f64 {
+    demo().budget.time.map_or(0.0, |t| t.as_secs_f64() * 1e3)
+}
+
+/// `--lines`' help, its default the demo's.
+fn lines_help() -> String {
+    format!(
+        "Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC) \
+         [default: the config file's, else {}]",
+        demo().lines
+    )
+}
+
 #[derive(Args)]
 pub(crate) struct ConsoleArgs {
     #[command(flatten)]
     pub(crate) look: LookArgs,
     /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC)
-    /// [default: the config file's, else 4].
-    #[arg(long, value_parser = super::values::console_lines)]
+    /// [default: the config file's, else the demo's].
+    #[arg(long, value_parser = super::values::console_lines, help = lines_help())]
     pub(crate) lines: Option<usize>,
     /// At most this many redraws a second.
-    #[arg(long, default_value_t = 10, value_parser = super::values::fps)]
+    #[arg(long, default_value_t = demo().fps, value_parser = super::values::fps)]
     pub(crate) fps: u32,
     /// Seed of the demo's parcel streams and planners.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = demo().seed)]
     pub(crate) seed: u64,
     /// Parcels per second per line at speed ×1.
-    #[arg(long, default_value_t = 2.0, value_parser = super::values::rate)]
+    #[arg(long, default_value_t = demo().rate, value_parser = super::values::rate)]
     pub(crate) rate: f64,
     /// Wall-time budget of an MPC decision, in ms.
-    #[arg(long, default_value_t = 200.0, value_parser = super::values::millis)]
+    #[arg(long, default_value_t = demo_budget_ms(), value_parser = super::values::millis)]
     pub(crate) budget_ms: f64,
     /// Record every line to this MCAP log while the console runs.
     #[arg(long)]
@@ -55,7 +74,7 @@ pub(crate) struct ConsoleArgs {
     pub(crate) token_file: Option<std::path::PathBuf>,
     /// The search the MPC lines run; the PROD lines run its policy (`gopt` for `mpc-gopt`,
     /// `policy` for the others).
-    #[arg(long, default_value = "mpc", value_parser = super::values::planner())]
+    #[arg(long, default_value_t = demo().planner, value_parser = super::values::planner())]
     pub(crate) planner: packline::planner::PlannerKind,
     /// How the MPC lines' search values a plan's end past the queue (as `run --plan-end`).
     #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
@@ -73,7 +92,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     let config = packline::console::config::load()?;
     let look = a.look.resolve(&config)?;
     let (theme, color, themes) = (look.theme, look.color, look.themes);
-    let lines = a.lines.or(config.console.lines).unwrap_or(4);
+    let lines = a.lines.or(config.console.lines).unwrap_or(demo().lines);
     // The config's `connect` is a default for the plain console, not for a recording demo.
     let token = a.token_file.as_deref().map(read_token).transpose()?;
     let plain = a.record.is_none() && !a.same_stream && !a.own_streams;

@@ -300,7 +300,10 @@ fn a_critic_refit_with_its_backbone_moves_the_shared_layers_too() {
     let (old, new) = (base.params(), a.model.net.params());
     let moved_outside =
         (0..old.len()).any(|i| !head.iter().any(|r| r.contains(&i)) && old[i] != new[i]);
-    assert!(a.model.provenance.updates > 0, "a round beat the init critic");
+    assert!(
+        a.model.provenance.updates > 0,
+        "a round beat the init critic"
+    );
     assert!(moved_outside, "the shared layers learnt too");
     assert!(a.curve.iter().all(|r| r.phase == "critic"));
 }
