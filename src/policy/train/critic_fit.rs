@@ -25,7 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::super::backbone::Backbone;
-use super::super::blocks::{Adam, AdamConfig, clip_grad};
+use super::super::blocks::clip_grad;
 use super::curve::{Curve, CurveRow};
 use super::episode::{Actor, Pool, episode};
 use super::loss::CHUNK;
@@ -127,20 +127,10 @@ pub(super) fn fit_critic<B: Backbone>(
     } else {
         net.critic_head()
     };
-    let mut adam = Adam::new(
-        net.params().len(),
-        AdamConfig {
-            lr: cfg.lr,
-            ..AdamConfig::default()
-        },
-    );
+    let mut adam = super::adam_for(&net, cfg);
     let mut curve = Curve::new(&cfg.curve)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xc417_1c00);
-    let say = |s: String| {
-        if cfg.verbose {
-            eprintln!("{s}");
-        }
-    };
+    let say = |s: String| super::say_if_verbose(cfg, s);
     let (held_out, teacher_validation) = teacher_targets(
         &net,
         cfg,

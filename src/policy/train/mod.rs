@@ -212,6 +212,24 @@ impl<B> Trained<B> {
     }
 }
 
+/// Adam over every parameter of `net`, at `cfg`'s learning rate.
+fn adam_for<B: Backbone>(net: &B, cfg: &TrainConfig) -> Adam {
+    Adam::new(
+        net.params().len(),
+        AdamConfig {
+            lr: cfg.lr,
+            ..AdamConfig::default()
+        },
+    )
+}
+
+/// A line of the training log on stderr, when `cfg.verbose`.
+fn say_if_verbose(cfg: &TrainConfig, s: String) {
+    if cfg.verbose {
+        eprintln!("{s}");
+    }
+}
+
 /// Trains one backbone: the policy and critic, or the critic's head alone.
 fn train_backbone<B: Backbone>(
     net: B,
@@ -234,20 +252,10 @@ fn policy_and_critic<B: Backbone>(
     start: Instant,
 ) -> std::io::Result<Trained<B>> {
     let fine_tune = cfg.init.is_some();
-    let mut adam = Adam::new(
-        net.params().len(),
-        AdamConfig {
-            lr: cfg.lr,
-            ..AdamConfig::default()
-        },
-    );
+    let mut adam = adam_for(&net, cfg);
     let mut curve = Curve::new(&cfg.curve)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5a3b_1e00);
-    let say = |s: String| {
-        if cfg.verbose {
-            eprintln!("{s}");
-        }
-    };
+    let say = |s: String| say_if_verbose(cfg, s);
     let teacher = teacher_of(cfg);
     let teacher_validation = {
         let base = cfg.seed ^ 0x7a11_da7e_5eed;
