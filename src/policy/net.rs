@@ -18,7 +18,7 @@ pub use super::features::pct::{BOX_F, CAND_F, ITEM_F, NetInput};
 
 use super::blocks::{
     self, Attention, AttnCache, Dense, FeedForward, Mat, NamedTensors, Shapes, TensorError,
-    add_into, mean_rows, relu,
+    add_into, mean_rows, mean_rows_into, relu,
 };
 
 /// The buffers of [`Net::infer`], kept per thread between calls: a search runs hundreds of
@@ -261,9 +261,9 @@ impl Net {
         &self.layout.shapes
     }
 
-    /// A pointer logit, `10·tanh(k·q / √d)`, before the clip's 10 (returns the tanh).
-    fn pointer(&self, k: &[f32], q: &[f32]) -> f32 {
-        let scale = 1.0 / (self.cfg.d as f32).sqrt();
+    /// A pointer logit, `10·tanh(k·q·scale)` with `scale = 1/√d`, before the clip's 10
+    /// (returns the tanh).
+    fn pointer(k: &[f32], q: &[f32], scale: f32) -> f32 {
         (k.iter().zip(q).map(|(a, b)| a * b).sum::<f32>() * scale).tanh()
     }
 
@@ -373,9 +373,10 @@ impl Net {
         l.ff.l2.forward_into(p, f, n, h2, true);
         // Pool per state.
         g.clear();
+        g.resize(inputs.len() * d, 0.0);
         for (idx, c) in counts.iter().enumerate() {
             let m = c.iter().sum::<usize>();
-            g.extend(mean_rows(&h2[starts[idx] * d..], m, d));
+            mean_rows_into(&h2[starts[idx] * d..], m, &mut g[idx * d..(idx + 1) * d]);
         }
         let mut out: Vec<(Vec<f32>, f32)> = vec![(Vec::new(), 0.0); inputs.len()];
         // Policy heads: one product for every state's pointer query, one for every candidate's key.
@@ -391,10 +392,11 @@ impl Net {
             let kp = kept(kp, nc_all * d);
             l.pointer_k.forward_into(p, rows, nc_all, kp, false);
             let mut at = 0;
+            let scale = 1.0 / (d as f32).sqrt();
             for (idx, c) in counts.iter().enumerate() {
                 let qv = &qp[idx * d..(idx + 1) * d];
                 out[idx].0 = (0..c[1])
-                    .map(|j| 10.0 * self.pointer(&kp[(at + j) * d..(at + j + 1) * d], qv))
+                    .map(|j| 10.0 * Self::pointer(&kp[(at + j) * d..(at + j + 1) * d], qv, scale))
                     .collect();
                 at += c[1];
             }
@@ -450,7 +452,11 @@ impl Net {
                 let [nb, nc, _] = counts;
                 c.qp = l.pointer_q.forward(p, &c.g, 1);
                 c.kp = l.pointer_k.forward(p, &c.h2[nb * d..(nb + nc) * d], nc);
-                c.tanh = c.kp.chunks(d).map(|k| self.pointer(k, &c.qp)).collect();
+                let scale = 1.0 / (d as f32).sqrt();
+                c.tanh =
+                    c.kp.chunks(d)
+                        .map(|k| Self::pointer(k, &c.qp, scale))
+                        .collect();
                 c.logits = c.tanh.iter().map(|t| 10.0 * t).collect();
             }
             Head::Value => {

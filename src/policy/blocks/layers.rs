@@ -40,18 +40,28 @@ impl Dense {
     /// `y (rows × out) = x (rows × inp)·W + b`, overwriting `y` (or adding to it with `add`).
     pub fn forward_into(&self, p: &[f32], x: &[f32], rows: usize, y: &mut [f32], add: bool) {
         let y = &mut y[..rows * self.out];
-        if !add {
-            y.fill(0.0);
-        }
-        if let Some(b) = self.b {
-            let bias = &p[b..b + self.out];
-            for row in y.chunks_mut(self.out) {
-                for (o, v) in row.iter_mut().zip(bias) {
-                    *o += v;
+        let bias = self.b.map(|b| &p[b..b + self.out]);
+        // Overwriting without a bias, the product writes `y` without reading it (β = 0);
+        // with one, `y` starts as the bias rows. Either way no pass zeroes `y` first.
+        let beta = match (add, bias) {
+            (false, None) => 0.0,
+            (false, Some(bias)) => {
+                for row in y.chunks_mut(self.out) {
+                    row.copy_from_slice(bias);
                 }
+                1.0
             }
-        }
-        mm(Mat::new(x, rows, self.inp), self.weight(p), y, 1.0);
+            (true, Some(bias)) => {
+                for row in y.chunks_mut(self.out) {
+                    for (o, v) in row.iter_mut().zip(bias) {
+                        *o += v;
+                    }
+                }
+                1.0
+            }
+            (true, None) => 1.0,
+        };
+        mm(Mat::new(x, rows, self.inp), self.weight(p), y, beta);
     }
 
     pub fn forward(&self, p: &[f32], x: &[f32], rows: usize) -> Vec<f32> {

@@ -129,13 +129,20 @@ pub fn add_into(dst: &mut [f32], src: &[f32]) {
 /// Mean of the rows of a `rows × d` matrix (zeros for no rows).
 pub fn mean_rows(x: &[f32], rows: usize, d: usize) -> Vec<f32> {
     let mut m = vec![0.0; d];
+    mean_rows_into(x, rows, &mut m);
+    m
+}
+
+/// [`mean_rows`] into `m` (its length is the width `d`), which is overwritten.
+pub fn mean_rows_into(x: &[f32], rows: usize, m: &mut [f32]) {
+    let d = m.len();
+    m.fill(0.0);
     for row in x.chunks(d).take(rows) {
-        add_into(&mut m, row);
+        add_into(m, row);
     }
     for v in m.iter_mut() {
         *v /= rows.max(1) as f32;
     }
-    m
 }
 
 /// Softmax of logits (numerically stable).
