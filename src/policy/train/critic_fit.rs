@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use super::super::backbone::Backbone;
 use super::super::blocks::clip_grad;
 use super::curve::{Curve, CurveRow};
-use super::episode::{Actor, Pool, episode};
+use super::episode::{Actor, Pool, episodes};
 use super::loss::CHUNK;
 use super::teacher::teacher_of;
 use super::{TrainConfig, Trained};
@@ -48,25 +48,8 @@ fn teacher_targets<B: Backbone>(
     n: usize,
 ) -> (Vec<Target<B::Input>>, f64) {
     let teacher = teacher_of(cfg);
-    let eps: Vec<_> = (0..n as u64)
-        .into_par_iter()
-        .map(|i| {
-            episode(
-                net,
-                &cfg.pack,
-                pool,
-                seed.wrapping_add(i),
-                Actor::Teacher,
-                true,
-                teacher,
-            )
-        })
-        .collect();
-    let util = eps.iter().map(|e| e.1).sum::<f64>() / eps.len().max(1) as f64;
-    let targets = eps
-        .into_iter()
-        .flat_map(|e| e.0.into_iter().map(|s| (s.vinp, s.ret)))
-        .collect();
+    let (samples, util) = episodes(net, cfg, pool, seed, n, Actor::Teacher, true, teacher);
+    let targets = samples.into_iter().map(|s| (s.vinp, s.ret)).collect();
     (targets, util)
 }
 

@@ -189,10 +189,20 @@ pub(super) fn episode<B: Backbone>(
     (samples, bin.utilization())
 }
 
-/// Mean utilization of the greedy policy on the fixed validation episodes.
-pub(super) fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: Pool<'_>) -> f64 {
-    let base = cfg.seed ^ 0x7a11_da7e_5eed;
-    let utils: Vec<f64> = (0..cfg.val_episodes as u64)
+/// `n` episodes with seeds `base`, `base + 1`, … played in parallel: their samples in seed order
+/// and their mean utilization.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn episodes<B: Backbone>(
+    net: &B,
+    cfg: &TrainConfig,
+    pool: Pool<'_>,
+    base: u64,
+    n: usize,
+    actor: Actor,
+    keep: bool,
+    teacher: &dyn Teach,
+) -> (Vec<Sample<B::Input>>, f64) {
+    let eps: Vec<(Vec<Sample<B::Input>>, f64)> = (0..n as u64)
         .into_par_iter()
         .map(|i| {
             episode(
@@ -200,12 +210,28 @@ pub(super) fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: Pool<'_>) 
                 &cfg.pack,
                 pool,
                 base.wrapping_add(i),
-                Actor::Greedy,
-                false,
-                &Macs,
+                actor,
+                keep,
+                teacher,
             )
-            .1
         })
         .collect();
-    utils.iter().sum::<f64>() / utils.len().max(1) as f64
+    let util = eps.iter().map(|e| e.1).sum::<f64>() / eps.len().max(1) as f64;
+    (eps.into_iter().flat_map(|e| e.0).collect(), util)
+}
+
+/// Mean utilization of the greedy policy on the fixed validation episodes.
+pub(super) fn validate<B: Backbone>(net: &B, cfg: &TrainConfig, pool: Pool<'_>) -> f64 {
+    let base = cfg.seed ^ 0x7a11_da7e_5eed;
+    episodes(
+        net,
+        cfg,
+        pool,
+        base,
+        cfg.val_episodes,
+        Actor::Greedy,
+        false,
+        &Macs,
+    )
+    .1
 }

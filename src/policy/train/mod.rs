@@ -40,7 +40,7 @@ use crate::parcel::Parcel;
 use curve::Curve;
 pub use curve::CurveRow;
 pub use episode::EpisodeDraw;
-use episode::{Actor, Pool, Sample, episode, validate};
+use episode::{Actor, Pool, Sample, episodes, validate};
 use loss::{Loss, Stats, blend, step};
 use teacher::teacher_of;
 pub use teacher::{Label, Teach, one_hot};
@@ -259,22 +259,17 @@ fn policy_and_critic<B: Backbone>(
     let teacher = teacher_of(cfg);
     let teacher_validation = {
         let base = cfg.seed ^ 0x7a11_da7e_5eed;
-        let u: Vec<f64> = (0..cfg.val_episodes as u64)
-            .into_par_iter()
-            .map(|i| {
-                episode(
-                    &net,
-                    &cfg.pack,
-                    pool,
-                    base.wrapping_add(i),
-                    Actor::Teacher,
-                    false,
-                    teacher,
-                )
-                .1
-            })
-            .collect();
-        u.iter().sum::<f64>() / u.len().max(1) as f64
+        episodes(
+            &net,
+            cfg,
+            pool,
+            base,
+            cfg.val_episodes,
+            Actor::Teacher,
+            false,
+            teacher,
+        )
+        .1
     };
     say(format!(
         "teacher ({} over the policy's candidates) on the validation episodes: {teacher_validation:.4}",
@@ -283,22 +278,16 @@ fn policy_and_critic<B: Backbone>(
 
     // Behaviour cloning (not when fine-tuning a trained network).
     let bc_episodes = if fine_tune { 0 } else { cfg.bc_episodes };
-    let bc: Vec<(Vec<Sample<B::Input>>, f64)> = (0..bc_episodes as u64)
-        .into_par_iter()
-        .map(|i| {
-            episode(
-                &net,
-                &cfg.pack,
-                pool,
-                cfg.seed.wrapping_mul(31).wrapping_add(i),
-                Actor::Teacher,
-                true,
-                teacher,
-            )
-        })
-        .collect();
-    let bc_util = bc.iter().map(|e| e.1).sum::<f64>() / bc.len().max(1) as f64;
-    let bc_samples: Vec<Sample<B::Input>> = bc.into_iter().flat_map(|e| e.0).collect();
+    let (bc_samples, bc_util) = episodes(
+        &net,
+        cfg,
+        pool,
+        cfg.seed.wrapping_mul(31),
+        bc_episodes,
+        Actor::Teacher,
+        true,
+        teacher,
+    );
     for epoch in 0..if fine_tune { 0 } else { cfg.bc_epochs } {
         if start.elapsed().as_secs_f64() > cfg.budget_s * 0.5 {
             break;
@@ -365,22 +354,17 @@ fn policy_and_critic<B: Backbone>(
             .seed
             .wrapping_mul(1_000_003)
             .wrapping_add(update * 10_007);
-        let eps: Vec<(Vec<Sample<B::Input>>, f64)> = (0..cfg.episodes_per_update as u64)
-            .into_par_iter()
-            .map(|i| {
-                episode(
-                    &net,
-                    &cfg.pack,
-                    pool,
-                    base.wrapping_add(i),
-                    if distil { Actor::Dagger } else { Actor::Sample },
-                    true,
-                    teacher,
-                )
-            })
-            .collect();
-        let train_util = eps.iter().map(|e| e.1).sum::<f64>() / eps.len().max(1) as f64;
-        let mut samples: Vec<Sample<B::Input>> = eps.into_iter().flat_map(|e| e.0).collect();
+        let actor = if distil { Actor::Dagger } else { Actor::Sample };
+        let (mut samples, train_util) = episodes(
+            &net,
+            cfg,
+            pool,
+            base,
+            cfg.episodes_per_update,
+            actor,
+            true,
+            teacher,
+        );
         // Advantages against the critic, normalised over the update.
         let values: Vec<f32> = samples
             .par_iter()

@@ -1,4 +1,4 @@
-use super::episode::draw;
+use super::episode::{draw, episode};
 use super::*;
 use crate::packing::BinSpec;
 use crate::parcel::Dims;
