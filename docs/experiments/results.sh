@@ -51,7 +51,10 @@ for stage in "$@"; do
         (head -1 "$f"; sed -n '2,9391p' "$f") > cp-train.csv
         (head -1 "$f"; sed -n '9392,$p' "$f") > cp-test.csv
       fi
-      [[ -f cp-model.json ]] || echo "cp-model.json: $B train --train cp-train.csv --out cp-model.json --budget-s 720 --updates 1500 --seed 1"
+      # Tables 1 and 2 (stages cp-t1, cp-t2) used cp-model.json, whose command is not certain
+      # (docs/results.md, the data); everything since stop 36 uses cp-iid.json (stage cp-forecast),
+      # which ends on its updates, not on the clock.
+      [[ -f cp-model.json ]] || echo "cp-model.json: not kept; for stages cp-t1 and cp-t2 train one, e.g. $B train --train cp-train.csv --out cp-model.json --updates 1500 --seed 1 (docs/results.md, the data)"
       ;;
     pct-nsweep)
       # Trials n from 10 to 1000, with and without --plan-end forecast --forecast 4, on 100 PCT dev sequences.
