@@ -2,6 +2,11 @@
 //! (n = 100 trials, N = 4), mid-episode, on the PCT benchmark bin and on the JD cage. Run with
 //! `RAYON_NUM_THREADS=1` for one core's numbers. `mpc-reused` is the decision a line makes most:
 //! the one after a decision for the parcel before, with that decision's subtree kept.
+//! `mpc-default-N4` is what `packline run --planner mpc` does: on the cage its plan ends are
+//! valued by the mean of the compiled-in search critics (`models/search-critic*.json`), as the
+//! CLI does with the compiled-in model; `mpc-one-critic-N4` by the first of them alone, and
+//! `mpc-own-critic-N4` by the prior's own critic (`--own-critic`). On the 10³ bin the CLI's model
+//! is the user's, so the default there is the prior's own critic.
 
 use std::sync::Arc;
 
@@ -95,9 +100,29 @@ fn planners(c: &mut Criterion) {
         // at its 100 trials, the critic at the leaf (`--leaf critic`), the forecast wherever
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
+        let search_critics: Vec<Arc<Model>> = (label == "jd-cage")
+            .then(|| Model::default_critics().expect("compiled-in critics"))
+            .unwrap_or_default()
+            .into_iter()
+            .map(Arc::new)
+            .collect();
         for (name, leaf, end, trials, m) in [
             (
                 "mpc-default-N4",
+                d.leaf,
+                d.plan_end,
+                d.default_trials,
+                &model,
+            ),
+            (
+                "mpc-one-critic-N4",
+                d.leaf,
+                d.plan_end,
+                d.default_trials,
+                &model,
+            ),
+            (
+                "mpc-own-critic-N4",
                 d.leaf,
                 d.plan_end,
                 d.default_trials,
@@ -147,6 +172,12 @@ fn planners(c: &mut Criterion) {
                     ..Default::default()
                 },
             );
+            match name {
+                "mpc-default-N4" => mpc = mpc.with_critics(search_critics.clone()),
+                "mpc-one-critic-N4" | "mpc-own-critic-N4" if search_critics.is_empty() => continue,
+                "mpc-one-critic-N4" => mpc = mpc.with_critics(search_critics[..1].to_vec()),
+                _ => {}
+            }
             c.bench_function(&format!("{name}/{label}"), |b| {
                 b.iter(|| black_box(mpc.decide(&bin, queue, &budget)))
             });

@@ -405,3 +405,104 @@ fn gopt_and_mpc_gopt_run_with_the_shipped_models() {
     allowed.push("--allow-other-bin".into());
     succeeded(&run(allowed));
 }
+
+/// The compiled-in model's searches value their plan ends with the mean of the compiled-in
+/// search critics: the same numbers as naming their files with --critic, others than the prior's
+/// own critic (`--own-critic`, the paper's), and not on a bin they were not trained for.
+#[test]
+fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
+    let dir = tempfile::tempdir().unwrap();
+    let jd = dir.path().join("jd.csv");
+    let out = packline(&["gen", "--preset", "jd-like", "--n", "160", "--seed", "3"]);
+    std::fs::write(&jd, &out.stdout).unwrap();
+    let critic = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic.json");
+    let s14 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s14.json");
+    let s15 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s15.json");
+    // Every placement each run made (`--placements`), the finest record of what valued them.
+    let runs = std::cell::Cell::new(0);
+    let eval = |extra: &[&str]| {
+        runs.set(runs.get() + 1);
+        let placed = dir.path().join(format!("placed-{}", runs.get()));
+        let mut a = vec![
+            "eval",
+            "--stream",
+            jd.to_str().unwrap(),
+            "--methods",
+            "mpc",
+            "--window",
+            "60",
+            "--limit",
+            "4",
+            "--trials",
+            "16",
+            "--threads",
+            "1",
+            "--placements",
+            placed.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        let out = packline(&a);
+        succeeded(&out);
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        let row = std::fs::read_to_string(placed.join("mpc.csv")).unwrap();
+        assert!(row.lines().count() > 100, "{row}");
+        (text, row)
+    };
+    let (default, row) = eval(&[]);
+    assert!(
+        default.contains(
+            "Plan ends (searches): valued by the mean of models/search-critic.json, \
+             models/search-critic-s14.json, models/search-critic-s15.json, compiled in"
+        ),
+        "{default}"
+    );
+    let (named, named_row) = eval(&["--critic", critic, "--critic", s14, "--critic", s15]);
+    assert!(named.contains("valued by") && named.contains("search-critic-s15.json"));
+    assert!(row == named_row, "{default}\n{named}");
+    // One of the three alone is another value.
+    let (_, one_row) = eval(&["--critic", critic]);
+    assert!(row != one_row, "{default}");
+    let (own, own_row) = eval(&["--own-critic"]);
+    assert!(own.contains("valued by the prior's own critic"), "{own}");
+    assert!(row != own_row, "{default}\n{own}");
+    // --own-critic and --critic say opposite things.
+    let out = packline(&[
+        "eval",
+        "--stream",
+        jd.to_str().unwrap(),
+        "--own-critic",
+        "--critic",
+        critic,
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    // On another bin the compiled-in critic stays out (the prior there is the user's).
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
+    let pct = dir.path().join("pct.csv");
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "pct-discrete",
+        "--n",
+        "40",
+        "--seed",
+        "3",
+    ]);
+    std::fs::write(&pct, &out.stdout).unwrap();
+    let out = packline(&[
+        "eval",
+        "--stream",
+        pct.to_str().unwrap(),
+        "--bin",
+        "10x10x10",
+        "--window",
+        "20",
+        "--methods",
+        "mpc",
+        "--model",
+        model,
+        "--trials",
+        "8",
+    ]);
+    succeeded(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("valued by the prior's own critic"));
+}

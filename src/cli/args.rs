@@ -109,9 +109,16 @@ pub(crate) struct ModelArgs {
     pub(crate) gopt_model: Option<PathBuf>,
     /// A model whose critic values the searches' plan ends instead of the prior's own; repeat it
     /// for an ensemble (`mean − κ·sd`, κ from --pessimism). The prior's critic takes part only
-    /// if its file is listed too. A departure: docs/results.md, "Critics apart".
+    /// if its file is listed too. Without it and without --model, the mean of the compiled-in
+    /// search critics values them (models/search-critic*.json, on the cage they were trained
+    /// for). A departure:
+    /// docs/results.md, "Critics apart" and "Stop 41".
     #[arg(long = "critic", value_name = "FILE")]
     pub(crate) critics: Vec<PathBuf>,
+    /// Value the plan ends with the prior's own critic, as the paper does, not with the
+    /// compiled-in search critics (models/search-critic*.json) that go with the compiled-in model.
+    #[arg(long, conflicts_with = "critics")]
+    pub(crate) own_critic: bool,
     /// Use a model trained for another bin size (GOPT's inputs are normalised to the bin, so it
     /// may carry over; the PCT-style net's are too, but it was not built to).
     #[arg(long)]
@@ -127,11 +134,44 @@ impl ModelArgs {
         }
     }
 
+    /// What values the searches' plan ends, as a report names it: the --critic files, the
+    /// compiled-in search critics, or the prior's own critic.
+    pub(crate) fn critic_name(&self, models: &packline::eval::Models) -> String {
+        if !self.critics.is_empty() {
+            let files: Vec<String> = self
+                .critics
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect();
+            return files.join(", ");
+        }
+        if models.critics.is_empty() {
+            "the prior's own critic".to_string()
+        } else {
+            let files: Vec<&str> = packline::policy::DEFAULT_CRITICS
+                .iter()
+                .map(|(f, _)| *f)
+                .collect();
+            format!("the mean of {}, compiled in", files.join(", "))
+        }
+    }
+
+    /// Whether the compiled-in search critics go with this run's models: the compiled-in model,
+    /// no --critic and no --own-critic.
+    fn default_critic(&self) -> bool {
+        self.model.is_none() && self.critics.is_empty() && !self.own_critic
+    }
+
     /// The models, each checked against the bin this run packs: one trained for another bin
     /// (without --allow-other-bin) is refused by name when a planner asks for it, so runs that
     /// need no model are not held up by the compiled-in one.
     pub(crate) fn load_for(&self, bin: BinSpec) -> Result<packline::eval::Models> {
         let mut models = self.load()?;
+        // The compiled-in critics go with the compiled-in model on the bin all were trained for;
+        // on another bin the prior's own critic values the plan ends.
+        if self.default_critic() && models.critics.iter().any(|c| c.bin != bin.as_array()) {
+            models.critics.clear();
+        }
         if self.allow_other_bin {
             return Ok(models);
         }
@@ -193,11 +233,14 @@ impl ModelArgs {
                 .map(Arc::new)
                 .map_err(|e| Arc::new(e.into())),
         };
-        let critics = self
+        let mut critics: Vec<Arc<Model>> = self
             .critics
             .iter()
             .map(|p| Ok(Arc::new(Model::load(p)?)))
             .collect::<Result<_>>()?;
+        if self.default_critic() {
+            critics.extend(Model::default_critics()?.into_iter().map(Arc::new));
+        }
         Ok(packline::eval::Models {
             policy,
             lookahead,

@@ -178,6 +178,8 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "plan_end": a.plan_end,
                 "forecast": a.forecast,
                 "model_hash": model.hash(),
+                "critic": a.models.critic_name(&models),
+                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
             }),
         ),
         cell_cm: 1.0,

@@ -169,7 +169,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         super::progress::Runs::start(cfg.runs(stream.len(), a.methods.len()), "windows × methods");
     cfg.progress = progress.as_ref().map(|p| p.counter());
     let run = || evaluate(&stream, &table, &known, &a.methods, &cfg, &models);
-    let report = match a.threads {
+    let mut report = match a.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
@@ -178,6 +178,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         None => run()?,
     };
     drop(progress);
+    report.critic = a.models.critic_name(&models);
     print!("{}", render_table(&report));
     if let Some(path) = &a.json {
         write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;

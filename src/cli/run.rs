@@ -119,6 +119,8 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                     "forecast": a.plan.forecast,
                     "stream": a.stream.display().to_string(),
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                    "critic": a.models.critic_name(&models),
+                    "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
                 }),
             );
             catch_stop_signals();

@@ -164,6 +164,8 @@ pub struct EvalReport {
     pub shift_windows: usize,
     /// Which item-type table defined Shift.
     pub shift_table: String,
+    /// What valued the searches' plan ends (the caller names it; empty: not said).
+    pub critic: String,
     /// Mean upper bound over all windows and over the Shift windows.
     pub bound: [f64; 2],
     pub methods: Vec<MethodReport>,
@@ -449,6 +451,7 @@ pub fn evaluate(
         windows: starts.len(),
         shift_windows: shift.iter().filter(|s| **s).count(),
         shift_table: table.source.clone(),
+        critic: String::new(),
         bound: [bounds(&|_| true), bounds(&|i| shift[i])],
         paired: compare(methods, &per_method, &shift, cfg),
         methods: methods_out,

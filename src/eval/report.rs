@@ -16,6 +16,9 @@ pub fn render_table(r: &EvalReport) -> String {
         "Shift: the windows least likely under {}\n",
         r.shift_table
     ));
+    if !r.critic.is_empty() {
+        s.push_str(&format!("Plan ends (searches): valued by {}\n", r.critic));
+    }
     s.push_str(&format!(
         "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>5}\n",
         "method",

@@ -131,6 +131,26 @@ pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 /// into the binary: planners `gopt` and `mpc-gopt` use it without `--gopt-model`.
 pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(include_str!("../../models/gopt-default.json"));
 
+/// The critics whose mean values the searches' plan ends beside the compiled-in model, whose
+/// prior stays `default.json`'s: three seeds (13, 14, 15) of the whole of `default.json`'s
+/// network refitted on the returns of the search's own episodes drawn in runs (`train
+/// --fit-critic --critic-backbone`; `models/README.md`), with their file names. A departure from
+/// the paper, whose V is the prior's own critic (`--own-critic`): docs/results.md, "Stop 41".
+pub const DEFAULT_CRITICS: [(&str, &str); 3] = [
+    (
+        "models/search-critic.json",
+        include_str!("../../models/search-critic.json"),
+    ),
+    (
+        "models/search-critic-s14.json",
+        include_str!("../../models/search-critic-s14.json"),
+    ),
+    (
+        "models/search-critic-s15.json",
+        include_str!("../../models/search-critic-s15.json"),
+    ),
+];
+
 impl Model {
     /// The weight average of `models` (a "model soup"): runs fine-tuned from one model stay near
     /// one another, and the mean of their weights sits between their swings. All must share the
@@ -280,6 +300,14 @@ impl Model {
     /// The compiled-in default model.
     pub fn default_model() -> Result<Self, ModelError> {
         Self::from_json(DEFAULT_MODEL, "models/default.json (compiled in)")
+    }
+
+    /// The compiled-in plan-end critics ([`DEFAULT_CRITICS`]).
+    pub fn default_critics() -> Result<Vec<Self>, ModelError> {
+        DEFAULT_CRITICS
+            .iter()
+            .map(|(file, text)| Self::from_json(text, &format!("{file} (compiled in)")))
+            .collect()
     }
 
     /// The compiled-in GOPT model (`gopt`, `mpc-gopt`), when this build carries one.
