@@ -100,12 +100,12 @@ fn planners(c: &mut Criterion) {
         // at its 100 trials, the critic at the leaf (`--leaf critic`), the forecast wherever
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
-        let search_critics: Vec<Arc<Model>> = (label == "jd-cage")
-            .then(|| Model::default_critics().expect("compiled-in critics"))
-            .unwrap_or_default()
-            .into_iter()
-            .map(Arc::new)
-            .collect();
+        let search_critics: Vec<Arc<Model>> = if label == "jd-cage" {
+            let critics = Model::default_critics().expect("compiled-in critics");
+            critics.into_iter().map(Arc::new).collect()
+        } else {
+            Vec::new()
+        };
         for (name, leaf, end, trials, m) in [
             (
                 "mpc-default-N4",
