@@ -14,20 +14,25 @@ fn succeeded(out: &Output) {
     );
 }
 
+/// Writes `packline gen --preset PRESET --n N --seed SEED` to `dir/NAME` and returns its path.
+fn generated(
+    dir: &std::path::Path,
+    name: &str,
+    preset: &str,
+    n: &str,
+    seed: &str,
+) -> std::path::PathBuf {
+    let path = dir.join(name);
+    let out = packline(&["gen", "--preset", preset, "--n", n, "--seed", seed]);
+    succeeded(&out);
+    std::fs::write(&path, &out.stdout).unwrap();
+    path
+}
+
 #[test]
 fn train_then_evaluate_every_learned_and_search_planner() {
     let dir = tempfile::tempdir().unwrap();
-    let stream = dir.path().join("pct.csv");
-    let out = packline(&[
-        "gen",
-        "--preset",
-        "pct-discrete",
-        "--n",
-        "600",
-        "--seed",
-        "5",
-    ]);
-    std::fs::write(&stream, &out.stdout).unwrap();
+    let stream = generated(dir.path(), "pct.csv", "pct-discrete", "600", "5");
     let model = dir.path().join("m.json");
     let s = stream.to_str().unwrap();
     let m = model.to_str().unwrap();
@@ -340,9 +345,7 @@ fn train_then_evaluate_every_learned_and_search_planner() {
 #[test]
 fn gopt_and_mpc_gopt_run_with_the_shipped_models() {
     let dir = tempfile::tempdir().unwrap();
-    let jd = dir.path().join("jd.csv");
-    let out = packline(&["gen", "--preset", "jd-like", "--n", "300", "--seed", "3"]);
-    std::fs::write(&jd, &out.stdout).unwrap();
+    let jd = generated(dir.path(), "jd.csv", "jd-like", "300", "3");
     let out = packline(&[
         "eval",
         "--stream",
@@ -358,17 +361,7 @@ fn gopt_and_mpc_gopt_run_with_the_shipped_models() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("mpc-gopt") && text.contains("gopt"), "{text}");
 
-    let pct = dir.path().join("pct.csv");
-    let out = packline(&[
-        "gen",
-        "--preset",
-        "pct-discrete",
-        "--n",
-        "300",
-        "--seed",
-        "3",
-    ]);
-    std::fs::write(&pct, &out.stdout).unwrap();
+    let pct = generated(dir.path(), "pct.csv", "pct-discrete", "300", "3");
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/gopt-pct-discrete.json");
     let args = |bin: &'static str| {
         vec![
@@ -412,9 +405,7 @@ fn gopt_and_mpc_gopt_run_with_the_shipped_models() {
 #[test]
 fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     let dir = tempfile::tempdir().unwrap();
-    let jd = dir.path().join("jd.csv");
-    let out = packline(&["gen", "--preset", "jd-like", "--n", "160", "--seed", "3"]);
-    std::fs::write(&jd, &out.stdout).unwrap();
+    let jd = generated(dir.path(), "jd.csv", "jd-like", "160", "3");
     let critic = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic.json");
     let s14 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s14.json");
     let s15 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s15.json");
@@ -477,17 +468,7 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     assert_eq!(out.status.code(), Some(2));
     // On another bin the compiled-in critic stays out (the prior there is the user's).
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
-    let pct = dir.path().join("pct.csv");
-    let out = packline(&[
-        "gen",
-        "--preset",
-        "pct-discrete",
-        "--n",
-        "40",
-        "--seed",
-        "3",
-    ]);
-    std::fs::write(&pct, &out.stdout).unwrap();
+    let pct = generated(dir.path(), "pct.csv", "pct-discrete", "40", "3");
     let out = packline(&[
         "eval",
         "--stream",
