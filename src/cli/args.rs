@@ -166,17 +166,20 @@ impl ModelArgs {
     /// (without --allow-other-bin) is refused by name when a planner asks for it, so runs that
     /// need no model are not held up by the compiled-in one.
     pub(crate) fn load_for(&self, bin: BinSpec) -> Result<packline::eval::Models> {
+        use packline::policy::{Model, NoModel};
+        use std::sync::Arc;
         let mut models = self.load()?;
         // The compiled-in critics go with the compiled-in model on the bin all were trained for;
         // on another bin the prior's own critic values the plan ends.
-        if self.default_critic() && models.critics.iter().any(|c| c.bin != bin.as_array()) {
-            models.critics.clear();
+        if self.default_critic() {
+            let critics = Model::default_critics()?;
+            if critics.iter().all(|c| c.bin == bin.as_array()) {
+                models.critics = critics.into_iter().map(Arc::new).collect();
+            }
         }
         if self.allow_other_bin {
             return Ok(models);
         }
-        use packline::policy::{Model, NoModel};
-        use std::sync::Arc;
         let other = |m: &Model, name: String| -> Option<NoModel> {
             (m.bin != bin.as_array()).then(|| NoModel::OtherBin {
                 name,
@@ -214,7 +217,7 @@ impl ModelArgs {
         Ok(models)
     }
 
-    pub(crate) fn load(&self) -> Result<packline::eval::Models> {
+    fn load(&self) -> Result<packline::eval::Models> {
         use packline::policy::Model;
         use std::sync::Arc;
         let policy = match &self.model {
@@ -233,14 +236,11 @@ impl ModelArgs {
                 .map(Arc::new)
                 .map_err(|e| Arc::new(e.into())),
         };
-        let mut critics: Vec<Arc<Model>> = self
+        let critics = self
             .critics
             .iter()
             .map(|p| Ok(Arc::new(Model::load(p)?)))
             .collect::<Result<_>>()?;
-        if self.default_critic() {
-            critics.extend(Model::default_critics()?.into_iter().map(Arc::new));
-        }
         Ok(packline::eval::Models {
             policy,
             lookahead,
