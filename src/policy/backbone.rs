@@ -78,6 +78,9 @@ pub trait Backbone: Clone + Send + Sync {
     /// The parameters of the critic's own head (the layers after the pooled embedding): all a
     /// critic refit trains, so the policy's numbers stay bit for bit the same.
     fn critic_head(&self) -> Vec<std::ops::Range<usize>>;
+    /// Whether `other` builds the same [`Backbone::value_input`] of a bin as `self` (the part of
+    /// the configuration the features read), so that one input serves both.
+    fn same_value_input(&self, other: &Self) -> bool;
 }
 
 impl Backbone for Net {
@@ -123,6 +126,9 @@ impl Backbone for Net {
     fn critic_head(&self) -> Vec<std::ops::Range<usize>> {
         self.shapes().ranges("critic.")
     }
+    fn same_value_input(&self, other: &Self) -> bool {
+        self.cfg.sight() == other.cfg.sight()
+    }
 }
 
 impl Backbone for GoptNet {
@@ -163,6 +169,9 @@ impl Backbone for GoptNet {
     }
     fn critic_head(&self) -> Vec<std::ops::Range<usize>> {
         self.shapes().ranges("critic.")
+    }
+    fn same_value_input(&self, other: &Self) -> bool {
+        self.cfg.max_ems == other.cfg.max_ems
     }
 }
 
@@ -302,6 +311,79 @@ impl Network {
     }
 }
 
+impl Network {
+    /// V(B) of every bin in `bins` by each of `critics`, as `[critic][bin]`: the same numbers as
+    /// [`Network::evaluate`] with value-only queries, one critic at a time. A bin's value input is
+    /// built once for all the critics that read the same features of it (an ensemble of critics
+    /// of one configuration shares every input), not once per critic.
+    pub fn critic_values(critics: &[&Network], bins: &[&Bin]) -> Vec<Vec<f32>> {
+        let mut out: Vec<Vec<f32>> = vec![Vec::new(); critics.len()];
+        let mut done = vec![false; critics.len()];
+        for i in 0..critics.len() {
+            if done[i] {
+                continue;
+            }
+            // The critics from i on that share i's value input, i among them.
+            let group: Vec<usize> = (i..critics.len())
+                .filter(|&j| !done[j] && critics[i].same_value_input(critics[j]))
+                .collect();
+            let values = match critics[i] {
+                Network::Pct(_) => values_batch(&backbones(critics, &group, Network::pct), bins),
+                Network::Gopt(_) => values_batch(&backbones(critics, &group, Network::gopt), bins),
+            };
+            for (&j, v) in group.iter().zip(values) {
+                done[j] = true;
+                out[j] = v;
+            }
+        }
+        out
+    }
+
+    fn same_value_input(&self, other: &Network) -> bool {
+        match (self, other) {
+            (Network::Pct(a), Network::Pct(b)) => a.same_value_input(b),
+            (Network::Gopt(a), Network::Gopt(b)) => a.same_value_input(b),
+            _ => false,
+        }
+    }
+
+    fn pct(&self) -> Option<&Net> {
+        match self {
+            Network::Pct(n) => Some(n),
+            Network::Gopt(_) => None,
+        }
+    }
+
+    fn gopt(&self) -> Option<&GoptNet> {
+        match self {
+            Network::Gopt(n) => Some(n),
+            Network::Pct(_) => None,
+        }
+    }
+}
+
+/// The backbones of `nets[group]`, all of one kind (`kind` picks it out of each).
+fn backbones<'a, B>(
+    nets: &[&'a Network],
+    group: &[usize],
+    kind: impl Fn(&'a Network) -> Option<&'a B>,
+) -> Vec<&'a B> {
+    group.iter().filter_map(|&j| kind(nets[j])).collect()
+}
+
+/// [`Network::critic_values`] for critics of one backbone that share their value inputs: the
+/// inputs are built by the first, and every critic infers on them.
+fn values_batch<B: Backbone>(nets: &[&B], bins: &[&Bin]) -> Vec<Vec<f32>> {
+    let Some(first) = nets.first() else {
+        return Vec::new();
+    };
+    let inputs: Vec<B::Input> = bins.iter().map(|b| first.value_input(b)).collect();
+    let refs: Vec<(&B::Input, bool)> = inputs.iter().map(|i| (i, false)).collect();
+    nets.iter()
+        .map(|n| n.infer(&refs).into_iter().map(|o| o.1).collect())
+        .collect()
+}
+
 /// [`Network::evaluate`] for one backbone: a value input per state and a policy input per state
 /// with candidates, in one [`Backbone::infer`] call.
 fn evaluate_batch<B: Backbone>(n: &B, states: &[StateQuery]) -> Vec<StateEval> {
@@ -332,4 +414,64 @@ fn evaluate_batch<B: Backbone>(n: &B, states: &[StateQuery]) -> Vec<StateEval> {
             StateEval { policy, value }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::packing::{BinSpec, PackConfig};
+    use crate::parcel::Dims;
+
+    #[test]
+    fn critics_sharing_inputs_value_bins_as_each_alone() {
+        let cfg = PackConfig::for_bin(BinSpec { l: 10, w: 8, h: 6 });
+        let empty = Bin::new(cfg.bin);
+        let mut two = Bin::new(cfg.bin);
+        for (id, d) in [(0, Dims::new(4, 3, 2)), (1, Dims::new(3, 2, 2))] {
+            let p = Parcel::new(id, d);
+            let c = two.candidates(&p, &cfg);
+            two.place(&p, &c.placements[0]);
+        }
+        let small = GoptConfig {
+            d: 6,
+            hidden: 5,
+            layers: 2,
+            max_ems: 8,
+        };
+        let narrow = NetConfig {
+            max_boxes: 1,
+            ..NetConfig::default()
+        };
+        // Two PCT critics that share inputs, a GOPT one, and a PCT one that sees fewer boxes.
+        let critics: Vec<Network> = vec![
+            Net::new(NetConfig::default(), 1).into(),
+            GoptNet::new(small, 2).into(),
+            Net::new(NetConfig::default(), 3).into(),
+            Net::new(narrow, 4).into(),
+        ];
+        let refs: Vec<&Network> = critics.iter().collect();
+        assert!(refs[0].same_value_input(refs[2]));
+        assert!(!refs[0].same_value_input(refs[1]) && !refs[0].same_value_input(refs[3]));
+        let bins = [&empty, &two, &two];
+        let shared = Network::critic_values(&refs, &bins);
+        assert_eq!(shared.len(), critics.len());
+        for (c, values) in critics.iter().zip(&shared) {
+            let alone: Vec<f32> = bins
+                .iter()
+                .map(|b| {
+                    let q = StateQuery {
+                        bin: b,
+                        cands: &[],
+                        queue: &[],
+                        value: true,
+                    };
+                    c.evaluate(&[q])[0].value
+                })
+                .collect();
+            assert_eq!(values, &alone);
+        }
+        // The narrow critic sees one box of two, so it reads the bins differently from the first.
+        assert_ne!(shared[0], shared[3]);
+        assert!(Network::critic_values(&[], &bins).is_empty());
+    }
 }

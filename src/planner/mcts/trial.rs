@@ -226,22 +226,21 @@ impl MctsPlanner {
         if valued.is_empty() {
             return out;
         }
-        let states: Vec<StateQuery> = valued
-            .iter()
-            .map(|&i| StateQuery {
-                cands: &[],
-                queue: &[],
-                ..queries[i]
-            })
+        // Each chunk of bins is valued by every critic on inputs built once for all of them.
+        let bins: Vec<&Bin> = valued.iter().map(|&i| queries[i].bin).collect();
+        let nets: Vec<&crate::policy::Network> = self.critics.iter().map(|c| &c.net).collect();
+        let chunks: Vec<Vec<Vec<f32>>> = bins
+            .par_chunks(chunk(bins.len()))
+            .map(|bs| crate::policy::Network::critic_values(&nets, bs))
             .collect();
-        let values: Vec<Vec<f32>> = self
-            .critics
-            .iter()
-            .map(|c| by(&c.net, &states).into_iter().map(|e| e.value).collect())
-            .collect();
-        for (k, &i) in valued.iter().enumerate() {
-            let vs = values.iter().map(|v| v[k] as f64);
-            out[i].value = super::critics::ensemble(vs, self.opts.pessimism) as f32;
+        let mut at = valued.iter();
+        for values in &chunks {
+            for k in 0..values.first().map_or(0, Vec::len) {
+                let vs = values.iter().map(|v| v[k] as f64);
+                if let Some(&i) = at.next() {
+                    out[i].value = super::critics::ensemble(vs, self.opts.pessimism) as f32;
+                }
+            }
         }
         out
     }
