@@ -466,6 +466,45 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
         critic,
     ]);
     assert_eq!(out.status.code(), Some(2));
+    // A model set names a prior and its critics; paths are relative to the set's folder. The
+    // same three beside the same prior are the compiled-in default's numbers.
+    std::fs::copy(critic, dir.path().join("c13.json")).unwrap();
+    let prior = concat!(env!("CARGO_MANIFEST_DIR"), "/models/default.json");
+    let set = |name: &str, critics: &[&str]| {
+        let path = dir.path().join(name);
+        let body = serde_json::json!({
+            "format": "packline-model-set/1",
+            "prior": prior,
+            "critics": critics,
+        });
+        std::fs::write(&path, body.to_string()).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let three = set("set.json", &["c13.json", s14, s15]);
+    let (from_set, set_row) = eval(&["--model", &three]);
+    assert!(row == set_row, "{default}\n{from_set}");
+    assert!(
+        from_set.contains("c13.json, ") && from_set.contains("(model set "),
+        "{from_set}"
+    );
+    let (set_own, set_own_row) = eval(&["--model", &three, "--own-critic"]);
+    assert!(
+        set_own.contains("valued by the prior's own critic"),
+        "{set_own}"
+    );
+    assert!(own_row == set_own_row, "{own}\n{set_own}");
+    // A set without critics, and one whose critic packs another bin, are refused by field.
+    let pct_model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
+    for (bad, field) in [
+        (set("none.json", &[]), "field `critics`"),
+        (set("other.json", &[s14, pct_model]), "field `critics[1]`"),
+    ] {
+        let jd = jd.to_str().unwrap();
+        let out = packline(&["eval", "--stream", jd, "--methods", "mpc", "--model", &bad]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(field), "{err}");
+        assert!(err.contains(&bad), "the error names the set's file: {err}");
+    }
     // On another bin the compiled-in critic stays out (the prior there is the user's).
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
     let pct = generated(dir.path(), "pct.csv", "pct-discrete", "40", "3");

@@ -98,7 +98,9 @@ impl ReadArgs {
 #[derive(Args, Clone, Debug)]
 #[command(next_help_heading = "Models")]
 pub(crate) struct ModelArgs {
-    /// The policy and critic (default: the model compiled into packline, models/default.json).
+    /// The policy and critic (default: the model compiled into packline, models/default.json),
+    /// or a model set (`{"format": "packline-model-set/1", "prior": FILE, "critics": [FILE, …]}`,
+    /// paths relative to the set) whose critics' mean values the searches' plan ends.
     #[arg(long)]
     pub(crate) model: Option<PathBuf>,
     /// The policy that also sees the queued parcels, for `policy-lookahead`.
@@ -109,14 +111,15 @@ pub(crate) struct ModelArgs {
     pub(crate) gopt_model: Option<PathBuf>,
     /// A model whose critic values the searches' plan ends instead of the prior's own; repeat it
     /// for an ensemble (`mean − κ·sd`, κ from --pessimism). The prior's critic takes part only
-    /// if its file is listed too. Without it and without --model, the mean of the compiled-in
-    /// search critics values them (models/search-critic*.json, on the cage they were trained
-    /// for). A departure:
+    /// if its file is listed too. Without it, a model set's critics value them, and without
+    /// --model the compiled-in search critics do (models/search-critic*.json, on the cage they
+    /// were trained for). A departure:
     /// docs/results.md, "Critics apart" and "Stop 41".
     #[arg(long = "critic", value_name = "FILE")]
     pub(crate) critics: Vec<PathBuf>,
     /// Value the plan ends with the prior's own critic, as the paper does, not with the
-    /// compiled-in search critics (models/search-critic*.json) that go with the compiled-in model.
+    /// compiled-in search critics (models/search-critic*.json) that go with the compiled-in model,
+    /// nor with a model set's critics.
     #[arg(long, conflicts_with = "critics")]
     pub(crate) own_critic: bool,
     /// Use a model trained for another bin size (GOPT's inputs are normalised to the bin, so it
@@ -131,28 +134,6 @@ impl ModelArgs {
         match &self.model {
             Some(p) => p.display().to_string(),
             None => "models/default.json, compiled in".to_string(),
-        }
-    }
-
-    /// What values the searches' plan ends, as a report names it: the --critic files, the
-    /// compiled-in search critics, or the prior's own critic.
-    pub(crate) fn critic_name(&self, models: &packline::eval::Models) -> String {
-        if !self.critics.is_empty() {
-            let files: Vec<String> = self
-                .critics
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect();
-            return files.join(", ");
-        }
-        if models.critics.is_empty() {
-            "the prior's own critic".to_string()
-        } else {
-            let files: Vec<&str> = packline::policy::DEFAULT_CRITICS
-                .iter()
-                .map(|(f, _)| *f)
-                .collect();
-            format!("the mean of {}, compiled in", files.join(", "))
         }
     }
 
@@ -175,6 +156,11 @@ impl ModelArgs {
             let critics = Model::default_critics()?;
             if critics.iter().all(|c| c.bin == bin.as_array()) {
                 models.critics = critics.into_iter().map(Arc::new).collect();
+                let files: Vec<&str> = packline::policy::DEFAULT_CRITICS
+                    .iter()
+                    .map(|(f, _)| *f)
+                    .collect();
+                models.critic_source = format!("the mean of {}, compiled in", files.join(", "));
             }
         }
         if self.allow_other_bin {
@@ -204,6 +190,7 @@ impl ModelArgs {
         if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
             models.gopt = Err(Arc::new(why));
         }
+        // --critic files, or a model set's critics (checked against its prior's bin on load).
         for (m, p) in models.critics.iter().zip(&self.critics) {
             if let Some(why) = other(m, p.display().to_string()) {
                 bail!(why);
@@ -220,11 +207,18 @@ impl ModelArgs {
     fn load(&self) -> Result<packline::eval::Models> {
         use packline::policy::Model;
         use std::sync::Arc;
-        let policy = match &self.model {
-            Some(p) => Ok(Arc::new(Model::load(p)?)),
-            None => Model::default_model()
-                .map(Arc::new)
-                .map_err(|e| Arc::new(e.into())),
+        // --model names a model file, or a model set: a prior and the critics that go with it.
+        let (policy, set_critics) = match &self.model {
+            Some(p) => {
+                let loaded = Model::load_any(p)?;
+                (Ok(Arc::new(loaded.prior)), loaded.critics)
+            }
+            None => (
+                Model::default_model()
+                    .map(Arc::new)
+                    .map_err(|e| Arc::new(e.into())),
+                Vec::new(),
+            ),
         };
         let lookahead = match &self.lookahead_model {
             Some(p) => Some(Arc::new(Model::load(p)?)),
@@ -236,16 +230,37 @@ impl ModelArgs {
                 .map(Arc::new)
                 .map_err(|e| Arc::new(e.into())),
         };
-        let critics = self
-            .critics
-            .iter()
-            .map(|p| Ok(Arc::new(Model::load(p)?)))
-            .collect::<Result<_>>()?;
+        let own = "the prior's own critic".to_string();
+        let (critics, critic_source) = if !self.critics.is_empty() {
+            let critics = self
+                .critics
+                .iter()
+                .map(|p| Ok(Arc::new(Model::load(p)?)))
+                .collect::<Result<_>>()?;
+            let files: Vec<String> = self
+                .critics
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect();
+            (critics, files.join(", "))
+        } else if self.own_critic || set_critics.is_empty() {
+            (Vec::new(), own)
+        } else {
+            let files: Vec<&str> = set_critics.iter().map(|(f, _)| f.as_str()).collect();
+            let named = match files.as_slice() {
+                [one] => one.to_string(),
+                many => format!("the mean of {}", many.join(", ")),
+            };
+            let set = self.model_name();
+            let critics = set_critics.into_iter().map(|(_, m)| Arc::new(m)).collect();
+            (critics, format!("{named} (model set {set})"))
+        };
         Ok(packline::eval::Models {
             policy,
             lookahead,
             gopt,
             critics,
+            critic_source,
         })
     }
 }

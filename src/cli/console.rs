@@ -178,7 +178,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "plan_end": a.plan_end,
                 "forecast": a.forecast,
                 "model_hash": model.hash(),
-                "critic": a.models.critic_name(&models),
+                "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
             }),
         ),

@@ -178,7 +178,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         None => run()?,
     };
     drop(progress);
-    report.critic = a.models.critic_name(&models);
+    report.critic = models.critic_source.clone();
     print!("{}", render_table(&report));
     if let Some(path) = &a.json {
         write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;

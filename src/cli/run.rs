@@ -119,7 +119,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                     "forecast": a.plan.forecast,
                     "stream": a.stream.display().to_string(),
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                    "critic": a.models.critic_name(&models),
+                    "critic": models.critic_source.clone(),
                     "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
                 }),
             );

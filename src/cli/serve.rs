@@ -180,7 +180,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                    "critic": a.models.critic_name(&models),
+                    "critic": models.critic_source.clone(),
                     "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
                     "resumed_from": resumed_from,
                     "accepted_loss": lost.is_some(),

@@ -33,6 +33,9 @@ pub struct Models {
     pub gopt: ModelSlot,
     /// Critics that value the searches' plan ends in place of the prior's (`--critic`).
     pub critics: Vec<Arc<Model>>,
+    /// How a report names the plan-end value: `critics`' files, where they came from, or the
+    /// prior's own critic when `critics` is empty.
+    pub critic_source: String,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.

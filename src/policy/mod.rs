@@ -17,7 +17,9 @@ pub mod train;
 
 pub use backbone::{Backbone, BackboneKind, Network, NetworkConfig, StateEval, StateQuery};
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
-pub use model::{DEFAULT_CRITICS, Model, ModelError, ModelSlot, NoModel, Provenance};
+pub use model::{
+    DEFAULT_CRITICS, Loaded, Model, ModelError, ModelSlot, NoModel, Provenance, SET_FORMAT,
+};
 
 /// Index of the first largest value (0 for an empty slice).
 pub fn argmax<T: PartialOrd + Copy>(v: &[T]) -> usize {

@@ -9,7 +9,7 @@
 //! `{d, hidden, max_boxes, extra_items}` for `pct` (the default when `backbone` is absent, as in
 //! the files written before GOPT), `{d, hidden, layers, max_ems}` for `gopt`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -122,6 +122,28 @@ pub struct Model {
     pub stability: String,
     pub item_types: ItemTypes,
     pub provenance: Provenance,
+}
+
+/// The format of a model set: a prior and the critics that value its searches' plan ends, each
+/// its own model file. `--model SET` takes one, so a prior ships with the critics fitted to its
+/// search (as the compiled-in model ships with `models/search-critic*.json`).
+pub const SET_FORMAT: &str = "packline-model-set/1";
+
+/// A model set's file: paths relative to the set's own folder.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SetFile {
+    format: String,
+    prior: PathBuf,
+    critics: Vec<PathBuf>,
+}
+
+/// What `--model FILE` names: a model, or a model set's prior with its critics.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub prior: Model,
+    /// The set's critics with their files as given in the set (empty for a model file).
+    pub critics: Vec<(String, Model)>,
 }
 
 /// The default model, compiled into the binary.
@@ -286,6 +308,62 @@ impl Model {
             source,
         })?;
         Self::from_json(&text, &name)
+    }
+
+    /// A model file, or a model set ([`SET_FORMAT`]): its prior and its critics, each loaded
+    /// from a path relative to the set's folder and checked to be for the prior's bin.
+    pub fn load_any(path: &Path) -> Result<Loaded, ModelError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Open {
+            file: name.clone(),
+            source,
+        })?;
+        #[derive(Deserialize)]
+        struct Format {
+            format: Option<String>,
+        }
+        let is_set = serde_json::from_str::<Format>(&text)
+            .ok()
+            .and_then(|f| f.format)
+            .is_some_and(|f| f == SET_FORMAT);
+        if !is_set {
+            let prior = Self::from_json(&text, &name)?;
+            return Ok(Loaded {
+                prior,
+                critics: Vec::new(),
+            });
+        }
+        let bad = |message: String| ModelError::Bad {
+            file: name.clone(),
+            message,
+        };
+        let set: SetFile = serde_json::from_str(&text).map_err(|source| ModelError::Json {
+            file: name.clone(),
+            source,
+        })?;
+        debug_assert_eq!(set.format, SET_FORMAT);
+        if set.critics.is_empty() {
+            return Err(bad(
+                "field `critics`: empty; a model set names at least one critic (a prior alone is its model file)".into(),
+            ));
+        }
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let prior = Self::load(&dir.join(&set.prior))?;
+        let mut critics = Vec::new();
+        for (k, c) in set.critics.iter().enumerate() {
+            let m = Self::load(&dir.join(c))?;
+            if m.bin != prior.bin {
+                return Err(bad(format!(
+                    "field `critics[{k}]`: {} was trained for a {:?} bin, the prior `{}` for {:?}",
+                    c.display(),
+                    m.bin,
+                    set.prior.display(),
+                    prior.bin
+                )));
+            }
+            critics.push((dir.join(c).display().to_string(), m));
+        }
+        Ok(Loaded { prior, critics })
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
