@@ -146,6 +146,15 @@ pub struct Loaded {
     pub critics: Vec<(String, Model)>,
 }
 
+/// A model's or a set's file as text, with its name for errors.
+fn read(path: &Path) -> Result<(String, String), ModelError> {
+    let name = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((text, name)),
+        Err(source) => Err(ModelError::Open { file: name, source }),
+    }
+}
+
 /// The default model, compiled into the binary.
 pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
@@ -302,22 +311,14 @@ impl Model {
     }
 
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Open {
-            file: name.clone(),
-            source,
-        })?;
+        let (text, name) = read(path)?;
         Self::from_json(&text, &name)
     }
 
     /// A model file, or a model set ([`SET_FORMAT`]): its prior and its critics, each loaded
     /// from a path relative to the set's folder and checked to be for the prior's bin.
     pub fn load_any(path: &Path) -> Result<Loaded, ModelError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Open {
-            file: name.clone(),
-            source,
-        })?;
+        let (text, name) = read(path)?;
         #[derive(Deserialize)]
         struct Format {
             format: Option<String>,
