@@ -411,7 +411,8 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     let s15 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s15.json");
     // Every placement each run made (`--placements`), the finest record of what valued them.
     let runs = std::cell::Cell::new(0);
-    let eval = |extra: &[&str]| {
+    // `trials`: `--trials` (`None`: the command names no budget).
+    let eval_at = |trials: Option<&str>, extra: &[&str]| {
         runs.set(runs.get() + 1);
         let placed = dir.path().join(format!("placed-{}", runs.get()));
         let mut a = vec![
@@ -424,13 +425,14 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
             "60",
             "--limit",
             "4",
-            "--trials",
-            "16",
             "--threads",
             "1",
             "--placements",
             placed.to_str().unwrap(),
         ];
+        if let Some(t) = trials {
+            a.extend_from_slice(&["--trials", t]);
+        }
         a.extend_from_slice(extra);
         let out = packline(&a);
         succeeded(&out);
@@ -439,6 +441,7 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
         assert!(row.lines().count() > 100, "{row}");
         (text, row)
     };
+    let eval = |extra: &[&str]| eval_at(Some("16"), extra);
     let (default, row) = eval(&[]);
     assert!(
         default.contains(
@@ -470,16 +473,20 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     // same three beside the same prior are the compiled-in default's numbers.
     std::fs::copy(critic, dir.path().join("c13.json")).unwrap();
     let prior = concat!(env!("CARGO_MANIFEST_DIR"), "/models/default.json");
-    let set = |name: &str, critics: &[&str]| {
+    let set_at = |name: &str, critics: &[&str], trials: Option<u32>| {
         let path = dir.path().join(name);
-        let body = serde_json::json!({
+        let mut body = serde_json::json!({
             "format": "packline-model-set/1",
             "prior": prior,
             "critics": critics,
         });
+        if let Some(t) = trials {
+            body["trials"] = t.into();
+        }
         std::fs::write(&path, body.to_string()).unwrap();
         path.to_str().unwrap().to_string()
     };
+    let set = |name: &str, critics: &[&str]| set_at(name, critics, None);
     let three = set("set.json", &["c13.json", s14, s15]);
     let (from_set, set_row) = eval(&["--model", &three]);
     assert!(row == set_row, "{default}\n{from_set}");
@@ -493,11 +500,24 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
         "{set_own}"
     );
     assert!(own_row == set_own_row, "{own}\n{set_own}");
-    // A set without critics, and one whose critic packs another bin, are refused by field.
+    // A set's trials run where the command names no budget, and `--trials` overrides them.
+    let three_at_8 = set_at("set8.json", &["c13.json", s14, s15], Some(8));
+    let (at_8, at_8_row) = eval_at(None, &["--model", &three_at_8]);
+    let (_, named_8_row) = eval_at(Some("8"), &["--model", &three]);
+    assert!(at_8_row == named_8_row, "{at_8}");
+    assert!(at_8_row != set_row, "8 trials place as 16 did: {at_8}");
+    let (_, overridden_row) = eval(&["--model", &three_at_8]);
+    assert!(
+        overridden_row == set_row,
+        "--trials 16 did not override the set's 8"
+    );
+    // A set without critics, one whose critic packs another bin, and one that asks for no
+    // trials are refused by field.
     let pct_model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
     for (bad, field) in [
         (set("none.json", &[]), "field `critics`"),
         (set("other.json", &[s14, pct_model]), "field `critics[1]`"),
+        (set_at("zero.json", &[s14], Some(0)), "field `trials`"),
     ] {
         let jd = jd.to_str().unwrap();
         let out = packline(&["eval", "--stream", jd, "--methods", "mpc", "--model", &bad]);

@@ -208,16 +208,17 @@ impl ModelArgs {
         use packline::policy::Model;
         use std::sync::Arc;
         // --model names a model file, or a model set: a prior and the critics that go with it.
-        let (policy, set_critics) = match &self.model {
+        let (policy, set_critics, trials) = match &self.model {
             Some(p) => {
                 let loaded = Model::load_any(p)?;
-                (Ok(Arc::new(loaded.prior)), loaded.critics)
+                (Ok(Arc::new(loaded.prior)), loaded.critics, loaded.trials)
             }
             None => (
                 Model::default_model()
                     .map(Arc::new)
                     .map_err(|e| Arc::new(e.into())),
                 Vec::new(),
+                None,
             ),
         };
         let lookahead = match &self.lookahead_model {
@@ -261,6 +262,7 @@ impl ModelArgs {
             gopt,
             critics,
             critic_source,
+            trials,
         })
     }
 }
@@ -419,14 +421,29 @@ impl PlanArgs {
         budget_of(self.trials, self.budget_ms)
     }
 
-    /// The search's settings: the setting's defaults, with this command's plan end.
-    pub(crate) fn search(&self, setting: Setting) -> SearchOptions {
+    /// The search's settings: the setting's defaults, with this command's plan end, and the
+    /// trials a model set asks for where no budget is named (`models.trials`).
+    pub(crate) fn search(
+        &self,
+        setting: Setting,
+        models: &packline::eval::Models,
+    ) -> SearchOptions {
+        let defaults = SearchOptions::for_setting(setting);
         SearchOptions {
             plan_end: self.plan_end,
             forecast: self.forecast,
             pessimism: self.pessimism,
-            ..SearchOptions::for_setting(setting)
+            default_trials: models.trials.unwrap_or(defaults.default_trials),
+            ..defaults
         }
+    }
+
+    /// The trials per decision this command's searches run where it names no time budget:
+    /// `--trials`, else the model set's, else the search's default (`None` under --budget-ms
+    /// alone: as many as the time allows).
+    pub(crate) fn trials_run(&self, search: &SearchOptions) -> Option<u32> {
+        self.trials
+            .or(self.budget_ms.is_none().then_some(search.default_trials))
     }
 }
 

@@ -150,8 +150,14 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         fps: a.fps.max(1),
         seed: a.seed,
         rate: a.rate,
+        // The demo's lines run the model set's trials, else the search's default, or what
+        // the budget allows first.
         budget: budget_of(
-            Some(SearchOptions::default().default_trials),
+            Some(
+                models
+                    .trials
+                    .unwrap_or(SearchOptions::default().default_trials),
+            ),
             Some(a.budget_ms),
         ),
         same_stream: !a.own_streams,

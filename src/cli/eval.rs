@@ -115,7 +115,8 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     let pack = a.pack.config()?;
     let stream = load_stream(&a.stream, &a.read, &pack)?;
     let budget = a.plan.budget();
-    let defaults = a.plan.search(pack.setting);
+    let models = a.models.load_for(pack.bin)?;
+    let defaults = a.plan.search(pack.setting, &models);
     let cfg = EvalConfig {
         pack,
         window: a.window,
@@ -142,7 +143,6 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         against,
         ..Default::default()
     };
-    let models = a.models.load_for(pack.bin)?;
     // Shift is "unlikely under the training data": --train's table, else the model's own.
     let train = a
         .train

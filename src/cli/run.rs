@@ -88,7 +88,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         lookahead_model: models.lookahead.clone(),
         gopt_model: models.gopt.clone(),
         critics: models.critics.clone(),
-        search: a.plan.search(pack.setting),
+        search: a.plan.search(pack.setting, &models),
         lookahead: a.plan.lookahead.max(1),
     };
     let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
@@ -113,7 +113,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                 serde_json::json!({
                     "planner": a.planner,
                     "lookahead": cfg.lookahead,
-                    "trials": a.plan.trials,
+                    "trials": a.plan.trials_run(&ctx.search),
                     "budget_ms": a.plan.budget_ms,
                     "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,

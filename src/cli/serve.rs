@@ -84,6 +84,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     let pack = a.pack.config()?;
     let models = a.models.load_for(pack.bin)?;
     let budget = a.plan.budget();
+    let search = a.plan.search(pack.setting, &models);
     let types = std::sync::Arc::new(match &models.policy {
         Ok(m) => m.item_types.clone(),
         Err(_) => packline::data::ItemTypes::from_parcels(&[], 5),
@@ -98,7 +99,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             lookahead_model: models.lookahead.clone(),
             gopt_model: models.gopt.clone(),
             critics: models.critics.clone(),
-            search: a.plan.search(pack.setting),
+            search,
             lookahead: a.plan.lookahead.max(1),
         };
         let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;
@@ -175,7 +176,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "lines": a.lines,
                     "planner": a.planner,
                     "lookahead": a.plan.lookahead,
-                    "trials": a.plan.trials,
+                    "trials": a.plan.trials_run(&search),
                     "budget_ms": a.plan.budget_ms,
                     "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,

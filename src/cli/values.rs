@@ -228,7 +228,12 @@ pub fn forecast(s: &str) -> Result<usize, String> {
 
 /// Search trials per decision: 1 to 1 000 000.
 pub fn trials(s: &str) -> Result<u32, String> {
-    count(s, 1_000_000, "trials per decision").map(|v| v as u32)
+    count(
+        s,
+        packline::policy::MAX_TRIALS as usize,
+        "trials per decision",
+    )
+    .map(|v| v as u32)
 }
 
 /// Worker threads: 1 to 1024.

@@ -36,6 +36,9 @@ pub struct Models {
     /// How a report names the plan-end value: `critics`' files, where they came from, or the
     /// prior's own critic when `critics` is empty.
     pub critic_source: String,
+    /// A model set's trials per decision, for a search given no budget (`None`: the search's
+    /// default).
+    pub trials: Option<u32>,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.

@@ -136,7 +136,14 @@ struct SetFile {
     format: String,
     prior: PathBuf,
     critics: Vec<PathBuf>,
+    /// Trials per decision the set's search runs when a command names no budget: the count its
+    /// critics were measured at for the line's time (`--trials` and `--budget-ms` override it).
+    #[serde(default)]
+    trials: Option<u32>,
 }
+
+/// The most trials per decision that `--trials` or a model set may ask for.
+pub const MAX_TRIALS: u32 = 1_000_000;
 
 /// What `--model FILE` names: a model, or a model set's prior with its critics.
 #[derive(Clone, Debug)]
@@ -144,6 +151,9 @@ pub struct Loaded {
     pub prior: Model,
     /// The set's critics with their files as given in the set (empty for a model file).
     pub critics: Vec<(String, Model)>,
+    /// The set's trials per decision where no budget is named (`None` for a model file, or a
+    /// set that leaves it to the search's default).
+    pub trials: Option<u32>,
 }
 
 /// A model's or a set's file as text, with its name for errors.
@@ -332,6 +342,7 @@ impl Model {
             return Ok(Loaded {
                 prior,
                 critics: Vec::new(),
+                trials: None,
             });
         }
         let bad = |message: String| ModelError::Bad {
@@ -347,6 +358,13 @@ impl Model {
             return Err(bad(
                 "field `critics`: empty; a model set names at least one critic (a prior alone is its model file)".into(),
             ));
+        }
+        if let Some(t) = set.trials
+            && !(1..=MAX_TRIALS).contains(&t)
+        {
+            return Err(bad(format!(
+                "field `trials`: {t}; trials per decision are 1 to {MAX_TRIALS}"
+            )));
         }
         let dir = path.parent().unwrap_or(Path::new(""));
         let prior = Self::load(&dir.join(&set.prior))?;
@@ -364,7 +382,11 @@ impl Model {
             }
             critics.push((dir.join(c).display().to_string(), m));
         }
-        Ok(Loaded { prior, critics })
+        Ok(Loaded {
+            prior,
+            critics,
+            trials: set.trials,
+        })
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
