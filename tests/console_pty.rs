@@ -431,8 +431,11 @@ fn the_same_stream_ab_says_too_few_bins_then_gives_a_verdict() {
         assert!(start.elapsed() < LONG * 2, "no verdict:\n{s}");
         std::thread::sleep(Duration::from_millis(200));
     };
+    // Ahead or behind names its figures; `not yet` may be its words alone where the panel is
+    // narrow (the verdict depends on how many trials the machine's load left the 2 ms).
     assert!(
-        verdict.contains(" pp [") && verdict.contains(" bins"),
+        verdict.contains("not yet: the interval holds 0")
+            || (verdict.contains(" pp [") && verdict.contains(" bins")),
         "{verdict}"
     );
     t.send(&["q"]);

@@ -88,6 +88,10 @@ pub(crate) struct EvalArgs {
     /// Do not reuse the chosen subtree at the next decision.
     #[arg(long)]
     pub(crate) no_reuse: bool,
+    /// Keep the reused subtree's visit statistics and count its visits towards the trials
+    /// (fewer new trials per decision; off by default, measured in docs/results.md).
+    #[arg(long, conflicts_with = "no_reuse")]
+    pub(crate) keep_visits: bool,
     #[command(flatten)]
     pub(crate) models: ModelArgs,
     #[command(flatten)]
@@ -138,6 +142,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
             batch: a.batch.unwrap_or(defaults.batch).max(1),
             bfs_max_states: a.bfs_max_states.unwrap_or(defaults.bfs_max_states),
             reuse: !a.no_reuse,
+            keep_visits: a.keep_visits,
             ..defaults
         },
         against,

@@ -37,6 +37,9 @@
 //!   and places, builds candidates and runs the network only from the first state not built,
 //!   which it keeps too ([`MctsPlanner::walk`]). A search that reuses the subtree therefore takes
 //!   exactly the decisions a fresh search with the same trials takes, only faster.
+//!   `--keep-visits` ([`SearchOptions::keep_visits`]) keeps the statistics too, as AlphaZero
+//!   does, and counts the kept root's visits towards the trials: fewer new trials per decision,
+//!   on statistics one parcel short of the new horizon (measured in `docs/results.md`).
 //!
 //! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
 //! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's
@@ -241,6 +244,23 @@ impl Planner for MctsPlanner {
         };
         let was_reused = reused.is_some();
         let mut tree = reused.unwrap_or_else(|| Tree::new(bin, queue));
+        // Kept statistics count towards the trials; the nodes they opened take this decision's
+        // familiarity (the window has moved on by a parcel).
+        let kept = if self.opts.keep_visits && was_reused {
+            for i in 0..tree.nodes.len() {
+                if tree.nodes[i].open {
+                    Self::open(&mut tree, NodeId(i as u32), &alpha);
+                }
+            }
+            tree[ROOT].visits
+        } else {
+            0
+        };
+        let trials = if trials == u32::MAX {
+            trials
+        } else {
+            trials.saturating_sub(kept).max(trials.div_ceil(4))
+        };
         // The whole search runs on one of the pool's threads: a parallel pass called from
         // outside the pool (the console's worker, `serve`, a bench) hands its work to the pool
         // and sleeps until it is back, a cross-thread wake-up per pass (a tenth of a cage
@@ -291,7 +311,7 @@ impl Planner for MctsPlanner {
             .collect();
         let placement = tree[chosen].placement;
         self.cache = (self.opts.reuse && tree.bin(chosen).is_some())
-            .then(|| tree.subtree(chosen, self.opts.leaf.rolls_out()));
+            .then(|| tree.subtree(chosen, self.opts.leaf.rolls_out(), self.opts.keep_visits));
         Decision {
             placement: Some(placement),
             explanation: Explanation {

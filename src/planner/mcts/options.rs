@@ -107,6 +107,13 @@ pub struct SearchOptions {
     pub top_k: usize,
     /// Reuse the chosen child's subtree at the next decision.
     pub reuse: bool,
+    /// Keep a reused subtree's visit statistics and count its root's visits towards the next
+    /// decision's trials (AlphaZero's reuse), instead of keeping only what is expensive to
+    /// rebuild (the default, which decides as a fresh search does). A kept node's statistics
+    /// were gathered under the old horizon, one parcel short of the new queue's end; the new
+    /// search still runs at least a quarter of its trials. Off by default: measured against it
+    /// in `docs/results.md` ("Stop 43").
+    pub keep_visits: bool,
     /// How a plan's end is valued past the queue ([`PlanEnd`]; `paper` is the paper's
     /// `Σ r′ + V(s_N)`). `run` by default: the best on every dev set, measured against the
     /// others in `docs/results.md` ("The plan's end").
@@ -156,6 +163,7 @@ impl Default for SearchOptions {
             batch: 8,
             top_k: 5,
             reuse: true,
+            keep_visits: false,
             plan_end: PlanEnd::Run,
             forecast: 4,
             mix_samples: 4,

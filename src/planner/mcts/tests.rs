@@ -154,6 +154,67 @@ fn subtree_reuse_changes_nothing_but_the_work() {
     }
 }
 
+/// `keep_visits` carries the chosen child's statistics into the next tree, less the reward of
+/// its own placement, and counts them towards the next decision's trials (at least a quarter
+/// of them run anew); it is deterministic.
+#[test]
+fn kept_visits_count_towards_the_next_decisions_trials() {
+    let s = stream();
+    let m = model(&s);
+    let n = 40;
+    let budget = trials(n);
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let run = |keep: bool| {
+        let mut p = planner(&m, true);
+        p.opts.keep_visits = keep;
+        let mut bin = Bin::new(cfg.bin);
+        let mut kept: Vec<u32> = Vec::new();
+        let mut ds = Vec::new();
+        for t in 0..s.len() {
+            let queue = &s[t..(t + 4).min(s.len())];
+            let d = p.decide(&bin, queue, &budget);
+            let Some(pl) = d.placement else { break };
+            if keep {
+                let tree = p.cache.as_ref().expect("the chosen subtree is kept");
+                let chosen = &d.explanation.trajectories[0];
+                assert_eq!(tree[ROOT].visits, chosen.visits, "decision {t}");
+                let q = tree[ROOT].q() + tree[ROOT].reward;
+                assert!(
+                    (q - chosen.q).abs() < 1e-9,
+                    "decision {t}: {q} against {}",
+                    chosen.q
+                );
+                kept.push(chosen.visits);
+            }
+            bin.place(&s[t], &pl);
+            ds.push(d);
+        }
+        (ds, kept)
+    };
+    let (fresh, _) = run(false);
+    let (a, kept) = run(true);
+    let fresh_trials: u32 = fresh.iter().map(|d| d.explanation.trials).sum();
+    assert_eq!(
+        fresh_trials,
+        n * fresh.len() as u32,
+        "without, every decision runs n"
+    );
+    let (b, _) = run(true);
+    assert_eq!(placements(&a), placements(&b), "deterministic");
+    assert!(a.len() > 10 && fresh.len() > 10);
+    for (d, k) in a.iter().skip(1).zip(&kept) {
+        assert_eq!(
+            d.explanation.trials,
+            n.saturating_sub(*k).max(n.div_ceil(4))
+        );
+    }
+    assert!(a.iter().skip(1).any(|d| d.explanation.trials < n));
+}
+
 /// The q of each trajectory one fresh decision lists, in an empty 10³ bin with `queue`,
 /// `n` trials and the options `set` gives the planner.
 fn root_qs(m: &Arc<Model>, queue: &[Parcel], n: u32, set: impl Fn(&mut MctsPlanner)) -> Vec<f64> {

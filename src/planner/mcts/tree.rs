@@ -218,10 +218,16 @@ impl Tree {
         .then(b.cmp(&a))
     }
 
-    /// The subtree under `child` as a new tree, statistics cleared (the bins are moved, not
-    /// copied: the old tree is done with). With `rolled_out`, node values were plans to the old
-    /// queue's end, so every known node is marked stale.
-    pub(super) fn subtree(&mut self, child: NodeId, rolled_out: bool) -> Tree {
+    /// The subtree under `child` as a new tree (the bins are moved, not copied: the old tree is
+    /// done with). With `rolled_out`, node values were plans to the old queue's end, so every
+    /// known node is marked stale.
+    ///
+    /// Without `keep_visits` the statistics are cleared. With it they are kept, less the reward
+    /// of `child`'s own placement (every trial below it summed it, and the new root's plans start
+    /// after it), and the nodes the old search had opened stay open, so the new search goes on
+    /// from them ([`SearchOptions::keep_visits`](super::SearchOptions::keep_visits)).
+    pub(super) fn subtree(&mut self, child: NodeId, rolled_out: bool, keep_visits: bool) -> Tree {
+        let placed = self[child].reward;
         let mut out = Tree {
             nodes: Vec::new(),
             bins: Vec::new(),
@@ -249,18 +255,31 @@ impl Tree {
         }
         for n in out.nodes.iter_mut() {
             n.depth -= 1;
-            n.visits = 0;
             n.in_flight = 0;
-            n.value_sum = 0.0;
-            n.best = f64::NEG_INFINITY;
-            n.open = false;
+            if keep_visits {
+                n.value_sum -= n.visits as f64 * placed;
+                n.best -= placed;
+            } else {
+                n.visits = 0;
+                n.value_sum = 0.0;
+                n.best = f64::NEG_INFINITY;
+                n.open = false;
+            }
             // A node that ended the old queue had nothing after it; now it may.
             if n.end_of_queue {
                 n.known = false;
                 n.terminal = false;
                 n.end_of_queue = false;
+                n.open = false;
             }
             n.stale = rolled_out && n.known && !n.terminal;
+        }
+        if keep_visits {
+            for n in &out.nodes {
+                if n.visits > 0 {
+                    out.bounds.add(n.q());
+                }
+            }
         }
         out
     }
