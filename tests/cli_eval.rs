@@ -366,3 +366,55 @@ fn bad_input_is_named() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("gripper"));
 }
+
+/// `--keep-visits` counts the kept subtree's visits towards the trials, so a search runs
+/// fewer new trials per decision on average than the `--trials` it is given (at least a
+/// quarter of them); it cannot be asked for without reuse.
+#[test]
+fn kept_visits_run_fewer_new_trials_per_decision() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = gen_stream(dir.path(), "jd-like", 60, 3);
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--stream",
+            stream.to_str().unwrap(),
+            "--window",
+            "30",
+        ];
+        args.extend_from_slice(extra);
+        packline(&args)
+    };
+    let trials_per_decision = |extra: &[&str]| {
+        let json = dir.path().join("k.json");
+        let mut args = vec![
+            "--methods",
+            "mpc",
+            "--trials",
+            "24",
+            "--limit",
+            "1",
+            "--json",
+            json.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = eval(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        v["methods"][0]["trials_per_decision"].as_f64().unwrap()
+    };
+    let all = trials_per_decision(&[]);
+    let kept = trials_per_decision(&["--keep-visits"]);
+    // Without it a decision runs its 24 (fewer only where the queue's last parcels leave no
+    // more to search).
+    assert!(all > 20.0 && all <= 24.0, "{all}");
+    assert!(kept >= 6.0 && kept < all - 2.0, "{kept} against {all}");
+    let out = eval(&["--methods", "mpc", "--keep-visits", "--no-reuse"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--no-reuse"));
+}
