@@ -112,7 +112,7 @@ pub struct SearchOptions {
     /// rebuild (the default, which decides as a fresh search does). A kept node's statistics
     /// were gathered under the old horizon, one parcel short of the new queue's end; the new
     /// search still runs at least a quarter of its trials. Off by default: measured against it
-    /// in `docs/results.md` ("Stop 43").
+    /// in `docs/results.md` ("Stop 42, continued").
     pub keep_visits: bool,
     /// How a plan's end is valued past the queue ([`PlanEnd`]; `paper` is the paper's
     /// `Σ r′ + V(s_N)`). `run` by default: the best on every dev set, measured against the
