@@ -26,22 +26,19 @@ fn gen_stream(dir: &Path, preset: &str, n: usize, seed: u64) -> PathBuf {
     path
 }
 
+/// `packline eval --stream stream`, then `flags`, then `extra`.
+fn eval_with(stream: &Path, flags: &[&str], extra: &[&str]) -> Output {
+    let mut args = vec!["eval", "--stream", stream.to_str().unwrap()];
+    args.extend_from_slice(flags);
+    args.extend_from_slice(extra);
+    packline(&args)
+}
+
 /// `packline eval` on `stream` cut into sequences of 150 for the 10³ bin, as the PCT benchmark
 /// is, with `extra` flags.
 fn eval_sequences(stream: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "eval",
-        "--stream",
-        stream.to_str().unwrap(),
-        "--bin",
-        "10x10x10",
-        "--window",
-        "150",
-        "--stride",
-        "150",
-    ];
-    args.extend_from_slice(extra);
-    packline(&args)
+    let pct = ["--bin", "10x10x10", "--window", "150", "--stride", "150"];
+    eval_with(stream, &pct, extra)
 }
 
 fn json_without_timing(path: &Path) -> serde_json::Value {
@@ -374,17 +371,7 @@ fn bad_input_is_named() {
 fn kept_visits_run_fewer_new_trials_per_decision() {
     let dir = tempfile::tempdir().unwrap();
     let stream = gen_stream(dir.path(), "jd-like", 60, 3);
-    let eval = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--stream",
-            stream.to_str().unwrap(),
-            "--window",
-            "30",
-        ];
-        args.extend_from_slice(extra);
-        packline(&args)
-    };
+    let eval = |extra: &[&str]| eval_with(&stream, &["--window", "30"], extra);
     let trials_per_decision = |extra: &[&str]| {
         let json = dir.path().join("k.json");
         let mut args = vec![

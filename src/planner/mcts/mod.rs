@@ -244,22 +244,10 @@ impl Planner for MctsPlanner {
         };
         let was_reused = reused.is_some();
         let mut tree = reused.unwrap_or_else(|| Tree::new(bin, queue));
-        // Kept statistics count towards the trials; the nodes they opened take this decision's
-        // familiarity (the window has moved on by a parcel).
-        let kept = if self.opts.keep_visits && was_reused {
-            for i in 0..tree.nodes.len() {
-                if tree.nodes[i].open {
-                    Self::open(&mut tree, NodeId(i as u32), &alpha);
-                }
-            }
-            tree[ROOT].visits
+        let trials = if self.opts.keep_visits && was_reused {
+            Self::go_on_from_kept(&mut tree, trials, &alpha)
         } else {
-            0
-        };
-        let trials = if trials == u32::MAX {
             trials
-        } else {
-            trials.saturating_sub(kept).max(trials.div_ceil(4))
         };
         // The whole search runs on one of the pool's threads: a parallel pass called from
         // outside the pool (the console's worker, `serve`, a bench) hands its work to the pool

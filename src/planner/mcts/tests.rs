@@ -38,6 +38,16 @@ fn other_model(stream: &[Parcel], seed: u64) -> Arc<Model> {
 
 /// Packs `stream` into one bin with `planner`, queue of 4; returns the decisions.
 fn pack(planner: &mut dyn Planner, stream: &[Parcel], budget: &Budget) -> Vec<Decision> {
+    pack_watched(planner, stream, budget, |_, _, _| {})
+}
+
+/// [`pack`], showing `watch` the planner after each placed decision, with the decision's index.
+fn pack_watched<P: Planner + ?Sized>(
+    planner: &mut P,
+    stream: &[Parcel],
+    budget: &Budget,
+    mut watch: impl FnMut(&P, usize, &Decision),
+) -> Vec<Decision> {
     let cfg = PackConfig::for_bin(BinSpec {
         l: 10,
         w: 10,
@@ -50,6 +60,7 @@ fn pack(planner: &mut dyn Planner, stream: &[Parcel], budget: &Budget) -> Vec<De
         let queue = &stream[t..(t + 4).min(stream.len())];
         let d = planner.decide(&bin, queue, budget);
         let Some(p) = d.placement else { break };
+        watch(planner, t, &d);
         bin.place(&stream[t], &p);
         out.push(d);
     }
@@ -163,21 +174,11 @@ fn kept_visits_count_towards_the_next_decisions_trials() {
     let m = model(&s);
     let n = 40;
     let budget = trials(n);
-    let cfg = PackConfig::for_bin(BinSpec {
-        l: 10,
-        w: 10,
-        h: 10,
-    });
     let run = |keep: bool| {
         let mut p = planner(&m, true);
         p.opts.keep_visits = keep;
-        let mut bin = Bin::new(cfg.bin);
         let mut kept: Vec<u32> = Vec::new();
-        let mut ds = Vec::new();
-        for t in 0..s.len() {
-            let queue = &s[t..(t + 4).min(s.len())];
-            let d = p.decide(&bin, queue, &budget);
-            let Some(pl) = d.placement else { break };
+        let ds = pack_watched(&mut p, &s, &budget, |p, t, d| {
             if keep {
                 let tree = p.cache.as_ref().expect("the chosen subtree is kept");
                 let chosen = &d.explanation.trajectories[0];
@@ -190,9 +191,7 @@ fn kept_visits_count_towards_the_next_decisions_trials() {
                 );
                 kept.push(chosen.visits);
             }
-            bin.place(&s[t], &pl);
-            ds.push(d);
-        }
+        });
         (ds, kept)
     };
     let (fresh, _) = run(false);

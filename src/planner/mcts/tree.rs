@@ -273,12 +273,8 @@ impl Tree {
                 n.open = false;
             }
             n.stale = rolled_out && n.known && !n.terminal;
-        }
-        if keep_visits {
-            for n in &out.nodes {
-                if n.visits > 0 {
-                    out.bounds.add(n.q());
-                }
+            if n.visits > 0 {
+                out.bounds.add(n.q());
             }
         }
         out

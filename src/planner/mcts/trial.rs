@@ -300,6 +300,26 @@ impl MctsPlanner {
         t[n].open = true;
     }
 
+    /// Readies a tree kept with its statistics ([`SearchOptions::keep_visits`]) for this
+    /// decision: the nodes the old search opened take this search's familiarity (the window has
+    /// moved on by a parcel), and the root's kept visits count towards `trials`, at least a
+    /// quarter of which run anew. Returns the trials to run (a time budget's `u32::MAX` stays).
+    ///
+    /// [`SearchOptions::keep_visits`]: super::SearchOptions::keep_visits
+    pub(super) fn go_on_from_kept(t: &mut Tree, trials: u32, alpha: &[f64]) -> u32 {
+        for i in 0..t.nodes.len() as u32 {
+            if t[NodeId(i)].open {
+                Self::open(t, NodeId(i), alpha);
+            }
+        }
+        if trials == u32::MAX {
+            return trials;
+        }
+        trials
+            .saturating_sub(t[ROOT].visits)
+            .max(trials.div_ceil(4))
+    }
+
     /// One round of up to `k` trials: descend with virtual losses until `k` paths or a leaf
     /// already taken this round, build and value the new leaves together, back every path up.
     /// Returns the trials run.
