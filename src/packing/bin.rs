@@ -214,6 +214,23 @@ impl Bin {
         m
     }
 
+    /// Where a box with the footprint `[x, x+dx) × [y, y+dy)` lands, as [`Bin::max_height`] gives
+    /// it, read from the EMS instead of the footprint's cells: a search asks it for every
+    /// candidate of every state, and a scan of the cells under a cage's footprint (hundreds of
+    /// them) was a tenth of an MPC decision's instructions, where the EMS are a few dozen.
+    ///
+    /// Why it is the same number: let `m` be the highest cell under the footprint. Every EMS
+    /// whose rectangle holds the footprint has its floor at or above `m` (an EMS's floor is the
+    /// highest cell under all of its rectangle). The box footprint × `[m, ceiling)` is empty,
+    /// so when `m` is under the ceiling it lies inside some maximal one, whose floor is then at
+    /// most `m`: the lowest such floor is `m`. When `m` is the ceiling no EMS holds the footprint
+    /// and the answer is the ceiling. The EMS are all the maximal spaces (see [`super::ems`]);
+    /// the test `landing_heights_read_from_the_ems_are_the_cells_maxima` checks it on packed
+    /// cages.
+    pub fn landing_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
+        self.ems.lowest_floor_over(x, y, x + dx, y + dy)
+    }
+
     /// Wasted-space penalty of a box with footprint `fp` landing at `z` (in cells, not normalised).
     fn waste_cells(&self, fp: &Rect, z: u16) -> u64 {
         let l = self.spec.l as usize;
@@ -336,7 +353,7 @@ impl Bin {
                 offset = [shift[0] as i16, shift[1] as i16];
             }
         }
-        let z = self.max_height(x, y, d.l, d.w);
+        let z = self.landing_height(x, y, d.l, d.w);
         if z as u32 + d.h as u32 > spec.h as u32 {
             return Err(Infeasible::TooTall);
         }
@@ -634,6 +651,48 @@ mod tests {
         sorted.sort();
         assert_eq!(keys, sorted);
         assert_eq!(set.placements[0].z, 0);
+    }
+
+    #[test]
+    fn landing_heights_read_from_the_ems_are_the_cells_maxima() {
+        // Irregular piles: parcels of seeded sizes, each placed at a seeded one of its
+        // candidates, in a small bin and in the cage; after every placement every footprint of a
+        // few sizes is checked at every position.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = |n: u64| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 33) % n
+        };
+        for (c, sizes, parcels) in [
+            (cfg(BinSpec { l: 12, w: 9, h: 14 }, StabilityRule::None), 5, 60),
+            (PackConfig::default(), 30, 40),
+        ] {
+            let mut bin = Bin::new(c.bin);
+            let (l, w) = (c.bin.l, c.bin.w);
+            for i in 0..parcels {
+                let [a, b, h] = [(); 3].map(|_| 1 + next(sizes) as u16);
+                let p = parcel(i, a, b, h);
+                let set = bin.candidates(&p, &c);
+                if set.is_empty() {
+                    continue;
+                }
+                let pick = set.placements[next(set.len() as u64) as usize];
+                bin.place(&p, &pick);
+                for (dx, dy) in [(1, 1), (2, 3), (l / 3, w / 4), (l / 2, w / 2), (l, w)] {
+                    for y in 0..=w - dy {
+                        for x in 0..=l - dx {
+                            assert_eq!(
+                                bin.landing_height(x, y, dx, dy),
+                                bin.max_height(x, y, dx, dy),
+                                "{dx}x{dy} at ({x}, {y}) after {} boxes",
+                                bin.boxes().len()
+                            );
+                        }
+                    }
+                }
+            }
+            assert!(bin.boxes().len() > 10, "{} boxes", bin.boxes().len());
+        }
     }
 
     #[test]

@@ -135,6 +135,25 @@ impl EmsList {
         false
     }
 
+    /// The lowest floor among the EMS whose `x`–`y` rectangle holds `[x0, x1) × [y0, y1)`, or the
+    /// ceiling when none does: the height a box with that footprint lands at (see
+    /// [`super::Bin::landing_height`]). Branch-free over the columns, so it vectorises.
+    pub fn lowest_floor_over(&self, x0: u16, y0: u16, x1: u16, y1: u16) -> u16 {
+        let n = self.len();
+        let (ex0, ey0, ez0) = (&self.x0[..n], &self.y0[..n], &self.z0[..n]);
+        let (ex1, ey1) = (&self.x1[..n], &self.y1[..n]);
+        let ceiling = self.ceiling;
+        ex0.iter()
+            .zip(ey0)
+            .zip(ez0)
+            .zip(ex1)
+            .zip(ey1)
+            .fold(ceiling, |m, ((((&a, &b), &z), &c), &d)| {
+                let holds = (a <= x0) & (b <= y0) & (c >= x1) & (d >= y1);
+                m.min(if holds { z } else { ceiling })
+            })
+    }
+
     /// Cuts the column `[x0, x1) × [y0, y1) × [0, top)` out of the list.
     pub fn subtract_column(&mut self, x0: u16, y0: u16, x1: u16, y1: u16, top: u16) {
         let mut pieces: Vec<Ems> = Vec::new();

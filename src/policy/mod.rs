@@ -8,6 +8,7 @@
 pub mod backbone;
 pub mod blocks;
 pub mod features;
+pub mod expf;
 pub mod gemm;
 pub mod gopt;
 pub mod heuristics;

@@ -19,6 +19,7 @@ mod shapes;
 mod tests;
 
 use super::gemm::Operand;
+use super::expf;
 
 pub use adam::{Adam, AdamConfig, clip_grad};
 #[cfg(test)]
@@ -93,9 +94,13 @@ pub fn softmax_rows(m: &mut [f32], cols: usize) {
     }
     for row in m.chunks_mut(cols) {
         let mx = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let mut sum = 0.0;
         for s in row.iter_mut() {
-            *s = (*s - mx).exp();
+            *s -= mx;
+        }
+        // libm's bits, four at a time (see `expf`); the sum in the same order as ever.
+        expf::exp_in_place(row);
+        let mut sum = 0.0;
+        for s in row.iter() {
             sum += *s;
         }
         for s in row.iter_mut() {
