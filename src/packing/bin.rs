@@ -669,6 +669,8 @@ mod tests {
         ] {
             let mut bin = Bin::new(c.bin);
             let (l, w) = (c.bin.l, c.bin.w);
+            // Enough EMS that the vector path of the scan runs, with a tail.
+            let mut most_ems = 0;
             for i in 0..parcels {
                 let [a, b, h] = [(); 3].map(|_| 1 + next(sizes) as u16);
                 let p = parcel(i, a, b, h);
@@ -678,6 +680,7 @@ mod tests {
                 }
                 let pick = set.placements[next(set.len() as u64) as usize];
                 bin.place(&p, &pick);
+                most_ems = most_ems.max(bin.ems_count());
                 for (dx, dy) in [(1, 1), (2, 3), (l / 3, w / 4), (l / 2, w / 2), (l, w)] {
                     for y in 0..=w - dy {
                         for x in 0..=l - dx {
@@ -692,6 +695,7 @@ mod tests {
                 }
             }
             assert!(bin.boxes().len() > 10, "{} boxes", bin.boxes().len());
+            assert!(most_ems > 20, "at most {most_ems} EMS");
         }
     }
 

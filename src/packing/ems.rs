@@ -137,21 +137,62 @@ impl EmsList {
 
     /// The lowest floor among the EMS whose `x`–`y` rectangle holds `[x0, x1) × [y0, y1)`, or the
     /// ceiling when none does: the height a box with that footprint lands at (see
-    /// [`super::Bin::landing_height`]). Branch-free over the columns, so it vectorises.
+    /// [`super::Bin::landing_height`]). Sixteen EMS a step with AVX2 (the compiler kept the
+    /// plain loop scalar, a tenth of an MPC decision's time in `perf`).
     pub fn lowest_floor_over(&self, x0: u16, y0: u16, x1: u16, y1: u16) -> u16 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                return unsafe { self.lowest_floor_avx2(x0, y0, x1, y1) };
+            }
+        }
+        self.lowest_floor_from(0, x0, y0, x1, y1, self.ceiling)
+    }
+
+    /// [`EmsList::lowest_floor_over`] over the EMS from `from` on, starting from `m`.
+    fn lowest_floor_from(&self, from: usize, x0: u16, y0: u16, x1: u16, y1: u16, m: u16) -> u16 {
+        (from..self.len()).fold(m, |m, i| {
+            let holds =
+                (self.x0[i] <= x0) & (self.y0[i] <= y0) & (self.x1[i] >= x1) & (self.y1[i] >= y1);
+            if holds { m.min(self.z0[i]) } else { m }
+        })
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn lowest_floor_avx2(&self, x0: u16, y0: u16, x1: u16, y1: u16) -> u16 {
+        use std::arch::x86_64::*;
+        const LANES: usize = 16;
         let n = self.len();
-        let (ex0, ey0, ez0) = (&self.x0[..n], &self.y0[..n], &self.z0[..n]);
-        let (ex1, ey1) = (&self.x1[..n], &self.y1[..n]);
-        let ceiling = self.ceiling;
-        ex0.iter()
-            .zip(ey0)
-            .zip(ez0)
-            .zip(ex1)
-            .zip(ey1)
-            .fold(ceiling, |m, ((((&a, &b), &z), &c), &d)| {
-                let holds = (a <= x0) & (b <= y0) & (c >= x1) & (d >= y1);
-                m.min(if holds { z } else { ceiling })
-            })
+        let steps = n / LANES;
+        let mut lowest = self.ceiling;
+        // SAFETY: every load reads 16 values at `i < steps·16 ≤ len` of a column of `len`.
+        unsafe {
+            let load = |v: &[u16], i: usize| _mm256_loadu_si256(v.as_ptr().add(i) as *const __m256i);
+            let (qx0, qy0) = (_mm256_set1_epi16(x0 as i16), _mm256_set1_epi16(y0 as i16));
+            let (qx1, qy1) = (_mm256_set1_epi16(x1 as i16), _mm256_set1_epi16(y1 as i16));
+            let ceiling = _mm256_set1_epi16(self.ceiling as i16);
+            let mut m = ceiling;
+            for step in 0..steps {
+                let i = step * LANES;
+                // a ≤ q as max(a, q) = q, and c ≥ q as min(c, q) = q, unsigned.
+                let le = |a: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_max_epu16(a, q), q);
+                let ge = |c: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_min_epu16(c, q), q);
+                let holds = _mm256_and_si256(
+                    _mm256_and_si256(le(load(&self.x0, i), qx0), le(load(&self.y0, i), qy0)),
+                    _mm256_and_si256(ge(load(&self.x1, i), qx1), ge(load(&self.y1, i), qy1)),
+                );
+                let z = _mm256_blendv_epi8(ceiling, load(&self.z0, i), holds);
+                m = _mm256_min_epu16(m, z);
+            }
+            if steps > 0 {
+                let half = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+                // The smallest of eight unsigned 16-bit lanes is the first of minpos.
+                lowest = lowest.min(_mm_extract_epi16::<0>(_mm_minpos_epu16(half)) as u16);
+            }
+        }
+        self.lowest_floor_from(steps * LANES, x0, y0, x1, y1, lowest)
     }
 
     /// Cuts the column `[x0, x1) × [y0, y1) × [0, top)` out of the list.

@@ -29,7 +29,9 @@
 //! (2.2 billion; run on the development machine, none differed). Because the numbers no longer
 //! come from the machine's libm, a planner's decisions are the same on a machine whose libm
 //! rounds otherwise. Without AVX2 and FMA the same steps run one value at a time
-//! (`f64::mul_add` is a correctly rounded fused multiply-add on every target).
+//! (`f64::mul_add` is a correctly rounded fused multiply-add on every target); the compiler
+//! does not vectorise that loop by itself (the table read and the edge cases keep it scalar),
+//! so the AVX2 one is written with intrinsics.
 
 /// `2^(i/32)` as a double's bits, less `i << 47`.
 const TABLE: [u64; 32] = [
@@ -132,13 +134,57 @@ pub fn exp_in_place(v: &mut [f32]) {
     }
 }
 
-/// The same loop compiled for AVX2 and FMA, which the compiler vectorises four doubles wide
-/// (the table read becomes a gather) and whose `mul_add` becomes one instruction.
+/// Four values a step: the steps of [`main_path`] on four doubles, the table read as one
+/// gather. A step with a value outside `[LOW, HIGH]` (or NaN) goes through [`exp_one`] instead.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn exp_avx2(v: &mut [f32]) {
-    for x in v.iter_mut() {
-        *x = exp_one(*x);
+    use std::arch::x86_64::*;
+    let inv = _mm256_set1_pd(INV_LN2_N);
+    let shift = _mm256_set1_pd(SHIFT);
+    let (c0, c1, c2) = (_mm256_set1_pd(C0), _mm256_set1_pd(C1), _mm256_set1_pd(C2));
+    let one = _mm256_set1_pd(1.0);
+    let low = _mm_set1_ps(LOW);
+    let high = _mm_set1_ps(HIGH);
+    let mask = _mm256_set1_epi64x(31);
+    let mut steps = v.chunks_exact_mut(4);
+    for c in &mut steps {
+        // SAFETY: `c` holds 4 floats; the gather's indices are under 32, the table's length.
+        unsafe {
+            let x = _mm_loadu_ps(c.as_ptr());
+            let inside = _mm_and_ps(
+                _mm_cmp_ps::<_CMP_GE_OQ>(x, low),
+                _mm_cmp_ps::<_CMP_LE_OQ>(x, high),
+            );
+            if _mm_movemask_ps(inside) != 0b1111 {
+                for e in c.iter_mut() {
+                    *e = exp_one(*e);
+                }
+                continue;
+            }
+            let xd = _mm256_cvtps_pd(x);
+            let kd = _mm256_fmadd_pd(inv, xd, shift);
+            let ki = _mm256_castpd_si256(kd);
+            // fmsub(a, b, c) = a·b − c rounded once: main_path's mul_add(a, b, −c).
+            let r = _mm256_fmsub_pd(inv, xd, _mm256_sub_pd(kd, shift));
+            // Four loads, not a gather: AMD's Zen cores take longer over `vpgatherqq`.
+            let mut at = [0u64; 4];
+            _mm256_storeu_si256(at.as_mut_ptr() as *mut __m256i, _mm256_and_si256(ki, mask));
+            let t = _mm256_set_epi64x(
+                TABLE[at[3] as usize] as i64,
+                TABLE[at[2] as usize] as i64,
+                TABLE[at[1] as usize] as i64,
+                TABLE[at[0] as usize] as i64,
+            );
+            let s = _mm256_castsi256_pd(_mm256_add_epi64(t, _mm256_slli_epi64::<47>(ki)));
+            let p = _mm256_fmadd_pd(c0, r, c1);
+            let y = _mm256_fmadd_pd(c2, r, one);
+            let y = _mm256_fmadd_pd(p, _mm256_mul_pd(r, r), y);
+            _mm_storeu_ps(c.as_mut_ptr(), _mm256_cvtpd_ps(_mm256_mul_pd(y, s)));
+        }
+    }
+    for e in steps.into_remainder() {
+        *e = exp_one(*e);
     }
 }
 

@@ -88,25 +88,61 @@ pub fn mm(a: Mat, b: Mat, c: &mut [f32], beta: f32) {
 }
 
 /// Row-wise softmax of a `rows × cols` matrix, in place.
+///
+/// Each row's numbers are those of the plain loop (max, `e^(s − max)` by libm's bits, the sum
+/// left to right, each value over it), computed faster: the max in eight lanes (a max is the
+/// same in any order), `e^x` four at a time ([`expf`]), and the sums of eight rows side by side,
+/// each still left to right. A sum alone is a chain of dependent adds, as long as the row,
+/// and the rows of a cage's state are a hundred and more long.
 pub fn softmax_rows(m: &mut [f32], cols: usize) {
     if cols == 0 {
         return;
     }
-    for row in m.chunks_mut(cols) {
-        let mx = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        for s in row.iter_mut() {
-            *s -= mx;
+    const ROWS: usize = 8;
+    for block in m.chunks_mut(cols * ROWS) {
+        let rows = block.len() / cols;
+        for row in block.chunks_mut(cols) {
+            let mx = max_of(row);
+            for s in row.iter_mut() {
+                *s -= mx;
+            }
+            expf::exp_in_place(row);
         }
-        // libm's bits, four at a time (see `expf`); the sum in the same order as ever.
-        expf::exp_in_place(row);
-        let mut sum = 0.0;
-        for s in row.iter() {
-            sum += *s;
+        let mut sums = [0.0f32; ROWS];
+        if rows == ROWS {
+            // A fixed count, so the eight sums stay in registers.
+            for j in 0..cols {
+                for (r, sum) in sums.iter_mut().enumerate() {
+                    *sum += block[r * cols + j];
+                }
+            }
+        } else {
+            for (row, sum) in block.chunks(cols).zip(sums.iter_mut()) {
+                *sum = row.iter().sum();
+            }
         }
-        for s in row.iter_mut() {
-            *s /= sum;
+        for (row, &sum) in block.chunks_mut(cols).zip(&sums) {
+            for s in row.iter_mut() {
+                *s /= sum;
+            }
         }
     }
+}
+
+/// The largest of `v` as `fold(−∞, f32::max)` gives it, in eight independent lanes: `max`
+/// ignores NaN and is exact, so the order does not change the value (a −0 against a +0 may
+/// come out either way, which no caller can tell apart after `s − max`).
+fn max_of(v: &[f32]) -> f32 {
+    const LANES: usize = 8;
+    let mut acc = [f32::NEG_INFINITY; LANES];
+    let mut chunks = v.chunks_exact(LANES);
+    for c in &mut chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a = a.max(x);
+        }
+    }
+    let tail = chunks.remainder().iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    acc.iter().copied().fold(tail, f32::max)
 }
 
 pub fn relu(x: &mut [f32]) {
