@@ -6,7 +6,9 @@ use super::config::{PackConfig, Setting, StabilityRule};
 use super::ems::{Ems, EmsList};
 use super::envelope::{grasp_in, gripper_cells, wall_shift};
 use super::geometry::{HullScratch, Polygon, Rect};
-use super::stability::{Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_under};
+use super::stability::{
+    Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_at, contacts_under,
+};
 use crate::packing::BinSpec;
 use crate::parcel::{Dims, Parcel};
 
@@ -225,7 +227,7 @@ impl Bin {
     /// so when `m` is under the ceiling it lies inside some maximal one, whose floor is then at
     /// most `m`: the lowest such floor is `m`. When `m` is the ceiling no EMS holds the footprint
     /// and the answer is the ceiling. The EMS are all the maximal spaces (see [`super::ems`]);
-    /// the test `landing_heights_read_from_the_ems_are_the_cells_maxima` checks it on packed
+    /// the test `landing_heights_and_wasted_space_from_the_ems_and_the_sums_are_the_cells` checks it on packed
     /// cages.
     pub fn landing_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
         self.ems.lowest_floor_over(x, y, x + dx, y + dy)
@@ -247,11 +249,36 @@ impl Bin {
 
     /// The rewards `placement` would earn, without placing it.
     pub fn rewards(&self, p: &Placement) -> Rewards {
+        self.rewards_with(p, self.waste_cells(&p.footprint(), p.z))
+    }
+
+    fn rewards_with(&self, p: &Placement, waste_cells: u64) -> Rewards {
         let v = self.spec.volume() as f64;
         Rewards {
             volume: p.volume() as f64 / v,
-            waste: self.waste_cells(&p.footprint(), p.z) as f64 / v,
+            waste: waste_cells as f64 / v,
         }
+    }
+
+    /// [`Bin::rewards`] of each of `placements`, the same numbers. The policy's features need
+    /// the wasted space under every candidate of a state; their footprints together cover the
+    /// cage's cells many times over, so past one cage of cells the sums come from one table of
+    /// [`HeightSums`] (a footprint's sum in 4 reads) instead of a scan each.
+    pub fn rewards_of(&self, placements: &[Placement]) -> Vec<Rewards> {
+        let cells: u64 = placements.iter().map(|p| p.dx as u64 * p.dy as u64).sum();
+        if cells <= self.heights.len() as u64 {
+            return placements.iter().map(|p| self.rewards(p)).collect();
+        }
+        let sums = HeightSums::of(self);
+        placements
+            .iter()
+            .map(|p| {
+                let fp = p.footprint();
+                let area = p.dx as u64 * p.dy as u64;
+                let under = sums.over(fp.x0 as usize, fp.y0 as usize, fp.x1 as usize, fp.y1 as usize);
+                self.rewards_with(p, p.z as u64 * area - under)
+            })
+            .collect()
     }
 
     /// All feasible placements of `parcel`: the 4 bottom corners of every EMS it fits in, for each
@@ -259,8 +286,9 @@ impl Bin {
     /// Realistic setting). At most `cfg.candidate_cap`, keeping the first by (z, y, x).
     pub fn candidates(&self, parcel: &Parcel, cfg: &PackConfig) -> CandidateSet {
         let sizes = cfg.orientations.of(parcel.dims);
-        let mut raw: Vec<(u8, u16, u16)> =
-            Vec::with_capacity(self.ems.len() * 4 * sizes.as_slice().len());
+        // (orientation, x, y) packed into one integer in that order, so that one comparison
+        // sorts them as the tuples sort.
+        let mut raw: Vec<u64> = Vec::with_capacity(self.ems.len() * 4 * sizes.as_slice().len());
         for e in self.ems.iter() {
             let [ex, ey, ez] = e.size();
             for (o, d) in sizes.iter().enumerate() {
@@ -270,7 +298,7 @@ impl Bin {
                 let (xa, xb) = (e.x0, e.x1 - d.l);
                 let (ya, yb) = (e.y0, e.y1 - d.w);
                 for (x, y) in [(xa, ya), (xb, ya), (xa, yb), (xb, yb)] {
-                    raw.push((o as u8, x, y));
+                    raw.push(((o as u64) << 32) | ((x as u64) << 16) | y as u64);
                 }
             }
         }
@@ -278,13 +306,27 @@ impl Bin {
         raw.dedup();
         let mut out: Vec<Placement> = Vec::with_capacity(raw.len());
         Scratch::with(|scratch| {
-            for &(o, x, y) in &raw {
+            if cfg.stability == StabilityRule::SupportPolygon {
+                scratch.by_top.clear();
+                scratch.by_top.extend(
+                    self.boxes
+                        .iter()
+                        .enumerate()
+                        .map(|(i, b)| ((b.top() as u64) << 32) | i as u64),
+                );
+                scratch.by_top.sort_unstable();
+                scratch.indexed = true;
+            }
+            for &k in &raw {
+                let (o, x, y) = ((k >> 32) as u8, (k >> 16) as u16, k as u16);
                 if let Ok(p) =
                     self.evaluate(parcel, sizes.as_slice()[o as usize], o, x, y, cfg, scratch)
                 {
                     out.push(p);
                 }
             }
+            // The index is this state's.
+            scratch.indexed = false;
         });
         out.sort_unstable_by_key(|p| p.sort_key());
         // A safety offset can move two corners onto the same spot: keep one. Equal (x, y,
@@ -426,7 +468,11 @@ impl Bin {
     /// The support-polygon rule for a box of `mass` over `footprint` landing at `z`; leaves its
     /// contacts, support polygon and load increments in `scratch`.
     fn supported(&self, footprint: Rect, z: u16, mass: f64, scratch: &mut Scratch) -> bool {
-        contacts_under(&self.boxes, footprint, z, &mut scratch.contacts);
+        if scratch.indexed {
+            contacts_at(&self.boxes, &scratch.by_top, footprint, z, &mut scratch.contacts);
+        } else {
+            contacts_under(&self.boxes, footprint, z, &mut scratch.contacts);
+        }
         self.support.check(
             &self.boxes,
             footprint,
@@ -484,6 +530,35 @@ impl Bin {
     }
 }
 
+/// Sums of a height map over any rectangle, from its summed-area table: entry `(x, y)` holds the
+/// sum of the cells `[0, x) × [0, y)`. Integers, so a footprint's sum is the scan's exactly.
+pub(crate) struct HeightSums {
+    l1: usize,
+    table: Vec<u64>,
+}
+
+impl HeightSums {
+    pub(crate) fn of(bin: &Bin) -> Self {
+        let (l, w) = (bin.spec.l as usize, bin.spec.w as usize);
+        let l1 = l + 1;
+        let mut table = vec![0u64; l1 * (w + 1)];
+        for y in 0..w {
+            let mut row = 0u64;
+            for x in 0..l {
+                row += bin.heights[y * l + x] as u64;
+                table[(y + 1) * l1 + x + 1] = table[y * l1 + x + 1] + row;
+            }
+        }
+        HeightSums { l1, table }
+    }
+
+    /// The sum of the heights over `[x0, x1) × [y0, y1)`.
+    pub(crate) fn over(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> u64 {
+        let at = |x: usize, y: usize| self.table[y * self.l1 + x];
+        at(x1, y1) + at(x0, y0) - at(x0, y1) - at(x1, y0)
+    }
+}
+
 /// Buffers of the stability check, kept per thread between calls: a search checks thousands of
 /// placements a decision, and fresh buffers grew by reallocation in every one.
 #[derive(Default)]
@@ -492,6 +567,11 @@ struct Scratch {
     hull: Polygon,
     hull_scratch: HullScratch,
     deltas: Vec<LoadDelta>,
+    /// While [`Bin::candidates`] checks one state's placements (`indexed`): its boxes'
+    /// `(top << 32) | index` sorted, so that the contacts at a height are found without reading
+    /// every box.
+    by_top: Vec<u64>,
+    indexed: bool,
 }
 
 impl Scratch {
@@ -654,7 +734,7 @@ mod tests {
     }
 
     #[test]
-    fn landing_heights_read_from_the_ems_are_the_cells_maxima() {
+    fn landing_heights_and_wasted_space_from_the_ems_and_the_sums_are_the_cells() {
         // Irregular piles: parcels of seeded sizes, each placed at a seeded one of its
         // candidates, in a small bin and in the cage; after every placement every footprint of a
         // few sizes is checked at every position.
@@ -679,6 +759,21 @@ mod tests {
                     continue;
                 }
                 let pick = set.placements[next(set.len() as u64) as usize];
+                // The wasted space of many candidates, from the table and one by one.
+                let next_set = bin.candidates(&p, &c).placements;
+                let one_by_one: Vec<Rewards> = next_set.iter().map(|q| bin.rewards(q)).collect();
+                assert_eq!(bin.rewards_of(&next_set), one_by_one);
+                // The contacts found through the index of tops are the full scan's.
+                let mut by_top: Vec<u64> = (bin.boxes().iter().enumerate())
+                    .map(|(i, b)| ((b.top() as u64) << 32) | i as u64)
+                    .collect();
+                by_top.sort_unstable();
+                let (mut all, mut indexed) = (Vec::new(), Vec::new());
+                for q in &next_set {
+                    contacts_under(bin.boxes(), q.footprint(), q.z, &mut all);
+                    contacts_at(bin.boxes(), &by_top, q.footprint(), q.z, &mut indexed);
+                    assert_eq!(all, indexed, "contacts under {q:?}");
+                }
                 bin.place(&p, &pick);
                 most_ems = most_ems.max(bin.ems_count());
                 for (dx, dy) in [(1, 1), (2, 3), (l / 3, w / 4), (l / 2, w / 2), (l, w)] {

@@ -1,7 +1,7 @@
 //! Other ways to enumerate placements, for the heuristics that the literature defines over them:
 //! per EMS corner (keeping which EMS a placement came from) and over every grid position.
 
-use super::bin::{Bin, Placement};
+use super::bin::{Bin, HeightSums, Placement};
 use super::config::{PackConfig, Setting};
 use super::ems::Ems;
 use super::envelope::{grasp_in, wall_shift};
@@ -100,15 +100,7 @@ impl Bin {
         let spec = self.spec();
         let (l, w) = (spec.l as usize, spec.w as usize);
         let heights = self.heights();
-        // Summed-area table for height sums under any footprint.
-        let mut sat = vec![0u64; (l + 1) * (w + 1)];
-        for y in 0..w {
-            let mut row = 0u64;
-            for x in 0..l {
-                row += heights[y * l + x] as u64;
-                sat[(y + 1) * (l + 1) + x + 1] = sat[y * (l + 1) + x + 1] + row;
-            }
-        }
+        let sums = HeightSums::of(self);
         let mut out = Vec::new();
         let mut rowmax: Vec<Vec<u16>> = Vec::with_capacity(w);
         let mut buf = Vec::new();
@@ -139,8 +131,7 @@ impl Bin {
                     {
                         continue;
                     }
-                    let s = |xx: usize, yy: usize| sat[yy * (l + 1) + xx];
-                    let height_sum = s(x + dx, y + dy) + s(x, y) - s(x, y + dy) - s(x + dx, y);
+                    let height_sum = sums.over(x, y, x + dx, y + dy);
                     out.push(Position {
                         x: x as u16,
                         y: y as u16,

@@ -84,6 +84,33 @@ pub(crate) fn contacts_under(boxes: &[PlacedBox], footprint: Rect, z: u16, out: 
     }
 }
 
+/// [`contacts_under`] with the boxes' `(top << 32) | index` sorted (`by_top`): the same
+/// contacts in the same order (by index), reading only the boxes whose top is `z`.
+pub(crate) fn contacts_at(
+    boxes: &[PlacedBox],
+    by_top: &[u64],
+    footprint: Rect,
+    z: u16,
+    out: &mut Vec<Contact>,
+) {
+    out.clear();
+    if z == 0 {
+        return;
+    }
+    let key = (z as u64) << 32;
+    let from = by_top.partition_point(|&k| k < key);
+    for &k in &by_top[from..] {
+        if k >> 32 != z as u64 {
+            break;
+        }
+        let i = k as u32;
+        let patch = boxes[i as usize].footprint().intersect(&footprint);
+        if !patch.is_empty() {
+            out.push(Contact { below: i, patch });
+        }
+    }
+}
+
 fn patch_moment(mass: f64, patch: &Rect) -> Vector2<f64> {
     patch.centre().coords * mass
 }
