@@ -227,7 +227,7 @@ impl Bin {
     /// so when `m` is under the ceiling it lies inside some maximal one, whose floor is then at
     /// most `m`: the lowest such floor is `m`. When `m` is the ceiling no EMS holds the footprint
     /// and the answer is the ceiling. The EMS are all the maximal spaces (see [`super::ems`]);
-    /// the test `landing_heights_and_wasted_space_from_the_ems_and_the_sums_are_the_cells` checks it on packed
+    /// the test `landing_heights_and_contacts_from_the_ems_and_the_tops_are_the_scans` checks it on packed
     /// cages.
     pub fn landing_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
         self.ems.lowest_floor_over(x, y, x + dx, y + dy)
@@ -249,36 +249,11 @@ impl Bin {
 
     /// The rewards `placement` would earn, without placing it.
     pub fn rewards(&self, p: &Placement) -> Rewards {
-        self.rewards_with(p, self.waste_cells(&p.footprint(), p.z))
-    }
-
-    fn rewards_with(&self, p: &Placement, waste_cells: u64) -> Rewards {
         let v = self.spec.volume() as f64;
         Rewards {
             volume: p.volume() as f64 / v,
-            waste: waste_cells as f64 / v,
+            waste: self.waste_cells(&p.footprint(), p.z) as f64 / v,
         }
-    }
-
-    /// [`Bin::rewards`] of each of `placements`, the same numbers. The policy's features need
-    /// the wasted space under every candidate of a state; their footprints together cover the
-    /// cage's cells many times over, so past one cage of cells the sums come from one table of
-    /// [`HeightSums`] (a footprint's sum in 4 reads) instead of a scan each.
-    pub fn rewards_of(&self, placements: &[Placement]) -> Vec<Rewards> {
-        let cells: u64 = placements.iter().map(|p| p.dx as u64 * p.dy as u64).sum();
-        if cells <= self.heights.len() as u64 {
-            return placements.iter().map(|p| self.rewards(p)).collect();
-        }
-        let sums = HeightSums::of(self);
-        placements
-            .iter()
-            .map(|p| {
-                let fp = p.footprint();
-                let area = p.dx as u64 * p.dy as u64;
-                let under = sums.over(fp.x0 as usize, fp.y0 as usize, fp.x1 as usize, fp.y1 as usize);
-                self.rewards_with(p, p.z as u64 * area - under)
-            })
-            .collect()
     }
 
     /// All feasible placements of `parcel`: the 4 bottom corners of every EMS it fits in, for each
@@ -469,7 +444,13 @@ impl Bin {
     /// contacts, support polygon and load increments in `scratch`.
     fn supported(&self, footprint: Rect, z: u16, mass: f64, scratch: &mut Scratch) -> bool {
         if scratch.indexed {
-            contacts_at(&self.boxes, &scratch.by_top, footprint, z, &mut scratch.contacts);
+            contacts_at(
+                &self.boxes,
+                &scratch.by_top,
+                footprint,
+                z,
+                &mut scratch.contacts,
+            );
         } else {
             contacts_under(&self.boxes, footprint, z, &mut scratch.contacts);
         }
@@ -481,6 +462,7 @@ impl Bin {
             &mut scratch.hull,
             &mut scratch.hull_scratch,
             &mut scratch.deltas,
+            &mut scratch.pending,
         )
     }
 
@@ -530,7 +512,9 @@ impl Bin {
     }
 }
 
-/// Sums of a height map over any rectangle, from its summed-area table: entry `(x, y)` holds the
+/// Sums of a height map over any rectangle, from its summed-area table (for the scan of every
+/// grid position; for a state's few dozen candidates the table cost more than a scan of each,
+/// `perf` 8.6% against 4.4%): entry `(x, y)` holds the
 /// sum of the cells `[0, x) × [0, y)`. Integers, so a footprint's sum is the scan's exactly.
 pub(crate) struct HeightSums {
     l1: usize,
@@ -567,6 +551,7 @@ struct Scratch {
     hull: Polygon,
     hull_scratch: HullScratch,
     deltas: Vec<LoadDelta>,
+    pending: Vec<LoadDelta>,
     /// While [`Bin::candidates`] checks one state's placements (`indexed`): its boxes'
     /// `(top << 32) | index` sorted, so that the contacts at a height are found without reading
     /// every box.
@@ -734,7 +719,7 @@ mod tests {
     }
 
     #[test]
-    fn landing_heights_and_wasted_space_from_the_ems_and_the_sums_are_the_cells() {
+    fn landing_heights_and_contacts_from_the_ems_and_the_tops_are_the_scans() {
         // Irregular piles: parcels of seeded sizes, each placed at a seeded one of its
         // candidates, in a small bin and in the cage; after every placement every footprint of a
         // few sizes is checked at every position.
@@ -744,7 +729,11 @@ mod tests {
             (seed >> 33) % n
         };
         for (c, sizes, parcels) in [
-            (cfg(BinSpec { l: 12, w: 9, h: 14 }, StabilityRule::None), 5, 60),
+            (
+                cfg(BinSpec { l: 12, w: 9, h: 14 }, StabilityRule::None),
+                5,
+                60,
+            ),
             (PackConfig::default(), 30, 40),
         ] {
             let mut bin = Bin::new(c.bin);
@@ -759,10 +748,7 @@ mod tests {
                     continue;
                 }
                 let pick = set.placements[next(set.len() as u64) as usize];
-                // The wasted space of many candidates, from the table and one by one.
                 let next_set = bin.candidates(&p, &c).placements;
-                let one_by_one: Vec<Rewards> = next_set.iter().map(|q| bin.rewards(q)).collect();
-                assert_eq!(bin.rewards_of(&next_set), one_by_one);
                 // The contacts found through the index of tops are the full scan's.
                 let mut by_top: Vec<u64> = (bin.boxes().iter().enumerate())
                     .map(|(i, b)| ((b.top() as u64) << 32) | i as u64)

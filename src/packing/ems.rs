@@ -169,7 +169,8 @@ impl EmsList {
         let mut lowest = self.ceiling;
         // SAFETY: every load reads 16 values at `i < steps·16 ≤ len` of a column of `len`.
         unsafe {
-            let load = |v: &[u16], i: usize| _mm256_loadu_si256(v.as_ptr().add(i) as *const __m256i);
+            let load =
+                |v: &[u16], i: usize| _mm256_loadu_si256(v.as_ptr().add(i) as *const __m256i);
             let (qx0, qy0) = (_mm256_set1_epi16(x0 as i16), _mm256_set1_epi16(y0 as i16));
             let (qx1, qy1) = (_mm256_set1_epi16(x1 as i16), _mm256_set1_epi16(y1 as i16));
             let ceiling = _mm256_set1_epi16(self.ceiling as i16);
@@ -187,7 +188,8 @@ impl EmsList {
                 m = _mm256_min_epu16(m, z);
             }
             if steps > 0 {
-                let half = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+                let half =
+                    _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
                 // The smallest of eight unsigned 16-bit lanes is the first of minpos.
                 lowest = lowest.min(_mm_extract_epi16::<0>(_mm_minpos_epu16(half)) as u16);
             }

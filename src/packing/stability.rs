@@ -136,6 +136,7 @@ impl SupportGraph {
         hull: &mut Polygon,
         hull_scratch: &mut HullScratch,
         deltas: &mut Vec<LoadDelta>,
+        pending: &mut Vec<LoadDelta>,
     ) -> bool {
         deltas.clear();
         hull.points.clear();
@@ -152,17 +153,15 @@ impl SupportGraph {
             return false;
         }
         let total: f64 = contacts.iter().map(|c| c.patch.area() as f64).sum();
-        let mut pending: Vec<LoadDelta> = contacts
-            .iter()
-            .map(|c| {
-                let m = mass * c.patch.area() as f64 / total;
-                LoadDelta {
-                    node: c.below,
-                    mass: m,
-                    moment: patch_moment(m, &c.patch),
-                }
-            })
-            .collect();
+        pending.clear();
+        pending.extend(contacts.iter().map(|c| {
+            let m = mass * c.patch.area() as f64 / total;
+            LoadDelta {
+                node: c.below,
+                mass: m,
+                moment: patch_moment(m, &c.patch),
+            }
+        }));
         // Boxes higher up pass their load down first, so take the highest pending box each time.
         while !pending.is_empty() {
             let (pos, _) = pending

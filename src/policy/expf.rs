@@ -236,21 +236,21 @@ mod tests {
     /// Where libm is not glibc's FMA build (another libc, a CPU without FMA) its results may
     /// differ in the last bit near a halfway case, so there it checks one unit in the last place.
     fn against_libm(stride: u32) -> usize {
-        let exact = cfg!(all(target_os = "linux", target_env = "gnu", target_arch = "x86_64"))
-            && {
-                #[cfg(target_arch = "x86_64")]
-                {
-                    std::arch::is_x86_feature_detected!("fma")
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                {
-                    false
-                }
-            };
-        let ranges = [
-            (0u32, HIGH.to_bits()),
-            (0x8000_0000u32, LOW.to_bits()),
-        ];
+        let exact = cfg!(all(
+            target_os = "linux",
+            target_env = "gnu",
+            target_arch = "x86_64"
+        )) && {
+            #[cfg(target_arch = "x86_64")]
+            {
+                std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                false
+            }
+        };
+        let ranges = [(0u32, HIGH.to_bits()), (0x8000_0000u32, LOW.to_bits())];
         let mut checked = 0;
         let mut buf = Vec::with_capacity(4096);
         for (a, b) in ranges {

@@ -7,8 +7,8 @@
 
 pub mod backbone;
 pub mod blocks;
-pub mod features;
 pub mod expf;
+pub mod features;
 pub mod gemm;
 pub mod gopt;
 pub mod heuristics;

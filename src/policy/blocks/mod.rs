@@ -18,8 +18,8 @@ mod shapes;
 #[cfg(test)]
 mod tests;
 
-use super::gemm::Operand;
 use super::expf;
+use super::gemm::Operand;
 
 pub use adam::{Adam, AdamConfig, clip_grad};
 #[cfg(test)]
@@ -141,7 +141,11 @@ fn max_of(v: &[f32]) -> f32 {
             *a = a.max(x);
         }
     }
-    let tail = chunks.remainder().iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let tail = chunks
+        .remainder()
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, f32::max);
     acc.iter().copied().fold(tail, f32::max)
 }
 

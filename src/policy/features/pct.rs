@@ -80,8 +80,8 @@ pub fn policy_input(bin: &Bin, cands: &[Placement], queue: &[Parcel], cfg: Sight
     let (l, w, h) = (s.l as f32, s.w as f32, s.h as f32);
     let vol = s.volume() as f64;
     inp.cands.reserve(cands.len() * CAND_F);
-    for (p, r) in cands.iter().zip(bin.rewards_of(cands)) {
-        let waste_cells = r.waste * vol;
+    for p in cands {
+        let waste_cells = bin.rewards(p).waste * vol;
         let waste = (waste_cells / (p.dx as f64 * p.dy as f64 * s.h as f64)) as f32;
         inp.cands.extend_from_slice(&[
             p.x as f32 / l,
