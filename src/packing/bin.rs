@@ -303,7 +303,12 @@ impl Bin {
             // The index is this state's.
             scratch.indexed = false;
         });
-        out.sort_unstable_by_key(|p| p.sort_key());
+        // The key packed into one integer orders as the tuple does, so the sort makes the same
+        // moves (and keeps the same one of equal keys), with one comparison each.
+        out.sort_unstable_by_key(|p| {
+            let (z, y, x, o) = p.sort_key();
+            ((z as u64) << 48) | ((y as u64) << 32) | ((x as u64) << 16) | o as u64
+        });
         // A safety offset can move two corners onto the same spot: keep one. Equal (x, y,
         // orientation) means equal z, so duplicates are neighbours in this order.
         out.dedup_by_key(|p| (p.x, p.y, p.orientation));
