@@ -227,7 +227,7 @@ impl Bin {
     /// so when `m` is under the ceiling it lies inside some maximal one, whose floor is then at
     /// most `m`: the lowest such floor is `m`. When `m` is the ceiling no EMS holds the footprint
     /// and the answer is the ceiling. The EMS are all the maximal spaces (see [`super::ems`]);
-    /// the test `landing_heights_and_contacts_from_the_ems_and_the_tops_are_the_scans` checks it on packed
+    /// the test `landing_heights_contacts_and_waste_from_the_ems_tops_and_lanes_are_the_scans` checks it on packed
     /// cages.
     pub fn landing_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
         self.ems.lowest_floor_over(x, y, x + dx, y + dy)
@@ -235,6 +235,17 @@ impl Bin {
 
     /// Wasted-space penalty of a box with footprint `fp` landing at `z` (in cells, not normalised).
     fn waste_cells(&self, fp: &Rect, z: u16) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2; the footprint lies inside the height map.
+                return unsafe { self.waste_cells_avx2(fp, z) };
+            }
+        }
+        self.waste_cells_scan(fp, z)
+    }
+
+    fn waste_cells_scan(&self, fp: &Rect, z: u16) -> u64 {
         let l = self.spec.l as usize;
         let mut sum = 0u64;
         for row in fp.y0 as usize..fp.y1 as usize {
@@ -245,6 +256,44 @@ impl Bin {
             sum += z as u64 * s.len() as u64 - heights;
         }
         sum
+    }
+
+    /// [`Bin::waste_cells`] with the footprint's columns summed eight at a time down its rows in
+    /// 32-bit lanes, one reduction at the end instead of one per row (the policy's features ask
+    /// it for every candidate: 4% of an MPC decision in `perf` with the row-by-row scan).
+    /// Integers, so the same number; each lane adds at most `rows · ⌈columns / 8⌉` heights, and
+    /// a footprint too large for that to fit 32 bits takes the plain scan.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn waste_cells_avx2(&self, fp: &Rect, z: u16) -> u64 {
+        use std::arch::x86_64::*;
+        let l = self.spec.l as usize;
+        let (x0, x1) = (fp.x0 as usize, fp.x1 as usize);
+        let (y0, y1) = (fp.y0 as usize, fp.y1 as usize);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        let per_lane = dy as u64 * dx.div_ceil(8) as u64 * u16::MAX as u64;
+        if per_lane > u32::MAX as u64 {
+            return self.waste_cells_scan(fp, z);
+        }
+        let full = dx / 8 * 8;
+        let mut acc = _mm256_setzero_si256();
+        let mut tail = 0u64;
+        for row in y0..y1 {
+            let s = &self.heights[row * l + x0..row * l + x1];
+            let mut c = 0;
+            while c < full {
+                // SAFETY: `c + 8 ≤ dx`, so the 8 values read lie in `s`.
+                let v = unsafe { _mm_loadu_si128(s.as_ptr().add(c) as *const __m128i) };
+                acc = _mm256_add_epi32(acc, _mm256_cvtepu16_epi32(v));
+                c += 8;
+            }
+            tail += s[full..].iter().map(|&h| h as u64).sum::<u64>();
+        }
+        let mut lanes = [0u32; 8];
+        // SAFETY: `lanes` holds 8 u32.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc) };
+        let heights = lanes.iter().map(|&v| v as u64).sum::<u64>() + tail;
+        z as u64 * (dx * dy) as u64 - heights
     }
 
     /// The rewards `placement` would earn, without placing it.
@@ -724,7 +773,7 @@ mod tests {
     }
 
     #[test]
-    fn landing_heights_and_contacts_from_the_ems_and_the_tops_are_the_scans() {
+    fn landing_heights_contacts_and_waste_from_the_ems_tops_and_lanes_are_the_scans() {
         // Irregular piles: parcels of seeded sizes, each placed at a seeded one of its
         // candidates, in a small bin and in the cage; after every placement every footprint of a
         // few sizes is checked at every position.
@@ -754,6 +803,14 @@ mod tests {
                 }
                 let pick = set.placements[next(set.len() as u64) as usize];
                 let next_set = bin.candidates(&p, &c).placements;
+                for q in &next_set {
+                    let (fp, z) = (q.footprint(), q.z);
+                    assert_eq!(
+                        bin.waste_cells(&fp, z),
+                        bin.waste_cells_scan(&fp, z),
+                        "{q:?}"
+                    );
+                }
                 // The contacts found through the index of tops are the full scan's.
                 let mut by_top: Vec<u64> = (bin.boxes().iter().enumerate())
                     .map(|(i, b)| ((b.top() as u64) << 32) | i as u64)
