@@ -262,7 +262,8 @@ impl Bin {
     /// 32-bit lanes, one reduction at the end instead of one per row (the policy's features ask
     /// it for every candidate: 4% of an MPC decision in `perf` with the row-by-row scan).
     /// Integers, so the same number; each lane adds at most `rows · ⌈columns / 8⌉` heights, and
-    /// a footprint too large for that to fit 32 bits takes the plain scan.
+    /// a footprint too large for that to fit 32 bits, or under 8 columns wide, takes the plain
+    /// scan.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn waste_cells_avx2(&self, fp: &Rect, z: u16) -> u64 {
@@ -275,11 +276,19 @@ impl Bin {
         if per_lane > u32::MAX as u64 {
             return self.waste_cells_scan(fp, z);
         }
+        if dx < 8 {
+            return self.waste_cells_scan(fp, z);
+        }
         let full = dx / 8 * 8;
-        let mut acc = _mm256_setzero_si256();
-        let mut tail = 0u64;
-        for row in y0..y1 {
+        // The last columns through the row's last 8, with the lanes already counted masked off.
+        let rem = (dx - full) as i32;
+        let keep = _mm256_cmpgt_epi32(
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+            _mm256_set1_epi32(7 - rem),
+        );
+        let row_sum = |row: usize, acc: __m256i| {
             let s = &self.heights[row * l + x0..row * l + x1];
+            let mut acc = acc;
             let mut c = 0;
             while c < full {
                 // SAFETY: `c + 8 ≤ dx`, so the 8 values read lie in `s`.
@@ -287,12 +296,35 @@ impl Bin {
                 acc = _mm256_add_epi32(acc, _mm256_cvtepu16_epi32(v));
                 c += 8;
             }
-            tail += s[full..].iter().map(|&h| h as u64).sum::<u64>();
+            if rem > 0 {
+                // SAFETY: `dx ≥ 8`, so `[dx − 8, dx)` lies in `s`.
+                let v = unsafe { _mm_loadu_si128(s.as_ptr().add(dx - 8) as *const __m128i) };
+                acc = _mm256_add_epi32(acc, _mm256_and_si256(_mm256_cvtepu16_epi32(v), keep));
+            }
+            acc
+        };
+        // Two sums, even and odd rows, so that the adds are two chains, not one.
+        let (mut even, mut odd) = (_mm256_setzero_si256(), _mm256_setzero_si256());
+        let mut row = y0;
+        while row + 1 < y1 {
+            even = row_sum(row, even);
+            odd = row_sum(row + 1, odd);
+            row += 2;
+        }
+        if row < y1 {
+            even = row_sum(row, even);
         }
         let mut lanes = [0u32; 8];
         // SAFETY: `lanes` holds 8 u32.
-        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, acc) };
-        let heights = lanes.iter().map(|&v| v as u64).sum::<u64>() + tail;
+        unsafe {
+            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, even);
+        }
+        let mut heights = lanes.iter().map(|&v| v as u64).sum::<u64>();
+        // SAFETY: as above.
+        unsafe {
+            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, odd);
+        }
+        heights += lanes.iter().map(|&v| v as u64).sum::<u64>();
         z as u64 * (dx * dy) as u64 - heights
     }
 

@@ -167,7 +167,7 @@ impl EmsList {
         let n = self.len();
         let steps = n / LANES;
         let mut lowest = self.ceiling;
-        // SAFETY: every load reads 16 values at `i < steps·16 ≤ len` of a column of `len`.
+        // SAFETY: every load reads 16 values at `i ≤ len − 16` of a column of `len`.
         unsafe {
             let load =
                 |v: &[u16], i: usize| _mm256_loadu_si256(v.as_ptr().add(i) as *const __m256i);
@@ -175,8 +175,10 @@ impl EmsList {
             let (qx1, qy1) = (_mm256_set1_epi16(x1 as i16), _mm256_set1_epi16(y1 as i16));
             let ceiling = _mm256_set1_epi16(self.ceiling as i16);
             let mut m = ceiling;
-            for step in 0..steps {
-                let i = step * LANES;
+            // The last 16 again when the count is not a multiple: a min does not mind seeing an
+            // EMS twice.
+            let tail = (n % LANES != 0 && steps > 0).then_some(n - LANES);
+            for i in (0..steps).map(|s| s * LANES).chain(tail) {
                 // a ≤ q as max(a, q) = q, and c ≥ q as min(c, q) = q, unsigned.
                 let le = |a: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_max_epu16(a, q), q);
                 let ge = |c: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_min_epu16(c, q), q);
@@ -194,7 +196,11 @@ impl EmsList {
                 lowest = lowest.min(_mm_extract_epi16::<0>(_mm_minpos_epu16(half)) as u16);
             }
         }
-        self.lowest_floor_from(steps * LANES, x0, y0, x1, y1, lowest)
+        if steps > 0 {
+            lowest
+        } else {
+            self.lowest_floor_from(0, x0, y0, x1, y1, lowest)
+        }
     }
 
     /// Cuts the column `[x0, x1) × [y0, y1) × [0, top)` out of the list.
