@@ -177,7 +177,7 @@ impl EmsList {
             let mut m = ceiling;
             // The last 16 again when the count is not a multiple: a min does not mind seeing an
             // EMS twice.
-            let tail = (!n.is_multiple_of(LANES) && steps > 0).then_some(n - LANES);
+            let tail = (!n.is_multiple_of(LANES) && steps > 0).then(|| n - LANES);
             for i in (0..steps).map(|s| s * LANES).chain(tail) {
                 // a ≤ q as max(a, q) = q, and c ≥ q as min(c, q) = q, unsigned.
                 let le = |a: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_max_epu16(a, q), q);
