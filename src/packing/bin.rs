@@ -7,7 +7,7 @@ use super::ems::{Ems, EmsList};
 use super::envelope::{grasp_in, gripper_cells, wall_shift};
 use super::geometry::{HullScratch, Polygon, Rect};
 use super::stability::{
-    Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_at, contacts_under,
+    Contact, LoadDelta, SupportGraph, area_corners_stable, contacts_at, contacts_under, index_tops,
 };
 use crate::packing::BinSpec;
 use crate::parcel::{Dims, Parcel};
@@ -227,8 +227,8 @@ impl Bin {
     /// so when `m` is under the ceiling it lies inside some maximal one, whose floor is then at
     /// most `m`: the lowest such floor is `m`. When `m` is the ceiling no EMS holds the footprint
     /// and the answer is the ceiling. The EMS are all the maximal spaces (see [`super::ems`]);
-    /// the test `landing_heights_contacts_and_waste_from_the_ems_tops_and_lanes_are_the_scans` checks it on packed
-    /// cages.
+    /// the test `landing_heights_contacts_and_waste_from_the_ems_tops_and_lanes_are_the_scans`
+    /// checks it on packed cages.
     pub fn landing_height(&self, x: u16, y: u16, dx: u16, dy: u16) -> u16 {
         self.ems.lowest_floor_over(x, y, x + dx, y + dy)
     }
@@ -273,10 +273,7 @@ impl Bin {
         let (y0, y1) = (fp.y0 as usize, fp.y1 as usize);
         let (dx, dy) = (x1 - x0, y1 - y0);
         let per_lane = dy as u64 * dx.div_ceil(8) as u64 * u16::MAX as u64;
-        if per_lane > u32::MAX as u64 {
-            return self.waste_cells_scan(fp, z);
-        }
-        if dx < 8 {
+        if dx < 8 || per_lane > u32::MAX as u64 {
             return self.waste_cells_scan(fp, z);
         }
         let full = dx / 8 * 8;
@@ -314,17 +311,16 @@ impl Bin {
         if row < y1 {
             even = row_sum(row, even);
         }
+        // Both chains together still add at most `per_lane` a lane.
         let mut lanes = [0u32; 8];
         // SAFETY: `lanes` holds 8 u32.
         unsafe {
-            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, even);
+            _mm256_storeu_si256(
+                lanes.as_mut_ptr() as *mut __m256i,
+                _mm256_add_epi32(even, odd),
+            );
         }
-        let mut heights = lanes.iter().map(|&v| v as u64).sum::<u64>();
-        // SAFETY: as above.
-        unsafe {
-            _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, odd);
-        }
-        heights += lanes.iter().map(|&v| v as u64).sum::<u64>();
+        let heights = lanes.iter().map(|&v| v as u64).sum::<u64>();
         z as u64 * (dx * dy) as u64 - heights
     }
 
@@ -363,14 +359,7 @@ impl Bin {
         let mut out: Vec<Placement> = Vec::with_capacity(raw.len());
         Scratch::with(|scratch| {
             if cfg.stability == StabilityRule::SupportPolygon {
-                scratch.by_top.clear();
-                scratch.by_top.extend(
-                    self.boxes
-                        .iter()
-                        .enumerate()
-                        .map(|(i, b)| ((b.top() as u64) << 32) | i as u64),
-                );
-                scratch.by_top.sort_unstable();
+                index_tops(&self.boxes, &mut scratch.by_top);
                 scratch.indexed = true;
             }
             for &k in &raw {
@@ -598,10 +587,10 @@ impl Bin {
     }
 }
 
-/// Sums of a height map over any rectangle, from its summed-area table (for the scan of every
-/// grid position; for a state's few dozen candidates the table cost more than a scan of each,
-/// `perf` 8.6% against 4.4%): entry `(x, y)` holds the
-/// sum of the cells `[0, x) × [0, y)`. Integers, so a footprint's sum is the scan's exactly.
+/// Sums of a height map over any rectangle, from its summed-area table: entry `(x, y)` holds the
+/// sum of the cells `[0, x) × [0, y)`. Integers, so a footprint's sum is the scan's exactly. For
+/// the scan of every grid position; a state's few dozen candidates scan their footprints instead
+/// (the table cost more, `perf` 8.6% against 4.4%).
 pub(crate) struct HeightSums {
     l1: usize,
     table: Vec<u64>,
@@ -844,10 +833,8 @@ mod tests {
                     );
                 }
                 // The contacts found through the index of tops are the full scan's.
-                let mut by_top: Vec<u64> = (bin.boxes().iter().enumerate())
-                    .map(|(i, b)| ((b.top() as u64) << 32) | i as u64)
-                    .collect();
-                by_top.sort_unstable();
+                let mut by_top = Vec::new();
+                index_tops(bin.boxes(), &mut by_top);
                 let (mut all, mut indexed) = (Vec::new(), Vec::new());
                 for q in &next_set {
                     contacts_under(bin.boxes(), q.footprint(), q.z, &mut all);

@@ -147,12 +147,12 @@ impl EmsList {
                 return unsafe { self.lowest_floor_avx2(x0, y0, x1, y1) };
             }
         }
-        self.lowest_floor_from(0, x0, y0, x1, y1, self.ceiling)
+        self.lowest_floor_scan(x0, y0, x1, y1)
     }
 
-    /// [`EmsList::lowest_floor_over`] over the EMS from `from` on, starting from `m`.
-    fn lowest_floor_from(&self, from: usize, x0: u16, y0: u16, x1: u16, y1: u16, m: u16) -> u16 {
-        (from..self.len()).fold(m, |m, i| {
+    /// [`EmsList::lowest_floor_over`] one EMS at a time.
+    fn lowest_floor_scan(&self, x0: u16, y0: u16, x1: u16, y1: u16) -> u16 {
+        (0..self.len()).fold(self.ceiling, |m, i| {
             let holds =
                 (self.x0[i] <= x0) & (self.y0[i] <= y0) & (self.x1[i] >= x1) & (self.y1[i] >= y1);
             if holds { m.min(self.z0[i]) } else { m }
@@ -165,8 +165,9 @@ impl EmsList {
         use std::arch::x86_64::*;
         const LANES: usize = 16;
         let n = self.len();
-        let steps = n / LANES;
-        let mut lowest = self.ceiling;
+        if n < LANES {
+            return self.lowest_floor_scan(x0, y0, x1, y1);
+        }
         // SAFETY: every load reads 16 values at `i ≤ len − 16` of a column of `len`.
         unsafe {
             let load =
@@ -177,8 +178,8 @@ impl EmsList {
             let mut m = ceiling;
             // The last 16 again when the count is not a multiple: a min does not mind seeing an
             // EMS twice.
-            let tail = (!n.is_multiple_of(LANES) && steps > 0).then(|| n - LANES);
-            for i in (0..steps).map(|s| s * LANES).chain(tail) {
+            let tail = (!n.is_multiple_of(LANES)).then(|| n - LANES);
+            for i in (0..n / LANES).map(|s| s * LANES).chain(tail) {
                 // a ≤ q as max(a, q) = q, and c ≥ q as min(c, q) = q, unsigned.
                 let le = |a: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_max_epu16(a, q), q);
                 let ge = |c: __m256i, q: __m256i| _mm256_cmpeq_epi16(_mm256_min_epu16(c, q), q);
@@ -189,17 +190,9 @@ impl EmsList {
                 let z = _mm256_blendv_epi8(ceiling, load(&self.z0, i), holds);
                 m = _mm256_min_epu16(m, z);
             }
-            if steps > 0 {
-                let half =
-                    _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
-                // The smallest of eight unsigned 16-bit lanes is the first of minpos.
-                lowest = lowest.min(_mm_extract_epi16::<0>(_mm_minpos_epu16(half)) as u16);
-            }
-        }
-        if steps > 0 {
-            lowest
-        } else {
-            self.lowest_floor_from(0, x0, y0, x1, y1, lowest)
+            let half = _mm_min_epu16(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+            // The smallest of eight unsigned 16-bit lanes is the first of minpos.
+            _mm_extract_epi16::<0>(_mm_minpos_epu16(half)) as u16
         }
     }
 

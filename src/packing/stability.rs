@@ -66,29 +66,43 @@ pub(crate) struct LoadDelta {
 
 /// Boxes whose top is at `z` and that overlap `footprint`, with the overlap as contact patch.
 pub(crate) fn contacts_under(boxes: &[PlacedBox], footprint: Rect, z: u16, out: &mut Vec<Contact>) {
-    out.clear();
-    if z == 0 {
-        return;
-    }
-    for (i, b) in boxes.iter().enumerate() {
-        if b.z + b.dz != z {
-            continue;
-        }
-        let patch = b.footprint().intersect(&footprint);
-        if !patch.is_empty() {
-            out.push(Contact {
-                below: i as u32,
-                patch,
-            });
-        }
-    }
+    let at_z = (0..boxes.len() as u32).filter(|&i| boxes[i as usize].top() == z);
+    contacts_among(boxes, at_z, footprint, z, out);
 }
 
-/// [`contacts_under`] with the boxes' `(top << 32) | index` sorted (`by_top`): the same
-/// contacts in the same order (by index), reading only the boxes whose top is `z`.
+/// The index [`contacts_at`] reads: each box's `(top << 32) | index`, sorted.
+pub(crate) fn index_tops(boxes: &[PlacedBox], out: &mut Vec<u64>) {
+    out.clear();
+    out.extend(
+        boxes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| ((b.top() as u64) << 32) | i as u64),
+    );
+    out.sort_unstable();
+}
+
+/// [`contacts_under`] through `by_top` (from [`index_tops`]): the same contacts in the same order
+/// (by index), reading only the boxes whose top is `z`.
 pub(crate) fn contacts_at(
     boxes: &[PlacedBox],
     by_top: &[u64],
+    footprint: Rect,
+    z: u16,
+    out: &mut Vec<Contact>,
+) {
+    let from = by_top.partition_point(|&k| k < (z as u64) << 32);
+    let at_z = by_top[from..]
+        .iter()
+        .take_while(|&&k| k >> 32 == z as u64)
+        .map(|&k| k as u32);
+    contacts_among(boxes, at_z, footprint, z, out);
+}
+
+/// The contacts of a box over `footprint` at `z` with `at_z`, boxes whose top is `z`, in order.
+fn contacts_among(
+    boxes: &[PlacedBox],
+    at_z: impl Iterator<Item = u32>,
     footprint: Rect,
     z: u16,
     out: &mut Vec<Contact>,
@@ -97,16 +111,10 @@ pub(crate) fn contacts_at(
     if z == 0 {
         return;
     }
-    let key = (z as u64) << 32;
-    let from = by_top.partition_point(|&k| k < key);
-    for &k in &by_top[from..] {
-        if k >> 32 != z as u64 {
-            break;
-        }
-        let i = k as u32;
-        let patch = boxes[i as usize].footprint().intersect(&footprint);
+    for below in at_z {
+        let patch = boxes[below as usize].footprint().intersect(&footprint);
         if !patch.is_empty() {
-            out.push(Contact { below: i, patch });
+            out.push(Contact { below, patch });
         }
     }
 }

@@ -97,10 +97,10 @@ fn main_path(x: f32) -> f32 {
     (y * s) as f32
 }
 
-/// `e^x` with libm's answers outside the main path: 0 below [`LOW`] (and at −∞), +∞ above
-/// [`HIGH`], NaN for NaN.
+/// `e^x` of one value, as `f32::exp` gives it on glibc with FMA: the main path, and libm's
+/// answers outside it: 0 below [`LOW`] (and at −∞), +∞ above [`HIGH`], NaN for NaN.
 #[inline(always)]
-fn exp_one(x: f32) -> f32 {
+pub fn exp(x: f32) -> f32 {
     let y = main_path(x.clamp(LOW, HIGH));
     if x > HIGH {
         f32::INFINITY
@@ -111,11 +111,6 @@ fn exp_one(x: f32) -> f32 {
     } else {
         y
     }
-}
-
-/// `e^x` of one value, as `f32::exp` gives it on glibc with FMA.
-pub fn exp(x: f32) -> f32 {
-    exp_one(x)
 }
 
 /// Replaces every value of `v` by its `e^x`.
@@ -130,12 +125,12 @@ pub fn exp_in_place(v: &mut [f32]) {
         }
     }
     for x in v.iter_mut() {
-        *x = exp_one(*x);
+        *x = exp(*x);
     }
 }
 
-/// Four values a step: the steps of [`main_path`] on four doubles, the table read as one
-/// gather. A step with a value outside `[LOW, HIGH]` (or NaN) goes through [`exp_one`] instead.
+/// Four values a step: the steps of [`main_path`] on four doubles, the table read by four loads.
+/// A step with a value outside `[LOW, HIGH]` (or NaN) goes through [`exp`] instead.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn exp_avx2(v: &mut [f32]) {
@@ -149,7 +144,7 @@ unsafe fn exp_avx2(v: &mut [f32]) {
     let mask = _mm256_set1_epi64x(31);
     let mut steps = v.chunks_exact_mut(4);
     for c in &mut steps {
-        // SAFETY: `c` holds 4 floats; the gather's indices are under 32, the table's length.
+        // SAFETY: `c` holds 4 floats; the table's indices are under 32, its length.
         unsafe {
             let x = _mm_loadu_ps(c.as_ptr());
             let inside = _mm_and_ps(
@@ -158,7 +153,7 @@ unsafe fn exp_avx2(v: &mut [f32]) {
             );
             if _mm_movemask_ps(inside) != 0b1111 {
                 for e in c.iter_mut() {
-                    *e = exp_one(*e);
+                    *e = exp(*e);
                 }
                 continue;
             }
@@ -184,7 +179,7 @@ unsafe fn exp_avx2(v: &mut [f32]) {
         }
     }
     for e in steps.into_remainder() {
-        *e = exp_one(*e);
+        *e = exp(*e);
     }
 }
 

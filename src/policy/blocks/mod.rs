@@ -118,7 +118,7 @@ pub fn softmax_rows(m: &mut [f32], cols: usize) {
             }
         } else {
             for (row, sum) in block.chunks(cols).zip(sums.iter_mut()) {
-                *sum = row.iter().sum();
+                *sum = row.iter().fold(0.0, |a, &s| a + s);
             }
         }
         for (row, &sum) in block.chunks_mut(cols).zip(&sums) {
