@@ -542,12 +542,14 @@ fn inspect_json_summarises_a_log() {
 }
 
 #[test]
-fn a_line_runs_the_forecast_it_is_given_and_logs_it() {
+fn a_line_runs_the_plan_end_it_is_given_and_logs_it() {
     let dir = tempfile::tempdir().unwrap();
     let s = stream(dir.path(), 200);
-    let run = |forecast: &str| {
-        let log = dir.path().join(format!("forecast-{forecast}.mcap"));
-        let out = packline(&[
+    let run = |flags: &[&str]| {
+        let log = dir
+            .path()
+            .join(format!("plan-end-{}.mcap", flags.join("-")));
+        let mut args = vec![
             "run",
             "--stream",
             s.to_str().unwrap(),
@@ -555,38 +557,48 @@ fn a_line_runs_the_forecast_it_is_given_and_logs_it() {
             "mpc",
             "--trials",
             "10",
-            "--forecast",
-            forecast,
-            "--json",
             "--record",
             log.to_str().unwrap(),
             "--force",
-        ]);
+        ];
+        args.extend_from_slice(flags);
+        let out = packline(&args);
         assert!(
             out.status.success(),
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let config = packline::record::read_log(&log).unwrap().config().unwrap();
-        assert_eq!(config["forecast"], forecast.parse::<u64>().unwrap());
-        // What the bins hold (not the decision times, which differ from run to run).
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .filter(|l| l.starts_with('{'))
-            .map(|l| {
-                let bin: serde_json::Value = serde_json::from_str(l).unwrap();
-                (
-                    bin["items"].as_u64().unwrap(),
-                    bin["utilization"].to_string(),
-                )
-            })
+        let contents = packline::record::read_log(&log).unwrap();
+        let config = contents.config().unwrap();
+        for pair in flags.chunks(2) {
+            let key = pair[0].trim_start_matches("--").replace('-', "_");
+            let logged = match pair[1].parse::<u64>() {
+                Ok(n) => serde_json::json!(n),
+                Err(_) => serde_json::json!(pair[1]),
+            };
+            assert_eq!(config[&key], logged, "{key} is logged");
+        }
+        // Where each parcel went (not the decision times, which differ from run to run).
+        contents
+            .messages
+            .iter()
+            .filter(|m| m.kind() == Some(Topic::Decision))
+            .map(|m| m.json().unwrap()["placement"].to_string())
             .collect::<Vec<_>>()
     };
-    assert_eq!(run("0"), run("0"));
+    assert_eq!(run(&["--forecast", "0"]), run(&["--forecast", "0"]));
     // The forecast reaches the line's search: the same parcels, packed otherwise.
-    assert_ne!(run("0"), run("3"));
-    let out = packline(&["run", "--stream", s.to_str().unwrap(), "--forecast", "17"]);
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("out of range"));
+    assert_ne!(run(&["--forecast", "0"]), run(&["--forecast", "3"]));
+    // So does the number of continuations `mix` averages over.
+    let mix = |s| run(&["--plan-end", "mix", "--mix-samples", s]);
+    assert_ne!(mix("1"), mix("8"));
+    for bad in [["--forecast", "17"], ["--mix-samples", "0"]] {
+        let out = packline(&["run", "--stream", s.to_str().unwrap(), bad[0], bad[1]]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("out of range") && err.contains(bad[0]),
+            "{err}"
+        );
+    }
 }

@@ -411,6 +411,9 @@ pub(crate) struct PlanArgs {
     /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end).
     #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
+    /// Continuations `--plan-end mix` averages over (each of --forecast parcels).
+    #[arg(long, default_value_t = SearchOptions::default().mix_samples, value_parser = super::values::mix_samples)]
+    pub(crate) mix_samples: usize,
     /// κ of the --critic ensemble's value, `mean − κ·sd` over the critics (0: their mean).
     #[arg(long, default_value_t = SearchOptions::default().pessimism, value_parser = super::values::pessimism)]
     pub(crate) pessimism: f64,
@@ -432,6 +435,7 @@ impl PlanArgs {
         SearchOptions {
             plan_end: self.plan_end,
             forecast: self.forecast,
+            mix_samples: self.mix_samples,
             pessimism: self.pessimism,
             default_trials: models.trials.unwrap_or(defaults.default_trials),
             ..defaults

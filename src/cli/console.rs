@@ -82,6 +82,9 @@ pub(crate) struct ConsoleArgs {
     /// Parcels in each continuation past the queue (as `run --forecast`).
     #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
+    /// Continuations `--plan-end mix` averages over (as `run --mix-samples`).
+    #[arg(long, default_value_t = SearchOptions::default().mix_samples, value_parser = super::values::mix_samples)]
+    pub(crate) mix_samples: usize,
     #[command(flatten)]
     pub(crate) models: ModelArgs,
 }
@@ -164,6 +167,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         planner: a.planner,
         plan_end: a.plan_end,
         forecast: a.forecast,
+        mix_samples: a.mix_samples,
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {
@@ -183,6 +187,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "planner": a.planner.name(),
                 "plan_end": a.plan_end,
                 "forecast": a.forecast,
+                "mix_samples": a.mix_samples,
                 "model_hash": model.hash(),
                 "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),

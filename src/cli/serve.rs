@@ -180,6 +180,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                     "budget_ms": a.plan.budget_ms,
                     "plan_end": a.plan.plan_end,
                     "forecast": a.plan.forecast,
+                    "mix_samples": a.plan.mix_samples,
                     "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                     "critic": models.critic_source.clone(),
                     "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),

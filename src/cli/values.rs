@@ -221,6 +221,11 @@ pub fn pessimism(s: &str) -> Result<f64, String> {
     real_in(s, 0.0..=10.0, "the pessimism κ")
 }
 
+/// Continuations the `mix` plan end averages over: 1 to 64.
+pub fn mix_samples(s: &str) -> Result<usize, String> {
+    count(s, 64, "mix continuations")
+}
+
 /// Parcels forecast behind the queue: 0 (none) to 16.
 pub fn forecast(s: &str) -> Result<usize, String> {
     number_in(s, 0..=16, "forecast parcels")
@@ -335,6 +340,8 @@ mod tests {
         assert_eq!(lookahead("4"), Ok(4));
         assert!(forecast("17").unwrap_err().contains("out of range"));
         assert_eq!((forecast("0"), forecast("4")), (Ok(0), Ok(4)));
+        assert!(mix_samples("0").is_err() && mix_samples("65").is_err());
+        assert_eq!(mix_samples("8"), Ok(8));
         assert_eq!(width("64"), Ok(64));
         assert!(
             gripper("0x0")

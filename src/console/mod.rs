@@ -129,6 +129,8 @@ pub struct DemoOptions {
     pub plan_end: PlanEnd,
     /// Parcels the MPC lines' search forecasts behind the queue ([`SearchOptions::forecast`]).
     pub forecast: usize,
+    /// Continuations the `mix` plan end averages over ([`SearchOptions::mix_samples`]).
+    pub mix_samples: usize,
 }
 
 impl Default for DemoOptions {
@@ -152,6 +154,7 @@ impl Default for DemoOptions {
             planner: PlannerKind::Mpc,
             plan_end: SearchOptions::default().plan_end,
             forecast: SearchOptions::default().forecast,
+            mix_samples: SearchOptions::default().mix_samples,
         }
     }
 }
@@ -202,7 +205,7 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
 }
 
 /// The planner context of the demo: the default (or given) models, default search settings
-/// but for the forecast.
+/// but for the plan end.
 pub fn demo_context(
     model: ModelSlot,
     gopt_model: ModelSlot,
@@ -219,6 +222,7 @@ pub fn demo_context(
         search: SearchOptions {
             plan_end: opts.plan_end,
             forecast: opts.forecast,
+            mix_samples: opts.mix_samples,
             ..SearchOptions::for_setting(opts.pack.setting)
         },
         lookahead: 4,
