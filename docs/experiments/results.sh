@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -96,6 +96,35 @@ for stage in "$@"; do
         python3 "$here/paired.py" $s-base-pw.csv forecast=$s-forecast-pw.csv run=$s-run-pw.csv blend=$s-blend-pw.csv run50=$s-run-n50-pw.csv --against policy-reorder
       done
       python3 "$here/paired.py" paper=pct-paper-pw.csv forecast=pct-forecast-pw.csv run=pct-run-pw.csv blend=pct-blend-pw.csv mix=pct-mix-pw.csv --against paper --block 150
+      ;;
+    pct-mix-samples)
+      # Stop 44: the continuations `mix` averages over (S) and their length (K), and the trials,
+      # on 200 evenly spaced PCT dev sequences, each against S = 4, K = 4, 50 trials; then the best
+      # on all 1000 benchmark sequences against the default and policy.
+      [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
+      dev="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 200 --model $M/pct-discrete.json --threads $TH --methods mpc --plan-end mix"
+      ms() { out=$1; shift; [[ -f $out.csv ]] || "$B" eval $dev "$@" --per-window $out.csv > $out.txt; }
+      ms mixA --trials 50 --mix-samples 4 --forecast 4
+      ms mixB --trials 100 --mix-samples 4 --forecast 4
+      ms mixC --trials 50 --mix-samples 8 --forecast 4
+      ms mixD --trials 50 --mix-samples 4 --forecast 8
+      ms mixH --trials 50 --mix-samples 8 --forecast 2
+      ms mixG --trials 50 --mix-samples 16 --forecast 2
+      ms mixF --trials 50 --mix-samples 16 --forecast 4
+      ms mixI --trials 50 --mix-samples 32 --forecast 4
+      python3 "$here/paired.py" A=mixA.csv B=mixB.csv C=mixC.csv D=mixD.csv H=mixH.csv G=mixG.csv F=mixF.csv I=mixI.csv --against A --block 150
+      bench="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
+      [[ -f pct-bench-base.csv ]] || "$B" eval $bench --methods policy,mpc --per-window pct-bench-base.csv > pct-bench-base.txt
+      [[ -f pct-bench-s16.csv ]] || "$B" eval $bench --methods mpc --plan-end mix --mix-samples 16 --per-window pct-bench-s16.csv > pct-bench-s16.txt
+      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base.csv mix-s16=pct-bench-s16.csv --against $ref --block 150; done
+      ;;
+    jd-every)
+      # Stop 44: the default (`run` at 50 trials, the search critics) against policy on every
+      # window of both jd sets (2,401 each), one core.
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      for s in shift dev; do
+        [[ -f jd-every-$s.csv ]] || "$B" eval --stream jd-$s.csv --threads $TH --methods policy,mpc --per-window jd-every-$s.csv --json jd-every-$s.json > jd-every-$s.txt
+      done
       ;;
     cp-forecast)
       # The case-pick time split, 300 windows: the paper's value, reordering, and the forecast.
