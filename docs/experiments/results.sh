@@ -38,6 +38,9 @@ jd_gopt="--gopt-model $M/gopt-default.json"
 cp="--stream cp-test.csv --model cp-model.json --threads $TH $old"
 t1="lsah,onlinebph,macs,dbl,policy,policy-reorder,gopt,mpc-gopt,mpc"
 t2="random-walk,rtdp,mcts,mpc-no-wsp,mpc-no-sapuct,policy,mpc"
+# e OUT FLAGS...: one eval with its per-window rows in OUT-pw.csv and its table in OUT.txt,
+# skipped where OUT-pw.csv exists.
+e() { out=$1; shift; [[ -f $out-pw.csv ]] || "$B" eval "$@" --per-window $out-pw.csv > $out.txt; }
 
 for stage in "$@"; do
   case $stage in
@@ -71,7 +74,6 @@ for stage in "$@"; do
       cpx="--stream cp-test.csv --model cp-iid.json --threads $TH --limit 300"
       pctx="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 100 --model $M/pct-discrete.json --threads $TH"
       jdx="--stream jd-dev.csv --limit 100 --threads $TH"
-      e() { out=$1; shift; [[ -f $out-pw.csv ]] || "$B" eval "$@" --per-window $out-pw.csv > $out.txt; }
       e cpV-base $cpx --methods policy,policy-reorder,mpc --plan-end paper --trials 100
       e cpR-base $cpx --setting realistic --methods policy,policy-reorder,mpc --plan-end paper --trials 100
       e jd-base $jdx --methods policy,policy-reorder,mpc --plan-end paper --trials 100
@@ -103,28 +105,22 @@ for stage in "$@"; do
       # on all 1000 benchmark sequences against the default and policy.
       [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
       dev="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 200 --model $M/pct-discrete.json --threads $TH --methods mpc --plan-end mix"
-      ms() { out=$1; shift; [[ -f $out.csv ]] || "$B" eval $dev "$@" --per-window $out.csv > $out.txt; }
-      ms mixA --trials 50 --mix-samples 4 --forecast 4
-      ms mixB --trials 100 --mix-samples 4 --forecast 4
-      ms mixC --trials 50 --mix-samples 8 --forecast 4
-      ms mixD --trials 50 --mix-samples 4 --forecast 8
-      ms mixH --trials 50 --mix-samples 8 --forecast 2
-      ms mixG --trials 50 --mix-samples 16 --forecast 2
-      ms mixF --trials 50 --mix-samples 16 --forecast 4
-      ms mixI --trials 50 --mix-samples 32 --forecast 4
-      python3 "$here/paired.py" A=mixA.csv B=mixB.csv C=mixC.csv D=mixD.csv H=mixH.csv G=mixG.csv F=mixF.csv I=mixI.csv --against A --block 150
+      for run in "mixA 50 4 4" "mixB 100 4 4" "mixC 50 8 4" "mixD 50 4 8" "mixH 50 8 2" "mixG 50 16 2" "mixF 50 16 4" "mixI 50 32 4" "mixJ 100 16 4"; do
+        read -r out n S K <<< "$run"
+        e $out $dev --trials $n --mix-samples $S --forecast $K
+      done
+      python3 "$here/paired.py" A=mixA-pw.csv B=mixB-pw.csv C=mixC-pw.csv D=mixD-pw.csv H=mixH-pw.csv G=mixG-pw.csv F=mixF-pw.csv I=mixI-pw.csv J=mixJ-pw.csv --against A --block 150
+      python3 "$here/paired.py" F=mixF-pw.csv I=mixI-pw.csv J=mixJ-pw.csv --against F --block 150
       bench="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
-      [[ -f pct-bench-base.csv ]] || "$B" eval $bench --methods policy,mpc --per-window pct-bench-base.csv > pct-bench-base.txt
-      [[ -f pct-bench-s16.csv ]] || "$B" eval $bench --methods mpc --plan-end mix --mix-samples 16 --per-window pct-bench-s16.csv > pct-bench-s16.txt
-      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base.csv mix-s16=pct-bench-s16.csv --against $ref --block 150; done
+      e pct-bench-base $bench --methods policy,mpc
+      e pct-bench-s16 $bench --methods mpc --plan-end mix --mix-samples 16
+      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv --against $ref --block 150; done
       ;;
     jd-every)
       # Stop 44: the default (`run` at 50 trials, the search critics) against policy on every
       # window of both jd sets (2,401 each), one core.
       [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
-      for s in shift dev; do
-        [[ -f jd-every-$s.csv ]] || "$B" eval --stream jd-$s.csv --threads $TH --methods policy,mpc --per-window jd-every-$s.csv --json jd-every-$s.json > jd-every-$s.txt
-      done
+      for s in shift dev; do e jd-every-$s --stream jd-$s.csv --threads $TH --methods policy,mpc --json jd-every-$s.json; done
       ;;
     cp-forecast)
       # The case-pick time split, 300 windows: the paper's value, reordering, and the forecast.

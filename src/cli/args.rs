@@ -400,6 +400,17 @@ pub(crate) struct PlanArgs {
     /// Seed of every random choice (the same seed gives the same run).
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
+    #[command(flatten)]
+    pub(crate) end: PlanEndArgs,
+    /// κ of the --critic ensemble's value, `mean − κ·sd` over the critics (0: their mean).
+    #[arg(long, default_value_t = SearchOptions::default().pessimism, value_parser = super::values::pessimism)]
+    pub(crate) pessimism: f64,
+}
+
+/// How the searches value a plan's end past the queue: the flags of `eval`, `run`, `serve` and
+/// the console alike.
+#[derive(Args, Clone, Copy, Debug)]
+pub(crate) struct PlanEndArgs {
     /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
     /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
     /// where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted
@@ -414,9 +425,27 @@ pub(crate) struct PlanArgs {
     /// Continuations `--plan-end mix` averages over (each of --forecast parcels).
     #[arg(long, default_value_t = SearchOptions::default().mix_samples, value_parser = super::values::mix_samples)]
     pub(crate) mix_samples: usize,
-    /// κ of the --critic ensemble's value, `mean − κ·sd` over the critics (0: their mean).
-    #[arg(long, default_value_t = SearchOptions::default().pessimism, value_parser = super::values::pessimism)]
-    pub(crate) pessimism: f64,
+}
+
+impl PlanEndArgs {
+    /// `search` with this plan end.
+    pub(crate) fn apply(&self, search: SearchOptions) -> SearchOptions {
+        SearchOptions {
+            plan_end: self.plan_end,
+            forecast: self.forecast,
+            mix_samples: self.mix_samples,
+            ..search
+        }
+    }
+
+    /// Adds the plan end to a recording's configuration (`config`, a JSON object).
+    pub(crate) fn log_into(&self, config: &mut serde_json::Value) {
+        if let Some(fields) = config.as_object_mut() {
+            fields.insert("plan_end".into(), serde_json::json!(self.plan_end));
+            fields.insert("forecast".into(), self.forecast.into());
+            fields.insert("mix_samples".into(), self.mix_samples.into());
+        }
+    }
 }
 
 impl PlanArgs {
@@ -432,14 +461,11 @@ impl PlanArgs {
         models: &packline::eval::Models,
     ) -> SearchOptions {
         let defaults = SearchOptions::for_setting(setting);
-        SearchOptions {
-            plan_end: self.plan_end,
-            forecast: self.forecast,
-            mix_samples: self.mix_samples,
+        self.end.apply(SearchOptions {
             pessimism: self.pessimism,
             default_trials: models.trials.unwrap_or(defaults.default_trials),
             ..defaults
-        }
+        })
     }
 
     /// The trials per decision this command's searches run where it names no time budget:

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use packline::packing::PackConfig;
-use packline::planner::{PlanEnd, SearchOptions};
+use packline::planner::SearchOptions;
 
 use super::args::*;
 
@@ -76,15 +76,9 @@ pub(crate) struct ConsoleArgs {
     /// `policy` for the others).
     #[arg(long, default_value_t = demo().planner, value_parser = super::values::planner())]
     pub(crate) planner: packline::planner::PlannerKind,
-    /// How the MPC lines' search values a plan's end past the queue (as `run --plan-end`).
-    #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
-    pub(crate) plan_end: PlanEnd,
-    /// Parcels in each continuation past the queue (as `run --forecast`).
-    #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
-    pub(crate) forecast: usize,
-    /// Continuations `--plan-end mix` averages over (as `run --mix-samples`).
-    #[arg(long, default_value_t = SearchOptions::default().mix_samples, value_parser = super::values::mix_samples)]
-    pub(crate) mix_samples: usize,
+    // How the MPC lines' search values a plan's end past the queue, as `run`'s does.
+    #[command(flatten)]
+    pub(crate) end: PlanEndArgs,
     #[command(flatten)]
     pub(crate) models: ModelArgs,
 }
@@ -165,19 +159,16 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         ),
         same_stream: !a.own_streams,
         planner: a.planner,
-        plan_end: a.plan_end,
-        forecast: a.forecast,
-        mix_samples: a.mix_samples,
+        plan_end: a.end.plan_end,
+        forecast: a.end.forecast,
+        mix_samples: a.end.mix_samples,
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {
         new_log(path, a.force)?;
     }
-    let record = a.record.as_ref().map(|path| RecordTo {
-        path: path.clone(),
-        config: packline::record::log_config(
-            &opts.pack,
-            serde_json::json!({
+    let record = a.record.as_ref().map(|path| {
+        let mut own = serde_json::json!({
                 "source": "console demo (jd-like generator)",
                 "lines": opts.lines,
                 "same_stream": opts.same_stream,
@@ -185,15 +176,16 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "trials": opts.budget.trials,
                 "budget_ms": a.budget_ms,
                 "planner": a.planner.name(),
-                "plan_end": a.plan_end,
-                "forecast": a.forecast,
-                "mix_samples": a.mix_samples,
                 "model_hash": model.hash(),
                 "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-            }),
-        ),
-        cell_cm: 1.0,
+        });
+        a.end.log_into(&mut own);
+        RecordTo {
+            path: path.clone(),
+            config: packline::record::log_config(&opts.pack, own),
+            cell_cm: 1.0,
+        }
     });
     // SIGTERM, SIGHUP (a dropped ssh session) and SIGINT quit as `q` does: the terminal is
     // restored and the recording finished.

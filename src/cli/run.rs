@@ -108,22 +108,18 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
     let mut recorder = match &a.record {
         Some(path) => {
             new_log(path, a.force)?;
-            let config = packline::record::log_config(
-                &pack,
-                serde_json::json!({
-                    "planner": a.planner,
-                    "lookahead": cfg.lookahead,
-                    "trials": a.plan.trials_run(&ctx.search),
-                    "budget_ms": a.plan.budget_ms,
-                    "plan_end": a.plan.plan_end,
-                    "forecast": a.plan.forecast,
-                    "mix_samples": a.plan.mix_samples,
-                    "stream": a.stream.display().to_string(),
-                    "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                    "critic": models.critic_source.clone(),
-                    "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-                }),
-            );
+            let mut own = serde_json::json!({
+                "planner": a.planner,
+                "lookahead": cfg.lookahead,
+                "trials": a.plan.trials_run(&ctx.search),
+                "budget_ms": a.plan.budget_ms,
+                "stream": a.stream.display().to_string(),
+                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                "critic": models.critic_source.clone(),
+                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
+            });
+            a.plan.end.log_into(&mut own);
+            let config = packline::record::log_config(&pack, own);
             catch_stop_signals();
             Some(packline::record::Recorder::create(
                 path,

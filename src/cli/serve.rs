@@ -168,26 +168,22 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     let recorder = match &a.record {
         Some(path) => {
             new_log(path, a.force)?;
-            let config = packline::record::log_config(
-                &pack,
-                serde_json::json!({
-                    "source": "packline serve",
-                    "listen": a.listen,
-                    "lines": a.lines,
-                    "planner": a.planner,
-                    "lookahead": a.plan.lookahead,
-                    "trials": a.plan.trials_run(&search),
-                    "budget_ms": a.plan.budget_ms,
-                    "plan_end": a.plan.plan_end,
-                    "forecast": a.plan.forecast,
-                    "mix_samples": a.plan.mix_samples,
-                    "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                    "critic": models.critic_source.clone(),
-                    "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-                    "resumed_from": resumed_from,
-                    "accepted_loss": lost.is_some(),
-                }),
-            );
+            let mut own = serde_json::json!({
+                "source": "packline serve",
+                "listen": a.listen,
+                "lines": a.lines,
+                "planner": a.planner,
+                "lookahead": a.plan.lookahead,
+                "trials": a.plan.trials_run(&search),
+                "budget_ms": a.plan.budget_ms,
+                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
+                "critic": models.critic_source.clone(),
+                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
+                "resumed_from": resumed_from,
+                "accepted_loss": lost.is_some(),
+            });
+            a.plan.end.log_into(&mut own);
+            let config = packline::record::log_config(&pack, own);
             let mut r = packline::record::Recorder::create(path, &config, a.cell_cm)?;
             r.declare_lines(a.lines as u32)?;
             if let Some(l) = &lost {

@@ -823,22 +823,20 @@ mod tests {
                     continue;
                 }
                 let pick = set.placements[next(set.len() as u64) as usize];
-                let next_set = bin.candidates(&p, &c).placements;
-                for q in &next_set {
+                // Each candidate's waste from the lanes and its contacts found through the
+                // index of tops are the plain scans'.
+                let mut by_top = Vec::new();
+                index_tops(bin.boxes(), &mut by_top);
+                let (mut all, mut indexed) = (Vec::new(), Vec::new());
+                for q in &set.placements {
                     let (fp, z) = (q.footprint(), q.z);
                     assert_eq!(
                         bin.waste_cells(&fp, z),
                         bin.waste_cells_scan(&fp, z),
                         "{q:?}"
                     );
-                }
-                // The contacts found through the index of tops are the full scan's.
-                let mut by_top = Vec::new();
-                index_tops(bin.boxes(), &mut by_top);
-                let (mut all, mut indexed) = (Vec::new(), Vec::new());
-                for q in &next_set {
-                    contacts_under(bin.boxes(), q.footprint(), q.z, &mut all);
-                    contacts_at(bin.boxes(), &by_top, q.footprint(), q.z, &mut indexed);
+                    contacts_under(bin.boxes(), fp, z, &mut all);
+                    contacts_at(bin.boxes(), &by_top, fp, z, &mut indexed);
                     assert_eq!(all, indexed, "contacts under {q:?}");
                 }
                 bin.place(&p, &pick);
