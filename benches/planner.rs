@@ -15,7 +15,7 @@ use packline::data::{GenOptions, Preset, generate};
 use packline::packing::{Bin, BinSpec, PackConfig};
 use packline::parcel::Parcel;
 use packline::planner::{
-    Budget, LeafValue, MctsPlanner, PlanEnd, Planner, PolicyPlanner, SearchOptions,
+    Budget, LeafValue, MctsPlanner, PlanEnd, PlanEndOptions, Planner, PolicyPlanner, SearchOptions,
 };
 use packline::policy::Model;
 
@@ -110,21 +110,21 @@ fn planners(c: &mut Criterion) {
             (
                 "mpc-default-N4",
                 d.leaf,
-                d.plan_end,
+                d.end.plan_end,
                 d.default_trials,
                 &model,
             ),
             (
                 "mpc-one-critic-N4",
                 d.leaf,
-                d.plan_end,
+                d.end.plan_end,
                 d.default_trials,
                 &model,
             ),
             (
                 "mpc-own-critic-N4",
                 d.leaf,
-                d.plan_end,
+                d.end.plan_end,
                 d.default_trials,
                 &model,
             ),
@@ -168,7 +168,10 @@ fn planners(c: &mut Criterion) {
                 SearchOptions {
                     reuse: false,
                     leaf,
-                    plan_end: end,
+                    end: PlanEndOptions {
+                        plan_end: end,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 },
             );

@@ -592,7 +592,14 @@ fn a_line_runs_the_plan_end_it_is_given_and_logs_it() {
     // So does the number of continuations `mix` averages over.
     let mix = |s| run(&["--plan-end", "mix", "--mix-samples", s]);
     assert_ne!(mix("1"), mix("8"));
-    for bad in [["--forecast", "17"], ["--mix-samples", "0"]] {
+    // And the placements each continuation parcel tries.
+    let moves = |m| run(&["--plan-end", "forecast", "--end-moves", m]);
+    assert_ne!(moves("1"), moves("4"));
+    for bad in [
+        ["--forecast", "17"],
+        ["--mix-samples", "0"],
+        ["--end-moves", "9"],
+    ] {
         let out = packline(&["run", "--stream", s.to_str().unwrap(), bad[0], bad[1]]);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);

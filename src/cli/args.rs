@@ -9,7 +9,7 @@ use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
 use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
-use packline::planner::{PlanEnd, SearchOptions};
+use packline::planner::{PlanEnd, PlanEndOptions, SearchOptions};
 
 /// Options shared by every command that packs.
 #[derive(Args, Clone, Debug)]
@@ -417,33 +417,45 @@ pub(crate) struct PlanEndArgs {
     /// by how often they did) or `mix` (the mean over continuations drawn from the recent
     /// parcels and the training table). A departure:
     /// docs/results.md, "The plan's end".
-    #[arg(long, value_enum, default_value_t = SearchOptions::default().plan_end)]
+    #[arg(long, value_enum, default_value_t = PlanEndOptions::default().plan_end)]
     pub(crate) plan_end: PlanEnd,
     /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end).
-    #[arg(long, default_value_t = SearchOptions::default().forecast, value_parser = super::values::forecast)]
+    #[arg(long, default_value_t = PlanEndOptions::default().forecast, value_parser = super::values::forecast)]
     pub(crate) forecast: usize,
     /// Continuations `--plan-end mix` averages over (each of --forecast parcels).
-    #[arg(long, default_value_t = SearchOptions::default().mix_samples, value_parser = super::values::mix_samples)]
+    #[arg(long, default_value_t = PlanEndOptions::default().mix_samples, value_parser = super::values::mix_samples)]
     pub(crate) mix_samples: usize,
+    /// Placements of each continuation parcel tried: the policy's M most likely, the one with
+    /// the most r′ + V after it taken (1: the policy's most likely alone).
+    #[arg(long, default_value_t = PlanEndOptions::default().end_moves, value_parser = super::values::end_moves)]
+    pub(crate) end_moves: usize,
 }
 
 impl PlanEndArgs {
-    /// `search` with this plan end.
-    pub(crate) fn apply(&self, search: SearchOptions) -> SearchOptions {
-        SearchOptions {
+    /// The plan end these flags name.
+    pub(crate) fn options(&self) -> PlanEndOptions {
+        PlanEndOptions {
             plan_end: self.plan_end,
             forecast: self.forecast,
             mix_samples: self.mix_samples,
+            end_moves: self.end_moves,
+        }
+    }
+
+    /// `search` with this plan end.
+    pub(crate) fn apply(&self, search: SearchOptions) -> SearchOptions {
+        SearchOptions {
+            end: self.options(),
             ..search
         }
     }
 
-    /// Adds the plan end to a recording's configuration (`config`, a JSON object).
+    /// Adds the plan end to a recording's configuration (`config`, a JSON object), each flag's
+    /// value under its field's name.
     pub(crate) fn log_into(&self, config: &mut serde_json::Value) {
-        if let Some(fields) = config.as_object_mut() {
-            fields.insert("plan_end".into(), serde_json::json!(self.plan_end));
-            fields.insert("forecast".into(), self.forecast.into());
-            fields.insert("mix_samples".into(), self.mix_samples.into());
+        let end = serde_json::to_value(self.options());
+        if let (Some(fields), Ok(serde_json::Value::Object(end))) = (config.as_object_mut(), end) {
+            fields.extend(end);
         }
     }
 }

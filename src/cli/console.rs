@@ -159,9 +159,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         ),
         same_stream: !a.own_streams,
         planner: a.planner,
-        plan_end: a.end.plan_end,
-        forecast: a.end.forecast,
-        mix_samples: a.end.mix_samples,
+        end: a.end.options(),
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {

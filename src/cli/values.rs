@@ -226,6 +226,11 @@ pub fn mix_samples(s: &str) -> Result<usize, String> {
     count(s, 64, "mix continuations")
 }
 
+/// Placements of a continuation's parcel the plan end tries: 1 to 8.
+pub fn end_moves(s: &str) -> Result<usize, String> {
+    count(s, 8, "plan-end moves")
+}
+
 /// Parcels forecast behind the queue: 0 (none) to 16.
 pub fn forecast(s: &str) -> Result<usize, String> {
     number_in(s, 0..=16, "forecast parcels")
@@ -342,6 +347,8 @@ mod tests {
         assert_eq!((forecast("0"), forecast("4")), (Ok(0), Ok(4)));
         assert!(mix_samples("0").is_err() && mix_samples("65").is_err());
         assert_eq!(mix_samples("8"), Ok(8));
+        assert!(end_moves("0").is_err() && end_moves("9").is_err());
+        assert_eq!(end_moves("3"), Ok(3));
         assert_eq!(width("64"), Ok(64));
         assert!(
             gripper("0x0")

@@ -41,7 +41,7 @@ use crate::data::Preset;
 use crate::line::{GeneratorSource, Line, LineConfig, Mode};
 use crate::packing::PackConfig;
 use crate::planner::{
-    Budget, PlanEnd, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
+    Budget, PlanEndOptions, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
 };
 use crate::policy::ModelSlot;
 
@@ -125,12 +125,8 @@ pub struct DemoOptions {
     pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// The search the MPC lines run (its own policy is the PROD lines').
     pub planner: PlannerKind,
-    /// How the MPC lines' search values a plan's end ([`SearchOptions::plan_end`]).
-    pub plan_end: PlanEnd,
-    /// Parcels the MPC lines' search forecasts behind the queue ([`SearchOptions::forecast`]).
-    pub forecast: usize,
-    /// Continuations the `mix` plan end averages over ([`SearchOptions::mix_samples`]).
-    pub mix_samples: usize,
+    /// How the MPC lines' search values a plan's end ([`SearchOptions::end`]).
+    pub end: PlanEndOptions,
 }
 
 impl Default for DemoOptions {
@@ -152,9 +148,7 @@ impl Default for DemoOptions {
             same_stream: true,
             stop: None,
             planner: PlannerKind::Mpc,
-            plan_end: SearchOptions::default().plan_end,
-            forecast: SearchOptions::default().forecast,
-            mix_samples: SearchOptions::default().mix_samples,
+            end: PlanEndOptions::default(),
         }
     }
 }
@@ -220,9 +214,7 @@ pub fn demo_context(
         lookahead_model: None,
         gopt_model,
         search: SearchOptions {
-            plan_end: opts.plan_end,
-            forecast: opts.forecast,
-            mix_samples: opts.mix_samples,
+            end: opts.end,
             ..SearchOptions::for_setting(opts.pack.setting)
         },
         lookahead: 4,

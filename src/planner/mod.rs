@@ -17,7 +17,9 @@ pub use greedy::Greedy;
 pub use kind::PlannerKind;
 pub use learned::PolicyPlanner;
 pub use lookahead::{LookaheadPlanner, SearchKind};
-pub use mcts::{AlphaMode, Choose, Fpu, LeafValue, MctsPlanner, PlanEnd, QNorm, SearchOptions};
+pub use mcts::{
+    AlphaMode, Choose, Fpu, LeafValue, MctsPlanner, PlanEnd, PlanEndOptions, QNorm, SearchOptions,
+};
 
 use crate::packing::{Bin, PackConfig, Placement};
 use crate::parcel::{Dims, Parcel};

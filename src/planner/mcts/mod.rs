@@ -72,8 +72,8 @@ use crate::parcel::Parcel;
 use crate::policy::{Model, argmax};
 pub use critics::ensemble;
 pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
-pub use plan_end::PlanEnd;
 use plan_end::{Continuation, Recent, continuations};
+pub use plan_end::{PlanEnd, PlanEndOptions};
 use tree::{NodeId, ROOT, Tree};
 
 /// How many of `n` states go into one batched network pass: all of them on one thread (the
@@ -120,7 +120,7 @@ impl MctsPlanner {
             value_scale: 1.0,
             valued: AtomicU64::new(0),
             recent: Recent::default(),
-            table: if opts.plan_end == PlanEnd::Mix {
+            table: if opts.end.plan_end == PlanEnd::Mix {
                 model.item_types.representatives()
             } else {
                 Vec::new()
@@ -223,9 +223,9 @@ impl Planner for MctsPlanner {
         let trials = budget.trials_or(self.opts.default_trials);
         let deadline = budget.deadline(start);
         self.ends = continuations(
-            self.opts.plan_end,
-            self.opts.forecast,
-            self.opts.mix_samples,
+            self.opts.end.plan_end,
+            self.opts.end.forecast,
+            self.opts.end.mix_samples,
             &self.recent,
             queue,
             &self.table,

@@ -1,7 +1,7 @@
 //! The search's settings: the departures from the paper each is named for, and the
 //! familiarity α of the Shift-Aware prior.
 
-use super::plan_end::PlanEnd;
+use super::plan_end::PlanEndOptions;
 use crate::data::ItemTypes;
 use crate::packing::Setting;
 use crate::parcel::Parcel;
@@ -114,16 +114,8 @@ pub struct SearchOptions {
     /// search still runs at least a quarter of its trials. Off by default: measured against it
     /// in `docs/results.md` ("Stop 42, continued").
     pub keep_visits: bool,
-    /// How a plan's end is valued past the queue ([`PlanEnd`]; `paper` is the paper's
-    /// `Σ r′ + V(s_N)`). `run` by default: the best on every dev set, measured against the
-    /// others in `docs/results.md` ("The plan's end").
-    pub plan_end: PlanEnd,
-    /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
-    /// whatever `plan_end` says). A departure from the paper, measured in `docs/results.md`
-    /// ("The plan's end").
-    pub forecast: usize,
-    /// Continuations [`PlanEnd::Mix`] averages over.
-    pub mix_samples: usize,
+    /// How a plan's end is valued past the queue ([`PlanEndOptions`]).
+    pub end: PlanEndOptions,
     /// κ of the critics' ensemble, `mean − κ·sd` ([`super::critics`]; 0 without critics or
     /// with one).
     pub pessimism: f64,
@@ -164,9 +156,7 @@ impl Default for SearchOptions {
             top_k: 5,
             reuse: true,
             keep_visits: false,
-            plan_end: PlanEnd::Run,
-            forecast: 4,
-            mix_samples: 4,
+            end: PlanEndOptions::default(),
             pessimism: 0.0,
             bfs_max_states: 2_000_000,
         }

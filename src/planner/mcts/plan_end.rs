@@ -43,6 +43,38 @@ pub enum PlanEnd {
     Mix,
 }
 
+/// How a search values its plans' ends: the [`PlanEnd`] and the shape of its continuations.
+/// Its fields are what `eval`, `run`, `serve` and the console set with `--plan-end`,
+/// `--forecast`, `--mix-samples` and `--end-moves`, and what a recording's configuration logs
+/// (under the same names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct PlanEndOptions {
+    /// `run` by default: the best on every dev set, measured against the others in
+    /// `docs/results.md` ("The plan's end"); `paper` is the paper's `Σ r′ + V(s_N)`.
+    pub plan_end: PlanEnd,
+    /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
+    /// whatever `plan_end` says). A departure from the paper, measured in `docs/results.md`
+    /// ("The plan's end").
+    pub forecast: usize,
+    /// Continuations [`PlanEnd::Mix`] averages over.
+    pub mix_samples: usize,
+    /// The placements of a continuation's parcel the plan end tries: the policy's `end_moves`
+    /// most likely, of which the one with the most r′ + V after it is taken. 1 (the default)
+    /// is the policy's most likely placement alone, as greedy play would place it.
+    pub end_moves: usize,
+}
+
+impl Default for PlanEndOptions {
+    fn default() -> Self {
+        PlanEndOptions {
+            plan_end: PlanEnd::Run,
+            forecast: 4,
+            mix_samples: 4,
+            end_moves: 1,
+        }
+    }
+}
+
 /// One continuation: the parcels past the queue, and its weight in the plan-end value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Continuation {

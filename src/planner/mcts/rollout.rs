@@ -345,6 +345,9 @@ impl MctsPlanner {
         let mut sum = vec![0.0; states.len()];
         let mut going: Vec<usize> = (0..states.len()).collect();
         let longest = ends.iter().map(|c| c.parcels.len()).max().unwrap_or(0);
+        let (lambda, moves) = (self.opts.lambda, self.opts.end.end_moves);
+        // V (scaled) after a continuation's last parcel, where choosing it computed it.
+        let mut known: Vec<Option<f64>> = vec![None; states.len()];
         for k in 0..longest {
             let cands: Vec<Option<Vec<Placement>>> = going
                 .par_iter()
@@ -379,17 +382,35 @@ impl MctsPlanner {
                     value: false,
                 })
                 .collect();
-            let picks: Vec<Placement> = self
-                .infer(&queries)
-                .iter()
-                .zip(&open_cands)
-                .map(|(e, c)| c[argmax(&e.policy)])
-                .collect();
-            for (&s, pick) in open.iter().zip(picks) {
-                sum[s] += states[s].place(&of(s)[k], &pick).shaped(self.opts.lambda) * scale;
+            let evals = self.infer(&queries);
+            drop(queries);
+            if moves <= 1 {
+                for ((&s, e), c) in open.iter().zip(&evals).zip(&open_cands) {
+                    let pick = c[argmax(&e.policy)];
+                    sum[s] += states[s].place(&of(s)[k], &pick).shaped(lambda) * scale;
+                }
+            } else {
+                self.best_of_moves(
+                    &mut states,
+                    &mut sum,
+                    &mut known,
+                    &open,
+                    &evals,
+                    &open_cands,
+                    k,
+                    moves,
+                );
             }
             going = still;
         }
+        // A continuation whose last parcel was chosen by r′ + V has its V already.
+        going.retain(|&s| match known[s] {
+            Some(v) => {
+                sum[s] += v;
+                false
+            }
+            None => true,
+        });
         let queries: Vec<StateQuery> = going
             .iter()
             .map(|&s| StateQuery {
@@ -410,6 +431,79 @@ impl MctsPlanner {
                 v as f32 as f64
             })
             .collect()
+    }
+
+    /// Places parcel `k` of each open continuation state `open[i]` ([`PlanEndOptions::end_moves`]):
+    /// of the policy's `moves` most likely placements (`evals[i]` over `cands[i]`, ties to the
+    /// earlier candidate), the one with the most r′ + V after it (ties to the more likely),
+    /// all of them valued in one batched pass. Where `k` is the continuation's last parcel, the
+    /// V of the chosen state is the plan end's and is kept in `known`.
+    ///
+    /// [`PlanEndOptions::end_moves`]: super::PlanEndOptions::end_moves
+    #[allow(clippy::too_many_arguments)]
+    fn best_of_moves(
+        &self,
+        states: &mut [Bin],
+        sum: &mut [f64],
+        known: &mut [Option<f64>],
+        open: &[usize],
+        evals: &[crate::policy::StateEval],
+        cands: &[Vec<Placement>],
+        k: usize,
+        moves: usize,
+    ) {
+        let (scale, lambda, per) = (self.value_scale, self.opts.lambda, self.ends.len());
+        let of = |s: usize| &self.ends[s % per].parcels;
+        // (open index, the state after the move, its r′ scaled), the moves of each state in
+        // the policy's order.
+        let tried: Vec<(usize, Bin, f64)> = open
+            .par_iter()
+            .zip(evals.par_iter().zip(cands))
+            .enumerate()
+            .flat_map_iter(|(i, (&s, (e, c)))| {
+                let mut order: Vec<usize> = (0..c.len()).collect();
+                order.sort_by(|&a, &b| e.policy[b].total_cmp(&e.policy[a]).then(a.cmp(&b)));
+                order.truncate(moves);
+                let parcel = &of(s)[k];
+                let state = &states[s];
+                order.into_iter().map(move |m| {
+                    let mut bin = state.clone();
+                    let r = bin.place(parcel, &c[m]).shaped(lambda) * scale;
+                    (i, bin, r)
+                })
+            })
+            .collect();
+        let queries: Vec<StateQuery> = tried
+            .iter()
+            .map(|(_, bin, _)| StateQuery {
+                bin,
+                cands: &[],
+                queue: &[],
+                value: true,
+            })
+            .collect();
+        let values: Vec<f64> = self
+            .infer(&queries)
+            .iter()
+            .map(|e| e.value as f64 * scale)
+            .collect();
+        drop(queries);
+        let mut best: Vec<Option<(usize, f64)>> = vec![None; open.len()];
+        for (t, ((i, _, r), v)) in tried.iter().zip(&values).enumerate() {
+            if best[*i].is_none_or(|(b, _)| r + v > tried[b].2 + values[b]) {
+                best[*i] = Some((t, *v));
+            }
+        }
+        let mut tried: Vec<Option<(usize, Bin, f64)>> = tried.into_iter().map(Some).collect();
+        for (i, &s) in open.iter().enumerate() {
+            let (t, v) = best[i].expect("an open state has a candidate");
+            let (_, bin, r) = tried[t].take().expect("each move is taken once");
+            states[s] = bin;
+            sum[s] += r;
+            if of(s).len() == k + 1 {
+                known[s] = Some(v);
+            }
+        }
     }
 
     /// Keeps the states of a rollout as known nodes along the policy's path ([`Chain`]). Each

@@ -139,8 +139,8 @@ fn subtree_reuse_changes_nothing_but_the_work() {
         let with = |reuse| {
             let mut p = planner(&m, reuse);
             p.opts.leaf = leaf;
-            p.opts.plan_end = PlanEnd::Forecast;
-            p.opts.forecast = forecast;
+            p.opts.end.plan_end = PlanEnd::Forecast;
+            p.opts.end.forecast = forecast;
             let d = pack(&mut p, &s, &budget);
             (d, p.valued.into_inner())
         };
@@ -259,13 +259,13 @@ fn a_rollout_plans_to_the_end_of_the_queue() {
 #[test]
 fn a_forecast_values_the_parcels_behind_the_queue() {
     let d = SearchOptions::default();
-    assert_eq!((d.plan_end, d.forecast), (PlanEnd::Run, 4));
+    assert_eq!((d.end.plan_end, d.end.forecast), (PlanEnd::Run, 4));
     let s = stream();
     let m = model(&s);
     let qs = |forecast| {
         root_qs(&m, &s[..3], 12, |p| {
-            p.opts.plan_end = PlanEnd::Forecast;
-            p.opts.forecast = forecast
+            p.opts.end.plan_end = PlanEnd::Forecast;
+            p.opts.end.forecast = forecast
         })
     };
     let (none, two) = (qs(0), qs(2));
@@ -321,6 +321,68 @@ fn the_blend_plan_end_weighs_the_forecast_by_the_share_of_repeats() {
     assert_eq!(p.plan_end(vec![empty]), vec![v as f32 as f64]);
 }
 
+/// `--end-moves M` on a tiny instance, by hand: a continuation of one parcel, valued from a bin
+/// holding two. With M = 1 its parcel goes where the policy likes it best; with the policy's
+/// M most likely placements, the plan's end is the most r′ + V over them. Each is computed here from the candidates, the
+/// policy and V directly.
+#[test]
+fn end_moves_take_the_best_of_the_policys_likeliest_placements_by_r_and_v() {
+    let s = stream();
+    let m = model(&s);
+    let mut p = planner(&m, false);
+    let mut bin = Bin::new(p.cfg.bin);
+    for parcel in &s[..2] {
+        let c = bin.candidates(parcel, &p.cfg).placements;
+        bin.place(parcel, &c[0]);
+    }
+    let next = &s[2];
+    p.ends = vec![Continuation {
+        weight: 1.0,
+        parcels: vec![next.clone()],
+    }];
+    let cands = bin.candidates(next, &p.cfg).placements;
+    assert!(cands.len() > 2, "the instance has a choice");
+    let policy = m.policy(&bin, &cands, std::slice::from_ref(next));
+    let after = |c: &Placement| {
+        let mut b = bin.clone();
+        let r = b.place(next, c).shaped(p.opts.lambda);
+        r + m.value(&b) as f64
+    };
+    let by_hand: Vec<f64> = cands.iter().map(after).collect();
+    let mut likeliest: Vec<usize> = (0..cands.len()).collect();
+    likeliest.sort_by(|&a, &b| policy[b].total_cmp(&policy[a]).then(a.cmp(&b)));
+    let best_of = |k: usize| {
+        likeliest[..k]
+            .iter()
+            .map(|&i| by_hand[i])
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let close = |got: f64, want: f64| (got - want).abs() < 1e-5;
+    for (moves, want) in [
+        (1, by_hand[crate::policy::argmax(&policy)]),
+        (2, best_of(2)),
+        // The best of the 8 likeliest (of every placement, where there are no more).
+        (8, best_of(cands.len().min(8))),
+    ] {
+        p.opts.end.end_moves = moves;
+        let got = p.plan_end(vec![bin.clone()]);
+        assert!(
+            close(got[0], want),
+            "M = {moves}: {} against {want}",
+            got[0]
+        );
+    }
+    // More moves never value the plan's end less: each M's set holds the smaller M's.
+    let at = |p: &mut MctsPlanner, moves| {
+        p.opts.end.end_moves = moves;
+        p.plan_end(vec![bin.clone()])[0]
+    };
+    let (one, two, three) = (at(&mut p, 1), at(&mut p, 2), at(&mut p, 3));
+    assert!(one <= two && two <= three, "{one} {two} {three}");
+    // And here the third likeliest is better than the policy's first: the moves matter.
+    assert!(one < three, "{one} {three}");
+}
+
 /// Every plan end decides the same with and without the subtree kept from the last decision,
 /// and the same on a second run.
 #[test]
@@ -331,8 +393,8 @@ fn every_plan_end_reuses_its_tree_exactly() {
     for end in [PlanEnd::Run, PlanEnd::Blend, PlanEnd::Mix] {
         let run = |reuse| {
             let mut p = planner(&m, reuse);
-            p.opts.plan_end = end;
-            p.opts.forecast = 2;
+            p.opts.end.plan_end = end;
+            p.opts.end.forecast = 2;
             p.table = m.item_types.representatives();
             pack(&mut p, &s[..20], &budget)
                 .iter()
