@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -115,6 +115,32 @@ for stage in "$@"; do
       e pct-bench-base $bench --methods policy,mpc
       e pct-bench-s16 $bench --methods mpc --plan-end mix --mix-samples 16
       for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv --against $ref --block 150; done
+      ;;
+    pct-end-moves)
+      # Stop 45: the placements a continuation's parcel tries (--end-moves M), λ, the leaf's
+      # value and c on 200 PCT dev sequences with mix (S = 4, against mixA; S = 16, against
+      # mixF), and mix over GOPT's prior and critic (mpc-gopt); then mpc-gopt with S = 16 on
+      # all 1000 benchmark sequences against the default mpc and policy. Run it after
+      # pct-mix-samples, whose mixA, mixF and pct-bench-base runs it compares with.
+      [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
+      dev="--stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --limit 200 --model $M/pct-discrete.json --threads $TH --plan-end mix --forecast 4 --trials 50"
+      for run in "emM2 4 --end-moves 2" "emM3 4 --end-moves 3" "emM5 4 --end-moves 5" "emM8 4 --end-moves 8" \
+        "emL1 4 --lambda 0.25" "emL2 4 --leaf mix" "emL3 4 --c-puct 2" "emFL 16 --lambda 0.25" "emFM2 16 --end-moves 2"; do
+        read -r out S flags <<< "$run"
+        # shellcheck disable=SC2086
+        e $out $dev --methods mpc --mix-samples $S $flags
+      done
+      for S in 4 16; do e emG$S $dev --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --mix-samples $S; done
+      python3 "$here/paired.py" A=mixA-pw.csv M2=emM2-pw.csv M3=emM3-pw.csv M5=emM5-pw.csv M8=emM8-pw.csv L1=emL1-pw.csv L2=emL2-pw.csv L3=emL3-pw.csv G4=emG4-pw.csv --against A --block 150
+      python3 "$here/paired.py" F=mixF-pw.csv FL=emFL-pw.csv FM2=emFM2-pw.csv G16=emG16-pw.csv --against F --block 150
+      bench="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
+      e pct-bench-g16 $bench --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --plan-end mix --mix-samples 16
+      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv gopt-s16=pct-bench-g16-pw.csv --against $ref --block 150; done
+      ;;
+    jd-every-real)
+      # Stop 45: the default against policy on every window of the jd evaluation stream in
+      # Realistic (λ = 0.25, gripper 20x20, margin 5), one core.
+      e jd-every-real-shift --stream jd-shift.csv --threads $TH --setting realistic --methods policy,mpc --json jd-every-real-shift.json
       ;;
     jd-every)
       # Stop 44: the default (`run` at 50 trials, the search critics) against policy on every
