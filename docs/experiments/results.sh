@@ -119,7 +119,7 @@ for stage in "$@"; do
     pct-end-moves)
       # Stop 45: the placements a continuation's parcel tries (--end-moves M), λ, the leaf's
       # value and c on 200 PCT dev sequences with mix (S = 4, against mixA; S = 16, against
-      # mixF), and mix over GOPT's prior and critic (mpc-gopt); then mpc-gopt with S = 16 on
+      # mixF), and mix over GOPT's prior and critic (mpc-gopt); then mpc-gopt with S = 16 and 32 on
       # all 1000 benchmark sequences against the default mpc and policy. Run it after
       # pct-mix-samples, whose mixA, mixF and pct-bench-base runs it compares with.
       [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
@@ -130,12 +130,13 @@ for stage in "$@"; do
         # shellcheck disable=SC2086
         e $out $dev --methods mpc --mix-samples $S $flags
       done
-      for S in 4 16; do e emG$S $dev --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --mix-samples $S; done
+      for S in 4 16 32; do e emG$S $dev --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --mix-samples $S; done
       python3 "$here/paired.py" A=mixA-pw.csv M2=emM2-pw.csv M3=emM3-pw.csv M5=emM5-pw.csv M8=emM8-pw.csv L1=emL1-pw.csv L2=emL2-pw.csv L3=emL3-pw.csv G4=emG4-pw.csv --against A --block 150
-      python3 "$here/paired.py" F=mixF-pw.csv FL=emFL-pw.csv FM2=emFM2-pw.csv G16=emG16-pw.csv --against F --block 150
+      python3 "$here/paired.py" F=mixF-pw.csv FL=emFL-pw.csv FM2=emFM2-pw.csv G16=emG16-pw.csv G32=emG32-pw.csv --against F --block 150
+      python3 "$here/paired.py" G16=emG16-pw.csv G32=emG32-pw.csv --against G16 --block 150
       bench="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
-      e pct-bench-g16 $bench --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --plan-end mix --mix-samples 16
-      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv gopt-s16=pct-bench-g16-pw.csv --against $ref --block 150; done
+      for S in 16 32; do e pct-bench-g$S $bench --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --plan-end mix --mix-samples $S; done
+      for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv gopt-s16=pct-bench-g16-pw.csv gopt-s32=pct-bench-g32-pw.csv --against $ref --block 150; done
       ;;
     jd-every-real)
       # Stop 45: the default against policy on every window of the jd evaluation stream in

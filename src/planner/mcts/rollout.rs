@@ -383,7 +383,6 @@ impl MctsPlanner {
                 })
                 .collect();
             let evals = self.infer(&queries);
-            drop(queries);
             if moves <= 1 {
                 for ((&s, e), c) in open.iter().zip(&evals).zip(&open_cands) {
                     let pick = c[argmax(&e.policy)];
@@ -487,16 +486,18 @@ impl MctsPlanner {
             .iter()
             .map(|e| e.value as f64 * scale)
             .collect();
-        drop(queries);
-        let mut best: Vec<Option<(usize, f64)>> = vec![None; open.len()];
-        for (t, ((i, _, r), v)) in tried.iter().zip(&values).enumerate() {
-            if best[*i].is_none_or(|(b, _)| r + v > tried[b].2 + values[b]) {
-                best[*i] = Some((t, *v));
+        // Each state's moves are consecutive in `tried`: the first best of them.
+        let score = |t: usize| tried[t].2 + values[t];
+        let mut best: Vec<Option<usize>> = vec![None; open.len()];
+        for (t, &(i, ..)) in tried.iter().enumerate() {
+            if best[i].is_none_or(|b| score(t) > score(b)) {
+                best[i] = Some(t);
             }
         }
         let mut tried: Vec<Option<(usize, Bin, f64)>> = tried.into_iter().map(Some).collect();
         for (i, &s) in open.iter().enumerate() {
-            let (t, v) = best[i].expect("an open state has a candidate");
+            let t = best[i].expect("an open state has a candidate");
+            let v = values[t];
             let (_, bin, r) = tried[t].take().expect("each move is taken once");
             states[s] = bin;
             sum[s] += r;
