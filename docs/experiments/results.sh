@@ -139,9 +139,10 @@ for stage in "$@"; do
       for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv gopt-s16=pct-bench-g16-pw.csv gopt-s32=pct-bench-g32-pw.csv --against $ref --block 150; done
       ;;
     jd-every-real)
-      # Stop 45: the default against policy on every window of the jd evaluation stream in
-      # Realistic (λ = 0.25, gripper 20x20, margin 5), one core.
-      e jd-every-real-shift --stream jd-shift.csv --threads $TH --setting realistic --methods policy,mpc --json jd-every-real-shift.json
+      # Stop 45: the default against policy on every window of both jd sets in Realistic
+      # (λ = 0.25, gripper 20x20, margin 5), one core.
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      for s in shift dev; do e jd-every-real-$s --stream jd-$s.csv --threads $TH --setting realistic --methods policy,mpc --json jd-every-real-$s.json; done
       ;;
     jd-every)
       # Stop 44: the default (`run` at 50 trials, the search critics) against policy on every
