@@ -346,8 +346,6 @@ impl MctsPlanner {
         let mut going: Vec<usize> = (0..states.len()).collect();
         let longest = ends.iter().map(|c| c.parcels.len()).max().unwrap_or(0);
         let (lambda, moves) = (self.opts.lambda, self.opts.end.end_moves);
-        // V (scaled) after a continuation's last parcel, where choosing it computed it.
-        let mut known: Vec<Option<f64>> = vec![None; states.len()];
         for k in 0..longest {
             let cands: Vec<Option<Vec<Placement>>> = going
                 .par_iter()
@@ -389,27 +387,12 @@ impl MctsPlanner {
                     sum[s] += states[s].place(&of(s)[k], &pick).shaped(lambda) * scale;
                 }
             } else {
-                self.best_of_moves(
-                    &mut states,
-                    &mut sum,
-                    &mut known,
-                    &open,
-                    &evals,
-                    &open_cands,
-                    k,
-                    moves,
-                );
+                self.best_of_moves(&mut states, &mut sum, &open, &evals, &open_cands, k);
+                // A continuation whose last parcel this was has its V in `sum` already.
+                still.retain(|&s| of(s).len() != k + 1);
             }
             going = still;
         }
-        // A continuation whose last parcel was chosen by r′ + V has its V already.
-        going.retain(|&s| match known[s] {
-            Some(v) => {
-                sum[s] += v;
-                false
-            }
-            None => true,
-        });
         let queries: Vec<StateQuery> = going
             .iter()
             .map(|&s| StateQuery {
@@ -433,25 +416,23 @@ impl MctsPlanner {
     }
 
     /// Places parcel `k` of each open continuation state `open[i]` ([`PlanEndOptions::end_moves`]):
-    /// of the policy's `moves` most likely placements (`evals[i]` over `cands[i]`, ties to the
+    /// of the policy's `end_moves` most likely placements (`evals[i]` over `cands[i]`, ties to the
     /// earlier candidate), the one with the most r′ + V after it (ties to the more likely),
     /// all of them valued in one batched pass. Where `k` is the continuation's last parcel, the
-    /// V of the chosen state is the plan end's and is kept in `known`.
+    /// V of the chosen state is the plan end's, and is added to `sum` after its r′.
     ///
     /// [`PlanEndOptions::end_moves`]: super::PlanEndOptions::end_moves
-    #[allow(clippy::too_many_arguments)]
     fn best_of_moves(
         &self,
         states: &mut [Bin],
         sum: &mut [f64],
-        known: &mut [Option<f64>],
         open: &[usize],
         evals: &[crate::policy::StateEval],
         cands: &[Vec<Placement>],
         k: usize,
-        moves: usize,
     ) {
         let (scale, lambda, per) = (self.value_scale, self.opts.lambda, self.ends.len());
+        let moves = self.opts.end.end_moves;
         let of = |s: usize| &self.ends[s % per].parcels;
         // (open index, the state after the move, its r′ scaled), the moves of each state in
         // the policy's order.
@@ -460,9 +441,15 @@ impl MctsPlanner {
             .zip(evals.par_iter().zip(cands))
             .enumerate()
             .flat_map_iter(|(i, (&s, (e, c)))| {
+                // The `moves` likeliest, in order: a partial selection, not a sort of them all.
+                let likelier =
+                    |&a: &usize, &b: &usize| e.policy[b].total_cmp(&e.policy[a]).then(a.cmp(&b));
                 let mut order: Vec<usize> = (0..c.len()).collect();
-                order.sort_by(|&a, &b| e.policy[b].total_cmp(&e.policy[a]).then(a.cmp(&b)));
-                order.truncate(moves);
+                if order.len() > moves {
+                    order.select_nth_unstable_by(moves - 1, likelier);
+                    order.truncate(moves);
+                }
+                order.sort_by(likelier);
                 let parcel = &of(s)[k];
                 let state = &states[s];
                 order.into_iter().map(move |m| {
@@ -494,15 +481,15 @@ impl MctsPlanner {
                 best[i] = Some(t);
             }
         }
-        let mut tried: Vec<Option<(usize, Bin, f64)>> = tried.into_iter().map(Some).collect();
-        for (i, &s) in open.iter().enumerate() {
-            let t = best[i].expect("an open state has a candidate");
-            let v = values[t];
-            let (_, bin, r) = tried[t].take().expect("each move is taken once");
+        for (t, (i, bin, r)) in tried.into_iter().enumerate() {
+            if best[i] != Some(t) {
+                continue;
+            }
+            let s = open[i];
             states[s] = bin;
             sum[s] += r;
             if of(s).len() == k + 1 {
-                known[s] = Some(v);
+                sum[s] += values[t];
             }
         }
     }
