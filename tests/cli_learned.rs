@@ -29,6 +29,30 @@ fn generated(
     path
 }
 
+/// Runs `packline eval ARGS --methods METHOD --threads 1 --placements DIR`, DIR a new folder of
+/// `dir`, and returns the report and every placement the method made (`DIR/METHOD.csv`), the
+/// finest record of what its search did.
+fn eval_placing(dir: &std::path::Path, method: &str, args: &[&str]) -> (String, String) {
+    static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let placed = dir.join(format!("placed-{run}"));
+    let mut a = vec![
+        "eval",
+        "--methods",
+        method,
+        "--threads",
+        "1",
+        "--placements",
+    ];
+    a.push(placed.to_str().unwrap());
+    a.extend_from_slice(args);
+    let out = packline(&a);
+    succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    let row = std::fs::read_to_string(placed.join(format!("{method}.csv"))).unwrap();
+    (text, row)
+}
+
 #[test]
 fn train_then_evaluate_every_learned_and_search_planner() {
     let dir = tempfile::tempdir().unwrap();
@@ -409,35 +433,21 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     let critic = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic.json");
     let s14 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s14.json");
     let s15 = concat!(env!("CARGO_MANIFEST_DIR"), "/models/search-critic-s15.json");
-    // Every placement each run made (`--placements`), the finest record of what valued them.
-    let runs = std::cell::Cell::new(0);
     // `trials`: `--trials` (`None`: the command names no budget).
     let eval_at = |trials: Option<&str>, extra: &[&str]| {
-        runs.set(runs.get() + 1);
-        let placed = dir.path().join(format!("placed-{}", runs.get()));
         let mut a = vec![
-            "eval",
             "--stream",
             jd.to_str().unwrap(),
-            "--methods",
-            "mpc",
             "--window",
             "60",
             "--limit",
             "4",
-            "--threads",
-            "1",
-            "--placements",
-            placed.to_str().unwrap(),
         ];
         if let Some(t) = trials {
             a.extend_from_slice(&["--trials", t]);
         }
         a.extend_from_slice(extra);
-        let out = packline(&a);
-        succeeded(&out);
-        let text = String::from_utf8_lossy(&out.stdout).to_string();
-        let row = std::fs::read_to_string(placed.join("mpc.csv")).unwrap();
+        let (text, row) = eval_placing(dir.path(), "mpc", &a);
         assert!(row.lines().count() > 100, "{row}");
         (text, row)
     };
@@ -445,7 +455,7 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     let (default, row) = eval(&[]);
     assert!(
         default.contains(
-            "Plan ends (searches): valued by the mean of models/search-critic.json, \
+            "valued by the mean of models/search-critic.json, \
              models/search-critic-s14.json, models/search-critic-s15.json, compiled in"
         ),
         "{default}"
@@ -545,4 +555,141 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
     ]);
     succeeded(&out);
     assert!(String::from_utf8_lossy(&out.stdout).contains("valued by the prior's own critic"));
+}
+
+/// A model set may carry the settings its search was measured with, as `models/pct-set.json`
+/// carries PCT's (`mix` with 32 continuations over GOPT's prior): its GOPT prior and its plan
+/// end run where the command names none, each flag given overrides its field, the report and a
+/// recording say which ran, and a wrong field is refused by name.
+#[test]
+fn a_model_sets_gopt_prior_and_plan_end_run_unless_a_flag_says_otherwise() {
+    let dir = tempfile::tempdir().unwrap();
+    let pct = generated(dir.path(), "pct.csv", "pct-discrete", "40", "3");
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
+    let prior = format!("{models}/pct-discrete.json");
+    let gopt = format!("{models}/gopt-pct-discrete.json");
+    let set_with = |name: &str, extra: serde_json::Value| {
+        let path = dir.path().join(name);
+        let mut body = serde_json::json!({"format": "packline-model-set/1", "prior": prior});
+        for (k, v) in extra.as_object().unwrap() {
+            body[k] = v.clone();
+        }
+        std::fs::write(&path, body.to_string()).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let set = set_with(
+        "set.json",
+        serde_json::json!({"gopt": gopt, "plan_end": {"plan_end": "mix", "mix_samples": 3}}),
+    );
+    let eval = |extra: &[&str]| {
+        let mut a = vec!["--stream", pct.to_str().unwrap(), "--bin", "10x10x10"];
+        a.extend_from_slice(&["--window", "20", "--limit", "2", "--trials", "8"]);
+        a.extend_from_slice(extra);
+        eval_placing(dir.path(), "mpc-gopt", &a)
+    };
+    let (from_set, set_row) = eval(&["--model", &set]);
+    assert!(
+        from_set.contains("--plan-end mix --forecast 4 --mix-samples 3 --end-moves 1"),
+        "{from_set}"
+    );
+    // The same search named by flags, with `S` continuations.
+    let by_flags = |samples: &str| {
+        eval(&[
+            "--model",
+            &prior,
+            "--gopt-model",
+            &gopt,
+            "--plan-end",
+            "mix",
+            "--mix-samples",
+            samples,
+        ])
+        .1
+    };
+    let flags_row = by_flags("3");
+    assert!(
+        set_row == flags_row,
+        "the set's settings are not the flags'"
+    );
+    // Without them the search is another one (the compiled-in GOPT prior is for another bin, so
+    // the set's own prior is named, and the plan end is the default).
+    let (plain, plain_row) = eval(&["--model", &prior, "--gopt-model", &gopt]);
+    assert!(
+        plain.contains("--plan-end run --forecast 4 --mix-samples 4"),
+        "{plain}"
+    );
+    assert!(plain_row != set_row, "the set's plan end changed nothing");
+    // A flag overrides its field and leaves the set's others.
+    let (over, over_row) = eval(&["--model", &set, "--mix-samples", "2"]);
+    assert!(
+        over.contains("--plan-end mix --forecast 4 --mix-samples 2"),
+        "{over}"
+    );
+    assert!(over_row == by_flags("2") && over_row != set_row);
+    // `run` logs the plan end it ran, the set's.
+    let log = dir.path().join("line.mcap");
+    let out = packline(&[
+        "run",
+        "--stream",
+        pct.to_str().unwrap(),
+        "--bin",
+        "10x10x10",
+        "--planner",
+        "mpc-gopt",
+        "--trials",
+        "4",
+        "--model",
+        &set,
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    succeeded(&out);
+    let contents = packline::record::read_log(&log).unwrap();
+    let config = contents.config().unwrap();
+    assert_eq!(
+        (config["plan_end"].as_str(), config["mix_samples"].as_u64()),
+        (Some("mix"), Some(3)),
+        "{config}"
+    );
+    // Wrong fields are refused by name, with the set's file.
+    for (bad, field) in [
+        (
+            set_with(
+                "e1.json",
+                serde_json::json!({"plan_end": {"plan_end": "soon"}}),
+            ),
+            "field `plan_end`",
+        ),
+        (
+            set_with(
+                "e2.json",
+                serde_json::json!({"plan_end": {"mix_samples": 0}}),
+            ),
+            "field `mix_samples`",
+        ),
+        (
+            set_with("e3.json", serde_json::json!({"plan_end": {"samples": 3}})),
+            "unknown field `samples`",
+        ),
+        (
+            set_with("e4.json", serde_json::json!({"gopt": prior})),
+            "field `gopt`",
+        ),
+    ] {
+        let pct = pct.to_str().unwrap();
+        let out = packline(&[
+            "eval",
+            "--stream",
+            pct,
+            "--bin",
+            "10x10x10",
+            "--methods",
+            "mpc-gopt",
+            "--model",
+            &bad,
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(field), "{err}");
+        assert!(err.contains(&bad), "the error names the set's file: {err}");
+    }
 }

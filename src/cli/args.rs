@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Result, anyhow, bail};
 use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
@@ -181,12 +181,7 @@ impl ModelArgs {
         {
             models.policy = Err(Arc::new(why));
         }
-        let gopt_name = self
-            .gopt_model
-            .as_ref()
-            .map_or("models/gopt-default.json, compiled in".into(), |p| {
-                p.display().to_string()
-            });
+        let gopt_name = models.gopt_source.clone();
         if let Some(why) = models.gopt.as_ref().ok().and_then(|m| other(m, gopt_name)) {
             models.gopt = Err(Arc::new(why));
         }
@@ -207,29 +202,47 @@ impl ModelArgs {
     fn load(&self) -> Result<packline::eval::Models> {
         use packline::policy::Model;
         use std::sync::Arc;
-        // --model names a model file, or a model set: a prior and the critics that go with it.
-        let (policy, set_critics, trials) = match &self.model {
+        // --model names a model file, or a model set: a prior, the critics that go with it,
+        // and the settings its search was measured with.
+        let (policy, set) = match &self.model {
             Some(p) => {
                 let loaded = Model::load_any(p)?;
-                (Ok(Arc::new(loaded.prior)), loaded.critics, loaded.trials)
+                (Ok(Arc::new(loaded.prior.clone())), Some(loaded))
             }
             None => (
                 Model::default_model()
                     .map(Arc::new)
                     .map_err(|e| Arc::new(e.into())),
-                Vec::new(),
                 None,
             ),
+        };
+        let (set_critics, trials, set_gopt, set_end) = match set {
+            Some(s) => (s.critics, s.trials, s.gopt, s.plan_end),
+            None => (Vec::new(), None, None, None),
+        };
+        let plan_end = match &set_end {
+            Some(fields) => PlanEndOptions::default()
+                .with_fields(fields)
+                .map_err(|why| anyhow!("{}: field `plan_end`: {why}", self.model_name()))?,
+            None => PlanEndOptions::default(),
         };
         let lookahead = match &self.lookahead_model {
             Some(p) => Some(Arc::new(Model::load(p)?)),
             None => None,
         };
-        let gopt = match &self.gopt_model {
-            Some(p) => Ok(Arc::new(Model::load(p)?)),
-            None => Model::default_gopt_model()
-                .map(Arc::new)
-                .map_err(|e| Arc::new(e.into())),
+        // --gopt-model, else the model set's, else the compiled-in one.
+        let (gopt, gopt_source) = match (&self.gopt_model, set_gopt) {
+            (Some(p), _) => (Ok(Arc::new(Model::load(p)?)), p.display().to_string()),
+            (None, Some((file, m))) => (
+                Ok(Arc::new(m)),
+                format!("{file} (model set {})", self.model_name()),
+            ),
+            (None, None) => (
+                Model::default_gopt_model()
+                    .map(Arc::new)
+                    .map_err(|e| Arc::new(e.into())),
+                "models/gopt-default.json, compiled in".into(),
+            ),
         };
         let own = "the prior's own critic".to_string();
         let (critics, critic_source) = if !self.critics.is_empty() {
@@ -262,7 +275,9 @@ impl ModelArgs {
             gopt,
             critics,
             critic_source,
+            gopt_source,
             trials,
+            plan_end,
         })
     }
 }
@@ -408,55 +423,84 @@ pub(crate) struct PlanArgs {
 }
 
 /// How the searches value a plan's end past the queue: the flags of `eval`, `run`, `serve` and
-/// the console alike.
+/// the console alike. Each flag not given is the model set's (`plan_end` in a set named by
+/// `--model`), else the default's.
 #[derive(Args, Clone, Copy, Debug)]
 pub(crate) struct PlanEndArgs {
-    /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
-    /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
-    /// where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted
-    /// by how often they did) or `mix` (the mean over continuations drawn from the recent
-    /// parcels and the training table). A departure:
-    /// docs/results.md, "The plan's end".
-    #[arg(long, value_enum, default_value_t = PlanEndOptions::default().plan_end)]
-    pub(crate) plan_end: PlanEnd,
-    /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end).
-    #[arg(long, default_value_t = PlanEndOptions::default().forecast, value_parser = super::values::forecast)]
-    pub(crate) forecast: usize,
-    /// Continuations `--plan-end mix` averages over (each of --forecast parcels).
-    #[arg(long, default_value_t = PlanEndOptions::default().mix_samples, value_parser = super::values::mix_samples)]
-    pub(crate) mix_samples: usize,
-    /// Placements of each continuation parcel tried: the policy's M most likely, the one with
-    /// the most r′ + V after it taken (1: the policy's most likely alone).
-    #[arg(long, default_value_t = PlanEndOptions::default().end_moves, value_parser = super::values::end_moves)]
-    pub(crate) end_moves: usize,
+    // Each flag's help, with its default, is `plan_end_help`'s.
+    #[arg(long, value_enum, help = plan_end_help("plan_end"))]
+    pub(crate) plan_end: Option<PlanEnd>,
+    #[arg(long, value_parser = super::values::forecast, help = plan_end_help("forecast"))]
+    pub(crate) forecast: Option<usize>,
+    #[arg(long, value_parser = super::values::mix_samples, help = plan_end_help("mix_samples"))]
+    pub(crate) mix_samples: Option<usize>,
+    #[arg(long, value_parser = super::values::end_moves, help = plan_end_help("end_moves"))]
+    pub(crate) end_moves: Option<usize>,
+}
+
+/// The help of the plan-end flag that sets `field`, with its default: a model set's field, else
+/// the plan end's default ([`PlanEndOptions::default`]).
+fn plan_end_help(field: &str) -> String {
+    let d = PlanEndOptions::default();
+    let (text, default) = match field {
+        "plan_end" => (
+            "How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted by how often they did) or `mix` (the mean over continuations drawn from the recent parcels and the training table). A departure: docs/results.md, \"The plan's end\"",
+            plan_end_name(d.plan_end),
+        ),
+        "forecast" => (
+            "Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end)",
+            d.forecast.to_string(),
+        ),
+        "mix_samples" => (
+            "Continuations `--plan-end mix` averages over (each of --forecast parcels)",
+            d.mix_samples.to_string(),
+        ),
+        _ => (
+            "Placements of each continuation parcel tried: the policy's M most likely, the one with the most r′ + V after it taken (1: the policy's most likely alone)",
+            d.end_moves.to_string(),
+        ),
+    };
+    format!("{text} [default: a model set's `{field}`, else {default}]")
 }
 
 impl PlanEndArgs {
-    /// The plan end these flags name.
-    pub(crate) fn options(&self) -> PlanEndOptions {
+    /// The plan end these flags name over `base` (a model set's, else the default): each flag
+    /// given replaces its field.
+    pub(crate) fn over(&self, base: PlanEndOptions) -> PlanEndOptions {
         PlanEndOptions {
-            plan_end: self.plan_end,
-            forecast: self.forecast,
-            mix_samples: self.mix_samples,
-            end_moves: self.end_moves,
+            plan_end: self.plan_end.unwrap_or(base.plan_end),
+            forecast: self.forecast.unwrap_or(base.forecast),
+            mix_samples: self.mix_samples.unwrap_or(base.mix_samples),
+            end_moves: self.end_moves.unwrap_or(base.end_moves),
         }
     }
+}
 
-    /// `search` with this plan end.
-    pub(crate) fn apply(&self, search: SearchOptions) -> SearchOptions {
-        SearchOptions {
-            end: self.options(),
-            ..search
-        }
-    }
+/// The flags that name `end`: what a report says the searches ran, and what reruns them.
+pub(crate) fn plan_end_flags(end: &PlanEndOptions) -> String {
+    format!(
+        "--plan-end {} --forecast {} --mix-samples {} --end-moves {}",
+        plan_end_name(end.plan_end),
+        end.forecast,
+        end.mix_samples,
+        end.end_moves
+    )
+}
 
-    /// Adds the plan end to a recording's configuration (`config`, a JSON object), each flag's
-    /// value under its field's name.
-    pub(crate) fn log_into(&self, config: &mut serde_json::Value) {
-        let end = serde_json::to_value(self.options());
-        if let (Some(fields), Ok(serde_json::Value::Object(end))) = (config.as_object_mut(), end) {
-            fields.extend(end);
-        }
+/// A plan end's name, as `--plan-end` and a model set's `plan_end` take it.
+fn plan_end_name(p: PlanEnd) -> String {
+    use clap::ValueEnum;
+    p.to_possible_value()
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_default()
+}
+
+/// Adds the plan end a run resolved to a recording's configuration (`config`, a JSON object),
+/// each setting under its field's name.
+pub(crate) fn log_plan_end(config: &mut serde_json::Value, end: &PlanEndOptions) {
+    let end = serde_json::to_value(end);
+    if let (Some(fields), Ok(serde_json::Value::Object(end))) = (config.as_object_mut(), end) {
+        fields.extend(end);
     }
 }
 
@@ -465,19 +509,21 @@ impl PlanArgs {
         budget_of(self.trials, self.budget_ms)
     }
 
-    /// The search's settings: the setting's defaults, with this command's plan end, and the
-    /// trials a model set asks for where no budget is named (`models.trials`).
+    /// The search's settings: the setting's defaults, with this command's plan end (its flags
+    /// over the model set's), and the trials a model set asks for where no budget is named
+    /// (`models.trials`).
     pub(crate) fn search(
         &self,
         setting: Setting,
         models: &packline::eval::Models,
     ) -> SearchOptions {
         let defaults = SearchOptions::for_setting(setting);
-        self.end.apply(SearchOptions {
+        SearchOptions {
             pessimism: self.pessimism,
             default_trials: models.trials.unwrap_or(defaults.default_trials),
+            end: self.end.over(models.plan_end),
             ..defaults
-        })
+        }
     }
 
     /// The trials per decision this command's searches run where it names no time budget:

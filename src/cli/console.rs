@@ -159,7 +159,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         ),
         same_stream: !a.own_streams,
         planner: a.planner,
-        end: a.end.options(),
+        end: a.end.over(models.plan_end),
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {
@@ -178,7 +178,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
                 "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
         });
-        a.end.log_into(&mut own);
+        log_plan_end(&mut own, &opts.end);
         RecordTo {
             path: path.clone(),
             config: packline::record::log_config(&opts.pack, own),

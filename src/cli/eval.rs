@@ -121,6 +121,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     let budget = a.plan.budget();
     let models = a.models.load_for(pack.bin)?;
     let defaults = a.plan.search(pack.setting, &models);
+    let plan_end = plan_end_flags(&defaults.end);
     let cfg = EvalConfig {
         pack,
         window: a.window,
@@ -184,6 +185,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     };
     drop(progress);
     report.critic = models.critic_source.clone();
+    report.plan_end = plan_end;
     print!("{}", render_table(&report));
     if let Some(path) = &a.json {
         write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;

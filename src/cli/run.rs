@@ -118,7 +118,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
                 "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
             });
-            a.plan.end.log_into(&mut own);
+            log_plan_end(&mut own, &ctx.search.end);
             let config = packline::record::log_config(&pack, own);
             catch_stop_signals();
             Some(packline::record::Recorder::create(

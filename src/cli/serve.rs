@@ -182,7 +182,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                 "resumed_from": resumed_from,
                 "accepted_loss": lost.is_some(),
             });
-            a.plan.end.log_into(&mut own);
+            log_plan_end(&mut own, &search.end);
             let config = packline::record::log_config(&pack, own);
             let mut r = packline::record::Recorder::create(path, &config, a.cell_cm)?;
             r.declare_lines(a.lines as u32)?;

@@ -4,7 +4,7 @@
 use std::ops::RangeInclusive;
 use std::str::FromStr;
 
-use packline::planner::PlannerKind;
+use packline::planner::{PlanEndOptions, PlannerKind};
 
 /// A planner's name, one of [`PlannerKind::all`]: listed in `--help` with what each is, offered
 /// by the shell completions, and a usage error naming the flag otherwise.
@@ -223,17 +223,17 @@ pub fn pessimism(s: &str) -> Result<f64, String> {
 
 /// Continuations the `mix` plan end averages over: 1 to 64.
 pub fn mix_samples(s: &str) -> Result<usize, String> {
-    count(s, 64, "mix continuations")
+    number_in(s, PlanEndOptions::MIX_SAMPLES, "mix continuations")
 }
 
 /// Placements of a continuation's parcel the plan end tries: 1 to 8.
 pub fn end_moves(s: &str) -> Result<usize, String> {
-    count(s, 8, "plan-end moves")
+    number_in(s, PlanEndOptions::END_MOVES, "plan-end moves")
 }
 
 /// Parcels forecast behind the queue: 0 (none) to 16.
 pub fn forecast(s: &str) -> Result<usize, String> {
-    number_in(s, 0..=16, "forecast parcels")
+    number_in(s, PlanEndOptions::FORECAST, "forecast parcels")
 }
 
 /// Search trials per decision: 1 to 1 000 000.

@@ -20,7 +20,7 @@ pub use report::{render_table, write_per_window, write_placements};
 use crate::data::ItemTypes;
 use crate::packing::{Bin, PackConfig, PlacedBox, verify};
 use crate::parcel::{Dims, Parcel};
-use crate::planner::{self, Budget, PlannerContext, PlannerError, SearchOptions};
+use crate::planner::{self, Budget, PlanEndOptions, PlannerContext, PlannerError, SearchOptions};
 use crate::policy::{Model, ModelSlot};
 
 /// The learned models the planners may use.
@@ -36,9 +36,15 @@ pub struct Models {
     /// How a report names the plan-end value: `critics`' files, where they came from, or the
     /// prior's own critic when `critics` is empty.
     pub critic_source: String,
+    /// Where `gopt` came from, for errors and logs: its file, the model set that named it, or
+    /// the compiled-in one.
+    pub gopt_source: String,
     /// A model set's trials per decision, for a search given no budget (`None`: the search's
     /// default).
     pub trials: Option<u32>,
+    /// The plan end the searches run where no flag names one: a model set's (its `plan_end`
+    /// fields over the default), else the default.
+    pub plan_end: PlanEndOptions,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.
@@ -172,6 +178,9 @@ pub struct EvalReport {
     pub shift_table: String,
     /// What valued the searches' plan ends (the caller names it; empty: not said).
     pub critic: String,
+    /// The plan end the searches ran, as the flags that name it (the caller names it; empty:
+    /// not said).
+    pub plan_end: String,
     /// Mean upper bound over all windows and over the Shift windows.
     pub bound: [f64; 2],
     pub methods: Vec<MethodReport>,
@@ -458,6 +467,7 @@ pub fn evaluate(
         shift_windows: shift.iter().filter(|s| **s).count(),
         shift_table: table.source.clone(),
         critic: String::new(),
+        plan_end: String::new(),
         bound: [bounds(&|_| true), bounds(&|i| shift[i])],
         paired: compare(methods, &per_method, &shift, cfg),
         methods: methods_out,

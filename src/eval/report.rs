@@ -16,8 +16,14 @@ pub fn render_table(r: &EvalReport) -> String {
         "Shift: the windows least likely under {}\n",
         r.shift_table
     ));
-    if !r.critic.is_empty() {
-        s.push_str(&format!("Plan ends (searches): valued by {}\n", r.critic));
+    match (r.plan_end.is_empty(), r.critic.is_empty()) {
+        (false, false) => s.push_str(&format!(
+            "Plan ends (searches): {}, valued by {}\n",
+            r.plan_end, r.critic
+        )),
+        (false, true) => s.push_str(&format!("Plan ends (searches): {}\n", r.plan_end)),
+        (true, false) => s.push_str(&format!("Plan ends (searches): valued by {}\n", r.critic)),
+        (true, true) => {}
     }
     s.push_str(&format!(
         "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>5}\n",

@@ -129,17 +129,29 @@ pub struct Model {
 /// search (as the compiled-in model ships with `models/search-critic*.json`).
 pub const SET_FORMAT: &str = "packline-model-set/1";
 
-/// A model set's file: paths relative to the set's own folder.
+/// A model set's file: paths relative to the set's own folder. Besides its critics, a set may
+/// carry the settings its search was measured with, which a command then runs where it names
+/// none: the trials per decision, the GOPT prior of `gopt` and `mpc-gopt`, and the plan end.
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SetFile {
     format: String,
     prior: PathBuf,
+    /// The critics whose mean values the plans' ends; none: the prior's own critic.
+    #[serde(default)]
     critics: Vec<PathBuf>,
     /// Trials per decision the set's search runs when a command names no budget: the count its
     /// critics were measured at for the line's time (`--trials` and `--budget-ms` override it).
     #[serde(default)]
     trials: Option<u32>,
+    /// The GOPT prior of `gopt` and `mpc-gopt` (`--gopt-model` overrides it).
+    #[serde(default)]
+    gopt: Option<PathBuf>,
+    /// How the searches value a plan's end: an object with any of the plan end's settings
+    /// (`plan_end`, `forecast`, `mix_samples`, `end_moves`, as the flags of those names), read
+    /// by the planner (`PlanEndOptions::with_fields`); each flag given overrides its field.
+    #[serde(default)]
+    plan_end: Option<serde_json::Value>,
 }
 
 /// The most trials per decision that `--trials` or a model set may ask for.
@@ -154,6 +166,11 @@ pub struct Loaded {
     /// The set's trials per decision where no budget is named (`None` for a model file, or a
     /// set that leaves it to the search's default).
     pub trials: Option<u32>,
+    /// The set's GOPT prior, with its file as given in the set.
+    pub gopt: Option<(String, Model)>,
+    /// The set's plan end as written (an object of the plan end's settings), for the planner
+    /// to read; `None` where the set leaves it to the default.
+    pub plan_end: Option<serde_json::Value>,
 }
 
 /// A model's or a set's file as text, with its name for errors.
@@ -343,6 +360,8 @@ impl Model {
                 prior,
                 critics: Vec::new(),
                 trials: None,
+                gopt: None,
+                plan_end: None,
             });
         }
         let bad = |message: String| ModelError::Bad {
@@ -354,9 +373,13 @@ impl Model {
             source,
         })?;
         debug_assert_eq!(set.format, SET_FORMAT);
-        if set.critics.is_empty() {
+        if set.critics.is_empty()
+            && set.trials.is_none()
+            && set.gopt.is_none()
+            && set.plan_end.is_none()
+        {
             return Err(bad(
-                "field `critics`: empty; a model set names at least one critic (a prior alone is its model file)".into(),
+                "field `critics`: empty or missing, and the set names no `trials`, `gopt` or `plan_end`; a prior alone is its model file".into(),
             ));
         }
         if let Some(t) = set.trials
@@ -382,10 +405,26 @@ impl Model {
             }
             critics.push((dir.join(c).display().to_string(), m));
         }
+        let gopt = match &set.gopt {
+            Some(g) => {
+                let m = Self::load(&dir.join(g))?;
+                if m.net.kind() != BackboneKind::Gopt {
+                    return Err(bad(format!(
+                        "field `gopt`: {} is a {} network, not GOPT's",
+                        g.display(),
+                        m.net.kind()
+                    )));
+                }
+                Some((dir.join(g).display().to_string(), m))
+            }
+            None => None,
+        };
         Ok(Loaded {
             prior,
             critics,
             trials: set.trials,
+            gopt,
+            plan_end: set.plan_end,
         })
     }
 

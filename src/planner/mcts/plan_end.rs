@@ -17,11 +17,14 @@ use std::collections::VecDeque;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
 
 use crate::parcel::{Dims, Parcel};
 
 /// How the value at a plan's end accounts for the parcels past the queue.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum PlanEnd {
     /// `Σ r′ + V(s_N)`: the paper's formula, the critic alone.
@@ -72,6 +75,52 @@ impl Default for PlanEndOptions {
             mix_samples: 4,
             end_moves: 1,
         }
+    }
+}
+
+/// Some of [`PlanEndOptions`]' fields, each under its own name: what a model set's `plan_end`
+/// object holds (`{"plan_end": "mix", "mix_samples": 32}`), the rest left as they were.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SomeOptions {
+    plan_end: Option<PlanEnd>,
+    forecast: Option<usize>,
+    mix_samples: Option<usize>,
+    end_moves: Option<usize>,
+}
+
+impl PlanEndOptions {
+    /// Parcels a continuation may hold (`forecast`): 0 (the paper's value) to 16.
+    pub const FORECAST: std::ops::RangeInclusive<usize> = 0..=16;
+    /// Continuations `mix` may average over (`mix_samples`).
+    pub const MIX_SAMPLES: std::ops::RangeInclusive<usize> = 1..=64;
+    /// Placements of a continuation's parcel the plan end may try (`end_moves`).
+    pub const END_MOVES: std::ops::RangeInclusive<usize> = 1..=8;
+
+    /// These options with the fields `json` names in their place (a model set's `plan_end`:
+    /// an object with any of `plan_end`, `forecast`, `mix_samples`, `end_moves`). `Err` says
+    /// which field is wrong and why: an unknown one, a value of the wrong kind, or a count
+    /// outside the range its flag takes.
+    pub fn with_fields(self, json: &serde_json::Value) -> Result<Self, String> {
+        let some = SomeOptions::deserialize(json).map_err(|e| e.to_string())?;
+        let in_range =
+            |field: &str, v: Option<usize>, range: std::ops::RangeInclusive<usize>| match v {
+                Some(v) if !range.contains(&v) => Err(format!(
+                    "field `{field}`: {v} is out of range, {} to {}",
+                    range.start(),
+                    range.end()
+                )),
+                _ => Ok(()),
+            };
+        in_range("forecast", some.forecast, Self::FORECAST)?;
+        in_range("mix_samples", some.mix_samples, Self::MIX_SAMPLES)?;
+        in_range("end_moves", some.end_moves, Self::END_MOVES)?;
+        Ok(PlanEndOptions {
+            plan_end: some.plan_end.unwrap_or(self.plan_end),
+            forecast: some.forecast.unwrap_or(self.forecast),
+            mix_samples: some.mix_samples.unwrap_or(self.mix_samples),
+            end_moves: some.end_moves.unwrap_or(self.end_moves),
+        })
     }
 }
 
@@ -225,6 +274,37 @@ mod tests {
             weight_kg: None,
             batch: None,
             origin: Default::default(),
+        }
+    }
+
+    #[test]
+    fn a_sets_fields_replace_only_their_own_and_are_checked_as_the_flags_are() {
+        let base = PlanEndOptions::default();
+        let json = serde_json::json!({"plan_end": "mix", "mix_samples": 32});
+        let set = base.with_fields(&json).unwrap();
+        assert_eq!(
+            set,
+            PlanEndOptions {
+                plan_end: PlanEnd::Mix,
+                mix_samples: 32,
+                ..base
+            }
+        );
+        assert_eq!(base.with_fields(&serde_json::json!({})), Ok(base));
+        for (bad, says) in [
+            (serde_json::json!({"forecast": 17}), "field `forecast`: 17"),
+            (
+                serde_json::json!({"mix_samples": 65}),
+                "field `mix_samples`",
+            ),
+            (serde_json::json!({"end_moves": 0}), "field `end_moves`"),
+            (serde_json::json!({"plan_end": "Mix"}), "unknown variant"),
+            (serde_json::json!({"forecast": -1}), "invalid value"),
+            (serde_json::json!({"moves": 2}), "unknown field `moves`"),
+            (serde_json::json!([1]), "invalid type"),
+        ] {
+            let err = base.with_fields(&bad).unwrap_err();
+            assert!(err.contains(says), "{bad}: {err}");
         }
     }
 
