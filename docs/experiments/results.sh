@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -137,6 +137,28 @@ for stage in "$@"; do
       bench="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
       for S in 16 32; do e pct-bench-g$S $bench --methods mpc-gopt --gopt-model $M/gopt-pct-discrete.json --plan-end mix --mix-samples $S; done
       for ref in mpc policy; do python3 "$here/paired.py" pct-bench-base-pw.csv mix-s16=pct-bench-s16-pw.csv gopt-s16=pct-bench-g16-pw.csv gopt-s32=pct-bench-g32-pw.csv --against $ref --block 150; done
+      ;;
+    pct-set)
+      # Stop 46: models/pct-set.json carries stop 45's PCT setting (mpc-gopt, mix, S = 32, the
+      # GOPT prior); with no other flag it packs all 1000 benchmark sequences window for window
+      # as pct-end-moves' flagged run did (run it after pct-end-moves).
+      e pct-bench-set --stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-set.json --threads $TH --methods mpc-gopt
+      cmp pct-bench-set-pw.csv pct-bench-g32-pw.csv && echo "pct-set: every window as the flags packed it"
+      ;;
+    jd-critic-s16)
+      # Stop 46: a fourth search critic (seed 16, 2,400 s; models/README.md), beside the three
+      # compiled-in ones and alone, on 100 windows of each jd set, against the default (stage
+      # jd-every's runs are all windows; these are --limit 100).
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      [[ -f jd-iid.csv ]] || "$B" gen --preset jd-like --iid --n 50000 --seed 100 > jd-iid.csv
+      [[ -f search-critic-s16.json ]] || RAYON_NUM_THREADS=1 "$B" train --train jd-iid.csv --init $M/default.json --teacher $M/default.json --teacher-search 50 --fit-critic --critic-backbone --episodes runs --episodes-per-update 16 --val-episodes 64 --budget-s 2400 --seed 16 --lr 3e-4 --out search-critic-s16.json
+      three="--critic $M/search-critic.json --critic $M/search-critic-s14.json --critic $M/search-critic-s15.json"
+      for s in dev shift; do
+        e s16-def-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc
+        e s16-four-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc $three --critic search-critic-s16.json
+        e s16-one-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --critic search-critic-s16.json
+        python3 "$here/paired.py" three=s16-def-$s-pw.csv four=s16-four-$s-pw.csv s16=s16-one-$s-pw.csv --against three
+      done
       ;;
     jd-every-real)
       # Stop 45: the default against policy on every window of both jd sets in Realistic
