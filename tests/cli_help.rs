@@ -177,3 +177,27 @@ fn the_users_themes_are_listed_at_the_door() {
         "{err}"
     );
 }
+
+/// The plan-end flags' help gives their defaults as text (a flag not given is a model set's,
+/// else the default's, so clap cannot show one): each must be the library's default.
+#[test]
+fn the_plan_end_flags_help_gives_the_librarys_defaults() {
+    let d = packline::planner::PlanEndOptions::default();
+    let name = serde_json::to_value(d.plan_end).unwrap();
+    let wanted = [
+        ("plan_end", name.as_str().unwrap().to_string()),
+        ("forecast", d.forecast.to_string()),
+        ("mix_samples", d.mix_samples.to_string()),
+        ("end_moves", d.end_moves.to_string()),
+    ];
+    for cmd in ["eval", "run", "serve", "console"] {
+        let (ok, help) = packline(&[cmd, "--help"]);
+        assert!(ok, "{cmd}");
+        // clap wraps long help to the terminal's width; join it back to one line.
+        let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
+        for (field, default) in &wanted {
+            let says = format!("[default: a model set's `{field}`, else {default}]");
+            assert!(flat.contains(&says), "{cmd} --help lacks {says}");
+        }
+    }
+}

@@ -204,21 +204,26 @@ impl ModelArgs {
         use std::sync::Arc;
         // --model names a model file, or a model set: a prior, the critics that go with it,
         // and the settings its search was measured with.
-        let (policy, set) = match &self.model {
+        let (policy, set_critics, trials, set_gopt, set_end) = match &self.model {
             Some(p) => {
-                let loaded = Model::load_any(p)?;
-                (Ok(Arc::new(loaded.prior.clone())), Some(loaded))
+                let packline::policy::Loaded {
+                    prior,
+                    critics,
+                    trials,
+                    gopt,
+                    plan_end,
+                } = Model::load_any(p)?;
+                (Ok(Arc::new(prior)), critics, trials, gopt, plan_end)
             }
             None => (
                 Model::default_model()
                     .map(Arc::new)
                     .map_err(|e| Arc::new(e.into())),
+                Vec::new(),
+                None,
+                None,
                 None,
             ),
-        };
-        let (set_critics, trials, set_gopt, set_end) = match set {
-            Some(s) => (s.critics, s.trials, s.gopt, s.plan_end),
-            None => (Vec::new(), None, None, None),
         };
         let plan_end = match &set_end {
             Some(fields) => PlanEndOptions::default()
@@ -427,40 +432,27 @@ pub(crate) struct PlanArgs {
 /// `--model`), else the default's.
 #[derive(Args, Clone, Copy, Debug)]
 pub(crate) struct PlanEndArgs {
-    // Each flag's help, with its default, is `plan_end_help`'s.
-    #[arg(long, value_enum, help = plan_end_help("plan_end"))]
+    /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
+    /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
+    /// where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted
+    /// by how often they did) or `mix` (the mean over continuations drawn from the recent
+    /// parcels and the training table). A departure: docs/results.md, "The plan's end"
+    /// [default: a model set's `plan_end`, else run].
+    #[arg(long, value_enum)]
     pub(crate) plan_end: Option<PlanEnd>,
-    #[arg(long, value_parser = super::values::forecast, help = plan_end_help("forecast"))]
+    /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end)
+    /// [default: a model set's `forecast`, else 4].
+    #[arg(long, value_parser = super::values::forecast)]
     pub(crate) forecast: Option<usize>,
-    #[arg(long, value_parser = super::values::mix_samples, help = plan_end_help("mix_samples"))]
+    /// Continuations `--plan-end mix` averages over (each of --forecast parcels) [default: a
+    /// model set's `mix_samples`, else 4].
+    #[arg(long, value_parser = super::values::mix_samples)]
     pub(crate) mix_samples: Option<usize>,
-    #[arg(long, value_parser = super::values::end_moves, help = plan_end_help("end_moves"))]
+    /// Placements of each continuation parcel tried: the policy's M most likely, the one with
+    /// the most r′ + V after it taken (1: the policy's most likely alone) [default: a model
+    /// set's `end_moves`, else 1].
+    #[arg(long, value_parser = super::values::end_moves)]
     pub(crate) end_moves: Option<usize>,
-}
-
-/// The help of the plan-end flag that sets `field`, with its default: a model set's field, else
-/// the plan end's default ([`PlanEndOptions::default`]).
-fn plan_end_help(field: &str) -> String {
-    let d = PlanEndOptions::default();
-    let (text, default) = match field {
-        "plan_end" => (
-            "How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted by how often they did) or `mix` (the mean over continuations drawn from the recent parcels and the training table). A departure: docs/results.md, \"The plan's end\"",
-            plan_end_name(d.plan_end),
-        ),
-        "forecast" => (
-            "Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end)",
-            d.forecast.to_string(),
-        ),
-        "mix_samples" => (
-            "Continuations `--plan-end mix` averages over (each of --forecast parcels)",
-            d.mix_samples.to_string(),
-        ),
-        _ => (
-            "Placements of each continuation parcel tried: the policy's M most likely, the one with the most r′ + V after it taken (1: the policy's most likely alone)",
-            d.end_moves.to_string(),
-        ),
-    };
-    format!("{text} [default: a model set's `{field}`, else {default}]")
 }
 
 impl PlanEndArgs {

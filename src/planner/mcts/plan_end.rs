@@ -22,9 +22,7 @@ use serde::Deserialize;
 use crate::parcel::{Dims, Parcel};
 
 /// How the value at a plan's end accounts for the parcels past the queue.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PlanEnd {
     /// `Σ r′ + V(s_N)`: the paper's formula, the critic alone.
@@ -80,7 +78,7 @@ impl Default for PlanEndOptions {
 
 /// Some of [`PlanEndOptions`]' fields, each under its own name: what a model set's `plan_end`
 /// object holds (`{"plan_end": "mix", "mix_samples": 32}`), the rest left as they were.
-#[derive(serde::Deserialize)]
+#[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SomeOptions {
     plan_end: Option<PlanEnd>,
