@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -158,6 +158,24 @@ for stage in "$@"; do
         e s16-four-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc $three --critic search-critic-s16.json
         e s16-one-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --critic search-critic-s16.json
         python3 "$here/paired.py" three=s16-def-$s-pw.csv four=s16-four-$s-pw.csv s16=s16-one-$s-pw.csv --against three
+      done
+      ;;
+    jd-k8)
+      # Stop 46: longer continuations with the search critics (they were chosen, K = 4, with
+      # the prior's own critic at stop 37): K = 2 and 8 at the default 50 trials, and K = 8 at
+      # 35 trials (about the default's time), on 100 windows of each jd set against the
+      # default; then K = 8 at 35 trials on every window of both (against stage jd-every's
+      # policy rows).
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      for s in dev shift; do
+        e s16-def-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc
+        e k2-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --forecast 2
+        e k8-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --forecast 8
+        e k8t35-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --forecast 8 --trials 35
+        python3 "$here/paired.py" three=s16-def-$s-pw.csv k2=k2-$s-pw.csv k8=k8-$s-pw.csv k8t35=k8t35-$s-pw.csv --against three
+        e all-k8t35-$s --stream jd-$s.csv --threads $TH --methods mpc --forecast 8 --trials 35
+        awk -F, 'NR == 1 || $1 == "policy"' jd-every-$s-pw.csv > jd-every-$s-policy-pw.csv
+        python3 "$here/paired.py" policy=jd-every-$s-policy-pw.csv k8t35=all-k8t35-$s-pw.csv --against policy
       done
       ;;
     jd-every-real)
