@@ -174,8 +174,9 @@ for stage in "$@"; do
         e k8t35-$s --stream jd-$s.csv --threads $TH --limit 100 --methods mpc --forecast 8 --trials 35
         python3 "$here/paired.py" three=s16-def-$s-pw.csv k2=k2-$s-pw.csv k8=k8-$s-pw.csv k8t35=k8t35-$s-pw.csv --against three
         e all-k8t35-$s --stream jd-$s.csv --threads $TH --methods mpc --forecast 8 --trials 35
-        awk -F, 'NR == 1 || $1 == "policy"' jd-every-$s-pw.csv > jd-every-$s-policy-pw.csv
-        python3 "$here/paired.py" policy=jd-every-$s-policy-pw.csv k8t35=all-k8t35-$s-pw.csv --against policy
+        for m in policy mpc; do awk -F, -v m=$m 'NR == 1 || $1 == m' jd-every-$s-pw.csv > jd-every-$s-$m-pw.csv; done
+        python3 "$here/paired.py" policy=jd-every-$s-policy-pw.csv default=jd-every-$s-mpc-pw.csv k8t35=all-k8t35-$s-pw.csv --against policy
+        python3 "$here/paired.py" default=jd-every-$s-mpc-pw.csv k8t35=all-k8t35-$s-pw.csv --against default
       done
       ;;
     jd-every-real)
