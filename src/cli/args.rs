@@ -9,7 +9,7 @@ use clap::Args;
 
 use packline::data::{self, ReadOptions, Units};
 use packline::packing::{BinSpec, Gripper, OrientationSet, PackConfig, Setting, StabilityRule};
-use packline::planner::{PlanEnd, PlanEndOptions, SearchOptions};
+use packline::planner::{PlanEnd, PlanEndFields, PlanEndOptions, SearchOptions};
 
 /// Options shared by every command that packs.
 #[derive(Args, Clone, Debug)]
@@ -456,14 +456,13 @@ pub(crate) struct PlanEndArgs {
 }
 
 impl PlanEndArgs {
-    /// The plan end these flags name over `base` (a model set's, else the default): each flag
-    /// given replaces its field.
-    pub(crate) fn over(&self, base: PlanEndOptions) -> PlanEndOptions {
-        PlanEndOptions {
-            plan_end: self.plan_end.unwrap_or(base.plan_end),
-            forecast: self.forecast.unwrap_or(base.forecast),
-            mix_samples: self.mix_samples.unwrap_or(base.mix_samples),
-            end_moves: self.end_moves.unwrap_or(base.end_moves),
+    /// The fields these flags give, to lay over a model set's plan end, else the default.
+    pub(crate) fn fields(&self) -> PlanEndFields {
+        PlanEndFields {
+            plan_end: self.plan_end,
+            forecast: self.forecast,
+            mix_samples: self.mix_samples,
+            end_moves: self.end_moves,
         }
     }
 }
@@ -513,7 +512,7 @@ impl PlanArgs {
         SearchOptions {
             pessimism: self.pessimism,
             default_trials: models.trials.unwrap_or(defaults.default_trials),
-            end: self.end.over(models.plan_end),
+            end: self.end.fields().over(models.plan_end),
             ..defaults
         }
     }

@@ -159,7 +159,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         ),
         same_stream: !a.own_streams,
         planner: a.planner,
-        end: a.end.over(models.plan_end),
+        end: a.end.fields().over(models.plan_end),
         ..DemoOptions::default()
     };
     if let Some(path) = &a.record {

@@ -16,14 +16,16 @@ pub fn render_table(r: &EvalReport) -> String {
         "Shift: the windows least likely under {}\n",
         r.shift_table
     ));
-    match (r.plan_end.is_empty(), r.critic.is_empty()) {
-        (false, false) => s.push_str(&format!(
-            "Plan ends (searches): {}, valued by {}\n",
-            r.plan_end, r.critic
-        )),
-        (false, true) => s.push_str(&format!("Plan ends (searches): {}\n", r.plan_end)),
-        (true, false) => s.push_str(&format!("Plan ends (searches): valued by {}\n", r.critic)),
-        (true, true) => {}
+    // What the searches ran at their plans' ends and what valued them, each where said.
+    let said: Vec<String> = [
+        (!r.plan_end.is_empty()).then(|| r.plan_end.clone()),
+        (!r.critic.is_empty()).then(|| format!("valued by {}", r.critic)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if !said.is_empty() {
+        s.push_str(&format!("Plan ends (searches): {}\n", said.join(", ")));
     }
     s.push_str(&format!(
         "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>5}\n",

@@ -18,7 +18,8 @@ pub use kind::PlannerKind;
 pub use learned::PolicyPlanner;
 pub use lookahead::{LookaheadPlanner, SearchKind};
 pub use mcts::{
-    AlphaMode, Choose, Fpu, LeafValue, MctsPlanner, PlanEnd, PlanEndOptions, QNorm, SearchOptions,
+    AlphaMode, Choose, Fpu, LeafValue, MctsPlanner, PlanEnd, PlanEndFields, PlanEndOptions, QNorm,
+    SearchOptions,
 };
 
 use crate::packing::{Bin, PackConfig, Placement};

@@ -73,7 +73,7 @@ use crate::policy::{Model, argmax};
 pub use critics::ensemble;
 pub use options::{AlphaMode, Choose, Fpu, LeafValue, QNorm, SearchOptions, familiarity};
 use plan_end::{Continuation, Recent, continuations};
-pub use plan_end::{PlanEnd, PlanEndOptions};
+pub use plan_end::{PlanEnd, PlanEndFields, PlanEndOptions};
 use tree::{NodeId, ROOT, Tree};
 
 /// How many of `n` states go into one batched network pass: all of them on one thread (the

@@ -76,15 +76,48 @@ impl Default for PlanEndOptions {
     }
 }
 
-/// Some of [`PlanEndOptions`]' fields, each under its own name: what a model set's `plan_end`
-/// object holds (`{"plan_end": "mix", "mix_samples": 32}`), the rest left as they were.
-#[derive(Deserialize)]
+/// Some of [`PlanEndOptions`]' fields, each under its own name, the others left to a base
+/// ([`Self::over`]): the flags a command gives, or a model set's `plan_end` object
+/// (`{"plan_end": "mix", "mix_samples": 32}`, [`Self::from_json`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SomeOptions {
-    plan_end: Option<PlanEnd>,
-    forecast: Option<usize>,
-    mix_samples: Option<usize>,
-    end_moves: Option<usize>,
+pub struct PlanEndFields {
+    pub plan_end: Option<PlanEnd>,
+    pub forecast: Option<usize>,
+    pub mix_samples: Option<usize>,
+    pub end_moves: Option<usize>,
+}
+
+impl PlanEndFields {
+    /// `base` with each field given here in its place.
+    pub fn over(&self, base: PlanEndOptions) -> PlanEndOptions {
+        PlanEndOptions {
+            plan_end: self.plan_end.unwrap_or(base.plan_end),
+            forecast: self.forecast.unwrap_or(base.forecast),
+            mix_samples: self.mix_samples.unwrap_or(base.mix_samples),
+            end_moves: self.end_moves.unwrap_or(base.end_moves),
+        }
+    }
+
+    /// The fields of `json`, an object with any of `plan_end`, `forecast`, `mix_samples`,
+    /// `end_moves`. `Err` says which field is wrong and why: an unknown one, a value of the
+    /// wrong kind, or a count outside the range its flag takes.
+    pub fn from_json(json: &serde_json::Value) -> Result<Self, String> {
+        let some = Self::deserialize(json).map_err(|e| e.to_string())?;
+        let in_range =
+            |field: &str, v: Option<usize>, range: std::ops::RangeInclusive<usize>| match v {
+                Some(v) if !range.contains(&v) => Err(format!(
+                    "field `{field}`: {v} is out of range, {} to {}",
+                    range.start(),
+                    range.end()
+                )),
+                _ => Ok(()),
+            };
+        in_range("forecast", some.forecast, PlanEndOptions::FORECAST)?;
+        in_range("mix_samples", some.mix_samples, PlanEndOptions::MIX_SAMPLES)?;
+        in_range("end_moves", some.end_moves, PlanEndOptions::END_MOVES)?;
+        Ok(some)
+    }
 }
 
 impl PlanEndOptions {
@@ -95,30 +128,10 @@ impl PlanEndOptions {
     /// Placements of a continuation's parcel the plan end may try (`end_moves`).
     pub const END_MOVES: std::ops::RangeInclusive<usize> = 1..=8;
 
-    /// These options with the fields `json` names in their place (a model set's `plan_end`:
-    /// an object with any of `plan_end`, `forecast`, `mix_samples`, `end_moves`). `Err` says
-    /// which field is wrong and why: an unknown one, a value of the wrong kind, or a count
-    /// outside the range its flag takes.
+    /// These options with the fields `json` names in their place (a model set's `plan_end`,
+    /// [`PlanEndFields::from_json`]).
     pub fn with_fields(self, json: &serde_json::Value) -> Result<Self, String> {
-        let some = SomeOptions::deserialize(json).map_err(|e| e.to_string())?;
-        let in_range =
-            |field: &str, v: Option<usize>, range: std::ops::RangeInclusive<usize>| match v {
-                Some(v) if !range.contains(&v) => Err(format!(
-                    "field `{field}`: {v} is out of range, {} to {}",
-                    range.start(),
-                    range.end()
-                )),
-                _ => Ok(()),
-            };
-        in_range("forecast", some.forecast, Self::FORECAST)?;
-        in_range("mix_samples", some.mix_samples, Self::MIX_SAMPLES)?;
-        in_range("end_moves", some.end_moves, Self::END_MOVES)?;
-        Ok(PlanEndOptions {
-            plan_end: some.plan_end.unwrap_or(self.plan_end),
-            forecast: some.forecast.unwrap_or(self.forecast),
-            mix_samples: some.mix_samples.unwrap_or(self.mix_samples),
-            end_moves: some.end_moves.unwrap_or(self.end_moves),
-        })
+        Ok(PlanEndFields::from_json(json)?.over(self))
     }
 }
 
