@@ -101,8 +101,8 @@ fn planners(c: &mut Criterion) {
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
         let search_critics: Vec<Arc<Model>> = if label == "jd-cage" {
-            let critics = Model::default_critics().expect("compiled-in critics");
-            critics.into_iter().map(Arc::new).collect()
+            let set = Model::default_set().expect("the compiled-in model set");
+            set.critics.into_iter().map(|(_, c)| Arc::new(c)).collect()
         } else {
             Vec::new()
         };

@@ -151,17 +151,10 @@ impl ModelArgs {
         use std::sync::Arc;
         let mut models = self.load()?;
         // The compiled-in critics go with the compiled-in model on the bin all were trained for;
-        // on another bin the prior's own critic values the plan ends.
-        if self.default_critic() {
-            let critics = Model::default_critics()?;
-            if critics.iter().all(|c| c.bin == bin.as_array()) {
-                models.critics = critics.into_iter().map(Arc::new).collect();
-                let files: Vec<&str> = packline::policy::DEFAULT_CRITICS
-                    .iter()
-                    .map(|(f, _)| *f)
-                    .collect();
-                models.critic_source = format!("the mean of {}, compiled in", files.join(", "));
-            }
+        // on another bin (--allow-other-bin) the prior's own critic values the plan ends.
+        if self.default_critic() && models.critics.iter().any(|c| c.bin != bin.as_array()) {
+            models.critics.clear();
+            models.critic_source = "the prior's own critic".into();
         }
         if self.allow_other_bin {
             return Ok(models);
@@ -204,26 +197,21 @@ impl ModelArgs {
         use std::sync::Arc;
         // --model names a model file, or a model set: a prior, the critics that go with it,
         // and the settings its search was measured with.
-        let (policy, set_critics, trials, set_gopt, set_end) = match &self.model {
-            Some(p) => {
-                let packline::policy::Loaded {
-                    prior,
-                    critics,
-                    trials,
-                    gopt,
-                    plan_end,
-                } = Model::load_any(p)?;
-                (Ok(Arc::new(prior)), critics, trials, gopt, plan_end)
-            }
-            None => (
-                Model::default_model()
-                    .map(Arc::new)
-                    .map_err(|e| Arc::new(e.into())),
-                Vec::new(),
-                None,
-                None,
-                None,
-            ),
+        // Without it, the compiled-in set (models/default-set.json) is the model: default.json
+        // with its search critics and settings; its errors wait for a planner that asks.
+        let loaded = match &self.model {
+            Some(p) => Ok(Model::load_any(p)?),
+            None => Model::default_set(),
+        };
+        let (policy, set_critics, trials, set_gopt, set_end) = match loaded {
+            Ok(packline::policy::Loaded {
+                prior,
+                critics,
+                trials,
+                gopt,
+                plan_end,
+            }) => (Ok(Arc::new(prior)), critics, trials, gopt, plan_end),
+            Err(e) => (Err(Arc::new(e.into())), Vec::new(), None, None, None),
         };
         let plan_end = match &set_end {
             Some(fields) => PlanEndOptions::default()
@@ -270,9 +258,12 @@ impl ModelArgs {
                 [one] => one.to_string(),
                 many => format!("the mean of {}", many.join(", ")),
             };
-            let set = self.model_name();
             let critics = set_critics.into_iter().map(|(_, m)| Arc::new(m)).collect();
-            (critics, format!("{named} (model set {set})"))
+            let source = match &self.model {
+                Some(set) => format!("{named} (model set {})", set.display()),
+                None => format!("{named}, compiled in"),
+            };
+            (critics, source)
         };
         Ok(packline::eval::Models {
             policy,

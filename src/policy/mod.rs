@@ -19,8 +19,7 @@ pub mod train;
 pub use backbone::{Backbone, BackboneKind, Network, NetworkConfig, StateEval, StateQuery};
 pub use heuristics::{Heuristic, HeuristicKind, Scored};
 pub use model::{
-    DEFAULT_CRITICS, Loaded, MAX_TRIALS, Model, ModelError, ModelSlot, NoModel, Provenance,
-    SET_FORMAT,
+    DEFAULT_SET, Loaded, MAX_TRIALS, Model, ModelError, ModelSlot, NoModel, Provenance, SET_FORMAT,
 };
 
 /// Index of the first largest value (0 for an empty slice).

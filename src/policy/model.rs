@@ -187,14 +187,23 @@ pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
 /// The default GOPT model (trained on the i.i.d. jd-like stream, as `default.json`), compiled
 /// into the binary: planners `gopt` and `mpc-gopt` use it without `--gopt-model`.
-pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(include_str!("../../models/gopt-default.json"));
+pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(COMPILED_MODELS[4].1);
 
-/// The critics whose mean values the searches' plan ends beside the compiled-in model, whose
-/// prior stays `default.json`'s: three seeds (13, 14, 15) of the whole of `default.json`'s
-/// network refitted on the returns of the search's own episodes drawn in runs (`train
-/// --fit-critic --critic-backbone`; `models/README.md`), with their file names. A departure from
-/// the paper, whose V is the prior's own critic (`--own-critic`): docs/results.md, "Stop 41".
-pub const DEFAULT_CRITICS: [(&str, &str); 3] = [
+/// The compiled-in model set, a run's models without `--model`: `default.json` as the prior,
+/// the critics whose mean values its searches' plan ends, and the trials and plan end the
+/// line's default search runs with (`models/README.md`, docs/results.md). Its critics are three
+/// seeds (13, 14, 15) of the whole of `default.json`'s network refitted on the returns of the
+/// search's own episodes drawn in runs (`train --fit-critic --critic-backbone`): a departure from
+/// the paper, whose V is the prior's own critic (`--own-critic`; docs/results.md, "Stop 41").
+pub const DEFAULT_SET: &str = include_str!("../../models/default-set.json");
+
+/// Opens a file a model set names (as it names it): the model, and the name a report gives it.
+type OpenFile<'a> = dyn Fn(&Path) -> Result<(Model, String), ModelError> + 'a;
+
+/// The model files compiled into the binary, by their names in the repository: the ones
+/// [`DEFAULT_SET`] names, and GOPT's.
+const COMPILED_MODELS: [(&str, &str); 5] = [
+    ("models/default.json", DEFAULT_MODEL),
     (
         "models/search-critic.json",
         include_str!("../../models/search-critic.json"),
@@ -206,6 +215,10 @@ pub const DEFAULT_CRITICS: [(&str, &str); 3] = [
     (
         "models/search-critic-s15.json",
         include_str!("../../models/search-critic-s15.json"),
+    ),
+    (
+        "models/gopt-default.json",
+        include_str!("../../models/gopt-default.json"),
     ),
 ];
 
@@ -364,15 +377,51 @@ impl Model {
                 plan_end: None,
             });
         }
+        let dir = path.parent().unwrap_or(Path::new(""));
+        Self::read_set(&text, &name, &|file| {
+            let at = dir.join(file);
+            Ok((Self::load(&at)?, at.display().to_string()))
+        })
+    }
+
+    /// The compiled-in model set ([`DEFAULT_SET`]): the model of a run without `--model`, with
+    /// the critics and the search settings that go with it, each file taken from the build.
+    pub fn default_set() -> Result<Loaded, ModelError> {
+        Self::read_set(
+            DEFAULT_SET,
+            "models/default-set.json (compiled in)",
+            &|file| {
+                let name = format!("models/{}", file.display());
+                match COMPILED_MODELS.iter().find(|(f, _)| *f == name) {
+                    Some((_, text)) => Ok((
+                        Self::from_json(text, &format!("{name} (compiled in)"))?,
+                        name,
+                    )),
+                    None => Err(ModelError::Bad {
+                        file: "models/default-set.json (compiled in)".into(),
+                        message: format!("names {name}, which is not compiled into this build"),
+                    }),
+                }
+            },
+        )
+    }
+
+    /// A model set's text (`name` for errors), its files opened by `open`.
+    fn read_set(text: &str, name: &str, open: &OpenFile<'_>) -> Result<Loaded, ModelError> {
         let bad = |message: String| ModelError::Bad {
-            file: name.clone(),
+            file: name.to_string(),
             message,
         };
-        let set: SetFile = serde_json::from_str(&text).map_err(|source| ModelError::Json {
-            file: name.clone(),
+        let set: SetFile = serde_json::from_str(text).map_err(|source| ModelError::Json {
+            file: name.to_string(),
             source,
         })?;
-        debug_assert_eq!(set.format, SET_FORMAT);
+        if set.format != SET_FORMAT {
+            return Err(bad(format!(
+                "field `format`: {:?}, not {SET_FORMAT:?}",
+                set.format
+            )));
+        }
         if set.critics.is_empty()
             && set.trials.is_none()
             && set.gopt.is_none()
@@ -389,11 +438,10 @@ impl Model {
                 "field `trials`: {t}; trials per decision are 1 to {MAX_TRIALS}"
             )));
         }
-        let dir = path.parent().unwrap_or(Path::new(""));
-        let prior = Self::load(&dir.join(&set.prior))?;
+        let (prior, _) = open(&set.prior)?;
         let mut critics = Vec::new();
         for (k, c) in set.critics.iter().enumerate() {
-            let m = Self::load(&dir.join(c))?;
+            let (m, file) = open(c)?;
             if m.bin != prior.bin {
                 return Err(bad(format!(
                     "field `critics[{k}]`: {} was trained for a {:?} bin, the prior `{}` for {:?}",
@@ -403,11 +451,11 @@ impl Model {
                     prior.bin
                 )));
             }
-            critics.push((dir.join(c).display().to_string(), m));
+            critics.push((file, m));
         }
         let gopt = match &set.gopt {
             Some(g) => {
-                let m = Self::load(&dir.join(g))?;
+                let (m, file) = open(g)?;
                 if m.net.kind() != BackboneKind::Gopt {
                     return Err(bad(format!(
                         "field `gopt`: {} is a {} network, not GOPT's",
@@ -415,7 +463,7 @@ impl Model {
                         m.net.kind()
                     )));
                 }
-                Some((dir.join(g).display().to_string(), m))
+                Some((file, m))
             }
             None => None,
         };
@@ -440,14 +488,6 @@ impl Model {
     /// The compiled-in default model.
     pub fn default_model() -> Result<Self, ModelError> {
         Self::from_json(DEFAULT_MODEL, "models/default.json (compiled in)")
-    }
-
-    /// The compiled-in plan-end critics ([`DEFAULT_CRITICS`]).
-    pub fn default_critics() -> Result<Vec<Self>, ModelError> {
-        DEFAULT_CRITICS
-            .iter()
-            .map(|(file, text)| Self::from_json(text, &format!("{file} (compiled in)")))
-            .collect()
     }
 
     /// The compiled-in GOPT model (`gopt`, `mpc-gopt`), when this build carries one.
@@ -539,5 +579,34 @@ mod tests {
         let err = Model::average(&[a, other], &names).unwrap_err().to_string();
         assert!(err.starts_with("b.json: its bin differs"), "{err}");
         assert!(Model::average(&[], &[]).is_err());
+    }
+
+    #[test]
+    fn the_compiled_in_set_is_the_repositorys_default_set_file_read_from_the_build() {
+        let built = Model::default_set().unwrap();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/default-set.json");
+        let file = Model::load_any(&path).unwrap();
+        assert_eq!(built.prior.net.params(), file.prior.net.params());
+        assert_eq!(
+            built.prior.net.params(),
+            Model::default_model().unwrap().net.params()
+        );
+        let names: Vec<&str> = built.critics.iter().map(|(f, _)| f.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "models/search-critic.json",
+                "models/search-critic-s14.json",
+                "models/search-critic-s15.json"
+            ]
+        );
+        assert_eq!(built.critics.len(), file.critics.len());
+        for ((_, a), (_, b)) in built.critics.iter().zip(&file.critics) {
+            assert_eq!(a.bin, built.prior.bin);
+            assert_eq!(a.net.params(), b.net.params());
+        }
+        assert_eq!(built.trials, file.trials);
+        assert_eq!(built.plan_end, file.plan_end);
+        assert!(built.gopt.is_none() && file.gopt.is_none());
     }
 }
