@@ -2,11 +2,13 @@
 //! (n = 100 trials, N = 4), mid-episode, on the PCT benchmark bin and on the JD cage. Run with
 //! `RAYON_NUM_THREADS=1` for one core's numbers. `mpc-reused` is the decision a line makes most:
 //! the one after a decision for the parcel before, with that decision's subtree kept.
-//! `mpc-default-N4` is what `packline run --planner mpc` does: on the cage its plan ends are
-//! valued by the mean of the compiled-in search critics (`models/search-critic*.json`), as the
-//! CLI does with the compiled-in model; `mpc-one-critic-N4` by the first of them alone, and
+//! `mpc-default-N4` is what `packline run --planner mpc` does: on the cage it runs the
+//! compiled-in model set's trials and plan end (`models/default-set.json`), its plan ends valued
+//! by the mean of the set's search critics (`models/search-critic*.json`), as the CLI does with
+//! the compiled-in model; `mpc-one-critic-N4` by the first of them alone, and
 //! `mpc-own-critic-N4` by the prior's own critic (`--own-critic`). On the 10³ bin the CLI's model
-//! is the user's, so the default there is the prior's own critic.
+//! is the user's, so the default there is the library's trials and plan end, and the prior's own
+//! critic.
 
 use std::sync::Arc;
 
@@ -100,59 +102,52 @@ fn planners(c: &mut Criterion) {
         // at its 100 trials, the critic at the leaf (`--leaf critic`), the forecast wherever
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
-        let search_critics: Vec<Arc<Model>> = if label == "jd-cage" {
-            let set = Model::default_set().expect("the compiled-in model set");
-            set.critics.into_iter().map(|(_, c)| Arc::new(c)).collect()
-        } else {
-            Vec::new()
+        // On the cage the CLI's default is the compiled-in set's: its critics, trials and plan end.
+        let (search_critics, d_trials, d_end): (Vec<Arc<Model>>, u32, PlanEndOptions) =
+            if label == "jd-cage" {
+                let set = Model::default_set().expect("the compiled-in model set");
+                let end = match &set.plan_end {
+                    Some(fields) => d.end.with_fields(fields).expect("its plan end"),
+                    None => d.end,
+                };
+                let critics = set.critics.into_iter().map(|(_, c)| Arc::new(c)).collect();
+                (critics, set.trials.unwrap_or(d.default_trials), end)
+            } else {
+                (Vec::new(), d.default_trials, d.end)
+            };
+        let end_of = |plan_end| PlanEndOptions {
+            plan_end,
+            ..Default::default()
         };
         for (name, leaf, end, trials, m) in [
-            (
-                "mpc-default-N4",
-                d.leaf,
-                d.end.plan_end,
-                d.default_trials,
-                &model,
-            ),
-            (
-                "mpc-one-critic-N4",
-                d.leaf,
-                d.end.plan_end,
-                d.default_trials,
-                &model,
-            ),
-            (
-                "mpc-own-critic-N4",
-                d.leaf,
-                d.end.plan_end,
-                d.default_trials,
-                &model,
-            ),
+            ("mpc-default-N4", d.leaf, d_end, d_trials, &model),
+            ("mpc-one-critic-N4", d.leaf, d_end, d_trials, &model),
+            ("mpc-own-critic-N4", d.leaf, d_end, d_trials, &model),
             (
                 "mpc-n100-N4",
                 LeafValue::Rollout,
-                PlanEnd::Paper,
+                end_of(PlanEnd::Paper),
                 100,
                 &model,
             ),
             (
                 "mpc-critic-n100-N4",
                 LeafValue::Critic,
-                PlanEnd::Paper,
+                end_of(PlanEnd::Paper),
                 100,
                 &model,
             ),
             (
                 "mpc-forecast4-n100-N4",
                 LeafValue::Rollout,
-                PlanEnd::Forecast,
+                end_of(PlanEnd::Forecast),
                 100,
                 &model,
             ),
             (
                 "mpc-gopt-n100-N4",
                 LeafValue::Rollout,
-                PlanEnd::Paper,
+                end_of(PlanEnd::Paper),
                 100,
                 &gopt,
             ),
@@ -168,10 +163,7 @@ fn planners(c: &mut Criterion) {
                 SearchOptions {
                     reuse: false,
                     leaf,
-                    end: PlanEndOptions {
-                        plan_end: end,
-                        ..Default::default()
-                    },
+                    end,
                     ..Default::default()
                 },
             );

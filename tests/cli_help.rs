@@ -184,20 +184,50 @@ fn the_users_themes_are_listed_at_the_door() {
 fn the_plan_end_flags_help_gives_the_librarys_defaults() {
     let d = packline::planner::PlanEndOptions::default();
     let name = serde_json::to_value(d.plan_end).unwrap();
+    // What the compiled-in set carries is said beside the field (the same file the build
+    // compiles in).
+    let set: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/default-set.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let compiled = |field: &str, at: &serde_json::Value| match at.get(field) {
+        Some(v) => format!(
+            " (without --model, models/default-set.json's: {})",
+            v.to_string().trim_matches('"')
+        ),
+        None => String::new(),
+    };
+    let end = set.get("plan_end").cloned().unwrap_or_default();
     let wanted = [
         ("plan_end", name.as_str().unwrap().to_string()),
         ("forecast", d.forecast.to_string()),
         ("mix_samples", d.mix_samples.to_string()),
         ("end_moves", d.end_moves.to_string()),
-    ];
+    ]
+    .map(|(field, default)| (field, compiled(field, &end), default));
+    let trials = packline::planner::SearchOptions::default().default_trials;
+    let trials_says = format!(
+        "[default: a model set's `trials`{}, else {trials}]",
+        compiled("trials", &set)
+    );
     for cmd in ["eval", "run", "serve", "console"] {
         let (ok, help) = packline(&[cmd, "--help"]);
         assert!(ok, "{cmd}");
         // clap wraps long help to the terminal's width; join it back to one line.
         let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
-        for (field, default) in &wanted {
-            let says = format!("[default: a model set's `{field}`, else {default}]");
+        for (field, compiled, default) in &wanted {
+            let says = format!("[default: a model set's `{field}`{compiled}, else {default}]");
             assert!(flat.contains(&says), "{cmd} --help lacks {says}");
+        }
+        if cmd != "console" {
+            assert!(
+                flat.contains(&trials_says),
+                "{cmd} --help lacks {trials_says}"
+            );
         }
     }
 }

@@ -479,8 +479,20 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
         critic,
     ]);
     assert_eq!(out.status.code(), Some(2));
+    // Without --model the compiled-in set runs: the repository's models/default-set.json, its
+    // trials and plan end too.
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/models/default-set.json");
+    let (untold, untold_row) = eval_at(None, &[]);
+    let (_, shipped_row) = eval_at(None, &["--model", shipped]);
+    assert!(untold_row == shipped_row, "{untold}");
+    let shipped: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped).unwrap()).unwrap();
+    if let Some(k) = shipped["plan_end"]["forecast"].as_u64() {
+        assert!(untold.contains(&format!("--forecast {k} ")), "{untold}");
+    }
     // A model set names a prior and its critics; paths are relative to the set's folder. The
-    // same three beside the same prior are the compiled-in default's numbers.
+    // same three beside the same prior, with the compiled-in set's plan end, are the
+    // compiled-in default's numbers.
     std::fs::copy(critic, dir.path().join("c13.json")).unwrap();
     let prior = concat!(env!("CARGO_MANIFEST_DIR"), "/models/default.json");
     let set_at = |name: &str, critics: &[&str], trials: Option<u32>| {
@@ -490,6 +502,9 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
             "prior": prior,
             "critics": critics,
         });
+        if let Some(end) = shipped.get("plan_end") {
+            body["plan_end"] = end.clone();
+        }
         if let Some(t) = trials {
             body["trials"] = t.into();
         }
@@ -521,11 +536,15 @@ fn the_compiled_in_model_searches_with_the_compiled_in_search_critics() {
         overridden_row == set_row,
         "--trials 16 did not override the set's 8"
     );
-    // A set without critics, one whose critic packs another bin, and one that asks for no
-    // trials are refused by field.
+    // A set without critics (nor anything else), one whose critic packs another bin, and one
+    // that asks for no trials are refused by field.
+    let bare_set = dir.path().join("none.json");
+    let body = serde_json::json!({"format": "packline-model-set/1", "prior": prior});
+    std::fs::write(&bare_set, body.to_string()).unwrap();
+    let bare_set = bare_set.to_str().unwrap().to_string();
     let pct_model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
     for (bad, field) in [
-        (set("none.json", &[]), "field `critics`"),
+        (bare_set, "field `critics`"),
         (set("other.json", &[s14, pct_model]), "field `critics[1]`"),
         (set_at("zero.json", &[s14], Some(0)), "field `trials`"),
     ] {

@@ -387,8 +387,11 @@ pub(crate) fn summarise(out: &mut impl Write, json: bool, text: &str) -> Result<
 
 /// `--trials`' help, its default taken from the search options.
 fn trials_help() -> String {
+    let compiled = packline::policy::Model::default_set_trials()
+        .map(|n| format!(" (without --model, models/default-set.json's: {n})"))
+        .unwrap_or_default();
     format!(
-        "Search trials per decision (searches only) [default: {} when no --budget-ms is given]",
+        "Search trials per decision (searches only), when no --budget-ms is given [default: a model set's `trials`{compiled}, else {}]",
         packline::planner::SearchOptions::default().default_trials
     )
 }

@@ -406,6 +406,13 @@ impl Model {
         )
     }
 
+    /// The trials per decision the compiled-in set ([`DEFAULT_SET`]) carries, read without
+    /// its models (for the help).
+    pub fn default_set_trials() -> Option<u32> {
+        let set: SetFile = serde_json::from_str(DEFAULT_SET).ok()?;
+        set.trials
+    }
+
     /// A model set's text (`name` for errors), its files opened by `open`.
     fn read_set(text: &str, name: &str, open: &OpenFile<'_>) -> Result<Loaded, ModelError> {
         let bad = |message: String| ModelError::Bad {
