@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -178,6 +178,37 @@ for stage in "$@"; do
         python3 "$here/paired.py" policy=jd-every-$s-policy-pw.csv default=jd-every-$s-mpc-pw.csv k8t35=all-k8t35-$s-pw.csv --against policy
         python3 "$here/paired.py" default=jd-every-$s-mpc-pw.csv k8t35=all-k8t35-$s-pw.csv --against default
       done
+      ;;
+    jd-k8-rest)
+      # Stop 47: what `--forecast 8 --trials 35` had not been run on before it became the
+      # compiled-in set's (models/default-set.json): every Realistic window of both jd sets
+      # (against stage jd-every-real's rows), jd-foreign (stage jd-foreign's stream), mpc-gopt
+      # on 100 jd-dev windows, and the n sweep at K = 8 on 100 jd-dev windows. The flags name
+      # both settings, so the stage measures the same before and after the change.
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      [[ -f br5.csv ]] || "$B" gen --preset br --n 5000 --seed 5 > br5.csv
+      [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
+      k4="--forecast 4 --trials 50"
+      k8="--forecast 8 --trials 35"
+      for s in dev shift; do
+        e real-k8t35-$s --stream jd-$s.csv --threads $TH --setting realistic --methods mpc $k8
+        for m in policy mpc; do awk -F, -v m=$m 'NR == 1 || $1 == m' jd-every-real-$s-pw.csv > jd-every-real-$s-$m-pw.csv; done
+        python3 "$here/paired.py" policy=jd-every-real-$s-policy-pw.csv k4=jd-every-real-$s-mpc-pw.csv k8t35=real-k8t35-$s-pw.csv --against policy
+        python3 "$here/paired.py" k4=jd-every-real-$s-mpc-pw.csv k8t35=real-k8t35-$s-pw.csv --against k4
+      done
+      fo="--stream jd-foreign.csv --limit 600 --threads $TH"
+      e fo-k4 $fo --methods policy,mpc $k4
+      e fo-k8t35 $fo --methods mpc $k8
+      for m in policy mpc; do awk -F, -v m=$m 'NR == 1 || $1 == m' fo-k4-pw.csv > fo-k4-$m-pw.csv; done
+      python3 "$here/paired.py" policy=fo-k4-policy-pw.csv k4=fo-k4-mpc-pw.csv k8t35=fo-k8t35-pw.csv --against policy
+      python3 "$here/paired.py" k4=fo-k4-mpc-pw.csv k8t35=fo-k8t35-pw.csv --against k4
+      e g-k4 --stream jd-dev.csv --limit 100 --threads $TH --methods mpc-gopt $k4
+      e g-k8t35 --stream jd-dev.csv --limit 100 --threads $TH --methods mpc-gopt $k8
+      python3 "$here/paired.py" k4=g-k4-pw.csv k8t35=g-k8t35-pw.csv --against k4
+      for n in 10 30 35 50 100 300 1000; do
+        e sw-k8-n$n --stream jd-dev.csv --limit 100 --threads $TH --methods mpc --forecast 8 --trials $n
+      done
+      python3 "$here/paired.py" n300=sw-k8-n300-pw.csv n10=sw-k8-n10-pw.csv n30=sw-k8-n30-pw.csv n35=sw-k8-n35-pw.csv n50=sw-k8-n50-pw.csv n100=sw-k8-n100-pw.csv n1000=sw-k8-n1000-pw.csv --against n300
       ;;
     jd-every-real)
       # Stop 45: the default against policy on every window of both jd sets in Realistic

@@ -435,7 +435,8 @@ pub(crate) struct PlanEndArgs {
     #[arg(long, value_enum)]
     pub(crate) plan_end: Option<PlanEnd>,
     /// Parcels in each continuation past the queue (0: the paper's value, whatever --plan-end)
-    /// [default: a model set's `forecast`, else 4].
+    /// [default: a model set's `forecast` (without --model, models/default-set.json's: 8), else
+    /// 4].
     #[arg(long, value_parser = super::values::forecast)]
     pub(crate) forecast: Option<usize>,
     /// Continuations `--plan-end mix` averages over (each of --forecast parcels) [default: a

@@ -99,7 +99,9 @@ pub struct SearchOptions {
     pub window: usize,
     /// Trials when the budget names neither trials nor time: 50, where the default plan end
     /// keeps its gains on the case-pick log inside the line's 10 ms (the paper's figure is
-    /// 100; `docs/results.md`, "The plan's end").
+    /// 100; `docs/results.md`, "The plan's end"). A model set may carry its own: the
+    /// compiled-in one (`models/default-set.json`) runs 35, with continuations of 8 parcels
+    /// (docs/results.md, "Stop 47").
     pub default_trials: u32,
     /// Trials per round (leaves built and valued together).
     pub batch: usize,

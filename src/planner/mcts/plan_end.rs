@@ -54,8 +54,9 @@ pub struct PlanEndOptions {
     /// `docs/results.md` ("The plan's end"); `paper` is the paper's `Σ r′ + V(s_N)`.
     pub plan_end: PlanEnd,
     /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
-    /// whatever `plan_end` says). A departure from the paper, measured in `docs/results.md`
-    /// ("The plan's end").
+    /// whatever `plan_end` says): 4, chosen with the prior's own critic; the compiled-in model
+    /// set, whose search critics value the ends, carries 8 (at 35 trials). A departure from the
+    /// paper, measured in `docs/results.md` ("The plan's end", "Stop 47").
     pub forecast: usize,
     /// Continuations [`PlanEnd::Mix`] averages over.
     pub mix_samples: usize,
