@@ -208,6 +208,11 @@ for stage in "$@"; do
       for n in 10 30 35 50 100 300 1000; do
         e sw-k8-n$n --stream jd-dev.csv --limit 100 --threads $TH --methods mpc --forecast 8 --trials $n
       done
+      # The time, on its own (nothing else may run): four rounds, the two settings alternated.
+      for r in 1 2 3 4; do for st in virtual realistic; do
+        RAYON_NUM_THREADS=1 "$B" eval --stream jd-shift.csv --limit 50 --threads 1 --setting $st --methods mpc $k4 | tail -n 1
+        RAYON_NUM_THREADS=1 "$B" eval --stream jd-shift.csv --limit 50 --threads 1 --setting $st --methods mpc $k8 | tail -n 1
+      done; done
       python3 "$here/paired.py" n300=sw-k8-n300-pw.csv n10=sw-k8-n10-pw.csv n30=sw-k8-n30-pw.csv n35=sw-k8-n35-pw.csv n50=sw-k8-n50-pw.csv n100=sw-k8-n100-pw.csv n1000=sw-k8-n1000-pw.csv --against n300
       ;;
     jd-every-real)
