@@ -187,7 +187,7 @@ pub const DEFAULT_MODEL: &str = include_str!("../../models/default.json");
 
 /// The default GOPT model (trained on the i.i.d. jd-like stream, as `default.json`), compiled
 /// into the binary: planners `gopt` and `mpc-gopt` use it without `--gopt-model`.
-pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(COMPILED_MODELS[4].1);
+pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(include_str!("../../models/gopt-default.json"));
 
 /// The compiled-in model set, a run's models without `--model`: `default.json` as the prior,
 /// the critics whose mean values its searches' plan ends, and the trials and plan end the
@@ -200,9 +200,9 @@ pub const DEFAULT_SET: &str = include_str!("../../models/default-set.json");
 /// Opens a file a model set names (as it names it): the model, and the name a report gives it.
 type OpenFile<'a> = dyn Fn(&Path) -> Result<(Model, String), ModelError> + 'a;
 
-/// The model files compiled into the binary, by their names in the repository: the ones
-/// [`DEFAULT_SET`] names, and GOPT's.
-const COMPILED_MODELS: [(&str, &str); 5] = [
+/// The model files [`DEFAULT_SET`] names, compiled into the binary, by their names in the
+/// repository.
+const COMPILED_MODELS: [(&str, &str); 4] = [
     ("models/default.json", DEFAULT_MODEL),
     (
         "models/search-critic.json",
@@ -215,10 +215,6 @@ const COMPILED_MODELS: [(&str, &str); 5] = [
     (
         "models/search-critic-s15.json",
         include_str!("../../models/search-critic-s15.json"),
-    ),
-    (
-        "models/gopt-default.json",
-        include_str!("../../models/gopt-default.json"),
     ),
 ];
 
