@@ -8,13 +8,14 @@
 //! the compiled-in model; `mpc-one-critic-N4` by the first of them alone, and
 //! `mpc-own-critic-N4` by the prior's own critic (`--own-critic`). On the 10³ bin the CLI's model
 //! is the user's, so the default there is the library's trials and plan end, and the prior's own
-//! critic.
+//! critic. `jd-cage-realistic` is the cage in the Realistic setting (the gripper's envelope and
+//! safety offset, as `eval --setting realistic`), with the policy and the default alone.
 
 use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, black_box, criterion_group, criterion_main};
 use packline::data::{GenOptions, Preset, generate};
-use packline::packing::{Bin, BinSpec, PackConfig};
+use packline::packing::{Bin, BinSpec, PackConfig, Setting};
 use packline::parcel::Parcel;
 use packline::planner::{
     Budget, LeafValue, MctsPlanner, PlanEnd, PlanEndOptions, Planner, PolicyPlanner, SearchOptions,
@@ -73,6 +74,17 @@ fn planners(c: &mut Criterion) {
             Preset::JdLike,
             25,
         ),
+        (
+            "jd-cage-realistic",
+            "models/default.json",
+            "models/gopt-default.json",
+            PackConfig {
+                setting: Setting::Realistic,
+                ..PackConfig::default()
+            },
+            Preset::JdLike,
+            25,
+        ),
     ];
     for (label, path, gopt_path, cfg, preset, stop) in cases {
         let model = Arc::new(Model::load(std::path::Path::new(path)).expect("shipped model"));
@@ -95,16 +107,18 @@ fn planners(c: &mut Criterion) {
             cap: None,
         };
         let mut gopt_policy = PolicyPlanner::new("gopt", gopt.clone(), cfg);
-        c.bench_function(&format!("gopt/{label}"), |b| {
-            b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
-        });
+        if label != "jd-cage-realistic" {
+            c.bench_function(&format!("gopt/{label}"), |b| {
+                b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
+            });
+        }
         // The default (`--plan-end run`'s gated forecast of four, 50 trials), the paper's value
         // at its 100 trials, the critic at the leaf (`--leaf critic`), the forecast wherever
         // the stream (`--plan-end forecast`), and MPC over GOPT's prior and critic.
         let d = SearchOptions::default();
         // On the cage the CLI's default is the compiled-in set's: its critics, trials and plan end.
         let (search_critics, d_trials, d_end): (Vec<Arc<Model>>, u32, PlanEndOptions) =
-            if label == "jd-cage" {
+            if label.starts_with("jd-cage") {
                 let set = Model::default_set().expect("the compiled-in model set");
                 let end = match &set.plan_end {
                     Some(fields) => d.end.with_fields(fields).expect("its plan end"),
@@ -152,6 +166,9 @@ fn planners(c: &mut Criterion) {
                 &gopt,
             ),
         ] {
+            if label == "jd-cage-realistic" && name != "mpc-default-N4" {
+                continue;
+            }
             let budget = Budget {
                 trials: Some(trials),
                 ..budget
@@ -180,6 +197,9 @@ fn planners(c: &mut Criterion) {
         // A line's steady state: the decision after the one for the parcel before, which left
         // its chosen subtree behind (`reuse`, the default); and the same decision, on the same
         // bin, searched afresh. Both take the same decision; only the work differs.
+        if label == "jd-cage-realistic" {
+            continue;
+        }
         let (before, stream, t0) = mid_episode(&model, &cfg, preset, stop - 1);
         for (name, reuse) in [("mpc-reused", true), ("mpc-fresh", false)] {
             let after = || {

@@ -469,7 +469,36 @@ impl Bin {
     }
 
     /// No cell under the gripper, outside the parcel's own footprint, stands above its top.
+    /// Each row's cells are read as at most two runs, left and right of the footprint, each
+    /// reduced by its highest cell: the same answer as asking cell by cell
+    /// ([`Self::gripper_clear_scan`], the test's reference), without the footprint's cells,
+    /// which the gripper mostly covers. Cell by cell it was 18% of a Realistic `mpc` decision
+    /// in `perf` (docs/results.md, "Stop 48").
     fn gripper_clear(&self, p: &Placement, grasp: [f32; 2], cfg: &PackConfig) -> bool {
+        let g = gripper_cells(p.x, p.y, grasp, &cfg.gripper, &self.spec);
+        let fp = p.footprint();
+        let top = p.z + p.dz;
+        let l = self.spec.l as usize;
+        let (gx0, gx1) = (g.x0.max(0) as usize, g.x1.max(0) as usize);
+        // The footprint's columns, clipped to the gripper's.
+        let (fx0, fx1) = (
+            fp.x0.clamp(g.x0, g.x1) as usize,
+            fp.x1.clamp(g.x0, g.x1) as usize,
+        );
+        let above = |cells: &[u16]| cells.iter().copied().max().is_some_and(|h| h > top);
+        (g.y0..g.y1).all(|row| {
+            let line = &self.heights[row as usize * l..(row as usize + 1) * l];
+            if row >= fp.y0 && row < fp.y1 && fx0 < fx1 {
+                !above(&line[gx0..fx0]) && !above(&line[fx1..gx1])
+            } else {
+                !above(&line[gx0..gx1])
+            }
+        })
+    }
+
+    /// [`Self::gripper_clear`] asked cell by cell.
+    #[cfg(test)]
+    fn gripper_clear_scan(&self, p: &Placement, grasp: [f32; 2], cfg: &PackConfig) -> bool {
         let g = gripper_cells(p.x, p.y, grasp, &cfg.gripper, &self.spec);
         let fp = p.footprint();
         let top = p.z + p.dz;
@@ -756,6 +785,55 @@ mod tests {
             .unwrap();
         let moved = bin2.check(&p, 0, 0, 0, &c).unwrap();
         assert_eq!((moved.x, moved.y, moved.z), (10, 10, 7));
+    }
+
+    #[test]
+    fn the_gripper_check_by_runs_of_a_row_is_the_check_cell_by_cell() {
+        // Seeded piles in the cage, Realistic; after each placement, parcels smaller and larger
+        // than the 20 × 20 gripper, grasped at the centre and off it, at every spot a grid of
+        // positions reaches (the gripper's cells clipped at the walls too).
+        let c = realistic();
+        let mut seed = 0x51ed_2701_9e37_79b9u64;
+        let mut next = |n: u64| {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 33) % n
+        };
+        let mut bin = Bin::new(c.bin);
+        let (mut clear, mut blocked) = (0, 0);
+        for i in 0..40 {
+            let [a, b, h] = [(); 3].map(|_| 4 + next(30) as u16);
+            let set = bin.candidates(&parcel(i, a, b, h), &c);
+            if let Some(&pick) = set.placements.get(next(set.len().max(1) as u64) as usize) {
+                bin.place(&parcel(i, a, b, h), &pick);
+            }
+            for (l, w) in [(6, 9), (20, 20), (35, 12)] {
+                for grasp in [[l as f32 / 2.0, w as f32 / 2.0], [1.5, w as f32 - 2.0]] {
+                    for y in (0..=c.bin.w - w).step_by(7) {
+                        for x in (0..=c.bin.l - l).step_by(5) {
+                            let z = bin.landing_height(x, y, l, w);
+                            let p = Placement {
+                                x,
+                                y,
+                                z,
+                                dx: l,
+                                dy: w,
+                                dz: 5,
+                                orientation: 0,
+                                offset: [0, 0],
+                            };
+                            let by_runs = bin.gripper_clear(&p, grasp, &c);
+                            assert_eq!(by_runs, bin.gripper_clear_scan(&p, grasp, &c), "{p:?}");
+                            if by_runs { clear += 1 } else { blocked += 1 }
+                        }
+                    }
+                }
+            }
+        }
+        // Both answers were asked for, many times.
+        assert!(
+            clear > 1000 && blocked > 1000,
+            "{clear} clear, {blocked} blocked"
+        );
     }
 
     #[test]
