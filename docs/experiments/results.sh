@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, jd-pareto-k8, pct-set-nsweep, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -214,6 +214,34 @@ for stage in "$@"; do
         RAYON_NUM_THREADS=1 "$B" eval --stream jd-shift.csv --limit 50 --threads 1 --setting $st --methods mpc $k8 | tail -n 1
       done; done
       python3 "$here/paired.py" n300=sw-k8-n300-pw.csv n10=sw-k8-n10-pw.csv n30=sw-k8-n30-pw.csv n35=sw-k8-n35-pw.csv n50=sw-k8-n50-pw.csv n100=sw-k8-n100-pw.csv n1000=sw-k8-n1000-pw.csv --against n300
+      ;;
+    jd-pareto-k8)
+      # Stop 48: the Pareto figure's series of the compiled-in set (K = 8 at n trials, the
+      # search critics) on 100 jd-dev windows, both settings, with the paper's value over the
+      # same critics, mcts, policy and policy-reorder in Realistic. n = 300 and 1000 in Virtual
+      # take their utilization from stage jd-k8-rest's sweep and their time from 20 windows.
+      # The ms column of docs/experiments/pareto.csv is each report's median; the evals ran one
+      # at a time or beside one other.
+      [[ -f jd-dev.csv ]] || "$B" gen --preset jd-like --n 2500 --seed 11 > jd-dev.csv
+      V="--stream jd-dev.csv --limit 100 --threads $TH"
+      R="$V --setting realistic"
+      for n in 10 30 35 100; do e pk8-v-n$n $V --methods mpc --trials $n; done
+      for n in 300 1000; do e pk8-v-n$n-t --stream jd-dev.csv --limit 20 --threads $TH --methods mpc --trials $n; done
+      for n in 10 30 35 100 300 1000; do e pk8-r-n$n $R --methods mpc --trials $n; done
+      for n in 10 30 35 100 300 1000; do e pk8-r-paper-n$n $R --methods mpc --trials $n --plan-end paper; done
+      e pk8-v-mcts $V --methods mcts --trials 100
+      e pk8-r-mcts $R --methods mcts --trials 100
+      e pk8-r-base $R --methods policy,policy-reorder
+      python3 "$here/paired.py" n35=pk8-r-n35-pw.csv n10=pk8-r-n10-pw.csv n30=pk8-r-n30-pw.csv n100=pk8-r-n100-pw.csv n300=pk8-r-n300-pw.csv n1000=pk8-r-n1000-pw.csv --against n35
+      ;;
+    pct-set-nsweep)
+      # Stop 48: the n sweep of models/pct-set.json's setting (mpc-gopt, mix S = 32, K = 4) on
+      # 40 evenly spaced PCT dev sequences.
+      [[ -f pct-dev.csv ]] || "$B" gen --preset pct-discrete --n 150000 --seed 2 > pct-dev.csv
+      for n in 10 30 100 300 1000; do
+        e pset-n$n --stream pct-dev.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-set.json --limit 40 --threads $TH --methods mpc-gopt --trials $n
+      done
+      python3 "$here/paired.py" n300=pset-n300-pw.csv n10=pset-n10-pw.csv n30=pset-n30-pw.csv n100=pset-n100-pw.csv n1000=pset-n1000-pw.csv --against n300
       ;;
     jd-every-real)
       # Stop 45: the default against policy on every window of both jd sets in Realistic
