@@ -479,8 +479,11 @@ impl Bin {
         let fp = p.footprint();
         let top = p.z + p.dz;
         let l = self.spec.l as usize;
+        if g.x0 >= g.x1 || g.y0 >= g.y1 {
+            return true; // no cell under the gripper (as the scan finds none)
+        }
         let (gx0, gx1) = (g.x0.max(0) as usize, g.x1.max(0) as usize);
-        // The footprint's columns, clipped to the gripper's.
+        // The footprint's columns, clipped to the gripper's (not empty, so `clamp` holds).
         let (fx0, fx1) = (
             fp.x0.clamp(g.x0, g.x1) as usize,
             fp.x1.clamp(g.x0, g.x1) as usize,
