@@ -794,8 +794,16 @@ mod tests {
     fn the_gripper_check_by_runs_of_a_row_is_the_check_cell_by_cell() {
         // Seeded piles in the cage, Realistic; after each placement, parcels smaller and larger
         // than the 20 × 20 gripper, grasped at the centre and off it, at every spot a grid of
-        // positions reaches (the gripper's cells clipped at the walls too).
+        // positions reaches (the gripper's cells clipped at the walls too), for two grippers.
         let c = realistic();
+        let small = PackConfig {
+            gripper: Gripper {
+                size_x: 3,
+                size_y: 2,
+                margin: 0,
+            },
+            ..c
+        };
         let mut seed = 0x51ed_2701_9e37_79b9u64;
         let mut next = |n: u64| {
             seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
@@ -824,9 +832,13 @@ mod tests {
                                 orientation: 0,
                                 offset: [0, 0],
                             };
-                            let by_runs = bin.gripper_clear(&p, grasp, &c);
-                            assert_eq!(by_runs, bin.gripper_clear_scan(&p, grasp, &c), "{p:?}");
-                            if by_runs { clear += 1 } else { blocked += 1 }
+                            // The cage's 20 × 20 gripper, and one narrower than most parcels.
+                            for g in [c, small] {
+                                let by_runs = bin.gripper_clear(&p, grasp, &g);
+                                let by_cells = bin.gripper_clear_scan(&p, grasp, &g);
+                                assert_eq!(by_runs, by_cells, "{p:?} {:?}", g.gripper);
+                                if by_runs { clear += 1 } else { blocked += 1 }
+                            }
                         }
                     }
                 }
