@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, jd-pareto-k8, pct-set-nsweep, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, jd-pareto-k8, cp-pareto-set, pct-set-nsweep, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -229,10 +229,26 @@ for stage in "$@"; do
       for n in 300 1000; do e pk8-v-n$n-t --stream jd-dev.csv --limit 20 --threads $TH --methods mpc --trials $n; done
       for n in 10 30 35 100 300 1000; do e pk8-r-n$n $R --methods mpc --trials $n; done
       for n in 10 30 35 100 300 1000; do e pk8-r-paper-n$n $R --methods mpc --trials $n --plan-end paper; done
+      for n in 10 30 100 300 1000; do e pk8-v-paper-n$n $V --methods mpc --trials $n --plan-end paper; done
       e pk8-v-mcts $V --methods mcts --trials 100
       e pk8-r-mcts $R --methods mcts --trials 100
       e pk8-r-base $R --methods policy,policy-reorder
       python3 "$here/paired.py" n35=pk8-r-n35-pw.csv n10=pk8-r-n10-pw.csv n30=pk8-r-n30-pw.csv n100=pk8-r-n100-pw.csv n300=pk8-r-n300-pw.csv n1000=pk8-r-n1000-pw.csv --against n35
+      ;;
+    cp-pareto-set)
+      # Stop 48: the case-pick panels' series of cp-set.json (models/README.md: cp-iid.json, and
+      # the critics rebuilt by their round counts), the default and the paper's value over the
+      # same set, on the 300 cp-test windows, with policy and policy-reorder timed beside them.
+      # Needs cp-train.csv, cp-test.csv and the set's files in $W (stage cp-forecast writes the
+      # data).
+      C="--stream cp-test.csv --model cp-set.json --threads $TH --limit 300"
+      for st in virtual realistic; do
+        e cps-$st-base $C --setting $st --methods policy,policy-reorder
+        for n in 10 30 100 300 1000; do
+          e cps-$st-n$n $C --setting $st --methods mpc --trials $n
+          e cps-paper-$st-n$n $C --setting $st --methods mpc --trials $n --plan-end paper
+        done
+      done
       ;;
     pct-set-nsweep)
       # Stop 48: the n sweep of models/pct-set.json's setting (mpc-gopt, mix S = 32, K = 4) on
