@@ -52,41 +52,73 @@ fn mid_episode(
     (bin, stream, t)
 }
 
+/// One bench state's bin, models and which planners it times.
+struct Case {
+    label: &'static str,
+    model: &'static str,
+    gopt: &'static str,
+    cfg: PackConfig,
+    preset: Preset,
+    stop: usize,
+    /// The CLI runs the compiled-in model set here (`models/default-set.json`): its critics,
+    /// trials and plan end are the default's.
+    compiled_set: bool,
+    /// Every planner and the reused/fresh pair; else `policy` and the default alone.
+    all: bool,
+}
+
 fn planners(c: &mut Criterion) {
+    let cage = |setting| PackConfig {
+        setting,
+        ..PackConfig::default()
+    };
     let cases = [
-        (
-            "pct-10x10x10",
-            "models/pct-discrete.json",
-            "models/gopt-pct-discrete.json",
-            PackConfig::for_bin(BinSpec {
+        Case {
+            label: "pct-10x10x10",
+            model: "models/pct-discrete.json",
+            gopt: "models/gopt-pct-discrete.json",
+            cfg: PackConfig::for_bin(BinSpec {
                 l: 10,
                 w: 10,
                 h: 10,
             }),
-            Preset::PctDiscrete,
-            12,
-        ),
-        (
-            "jd-cage",
-            "models/default.json",
-            "models/gopt-default.json",
-            PackConfig::default(),
-            Preset::JdLike,
-            25,
-        ),
-        (
-            "jd-cage-realistic",
-            "models/default.json",
-            "models/gopt-default.json",
-            PackConfig {
-                setting: Setting::Realistic,
-                ..PackConfig::default()
-            },
-            Preset::JdLike,
-            25,
-        ),
+            preset: Preset::PctDiscrete,
+            stop: 12,
+            compiled_set: false,
+            all: true,
+        },
+        Case {
+            label: "jd-cage",
+            model: "models/default.json",
+            gopt: "models/gopt-default.json",
+            cfg: cage(Setting::Virtual),
+            preset: Preset::JdLike,
+            stop: 25,
+            compiled_set: true,
+            all: true,
+        },
+        Case {
+            label: "jd-cage-realistic",
+            model: "models/default.json",
+            gopt: "models/gopt-default.json",
+            cfg: cage(Setting::Realistic),
+            preset: Preset::JdLike,
+            stop: 25,
+            compiled_set: true,
+            all: false,
+        },
     ];
-    for (label, path, gopt_path, cfg, preset, stop) in cases {
+    for Case {
+        label,
+        model: path,
+        gopt: gopt_path,
+        cfg,
+        preset,
+        stop,
+        compiled_set,
+        all,
+    } in cases
+    {
         let model = Arc::new(Model::load(std::path::Path::new(path)).expect("shipped model"));
         let gopt = Arc::new(Model::load(std::path::Path::new(gopt_path)).expect("shipped model"));
         let (bin, stream, t) = mid_episode(&model, &cfg, preset, stop);
@@ -107,7 +139,7 @@ fn planners(c: &mut Criterion) {
             cap: None,
         };
         let mut gopt_policy = PolicyPlanner::new("gopt", gopt.clone(), cfg);
-        if label != "jd-cage-realistic" {
+        if all {
             c.bench_function(&format!("gopt/{label}"), |b| {
                 b.iter(|| black_box(gopt_policy.decide(&bin, queue, &Budget::default())))
             });
@@ -118,7 +150,7 @@ fn planners(c: &mut Criterion) {
         let d = SearchOptions::default();
         // On the cage the CLI's default is the compiled-in set's: its critics, trials and plan end.
         let (search_critics, d_trials, d_end): (Vec<Arc<Model>>, u32, PlanEndOptions) =
-            if label.starts_with("jd-cage") {
+            if compiled_set {
                 let set = Model::default_set().expect("the compiled-in model set");
                 let end = match &set.plan_end {
                     Some(fields) => d.end.with_fields(fields).expect("its plan end"),
@@ -166,7 +198,7 @@ fn planners(c: &mut Criterion) {
                 &gopt,
             ),
         ] {
-            if label == "jd-cage-realistic" && name != "mpc-default-N4" {
+            if !all && name != "mpc-default-N4" {
                 continue;
             }
             let budget = Budget {
@@ -197,7 +229,7 @@ fn planners(c: &mut Criterion) {
         // A line's steady state: the decision after the one for the parcel before, which left
         // its chosen subtree behind (`reuse`, the default); and the same decision, on the same
         // bin, searched afresh. Both take the same decision; only the work differs.
-        if label == "jd-cage-realistic" {
+        if !all {
             continue;
         }
         let (before, stream, t0) = mid_episode(&model, &cfg, preset, stop - 1);

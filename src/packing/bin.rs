@@ -482,7 +482,8 @@ impl Bin {
         if g.x0 >= g.x1 || g.y0 >= g.y1 {
             return true; // no cell under the gripper (as the scan finds none)
         }
-        let (gx0, gx1) = (g.x0.max(0) as usize, g.x1.max(0) as usize);
+        // `gripper_cells` clips the span to the cage, so it starts at 0 or more.
+        let (gx0, gx1) = (g.x0 as usize, g.x1 as usize);
         // The footprint's columns, clipped to the gripper's (not empty, so `clamp` holds).
         let (fx0, fx1) = (
             fp.x0.clamp(g.x0, g.x1) as usize,
