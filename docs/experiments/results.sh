@@ -3,7 +3,7 @@
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
-# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, jd-pareto-k8, cp-pareto-set, pct-set-nsweep, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
+# Stages: data, plan-end, pct-mix-samples, jd-every, pct-end-moves, jd-every-real, pct-set, jd-critic-s16, jd-k8, jd-k8-rest, jd-pareto-k8, cp-pareto-set, pct-set-nsweep, pct-nsweep, cp-forecast, pct-t1, pct-1000, pct-t2, pct-lookahead, pct-bfs, jd-t1, jd-t2, jd-all, jd-t2-all, jd-forecast, pct-forecast, jd-headroom, jd-foreign, cp-t1,
 # cp-t2, jd-sweeps, gen.
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
@@ -286,8 +286,10 @@ for stage in "$@"; do
       $T "$B" pct-t1-real.md --settings realistic --realistic-args "$pct_real" -- $pct $pct_gopt --limit "$PCT_LIMIT2" --methods "$t1"
       ;;
     pct-1000)
-      # The target's own run: policy and mpc on all 1000 sequences.
+      # The target's own run: policy and mpc on all 1000 sequences; then GOPT's two planners
+      # on the same 1000, with the distilled model (Table 1's GOPT line).
       $T "$B" pct-1000.md --settings virtual -- $pct --methods policy,mpc
+      $T "$B" pct-1000-gopt.md --settings virtual -- $pct $pct_gopt --methods gopt,mpc-gopt
       ;;
     pct-t2)
       $T "$B" pct-t2.md --realistic-args "$pct_real" -- $pct --limit "$PCT_LIMIT2" --methods "$t2"
@@ -339,10 +341,23 @@ for stage in "$@"; do
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against mpc-gopt
       ;;
     pct-forecast)
-      # --plan-end forecast --forecast 4 where the parcels are i.i.d. (no runs): the first 200 PCT sequences.
+      # --plan-end forecast --forecast 4 where the parcels are i.i.d. (no runs): 200 evenly
+      # spaced PCT sequences (--limit takes evenly spaced windows).
       $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
       $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --plan-end forecast --forecast 4 --per-window pct-f4.csv
       python3 "$here/paired.py" pct-f0.csv mpc-forecast-4=pct-f4.csv --against mpc
+      ;;
+    pct-lookahead)
+      # The PCT benchmark's 0.80 against the queue's length and the trials ("How much of the
+      # stream the Shift target needs in view"): the same 200 sequences as pct-forecast, mpc
+      # with N = 5, 6, 8, 16 and with 1000 trials at N = 4, each paired against pct-f0's policy.
+      [[ -f pct-f0.csv ]] || $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
+      for n in 5 6 8 16; do
+        $T "$B" "pct-la$n.md" --settings virtual -- $pct --limit 200 --methods mpc --lookahead "$n" --per-window "pct-la$n.csv"
+      done
+      $T "$B" pct-t1000.md --settings virtual -- ${pct/--trials 100/--trials 1000} --limit 200 --methods mpc --per-window pct-t1000.csv
+      python3 "$here/paired.py" pct-f0.csv n5=pct-la5.csv n6=pct-la6.csv n8=pct-la8.csv n16=pct-la16.csv \
+        t1000=pct-t1000.csv --against policy --block 150
       ;;
     jd-headroom)
       # What more of the stream in view would give in Shift: every Shift window of jd-shift.csv
@@ -378,7 +393,10 @@ for stage in "$@"; do
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
       $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
       python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy
+      # --forecast 4 against mpc, and mpc-gopt against gopt: the table's other two intervals.
+      python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against mpc
       $T "$B" fo-g.md --settings virtual -- $fo $jd_gopt --methods gopt,mpc-gopt --per-window fo-g.csv
+      python3 "$here/paired.py" fo-g.csv --against gopt
       $T "$B" fo-r.md --settings realistic -- $fo --methods policy,mpc --per-window fo-r.csv
       ;;
     cp-t1)
