@@ -27,9 +27,14 @@ M=$repo/models
 mkdir -p "$W"
 cd "$W"
 
-# The tables of earlier stops were measured with the paper's plan end at 100 trials, the
-# defaults then; they keep them here (the default is now --plan-end run at 50 trials).
-old="--plan-end paper --trials 100"
+# The tables of earlier stops were measured with the paper's plan end at 100 trials, valued by
+# the prior's own critic: the defaults then. They keep them here (the default is now the model
+# set's: on the cage --plan-end run with K = 8 at 35 trials, valued by the search critics). A
+# stage that sets its own plan end or trials drops the part of $old it replaces, since eval
+# takes each flag once: ${X/$end/} or ${X/$old/$crit}.
+end="--plan-end paper"
+crit="--own-critic"
+old="$end --trials 100 $crit"
 pct="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH $old"
 pct_gopt="--gopt-model $M/gopt-pct-discrete.json"
 pct_real="--gripper 2x2 --margin 0"
@@ -318,25 +323,25 @@ for stage in "$@"; do
     jd-forecast)
       # --plan-end forecast --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
       $T "$B" jd-f0.md --settings virtual -- $jd --limit 600 --methods policy,mpc --per-window jd-f0.csv
-      $T "$B" jd-f4.md --settings virtual -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4.csv
+      $T "$B" jd-f4.md --settings virtual -- ${jd/$end/} --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against policy
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against mpc
       # At 30 trials, where a decision takes less than mpc's at 100 (benches/planner.rs).
-      $T "$B" jd-f4t30.md --settings virtual -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30.csv
+      $T "$B" jd-f4t30.md --settings virtual -- ${jd/$old/$crit} --limit 600 --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4-n30=jd-f4t30.csv --against mpc
       # --plan-end forecast --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
-      $T "$B" jd-f4t30-all.md --settings virtual -- $jd --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
+      $T "$B" jd-f4t30-all.md --settings virtual -- ${jd/$old/$crit} --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4-n30=jd-f4t30-all.csv --against policy
       # ... and at 100 trials, on two threads (the numbers do not depend on it).
-      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH/--threads 2} --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-all.csv
+      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH $end/--threads 2} --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4=jd-f4-all.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
-      $T "$B" jd-f4-real.md --settings realistic -- $jd --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-real.csv
+      $T "$B" jd-f4-real.md --settings realistic -- ${jd/$end/} --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-real.csv
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against policy
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against mpc
       $T "$B" jd-f0-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods gopt,mpc-gopt --per-window jd-f0-gopt.csv
-      $T "$B" jd-f4-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods mpc-gopt --plan-end forecast --forecast 4 --per-window jd-f4-gopt.csv
+      $T "$B" jd-f4-gopt.md --settings virtual -- ${jd/$end/} $jd_gopt --limit 600 --methods mpc-gopt --plan-end forecast --forecast 4 --per-window jd-f4-gopt.csv
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against gopt
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against mpc-gopt
       ;;
@@ -344,7 +349,7 @@ for stage in "$@"; do
       # --plan-end forecast --forecast 4 where the parcels are i.i.d. (no runs): 200 evenly
       # spaced PCT sequences (--limit takes evenly spaced windows).
       $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
-      $T "$B" pct-f4.md --settings virtual -- $pct --limit 200 --methods mpc --plan-end forecast --forecast 4 --per-window pct-f4.csv
+      $T "$B" pct-f4.md --settings virtual -- ${pct/$end/} --limit 200 --methods mpc --plan-end forecast --forecast 4 --per-window pct-f4.csv
       python3 "$here/paired.py" pct-f0.csv mpc-forecast-4=pct-f4.csv --against mpc
       ;;
     pct-lookahead)
@@ -367,9 +372,9 @@ for stage in "$@"; do
       # In Realistic N = 4 and 8. The "overall" columns of these runs are the Shift windows.
       [[ -f jd-policy-all.csv ]] || "$B" eval $jd --methods policy --per-window jd-policy-all.csv > /dev/null
       python3 "$here/shift_windows.py" jd-policy-all.csv jd-shift.csv 100 jd-shift-windows.csv
-      hr="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH"
+      hr="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH $old"
       $T "$B" hr-n4.md --settings virtual -- $hr --methods policy,mpc --per-window hr-n4.csv
-      $T "$B" hr-f4.md --settings virtual -- $hr --methods mpc --plan-end forecast --forecast 4 --per-window hr-f4.csv
+      $T "$B" hr-f4.md --settings virtual -- ${hr/$end/} --methods mpc --plan-end forecast --forecast 4 --per-window hr-f4.csv
       for n in 8 12 16; do
         $T "$B" "hr-n$n.md" --settings virtual -- $hr --methods mpc --lookahead "$n" --per-window "hr-n$n.csv"
       done
@@ -391,7 +396,7 @@ for stage in "$@"; do
       [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
       fo="--stream jd-foreign.csv --limit 600 --threads $TH $old"
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
-      $T "$B" fo-f4.md --settings virtual -- $fo --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
+      $T "$B" fo-f4.md --settings virtual -- ${fo/$end/} --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
       python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy
       # --forecast 4 against mpc, and mpc-gopt against gopt: the table's other two intervals.
       python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against mpc
