@@ -29,16 +29,19 @@ cd "$W"
 
 # The tables of earlier stops were measured with the paper's plan end at 100 trials, valued by
 # the prior's own critic: the defaults then. They keep them here (the default is now the model
-# set's: on the cage --plan-end run with K = 8 at 35 trials, valued by the search critics). A
-# stage that sets its own plan end or trials drops the part of $old it replaces, since eval
-# takes each flag once: ${X/$end/} or ${X/$old/$crit}.
-end="--plan-end paper"
-crit="--own-critic"
-old="$end --trials 100 $crit"
-pct="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH $old"
+# set's: on the cage --plan-end run with K = 8 at 35 trials, valued by the search critics).
+# eval takes each flag once, so a stream's flags (pct0, jd0, ...) are kept apart from the plan
+# end: $X is $X0 $old, and a stage that sets its own plan end or trials builds on $X0 with
+# $paper or $f4 and its trials.
+paper="--plan-end paper --own-critic"
+f4="--plan-end forecast --forecast 4 --own-critic"  # the forecast rows: K = 4, the prior's critic
+old="$paper --trials 100"
+pct0="--stream pct.csv --bin 10x10x10 --window 150 --stride 150 --model $M/pct-discrete.json --threads $TH"
+pct="$pct0 $old"
 pct_gopt="--gopt-model $M/gopt-pct-discrete.json"
 pct_real="--gripper 2x2 --margin 0"
-jd="--stream jd-shift.csv --threads $TH $old"
+jd0="--stream jd-shift.csv --threads $TH"
+jd="$jd0 $old"
 jd_gopt="--gopt-model $M/gopt-default.json"
 cp="--stream cp-test.csv --model cp-model.json --threads $TH $old"
 t1="lsah,onlinebph,macs,dbl,policy,policy-reorder,gopt,mpc-gopt,mpc"
@@ -46,6 +49,9 @@ t2="random-walk,rtdp,mcts,mpc-no-wsp,mpc-no-sapuct,policy,mpc"
 # e OUT FLAGS...: one eval with its per-window rows in OUT-pw.csv and its table in OUT.txt,
 # skipped where OUT-pw.csv exists.
 e() { out=$1; shift; [[ -f $out-pw.csv ]] || "$B" eval "$@" --per-window $out-pw.csv > $out.txt; }
+# policy and mpc on 200 evenly spaced PCT sequences: the run pct-forecast and pct-lookahead pair
+# against.
+pct_f0() { [[ -f pct-f0.csv ]] || $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv; }
 
 for stage in "$@"; do
   case $stage in
@@ -323,44 +329,44 @@ for stage in "$@"; do
     jd-forecast)
       # --plan-end forecast --forecast 4 against the paper's value on 600 evenly spaced windows (Virtual).
       $T "$B" jd-f0.md --settings virtual -- $jd --limit 600 --methods policy,mpc --per-window jd-f0.csv
-      $T "$B" jd-f4.md --settings virtual -- ${jd/$end/} --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4.csv
+      $T "$B" jd-f4.md --settings virtual -- $jd0 $f4 --trials 100 --limit 600 --methods mpc --per-window jd-f4.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against policy
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4=jd-f4.csv --against mpc
       # At 30 trials, where a decision takes less than mpc's at 100 (benches/planner.rs).
-      $T "$B" jd-f4t30.md --settings virtual -- ${jd/$old/$crit} --limit 600 --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30.csv
+      $T "$B" jd-f4t30.md --settings virtual -- $jd0 $f4 --trials 30 --limit 600 --methods mpc --per-window jd-f4t30.csv
       python3 "$here/paired.py" jd-f0.csv mpc-forecast-4-n30=jd-f4t30.csv --against mpc
       # --plan-end forecast --forecast 4 --trials 30 on every window, against policy's and the ablations' rows (jd-t2-all).
-      $T "$B" jd-f4t30-all.md --settings virtual -- ${jd/$old/$crit} --methods mpc --plan-end forecast --forecast 4 --trials 30 --per-window jd-f4t30-all.csv
+      $T "$B" jd-f4t30-all.md --settings virtual -- $jd0 $f4 --trials 30 --methods mpc --per-window jd-f4t30-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4-n30=jd-f4t30-all.csv --against policy
       # ... and at 100 trials, on two threads (the numbers do not depend on it).
-      $T "$B" jd-f4-all.md --settings virtual -- ${jd/--threads $TH $end/--threads 2} --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-all.csv
+      $T "$B" jd-f4-all.md --settings virtual -- ${jd0/--threads $TH/--threads 2} $f4 --trials 100 --methods mpc --per-window jd-f4-all.csv
       [[ -f jd-t2-all.csv ]] && python3 "$here/paired.py" jd-t2-all.csv mpc-forecast-4=jd-f4-all.csv --against policy
       # The same in Realistic, and over GOPT's prior and critic (Virtual), on the same windows.
       $T "$B" jd-f0-real.md --settings realistic -- $jd --limit 600 --methods policy,mpc --per-window jd-f0-real.csv
-      $T "$B" jd-f4-real.md --settings realistic -- ${jd/$end/} --limit 600 --methods mpc --plan-end forecast --forecast 4 --per-window jd-f4-real.csv
+      $T "$B" jd-f4-real.md --settings realistic -- $jd0 $f4 --trials 100 --limit 600 --methods mpc --per-window jd-f4-real.csv
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against policy
       python3 "$here/paired.py" jd-f0-real.csv mpc-forecast-4=jd-f4-real.csv --against mpc
       $T "$B" jd-f0-gopt.md --settings virtual -- $jd $jd_gopt --limit 600 --methods gopt,mpc-gopt --per-window jd-f0-gopt.csv
-      $T "$B" jd-f4-gopt.md --settings virtual -- ${jd/$end/} $jd_gopt --limit 600 --methods mpc-gopt --plan-end forecast --forecast 4 --per-window jd-f4-gopt.csv
+      $T "$B" jd-f4-gopt.md --settings virtual -- $jd0 $f4 --trials 100 $jd_gopt --limit 600 --methods mpc-gopt --per-window jd-f4-gopt.csv
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against gopt
       python3 "$here/paired.py" jd-f0-gopt.csv mpc-gopt-forecast-4=jd-f4-gopt.csv --against mpc-gopt
       ;;
     pct-forecast)
       # --plan-end forecast --forecast 4 where the parcels are i.i.d. (no runs): 200 evenly
       # spaced PCT sequences (--limit takes evenly spaced windows).
-      $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
-      $T "$B" pct-f4.md --settings virtual -- ${pct/$end/} --limit 200 --methods mpc --plan-end forecast --forecast 4 --per-window pct-f4.csv
+      pct_f0
+      $T "$B" pct-f4.md --settings virtual -- $pct0 $f4 --trials 100 --limit 200 --methods mpc --per-window pct-f4.csv
       python3 "$here/paired.py" pct-f0.csv mpc-forecast-4=pct-f4.csv --against mpc
       ;;
     pct-lookahead)
       # The PCT benchmark's 0.80 against the queue's length and the trials ("How much of the
       # stream the Shift target needs in view"): the same 200 sequences as pct-forecast, mpc
       # with N = 5, 6, 8, 16 and with 1000 trials at N = 4, each paired against pct-f0's policy.
-      [[ -f pct-f0.csv ]] || $T "$B" pct-f0.md --settings virtual -- $pct --limit 200 --methods policy,mpc --per-window pct-f0.csv
+      pct_f0
       for n in 5 6 8 16; do
         $T "$B" "pct-la$n.md" --settings virtual -- $pct --limit 200 --methods mpc --lookahead "$n" --per-window "pct-la$n.csv"
       done
-      $T "$B" pct-t1000.md --settings virtual -- ${pct/--trials 100/--trials 1000} --limit 200 --methods mpc --per-window pct-t1000.csv
+      $T "$B" pct-t1000.md --settings virtual -- $pct0 $paper --trials 1000 --limit 200 --methods mpc --per-window pct-t1000.csv
       python3 "$here/paired.py" pct-f0.csv n5=pct-la5.csv n6=pct-la6.csv n8=pct-la8.csv n16=pct-la16.csv \
         t1000=pct-t1000.csv --against policy --block 150
       ;;
@@ -372,9 +378,10 @@ for stage in "$@"; do
       # In Realistic N = 4 and 8. The "overall" columns of these runs are the Shift windows.
       [[ -f jd-policy-all.csv ]] || "$B" eval $jd --methods policy --per-window jd-policy-all.csv > /dev/null
       python3 "$here/shift_windows.py" jd-policy-all.csv jd-shift.csv 100 jd-shift-windows.csv
-      hr="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH $old"
+      hr0="--stream jd-shift-windows.csv --window 100 --stride 100 --threads $TH"
+      hr="$hr0 $old"
       $T "$B" hr-n4.md --settings virtual -- $hr --methods policy,mpc --per-window hr-n4.csv
-      $T "$B" hr-f4.md --settings virtual -- ${hr/$end/} --methods mpc --plan-end forecast --forecast 4 --per-window hr-f4.csv
+      $T "$B" hr-f4.md --settings virtual -- $hr0 $f4 --trials 100 --methods mpc --per-window hr-f4.csv
       for n in 8 12 16; do
         $T "$B" "hr-n$n.md" --settings virtual -- $hr --methods mpc --lookahead "$n" --per-window "hr-n$n.csv"
       done
@@ -394,12 +401,11 @@ for stage in "$@"; do
       # batch after every fourth (mix_batches.py), 600 windows; the same models as jd-t1.
       [[ -f br5.csv ]] || "$B" gen --preset br --n 5000 --seed 5 > br5.csv
       [[ -f jd-foreign.csv ]] || python3 "$here/mix_batches.py" jd-shift.csv br5.csv 4 3000 jd-foreign.csv
-      fo="--stream jd-foreign.csv --limit 600 --threads $TH $old"
+      fo0="--stream jd-foreign.csv --limit 600 --threads $TH"
+      fo="$fo0 $old"
       $T "$B" fo-v.md --settings virtual -- $fo --methods policy,mpc --per-window fo-v.csv
-      $T "$B" fo-f4.md --settings virtual -- ${fo/$end/} --methods mpc --plan-end forecast --forecast 4 --per-window fo-f4.csv
-      python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against policy
-      # --forecast 4 against mpc, and mpc-gopt against gopt: the table's other two intervals.
-      python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against mpc
+      $T "$B" fo-f4.md --settings virtual -- $fo0 $f4 --trials 100 --methods mpc --per-window fo-f4.csv
+      for ref in policy mpc; do python3 "$here/paired.py" fo-v.csv mpc-forecast-4=fo-f4.csv --against $ref; done
       $T "$B" fo-g.md --settings virtual -- $fo $jd_gopt --methods gopt,mpc-gopt --per-window fo-g.csv
       python3 "$here/paired.py" fo-g.csv --against gopt
       $T "$B" fo-r.md --settings realistic -- $fo --methods policy,mpc --per-window fo-r.csv
