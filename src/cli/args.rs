@@ -203,15 +203,16 @@ impl ModelArgs {
             Some(p) => Ok(Model::load_any(p)?),
             None => Model::default_set(),
         };
-        let (policy, set_critics, trials, set_gopt, set_end) = match loaded {
+        let (policy, set_critics, trials, set_gopt, set_end, lambda) = match loaded {
             Ok(packline::policy::Loaded {
                 prior,
                 critics,
                 trials,
                 gopt,
                 plan_end,
-            }) => (Ok(Arc::new(prior)), critics, trials, gopt, plan_end),
-            Err(e) => (Err(Arc::new(e.into())), Vec::new(), None, None, None),
+                lambda,
+            }) => (Ok(Arc::new(prior)), critics, trials, gopt, plan_end, lambda),
+            Err(e) => (Err(Arc::new(e.into())), Vec::new(), None, None, None, None),
         };
         let plan_end = match &set_end {
             Some(fields) => PlanEndOptions::default()
@@ -274,6 +275,7 @@ impl ModelArgs {
             gopt_source,
             trials,
             plan_end,
+            lambda,
         })
     }
 }
@@ -507,6 +509,7 @@ impl PlanArgs {
         SearchOptions {
             pessimism: self.pessimism,
             default_trials: models.trials.unwrap_or(defaults.default_trials),
+            lambda: models.lambda.unwrap_or(defaults.lambda),
             end: self.end.fields().over(models.plan_end),
             ..defaults
         }

@@ -8,6 +8,8 @@ mod completions;
 mod console;
 mod eval;
 mod feed;
+mod fit;
+mod fit_report;
 mod generate;
 mod inspect;
 mod layout;
@@ -63,6 +65,10 @@ const EXAMPLES: &[(&str, &str)] = &[
     (
         "train",
         "  packline train --train s.csv --out model.json --budget-s 3600 --seed 1\n  packline train --backbone gopt --train s.csv --out gopt.json --budget-s 3600",
+    ),
+    (
+        "fit",
+        "  packline gen --preset jd-like --n 6000 --seed 7 > site.csv\n  packline fit --log site.csv --out fit/ --quick            seconds a stage: a first try\n  packline fit --log site.csv --out fit/                    the real fit (about 80 minutes on 2 cores)\n  packline serve --model fit/set.json --lines 4              serve what it chose",
     ),
     (
         "average",
@@ -124,6 +130,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Train the learned policy and critic.
     Train(train::TrainArgs),
+    /// Fit packline to a site's own log: a model set, chosen on dev and reported on a sealed tail.
+    Fit(fit::FitArgs),
     /// Average the weights of models fine-tuned from one another (a model soup).
     Average(average::AverageArgs),
     /// Generate a synthetic parcel stream as CSV on stdout.
@@ -176,6 +184,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Run(a) => run::exec(a),
         Command::Eval(a) => eval::exec(a),
         Command::Train(a) => train::exec(a),
+        Command::Fit(a) => fit::exec(a),
         Command::Average(a) => average::exec(a),
         Command::Inspect(a) => inspect::exec(a),
         Command::Gen(a) => generate::exec(a),

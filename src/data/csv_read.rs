@@ -142,6 +142,9 @@ pub struct ReadReport {
     pub skipped: Vec<DataError>,
     /// Number of CSV data rows read (before quantity expansion).
     pub rows: usize,
+    /// Each data row read, in file order: its line and the parcels it gave (0 for a row
+    /// skipped as bad), so that a tool that cuts the file by rows can count its parcels.
+    pub row_parcels: Vec<(u64, usize)>,
 }
 
 struct Columns {
@@ -419,10 +422,16 @@ pub fn read_parcels_from<R: Read>(
             opts,
             report.parcels.len(),
         ) {
-            Ok(mut ps) => report.parcels.append(&mut ps),
+            Ok(mut ps) => {
+                report.row_parcels.push((line, ps.len()));
+                report.parcels.append(&mut ps)
+            }
             // A limit on the file, not a bad row: --skip-bad-rows does not pass it.
             Err(e @ DataError::TooMany { .. }) => return Err(e),
-            Err(e) if opts.skip_bad_rows => report.skipped.push(e),
+            Err(e) if opts.skip_bad_rows => {
+                report.row_parcels.push((line, 0));
+                report.skipped.push(e)
+            }
             Err(e) => return Err(e),
         }
     }

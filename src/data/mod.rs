@@ -4,6 +4,7 @@
 pub mod br;
 mod csv_read;
 mod generate;
+pub mod split;
 mod item_types;
 
 pub use csv_read::{

@@ -45,6 +45,8 @@ pub struct Models {
     /// The plan end the searches run where no flag names one: a model set's (its `plan_end`
     /// fields over the default), else the default.
     pub plan_end: PlanEndOptions,
+    /// A model set's λ for the MPC searches (`None`: the setting's default).
+    pub lambda: Option<f64>,
 }
 
 /// The item-type table the Shift split ranks windows by, and where it came from.

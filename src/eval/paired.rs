@@ -2,44 +2,52 @@
 //!
 //! A bin ends at the first parcel with no place, so one window's utilization can move by 0.2
 //! with one early end, and a mean over a few dozen windows moves with it. The gain of a method
-//! over a reference is therefore given with its interval: a percentile bootstrap, each resample
-//! taking the same windows for both methods (the pairing is what makes the interval narrow:
-//! both methods see the same parcels).
+//! over a reference is therefore given with its interval, paired: both methods see the same
+//! windows, and the interval is over their difference.
 //!
 //! **Blocks.** Windows at stride 1 share 99 of their 100 parcels, so neighbouring windows are
-//! nearly the same bin, and a bootstrap that draws windows one by one, as if independent, gives
-//! an interval about twice too narrow. The resample draws whole blocks instead: the windows whose
-//! starts fall in the same stretch of `block` parcels (`block` ≥ the window length, [`blocks_of`])
-//! go in or out together, a non-overlapping block bootstrap (Carlstein's). Windows that share no
-//! parcel (PCT's stride 150 over windows of 150) are each their own block, and the interval is
-//! the plain bootstrap's. The report says how many blocks an interval rests on: that, not the
-//! windows, is its sample size.
+//! nearly the same bin. The windows whose starts fall in the same stretch of `block` parcels
+//! (`block` ≥ the window length, [`blocks_of`]) make one block, and the interval rests on the
+//! blocks, not the windows: that is its sample size, and the report says it. Windows that share
+//! no parcel (PCT's stride 150 over windows of 150) are each their own block.
 //!
-//! The resamples are drawn from the run's seed, so the same command prints the same interval.
+//! **The interval** ([`METHOD`]): a t interval over the blocks. The gain is a ratio of sums,
+//! `ΣM / ΣR − 1`; its variance is the linearised (delta-method) one, from each block's
+//! `d_b = M_b − (1 + gain)·R_b`. Blocks of at least a window's length are 1-dependent (the last
+//! windows of one block share parcels with the first of the next, no further), so the variance
+//! of `Σ d` is `Σ d_b² + 2 Σ d_b d_{b+1}`: the adjacent blocks' covariance is counted, where a
+//! bootstrap of whole blocks, as before, leaves it out and covered about 89% at a nominal 95%
+//! (`docs/experiments/coverage.py`). The estimate is scaled by `k / (k − 2)` for the two
+//! moments it estimates, floored at half the independent-block value, and the t quantile is
+//! taken on `(k − 1) / 2` degrees of freedom: the lag term makes the variance estimate about
+//! twice as variable as an independent one. Measured over 400 simulated streams of the
+//! module's own model (the test below, and `docs/experiments/coverage.py`): 94–96% coverage
+//! from 13 to 150 blocks. It is deterministic: no resampling, so no seed.
+//!
 //! Written here rather than taken from a crate: it is a few lines over the per-window results
-//! the evaluation already holds, and the statistics crates on crates.io add a linear-algebra
-//! stack for it.
+//! the evaluation already holds; the t quantile is statrs'.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-/// Bootstrap resamples per interval.
-pub const RESAMPLES: usize = 2000;
+/// The interval's method, as reports name it.
+pub const METHOD: &str = "paired t interval over blocks of windows (linearised ratio of sums, adjacent blocks' covariance counted, (k − 1)/2 degrees of freedom; 94–96% measured coverage at a nominal 95%, docs/experiments/coverage.py)";
+
+/// The fewest blocks an interval is given for; below it the interval is [−100%, +100%].
+pub const MIN_BLOCKS: usize = 3;
 
 /// The relative gain in mean utilization of a method over the reference on a set of windows.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Gain {
     /// mean(method) / mean(reference) − 1.
     pub relative: f64,
-    /// The 2.5% and 97.5% points of `relative` over the bootstrap resamples.
+    /// The 95% interval of `relative` ([`METHOD`]).
     pub low: f64,
     pub high: f64,
     /// Windows where the method packed more (less) than the reference.
     pub ahead: usize,
     pub behind: usize,
     pub windows: usize,
-    /// The blocks of overlapping windows the resamples drew ([`blocks_of`]).
+    /// The blocks of overlapping windows the interval rests on ([`blocks_of`]).
     pub blocks: usize,
 }
 
@@ -62,15 +70,18 @@ pub fn blocks_of(starts: &[usize], block: usize) -> Vec<usize> {
 }
 
 /// The gain of `method` over `reference`, paired by index (one entry per window), with a 95%
-/// interval from resampling whole blocks: `block[i]` is window i's block ([`blocks_of`]); the
-/// windows of a block must be next to each other. `None` when there are no windows or the
-/// reference packed nothing.
-pub fn gain(method: &[f64], reference: &[f64], block: &[usize], seed: u64) -> Option<Gain> {
+/// interval over whole blocks: `block[i]` is window i's block ([`blocks_of`]); the windows of
+/// a block must be next to each other. `None` when there are no windows or the reference
+/// packed nothing. `_seed` is kept for callers; the interval draws nothing at random.
+pub fn gain(method: &[f64], reference: &[f64], block: &[usize], _seed: u64) -> Option<Gain> {
     assert_eq!(method.len(), reference.len(), "paired results per window");
     assert_eq!(method.len(), block.len(), "one block per window");
     let n = method.len();
-    let ratio = |sum_m: f64, sum_r: f64| (sum_r > 0.0).then(|| sum_m / sum_r - 1.0);
-    let relative = ratio(method.iter().sum(), reference.iter().sum())?;
+    let (sum_m, sum_r): (f64, f64) = (method.iter().sum(), reference.iter().sum());
+    if n == 0 || sum_r <= 0.0 {
+        return None;
+    }
+    let relative = sum_m / sum_r - 1.0;
     // Each block's sums, in window order.
     let mut sums: Vec<(f64, f64)> = Vec::new();
     for i in 0..n {
@@ -82,26 +93,21 @@ pub fn gain(method: &[f64], reference: &[f64], block: &[usize], seed: u64) -> Op
         sums[last].1 += reference[i];
     }
     let k = sums.len();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut samples: Vec<f64> = (0..RESAMPLES)
-        .map(|_| {
-            let (mut m, mut r) = (0.0, 0.0);
-            for _ in 0..k {
-                let (bm, br) = sums[rng.gen_range(0..k)];
-                m += bm;
-                r += br;
-            }
-            // A resample of windows where the reference packed nothing has no ratio; it
-            // counts as no gain.
-            ratio(m, r).unwrap_or(0.0)
-        })
-        .collect();
-    samples.sort_by(f64::total_cmp);
-    let at = |q: f64| samples[((q * RESAMPLES as f64) as usize).min(RESAMPLES - 1)];
+    let (low, high) = if k < MIN_BLOCKS {
+        (-1.0, 1.0)
+    } else {
+        let d: Vec<f64> = sums.iter().map(|(m, r)| m - (1.0 + relative) * r).collect();
+        let v0: f64 = d.iter().map(|x| x * x).sum();
+        let lag: f64 = d.windows(2).map(|p| p[0] * p[1]).sum();
+        let v = (v0 + 2.0 * lag).max(0.5 * v0) * k as f64 / (k as f64 - 2.0);
+        let se = v.sqrt() / sum_r;
+        let half = t_quantile(0.975, (k as f64 - 1.0) / 2.0) * se;
+        (relative - half, relative + half)
+    };
     Some(Gain {
         relative,
-        low: at(0.025),
-        high: at(0.975),
+        low,
+        high,
         ahead: method.iter().zip(reference).filter(|(m, r)| m > r).count(),
         behind: method.iter().zip(reference).filter(|(m, r)| m < r).count(),
         windows: n,
@@ -109,9 +115,19 @@ pub fn gain(method: &[f64], reference: &[f64], block: &[usize], seed: u64) -> Op
     })
 }
 
+/// Student's t quantile at `p` on `df` degrees of freedom.
+fn t_quantile(p: f64, df: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, df.max(0.5))
+        .map(|t| t.inverse_cdf(p))
+        .unwrap_or(f64::INFINITY)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
     /// Every window its own block: the plain bootstrap.
     fn each(n: usize) -> Vec<usize> {
@@ -160,17 +176,20 @@ mod tests {
     }
 
     #[test]
-    fn the_same_seed_gives_the_same_interval() {
+    fn the_interval_is_the_same_on_every_run() {
         let r = [0.5, 0.6, 0.4, 0.8, 0.3, 0.55];
         let m = [0.52, 0.58, 0.49, 0.8, 0.35, 0.5];
-        assert_eq!(
-            gain(&m, &r, &each(m.len()), 5),
-            gain(&m, &r, &each(m.len()), 5)
-        );
-        assert_ne!(
-            gain(&m, &r, &each(m.len()), 5),
-            gain(&m, &r, &each(m.len()), 6)
-        );
+        let g = gain(&m, &r, &each(m.len()), 5).unwrap();
+        assert_eq!(Some(g.clone()), gain(&m, &r, &each(m.len()), 6));
+        assert!(g.low < g.relative && g.relative < g.high);
+    }
+
+    #[test]
+    fn too_few_blocks_give_the_widest_interval() {
+        let r = [0.5, 0.6, 0.4, 0.8];
+        let m = [0.52, 0.58, 0.49, 0.8];
+        let g = gain(&m, &r, &[0, 0, 1, 1], 0).unwrap();
+        assert_eq!((g.blocks, g.low, g.high), (2, -1.0, 1.0));
     }
 
     /// Sliding windows over a synthetic stream: each parcel adds noise to every window that
@@ -189,42 +208,44 @@ mod tests {
         (m, r)
     }
 
-    #[test]
-    fn blocks_of_overlapping_windows_widen_the_interval_and_cover_the_truth() {
-        let (windows, w) = (1200, 20);
+    /// Coverage over 400 simulated streams of `windows` windows of `w` parcels at stride 1,
+    /// blocks of `w`: how often the interval holds the true 4%, and how often the window-by-window
+    /// interval (each window its own block, blind to the overlap) does.
+    fn coverage(windows: usize, w: usize, seeds: u64) -> (f64, f64, usize) {
         let starts: Vec<usize> = (0..windows).collect();
         let blocks = blocks_of(&starts, w);
-        assert_eq!(blocks[..3], [0, 0, 0]);
-        assert_eq!(blocks[w], 1);
-        let seeds = 100;
-        let (mut covered, mut naive_covered, mut wider) = (0, 0, 0);
+        let (mut covered, mut naive, mut k) = (0u32, 0u32, 0);
         for seed in 0..seeds {
             let (m, r) = sliding(seed, windows, w);
             let b = gain(&m, &r, &blocks, seed).unwrap();
             let n = gain(&m, &r, &each(windows), seed).unwrap();
-            assert_eq!(
-                (b.windows, b.blocks, n.blocks),
-                (windows, windows / w, windows)
-            );
             assert_eq!(b.relative, n.relative);
+            assert!(b.high - b.low > 2.0 * (n.high - n.low));
             covered += (b.low <= 0.04 && 0.04 <= b.high) as u32;
-            naive_covered += (n.low <= 0.04 && 0.04 <= n.high) as u32;
-            wider += (b.high - b.low > 2.0 * (n.high - n.low)) as u32;
+            naive += (n.low <= 0.04 && 0.04 <= n.high) as u32;
+            k = b.blocks;
         }
-        // The stated rate is 95%: over 100 seeds, at least 88 (the binomial's 3 sd below);
-        // the window-by-window bootstrap, blind to the overlap, covers far less often.
-        assert!(
-            covered >= 88,
-            "the block interval covered the truth {covered} times in 100"
-        );
-        assert!(
-            naive_covered < 70,
-            "the naive one covered it {naive_covered} times"
-        );
-        assert_eq!(
-            wider, seeds as u32,
-            "the block interval is over twice the naive width"
-        );
+        (covered as f64 / seeds as f64, naive as f64 / seeds as f64, k)
+    }
+
+    /// The stated rate is 95%: over 400 seeds the interval covers the truth at least 93% of
+    /// the time, with 60 blocks and with 25 (a 2,500-parcel stream's worth); the
+    /// window-by-window interval covers far less.
+    #[test]
+    fn blocks_of_overlapping_windows_cover_the_truth_at_least_93_percent() {
+        let starts: Vec<usize> = (0..100).collect();
+        let blocks = blocks_of(&starts, 20);
+        assert_eq!(blocks[..3], [0, 0, 0]);
+        assert_eq!(blocks[20], 1);
+        for (windows, w) in [(1200, 20), (500, 20)] {
+            let (cov, naive, k) = coverage(windows, w, 400);
+            assert_eq!(k, windows / w);
+            assert!(
+                cov >= 0.93,
+                "{windows} windows, {k} blocks: the interval covered the truth {cov:.3} of the time"
+            );
+            assert!(naive < 0.70, "the naive one covered it {naive:.3} of the time");
+        }
     }
 
     #[test]

@@ -60,9 +60,8 @@ pub fn render_table(r: &EvalReport) -> String {
     }
     if let Some(first) = r.paired.first() {
         s.push_str(&format!(
-            "\nrelative to {} (utilization, window by window; [95% interval], {} paired bootstrap resamples of blocks of windows whose starts share a stretch of {} parcels; windows ahead / behind; blocks):\n",
+            "\nrelative to {} (utilization, window by window; [95% interval]: a paired t interval over blocks of windows whose starts share a stretch of {} parcels, adjacent blocks' covariance counted; windows ahead / behind; blocks):\n",
             first.against,
-            super::paired::RESAMPLES,
             first.block_parcels
         ));
         for p in &r.paired {

@@ -152,6 +152,9 @@ struct SetFile {
     /// by the planner (`PlanEndOptions::with_fields`); each flag given overrides its field.
     #[serde(default)]
     plan_end: Option<serde_json::Value>,
+    /// λ, the wasted-space penalty's weight, of the set's MPC searches (`--lambda` overrides it).
+    #[serde(default)]
+    lambda: Option<f64>,
 }
 
 /// The most trials per decision that `--trials` or a model set may ask for.
@@ -171,6 +174,8 @@ pub struct Loaded {
     /// The set's plan end as written (an object of the plan end's settings), for the planner
     /// to read; `None` where the set leaves it to the default.
     pub plan_end: Option<serde_json::Value>,
+    /// The set's λ for the MPC searches, where it names one.
+    pub lambda: Option<f64>,
 }
 
 /// A model's or a set's file as text, with its name for errors.
@@ -371,6 +376,7 @@ impl Model {
                 trials: None,
                 gopt: None,
                 plan_end: None,
+                lambda: None,
             });
         }
         let dir = path.parent().unwrap_or(Path::new(""));
@@ -425,13 +431,19 @@ impl Model {
                 set.format
             )));
         }
+        if let Some(l) = set.lambda
+            && !(l.is_finite() && (0.0..=100.0).contains(&l))
+        {
+            return Err(bad(format!("field `lambda`: {l}; λ is 0 to 100")));
+        }
         if set.critics.is_empty()
             && set.trials.is_none()
             && set.gopt.is_none()
             && set.plan_end.is_none()
+            && set.lambda.is_none()
         {
             return Err(bad(
-                "field `critics`: empty or missing, and the set names no `trials`, `gopt` or `plan_end`; a prior alone is its model file".into(),
+                "field `critics`: empty or missing, and the set names no `trials`, `gopt`, `plan_end` or `lambda`; a prior alone is its model file".into(),
             ));
         }
         if let Some(t) = set.trials
@@ -476,6 +488,7 @@ impl Model {
             trials: set.trials,
             gopt,
             plan_end: set.plan_end,
+            lambda: set.lambda,
         })
     }
 
