@@ -1,26 +1,23 @@
 #!/usr/bin/env python3
 """Window-by-window comparison of methods from `packline eval --per-window` files.
 
-    python3 docs/experiments/paired.py RUN.csv [LABEL=RUN2.csv ...] --against M [--seed S]
+    python3 docs/experiments/paired.py RUN.csv [LABEL=RUN2.csv ...] --against M [--block B]
 
 `eval` itself compares every method with `policy` (or `--against`) inside one run; this script
 does the same for any reference and for runs made apart (the same stream, windows and seed):
-the relative gain in mean utilization overall and in Shift, the 2.5% and 97.5% points of that
-gain over 2,000 bootstrap resamples (the same windows for both methods), and the windows each is
-ahead and behind in. As in `eval`, a resample draws whole blocks of windows, the windows whose
-starts fall in the same stretch of `--block` parcels (default 100, the window length: windows at
-stride 1 share 99 of 100 parcels and are not independent); `--block 1` is the old
-window-by-window bootstrap. Its resamples are Python's, not eval's, so its intervals
-differ from eval's in the last digit; its gains do not. `LABEL=RUN.csv` names the one method of
+the relative gain in mean utilization overall and in Shift, its 95% interval, and the windows
+each is ahead and behind in. The interval is eval's own (intervals.py: a paired t interval over
+blocks of windows, the windows whose starts fall in the same stretch of `--block` parcels,
+default 100, the window length: windows at stride 1 share 99 of 100 parcels and are not
+independent), so its numbers are eval's to rounding. `LABEL=RUN.csv` names the one method of
 that run LABEL, so that two runs of the same method with other flags (`mpc` and `mpc --forecast
 4`) can be compared. Standard library only.
 """
 import argparse
 import csv
-import random
 import sys
 
-RESAMPLES = 2000
+import intervals
 
 
 def load(paths):
@@ -42,33 +39,13 @@ def load(paths):
     return runs, shift
 
 
-def gain(m, r, blocks, rng):
+def gain(m, r, blocks):
     """m and r by window, blocks[i] window i's block (windows of a block next to each other)."""
-    n = len(m)
-    if n == 0 or sum(r) <= 0:
+    g = intervals.t_interval(m, r, blocks)
+    if g is None:
         return None
-    sums = []
-    for i in range(n):
-        if i == 0 or blocks[i] != blocks[i - 1]:
-            sums.append([0.0, 0.0])
-        sums[-1][0] += m[i]
-        sums[-1][1] += r[i]
-    k = len(sums)
-    samples = []
-    for _ in range(RESAMPLES):
-        idx = [rng.randrange(k) for _ in range(k)]
-        sr = sum(sums[i][1] for i in idx)
-        samples.append(sum(sums[i][0] for i in idx) / sr - 1 if sr > 0 else 0.0)
-    samples.sort()
-    return (
-        sum(m) / sum(r) - 1,
-        samples[int(0.025 * RESAMPLES)],
-        samples[int(0.975 * RESAMPLES)],
-        sum(a > b for a, b in zip(m, r)),
-        sum(a < b for a, b in zip(m, r)),
-        n,
-        k,
-    )
+    rel, lo, hi, k = g
+    return rel, lo, hi, sum(a > b for a, b in zip(m, r)), sum(a < b for a, b in zip(m, r)), len(m), k
 
 
 def cell(g):
@@ -82,7 +59,6 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="+")
     ap.add_argument("--against", required=True)
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--block", type=int, default=100, help="block length in parcels (>= the window)")
     a = ap.parse_args()
     runs, shift = load(a.files)
@@ -97,9 +73,8 @@ def main():
         out = []
         for only_shift in (False, True):
             ws = sorted(w for w in ref if shift[w] or not only_shift)
-            rng = random.Random(a.seed)
             blocks = [w // max(a.block, 1) for w in ws]
-            out.append(cell(gain([res[w] for w in ws], [ref[w] for w in ws], blocks, rng)))
+            out.append(cell(gain([res[w] for w in ws], [ref[w] for w in ws], blocks)))
         print(f"{name} vs {a.against}: overall {out[0]}; Shift {out[1]}")
 
 

@@ -310,6 +310,15 @@ impl Fit {
         serde_json::from_str(&text).ok()
     }
 
+    /// Whether the stage was done by an earlier run of the same fit (then it is not run again).
+    fn resumed(&self, name: &str) -> bool {
+        let done = self.done(name).is_some();
+        if done {
+            eprintln!("fit: stage {name}: done before (marks/{name}.json), going on");
+        }
+        done
+    }
+
     fn mark(&mut self, rec: &StageRecord) -> Result<()> {
         write_atomic(
             &self.mark_path(&rec.name),
@@ -383,16 +392,15 @@ impl Fit {
                 }
                 signalled = true;
             }
-            let done: u64 = jobs
-                .iter()
-                .zip(&status)
-                .map(|(j, s)| match (s, &j.curve) {
-                    (Some(_), _) => 0,
-                    (None, Some(c)) => last_update(&self.dir.join(c)),
-                    (None, None) => 0,
-                })
-                .sum();
-            progress.set(done);
+            // Training jobs count their updates; an evaluation's step is counted by its caller.
+            if jobs.iter().any(|j| j.curve.is_some()) {
+                let done: u64 = jobs
+                    .iter()
+                    .filter_map(|j| j.curve.as_ref())
+                    .map(|c| last_update(&self.dir.join(c)))
+                    .sum();
+                progress.set(done);
+            }
             std::thread::sleep(Duration::from_millis(200));
         }
         if stop_flag().load(Ordering::Relaxed) {
@@ -684,7 +692,7 @@ fn file_hash(path: &Path) -> Result<String> {
 
 /// Stage 0: the log as CSV, cut into data/train.csv, data/dev.csv, data/sealed.csv.
 fn stage_split(f: &mut Fit, a: &FitArgs, pack: &packline::packing::PackConfig) -> Result<()> {
-    if f.done("split").is_some() {
+    if f.resumed("split") {
         return Ok(());
     }
     let t0 = Instant::now();
@@ -783,6 +791,24 @@ fn stage_split(f: &mut Fit, a: &FitArgs, pack: &packline::packing::PackConfig) -
         .map_err(|why| anyhow!("{}: cannot split: {why}", csv_path.display()))?;
     let header_end = *offsets.first().unwrap_or(&bytes.len());
     let bounds = [0, cuts[0].row, cuts[1].row, rows.len()];
+    // Dev and sealed each hold at least one window (and train two), or the dev choices and the
+    // sealed report would rest on nothing.
+    let need = a.window + a.lookahead;
+    for (k, name) in ["train", "dev", "sealed"].into_iter().enumerate() {
+        let got: usize = rows[bounds[k]..bounds[k + 1]].iter().map(|r| r.parcels).sum();
+        let least = if k == 0 { 2 * need } else { need };
+        if got < least {
+            bail!(
+                "{}: {} parcels that fit the bin, so the {name} part ({}% of them) holds {got}; a fit needs at least {least} there (--window {} + --lookahead {}{}): give a longer log, or a smaller --window",
+                csv_path.display(),
+                rows.iter().map(|r| r.parcels).sum::<usize>(),
+                [a.split.train, a.split.dev, a.split.sealed][k] * 100.0,
+                a.window,
+                a.lookahead,
+                if k == 0 { ", twice" } else { "" }
+            );
+        }
+    }
     let mut parts = Vec::new();
     for (k, name) in ["train", "dev", "sealed"].into_iter().enumerate() {
         let (lo, hi) = (bounds[k], bounds[k + 1]);
@@ -839,14 +865,17 @@ fn stage_split(f: &mut Fit, a: &FitArgs, pack: &packline::packing::PackConfig) -
 
 /// Stage (a): the prior, and the levers that lift it where it packs less than a heuristic.
 fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
-    if f.done("prior").is_some() {
+    if f.resumed("prior") {
         return Ok(());
     }
     let t0 = Instant::now();
     let budget = f.budget_s * f.plan.shares[0];
     let mut commands = Vec::new();
-    // The base training has its own mark: it is the stage's long part.
-    let base = match f.done("prior-base") {
+    // The base training has its own mark: it is the stage's long part. Its wall time counts
+    // once: in `t0`'s when it runs now, from its mark when an earlier run did it.
+    let earlier = f.done("prior-base");
+    let base_before = earlier.as_ref().map_or(0.0, |r| r.wall_s);
+    let base = match earlier {
         Some(r) => r,
         None => {
             let mut args = flags(&[
@@ -917,8 +946,10 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
     let mut levers = Vec::new();
     let base_wall = base.wall_s.max(1.0);
     let per_update = base_wall / base.updates.unwrap_or(1).max(1) as f64;
+    // The first of equals: a lever that packs no more is not taken.
     let best = |c: &[(String, f64)]| {
         c.iter()
+            .rev()
             .max_by(|x, y| x.1.total_cmp(&y.1))
             .cloned()
             .expect("the base prior")
@@ -997,7 +1028,7 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
     let rec = StageRecord {
         name: "prior".into(),
         commands,
-        wall_s: base.wall_s + t0.elapsed().as_secs_f64(),
+        wall_s: base_before + t0.elapsed().as_secs_f64(),
         seed: a.seed,
         updates: base.updates,
         result: json!({
@@ -1018,7 +1049,7 @@ fn critic_seed(a: &FitArgs, k: u64) -> u64 {
 
 /// Stage (b): the search critics, several seeds side by side, one core each.
 fn stage_critics(f: &mut Fit, a: &FitArgs) -> Result<()> {
-    if f.done("critics").is_some() {
+    if f.resumed("critics") {
         return Ok(());
     }
     let t0 = Instant::now();
@@ -1192,7 +1223,7 @@ impl DevRuns {
 
 /// Stage (c): the search settings, chosen on dev alone.
 fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
-    if f.done("settings").is_some() {
+    if f.resumed("settings") {
         return Ok(());
     }
     let t0 = Instant::now();
@@ -1335,7 +1366,7 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
 
 /// Stage (d): the report on the sealed tail, run once.
 fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
-    if f.done("report").is_some() {
+    if f.resumed("report") {
         return Ok(());
     }
     let t0 = Instant::now();

@@ -157,8 +157,12 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
     if let Some(h) = best_h {
         let p = util("policy");
         s.push_str(&format!(
-            "On the sealed tail the policy {} every heuristic: {p:.4} against `{}`'s {:.4}.\n\n",
-            if p >= h.utilization { "packs at least" } else { "packs less than" },
+            "On the sealed tail the policy {}: {p:.4} against `{}`'s {:.4}.\n\n",
+            if p >= h.utilization {
+                "packs at least every heuristic, the best of them included"
+            } else {
+                "packs less than the best heuristic"
+            },
             h.name,
             h.utilization
         ));

@@ -79,7 +79,12 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
     let pack = a.pack.config()?;
     let stream = run_stream(&a, &pack)?;
     let models = a.models.load_for(pack.bin)?;
-    let (_, known) = packline::eval::training_tables(&stream, &pack);
+    // br-rule's known sizes: the model's training table's, as the familiarity's; the stream's
+    // own only without a model.
+    let known = match &models.policy {
+        Ok(m) => packline::eval::known_sizes(&m.item_types),
+        Err(_) => packline::eval::training_tables(&stream, &pack).1,
+    };
     let ctx = PlannerContext {
         cfg: pack,
         seed: a.plan.seed,

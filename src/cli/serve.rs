@@ -94,7 +94,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         let ctx = PlannerContext {
             cfg: pack,
             seed: a.plan.seed,
-            known_items: Vec::new(),
+            known_items: packline::eval::known_sizes(&types),
             model: models.policy.clone(),
             lookahead_model: models.lookahead.clone(),
             gopt_model: models.gopt.clone(),

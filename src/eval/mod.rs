@@ -208,6 +208,15 @@ pub fn training_tables(train: &[Parcel], cfg: &PackConfig) -> (ItemTypes, Vec<Di
     (types, known.into_iter().take(256).map(|(d, _)| d).collect())
 }
 
+/// The frequent sizes `br-rule` knows from a training table (a model's, as the Shift split's
+/// α is): each type's representative size, the most frequent first, 256 at most. Without
+/// `--train`, `eval` and `run` take these, not the evaluated stream's own sizes.
+pub fn known_sizes(types: &ItemTypes) -> Vec<Dims> {
+    let mut reps = types.representatives();
+    reps.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    reps.into_iter().take(256).map(|(d, _)| d).collect()
+}
+
 /// Where the Shift split takes its item-type table from: "unlikely under the training data".
 pub enum ShiftFrom<'a> {
     /// The parcels of `--train` (named).
@@ -218,9 +227,9 @@ pub enum ShiftFrom<'a> {
     Stream { name: String, asked: bool },
 }
 
-/// The Shift split's table and where it came from, and the frequent sizes `br-rule` knows: from
-/// `--train` if given, else the model's training table unless the stream's own is asked for
-/// or there is no model (the frequent sizes then come from the stream).
+/// The Shift split's table and where it came from, and the frequent sizes `br-rule` knows: both
+/// from `--train` if given, else from the model's training table ([`known_sizes`]) unless the
+/// stream's own is asked for or there is no model (both then come from the stream).
 pub fn shift_table(
     stream: &[Parcel],
     from: ShiftFrom,
@@ -244,7 +253,7 @@ pub fn shift_table(
             (ShiftTable { types, source }, known)
         }
         ShiftFrom::Model(m, name) => {
-            let known = training_tables(stream, cfg).1;
+            let known = known_sizes(&m.item_types);
             let source = format!(
                 "the model's training item types ({name}, {} parcels)",
                 m.item_types.total
@@ -538,6 +547,21 @@ pub fn write_json(report: &EvalReport, path: &Path) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn known_sizes_come_from_the_training_table_most_frequent_first() {
+        // Trained on 30 of one size and 10 of another; the evaluated stream holds a third.
+        let mut train: Vec<Parcel> = (0..30).map(|i| Parcel::new(i, Dims::new(30, 20, 20))).collect();
+        train.extend((30..40).map(|i| Parcel::new(i, Dims::new(10, 8, 4))));
+        let types = ItemTypes::from_parcels(&train, 5);
+        let known = known_sizes(&types);
+        assert_eq!(known.len(), 2);
+        // Each a size of its type (the buckets' middles), the frequent one first.
+        assert_eq!(types.type_of(known[0]), types.type_of(Dims::new(30, 20, 20)));
+        assert_eq!(types.type_of(known[1]), types.type_of(Dims::new(10, 8, 4)));
+        let stream_only = Dims::new(50, 40, 30);
+        assert!(known.iter().all(|d| types.type_of(*d) != types.type_of(stream_only)));
+    }
 
     #[test]
     fn windows_slide_and_limit_evenly() {
