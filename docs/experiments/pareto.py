@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The Pareto figure of docs/results.md: utilization against the median decision time, one panel
+"""The Pareto figure of docs/lab/2026-12-24-results.md: utilization against the median decision time, one panel
 per set, one series per method, from `pareto.csv` (set, series, n, util, ms; filled from the
 `eval` reports that `results.sh plan-end` writes). Writes an SVG with no Python packages:
 

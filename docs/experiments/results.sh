@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every table of docs/results.md, one stage at a time:
+# Every table of docs/lab/2026-12-24-results.md, one stage at a time:
 #
 #   docs/experiments/results.sh STAGE [STAGE...]
 #
@@ -8,7 +8,7 @@
 # Work happens in $WORK (default ../scratch/results); the binary is $PACKLINE (default
 # target/release/packline); each eval runs on $THREADS threads (default 1: decision times are
 # one core's). Each run's JSON is kept (OUT.md.d/) and reused, so a stage that was stopped
-# picks up where it was. The sizes ($PCT_LIMIT, $JD_LIMIT, ...) are the ones docs/results.md
+# picks up where it was. The sizes ($PCT_LIMIT, $JD_LIMIT, ...) are the ones docs/lab/2026-12-24-results.md
 # reports; raise them for tighter intervals. REDO=m1,m2 re-runs only those methods of a stage
 # whose runs exist (table.py), e.g. after a change to the search.
 set -euo pipefail
@@ -66,9 +66,9 @@ for stage in "$@"; do
         (head -1 "$f"; sed -n '9392,$p' "$f") > cp-test.csv
       fi
       # Tables 1 and 2 (stages cp-t1, cp-t2) used cp-model.json, whose command is not certain
-      # (docs/results.md, the data); everything since stop 36 uses cp-iid.json (stage cp-forecast),
+      # (docs/lab/2026-12-24-results.md, the data); everything since stop 36 uses cp-iid.json (stage cp-forecast),
       # which ends on its updates, not on the clock.
-      [[ -f cp-model.json ]] || echo "cp-model.json: not kept; for stages cp-t1 and cp-t2 train one, e.g. $B train --train cp-train.csv --out cp-model.json --updates 1500 --seed 1 (docs/results.md, the data)"
+      [[ -f cp-model.json ]] || echo "cp-model.json: not kept; for stages cp-t1 and cp-t2 train one, e.g. $B train --train cp-train.csv --out cp-model.json --updates 1500 --seed 1 (docs/lab/2026-12-24-results.md, the data)"
       ;;
     pct-nsweep)
       # Trials n from 10 to 1000, with and without --plan-end forecast --forecast 4, on 100 PCT dev sequences.

@@ -7,7 +7,7 @@ PER_WINDOW.csv is an `eval --per-window` file of STREAM.csv evaluated with `--wi
 --stride 1` (any one method's rows will do); OUT.csv gets the parcels of each window it marks
 `shift`, in window order, so that `eval --stream OUT.csv --window WINDOW --stride WINDOW`
 evaluates exactly those windows (each starts from an empty bin, as in the full run). The
-headroom runs of docs/results.md use it to try costly settings on the Shift windows alone.
+headroom runs of docs/lab/2026-12-24-results.md use it to try costly settings on the Shift windows alone.
 """
 import csv
 import os

@@ -114,7 +114,7 @@ pub(crate) struct ModelArgs {
     /// if its file is listed too. Without it, a model set's critics value them, and without
     /// --model the compiled-in search critics do (models/search-critic*.json, on the cage they
     /// were trained for). A departure:
-    /// docs/results.md, "Critics apart" and "Stop 41".
+    /// docs/lab/2026-12-24-results.md, "Critics apart" and "Stop 41".
     #[arg(long = "critic", value_name = "FILE")]
     pub(crate) critics: Vec<PathBuf>,
     /// Value the plan ends with the prior's own critic, as the paper does, not with the
@@ -432,7 +432,7 @@ pub(crate) struct PlanEndArgs {
     /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast
     /// where the stream's parcels came in runs lately, else V), `blend` (the forecast weighted
     /// by how often they did) or `mix` (the mean over continuations drawn from the recent
-    /// parcels and the training table). A departure: docs/results.md, "The plan's end"
+    /// parcels and the training table). A departure: docs/lab/2026-12-24-results.md, "The plan's end"
     /// [default: a model set's `plan_end`, else run].
     #[arg(long, value_enum)]
     pub(crate) plan_end: Option<PlanEnd>,

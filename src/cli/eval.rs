@@ -89,7 +89,7 @@ pub(crate) struct EvalArgs {
     #[arg(long)]
     pub(crate) no_reuse: bool,
     /// Keep the reused subtree's visit statistics and count its visits towards the trials
-    /// (fewer new trials per decision; off by default, measured in docs/results.md).
+    /// (fewer new trials per decision; off by default, measured in docs/lab/2026-12-24-results.md).
     #[arg(long, conflicts_with = "no_reuse")]
     pub(crate) keep_visits: bool,
     #[command(flatten)]

@@ -473,7 +473,7 @@ impl Bin {
     /// reduced by its highest cell: the same answer as asking cell by cell
     /// ([`Self::gripper_clear_scan`], the test's reference), without the footprint's cells,
     /// which the gripper mostly covers. Cell by cell it was 18% of a Realistic `mpc` decision
-    /// in `perf` (docs/results.md, "Stop 48").
+    /// in `perf` (docs/lab/2026-12-24-results.md, "Stop 48").
     fn gripper_clear(&self, p: &Placement, grasp: [f32; 2], cfg: &PackConfig) -> bool {
         let g = gripper_cells(p.x, p.y, grasp, &cfg.gripper, &self.spec);
         let fp = p.footprint();

@@ -3,7 +3,7 @@
 //! not AlphaZero's visit distribution: at n = 100 over ~100 candidates PUCT spreads most visits
 //! over moves it explored and dropped, and cloning that spread raised the PCT policy's entropy
 //! from 0.86 to 1.13 and lowered its greedy validation from 0.7584 to 0.7522 in 10 rounds. The
-//! move alone did not help either (docs/results.md): the search's moves depend on parcels the
+//! move alone did not help either (docs/lab/2026-12-24-results.md): the search's moves depend on parcels the
 //! policy does not see.
 //! The search runs over the `--teacher` model (its prior, critic and rollouts) with the queue
 //! the episode's draw puts behind the parcel, so the policy is taught moves made with a

@@ -196,10 +196,10 @@ pub const DEFAULT_GOPT_MODEL: Option<&str> = Some(include_str!("../../models/gop
 
 /// The compiled-in model set, a run's models without `--model`: `default.json` as the prior,
 /// the critics whose mean values its searches' plan ends, and the trials and plan end the
-/// line's default search runs with (`models/README.md`, docs/results.md). Its critics are three
+/// line's default search runs with (`models/README.md`, docs/lab/2026-12-24-results.md). Its critics are three
 /// seeds (13, 14, 15) of the whole of `default.json`'s network refitted on the returns of the
 /// search's own episodes drawn in runs (`train --fit-critic --critic-backbone`): a departure from
-/// the paper, whose V is the prior's own critic (`--own-critic`; docs/results.md, "Stop 41").
+/// the paper, whose V is the prior's own critic (`--own-critic`; docs/lab/2026-12-24-results.md, "Stop 41").
 pub const DEFAULT_SET: &str = include_str!("../../models/default-set.json");
 
 /// Opens a file a model set names (as it names it): the model, and the name a report gives it.

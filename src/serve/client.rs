@@ -7,7 +7,7 @@ use std::io;
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 
@@ -70,12 +70,25 @@ pub enum Message {
     Reply(Value),
 }
 
+/// The longest line a client takes from a service, in bytes: far over the largest view a
+/// service sends (a line's queue, height map and candidates, and its last closed bins), so a
+/// line past it is not a packline service's. The connection is dropped with an error that
+/// names the limit, as the service drops a request line past [`super::MAX_LINE`]; without a
+/// bound one endless line grew a console to 1.9 GB.
+pub const MAX_REPLY_LINE: usize = 16 * 1024 * 1024;
+
 /// One connection to a `packline serve`.
 pub struct Client {
-    /// Lines, not `read_line`: `next_line` is cancellation safe, so a console can wait on
-    /// the service and on its operator's keys at once (`tokio::select!`) without losing half
-    /// a message.
-    lines: tokio::io::Lines<BufReader<OwnedReadHalf>>,
+    /// The read half and what has been read of the next line. [`Client::read`] is
+    /// cancellation safe (`read_buf` is, and a partial line stays in `pending`), so a console
+    /// can wait on the service and on its operator's keys at once (`tokio::select!`) without
+    /// losing half a message.
+    reader: OwnedReadHalf,
+    pending: Vec<u8>,
+    /// How far `pending` is known to hold no newline.
+    scanned: usize,
+    /// The longest line taken ([`MAX_REPLY_LINE`]; tests set less).
+    max_line: usize,
     writer: OwnedWriteHalf,
     addr: String,
     /// The role the service gave this connection's token at `hello` (`viewer`, `operator`,
@@ -107,7 +120,10 @@ impl Client {
         s.set_nodelay(true)?;
         let (r, w) = s.into_split();
         let mut c = Client {
-            lines: BufReader::new(r).lines(),
+            reader: r,
+            pending: Vec::new(),
+            scanned: 0,
+            max_line: MAX_REPLY_LINE,
             writer: w,
             addr: addr.to_string(),
             role: None,
@@ -131,10 +147,58 @@ impl Client {
         self.send_raw(&request.to_string()).await
     }
 
+    /// Sets the longest line this client takes (default [`MAX_REPLY_LINE`]).
+    pub fn with_max_line(mut self, bytes: usize) -> Client {
+        self.max_line = bytes.max(1);
+        self
+    }
+
+    /// The next line from the service, without its newline; `None` at the end of the stream
+    /// (a last line without a newline is a line). Past `max_line` bytes without a newline it
+    /// is an error, and what was read is dropped. Cancellation safe.
+    async fn next_line(&mut self) -> io::Result<Option<String>> {
+        loop {
+            if let Some(i) = self.pending[self.scanned..].iter().position(|&b| b == b'\n') {
+                let end = self.scanned + i;
+                let mut line: Vec<u8> = self.pending.drain(..=end).collect();
+                line.pop();
+                if line.last() == Some(&b'\r') {
+                    line.pop();
+                }
+                self.scanned = 0;
+                return self.utf8(line).map(Some);
+            }
+            self.scanned = self.pending.len();
+            if self.pending.len() > self.max_line {
+                let n = self.pending.len();
+                self.pending = Vec::new();
+                self.scanned = 0;
+                return Err(proto(format!(
+                    "{} sent a line of over {n} bytes with no end, past the limit of {} bytes (is it a packline service?); the connection is dropped",
+                    self.addr, self.max_line
+                )));
+            }
+            self.pending.reserve(64 * 1024);
+            if self.reader.read_buf(&mut self.pending).await? == 0 {
+                if self.pending.is_empty() {
+                    return Ok(None);
+                }
+                let line = std::mem::take(&mut self.pending);
+                self.scanned = 0;
+                return self.utf8(line).map(Some);
+            }
+        }
+    }
+
+    fn utf8(&self, line: Vec<u8>) -> io::Result<String> {
+        String::from_utf8(line)
+            .map_err(|_| proto(format!("{} sent a line that is not UTF-8", self.addr)))
+    }
+
     /// Reads the next message from the service.
     /// Cancellation safe: a read dropped in a `select!` loses nothing.
     pub async fn read(&mut self) -> io::Result<Message> {
-        let Some(line) = self.lines.next_line().await? else {
+        let Some(line) = self.next_line().await? else {
             return Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,
                 format!("{} closed the connection", self.addr),
@@ -432,5 +496,64 @@ impl FeedReport {
                 " (stream not finished)"
             },
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tokio::net::TcpListener;
+
+    /// A stand-in service that writes `chunks` and then keeps the connection open.
+    async fn service(chunks: Vec<Vec<u8>>, endless: bool) -> String {
+        let l = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = l.local_addr().unwrap().to_string();
+        tokio::spawn(async move {
+            let (mut s, _) = l.accept().await.unwrap();
+            for c in chunks {
+                if s.write_all(&c).await.is_err() {
+                    return;
+                }
+                tokio::task::yield_now().await;
+            }
+            let block = vec![b'x'; 64 * 1024];
+            while endless && s.write_all(&block).await.is_ok() {}
+            tokio::time::sleep(Duration::from_secs(5)).await;
+        });
+        addr
+    }
+
+    #[tokio::test]
+    async fn lines_split_across_writes_and_crlf_read_whole() {
+        let addr = service(
+            vec![b"{\"type\":\"ack\",".to_vec(), b"\"n\":1}\r\n{\"type\":\"ack\"}\n".to_vec()],
+            false,
+        )
+        .await;
+        let mut c = Client::connect(&addr, None).await.unwrap();
+        for n in [json!(1), Value::Null] {
+            match c.read().await.unwrap() {
+                Message::Reply(v) => assert_eq!((v["type"].as_str(), &v["n"]), (Some("ack"), &n)),
+                Message::View(_) => panic!("not a view"),
+            }
+        }
+    }
+
+    #[tokio::test]
+    async fn an_endless_line_is_refused_at_the_limit_not_held() {
+        let addr = service(vec![b"{\"type\":\"ack\"}\n".to_vec()], true).await;
+        let mut c = Client::connect(&addr, None)
+            .await
+            .unwrap()
+            .with_max_line(256 * 1024);
+        // The line before it still reads.
+        assert!(matches!(c.read().await.unwrap(), Message::Reply(_)));
+        let e = c.read().await.unwrap_err();
+        let said = e.to_string();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidData);
+        assert!(said.contains("past the limit of 262144 bytes"), "{said}");
+        assert!(said.contains(&addr), "{said}");
+        // What was read of it is let go.
+        assert!(c.pending.capacity() == 0);
     }
 }

@@ -13,7 +13,7 @@
 //! `P_SA = α·P_π + (1−α)/|A|`.
 //!
 //! Where we depart from the paper's formula, and why (each measured both ways in
-//! `docs/results.md`):
+//! `docs/lab/2026-12-24-results.md`):
 //! * **Q̂ is normalised** ([`QNorm`]). The paper adds the raw Q, a sum of bin-volume fractions,
 //!   to `c·P·√N/(1+n)`: siblings differ by ~0.01 while the exploration term is 1–6, so the prior
 //!   alone decides and c means something different in every bin. By default Q is mapped to
@@ -39,7 +39,7 @@
 //!   exactly the decisions a fresh search with the same trials takes, only faster.
 //!   `--keep-visits` ([`SearchOptions::keep_visits`]) keeps the statistics too, as AlphaZero
 //!   does, and counts the kept root's visits towards the trials: fewer new trials per decision,
-//!   on statistics one parcel short of the new horizon (measured in `docs/results.md`).
+//!   on statistics one parcel short of the new horizon (measured in `docs/lab/2026-12-24-results.md`).
 //!
 //! **Batches.** Trials run in rounds of up to [`SearchOptions::batch`]: each descends by SA-PUCT
 //! with a virtual loss on the nodes of the paths already taken this round (counted at the tree's

@@ -99,9 +99,9 @@ pub struct SearchOptions {
     pub window: usize,
     /// Trials when the budget names neither trials nor time: 50, where the default plan end
     /// keeps its gains on the case-pick log inside the line's 10 ms (the paper's figure is
-    /// 100; `docs/results.md`, "The plan's end"). A model set may carry its own: the
+    /// 100; `docs/lab/2026-12-24-results.md`, "The plan's end"). A model set may carry its own: the
     /// compiled-in one (`models/default-set.json`) runs 35, with continuations of 8 parcels
-    /// (docs/results.md, "Stop 47").
+    /// (docs/lab/2026-12-24-results.md, "Stop 47").
     pub default_trials: u32,
     /// Trials per round (leaves built and valued together).
     pub batch: usize,
@@ -114,7 +114,7 @@ pub struct SearchOptions {
     /// rebuild (the default, which decides as a fresh search does). A kept node's statistics
     /// were gathered under the old horizon, one parcel short of the new queue's end; the new
     /// search still runs at least a quarter of its trials. Off by default: measured against it
-    /// in `docs/results.md` ("Stop 42, continued").
+    /// in `docs/lab/2026-12-24-results.md` ("Stop 42, continued").
     pub keep_visits: bool,
     /// How a plan's end is valued past the queue ([`PlanEndOptions`]).
     pub end: PlanEndOptions,

@@ -50,13 +50,16 @@ pub enum PlanEnd {
 /// (under the same names).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct PlanEndOptions {
-    /// `run` by default: the best on every dev set, measured against the others in
-    /// `docs/results.md` ("The plan's end"); `paper` is the paper's `Σ r′ + V(s_N)`.
+    /// `run` by default: the best on the jd-like dev sets, measured against the others in
+    /// `docs/lab/2026-12-24-results.md` ("The plan's end"). It is not the best everywhere:
+    /// `mix` is ahead on PCT dev and `forecast` on the case-pick days, which is why
+    /// `packline fit` chooses the plan end per site, on its dev part. `paper` is the paper's
+    /// `Σ r′ + V(s_N)`.
     pub plan_end: PlanEnd,
     /// Parcels in each continuation past the queue (`--forecast K`; 0 is the paper's value
     /// whatever `plan_end` says): 4, chosen with the prior's own critic; the compiled-in model
     /// set, whose search critics value the ends, carries 8 (at 35 trials). A departure from the
-    /// paper, measured in `docs/results.md` ("The plan's end", "Stop 47").
+    /// paper, measured in `docs/lab/2026-12-24-results.md` ("The plan's end", "Stop 47").
     pub forecast: usize,
     /// Continuations [`PlanEnd::Mix`] averages over.
     pub mix_samples: usize,
