@@ -100,7 +100,13 @@ fn artefacts(dir: &Path) -> Vec<(String, String)> {
         let unclocked: Vec<&str> = words
             .iter()
             .enumerate()
-            .map(|(i, w)| if i > 0 && words[i - 1] == "--budget-s" { "_" } else { w })
+            .map(|(i, w)| {
+                if i > 0 && words[i - 1] == "--budget-s" {
+                    "_"
+                } else {
+                    w
+                }
+            })
             .collect();
         prov["command"] = unclocked.join(" ").into();
         let text = v.to_string();
@@ -151,9 +157,7 @@ fn a_site_log_fits_to_a_set_that_plans_and_the_sealed_tail_changes_nothing() {
     // No stage (a)–(c) command names the sealed part; the report's does.
     for (name, stage) in m["stages"].as_object().unwrap() {
         let cmds = stage["commands"].as_array().unwrap();
-        let reads_sealed = cmds
-            .iter()
-            .any(|c| c.as_str().unwrap().contains("sealed"));
+        let reads_sealed = cmds.iter().any(|c| c.as_str().unwrap().contains("sealed"));
         assert_eq!(reads_sealed, name == "report", "{name}: {cmds:?}");
     }
     assert_eq!(m["log"]["sha256"].as_str().unwrap().len(), 64);
@@ -188,7 +192,10 @@ fn a_site_log_fits_to_a_set_that_plans_and_the_sealed_tail_changes_nothing() {
     ]);
     succeeded(&run);
     let said = String::from_utf8_lossy(&run.stdout);
-    assert!(said.contains("planner mpc") && said.contains("300 decisions"), "{said}");
+    assert!(
+        said.contains("planner mpc") && said.contains("300 decisions"),
+        "{said}"
+    );
 
     // The same log with other sealed rows (another stream's parcels at the same times),
     // stopped by a signal once the prior is done and run again: every artefact of
@@ -209,13 +216,21 @@ fn a_site_log_fits_to_a_set_that_plans_and_the_sealed_tail_changes_nothing() {
         .unwrap();
     let t0 = Instant::now();
     while !b.join("marks/prior.json").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(600), "the prior stage never ended");
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "the prior stage never ended"
+        );
         assert!(child.try_wait().unwrap().is_none(), "the fit ended early");
         std::thread::sleep(Duration::from_millis(20));
     }
     unsafe { libc_kill(child.id() as i32, 15) };
     let stopped = child.wait_with_output().unwrap();
-    assert_eq!(stopped.status.code(), Some(130), "{}", String::from_utf8_lossy(&stopped.stderr));
+    assert_eq!(
+        stopped.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&stopped.stderr)
+    );
     assert!(!b.join("marks/report.json").exists());
     assert!(!b.join("set.json").exists());
 
@@ -235,13 +250,19 @@ fn a_site_log_fits_to_a_set_that_plans_and_the_sealed_tail_changes_nothing() {
     let refused = fit(&log, &b);
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);
-    assert!(err.contains("another log") && err.contains("--restart"), "{err}");
+    assert!(
+        err.contains("another log") && err.contains("--restart"),
+        "{err}"
+    );
     let mut other_opts = fit_args(&log_b, &b);
     other_opts.extend(["--lookahead".into(), "6".into()]);
     let refused = packline(&other_opts.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);
-    assert!(err.contains("other options") && err.contains("lookahead"), "{err}");
+    assert!(
+        err.contains("other options") && err.contains("lookahead"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

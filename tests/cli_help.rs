@@ -231,3 +231,52 @@ fn the_plan_end_flags_help_gives_the_librarys_defaults() {
         }
     }
 }
+
+/// A full stdout (`> /dev/full`) is an error that says so, exit 1, not a panic (exit 101).
+#[test]
+fn a_full_stdout_is_a_named_error_not_a_panic() {
+    use std::process::Stdio;
+    if !std::path::Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("packline-full-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("s.csv");
+    let log = dir.join("s.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+        .args(["gen", "--preset", "jd-like", "--n", "40", "--seed", "1"])
+        .output()
+        .unwrap();
+    std::fs::write(&csv, &out.stdout).unwrap();
+    let (ok, _) = packline(&[
+        "run",
+        "--stream",
+        csv.to_str().unwrap(),
+        "--planner",
+        "dbl",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    assert!(ok);
+    let (c, l) = (csv.to_str().unwrap(), log.to_str().unwrap());
+    for args in [
+        vec!["check", "--stream", c],
+        vec!["inspect", l],
+        vec!["inspect", "--json", l],
+        vec!["completions", "bash"],
+        vec!["gen", "--preset", "jd-like", "--n", "40"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+            .args(&args)
+            .stdout(Stdio::from(std::fs::File::create("/dev/full").unwrap()))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("stdout") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -60,7 +60,7 @@ def coverage(k, seeds, boot_seeds, lumpy):
 def svg(rows, path):
     width, height, left, bottom = 560, 320, 60, 40
     xs = sorted({k for k, *_ in rows})
-    lo_y, hi_y = 0.80, 1.0
+    lo_y, hi_y = 0.70, 1.0
 
     def px(k):
         return left + (xs.index(k) + 0.5) * (width - left - 20) / len(xs)
@@ -70,7 +70,7 @@ def svg(rows, path):
 
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" font-size="12">',
            f'<rect width="{width}" height="{height}" fill="white"/>']
-    for c in (0.80, 0.85, 0.90, 0.95, 1.0):
+    for c in (0.70, 0.75, 0.80, 0.85, 0.90, 0.95, 1.0):
         dash = '' if c == 0.95 else ' stroke-dasharray="2,3"'
         out.append(f'<line x1="{left}" x2="{width - 20}" y1="{py(c):.1f}" y2="{py(c):.1f}" stroke="#999"{dash}/>')
         out.append(f'<text x="{left - 6}" y="{py(c) + 4:.1f}" text-anchor="end">{c:.0%}</text>')

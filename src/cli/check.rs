@@ -25,8 +25,8 @@ pub(crate) fn exec(a: CheckArgs) -> Result<ExitCode> {
     let cfg = a.pack.config()?;
     let report = data::read_parcels(&a.stream, &a.read.options()?)?;
     let oversized = data::oversized(&report.parcels, |d| cfg.bin.admits(d, cfg.orientations));
-    println!(
-        "{}: {} rows, {} parcels, {} bad rows, {} parcels too large for a {} bin",
+    let mut text = format!(
+        "{}: {} rows, {} parcels, {} bad rows, {} parcels too large for a {} bin\n",
         a.stream.display(),
         report.rows,
         report.parcels.len(),
@@ -35,8 +35,9 @@ pub(crate) fn exec(a: CheckArgs) -> Result<ExitCode> {
         cfg.bin
     );
     for e in report.skipped.iter().chain(&oversized) {
-        println!("  {e}");
+        text.push_str(&format!("  {e}\n"));
     }
+    super::stdout::print(&text)?;
     Ok(if oversized.is_empty() || a.read.skip_bad_rows {
         ExitCode::SUCCESS
     } else {

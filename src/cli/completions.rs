@@ -1,7 +1,6 @@
 //! `packline completions SHELL`: shell completions, generated from the clap definition (so they
 //! list every command, flag and planner name).
 
-use std::io::Write;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
@@ -17,8 +16,10 @@ pub(crate) struct CompletionsArgs {
 /// (e.g. `packline completions bash > ~/.local/share/bash-completion/completions/packline`).
 pub(crate) fn exec(a: CompletionsArgs) -> Result<ExitCode> {
     let mut cmd = super::command();
-    let mut out = std::io::stdout().lock();
-    clap_complete::generate(a.shell, &mut cmd, "packline", &mut out);
-    out.flush().context("writing the completions")?;
+    // Into memory first: clap_complete panics on a write that fails.
+    let mut script = Vec::new();
+    clap_complete::generate(a.shell, &mut cmd, "packline", &mut script);
+    super::stdout::print(&String::from_utf8(script).context("the completions are not UTF-8")?)
+        .context("writing the completions")?;
     Ok(ExitCode::SUCCESS)
 }

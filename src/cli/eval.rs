@@ -186,7 +186,7 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     drop(progress);
     report.critic = models.critic_source.clone();
     report.plan_end = plan_end;
-    print!("{}", render_table(&report));
+    super::stdout::print(&render_table(&report))?;
     if let Some(path) = &a.json {
         write_json(&report, path).with_context(|| format!("writing {}", path.display()))?;
     }

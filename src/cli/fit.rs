@@ -143,12 +143,7 @@ impl Plan {
             Plan {
                 prior_updates: 2,
                 bc_flags: flags(&["--bc-episodes", "8"]),
-                prior_flags: flags(&[
-                    "--val-episodes",
-                    "4",
-                    "--episodes-per-update",
-                    "4",
-                ]),
+                prior_flags: flags(&["--val-episodes", "4", "--episodes-per-update", "4"]),
                 more_updates: 1,
                 distil_rounds: 1,
                 distil_trials: 4,
@@ -436,7 +431,14 @@ impl Fit {
     }
 
     /// `packline eval` on `part` of the log (`dev` or `sealed`), its report read back.
-    fn eval_args(&self, part: &str, methods: &[&str], models: &[String], rest: &[String], json_out: &str) -> Vec<String> {
+    fn eval_args(
+        &self,
+        part: &str,
+        methods: &[&str],
+        models: &[String],
+        rest: &[String],
+        json_out: &str,
+    ) -> Vec<String> {
         let mut v = flags(&[
             "eval",
             "--stream",
@@ -721,9 +723,8 @@ fn stage_split(f: &mut Fit, a: &FitArgs, pack: &packline::packing::PackConfig) -
     };
     // Every parcel checked as the stages will read them (bad rows are named here, first).
     let report = packline::data::read_parcels(&csv_path, &a.read.options()?)?;
-    let oversized = packline::data::oversized(&report.parcels, |d| {
-        pack.bin.admits(d, pack.orientations)
-    });
+    let oversized =
+        packline::data::oversized(&report.parcels, |d| pack.bin.admits(d, pack.orientations));
     if let Some(first) = oversized.first()
         && !a.read.skip_bad_rows
     {
@@ -795,7 +796,10 @@ fn stage_split(f: &mut Fit, a: &FitArgs, pack: &packline::packing::PackConfig) -
     // sealed report would rest on nothing.
     let need = a.window + a.lookahead;
     for (k, name) in ["train", "dev", "sealed"].into_iter().enumerate() {
-        let got: usize = rows[bounds[k]..bounds[k + 1]].iter().map(|r| r.parcels).sum();
+        let got: usize = rows[bounds[k]..bounds[k + 1]]
+            .iter()
+            .map(|r| r.parcels)
+            .sum();
         let least = if k == 0 { 2 * need } else { need };
         if got < least {
             bail!(
@@ -895,7 +899,12 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
             args.extend(f.plan.prior_flags.iter().cloned());
             args.extend(f.pack_flags.iter().cloned());
             let mut p = Progress::new("prior", f.plan.prior_updates);
-            let job = f.job("prior-base", args.clone(), f.threads, Some("prior-base.curve.csv"));
+            let job = f.job(
+                "prior-base",
+                args.clone(),
+                f.threads,
+                Some("prior-base.curve.csv"),
+            );
             let wall = f.run("prior", &[job], &mut p)?;
             p.finish(wall);
             let updates = last_update(&f.dir.join("prior-base.curve.csv"));
@@ -937,7 +946,11 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
         "marks/dev-prior-base.json",
     );
     let mut p = Progress::new("prior-dev", 1);
-    f.run("prior", &[f.job("dev-prior-base", check.clone(), f.threads, None)], &mut p)?;
+    f.run(
+        "prior",
+        &[f.job("dev-prior-base", check.clone(), f.threads, None)],
+        &mut p,
+    )?;
     p.finish(0.0);
     commands.push(Fit::command_line(&check));
     let (lines, _) = read_report(&f.dir.join("marks/dev-prior-base.json"))?;
@@ -959,7 +972,11 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
         let out = format!("marks/dev-{label}.json");
         let args = f.eval_args("dev", &["policy"], &flags(&["--model", model]), &rest, &out);
         let mut p = Progress::new(&format!("dev-{label}"), 1);
-        f.run("prior", &[f.job(&format!("dev-{label}"), args.clone(), f.threads, None)], &mut p)?;
+        f.run(
+            "prior",
+            &[f.job(&format!("dev-{label}"), args.clone(), f.threads, None)],
+            &mut p,
+        )?;
         p.finish(0.0);
         cmds.push(Fit::command_line(&args));
         Ok(util_of(&read_report(&f.dir.join(out))?.0, "policy"))
@@ -970,14 +987,35 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
         let more = f.plan.more_updates;
         if spent(&t0) + per_update * more as f64 <= budget {
             let mut args = flags(&[
-                "train", "--train", "data/train.csv", "--init", "prior-base.json", "--out",
-                "prior-more.json", "--updates", &more.to_string(), "--ema", "0.99", "--budget-s",
-                &format!("{:.0}", (budget - spent(&t0)).max(1.0)), "--seed", &(a.seed + 1).to_string(),
+                "train",
+                "--train",
+                "data/train.csv",
+                "--init",
+                "prior-base.json",
+                "--out",
+                "prior-more.json",
+                "--updates",
+                &more.to_string(),
+                "--ema",
+                "0.99",
+                "--budget-s",
+                &format!("{:.0}", (budget - spent(&t0)).max(1.0)),
+                "--seed",
+                &(a.seed + 1).to_string(),
             ]);
             args.extend(f.plan.prior_flags.iter().cloned());
             args.extend(f.pack_flags.iter().cloned());
             let mut p = Progress::new("prior-more", more);
-            f.run("prior", &[f.job("prior-more", args.clone(), f.threads, Some("prior-more.curve.csv"))], &mut p)?;
+            f.run(
+                "prior",
+                &[f.job(
+                    "prior-more",
+                    args.clone(),
+                    f.threads,
+                    Some("prior-more.curve.csv"),
+                )],
+                &mut p,
+            )?;
             p.finish(0.0);
             commands.push(Fit::command_line(&args));
             let u = policy_dev(f, "prior-more.json", "prior-more", &mut commands)?;
@@ -985,9 +1023,19 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
             candidates.push(("prior-more.json".into(), u));
             // 2. Weight averaging of the base and the longer run.
             if best(&candidates).1 < heur_u {
-                let args = flags(&["average", "prior-base.json", "prior-more.json", "--out", "prior-soup.json"]);
+                let args = flags(&[
+                    "average",
+                    "prior-base.json",
+                    "prior-more.json",
+                    "--out",
+                    "prior-soup.json",
+                ]);
                 let mut p = Progress::new("prior-soup", 1);
-                f.run("prior", &[f.job("prior-soup", args.clone(), 1, None)], &mut p)?;
+                f.run(
+                    "prior",
+                    &[f.job("prior-soup", args.clone(), 1, None)],
+                    &mut p,
+                )?;
                 p.finish(0.0);
                 commands.push(Fit::command_line(&args));
                 let u = policy_dev(f, "prior-soup.json", "prior-soup", &mut commands)?;
@@ -995,23 +1043,51 @@ fn stage_prior(f: &mut Fit, a: &FitArgs) -> Result<()> {
                 candidates.push(("prior-soup.json".into(), u));
             }
         } else {
-            levers.push(json!({"lever": "more updates", "skipped": "no time left in the stage's budget"}));
+            levers.push(
+                json!({"lever": "more updates", "skipped": "no time left in the stage's budget"}),
+            );
             f.cut_by_budget = true;
         }
         // 3. Distillation from the search over the best so far (DAgger, the search labels).
         if best(&candidates).1 < heur_u && spent(&t0) < budget * 0.85 {
             let from = best(&candidates).0;
             let mut args = flags(&[
-                "train", "--train", "data/train.csv", "--init", &from, "--teacher", &from,
-                "--teacher-search", &f.plan.distil_trials.to_string(), "--teacher-lookahead",
-                &a.lookahead.to_string(), "--dagger", &f.plan.distil_rounds.to_string(),
-                "--updates", "0", "--episodes-per-update", "16", "--out", "prior-distil.json",
-                "--budget-s", &format!("{:.0}", (budget - spent(&t0)).max(1.0)),
-                "--seed", &(a.seed + 2).to_string(),
+                "train",
+                "--train",
+                "data/train.csv",
+                "--init",
+                &from,
+                "--teacher",
+                &from,
+                "--teacher-search",
+                &f.plan.distil_trials.to_string(),
+                "--teacher-lookahead",
+                &a.lookahead.to_string(),
+                "--dagger",
+                &f.plan.distil_rounds.to_string(),
+                "--updates",
+                "0",
+                "--episodes-per-update",
+                "16",
+                "--out",
+                "prior-distil.json",
+                "--budget-s",
+                &format!("{:.0}", (budget - spent(&t0)).max(1.0)),
+                "--seed",
+                &(a.seed + 2).to_string(),
             ]);
             args.extend(f.pack_flags.iter().cloned());
             let mut p = Progress::new("prior-distil", f.plan.distil_rounds);
-            f.run("prior", &[f.job("prior-distil", args.clone(), f.threads, Some("prior-distil.curve.csv"))], &mut p)?;
+            f.run(
+                "prior",
+                &[f.job(
+                    "prior-distil",
+                    args.clone(),
+                    f.threads,
+                    Some("prior-distil.curve.csv"),
+                )],
+                &mut p,
+            )?;
             p.finish(0.0);
             commands.push(Fit::command_line(&args));
             let u = policy_dev(f, "prior-distil.json", "prior-distil", &mut commands)?;
@@ -1068,11 +1144,30 @@ fn stage_critics(f: &mut Fit, a: &FitArgs) -> Result<()> {
     );
     let args_of = |s: u64| {
         let mut v = flags(&[
-            "train", "--train", "data/train.csv", "--init", "prior.json", "--teacher", "prior.json",
-            "--teacher-search", &teacher_trials.to_string(), "--teacher-lookahead",
-            &a.lookahead.to_string(), "--fit-critic", "--critic-backbone", "--episodes", "runs",
-            "--lr", "3e-4", "--updates", &rounds.to_string(), "--budget-s",
-            &format!("{:.0}", budget.max(1.0)), "--seed", &s.to_string(), "--out",
+            "train",
+            "--train",
+            "data/train.csv",
+            "--init",
+            "prior.json",
+            "--teacher",
+            "prior.json",
+            "--teacher-search",
+            &teacher_trials.to_string(),
+            "--teacher-lookahead",
+            &a.lookahead.to_string(),
+            "--fit-critic",
+            "--critic-backbone",
+            "--episodes",
+            "runs",
+            "--lr",
+            "3e-4",
+            "--updates",
+            &rounds.to_string(),
+            "--budget-s",
+            &format!("{:.0}", budget.max(1.0)),
+            "--seed",
+            &s.to_string(),
+            "--out",
             &format!("critic-{s}.json"),
         ]);
         v.extend(critic_flags.iter().cloned());
@@ -1173,7 +1268,10 @@ pub(crate) struct Measured {
 fn critic_models(f: &Fit, a: &FitArgs) -> Vec<String> {
     let mut v = flags(&["--model", "prior.json"]);
     for k in 0..f.plan.critics {
-        v.extend(flags(&["--critic", &format!("critic-{}.json", critic_seed(a, k))]));
+        v.extend(flags(&[
+            "--critic",
+            &format!("critic-{}.json", critic_seed(a, k)),
+        ]));
     }
     v
 }
@@ -1260,11 +1358,18 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
     let mut best: Option<Measured> = None;
     for (e, k) in ends {
         if best.is_some() && t0.elapsed().as_secs_f64() > budget * 0.5 {
-            skipped.push(format!("--plan-end {e} --forecast {k}: the stage's time was spent"));
+            skipped.push(format!(
+                "--plan-end {e} --forecast {k}: the stage's time was spent"
+            ));
             f.cut_by_budget = true;
             continue;
         }
-        let c = Candidate { plan_end: e.into(), forecast: k, lambda: None, trials: t };
+        let c = Candidate {
+            plan_end: e.into(),
+            forecast: k,
+            lambda: None,
+            trials: t,
+        };
         let m = dev.measure(f, &c)?;
         if best.as_ref().is_none_or(|b| better(&m, b)) {
             best = Some(m);
@@ -1279,7 +1384,10 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
             f.cut_by_budget = true;
             continue;
         }
-        let c = Candidate { lambda: Some(l), ..best.candidate.clone() };
+        let c = Candidate {
+            lambda: Some(l),
+            ..best.candidate.clone()
+        };
         let m = dev.measure(f, &c)?;
         if better(&m, &best) {
             best = m;
@@ -1288,7 +1396,10 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
     // 3. The trials: the ladder, up to the line's time (or the --trials given).
     let mut chosen: Option<Measured> = None;
     for n in f.plan.ladder.clone() {
-        let c = Candidate { trials: n, ..best.candidate.clone() };
+        let c = Candidate {
+            trials: n,
+            ..best.candidate.clone()
+        };
         // The cost of this rung, from the last one's (time grows with the trials).
         let last = dev
             .measured
@@ -1299,7 +1410,10 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
             && timed
             && l.ms_median * (n as f64 / l.candidate.trials as f64) > limit_ms * 2.0
         {
-            skipped.push(format!("--trials {n}: past the line's time (from {} trials' {:.1} ms)", l.candidate.trials, l.ms_median));
+            skipped.push(format!(
+                "--trials {n}: past the line's time (from {} trials' {:.1} ms)",
+                l.candidate.trials, l.ms_median
+            ));
             break;
         }
         if chosen.is_some() && t0.elapsed().as_secs_f64() > budget {
@@ -1309,10 +1423,16 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
         }
         let m = dev.measure(f, &c)?;
         if !m.fits_time {
-            skipped.push(format!("--trials {n}: {:.1} ms a decision, past {limit_ms:.1}", m.ms_median));
+            skipped.push(format!(
+                "--trials {n}: {:.1} ms a decision, past {limit_ms:.1}",
+                m.ms_median
+            ));
             break;
         }
-        if chosen.as_ref().is_none_or(|b| m.utilization > b.utilization) {
+        if chosen
+            .as_ref()
+            .is_none_or(|b| m.utilization > b.utilization)
+        {
             chosen = Some(m);
         }
     }
@@ -1329,7 +1449,12 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
                 .unwrap_or(best.clone())
         }
     };
-    let DevRuns { measured, commands, p, .. } = dev;
+    let DevRuns {
+        measured,
+        commands,
+        p,
+        ..
+    } = dev;
     p.finish(t0.elapsed().as_secs_f64());
     let critics: Vec<String> = (0..f.plan.critics)
         .map(|k| format!("critic-{}.json", critic_seed(a, k)))
@@ -1345,7 +1470,10 @@ fn stage_settings(f: &mut Fit, a: &FitArgs) -> Result<()> {
     if let Some(l) = c.lambda {
         set["lambda"] = json!(l);
     }
-    write_atomic(&f.dir.join("set.json"), &(serde_json::to_string_pretty(&set)? + "\n"))?;
+    write_atomic(
+        &f.dir.join("set.json"),
+        &(serde_json::to_string_pretty(&set)? + "\n"),
+    )?;
     f.mark(&StageRecord {
         name: "settings".into(),
         commands,
@@ -1370,8 +1498,12 @@ fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
-    let settings = f.done("settings").ok_or_else(|| anyhow!("stage settings not done"))?;
-    let prior = f.done("prior").ok_or_else(|| anyhow!("stage prior not done"))?;
+    let settings = f
+        .done("settings")
+        .ok_or_else(|| anyhow!("stage settings not done"))?;
+    let prior = f
+        .done("prior")
+        .ok_or_else(|| anyhow!("stage prior not done"))?;
     let chosen: Measured = serde_json::from_value(settings.result["chosen"].clone())?;
     let dev: Vec<MethodLine> = serde_json::from_value(prior.result["dev"].clone())?;
     // Plan the windows: each method's seconds a window on dev, against the time left.
@@ -1381,9 +1513,10 @@ fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
         .map(|m| m.ms * m.items.max(1.0) / 1e3)
         .sum::<f64>()
         + chosen.ms_median * chosen.items.max(1.0) / 1e3;
-    let sealed_parcels = f.done("split").and_then(|s| {
-        s.result["parts"][2]["parcels"].as_u64()
-    }).unwrap_or(0) as usize;
+    let sealed_parcels = f
+        .done("split")
+        .and_then(|s| s.result["parts"][2]["parcels"].as_u64())
+        .unwrap_or(0) as usize;
     let all = packline::eval::window_starts(sealed_parcels, a.window, 1, None).len();
     let [lo, hi] = f.plan.report_windows;
     let fit_in = ((left * 0.7 * f.threads as f64) / per_window.max(1e-6)) as usize;
@@ -1405,9 +1538,19 @@ fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
         "--per-window",
         "report-windows.csv",
     ]);
-    let args = f.eval_args("sealed", &methods, &flags(&["--model", "set.json"]), &rest, "report.json");
+    let args = f.eval_args(
+        "sealed",
+        &methods,
+        &flags(&["--model", "set.json"]),
+        &rest,
+        "report.json",
+    );
     let mut p = Progress::new("report", 1 + f.plan.ladder.len() as u64);
-    let wall = f.run("report", &[f.job("report", args.clone(), f.threads, None)], &mut p)?;
+    let wall = f.run(
+        "report",
+        &[f.job("report", args.clone(), f.threads, None)],
+        &mut p,
+    )?;
     let mut commands = vec![Fit::command_line(&args)];
     let (lines, nwin) = read_report(&f.dir.join("report.json"))?;
     // The time curve: mpc at the ladder's rungs below the chosen trials, as time allows.
@@ -1420,15 +1563,41 @@ fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
         if f.left_s() < wall * share * 1.2 {
             break;
         }
-        let c = Candidate { trials: n, ..chosen.candidate.clone() };
-        let mut r = flags(&["--limit", &windows.to_string(), "--lookahead", &a.lookahead.to_string(), "--window", &a.window.to_string(), "--seed", &a.seed.to_string()]);
+        let c = Candidate {
+            trials: n,
+            ..chosen.candidate.clone()
+        };
+        let mut r = flags(&[
+            "--limit",
+            &windows.to_string(),
+            "--lookahead",
+            &a.lookahead.to_string(),
+            "--window",
+            &a.window.to_string(),
+            "--seed",
+            &a.seed.to_string(),
+        ]);
         r.extend(c.flags());
         let out = format!("marks/sealed-mpc-{n}.json");
-        let args = f.eval_args("sealed", &["mpc"], &flags(&["--model", "set.json"]), &r, &out);
-        f.run("report", &[f.job(&format!("sealed-mpc-{n}"), args.clone(), f.threads, None)], &mut p)?;
+        let args = f.eval_args(
+            "sealed",
+            &["mpc"],
+            &flags(&["--model", "set.json"]),
+            &r,
+            &out,
+        );
+        f.run(
+            "report",
+            &[f.job(&format!("sealed-mpc-{n}"), args.clone(), f.threads, None)],
+            &mut p,
+        )?;
         p.set(k as u64 + 2);
         commands.push(Fit::command_line(&args));
-        if let Some(m) = read_report(&f.dir.join(&out))?.0.into_iter().find(|m| m.name == "mpc") {
+        if let Some(m) = read_report(&f.dir.join(&out))?
+            .0
+            .into_iter()
+            .find(|m| m.name == "mpc")
+        {
             curve.push((n, m));
         }
     }
@@ -1475,13 +1644,22 @@ fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
 pub(crate) type PerWindow = Vec<(String, Vec<(usize, f64)>)>;
 
 fn read_per_window(path: &Path) -> Result<PerWindow> {
-    let mut rdr = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rdr =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     let mut out: PerWindow = Vec::new();
     for r in rdr.records() {
         let r = r.with_context(|| format!("reading {}", path.display()))?;
-        let (m, w, u) = (r.get(0).unwrap_or(""), r.get(1).unwrap_or("0"), r.get(3).unwrap_or("0"));
-        let w: usize = w.parse().with_context(|| format!("{}: field `window`", path.display()))?;
-        let u: f64 = u.parse().with_context(|| format!("{}: field `utilization`", path.display()))?;
+        let (m, w, u) = (
+            r.get(0).unwrap_or(""),
+            r.get(1).unwrap_or("0"),
+            r.get(3).unwrap_or("0"),
+        );
+        let w: usize = w
+            .parse()
+            .with_context(|| format!("{}: field `window`", path.display()))?;
+        let u: f64 = u
+            .parse()
+            .with_context(|| format!("{}: field `utilization`", path.display()))?;
         match out.iter_mut().find(|(n, _)| n == m) {
             Some((_, v)) => v.push((w, u)),
             None => out.push((m.to_string(), vec![(w, u)])),
@@ -1489,4 +1667,3 @@ fn read_per_window(path: &Path) -> Result<PerWindow> {
     }
     Ok(out)
 }
-

@@ -5,7 +5,9 @@ use std::path::Path;
 
 use packline::eval::paired::{Gain, blocks_of, gain};
 
-use super::fit::{Measured as FitMeasured, MethodLine as FitMethodLine, PerWindow, StageRecord as FitStage};
+use super::fit::{
+    Measured as FitMeasured, MethodLine as FitMethodLine, PerWindow, StageRecord as FitStage,
+};
 
 pub(crate) struct Inputs<'a> {
     pub(crate) log: &'a Path,
@@ -66,9 +68,13 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
     // The first line: whether the PROD policy beats every heuristic (dev, where it was
     // decided, then the sealed tail).
     let pr = &i.prior.result;
-    let dev_ok = pr["beats_every_heuristic_on_dev"].as_bool().unwrap_or(false);
+    let dev_ok = pr["beats_every_heuristic_on_dev"]
+        .as_bool()
+        .unwrap_or(false);
     let h_name = pr["dev_best_heuristic"]["name"].as_str().unwrap_or("?");
-    let h_u = pr["dev_best_heuristic"]["utilization"].as_f64().unwrap_or(0.0);
+    let h_u = pr["dev_best_heuristic"]["utilization"]
+        .as_f64()
+        .unwrap_or(0.0);
     let p_u = pr["dev_policy"].as_f64().unwrap_or(0.0);
     let levers: Vec<String> = pr["levers"]
         .as_array()
@@ -102,7 +108,10 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
     }
     s.push_str(&format!(
         "# packline fit: `{}`\n\n",
-        i.log.file_name().map_or_else(|| i.log.display().to_string(), |n| n.to_string_lossy().into_owned())
+        i.log.file_name().map_or_else(
+            || i.log.display().to_string(),
+            |n| n.to_string_lossy().into_owned()
+        )
     ));
     let windows = i.windows.first().map_or(0, |(_, v)| v.len());
     let blocks = i
@@ -176,7 +185,10 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
             "| {} | {:.4} | {:.3} |\n\n",
             c.trials,
             util("mpc"),
-            i.sealed.iter().find(|m| m.name == "mpc").map_or(0.0, |m| m.ms)
+            i.sealed
+                .iter()
+                .find(|m| m.name == "mpc")
+                .map_or(0.0, |m| m.ms)
         ));
     }
     s.push_str("## Chosen on dev (not reported on)\n\n| plan end | K | λ | trials | dev utilization | ms a decision (median) | fits the time |\n|---|---:|---:|---:|---:|---:|---|\n");
@@ -191,7 +203,9 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
                 "| {} | {} | {} | {} | {:.4} | {:.3} | {}{mark} |\n",
                 m.candidate.plan_end,
                 m.candidate.forecast,
-                m.candidate.lambda.map_or("default".into(), |l| l.to_string()),
+                m.candidate
+                    .lambda
+                    .map_or("default".into(), |l| l.to_string()),
                 m.candidate.trials,
                 m.utilization,
                 m.ms_median,
@@ -207,7 +221,9 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
         s.push_str(&v.join("; "));
         s.push('\n');
     }
-    s.push_str("\n## Stages\n\n| stage | wall s | seed | updates | commands |\n|---|---:|---:|---:|---|\n");
+    s.push_str(
+        "\n## Stages\n\n| stage | wall s | seed | updates | commands |\n|---|---:|---:|---:|---|\n",
+    );
     for st in i.stages {
         s.push_str(&format!(
             "| {} | {:.0} | {} | {} | {} |\n",
@@ -231,22 +247,46 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
 
 /// Utilization against decision time (log scale) on the sealed tail: every method a point,
 /// `mpc`'s trials a line.
-pub(crate) fn svg(lines: &[FitMethodLine], curve: &[(u32, FitMethodLine)], setting: &str) -> String {
+pub(crate) fn svg(
+    lines: &[FitMethodLine],
+    curve: &[(u32, FitMethodLine)],
+    setting: &str,
+) -> String {
     let mut pts: Vec<(String, f64, f64)> = lines
         .iter()
         .map(|m| (m.name.clone(), m.ms.max(1e-4), m.utilization))
         .collect();
-    let mut mpc_line: Vec<(f64, f64)> = curve.iter().map(|(_, m)| (m.ms.max(1e-4), m.utilization)).collect();
+    let mut mpc_line: Vec<(f64, f64)> = curve
+        .iter()
+        .map(|(_, m)| (m.ms.max(1e-4), m.utilization))
+        .collect();
     if let Some(m) = lines.iter().find(|m| m.name == "mpc") {
         mpc_line.push((m.ms.max(1e-4), m.utilization));
     }
     pts.sort_by(|a, b| a.1.total_cmp(&b.1));
     let (w, h, pad) = (720.0, 440.0, 60.0);
-    let xs: Vec<f64> = pts.iter().map(|p| p.1.log10()).chain(mpc_line.iter().map(|p| p.0.log10())).collect();
-    let ys: Vec<f64> = pts.iter().map(|p| p.2).chain(mpc_line.iter().map(|p| p.1)).collect();
-    let (x0, x1) = (xs.iter().cloned().fold(f64::INFINITY, f64::min).floor(), xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max).ceil());
-    let (y0, y1) = (ys.iter().cloned().fold(f64::INFINITY, f64::min) - 0.02, ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.02);
-    let (x1, y1) = (if x1 <= x0 { x0 + 1.0 } else { x1 }, if y1 <= y0 { y0 + 0.1 } else { y1 });
+    let xs: Vec<f64> = pts
+        .iter()
+        .map(|p| p.1.log10())
+        .chain(mpc_line.iter().map(|p| p.0.log10()))
+        .collect();
+    let ys: Vec<f64> = pts
+        .iter()
+        .map(|p| p.2)
+        .chain(mpc_line.iter().map(|p| p.1))
+        .collect();
+    let (x0, x1) = (
+        xs.iter().cloned().fold(f64::INFINITY, f64::min).floor(),
+        xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max).ceil(),
+    );
+    let (y0, y1) = (
+        ys.iter().cloned().fold(f64::INFINITY, f64::min) - 0.02,
+        ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.02,
+    );
+    let (x1, y1) = (
+        if x1 <= x0 { x0 + 1.0 } else { x1 },
+        if y1 <= y0 { y0 + 0.1 } else { y1 },
+    );
     let px = |ms: f64| pad + (ms.log10() - x0) / (x1 - x0) * (w - 2.0 * pad);
     let py = |u: f64| h - pad - (u - y0) / (y1 - y0) * (h - 2.0 * pad);
     let mut s = format!(
@@ -278,7 +318,10 @@ pub(crate) fn svg(lines: &[FitMethodLine], curve: &[(u32, FitMethodLine)], setti
         w / 2.0, h - 16.0, h / 2.0, h / 2.0
     ));
     if mpc_line.len() > 1 {
-        let path: Vec<String> = mpc_line.iter().map(|(m, u)| format!("{:.1},{:.1}", px(*m), py(*u))).collect();
+        let path: Vec<String> = mpc_line
+            .iter()
+            .map(|(m, u)| format!("{:.1},{:.1}", px(*m), py(*u)))
+            .collect();
         s.push_str(&format!(
             "<polyline points=\"{}\" fill=\"none\" stroke=\"#c0392b\" stroke-width=\"2\"/>\n",
             path.join(" ")

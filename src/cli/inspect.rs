@@ -40,7 +40,7 @@ pub(crate) fn exec(a: InspectArgs) -> Result<ExitCode> {
     }
     if json {
         let contents = packline::record::read_log(&log)?;
-        println!("{}", packline::record::inspect_json(&contents));
+        super::stdout::println(&packline::record::inspect_json(&contents).to_string())?;
         return Ok(if contents.complete {
             ExitCode::SUCCESS
         } else {
@@ -66,10 +66,14 @@ fn inspect(
     }
     let contents = packline::record::read_log(log)?;
     let (text, whole) = packline::record::inspect(&contents);
-    print!("{text}");
+    super::stdout::print(&text)?;
     if let Some(out) = recover {
         let n = packline::record::recover(&contents, out)?;
-        println!("wrote {} ({} messages, indexed)", out.display(), n);
+        super::stdout::println(&format!(
+            "wrote {} ({} messages, indexed)",
+            out.display(),
+            n
+        ))?;
         return Ok(ExitCode::SUCCESS);
     }
     Ok(if whole {

@@ -19,6 +19,7 @@ mod replay;
 mod run;
 mod serve;
 mod site;
+mod stdout;
 mod train;
 pub mod values;
 

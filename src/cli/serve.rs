@@ -142,6 +142,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
             eprintln!("resuming with --accept-loss from a log that lost messages:\n{loss}");
             lost = Some(loss.to_string());
         }
+        eprint!("{}", loss.torn_report());
         for (k, c) in counts.iter().enumerate() {
             eprintln!(
                 "line {}: rebuilt from {} log(s): {} scans, {} placements, {} bins closed{}; {} in the open bin, {} queued",

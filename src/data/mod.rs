@@ -4,8 +4,8 @@
 pub mod br;
 mod csv_read;
 mod generate;
-pub mod split;
 mod item_types;
+pub mod split;
 
 pub use csv_read::{
     DEFAULT_MAX_PARCELS, DataError, ReadOptions, ReadReport, Units, oversized, read_parcels,

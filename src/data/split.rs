@@ -93,7 +93,9 @@ pub fn cuts(rows: &[Row], shares: Shares) -> Result<[Cut; 2], String> {
     // The first row at which the prefix reaches `share` of the parcels.
     let row_at = |share: f64| -> usize {
         let target = (share * total as f64).round() as usize;
-        before.partition_point(|&b| b < target).clamp(1, rows.len() - 1)
+        before
+            .partition_point(|&b| b < target)
+            .clamp(1, rows.len() - 1)
     };
     let boundaries: Vec<usize> = (1..rows.len())
         .filter(|&i| match (&rows[i - 1].day, &rows[i].day) {
@@ -243,8 +245,14 @@ mod tests {
 
     #[test]
     fn timestamps_give_days() {
-        assert_eq!(day_of("2022/06/09, 00:21:39").as_deref(), Some("2022/06/09"));
-        assert_eq!(day_of("2022-06-09T00:21:39Z").as_deref(), Some("2022-06-09"));
+        assert_eq!(
+            day_of("2022/06/09, 00:21:39").as_deref(),
+            Some("2022/06/09")
+        );
+        assert_eq!(
+            day_of("2022-06-09T00:21:39Z").as_deref(),
+            Some("2022-06-09")
+        );
         assert_eq!(day_of("E2"), None);
         assert_eq!(
             time_column(["seq", "po_number", "pick_start_time", "material"]),

@@ -551,16 +551,25 @@ mod tests {
     #[test]
     fn known_sizes_come_from_the_training_table_most_frequent_first() {
         // Trained on 30 of one size and 10 of another; the evaluated stream holds a third.
-        let mut train: Vec<Parcel> = (0..30).map(|i| Parcel::new(i, Dims::new(30, 20, 20))).collect();
+        let mut train: Vec<Parcel> = (0..30)
+            .map(|i| Parcel::new(i, Dims::new(30, 20, 20)))
+            .collect();
         train.extend((30..40).map(|i| Parcel::new(i, Dims::new(10, 8, 4))));
         let types = ItemTypes::from_parcels(&train, 5);
         let known = known_sizes(&types);
         assert_eq!(known.len(), 2);
         // Each a size of its type (the buckets' middles), the frequent one first.
-        assert_eq!(types.type_of(known[0]), types.type_of(Dims::new(30, 20, 20)));
+        assert_eq!(
+            types.type_of(known[0]),
+            types.type_of(Dims::new(30, 20, 20))
+        );
         assert_eq!(types.type_of(known[1]), types.type_of(Dims::new(10, 8, 4)));
         let stream_only = Dims::new(50, 40, 30);
-        assert!(known.iter().all(|d| types.type_of(*d) != types.type_of(stream_only)));
+        assert!(
+            known
+                .iter()
+                .all(|d| types.type_of(*d) != types.type_of(stream_only))
+        );
     }
 
     #[test]

@@ -227,8 +227,15 @@ mod tests {
             naive += (n.low <= 0.04 && 0.04 <= n.high) as u32;
             k = b.blocks;
         }
-        assert!(ratio > 1.5, "the block interval is only {ratio:.2} times the naive one");
-        (covered as f64 / seeds as f64, naive as f64 / seeds as f64, k)
+        assert!(
+            ratio > 1.5,
+            "the block interval is only {ratio:.2} times the naive one"
+        );
+        (
+            covered as f64 / seeds as f64,
+            naive as f64 / seeds as f64,
+            k,
+        )
     }
 
     /// The stated rate is 95%: over 2,000 seeds the interval covers the truth at least 93% of
@@ -247,7 +254,10 @@ mod tests {
                 cov >= 0.93,
                 "{windows} windows, {k} blocks: the interval covered the truth {cov:.3} of the time"
             );
-            assert!(naive < 0.70, "the naive one covered it {naive:.3} of the time");
+            assert!(
+                naive < 0.70,
+                "the naive one covered it {naive:.3} of the time"
+            );
         }
     }
 

@@ -24,13 +24,13 @@ mod writer;
 pub use layout::foxglove_layout;
 pub use numbering::{Gap, Numbering, gaps};
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, frames, inspect, inspect_json, parcels_of_line,
+    LogContents, LogMessage, Replay, Stop, Torn, frames, inspect, inspect_json, parcels_of_line,
     read_bytes, read_log, recover,
 };
 pub use scan::Damage;
 pub use stream::{StreamChoice, StreamError, is_log, logged_line};
 pub use topic::Topic;
-pub use writer::{Recorder, base64};
+pub use writer::{END_RECORD, Recorder, base64};
 
 /// The JSON schemas of what we write, by schema name.
 pub const SCHEMAS: [(&str, &str); 9] = [

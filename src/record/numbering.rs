@@ -31,7 +31,11 @@ impl Numbering {
     }
 }
 
-/// The gaps in a log's message numbers. The first message of a log is number 0.
+/// The gaps in a log's message numbers. The first message of a log is number 0. A gap at the
+/// end, which no later message shows, is seen two ways: a finished log's end record says how
+/// many it wrote ([`LogContents::declared`]), and a log without one whose reader skipped
+/// damaged bytes may have lost its last messages there (a gap of unknown length, `missing`
+/// empty, from the next number on).
 pub fn gaps(log: &LogContents) -> Vec<Gap> {
     let mut numbering = Numbering::default();
     let mut after = None;
@@ -47,5 +51,30 @@ pub fn gaps(log: &LogContents) -> Vec<Gap> {
         }
         after = Some(m.log_time);
     }
+    let next = log
+        .messages
+        .iter()
+        .map(|m| m.sequence.wrapping_add(1))
+        .max()
+        .unwrap_or(0);
+    let tail = match log.declared {
+        Some(n) => (next < n).then_some(next..n),
+        None => (!log.damaged.is_empty() && out.is_empty()).then_some(next..next),
+    };
+    if let Some(missing) = tail {
+        out.push(Gap {
+            file: log.file.clone(),
+            missing,
+            after_ns: after,
+            before_ns: None,
+        });
+    }
     out
+}
+
+impl Gap {
+    /// Whether the gap is at the log's end (no message read after it).
+    pub fn at_end(&self) -> bool {
+        self.before_ns.is_none()
+    }
 }

@@ -70,6 +70,23 @@ pub struct LogContents {
     pub stopped: Option<Stop>,
     /// Byte ranges skipped as damaged, each with why.
     pub damaged: Vec<Damage>,
+    /// The messages a finished log says it holds: its end record ([`super::writer::END_RECORD`]),
+    /// else its summary's statistics (which a damaged last chunk leaves readable where the
+    /// reader's search for the next good record steps over the end record). `None` for a log
+    /// cut off by a crash.
+    pub declared: Option<u32>,
+    /// A log cut off inside a chunk: the flush in progress at the crash. Its messages were not
+    /// on disk whole, and are named where the log is read for a resume.
+    pub torn: Option<Torn>,
+}
+
+/// The chunk a crash cut: its bytes in the file, and the log times its header gives, when the
+/// cut left the header.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Torn {
+    pub range: std::ops::Range<u64>,
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
 }
 
 impl LogContents {
@@ -118,6 +135,29 @@ pub fn read_bytes(bytes: &[u8], file: String) -> Result<LogContents, RecordError
         metadata: scan.metadata,
         ..Default::default()
     };
+    out.declared = out
+        .metadata
+        .iter()
+        .rev()
+        .find(|(n, _)| n == super::writer::END_RECORD)
+        .and_then(|(_, m)| m.get("messages")?.parse().ok())
+        .or(scan.statistics_messages.and_then(|n| u32::try_from(n).ok()));
+    if let Some(stop) = &out.stopped
+        && bytes.get(stop.offset as usize) == Some(&super::scan::OP_CHUNK)
+    {
+        // A chunk record: opcode, length, then its first and last message's log times.
+        let at = stop.offset as usize;
+        let u64_at = |k: usize| {
+            bytes
+                .get(at + k..at + k + 8)
+                .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+        };
+        out.torn = Some(Torn {
+            range: stop.offset..bytes.len() as u64,
+            start_ns: u64_at(9),
+            end_ns: u64_at(17),
+        });
+    }
     for sc in scan.schemas.values() {
         out.schemas.insert(sc.name.clone(), sc.data.clone());
     }

@@ -32,8 +32,9 @@ const OP_FOOTER: u8 = 0x02;
 const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
-const OP_CHUNK: u8 = 0x06;
+pub(super) const OP_CHUNK: u8 = 0x06;
 const OP_MESSAGE_INDEX: u8 = 0x07;
+const OP_STATISTICS: u8 = 0x0B;
 const OP_METADATA: u8 = 0x0C;
 const OP_SUMMARY_OFFSET: u8 = 0x0E;
 const OP_DATA_END: u8 = 0x0F;
@@ -83,6 +84,10 @@ pub struct Scan {
     pub damaged: Vec<Damage>,
     /// The file ends with a footer and the closing magic.
     pub footer: bool,
+    /// The message count of the summary's statistics record, where there is one (a finished
+    /// file's; it survives damage in the data section, which the end record after the last
+    /// chunk may not).
+    pub statistics_messages: Option<u64>,
     /// Where the data stopped early (the file was cut off): the offset and why.
     pub truncated: Option<(u64, String)>,
 }
@@ -470,7 +475,15 @@ impl Scan {
             OP_SUMMARY_OFFSET if body.len() != 17 => {
                 Err("a summary-offset record of the wrong length".into())
             }
-            OP_HEADER | OP_FOOTER | OP_DATA_END | 0x08..=0x0B | 0x0D | OP_SUMMARY_OFFSET => Ok(()),
+            OP_STATISTICS => {
+                let count = body
+                    .get(..8)
+                    .ok_or("a statistics record too short for its count")?;
+                self.statistics_messages =
+                    Some(u64::from_le_bytes(count.try_into().expect("8 bytes")));
+                Ok(())
+            }
+            OP_HEADER | OP_FOOTER | OP_DATA_END | 0x08..=0x0A | 0x0D | OP_SUMMARY_OFFSET => Ok(()),
             OP_SCHEMA => {
                 let (id, sc) = schema(body).ok_or("a bad schema record")?;
                 let range = offset..offset + 9 + body.len() as u64;

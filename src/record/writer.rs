@@ -50,6 +50,10 @@ fn stamp(t_ns: u64) -> serde_json::Value {
     json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
 }
 
+/// The name of the metadata record a finished log ends with: `messages`, the count of messages
+/// the writer numbered (0 to count − 1).
+pub const END_RECORD: &str = "packline-end";
+
 /// Writes the telemetry of one or more lines to an MCAP file.
 pub struct Recorder {
     w: Option<mcap::Writer<BufWriter<File>>>,
@@ -468,10 +472,19 @@ impl Recorder {
         })
     }
 
-    /// Writes the summary and footer: the file is complete and indexed.
+    /// Writes the end record ([`END_RECORD`]: how many messages the log holds, outside every
+    /// chunk, after the last one), then the summary and footer: the file is complete and
+    /// indexed. The count is what lets a reader tell a damaged *last* chunk from the end: the
+    /// numbers of the messages it lost are not followed by any that survive.
     pub fn finish(&mut self) -> Result<(), RecordError> {
         if let Some(mut w) = self.w.take() {
-            w.finish().map_err(|e| self.err(e))?;
+            let mut meta = BTreeMap::new();
+            meta.insert("messages".to_string(), self.seq.to_string());
+            let end = w.write_metadata(&mcap::records::Metadata {
+                name: END_RECORD.into(),
+                metadata: meta,
+            });
+            end.and_then(|_| w.finish()).map_err(|e| self.err(e))?;
         }
         Ok(())
     }

@@ -158,7 +158,10 @@ impl Client {
     /// is an error, and what was read is dropped. Cancellation safe.
     async fn next_line(&mut self) -> io::Result<Option<String>> {
         loop {
-            if let Some(i) = self.pending[self.scanned..].iter().position(|&b| b == b'\n') {
+            if let Some(i) = self.pending[self.scanned..]
+                .iter()
+                .position(|&b| b == b'\n')
+            {
                 let end = self.scanned + i;
                 let mut line: Vec<u8> = self.pending.drain(..=end).collect();
                 line.pop();
@@ -526,7 +529,10 @@ mod tests {
     #[tokio::test]
     async fn lines_split_across_writes_and_crlf_read_whole() {
         let addr = service(
-            vec![b"{\"type\":\"ack\",".to_vec(), b"\"n\":1}\r\n{\"type\":\"ack\"}\n".to_vec()],
+            vec![
+                b"{\"type\":\"ack\",".to_vec(),
+                b"\"n\":1}\r\n{\"type\":\"ack\"}\n".to_vec(),
+            ],
             false,
         )
         .await;

@@ -81,6 +81,10 @@ pub struct Loss {
     pub damaged: Vec<(String, std::ops::Range<u64>, String)>,
     /// Per line (1-based): what is unreadable of its parcels.
     pub lines: BTreeMap<u32, LineLoss>,
+    /// Logs cut inside a chunk by the crash: the flush in progress, whose messages never were
+    /// on disk whole. Named, not refused: it is the unflushed window the service's flush
+    /// interval allows (with `--sync`, only what was not yet acknowledged).
+    pub torn: Vec<(String, crate::record::Torn)>,
 }
 
 /// The parcels of one line a resume cannot account for.
@@ -97,8 +101,28 @@ pub struct LineLoss {
 }
 
 impl Loss {
+    /// Whether nothing that was on disk is lost (a torn last chunk aside: [`Loss::torn`]).
     pub fn is_empty(&self) -> bool {
         self.gaps.is_empty()
+    }
+
+    /// The torn chunks, one line each, for the resume's report.
+    pub fn torn_report(&self) -> String {
+        let secs =
+            |ns: Option<u64>| ns.map_or("?".to_string(), |n| format!("{:.3}", n as f64 / 1e9));
+        self.torn
+            .iter()
+            .map(|(file, t)| {
+                format!(
+                    "{file}: cut inside its last chunk, bytes {}..{} ({} bytes, log times {} s to {} s): the flush in progress at the crash; its messages were never on disk whole and are not rebuilt\n",
+                    t.range.start,
+                    t.range.end,
+                    t.range.end - t.range.start,
+                    secs(t.start_ns),
+                    secs(t.end_ns)
+                )
+            })
+            .collect()
     }
 }
 
@@ -106,14 +130,27 @@ impl std::fmt::Display for Loss {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let secs = |ns: u64| ns as f64 / 1e9;
         for g in &self.gaps {
-            write!(
-                f,
-                "{}: {} messages lost (sequence {}..{})",
-                g.file,
-                g.missing.len(),
-                g.missing.start,
-                g.missing.end
-            )?;
+            if g.missing.is_empty() {
+                write!(
+                    f,
+                    "{}: the messages from sequence {} on are lost (the last chunks read are damaged, and the log, cut off, has no end record to count them by)",
+                    g.file, g.missing.start
+                )?;
+            } else {
+                write!(
+                    f,
+                    "{}: {} messages lost (sequence {}..{}){}",
+                    g.file,
+                    g.missing.len(),
+                    g.missing.start,
+                    g.missing.end,
+                    if g.at_end() {
+                        ", at the log's end (its end record counts them)"
+                    } else {
+                        ""
+                    }
+                )?;
+            }
             match (g.after_ns, g.before_ns) {
                 (Some(a), Some(b)) => write!(
                     f,
@@ -284,6 +321,9 @@ impl Seen {
 pub fn losses(logs: &[LogContents]) -> Loss {
     let mut loss = Loss::default();
     for log in logs {
+        if let Some(t) = &log.torn {
+            loss.torn.push((log.file.clone(), t.clone()));
+        }
         let g = gaps(log);
         if g.is_empty() {
             continue;
@@ -319,6 +359,11 @@ pub fn losses(logs: &[LogContents]) -> Loss {
                     ..Seen::default()
                 })
                 .read(said);
+        }
+        // A gap at the log's end comes after its last message.
+        if gaps(log).iter().any(Gap::at_end) {
+            passed = true;
+            lines.values_mut().for_each(Seen::gap);
         }
     }
     for (k, s) in lines {
@@ -548,6 +593,10 @@ pub fn rebuild(
                 }
             }
         }
+        // A gap at the log's end: every open bin may hold what it lost.
+        if gaps(log).iter().any(Gap::at_end) {
+            tainted.iter_mut().for_each(|t| *t = true);
+        }
     }
     for (i, line) in lines.iter_mut().enumerate() {
         let named = loss.lines.get(&(i as u32 + 1));
@@ -694,6 +743,77 @@ mod tests {
             l.scan(again).is_err(),
             "a parcel in the lost chunk is not scanned twice"
         );
+    }
+
+    /// The severe case: the last chunk of a finished log (placements p10 to p14) damaged.
+    /// No message after it shows a gap; the end record's count does.
+    #[test]
+    fn a_flipped_byte_in_the_last_chunk_is_refused_by_the_end_records_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let (mut bytes, ends) = log_of_three_chunks(dir.path());
+        let intact = read_bytes(&bytes, "one.mcap".into()).unwrap();
+        let n = intact.messages.len() as u32;
+        assert_eq!(intact.declared, Some(n));
+        bytes[((ends[1] + ends[2]) / 2) as usize] ^= 0x40;
+        let damaged = read_bytes(&bytes, "one.mcap".into()).unwrap();
+        let g = gaps(&damaged);
+        assert_eq!(g.len(), 1, "{g:?}");
+        assert!(g[0].at_end() && g[0].missing.end == n, "{g:?}");
+        let mut l = line();
+        let err = rebuild(
+            std::slice::from_mut(&mut l),
+            std::slice::from_ref(&damaged),
+            false,
+        )
+        .unwrap_err();
+        let text = err.to_string();
+        assert!(matches!(err, ResumeError::Lost(_)), "{text}");
+        assert!(
+            text.contains("at the log's end") && text.contains("damaged bytes"),
+            "{text}"
+        );
+        assert!(
+            text.contains("p10") && text.contains("p14") && text.contains("p19"),
+            "{text}"
+        );
+        assert!(text.contains("--accept-loss"), "{text}");
+
+        // --accept-loss: the open bin, which holds p10 to p14 for real, is closed; what the
+        // log cannot place is off the queue.
+        let mut l = line();
+        let Resumed { counts, .. } =
+            rebuild(std::slice::from_mut(&mut l), &[damaged], true).unwrap();
+        assert_eq!(counts[0].placements, 10);
+        assert!(l.bin().boxes().is_empty());
+        assert_eq!(l.queue().count(), 0);
+    }
+
+    /// A log cut off by a crash inside its last chunk (the flush in progress): named with its
+    /// bytes and times, and rebuilt from what was on disk whole, as the unflushed window is.
+    #[test]
+    fn a_torn_last_chunk_is_named_with_its_bytes_and_times() {
+        let dir = tempfile::tempdir().unwrap();
+        let (bytes, ends) = log_of_three_chunks(dir.path());
+        let cut = ((ends[1] + ends[2]) / 2) as usize;
+        let torn = read_bytes(&bytes[..cut], "one.mcap".into()).unwrap();
+        let t = torn.torn.clone().expect("cut inside a chunk");
+        assert_eq!(t.range, ends[1]..cut as u64);
+        assert!(t.start_ns.is_some() && t.end_ns >= t.start_ns, "{t:?}");
+        // Cut at a chunk's end instead: nothing torn.
+        let clean = read_bytes(&bytes[..ends[1] as usize], "one.mcap".into()).unwrap();
+        assert_eq!(clean.torn, None);
+
+        let mut l = line();
+        let Resumed { counts, loss, .. } =
+            rebuild(std::slice::from_mut(&mut l), &[torn], false).unwrap();
+        assert!(loss.is_empty());
+        assert_eq!(counts[0].placements, 10);
+        let said = loss.torn_report();
+        assert!(
+            said.contains(&format!("bytes {}..{cut}", ends[1])),
+            "{said}"
+        );
+        assert!(said.contains("never on disk whole"), "{said}");
     }
 
     #[test]
