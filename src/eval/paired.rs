@@ -32,7 +32,7 @@
 use serde::Serialize;
 
 /// The interval's method, as reports name it.
-pub const METHOD: &str = "paired t interval over blocks of windows (linearised ratio of sums, adjacent blocks' covariance counted, (k − 1)/2 degrees of freedom; 94.4–96.0% measured coverage at a nominal 95% from 13 to 150 blocks, docs/experiments/coverage.py)";
+pub const METHOD: &str = "paired t interval over blocks of windows (linearised ratio of sums, adjacent blocks' covariance counted, scaled k/(k − 3), (k − 1)/2.5 degrees of freedom; 94.4–96.0% measured coverage at a nominal 95% from 13 to 150 blocks, docs/experiments/coverage.py)";
 
 /// The fewest blocks an interval is given for; below it the interval is [−100%, +100%].
 pub const MIN_BLOCKS: usize = 4;
