@@ -579,6 +579,10 @@ fn a_site_console_switches_one_line_of_one_service_and_shows_a_service_down() {
     let dir = tempfile::tempdir().unwrap();
     let tokens = dir.path().join("tokens.txt");
     std::fs::write(&tokens, "operator lead 3123456789abcdef01\n").unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
     let mine = dir.path().join("lead.txt");
     std::fs::write(&mine, "3123456789abcdef01\n").unwrap();
     let logs: Vec<_> = (1..=3)

@@ -625,6 +625,10 @@ fn roles_bound_what_a_token_may_do_and_the_log_names_who_switched() {
         "# role name token\ncontroller plc 0123456789abcdef01\noperator alice 1123456789abcdef01\nviewer wall 2123456789abcdef01\n",
     )
     .unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
     let log = dir.path().join("roles.mcap");
     let server = Server::start(&[
         "--token-file",

@@ -222,6 +222,10 @@ fn silent_connections_never_take_the_controllers_seats() {
     let file = dir.path().join("token");
     let token = "0123456789abcdef0123456789abcdef";
     std::fs::write(&file, format!("{token}\n")).unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
     let s = Server::start(&[
         "--token-file",
         file.to_str().unwrap(),

@@ -247,6 +247,19 @@ fn security(a: &ServeArgs) -> Result<Option<packline::serve::roles::Tokens>> {
         .map(|f| {
             let text = std::fs::read_to_string(f)
                 .with_context(|| format!("reading the token file {}", f.display()))?;
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let mode = std::fs::metadata(f)
+                    .with_context(|| format!("reading the token file {}", f.display()))?
+                    .permissions()
+                    .mode();
+                let name = f.display().to_string();
+                if let Some(w) = packline::serve::roles::file_mode_check(&name, mode)
+                    .map_err(anyhow::Error::msg)?
+                {
+                    eprintln!("{w}");
+                }
+            }
             packline::serve::roles::Tokens::parse(&text, &f.display().to_string())
                 .map_err(anyhow::Error::msg)
         })

@@ -168,10 +168,46 @@ impl Tokens {
         }
     }
 
-    /// The grant of `token`, if it is one of these (compared in full, not by prefix).
+    /// The grant of `token`, if it is one of these (compared in full, not by prefix). Every
+    /// grant is compared, each in time that depends on the lengths alone ([`same_bytes`]), so
+    /// how long a refusal takes says nothing of how much of a token was right.
     pub fn find(&self, token: &str) -> Option<&Grant> {
-        self.0.iter().find(|g| g.token == token)
+        let mut found = None;
+        for g in &self.0 {
+            if same_bytes(g.token.as_bytes(), token.as_bytes()) && found.is_none() {
+                found = Some(g);
+            }
+        }
+        found
     }
+}
+
+/// Whether `a` and `b` are equal, in time that depends on their lengths only (no early exit at
+/// the first differing byte).
+pub fn same_bytes(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let diff = a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y));
+    std::hint::black_box(diff) == 0
+}
+
+/// What a token file's permissions allow others (Unix mode bits): `Err` where anyone may write
+/// it (they could give themselves a token), a warning where others may read it (as ssh says of
+/// a private key).
+pub fn file_mode_check(file: &str, mode: u32) -> Result<Option<String>, String> {
+    if mode & 0o002 != 0 {
+        return Err(format!(
+            "{file}: the token file can be written by anyone (mode {:04o}); chmod 600 {file}",
+            mode & 0o7777
+        ));
+    }
+    Ok((mode & 0o077 != 0).then(|| {
+        format!(
+            "warning: {file}: the token file can be read by others (mode {:04o}), and its tokens with it; chmod 600 {file}",
+            mode & 0o7777
+        )
+    }))
 }
 
 /// The rule of who may reach a service: an address beyond loopback must have tokens (every
@@ -194,6 +230,25 @@ pub fn require_tokens_beyond_loopback(listen: &str, tokens: Option<&Tokens>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tokens_compare_whole_and_a_file_others_may_write_is_refused() {
+        assert!(same_bytes(b"abcdefgh", b"abcdefgh"));
+        assert!(!same_bytes(b"abcdefgh", b"abcdefgx"));
+        assert!(!same_bytes(b"abcdefgh", b"abcdefg"));
+        let t = Tokens::single("0123456789abcdef");
+        assert!(t.find("0123456789abcdef").is_some());
+        assert!(t.find("0123456789abcde").is_none());
+        assert!(file_mode_check("t", 0o100600).unwrap().is_none());
+        assert!(
+            file_mode_check("t", 0o100644)
+                .unwrap()
+                .unwrap()
+                .contains("chmod 600 t")
+        );
+        let e = file_mode_check("t", 0o100666).unwrap_err();
+        assert!(e.contains("written by anyone") && e.contains("0666"), "{e}");
+    }
 
     #[test]
     fn beyond_loopback_tokens_are_required() {
