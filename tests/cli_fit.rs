@@ -21,17 +21,7 @@ fn succeeded(out: &Output) {
 /// A generated jd-like stream of `n` parcels with a `pick_time` column: `per_day` parcels a
 /// day from 2022/06/01, so that the split has days to cut at. `seed` draws the parcels.
 fn site_log(n: usize, per_day: usize, seed: u64) -> Vec<String> {
-    let out = packline(&[
-        "gen",
-        "--preset",
-        "jd-like",
-        "--n",
-        &n.to_string(),
-        "--seed",
-        &seed.to_string(),
-    ]);
-    succeeded(&out);
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = String::from_utf8(common::jd_like(n, seed)).unwrap();
     let mut lines = text.lines();
     let mut rows = vec![format!("{},pick_time", lines.next().unwrap())];
     for (i, l) in lines.enumerate() {

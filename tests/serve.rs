@@ -16,18 +16,8 @@ use common::{bin, packline};
 const PCT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/models/pct-discrete.json");
 
 fn stream(dir: &Path, n: usize, seed: u64) -> PathBuf {
-    let out = packline(&[
-        "gen",
-        "--preset",
-        "jd-like",
-        "--n",
-        &n.to_string(),
-        "--seed",
-        &seed.to_string(),
-    ]);
-    assert!(out.status.success());
     let p = dir.join(format!("s{seed}.csv"));
-    std::fs::write(&p, out.stdout).unwrap();
+    std::fs::write(&p, common::jd_like(n, seed)).unwrap();
     p
 }
 

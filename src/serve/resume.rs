@@ -106,6 +106,11 @@ impl Loss {
         self.gaps.is_empty()
     }
 
+    /// Whether the log `file` lost messages at its end (a gap no later message shows).
+    pub fn ends_short(&self, file: &str) -> bool {
+        self.gaps.iter().any(|g| g.file == file && g.at_end())
+    }
+
     /// The torn chunks, one line each, for the resume's report.
     pub fn torn_report(&self) -> String {
         let secs =
@@ -361,7 +366,7 @@ pub fn losses(logs: &[LogContents]) -> Loss {
                 .read(said);
         }
         // A gap at the log's end comes after its last message.
-        if gaps(log).iter().any(Gap::at_end) {
+        if loss.ends_short(&log.file) {
             passed = true;
             lines.values_mut().for_each(Seen::gap);
         }
@@ -594,7 +599,7 @@ pub fn rebuild(
             }
         }
         // A gap at the log's end: every open bin may hold what it lost.
-        if gaps(log).iter().any(Gap::at_end) {
+        if loss.ends_short(&log.file) {
             tainted.iter_mut().for_each(|t| *t = true);
         }
     }
@@ -641,6 +646,13 @@ mod tests {
 
     fn line() -> Line {
         crate::line::tests::line(Vec::new())
+    }
+
+    /// One fresh line rebuilt from one log: the line, and what the rebuild said.
+    fn rebuild_one(log: LogContents, accept_loss: bool) -> (Line, Result<Resumed, ResumeError>) {
+        let mut l = line();
+        let r = rebuild(std::slice::from_mut(&mut l), &[log], accept_loss);
+        (l, r)
     }
 
     /// A service's log of 20 scans (all in the first chunk) and 15 placements, flushed (a
@@ -759,13 +771,7 @@ mod tests {
         let g = gaps(&damaged);
         assert_eq!(g.len(), 1, "{g:?}");
         assert!(g[0].at_end() && g[0].missing.end == n, "{g:?}");
-        let mut l = line();
-        let err = rebuild(
-            std::slice::from_mut(&mut l),
-            std::slice::from_ref(&damaged),
-            false,
-        )
-        .unwrap_err();
+        let err = rebuild_one(damaged.clone(), false).1.unwrap_err();
         let text = err.to_string();
         assert!(matches!(err, ResumeError::Lost(_)), "{text}");
         assert!(
@@ -780,9 +786,8 @@ mod tests {
 
         // --accept-loss: the open bin, which holds p10 to p14 for real, is closed; what the
         // log cannot place is off the queue.
-        let mut l = line();
-        let Resumed { counts, .. } =
-            rebuild(std::slice::from_mut(&mut l), &[damaged], true).unwrap();
+        let (l, r) = rebuild_one(damaged, true);
+        let Resumed { counts, .. } = r.unwrap();
         assert_eq!(counts[0].placements, 10);
         assert!(l.bin().boxes().is_empty());
         assert_eq!(l.queue().count(), 0);
@@ -803,9 +808,7 @@ mod tests {
         let clean = read_bytes(&bytes[..ends[1] as usize], "one.mcap".into()).unwrap();
         assert_eq!(clean.torn, None);
 
-        let mut l = line();
-        let Resumed { counts, loss, .. } =
-            rebuild(std::slice::from_mut(&mut l), &[torn], false).unwrap();
+        let Resumed { counts, loss, .. } = rebuild_one(torn, false).1.unwrap();
         assert!(loss.is_empty());
         assert_eq!(counts[0].placements, 10);
         let said = loss.torn_report();

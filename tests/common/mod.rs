@@ -20,6 +20,25 @@ pub fn packline(args: &[&str]) -> Output {
         .expect("packline runs")
 }
 
+/// `packline gen --preset jd-like --n N --seed SEED`: the stream's CSV.
+pub fn jd_like(n: usize, seed: u64) -> Vec<u8> {
+    let out = packline(&[
+        "gen",
+        "--preset",
+        "jd-like",
+        "--n",
+        &n.to_string(),
+        "--seed",
+        &seed.to_string(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
 /// The first mode switch of `line` in the log at `log` (its `packline.ModeChange` as JSON).
 pub fn first_mode_switch(log: &std::path::Path, line: u32) -> serde_json::Value {
     let c = packline::record::read_log(log).expect("the log reads");
