@@ -92,6 +92,7 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
     let mut out = stdout.lock();
     let mut all_ms = Vec::new();
     let (mut missed, mut failed) = (0usize, false);
+    let (mut trials, mut ends, mut used) = (Vec::new(), Vec::new(), Vec::new());
     for h in results {
         match h {
             Ok(Ok(r)) => {
@@ -105,6 +106,9 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
                 }
                 all_ms.extend_from_slice(&r.plan_ms);
                 missed += r.missed;
+                trials.extend_from_slice(&r.trials);
+                ends.extend_from_slice(&r.plan_ends);
+                used.extend_from_slice(&r.used);
                 summarise(&mut out, a.json, &r.summary())?;
             }
             Ok(Err(e)) => {
@@ -120,12 +124,13 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
     }
     all_ms.sort_by(f64::total_cmp);
     let total = format!(
-        "all lines: {} plans, round trip ms p50 {:.3} p99 {:.3} max {:.3}, {} past the deadline",
+        "all lines: {} plans, round trip ms p50 {:.3} p99 {:.3} max {:.3}, {} past the deadline; {}",
         all_ms.len(),
         packline::eval::quantile(&all_ms, 0.5),
         packline::eval::quantile(&all_ms, 0.99),
         all_ms.last().copied().unwrap_or(0.0),
-        missed
+        missed,
+        packline::serve::client::search_counts(&trials, &ends, &used)
     );
     summarise(&mut out, a.json, &total)?;
     Ok(if failed {

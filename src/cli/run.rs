@@ -107,6 +107,7 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         pack,
         lookahead: a.plan.lookahead.max(1),
         budget: a.plan.budget(),
+        timing: Default::default(),
         alpha_window: ctx.search.window,
         alpha: ctx.search.alpha,
     };

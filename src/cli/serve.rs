@@ -69,6 +69,17 @@ pub(crate) struct ServeArgs {
     pub(crate) accept_loss: bool,
     #[command(flatten)]
     pub(crate) plan: PlanArgs,
+    /// The share of a line's measured scan interval a decision may search when its `plan`
+    /// names no `deadline_ms` (0: not timed by the scans; then --budget-ms, else the model
+    /// set's trials). A plan's deadline always comes first; --trials fixes a count instead.
+    #[arg(long, default_value_t = packline::line::timing::TimePolicy::default().scan_share, value_parser = super::values::share)]
+    pub(crate) scan_share: f64,
+    /// The most a decision timed by the scan interval may search, in ms.
+    #[arg(long, default_value_t = packline::line::timing::TimePolicy::default().ceiling_ms, value_parser = super::values::millis)]
+    pub(crate) max_decision_ms: f64,
+    /// Cores the lines' searches share (earliest deadline first) [default: the machine's].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub(crate) cores: Option<u32>,
     /// Grid cell edge in cm (for the log's height maps).
     #[arg(long, default_value_t = 1.0, value_parser = super::values::cell_cm)]
     pub(crate) cell_cm: f64,
@@ -76,6 +87,15 @@ pub(crate) struct ServeArgs {
     pub(crate) models: ModelArgs,
     #[command(flatten)]
     pub(crate) pack: PackArgs,
+}
+
+impl ServeArgs {
+    fn timing(&self) -> packline::line::timing::TimePolicy {
+        packline::line::timing::TimePolicy {
+            scan_share: self.scan_share,
+            ceiling_ms: self.max_decision_ms,
+        }
+    }
 }
 
 pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
@@ -110,6 +130,7 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                 pack,
                 lookahead: a.plan.lookahead.max(1),
                 budget,
+                timing: a.timing(),
                 alpha_window: ctx.search.window,
                 alpha: ctx.search.alpha,
             },
@@ -221,7 +242,16 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         sync: a.sync,
     };
     let service = std::sync::Arc::new(
-        packline::serve::Service::new(lines, recorder, limits).with_history(history),
+        packline::serve::Service::new(lines, recorder, limits)
+            .with_history(history)
+            .with_cores(a.cores.map_or_else(
+                || {
+                    std::thread::available_parallelism()
+                        .map(|n| n.get())
+                        .unwrap_or(1)
+                },
+                |n| n as usize,
+            )),
     );
     // The resume read the whole chain of logs and has let it go; give that memory back to the
     // system, so that a service resumed many times does not hold its history's peak (glibc

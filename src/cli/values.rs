@@ -143,6 +143,11 @@ pub fn millis(s: &str) -> Result<f64, String> {
     positive_real(s, 600_000.0, "a time in ms")
 }
 
+/// A share of a time, 0 to 1 (`serve --scan-share`).
+pub fn share(s: &str) -> Result<f64, String> {
+    real_in(s, 0.0..=1.0, "a share")
+}
+
 /// Seconds that may be 0 (a feed's reconnect window): at most a day.
 pub fn non_negative_seconds(s: &str) -> Result<f64, String> {
     real_in(s, 0.0..=86_400.0, "a time in seconds")

@@ -134,6 +134,8 @@ pub struct WindowResult {
     pub decision_ms: Vec<f64>,
     /// Trials (for `bfs`: states built) of each decision.
     pub trials: Vec<u32>,
+    /// Plan ends each decision valued anew ([`crate::planner::Explanation::plan_ends`]).
+    pub plan_ends: Vec<u32>,
     pub violations: usize,
     pub boxes: Vec<PlacedBox>,
 }
@@ -154,6 +156,24 @@ pub struct Timing {
     pub p99: f64,
 }
 
+/// The median and 10th percentile of a count over decisions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Counts {
+    pub median: f64,
+    pub p10: f64,
+}
+
+impl Counts {
+    pub fn of(values: impl Iterator<Item = u32>) -> Counts {
+        let mut v: Vec<f64> = values.map(f64::from).collect();
+        v.sort_by(f64::total_cmp);
+        Counts {
+            median: quantile(&v, 0.5),
+            p10: quantile(&v, 0.1),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MethodReport {
     pub name: String,
@@ -162,6 +182,9 @@ pub struct MethodReport {
     pub ms_per_decision: Timing,
     /// Mean search trials per decision (states built, for `bfs`; 0 for greedy planners).
     pub trials_per_decision: f64,
+    /// Median and 10th percentile of the plan ends a decision valued anew (what informs it:
+    /// trials that re-visit a valued end are not counted).
+    pub plan_ends: Counts,
     pub decisions: usize,
     pub violations: usize,
 }
@@ -322,12 +345,14 @@ fn run_window(
     let mut bin = Bin::new(cfg.pack.bin);
     let mut decision_ms = Vec::with_capacity(window.len());
     let mut trials = Vec::with_capacity(window.len());
+    let mut plan_ends = Vec::with_capacity(window.len());
     for t in 0..window.len() {
         let queue = &window[t..(t + cfg.lookahead.max(1)).min(window.len())];
         let t0 = Instant::now();
         let d = planner.decide(&bin, queue, &cfg.budget);
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         trials.push(d.explanation.trials);
+        plan_ends.push(d.explanation.plan_ends);
         match d.placement {
             Some(p) => {
                 bin.place(&window[t], &p);
@@ -345,6 +370,7 @@ fn run_window(
         bound: upper_bound(window, cfg.pack.bin.volume()),
         decision_ms,
         trials,
+        plan_ends,
         violations: report.violations.len(),
         boxes: bin.boxes().to_vec(),
     })
@@ -448,6 +474,7 @@ pub fn evaluate(
                 },
                 trials_per_decision: trials.iter().map(|&t| t as f64).sum::<f64>()
                     / trials.len().max(1) as f64,
+                plan_ends: Counts::of(results.iter().flat_map(|r| r.plan_ends.iter().copied())),
                 decisions: ms.len(),
                 violations: results.iter().map(|r| r.violations).sum(),
             }

@@ -28,7 +28,7 @@ pub fn render_table(r: &EvalReport) -> String {
         s.push_str(&format!("Plan ends (searches): {}\n", said.join(", ")));
     }
     s.push_str(&format!(
-        "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>5}\n",
+        "{:<16} {:>8} {:>7} {:>7} | {:>8} {:>7} {:>7} | {:>9} {:>9} {:>8} {:>7} {:>5}\n",
         "method",
         "util",
         "items",
@@ -39,12 +39,13 @@ pub fn render_table(r: &EvalReport) -> String {
         "ms med",
         "ms p99",
         "trials",
+        "ends",
         "viol"
     ));
-    s.push_str(&format!("{}\n", "-".repeat(113)));
+    s.push_str(&format!("{}\n", "-".repeat(121)));
     for m in &r.methods {
         s.push_str(&format!(
-            "{:<16} {:>8.4} {:>7.2} {:>6.1}% | {:>8.4} {:>7.2} {:>6.1}% | {:>9.4} {:>9.4} {:>8.1} {:>5}\n",
+            "{:<16} {:>8.4} {:>7.2} {:>6.1}% | {:>8.4} {:>7.2} {:>6.1}% | {:>9.4} {:>9.4} {:>8.1} {:>7.0} {:>5}\n",
             m.name,
             m.overall.utilization,
             m.overall.items,
@@ -55,6 +56,7 @@ pub fn render_table(r: &EvalReport) -> String {
             m.ms_per_decision.median,
             m.ms_per_decision.p99,
             m.trials_per_decision,
+            m.plan_ends.median,
             m.violations
         ));
     }

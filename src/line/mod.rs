@@ -20,6 +20,7 @@ mod seen;
 mod shift;
 mod source;
 pub mod stats;
+pub mod timing;
 mod view;
 
 pub use mode::*;
@@ -40,7 +41,11 @@ pub struct LineConfig {
     pub pack: PackConfig,
     /// Queue length N, the current parcel included.
     pub lookahead: usize,
+    /// `--trials` / `--budget-ms`: the budget of a line that steps itself (`run`, the console's
+    /// demo); a line driven by a controller times its decisions by [`Line::budget_for`].
     pub budget: Budget,
+    /// How a controller-driven line's decision time is chosen ([`timing`]).
+    pub timing: timing::TimePolicy,
     /// The familiarity window w and rule the view's α uses: the search's own
     /// (`SearchOptions::window`, `SearchOptions::alpha`; `--alpha-window`, `--alpha`).
     pub alpha_window: usize,
@@ -72,6 +77,8 @@ pub struct Line {
     seen: SeenIds,
     /// Scans accepted so far (the next scanned parcel's `seq`).
     scans: u32,
+    /// When the last scans came (the line's scan interval, [`timing`]).
+    clock: timing::ScanClock,
     /// The ids of the parcels in the open bin.
     bin_ids: std::collections::HashSet<String>,
     shift: ShiftWatch,
@@ -140,6 +147,7 @@ impl Line {
             planned: None,
             seen: Default::default(),
             scans: 0,
+            clock: Default::default(),
             bin_ids: Default::default(),
             shift: ShiftWatch::default(),
             pending: Vec::new(),
@@ -347,10 +355,33 @@ impl Line {
         }
         p.seq = self.scans;
         self.scans += 1;
+        self.clock.scanned(std::time::Instant::now());
         self.seen.insert(&p.id);
         let e = self.entry(&p);
         self.queue.push_back(p);
         Ok(e)
+    }
+
+    /// The budget of this line's next decision and where its time came from ([`timing`]):
+    /// `deadline_left` is the time to the plan's deadline less the reserve, `share` a
+    /// service's cut to share its cores.
+    pub fn budget_for(
+        &self,
+        deadline_left: Option<std::time::Duration>,
+        share: Option<std::time::Duration>,
+    ) -> (Budget, timing::TimeFrom) {
+        timing::choose(
+            &self.cfg.budget,
+            deadline_left,
+            self.clock.interval_ms(),
+            &self.cfg.timing,
+            share,
+        )
+    }
+
+    /// The line's scan interval, in ms: the median of the gaps between its last scans.
+    pub fn scan_interval_ms(&self) -> Option<f64> {
+        self.clock.interval_ms()
     }
 
     /// Takes queued parcel `id` off the queue without placing it (a resume that lost its
@@ -554,6 +585,7 @@ pub(crate) mod tests {
                 pack,
                 lookahead: 4,
                 budget: Budget::default(),
+                timing: Default::default(),
                 alpha_window: crate::planner::SearchOptions::default().window,
                 alpha: crate::planner::SearchOptions::default().alpha,
             },

@@ -107,6 +107,16 @@ pub struct Explanation {
     pub reused: bool,
     /// Search had nothing in time and the policy's move was taken instead.
     pub fell_back: bool,
+    /// Plan ends the search valued anew for this decision: new ends of the queue (or full
+    /// bins) its trials reached and valued, not re-visits of ones valued before. What informs
+    /// the choice; a trial that re-visits a valued end only counts (0 for greedy planners).
+    #[serde(default)]
+    pub plan_ends: u32,
+    /// The time the decision was given, in ms: its deadline less the reserve, or its time
+    /// budget (left out of the JSON when it ran on trials alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 0.0))]
+    pub budget_ms: Option<f64>,
 }
 
 /// A planner's answer for the first parcel of the queue.

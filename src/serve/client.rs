@@ -272,6 +272,11 @@ pub struct FeedReport {
     /// Plans that came back after their deadline (measured by the controller).
     pub missed: usize,
     pub fallbacks: usize,
+    /// Each plan's trials and plan ends valued anew (0 for a fallback or PROD's move).
+    pub trials: Vec<u32>,
+    pub plan_ends: Vec<u32>,
+    /// Each searched plan's time used: its ms over the time it was given.
+    pub used: Vec<f64>,
     /// Where in the stream this feed started (a resumed feed goes on after the last scan).
     pub resumed_at: usize,
     /// The stream ran out: the last bin was closed as `end of stream`.
@@ -441,6 +446,14 @@ async fn feed_once(
         if v["fallback"] == true {
             r.fallbacks += 1;
         }
+        let count = |k: &str| v[k].as_u64().unwrap_or(0).min(u32::MAX as u64) as u32;
+        r.trials.push(count("trials"));
+        r.plan_ends.push(count("plan_ends"));
+        if let (Some(ms), Some(b)) = (v["ms"].as_f64(), v["budget_ms"].as_f64()) {
+            if b > 0.0 {
+                r.used.push(ms / b);
+            }
+        }
         let Some(p) = v["placement"].as_object() else {
             let v = c.expect(&request::bin_closed(line, "full")).await?;
             r.bins.push(v["bin"].clone());
@@ -454,6 +467,31 @@ async fn feed_once(
             nap(p.saturating_sub(t0.elapsed()), opts, start).await;
         }
     }
+}
+
+/// `trials p50 P p10 Q, plan ends valued p50 P p10 Q, time used p50 U` over plans.
+pub fn search_counts(trials: &[u32], plan_ends: &[u32], used: &[f64]) -> String {
+    let sorted = |v: &[u32]| {
+        let mut s: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+        s.sort_by(f64::total_cmp);
+        s
+    };
+    let (t, e) = (sorted(trials), sorted(plan_ends));
+    let mut u = used.to_vec();
+    u.sort_by(f64::total_cmp);
+    let q = crate::line::stats::quantile;
+    format!(
+        "trials p50 {:.0} p10 {:.0}, plan ends valued p50 {:.0} p10 {:.0}, time used p50 {}",
+        q(&t, 0.5),
+        q(&t, 0.1),
+        q(&e, 0.5),
+        q(&e, 0.1),
+        if u.is_empty() {
+            "- (no timed search)".to_string()
+        } else {
+            format!("{:.0}% of the time given", 100.0 * q(&u, 0.5))
+        }
+    )
 }
 
 impl FeedReport {
@@ -470,7 +508,7 @@ impl FeedReport {
         let mut ms = self.plan_ms.clone();
         ms.sort_by(f64::total_cmp);
         format!(
-            "line {}: {} placed{}, {}; plan round trip ms p50 {:.3} p99 {:.3} max {:.3} over {} plans, {} past the deadline, {} fallbacks, {} rejected{}",
+            "line {}: {} placed{}, {}; plan round trip ms p50 {:.3} p99 {:.3} max {:.3} over {} plans, {} past the deadline, {} fallbacks, {} rejected; {}{}",
             self.line,
             self.placed,
             if self.resumed_at > 0 {
@@ -486,13 +524,14 @@ impl FeedReport {
                     full.len()
                 )
             },
-            crate::eval::quantile(&ms, 0.5),
-            crate::eval::quantile(&ms, 0.99),
+            crate::line::stats::quantile(&ms, 0.5),
+            crate::line::stats::quantile(&ms, 0.99),
             ms.last().copied().unwrap_or(0.0),
             ms.len(),
             self.missed,
             self.fallbacks,
             self.rejected.len(),
+            search_counts(&self.trials, &self.plan_ends, &self.used),
             if self.finished {
                 ""
             } else {

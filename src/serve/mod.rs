@@ -6,6 +6,7 @@ pub mod client;
 pub mod protocol;
 pub mod resume;
 pub mod roles;
+pub mod scheduler;
 mod service;
 pub mod site;
 

@@ -42,6 +42,7 @@ fn app_with(lines: u32) -> App {
                 pack,
                 lookahead: 4,
                 budget: Budget::default(),
+                timing: Default::default(),
                 alpha_window: crate::planner::SearchOptions::default().window,
                 alpha: crate::planner::SearchOptions::default().alpha,
             },

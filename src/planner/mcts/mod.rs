@@ -141,7 +141,7 @@ impl MctsPlanner {
     }
 
     /// Rounds of `opts.batch` trials until `trials` are done, the root is terminal, or the next
-    /// round would end past the deadline. Returns the trials run.
+    /// round would end past the deadline. Returns the trials run and the plan ends valued.
     fn search(
         &self,
         tree: &mut Tree,
@@ -150,9 +150,9 @@ impl MctsPlanner {
         deadline: Option<Instant>,
         queue: &[Parcel],
         alpha: &[f64],
-    ) -> u32 {
+    ) -> (u32, u32) {
         let batch = self.opts.batch.max(1) as u32;
-        let mut done = 0u32;
+        let (mut done, mut ends) = (0u32, 0u32);
         while done < trials && !tree[ROOT].terminal {
             let k = batch.min(trials - done);
             // Stop when the next round, at the mean trial time so far, would end past the
@@ -168,9 +168,11 @@ impl MctsPlanner {
                     break;
                 }
             }
-            done += self.round(tree, k as usize, queue, alpha);
+            let (t, e) = self.round(tree, k as usize, queue, alpha);
+            done += t;
+            ends += e;
         }
-        done
+        (done, ends)
     }
 
     /// The path from `n` following the better child, to a leaf.
@@ -253,7 +255,9 @@ impl Planner for MctsPlanner {
         // outside the pool (the console's worker, `serve`, a bench) hands its work to the pool
         // and sleeps until it is back, a cross-thread wake-up per pass (a tenth of a cage
         // decision's time on one thread); from inside it, a pass on one thread runs in place.
-        let done = rayon::scope(|_| self.search(&mut tree, trials, start, deadline, queue, &alpha));
+        let (done, plan_ends) =
+            rayon::scope(|_| self.search(&mut tree, trials, start, deadline, queue, &alpha));
+        let budget_ms = deadline.map(|d| (d - start).as_secs_f64() * 1e3);
         if tree[ROOT].terminal && tree[ROOT].n_children == 0 && tree[ROOT].known {
             self.cache = None;
             return Decision {
@@ -262,21 +266,27 @@ impl Planner for MctsPlanner {
                     alpha,
                     trials: done,
                     reused: was_reused,
+                    plan_ends,
+                    budget_ms,
                     ..Default::default()
                 },
                 elapsed: start.elapsed(),
             };
         }
-        if budget.cap_binds()
-            && trials != u32::MAX
-            && !was_reused
-            && done < trials.div_ceil(4)
-            && !tree[ROOT].terminal
-        {
-            // Cut off by the cap before a quarter of its trials, in a fresh tree: a search that
-            // young ranks its moves on a visit or two each, so the policy's move is the better
-            // answer.
-            return self.fallback(bin, queue, alpha, done, was_reused, start);
+        // Under a time alone (anytime search) the set's trial count is the floor.
+        let floor = if trials == u32::MAX {
+            self.opts.default_trials
+        } else {
+            trials
+        };
+        let cut_short = budget.cap_binds() || (trials == u32::MAX && deadline.is_some());
+        if cut_short && !was_reused && done < floor.div_ceil(4) && !tree[ROOT].terminal {
+            // Cut off by the cap (or the time) before a quarter of its trials (or of the
+            // floor), in a fresh tree: a search that young ranks its moves on a visit or two
+            // each, so the policy's move is the better answer.
+            let mut d = self.fallback(bin, queue, alpha, (done, plan_ends), was_reused, start);
+            d.explanation.budget_ms = budget_ms;
+            return d;
         }
         let mut ranked: Vec<NodeId> = tree
             .children(ROOT)
@@ -285,7 +295,9 @@ impl Planner for MctsPlanner {
         ranked.sort_by(|&a, &b| tree.better(b, a, self.opts.choose));
         let Some(&chosen) = ranked.first() else {
             // Out of time before any trial reached a child: the policy's move.
-            return self.fallback(bin, queue, alpha, done, was_reused, start);
+            let mut d = self.fallback(bin, queue, alpha, (done, plan_ends), was_reused, start);
+            d.explanation.budget_ms = budget_ms;
+            return d;
         };
         let trajectories: Vec<Trajectory> = ranked
             .iter()
@@ -309,6 +321,8 @@ impl Planner for MctsPlanner {
                 trials: done,
                 reused: was_reused,
                 fell_back: false,
+                plan_ends,
+                budget_ms,
             },
             elapsed: start.elapsed(),
         }
@@ -321,7 +335,7 @@ impl MctsPlanner {
         bin: &Bin,
         queue: &[Parcel],
         alpha: Vec<f64>,
-        trials: u32,
+        (trials, plan_ends): (u32, u32),
         reused: bool,
         start: Instant,
     ) -> Decision {
@@ -334,6 +348,7 @@ impl MctsPlanner {
                     alpha,
                     trials,
                     reused,
+                    plan_ends,
                     ..Default::default()
                 },
                 elapsed: start.elapsed(),
@@ -359,6 +374,8 @@ impl MctsPlanner {
                 trials,
                 reused,
                 fell_back: true,
+                plan_ends,
+                budget_ms: None,
             },
             elapsed: start.elapsed(),
         }

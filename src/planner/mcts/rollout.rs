@@ -93,14 +93,14 @@ pub(super) struct Plan {
 impl MctsPlanner {
     /// [`LeafValue::Rollout`] and [`LeafValue::Mix`]: values each expanded (or stale) leaf by
     /// its whole plan, the policy's placements to the end of the queue (mixed with the critic's
-    /// V at the leaf for `Mix`).
+    /// V at the leaf for `Mix`). Returns the plans it completed: the plan ends it valued anew.
     pub(super) fn roll_out(
         &self,
         t: &Tree,
         jobs: &[NodeId],
         out: &mut [LeafEval],
         queue: &[Parcel],
-    ) {
+    ) -> u32 {
         // The critic at the leaf (`Mix`) values the leaf itself, so its rollout's states are not
         // the nodes' values and are not kept.
         let keep = !self.opts.leaf.values_the_leaf();
@@ -168,6 +168,7 @@ impl MctsPlanner {
                 keep_at: keep.then_some((from, pick)),
             });
         }
+        let new_ends = plans.len() as u32;
         let mut completed = self.complete(plans, queue).into_iter();
         for Leaf {
             i,
@@ -194,6 +195,7 @@ impl MctsPlanner {
                 Outcome::EndOfQueue(_) | Outcome::Full => unreachable!("only plans are rolled out"),
             }
         }
+        new_ends
     }
 
     /// Where the rollout of known node `n` can start: it follows the policy's most likely child

@@ -84,7 +84,16 @@ impl MctsPlanner {
 
     /// Builds and values the leaves `jobs` (not yet known): their bins from their parents',
     /// their candidates, and P_π and V in batched network passes, spread over the rayon pool.
-    pub(super) fn evaluate(&self, t: &Tree, jobs: &[NodeId], queue: &[Parcel]) -> Vec<LeafEval> {
+    /// Returns their evaluations and how many plan ends they valued anew: a new end of the
+    /// queue or full bin, a new leaf's completed plan (its rollout's end, or with
+    /// `--leaf critic` the leaf itself); not a re-visit, nor a stale node whose kept states
+    /// already reach a valued end.
+    pub(super) fn evaluate(
+        &self,
+        t: &Tree,
+        jobs: &[NodeId],
+        queue: &[Parcel],
+    ) -> (Vec<LeafEval>, u32) {
         struct Built {
             bin: Option<Bin>,
             reward: f64,
@@ -195,10 +204,18 @@ impl MctsPlanner {
                 }
             })
             .collect();
-        if self.opts.leaf.rolls_out() {
-            self.roll_out(t, jobs, &mut out, queue);
-        }
-        out
+        let ends_here = out
+            .iter()
+            .filter(|e| matches!(e.outcome, Outcome::EndOfQueue(_) | Outcome::Full))
+            .count() as u32;
+        let plans = if self.opts.leaf.rolls_out() {
+            self.roll_out(t, jobs, &mut out, queue)
+        } else {
+            out.iter()
+                .filter(|e| matches!(e.outcome, Outcome::Expanded { .. }))
+                .count() as u32
+        };
+        (out, ends_here + plans)
     }
 
     /// P_π and V of many states in batched network passes, one per thread's share
@@ -322,8 +339,14 @@ impl MctsPlanner {
 
     /// One round of up to `k` trials: descend with virtual losses until `k` paths or a leaf
     /// already taken this round, build and value the new leaves together, back every path up.
-    /// Returns the trials run.
-    pub(super) fn round(&self, t: &mut Tree, k: usize, queue: &[Parcel], alpha: &[f64]) -> u32 {
+    /// Returns the trials run and the plan ends they valued anew ([`Self::evaluate`]).
+    pub(super) fn round(
+        &self,
+        t: &mut Tree,
+        k: usize,
+        queue: &[Parcel],
+        alpha: &[f64],
+    ) -> (u32, u32) {
         let mut paths: Vec<Vec<NodeId>> = Vec::with_capacity(k);
         let mut leaves: Vec<NodeId> = Vec::new();
         while paths.len() < k {
@@ -346,7 +369,7 @@ impl MctsPlanner {
             .copied()
             .filter(|&n| !t[n].known || t[n].stale)
             .collect();
-        let evals = self.evaluate(t, &jobs, queue);
+        let (evals, ends) = self.evaluate(t, &jobs, queue);
         for (&n, e) in jobs.iter().zip(evals) {
             Self::apply(t, n, e);
         }
@@ -356,6 +379,6 @@ impl MctsPlanner {
         for path in &paths {
             t.back_up(path);
         }
-        paths.len() as u32
+        (paths.len() as u32, ends)
     }
 }

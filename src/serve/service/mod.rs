@@ -4,8 +4,8 @@
 //!
 //! It runs on tokio, one task per connection. A line's state sits behind a mutex that is held
 //! only to read a snapshot and to commit, never during a search. A search runs on tokio's
-//! blocking pool on a [`Search`] snapshot, holding a core (one permit per core) and the line's
-//! search gate. So while line 1 searches, a `status` or `scan` on line 1 and every request on
+//! blocking pool on a [`Search`] snapshot, holding a core (handed out earliest deadline first,
+//! with a slice of time: [`super::scheduler`]) and the line's search gate. So while line 1 searches, a `status` or `scan` on line 1 and every request on
 //! the other lines are answered at once. A second `plan` on a searching line waits for the
 //! gate only as long as its deadline allows, then gets the production policy's move, marked
 //! `fallback`.
@@ -33,9 +33,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use serde_json::json;
-use tokio::sync::Semaphore;
-
 use super::protocol::ProtoError;
+use super::scheduler::Cores;
 use crate::line::{Event, Line, LineView, Tally};
 use crate::record::Recorder;
 use connection::*;
@@ -63,9 +62,9 @@ struct Slot {
 pub struct Service {
     slots: Vec<Slot>,
     recorder: Option<Arc<Mutex<Recorder>>>,
-    /// One permit per core: a search's wall time is its CPU time, and a deadline is not lost
-    /// to time-sharing with the other lines' searches.
-    searches: Arc<Semaphore>,
+    /// The cores the searches share, earliest deadline first: a search's wall time is its CPU
+    /// time, and a deadline is not lost to time-sharing with the other lines' searches.
+    cores: Arc<Cores>,
     limits: Limits,
     /// Connections in `max_connections`' seats (all of them without a token; those that said
     /// `hello` with one).
@@ -108,16 +107,22 @@ impl Service {
                 })
                 .collect(),
             recorder,
-            searches: Arc::new(Semaphore::new(
+            cores: Cores::new(
                 std::thread::available_parallelism()
                     .map(|n| n.get())
                     .unwrap_or(1),
-            )),
+            ),
             limits,
             open: AtomicUsize::new(0),
             unauthed: AtomicUsize::new(0),
             refusals: Mutex::new(Bursts::default()),
         }
+    }
+
+    /// The searches share `n` cores instead of the machine's (`serve --cores`).
+    pub fn with_cores(mut self, n: usize) -> Self {
+        self.cores = Cores::new(n);
+        self
     }
 
     fn slot(&self, line: u32) -> Result<&Slot, ProtoError> {

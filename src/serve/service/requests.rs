@@ -9,6 +9,7 @@ use serde_json::{Value, json};
 use super::super::protocol::{Envelope, ProtoError, Request, error_reply, parse, reply, type_name};
 use super::super::roles::Role;
 use super::*;
+use crate::line::timing::TimeFrom;
 use crate::line::{Event, Mode, PlacedError, ScanError};
 use crate::parcel::Parcel;
 use crate::planner::Decision;
@@ -334,9 +335,15 @@ impl Service {
                 st.line.plan(&base)
             };
             match (id, planned) {
-                (Some(id), Some(p)) => {
-                    Ok(self.placement(st, line, req, id, p, deadline_ms, received))
-                }
+                (Some(id), Some(p)) => Ok(self.placement(
+                    st,
+                    line,
+                    req,
+                    id,
+                    p,
+                    (deadline_ms, None),
+                    received,
+                )),
                 _ => Err(Self::empty_queue(line)),
             }
         };
@@ -353,36 +360,35 @@ impl Service {
             .map(|dl| received + Duration::from_secs_f64((dl - reserve_ms(dl)).max(0.0) / 1e3));
         let wait = async {
             let gate = slot.gate.lock().await;
-            let permit = self.searches.clone().acquire_owned().await.ok()?;
-            Some((gate, permit))
+            let grant = self.cores.acquire(search_end).await;
+            Some((gate, grant))
         };
         let held = match search_end.and_then(|t| t.checked_sub(MIN_SEARCH)) {
             None if search_end.is_some() => None,
             None => wait.await,
             Some(t) => tokio::time::timeout_at(t.into(), wait).await.ok().flatten(),
         };
-        let cap = search_end.map(|t| t.saturating_duration_since(Instant::now()));
-        let Some((_gate, _permit)) = held else {
+        let left = search_end.map(|t| t.saturating_duration_since(Instant::now()));
+        let Some((_gate, grant)) = held else {
             return fallback(slot);
         };
-        if cap.is_some_and(|c| c < MIN_SEARCH) {
+        if left.is_some_and(|c| c < MIN_SEARCH) {
             return fallback(slot);
         }
-        let (search, base) = {
+        let (search, budget, from) = {
             let mut st = lock(&slot.state);
             match st.line.search() {
-                Some(s) => (s, st.line.cfg.budget),
+                Some(s) => {
+                    // The line's time (deadline, scan interval, --budget-ms or the set's
+                    // trials), cut to the scheduler's slice: `line::timing`.
+                    let (b, from) = st.line.budget_for(left, grant.slice);
+                    (s, b, from)
+                }
                 // The line was switched to PROD, or its queue emptied, while we waited.
                 None => return answer_now(&mut st, false),
             }
         };
-        // The deadline caps the line's budget; it does not replace it: a line on trials keeps
-        // its trials, and a search the cap cuts short answers with the policy's move (see
-        // `Budget::cap`).
-        let budget = match cap {
-            Some(c) => base.capped(c),
-            None => base,
-        };
+        let _core = grant.core;
         let ran = tokio::task::spawn_blocking(move || {
             let r = search.run(&budget);
             (search, r)
@@ -407,7 +413,15 @@ impl Service {
             ));
         }
         let id = search.parcel_id().to_string();
-        Ok(self.placement(&mut st, line, req, id, (d, ms), deadline_ms, received))
+        Ok(self.placement(
+            &mut st,
+            line,
+            req,
+            id,
+            (d, ms),
+            (deadline_ms, Some(from)),
+            received,
+        ))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -418,7 +432,7 @@ impl Service {
         req: &Option<Value>,
         id: String,
         (d, ms): (Decision, f64),
-        deadline_ms: Option<f64>,
+        (deadline_ms, from): (Option<f64>, Option<TimeFrom>),
         received: Instant,
     ) -> Value {
         let latency = received.elapsed().as_secs_f64() * 1e3;
@@ -436,6 +450,9 @@ impl Service {
                 "planner": st.line.planner_name(),
                 "fallback": e.fell_back,
                 "trials": e.trials,
+                "plan_ends": e.plan_ends,
+                "time_from": from.map(TimeFrom::as_str),
+                "budget_ms": e.budget_ms,
                 "reused": e.reused,
                 "ms": ms,
                 "latency_ms": latency,
