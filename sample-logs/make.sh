@@ -8,7 +8,7 @@ tmp=$(mktemp -d)
 "$bin" gen --preset pct-discrete --n 300 --seed 9 > "$tmp/pct-300.csv"
 # The production policy for 150 parcels, then switched to MPC by the command line.
 "$bin" run --stream "$tmp/jd-300.csv" --planner policy --switch-at 150 --force --record sample-logs/jd-policy-then-mpc.mcap
-# MPC-3D-BP throughout (n = 100 trials, N = 4).
+# MPC-3D-BP throughout (the compiled-in set's trials, N = 4).
 "$bin" run --stream "$tmp/jd-150.csv" --planner mpc --force --record sample-logs/jd-mpc.mcap
 # PCT's benchmark bin with its model.
 "$bin" run --stream "$tmp/pct-300.csv" --planner policy --bin 10x10x10 --model models/pct-discrete.json --force --record sample-logs/pct-policy.mcap

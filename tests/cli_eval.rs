@@ -405,3 +405,63 @@ fn kept_visits_run_fewer_new_trials_per_decision() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--no-reuse"));
 }
+
+#[test]
+fn eval_pareto_sweeps_the_searches_over_time_and_draws_the_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let stream = gen_stream(dir.path(), "jd-like", 120, 3);
+    let svg = dir.path().join("pareto.svg");
+    let json = dir.path().join("pareto.json");
+    let out = eval_with(
+        &stream,
+        // Five windows in five blocks: enough for a paired interval.
+        &[
+            "--methods",
+            "policy,policy-reorder,mpc",
+            "--window",
+            "20",
+            "--limit",
+            "5",
+        ],
+        &[
+            "--pareto",
+            "1,4",
+            "--pareto-svg",
+            svg.to_str().unwrap(),
+            "--pareto-json",
+            json.to_str().unwrap(),
+            "--threads",
+            "1",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("time sweep"), "{text}");
+    // The method table counts the plan ends each decision valued.
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("method") && l.contains("ends"))
+    );
+    let figure = std::fs::read_to_string(&svg).unwrap();
+    assert!(figure.starts_with("<svg") && figure.contains("policy-reorder"));
+    let sweep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let steps = sweep[0]["steps"].as_array().unwrap();
+    assert_eq!(sweep[0]["method"], "mpc");
+    assert_eq!(steps.len(), 2);
+    assert_eq!(steps[0]["budget_ms"], 1.0);
+    assert!(steps[0]["over_previous"].is_null());
+    assert!(steps[1]["over_previous"]["relative"].is_number());
+    // Greedy methods alone have nothing to sweep: said, not an empty table.
+    let none = eval_with(
+        &stream,
+        &["--methods", "policy", "--window", "20", "--limit", "1"],
+        &["--pareto", "2"],
+    );
+    assert!(!none.status.success());
+    assert!(String::from_utf8_lossy(&none.stderr).contains("none of --methods"));
+}

@@ -74,7 +74,11 @@ fn python_reads_every_sample_log_with_crc_checks_and_finds_every_topic_and_schem
                 log.display()
             );
         }
-        assert_eq!(v["metadata"], serde_json::json!(["packline"]));
+        // The configuration, and the end record a finished log closes with.
+        assert_eq!(
+            v["metadata"],
+            serde_json::json!(["packline", "packline-end"])
+        );
         for t in v["topics"].as_array().unwrap() {
             topics.insert(t.as_str().unwrap().to_string());
         }

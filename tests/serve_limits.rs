@@ -49,7 +49,9 @@ fn nothing_yet(c: &mut Conn) -> bool {
 /// closing note measures the latencies.)
 #[test]
 fn a_search_does_not_hold_its_line_or_the_others() {
-    let s = Server::start(&["--lines", "2", "--budget-ms", "5000"]);
+    // The scans come faster than a line's pace: --scan-share 0 keeps them from timing the
+    // search (a plan without a deadline is timed by the scan interval before --budget-ms).
+    let s = Server::start(&["--lines", "2", "--budget-ms", "5000", "--scan-share", "0"]);
     let mut a = Conn::open(&s.addr);
     for i in 0..5 {
         assert_eq!(scan(&mut a, 1, &format!("p{i}"))["type"], "ack");
@@ -67,6 +69,7 @@ fn a_search_does_not_hold_its_line_or_the_others() {
     assert_eq!(other["type"], "placement", "{other}");
     let second = b.call(json!({"type": "plan", "line": 1, "deadline_ms": 50}));
     assert_eq!(second["type"], "placement", "{second}");
+
     assert_eq!(
         second["fallback"], true,
         "a plan that cannot get the line's search falls back: {second}"

@@ -48,6 +48,20 @@ pub(crate) struct EvalArgs {
     /// (default: `policy` when it is among the methods).
     #[arg(long, value_parser = super::values::planner_name())]
     pub(crate) against: Option<String>,
+    /// The time sweep: run the searches among --methods again at each of these ms a decision
+    /// (anytime search, no trial cap), each step against the one before it window by window,
+    /// and print the table (e.g. `--pareto 3,10,30,100`). With --threads 1 each decision has a
+    /// core to itself, as on a line.
+    #[arg(long, value_delimiter = ',', value_parser = super::values::millis)]
+    pub(crate) pareto: Vec<f64>,
+    /// With --pareto: write the figure, utilization over ms a decision (log scale), every
+    /// method at --trials / --budget-ms a point (BPP-k and the policy among them), each
+    /// search's sweep a line.
+    #[arg(long, requires = "pareto", value_name = "FILE.svg")]
+    pub(crate) pareto_svg: Option<PathBuf>,
+    /// With --pareto: write the sweep as JSON.
+    #[arg(long, requires = "pareto", value_name = "FILE.json")]
+    pub(crate) pareto_json: Option<PathBuf>,
     /// Worker threads (default: all cores). The numbers do not depend on it.
     #[arg(long, value_parser = super::values::threads)]
     pub(crate) threads: Option<usize>,
@@ -175,12 +189,17 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
         super::progress::Runs::start(cfg.runs(stream.len(), a.methods.len()), "windows × methods");
     cfg.progress = progress.as_ref().map(|p| p.counter());
     let run = || evaluate(&stream, &table, &known, &a.methods, &cfg, &models);
-    let mut report = match a.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .context("starting worker threads")?
-            .install(run)?,
+    let pool = match a.threads {
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n.max(1))
+                .build()
+                .context("starting worker threads")?,
+        ),
+        None => None,
+    };
+    let mut report = match &pool {
+        Some(p) => p.install(run)?,
         None => run()?,
     };
     drop(progress);
@@ -197,10 +216,87 @@ pub(crate) fn exec(a: EvalArgs) -> Result<ExitCode> {
     if let Some(path) = &a.per_window {
         write_per_window(&report, path).with_context(|| format!("writing {}", path.display()))?;
     }
+    if !a.pareto.is_empty() {
+        pareto(&a, &report, &pool, || {
+            let searches: Vec<String> = a
+                .methods
+                .iter()
+                .filter(|m| {
+                    m.parse::<packline::planner::PlannerKind>()
+                        .is_ok_and(|k| k.is_search())
+                })
+                .cloned()
+                .collect();
+            packline::eval::sweep::time_sweep(
+                &stream, &table, &known, &searches, &a.pareto, &cfg, &models,
+            )
+        })?;
+    }
     let violations: usize = report.methods.iter().map(|m| m.violations).sum();
     if violations > 0 {
         eprintln!("packline eval: the verifier found {violations} violations");
         return Ok(ExitCode::FAILURE);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--pareto`: the time sweep's table, and its figure and JSON where asked.
+fn pareto(
+    a: &EvalArgs,
+    report: &packline::eval::EvalReport,
+    pool: &Option<rayon::ThreadPool>,
+    sweep: impl FnOnce() -> Result<Vec<packline::eval::sweep::Sweep>, packline::planner::PlannerError>
+    + Send,
+) -> Result<()> {
+    use packline::eval::figure::{Point, Series, pareto_svg};
+    let sweeps = match pool {
+        Some(p) => p.install(sweep)?,
+        None => sweep()?,
+    };
+    if sweeps.is_empty() {
+        anyhow::bail!(
+            "--pareto: none of --methods ({}) searches; the sweep times the searches (mpc, bfs, …)",
+            a.methods.join(",")
+        );
+    }
+    super::stdout::print(&packline::eval::sweep::render_sweep(&sweeps))?;
+    if let Some(path) = &a.pareto_svg {
+        let points: Vec<Point> = report
+            .methods
+            .iter()
+            .map(|m| Point {
+                name: m.name.clone(),
+                ms: m.ms_per_decision.median,
+                utilization: m.overall.utilization,
+            })
+            .collect();
+        let series: Vec<Series> = sweeps
+            .iter()
+            .map(|s| Series {
+                name: s.method.clone(),
+                points: s
+                    .steps
+                    .iter()
+                    .map(|st| {
+                        (
+                            st.report.ms_per_decision.median,
+                            st.report.overall.utilization,
+                        )
+                    })
+                    .collect(),
+            })
+            .collect();
+        let title = format!(
+            "Utilization over ms a decision: {} ({} windows)",
+            a.stream.display(),
+            report.windows
+        );
+        std::fs::write(path, pareto_svg(&title, &points, &series))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &a.pareto_json {
+        let text = serde_json::to_string_pretty(&sweeps)?;
+        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }

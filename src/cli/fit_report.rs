@@ -246,99 +246,31 @@ pub(crate) fn markdown(i: &Inputs<'_>) -> String {
 }
 
 /// Utilization against decision time (log scale) on the sealed tail: every method a point,
-/// `mpc`'s trials a line.
+/// `mpc`'s trials a line ([`packline::eval::figure`]).
 pub(crate) fn svg(
     lines: &[FitMethodLine],
     curve: &[(u32, FitMethodLine)],
     setting: &str,
 ) -> String {
-    let mut pts: Vec<(String, f64, f64)> = lines
+    use packline::eval::figure::{Point, Series, pareto_svg};
+    let points: Vec<Point> = lines
         .iter()
-        .map(|m| (m.name.clone(), m.ms.max(1e-4), m.utilization))
+        .map(|m| Point {
+            name: m.name.clone(),
+            ms: m.ms,
+            utilization: m.utilization,
+        })
         .collect();
-    let mut mpc_line: Vec<(f64, f64)> = curve
-        .iter()
-        .map(|(_, m)| (m.ms.max(1e-4), m.utilization))
-        .collect();
+    let mut mpc_line: Vec<(f64, f64)> = curve.iter().map(|(_, m)| (m.ms, m.utilization)).collect();
     if let Some(m) = lines.iter().find(|m| m.name == "mpc") {
-        mpc_line.push((m.ms.max(1e-4), m.utilization));
+        mpc_line.push((m.ms, m.utilization));
     }
-    pts.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let (w, h, pad) = (720.0, 440.0, 60.0);
-    let xs: Vec<f64> = pts
-        .iter()
-        .map(|p| p.1.log10())
-        .chain(mpc_line.iter().map(|p| p.0.log10()))
-        .collect();
-    let ys: Vec<f64> = pts
-        .iter()
-        .map(|p| p.2)
-        .chain(mpc_line.iter().map(|p| p.1))
-        .collect();
-    let (x0, x1) = (
-        xs.iter().cloned().fold(f64::INFINITY, f64::min).floor(),
-        xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max).ceil(),
-    );
-    let (y0, y1) = (
-        ys.iter().cloned().fold(f64::INFINITY, f64::min) - 0.02,
-        ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max) + 0.02,
-    );
-    let (x1, y1) = (
-        if x1 <= x0 { x0 + 1.0 } else { x1 },
-        if y1 <= y0 { y0 + 0.1 } else { y1 },
-    );
-    let px = |ms: f64| pad + (ms.log10() - x0) / (x1 - x0) * (w - 2.0 * pad);
-    let py = |u: f64| h - pad - (u - y0) / (y1 - y0) * (h - 2.0 * pad);
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"24\" font-size=\"14\">Utilization against decision time, sealed tail ({setting})</text>\n"
-    );
-    s.push_str(&format!(
-        "<line x1=\"{pad}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n<line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{}\" stroke=\"black\"/>\n",
-        h - pad, w - pad, h - pad, h - pad
-    ));
-    let mut e = x0;
-    while e <= x1 + 1e-9 {
-        let x = px(10f64.powf(e));
-        s.push_str(&format!(
-            "<line x1=\"{x:.1}\" y1=\"{}\" x2=\"{x:.1}\" y2=\"{}\" stroke=\"black\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n",
-            h - pad, h - pad + 5.0, h - pad + 20.0, 10f64.powf(e)
-        ));
-        e += 1.0;
-    }
-    for k in 0..=4 {
-        let u = y0 + (y1 - y0) * k as f64 / 4.0;
-        s.push_str(&format!(
-            "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{u:.3}</text>\n",
-            pad - 6.0,
-            py(u) + 4.0
-        ));
-    }
-    s.push_str(&format!(
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">ms a decision (median, log scale)</text>\n<text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">utilization</text>\n",
-        w / 2.0, h - 16.0, h / 2.0, h / 2.0
-    ));
-    if mpc_line.len() > 1 {
-        let path: Vec<String> = mpc_line
-            .iter()
-            .map(|(m, u)| format!("{:.1},{:.1}", px(*m), py(*u)))
-            .collect();
-        s.push_str(&format!(
-            "<polyline points=\"{}\" fill=\"none\" stroke=\"#c0392b\" stroke-width=\"2\"/>\n",
-            path.join(" ")
-        ));
-    }
-    for (name, ms, u) in &pts {
-        let color = match name.as_str() {
-            "mpc" => "#c0392b",
-            "policy" => "#2471a3",
-            "policy-reorder" => "#239b56",
-            _ => "#7f8c8d",
-        };
-        s.push_str(&format!(
-            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{color}\"/><text x=\"{:.1}\" y=\"{:.1}\">{name}</text>\n",
-            px(*ms), py(*u), px(*ms) + 6.0, py(*u) - 6.0
-        ));
-    }
-    s.push_str("</svg>\n");
-    s
+    pareto_svg(
+        &format!("Utilization against decision time, sealed tail ({setting})"),
+        &points,
+        &[Series {
+            name: "mpc".into(),
+            points: mpc_line,
+        }],
+    )
 }

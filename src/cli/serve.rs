@@ -196,8 +196,14 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
                 "lines": a.lines,
                 "planner": a.planner,
                 "lookahead": a.plan.lookahead,
-                "trials": a.plan.trials_run(&search),
+                // A line's time (`line::timing`): --trials fixes a count (else `null`: anytime
+                // search, the set's trials a floor).
+                "trials": a.plan.trials,
+                "trial_floor": search.default_trials,
                 "budget_ms": a.plan.budget_ms,
+                "scan_share": a.scan_share,
+                "max_decision_ms": a.max_decision_ms,
+                "cores": a.cores,
                 "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
                 "critic": models.critic_source.clone(),
                 "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),

@@ -60,6 +60,25 @@ pub fn render_table(r: &EvalReport) -> String {
             m.violations
         ));
     }
+    // A trial's cost in policy decisions, from this run: a search's ms a decision over its
+    // trials a decision, over the policy's ms a decision.
+    if let Some(p) = r
+        .methods
+        .iter()
+        .find(|m| m.name == "policy")
+        .filter(|p| p.ms_per_decision.median > 0.0)
+    {
+        for m in r.methods.iter().filter(|m| m.trials_per_decision > 0.0) {
+            let per_trial = m.ms_per_decision.median / m.trials_per_decision;
+            s.push_str(&format!(
+                "trial cost: {} {:.4} ms a trial (median ms / mean trials) = {:.1} policy decisions ({:.4} ms)\n",
+                m.name,
+                per_trial,
+                per_trial / p.ms_per_decision.median,
+                p.ms_per_decision.median
+            ));
+        }
+    }
     if let Some(first) = r.paired.first() {
         s.push_str(&format!(
             "\nrelative to {} (utilization, window by window; [95% interval]: a paired t interval over blocks of windows whose starts share a stretch of {} parcels, adjacent blocks' covariance counted; windows ahead / behind; blocks):\n",

@@ -78,30 +78,34 @@ pub struct ScanClock {
 
 /// Gaps the scan interval is the median of.
 const GAPS: usize = 16;
+/// Gaps shorter than this are a burst (a controller filling the queue at start-up or after a
+/// stop), not the line's pace, and are not counted.
+const MIN_GAP_MS: f64 = 10.0;
 
 impl ScanClock {
     /// A scan arrived at `at`.
     pub fn scanned(&mut self, at: Instant) {
         if let Some(last) = self.last {
-            if self.gaps_ms.len() == GAPS {
-                self.gaps_ms.pop_front();
+            let gap = at.saturating_duration_since(last).as_secs_f64() * 1e3;
+            if gap >= MIN_GAP_MS {
+                if self.gaps_ms.len() == GAPS {
+                    self.gaps_ms.pop_front();
+                }
+                self.gaps_ms.push_back(gap);
             }
-            self.gaps_ms
-                .push_back(at.saturating_duration_since(last).as_secs_f64() * 1e3);
         }
         self.last = Some(at);
     }
 
-    /// The median of the last gaps between scans, in ms, once there are 3 of them (a burst of
-    /// scans at start-up says nothing of the line's pace; 0 is never an interval).
+    /// The median of the last gaps between scans, in ms, once there are 3 of them (gaps under
+    /// 10 ms, a burst of scans, say nothing of the line's pace and are left out).
     pub fn interval_ms(&self) -> Option<f64> {
         if self.gaps_ms.len() < 3 {
             return None;
         }
         let mut g: Vec<f64> = self.gaps_ms.iter().copied().collect();
         g.sort_by(f64::total_cmp);
-        let m = super::stats::quantile(&g, 0.5);
-        (m > 0.0).then_some(m)
+        Some(super::stats::quantile(&g, 0.5))
     }
 }
 
@@ -118,11 +122,8 @@ pub fn choose(
 ) -> (Budget, TimeFrom) {
     let cut = |d: Duration| share.map_or(d, |s| d.min(s));
     if configured.trials.is_some() {
-        let cap = match (deadline_left, share) {
-            (Some(d), Some(s)) => Some(d.min(s)),
-            (d, s) => d.or(s),
-        };
-        let b = match cap {
+        // A fixed count is for reproducible runs: only the deadline caps it, not the share.
+        let b = match deadline_left {
             Some(c) => configured.capped(c),
             None => *configured,
         };
@@ -168,7 +169,10 @@ mod tests {
             ..Budget::default()
         };
         let (b, from) = choose(&timed, Some(ms(70)), Some(400.0), &p, None);
-        assert_eq!((b.time, b.trials, from), (Some(ms(70)), None, TimeFrom::Deadline));
+        assert_eq!(
+            (b.time, b.trials, from),
+            (Some(ms(70)), None, TimeFrom::Deadline)
+        );
         let (b, from) = choose(&timed, None, Some(400.0), &p, None);
         assert_eq!((b.time, from), (Some(ms(200)), TimeFrom::ScanInterval));
         let (b, from) = choose(&timed, None, None, &p, None);
@@ -180,16 +184,22 @@ mod tests {
             scan_share: 0.0,
             ..p
         };
-        assert_eq!(choose(&timed, None, Some(400.0), &off, None).1, TimeFrom::Budget);
+        assert_eq!(
+            choose(&timed, None, Some(400.0), &off, None).1,
+            TimeFrom::Budget
+        );
         let low = TimePolicy {
             ceiling_ms: 50.0,
             ..p
         };
-        assert_eq!(choose(&timed, None, Some(400.0), &low, None).0.time, Some(ms(50)));
+        assert_eq!(
+            choose(&timed, None, Some(400.0), &low, None).0.time,
+            Some(ms(50))
+        );
     }
 
     #[test]
-    fn trials_stay_a_count_that_the_deadline_and_the_share_only_cap() {
+    fn trials_stay_a_count_that_only_the_deadline_caps() {
         let p = TimePolicy::default();
         let fixed = Budget {
             trials: Some(300),
@@ -197,7 +207,9 @@ mod tests {
         };
         let (b, from) = choose(&fixed, Some(ms(70)), Some(400.0), &p, Some(ms(30)));
         assert_eq!(from, TimeFrom::Trials);
-        assert_eq!((b.trials, b.time, b.cap), (Some(300), None, Some(ms(30))));
+        assert_eq!((b.trials, b.time, b.cap), (Some(300), None, Some(ms(70))));
+        // Without a deadline nothing cuts it: the same count as `run --trials 300`.
+        assert_eq!(choose(&fixed, None, None, &p, Some(ms(30))).0, fixed);
         assert_eq!(choose(&fixed, None, None, &p, None).0, fixed);
     }
 
@@ -223,11 +235,15 @@ mod tests {
         // One long pause does not move the median.
         c.scanned(t0 + ms(9300));
         assert_eq!(c.interval_ms(), Some(400.0));
-        // A burst of scans at once is not a pace.
+        // A burst of scans at once is not a pace, nor does it move one.
         let mut burst = ScanClock::default();
-        for _ in 0..10 {
-            burst.scanned(t0);
+        for k in 0..10 {
+            burst.scanned(t0 + Duration::from_micros(k * 50));
         }
         assert_eq!(burst.interval_ms(), None);
+        for k in 0..8 {
+            c.scanned(t0 + ms(9300) + Duration::from_micros(k * 50));
+        }
+        assert_eq!(c.interval_ms(), Some(400.0));
     }
 }

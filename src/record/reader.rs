@@ -259,6 +259,57 @@ pub fn inspect_json(c: &LogContents) -> serde_json::Value {
     })
 }
 
+/// What line `line`'s searched decisions did: how many, their trials and plan ends valued
+/// (median and 10th percentile), their ms and the share of the time given that they used;
+/// `None` when it searched none.
+fn search_summary(c: &LogContents, line: u32) -> Option<String> {
+    let q = crate::line::stats::quantile;
+    let (mut trials, mut ends, mut ms, mut used) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut fell = 0usize;
+    for m in c
+        .messages
+        .iter()
+        .filter(|m| m.line() == Some(line) && m.kind() == Some(Topic::Decision))
+    {
+        let Some(v) = m.json() else { continue };
+        let e = &v["decision"]["explanation"];
+        let t = e["trials"].as_f64().unwrap_or(0.0);
+        if e["fell_back"] == true {
+            fell += 1;
+        }
+        if t <= 0.0 {
+            continue;
+        }
+        trials.push(t);
+        ends.push(e["plan_ends"].as_f64().unwrap_or(0.0));
+        let took = v["ms"].as_f64().unwrap_or(0.0);
+        ms.push(took);
+        if let Some(b) = e["budget_ms"].as_f64().filter(|&b| b > 0.0) {
+            used.push(took / b);
+        }
+    }
+    if trials.is_empty() {
+        return None;
+    }
+    for v in [&mut trials, &mut ends, &mut ms, &mut used] {
+        v.sort_by(f64::total_cmp);
+    }
+    Some(format!(
+        "{} decisions searched, {fell} fell back; trials p50 {:.0} p10 {:.0}, plan ends valued p50 {:.0} p10 {:.0}, ms p50 {:.2}{}",
+        trials.len(),
+        q(&trials, 0.5),
+        q(&trials, 0.1),
+        q(&ends, 0.5),
+        q(&ends, 0.1),
+        q(&ms, 0.5),
+        if used.is_empty() {
+            String::new()
+        } else {
+            format!(", {:.0}% of the time given (p50)", 100.0 * q(&used, 0.5))
+        }
+    ))
+}
+
 /// What `packline inspect` prints, and whether the file was whole.
 pub fn inspect(c: &LogContents) -> (String, bool) {
     use std::fmt::Write;
@@ -358,6 +409,9 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
         }
         if !cut.is_empty() {
             let _ = writeln!(s, "  line {line} not full: {}", cut.join("; "));
+        }
+        if let Some(d) = search_summary(c, *line) {
+            let _ = writeln!(s, "  line {line} searches: {d}");
         }
         let switches: Vec<String> = c
             .messages

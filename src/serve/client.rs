@@ -449,10 +449,10 @@ async fn feed_once(
         let count = |k: &str| v[k].as_u64().unwrap_or(0).min(u32::MAX as u64) as u32;
         r.trials.push(count("trials"));
         r.plan_ends.push(count("plan_ends"));
-        if let (Some(ms), Some(b)) = (v["ms"].as_f64(), v["budget_ms"].as_f64()) {
-            if b > 0.0 {
-                r.used.push(ms / b);
-            }
+        if let (Some(ms), Some(b)) = (v["ms"].as_f64(), v["budget_ms"].as_f64())
+            && b > 0.0
+        {
+            r.used.push(ms / b);
         }
         let Some(p) = v["placement"].as_object() else {
             let v = c.expect(&request::bin_closed(line, "full")).await?;

@@ -51,18 +51,42 @@ pub(super) fn candidates(f: &mut Frame, app: &App, view: Option<&LineView>, area
                 if e.fell_back { ", FELL BACK" } else { "" }
             );
             let fell = if e.fell_back { ", FELL BACK" } else { "" };
+            // The time it had and how much of it the search used, and the plan ends it valued
+            // (where the log says: older logs do not).
+            let extra = if searched {
+                let ends = if e.plan_ends > 0 {
+                    format!(", {} ends", e.plan_ends)
+                } else {
+                    String::new()
+                };
+                let of = e
+                    .budget_ms
+                    .filter(|&b| b > 0.0)
+                    .map(|b| format!(" of {b:.0} ({:.0}%)", 100.0 * v.ms / b))
+                    .unwrap_or_default();
+                format!("{of}{ends}")
+            } else {
+                String::new()
+            };
             let cost = if searched {
                 format!("{} trials, {:.1} ms", e.trials, v.ms)
             } else {
                 format!("{:.1} ms", v.ms)
             };
-            vec![
+            let mut titles = Vec::new();
+            if !extra.is_empty() {
+                titles.push(format!(" {what}{of} (placed): {cost}{extra}{flags} "));
+                titles.push(format!(" {what}{of}: {cost}{extra}{fell} "));
+            }
+            titles.extend([
                 format!(" {what}{of} (placed): {cost}{flags} "),
                 format!(" {what}{of}: {cost}{fell} "),
                 format!(" {what}{of} "),
+                format!(" {cost}{extra}{fell} "),
                 format!(" {cost}{fell} "),
                 " candidates ".to_string(),
-            ]
+            ]);
+            titles
         }
         None => vec![" candidates ".to_string()],
     };

@@ -146,29 +146,46 @@ impl MctsPlanner {
         &self,
         tree: &mut Tree,
         trials: u32,
-        start: Instant,
         deadline: Option<Instant>,
         queue: &[Parcel],
         alpha: &[f64],
     ) -> (u32, u32) {
         let batch = self.opts.batch.max(1) as u32;
         let (mut done, mut ends) = (0u32, 0u32);
+        // The pace a round is planned at: the dearest trial seen after the first round (which
+        // builds the root and rolls out its first plan, dearer than the trials after it), so a
+        // round of new leaves after one of re-visits does not run past the deadline.
+        let (mut first, mut worst) = (Duration::ZERO, Duration::ZERO);
         while done < trials && !tree[ROOT].terminal {
-            let k = batch.min(trials - done);
-            // Stop when the next round, at the mean trial time so far, would end past the
-            // deadline: the decision then lands inside its budget, not one round after it.
+            let mut k = batch.min(trials - done);
+            // Under a deadline, the next round is cut to the trials that fit before it at that
+            // pace, and none is started that would end past it: the decision then lands inside
+            // its budget, not one round after it.
             if let Some(d) = deadline {
                 let now = Instant::now();
-                let mean = if done == 0 {
-                    Duration::ZERO
-                } else {
-                    (now - start) / done
-                };
-                if now + mean * k >= d {
+                if now >= d {
                     break;
                 }
+                let pace = if worst.is_zero() { first } else { worst };
+                if done == 0 {
+                    // Nothing measured yet: one trial first, to learn the pace.
+                    k = 1;
+                } else if !pace.is_zero() {
+                    let fit = ((d - now).as_secs_f64() / pace.as_secs_f64()).floor();
+                    if fit < 1.0 {
+                        break;
+                    }
+                    k = k.min(fit as u32);
+                }
             }
+            let t0 = Instant::now();
             let (t, e) = self.round(tree, k as usize, queue, alpha);
+            let per_trial = t0.elapsed() / t.max(1);
+            if done == 0 {
+                first = per_trial;
+            } else {
+                worst = worst.max(per_trial);
+            }
             done += t;
             ends += e;
         }
@@ -256,7 +273,7 @@ impl Planner for MctsPlanner {
         // and sleeps until it is back, a cross-thread wake-up per pass (a tenth of a cage
         // decision's time on one thread); from inside it, a pass on one thread runs in place.
         let (done, plan_ends) =
-            rayon::scope(|_| self.search(&mut tree, trials, start, deadline, queue, &alpha));
+            rayon::scope(|_| self.search(&mut tree, trials, deadline, queue, &alpha));
         let budget_ms = deadline.map(|d| (d - start).as_secs_f64() * 1e3);
         if tree[ROOT].terminal && tree[ROOT].n_children == 0 && tree[ROOT].known {
             self.cache = None;

@@ -665,3 +665,41 @@ fn critics_apart_value_the_plan_end_by_their_ensemble() {
     let other = pack(&mut planner(&m, true).with_critics(vec![a]), &s, &budget);
     assert_ne!(placements(&mine), placements(&other));
 }
+
+/// Plan ends count what informs: each is at most one trial, and a fresh search values at least
+/// one. On the stream's last parcel (a queue of one: every child of the root is a plan end) they
+/// are at most the root's candidates however many trials run: re-visits are not counted.
+#[test]
+fn plan_ends_count_new_ends_not_re_visits() {
+    let s = stream();
+    let m = model(&s);
+    let ds = pack(&mut planner(&m, false), &s, &trials(40));
+    for d in &ds {
+        let e = &d.explanation;
+        assert!(
+            e.plan_ends <= e.trials,
+            "{} ends in {} trials",
+            e.plan_ends,
+            e.trials
+        );
+        if e.trials > 0 {
+            assert!(e.plan_ends > 0);
+        }
+    }
+    let cfg = PackConfig::for_bin(BinSpec {
+        l: 10,
+        w: 10,
+        h: 10,
+    });
+    let last = &s[s.len() - 1..];
+    let bin = Bin::new(cfg.bin);
+    let cands = bin.candidates(&last[0], &cfg).placements.len() as u32;
+    let d = planner(&m, false).decide(&bin, last, &trials(4000));
+    let e = &d.explanation;
+    assert_eq!(e.trials, 4000);
+    assert!(
+        e.plan_ends > 0 && e.plan_ends <= cands,
+        "{} ends, {cands} candidates",
+        e.plan_ends
+    );
+}

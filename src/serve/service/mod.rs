@@ -32,7 +32,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
-use serde_json::json;
 use super::protocol::ProtoError;
 use super::scheduler::Cores;
 use crate::line::{Event, Line, LineView, Tally};
@@ -41,6 +40,7 @@ use connection::*;
 pub use limits::*;
 use mailbox::*;
 pub use refusals::*;
+use serde_json::json;
 
 /// What the service keeps for one line.
 struct LineState {

@@ -335,15 +335,9 @@ impl Service {
                 st.line.plan(&base)
             };
             match (id, planned) {
-                (Some(id), Some(p)) => Ok(self.placement(
-                    st,
-                    line,
-                    req,
-                    id,
-                    p,
-                    (deadline_ms, None),
-                    received,
-                )),
+                (Some(id), Some(p)) => {
+                    Ok(self.placement(st, line, req, id, p, (deadline_ms, None), received))
+                }
                 _ => Err(Self::empty_queue(line)),
             }
         };
