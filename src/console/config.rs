@@ -188,19 +188,23 @@ pub fn find(themes: &[Theme], name: &str) -> Result<Theme, ConfigError> {
 mod tests {
     use super::*;
 
-    /// Every `config.toml` example of the README parses as written, `[site]` included.
+    /// Every `config.toml` example of the guides (the operator's and the integrator's, where
+    /// the README's sections went) parses as written, `[site]` included.
     #[test]
-    fn the_readme_config_examples_parse() {
-        let readme = include_str!("../../README.md");
-        let blocks: Vec<&str> = readme
-            .split("```toml\n")
-            .skip(1)
+    fn the_guides_config_examples_parse() {
+        let guides = [
+            include_str!("../../docs/guide/operator.md"),
+            include_str!("../../docs/guide/integrator.md"),
+        ];
+        let blocks: Vec<&str> = guides
+            .iter()
+            .flat_map(|g| g.split("```toml\n").skip(1))
             .map(|b| b.split("```").next().unwrap_or(""))
             .collect();
-        assert!(blocks.len() >= 2, "the README has its config examples");
+        assert!(blocks.len() >= 2, "the guides have their config examples");
         let mut sites = 0;
         for b in blocks {
-            let c = parse(b, Path::new("README.md")).unwrap_or_else(|e| panic!("{e}\n{b}"));
+            let c = parse(b, Path::new("docs/guide")).unwrap_or_else(|e| panic!("{e}\n{b}"));
             sites += c.site.controllers.len();
         }
         assert!(sites >= 2, "the [site] example names its controllers");
