@@ -301,9 +301,14 @@ impl Planner for MctsPlanner {
             // Cut off by the cap (or the time) before a quarter of its trials (or of the
             // floor), in a fresh tree: a search that young ranks its moves on a visit or two
             // each, so the policy's move is the better answer.
-            let mut d = self.fallback(bin, queue, alpha, (done, plan_ends), was_reused, start);
-            d.explanation.budget_ms = budget_ms;
-            return d;
+            return self.fallback(
+                bin,
+                queue,
+                alpha,
+                (done, plan_ends, budget_ms),
+                was_reused,
+                start,
+            );
         }
         let mut ranked: Vec<NodeId> = tree
             .children(ROOT)
@@ -312,9 +317,14 @@ impl Planner for MctsPlanner {
         ranked.sort_by(|&a, &b| tree.better(b, a, self.opts.choose));
         let Some(&chosen) = ranked.first() else {
             // Out of time before any trial reached a child: the policy's move.
-            let mut d = self.fallback(bin, queue, alpha, (done, plan_ends), was_reused, start);
-            d.explanation.budget_ms = budget_ms;
-            return d;
+            return self.fallback(
+                bin,
+                queue,
+                alpha,
+                (done, plan_ends, budget_ms),
+                was_reused,
+                start,
+            );
         };
         let trajectories: Vec<Trajectory> = ranked
             .iter()
@@ -352,7 +362,7 @@ impl MctsPlanner {
         bin: &Bin,
         queue: &[Parcel],
         alpha: Vec<f64>,
-        (trials, plan_ends): (u32, u32),
+        (trials, plan_ends, budget_ms): (u32, u32, Option<f64>),
         reused: bool,
         start: Instant,
     ) -> Decision {
@@ -366,6 +376,7 @@ impl MctsPlanner {
                     trials,
                     reused,
                     plan_ends,
+                    budget_ms,
                     ..Default::default()
                 },
                 elapsed: start.elapsed(),
@@ -392,7 +403,7 @@ impl MctsPlanner {
                 reused,
                 fell_back: true,
                 plan_ends,
-                budget_ms: None,
+                budget_ms,
             },
             elapsed: start.elapsed(),
         }
