@@ -56,8 +56,12 @@ fn completions_and_the_man_page_name_every_command() {
         &man[..200.min(man.len())]
     );
     for cmd in &cmds {
-        assert!(man.contains(cmd.as_str()), "the man page lacks {cmd}");
+        // roff writes a hyphen as `\-`.
+        let roffed = cmd.replace('-', "\\-");
+        assert!(man.contains(&roffed), "the man page lacks {cmd}");
     }
+    // Nothing is escaped twice (`\\\-\\\-token-file` read literally by man).
+    assert!(!man.contains("\\\\\\-"), "a doubly escaped hyphen");
     for section in [
         ".SH KEYS",
         ".SH FILES",

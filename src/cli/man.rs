@@ -95,7 +95,7 @@ fn extra(page_name: &str) -> String {
                     "The learned models compiled into packline (--model and --gopt-model give others).",
                 ),
                 s(
-                    "TOKEN FILE (serve \\-\\-token-file)",
+                    "TOKEN FILE (serve --token-file)",
                     "One bare token (every role), or lines ROLE NAME TOKEN with ROLE viewer, operator or controller; # starts a comment.",
                 ),
             ],

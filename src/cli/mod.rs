@@ -1,6 +1,7 @@
 //! The command line: one file per command, each with its `Args` and what it does; `main.rs`
 //! only calls [`main`].
 
+mod ab_sim;
 mod args;
 mod average;
 mod check;
@@ -104,6 +105,10 @@ const EXAMPLES: &[(&str, &str)] = &[
         "  packline layout --lines 8 > layout.json   import it in Foxglove (Layout → Import from file)",
     ),
     (
+        "ab-sim",
+        "  packline run --stream s.csv --planner mpc --seed 1 --json > a.jsonl\n  packline run --stream s.csv --planner mpc --seed 2 --json > b.jsonl\n  packline ab-sim --prod a.jsonl --mpc b.jsonl --shifts 1000 --svg aa.svg   the A/A\n  packline ab-sim --prod a.jsonl --mpc b.jsonl --effect-pp 5                 an A/B of +5 pp",
+    ),
+    (
         "completions",
         "  packline completions bash > ~/.local/share/bash-completion/completions/packline",
     ),
@@ -149,6 +154,9 @@ enum Command {
     Site(site::SiteArgs),
     /// The Foxglove layout for a log of K lines, on stdout (`packline layout --lines 8 > layout.json`).
     Layout(layout::LayoutArgs),
+    /// How often the console's A/B verdict errs when read after every bin: shifts resampled from
+    /// two `run --json` runs on one stream (A/A, or A/B with `--effect-pp`).
+    AbSim(ab_sim::AbSimArgs),
     /// Shell completions on stdout (`packline completions bash > …/completions/packline`).
     Completions(completions::CompletionsArgs),
     /// The man pages (roff): the main one on stdout (`packline man > packline.1 && man -l
@@ -191,6 +199,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Gen(a) => generate::exec(a),
         Command::Check(a) => check::exec(a),
         Command::Layout(a) => layout::exec(a),
+        Command::AbSim(a) => ab_sim::exec(a),
         Command::Completions(a) => completions::exec(a),
         Command::Man(a) => man::exec(a),
     }

@@ -91,6 +91,8 @@ pub struct App {
     pub selected: usize,
     pub confirm: Option<Confirm>,
     pub help: bool,
+    /// Rows the help panel is scrolled down by (j/k, PgDn/PgUp while it is open).
+    pub help_scroll: u16,
     pub paused: bool,
     pub speed: f64,
     /// Whether colours are drawn (the theme is not mono and the terminal gets colour).
@@ -157,6 +159,7 @@ impl App {
             selected: 0,
             confirm: None,
             help: false,
+            help_scroll: 0,
             paused: false,
             speed: 1.0,
             color: ColorMode::auto() != ColorMode::None,
@@ -545,14 +548,18 @@ impl App {
             return vec![];
         }
         if self.help {
+            // q quits here too, as the footer says; Esc and ? close the help.
             match action {
-                Action::No | Action::Help | Action::Quit if k.code != KeyCode::Char('c') => {
-                    self.help = false;
-                    return vec![];
-                }
+                Action::No | Action::Help => self.help = false,
                 Action::Quit => return vec![Command::Quit],
-                _ => return vec![],
+                Action::NextCandidate => self.help_scroll = self.help_scroll.saturating_add(1),
+                Action::PrevCandidate => self.help_scroll = self.help_scroll.saturating_sub(1),
+                Action::PageDown => self.help_scroll = self.help_scroll.saturating_add(10),
+                Action::PageUp => self.help_scroll = self.help_scroll.saturating_sub(10),
+                Action::Redraw => return vec![Command::Redraw],
+                _ => {}
             }
+            return vec![];
         }
         match action {
             Action::Quit => vec![Command::Quit],

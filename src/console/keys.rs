@@ -249,7 +249,7 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "j ↓",
         hint: None,
-        what: "next candidate (highlighted on the height map)",
+        what: "next candidate (highlighted on the height map); the next row of the site overview; scrolls the help and the events",
         codes: &[KeyCode::Char('j'), KeyCode::Down],
         ctrl: &[],
         action: Action::NextCandidate,
@@ -259,7 +259,7 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "k ↑",
         hint: None,
-        what: "previous candidate",
+        what: "previous candidate, row, or scroll up",
         codes: &[KeyCode::Char('k'), KeyCode::Up],
         ctrl: &[],
         action: Action::PrevCandidate,
@@ -383,7 +383,7 @@ pub const KEYS: &[Binding] = &[
         codes: &[KeyCode::Char('y'), KeyCode::Enter],
         ctrl: &[],
         action: Action::Yes,
-        screens: LINES,
+        screens: &[Screen::Live, Screen::Attached, Screen::Site],
         in_help: true,
     },
     Binding {
@@ -487,6 +487,57 @@ pub fn hints_but(screen: Screen, denied: &[Action]) -> String {
         .join(" · ")
 }
 
+/// The hints every footer keeps, however narrow: `? help · q quit`.
+pub const ESSENTIAL: [&str; 2] = ["? help", "q quit"];
+
+/// The footer's hints on `screen` but those of `denied`, with `extra` hints first (e.g. `Esc
+/// overview`, kept as essential), in the longest form that fits `room` columns: every hint in
+/// words; else the keys alone (`Tab/1-9 m space +/- t e`) before `? help · q quit` in words;
+/// else fewer keys, the last of the table's order first to go. `? help · q quit` (and `extra`)
+/// always stay, even where they do not fit.
+pub fn hints_fitting(screen: Screen, denied: &[Action], extra: &[&str], room: usize) -> String {
+    let all: Vec<&str> = KEYS
+        .iter()
+        .filter(|b| b.screens.contains(&screen) && !denied.contains(&b.action))
+        .filter_map(|b| b.hint)
+        .collect();
+    let (essential, rest): (Vec<&str>, Vec<&str>) = all.iter().partition(|h| ESSENTIAL.contains(h));
+    let tail: Vec<&str> = extra.iter().copied().chain(essential).collect();
+    fit_hints(rest, &tail, room)
+}
+
+/// `rest` then `tail` in the longest form that fits `room`, as [`hints_fitting`] words it:
+/// `tail` always stays in words; `rest` goes to its keys alone, then loses its last hints.
+pub fn fit_hints(mut rest: Vec<&str>, tail: &[&str], room: usize) -> String {
+    let join = |rest: &[&str], words: bool| -> String {
+        let head = if words {
+            rest.join(" · ")
+        } else {
+            rest.iter()
+                .map(|h| h.rsplit_once(' ').map_or(*h, |(k, _)| k))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        std::iter::once(head)
+            .filter(|h| !h.is_empty())
+            .chain(std::iter::once(tail.join(" · ")))
+            .collect::<Vec<_>>()
+            .join(" · ")
+    };
+    let fits = |t: &String| t.chars().count() <= room;
+    let words = join(&rest, true);
+    if fits(&words) {
+        return words;
+    }
+    loop {
+        let short = join(&rest, false);
+        if fits(&short) || rest.is_empty() {
+            return short;
+        }
+        rest.pop();
+    }
+}
+
 /// The same hints by their keys alone (`Tab/1-9 m space +/- t ? q`), for a narrow status bar:
 /// every key of the screen stays, only the words go.
 pub fn short_hints(screen: Screen) -> String {
@@ -570,6 +621,44 @@ mod tests {
             help(Screen::Replay)
                 .iter()
                 .all(|(_, w)| !w.contains("answer"))
+        );
+    }
+
+    #[test]
+    fn every_footer_keeps_help_and_quit_dropping_the_lower_hints_first() {
+        for screen in [Screen::Live, Screen::Attached, Screen::Replay, Screen::Site] {
+            for room in [0, 10, 20, 30, 40, 60, 80, 120, 200] {
+                let h = hints_fitting(screen, &[], &[], room);
+                assert!(h.ends_with("? help · q quit"), "{screen:?} {room}: {h}");
+                assert!(h.chars().count() <= room.max(15), "{screen:?} {room}: {h}");
+            }
+        }
+        assert_eq!(
+            hints_fitting(Screen::Live, &[], &[], 200),
+            "Tab/1-9 line · m mode · space pause · +/- speed · t theme · e events · ? help · q quit"
+        );
+        assert_eq!(
+            hints_fitting(Screen::Live, &[], &[], 60),
+            "Tab/1-9 m space +/- t e · ? help · q quit"
+        );
+        assert_eq!(
+            hints_fitting(Screen::Live, &[], &[], 30),
+            "Tab/1-9 m · ? help · q quit"
+        );
+        // A viewer's footer offers no `m`; the site's line view keeps its way back.
+        let viewer = hints_fitting(
+            Screen::Attached,
+            &[Action::SwitchMode],
+            &["Esc overview"],
+            80,
+        );
+        assert!(
+            !viewer.contains("m mode") && viewer.ends_with("Esc overview · ? help · q quit"),
+            "{viewer}"
+        );
+        assert_eq!(
+            hints_fitting(Screen::Attached, &[], &["Esc overview"], 0),
+            "Esc overview · ? help · q quit"
         );
     }
 

@@ -19,7 +19,6 @@ use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
 use super::app::{App, Command, Link};
 use super::keys::Action;
-use super::worker::WorkerCommand;
 use crate::line::{Mode, ab};
 use crate::serve::site::LineRow;
 
@@ -54,8 +53,8 @@ pub struct Overview {
     pub prompt: Option<Prompt>,
     /// The selected row among those shown.
     pub row: usize,
-    /// What the last command said.
-    pub said: Option<String>,
+    /// What the last command said, and when: shown for [`SAID_FOR`], then the keys again.
+    pub said: Option<(String, std::time::Instant)>,
 }
 
 /// One row: the line (index into the app's lines), the shared row, and the overview's own
@@ -74,11 +73,7 @@ pub struct SiteRow {
 
 /// The A/B of service `c`'s lines: (MPC − PROD, paired).
 fn service_delta(app: &App, c: usize) -> Option<(f64, bool)> {
-    let lines: Vec<usize> = (0..app.names.len())
-        .filter(|&i| app.controller_of.get(i) == Some(&c))
-        .collect();
-    let hist: Vec<&[crate::line::ClosedBin]> =
-        lines.iter().map(|&i| app.history[i].as_slice()).collect();
+    let hist = service_lines(app, c);
     if app.paired {
         return ab::paired(&hist).and_then(|p| p.interval.map(|_| (p.delta, true)));
     }
@@ -87,16 +82,74 @@ fn service_delta(app: &App, c: usize) -> Option<(f64, bool)> {
     (prod.bins > 0 && mpc.bins > 0).then_some((mpc.utilization - prod.utilization, false))
 }
 
-/// The site's A/B, in words: MPC − PROD stratified by service (each service's difference of
-/// its modes' pure bins, weighted by those bins), by the line A/B's rules: `mixed` bins count
-/// for neither mode, and lines that pack their own parcels get no verdict.
+/// The site's A/B, in words, longest first: with lines on the same parcels (`paired`), each
+/// service's own paired verdict (the line A/B's, anytime-valid at 95% for each service) and
+/// how many services are ahead, behind and not yet; else MPC − PROD stratified by service (each
+/// service's difference of its modes' pure bins, weighted by those bins), with no verdict.
+/// By the line A/B's rules, `mixed` bins count for neither mode.
+pub fn site_ab_wordings(app: &App) -> Vec<String> {
+    if app.paired {
+        return site_paired(app);
+    }
+    vec![site_ab(app)]
+}
+
+fn service_lines(app: &App, c: usize) -> Vec<&[crate::line::ClosedBin]> {
+    (0..app.names.len())
+        .filter(|&i| app.controller_of.get(i) == Some(&c))
+        .map(|i| app.history[i].as_slice())
+        .collect()
+}
+
+fn site_paired(app: &App) -> Vec<String> {
+    let pp = |x: f64| format!("{:+.1}", x * 100.0);
+    let (mut ahead, mut behind, mut open, mut few, mut detail) = (0, 0, 0, 0, Vec::new());
+    for c in 0..app.links.len() {
+        let Some(p) = ab::paired(&service_lines(app, c)) else {
+            few += 1;
+            continue;
+        };
+        let name = app.controllers.get(c).cloned().unwrap_or_default();
+        let (lo, hi) = p.interval.unwrap_or((0.0, 0.0));
+        let figures = format!("{} pp [{}, {}]", pp(p.delta), pp(lo), pp(hi));
+        detail.push(match p.verdict {
+            ab::Verdict::Ahead { since } => {
+                ahead += 1;
+                format!("{name} MPC ahead {figures} since bin {since}")
+            }
+            ab::Verdict::Behind { since } => {
+                behind += 1;
+                format!("{name} MPC behind {figures} since bin {since}")
+            }
+            ab::Verdict::NotYet => {
+                open += 1;
+                format!("{name} not yet {figures}, {} bins", p.bins)
+            }
+            ab::Verdict::TooFew { bins } => {
+                few += 1;
+                format!(
+                    "{name} too few bins ({bins} of {})",
+                    ab::MIN_BLOCKS * ab::BLOCK_BINS
+                )
+            }
+        });
+    }
+    let head = format!(
+        "site A/B, same parcels, anytime 95% a service: MPC ahead on {ahead}, behind on {behind}, not yet on {open}, too few bins on {few}"
+    );
+    vec![
+        format!("{head} · {}", detail.join(" · ")),
+        head,
+        format!("A/B: ahead {ahead} · behind {behind} · not yet {open} · few {few}"),
+    ]
+}
+
+/// The site's A/B of lines that pack their own parcels: MPC − PROD stratified by service, no
+/// verdict (see [`site_ab_wordings`]).
 pub fn site_ab(app: &App) -> String {
     let (mut sum, mut weight, mut services, mut mixed) = (0.0, 0.0, 0, 0);
     for c in 0..app.links.len() {
-        let hist: Vec<&[crate::line::ClosedBin]> = (0..app.names.len())
-            .filter(|&i| app.controller_of.get(i) == Some(&c))
-            .map(|i| app.history[i].as_slice())
-            .collect();
+        let hist = service_lines(app, c);
         mixed += ab::mixed(&hist);
         let (prod, mpc) = (
             ab::mode_summary(&hist, Mode::Prod),
@@ -118,10 +171,23 @@ pub fn site_ab(app: &App) -> String {
         return format!("site A/B: no service has closed bins in both modes yet{mixed}");
     }
     format!(
-        "site A/B: MPC − PROD {:+.1} pp, stratified over {services} service{} with both modes · not comparable: each line packs its own parcels, no verdict{mixed}",
+        "site A/B: MPC − PROD {:+.1} pp, stratified over {services} service{} with both modes · unp.: unpaired, not comparable: each line packs its own parcels, no verdict{mixed}",
         100.0 * sum / weight,
         if services == 1 { "" } else { "s" }
     )
+}
+
+/// How long a command's answer stays in the footer before the keys come back.
+pub const SAID_FOR: std::time::Duration = std::time::Duration::from_secs(10);
+
+fn said(text: String) -> (String, std::time::Instant) {
+    (text, std::time::Instant::now())
+}
+
+/// The last command's answer while it is fresh, with `? help · q quit` after it.
+fn shown_said(o: &Overview) -> Option<String> {
+    let (text, at) = o.said.as_ref()?;
+    (at.elapsed() < SAID_FOR).then(|| format!("{text} · {}", super::keys::ESSENTIAL.join(" · ")))
 }
 
 /// Every line's row, filtered and sorted as `o` says.
@@ -335,22 +401,19 @@ impl App {
             }
             Ok(SiteCommand::Mode(_, _)) if !self.may_switch() => {
                 let role = self.role.clone().unwrap_or_default();
-                o.said = Some(format!(
+                o.said = Some(said(format!(
                     ":mode: this console's token (role {role}) may not switch modes"
-                ));
+                )));
                 vec![]
             }
             Ok(SiteCommand::Mode(i, m)) => {
-                o.said = Some(format!("{}: switching to {m}", self.names[i]));
-                self.event(
-                    Some(i),
-                    format!("{}: asked to switch to {m}", self.names[i]),
-                    false,
-                );
-                vec![Command::ToLine(i, WorkerCommand::SetMode(m))]
+                // The same question `m` asks: the switch waits for `y`.
+                o.said = Some(said(format!("{}: switch to {m}? y/n", self.names[i])));
+                self.confirm = Some(super::app::Confirm::Mode { line: i, to: m });
+                vec![]
             }
             Err(e) => {
-                o.said = Some(e);
+                o.said = Some(said(e));
                 vec![]
             }
         }
@@ -458,26 +521,27 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
     let prompt = match &o.prompt {
         Some(Prompt::Filter(t)) => format!("/{t}▏"),
         Some(Prompt::Command(t)) => format!(":{t}▏"),
-        None => o.said.clone().unwrap_or_else(|| {
+        None => shown_said(o).unwrap_or_else(|| {
             // A viewer's token may not switch modes: `:mode` is not offered.
-            let mode = if app.may_switch() {
-                " · :mode NAME prod|mpc"
-            } else {
-                ""
-            };
-            let role = app
-                .role
-                .as_ref()
-                .map(|r| format!(" · role {r}"))
-                .unwrap_or_default();
-            format!(
-                "Enter open · s/S sort · / filter · :line NAME{mode} · e events · ? help · q quit{role}"
-            )
+            let mut rest = vec!["Enter open", "s/S sort", "/ filter", ":line NAME"];
+            if app.may_switch() {
+                rest.push(":mode NAME prod|mpc");
+            }
+            rest.push("e events");
+            let role = app.role.as_ref().map(|r| format!("role {r}"));
+            let mut tail: Vec<&str> = super::keys::ESSENTIAL.to_vec();
+            if let Some(r) = &role {
+                tail.push(r);
+            }
+            super::keys::fit_hints(rest, &tail, foot.width as usize)
         }),
     };
     f.render_widget(
         Paragraph::new(vec![
-            TextLine::from(Span::raw(site_ab(app))),
+            TextLine::from(Span::raw(super::fit::title(
+                &site_ab_wordings(app),
+                foot.width,
+            ))),
             TextLine::from(Span::raw(prompt)),
         ]),
         foot,
@@ -486,6 +550,7 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::worker::WorkerCommand;
     use super::*;
     use crossterm::event::KeyModifiers;
 
@@ -555,8 +620,12 @@ mod tests {
             sent.extend(a.key(key(KeyCode::Char(c))));
         }
         assert!(sent.is_empty());
+        // `:mode` asks as `m` does; `y` switches.
+        assert!(a.key(key(KeyCode::Enter)).is_empty());
+        let said = &a.overview.as_ref().unwrap().said.as_ref().unwrap().0;
+        assert!(said.starts_with("dock-2/3: switch to MPC? y/n"), "{said}");
         assert_eq!(
-            a.key(key(KeyCode::Enter)),
+            a.key(key(KeyCode::Char('y'))),
             vec![Command::ToLine(3, WorkerCommand::SetMode(Mode::Mpc))]
         );
         // Tab completes the line's name.
@@ -586,6 +655,7 @@ mod tests {
                 .said
                 .as_ref()
                 .unwrap()
+                .0
                 .contains("role viewer")
         );
     }
@@ -697,6 +767,44 @@ mod tests {
     }
 
     #[test]
+    fn the_paired_site_ab_gives_each_services_verdict() {
+        use crate::line::ClosedBin;
+        // Bins of `items` parcels back to back from parcel 0.
+        let line = |mode, n: usize, items: usize, u: f64| -> Vec<ClosedBin> {
+            (0..n)
+                .map(|i| ClosedBin {
+                    bin: i as u32,
+                    mode,
+                    mixed: false,
+                    first: (i * items) as u64,
+                    utilization: u,
+                    items,
+                    ms_median: 1.0,
+                })
+                .collect()
+        };
+        let mut a = site();
+        a.paired = true;
+        // dock-1: MPC packs 15 a bin where PROD packs 10, on the same parcels: ahead. dock-2:
+        // 6 bins only.
+        a.history[0] = line(Mode::Prod, 45, 10, 0.6);
+        a.history[1] = line(Mode::Mpc, 30, 15, 0.9);
+        a.history[2] = line(Mode::Prod, 6, 10, 0.6);
+        a.history[3] = line(Mode::Mpc, 4, 15, 0.9);
+        let w = site_ab_wordings(&a);
+        assert!(
+            w[0].starts_with("site A/B, same parcels, anytime 95% a service: MPC ahead on 1, behind on 0, not yet on 0, too few bins on 1"),
+            "{w:?}"
+        );
+        assert!(
+            w[0].contains("dock-1 MPC ahead +30.0 pp [+30.0, +30.0] since bin 30"),
+            "{w:?}"
+        );
+        assert!(w[0].contains("dock-2 too few bins (6 of 30)"), "{w:?}");
+        assert!(w.last().unwrap().chars().count() <= 60, "{w:?}");
+    }
+
+    #[test]
     fn a_service_down_at_the_start_joins_with_its_lines_when_it_answers() {
         use super::super::app::Update;
         // dock-1 has two lines; dock-2 was down at the start: one row, dock-2/*.
@@ -738,8 +846,9 @@ mod tests {
         for c in ":mode dock-2/2 prod".chars() {
             out.extend(a.key(key(KeyCode::Char(c))));
         }
+        assert!(a.key(key(KeyCode::Enter)).is_empty());
         assert_eq!(
-            a.key(key(KeyCode::Enter)),
+            a.key(key(KeyCode::Char('y'))),
             vec![Command::ToLine(4, WorkerCommand::SetMode(Mode::Prod))]
         );
     }

@@ -486,16 +486,18 @@ mod tests {
         app.key(KeyEvent::new(KeyCode::Char('+'), KeyModifiers::NONE));
         assert_eq!(app.speed, 2.0);
         assert!(log.position(0, 0, &app).contains("PLAYING ×2"));
-        // `?` opens the replay's help; `q` closes it, and a second `q` quits.
+        // `?` opens the replay's help and closes it; `q` quits from the help as anywhere.
         assert!(
             app.key(KeyEvent::new(KeyCode::Char('?'), KeyModifiers::NONE))
                 .is_empty()
         );
         assert!(app.help);
         assert!(
-            app.key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE))
+            app.key(KeyEvent::new(KeyCode::Char('?'), KeyModifiers::NONE))
                 .is_empty()
         );
+        assert!(!app.help);
+        app.key(KeyEvent::new(KeyCode::Char('?'), KeyModifiers::NONE));
         assert_eq!(
             app.key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE)),
             vec![Command::Quit]

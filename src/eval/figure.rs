@@ -1,5 +1,6 @@
 //! The figure of utilization against decision time (ms, log scale): each method a point, each
-//! search's time sweep a line. Plain SVG, readable by any browser, with no plotting crate (the
+//! search's time sweep a line; and plain curves on linear axes (`packline ab-sim`'s shares of
+//! shifts by bins read). Plain SVG, readable by any browser, with no plotting crate (the
 //! well-kept ones, e.g. `plotters`, pull in font and image stacks for one scatter plot).
 
 /// One method's point: its median ms a decision and its mean utilization.
@@ -149,6 +150,85 @@ pub fn pareto_svg(title: &str, points: &[Point], series: &[Series]) -> String {
     s
 }
 
+/// The SVG of curves on linear axes, x from 0 and y from 0 to `y_max`: each series a polyline
+/// (e.g. the share of simulated shifts that have read a verdict, by bins read), with a dashed
+/// horizontal line at `mark` where given.
+pub fn curves_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    y_max: f64,
+    mark: Option<f64>,
+    series: &[Series],
+) -> String {
+    let (w, h, pad) = (720.0, 440.0, 60.0);
+    let x1 = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold(0.0f64, f64::max)
+        .max(1.0);
+    let y1 = if y_max > 0.0 { y_max } else { 1.0 };
+    let px = |x: f64| pad + x / x1 * (w - 2.0 * pad);
+    let py = |y: f64| h - pad - y.clamp(0.0, y1) / y1 * (h - 2.0 * pad);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"24\" font-size=\"14\">{}</text>\n",
+        escape(title)
+    );
+    s.push_str(&format!(
+        "<line x1=\"{pad}\" y1=\"{b}\" x2=\"{r}\" y2=\"{b}\" stroke=\"black\"/>\n<line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{b}\" stroke=\"black\"/>\n",
+        b = h - pad,
+        r = w - pad
+    ));
+    for k in 0..=4 {
+        let (x, y) = (x1 * k as f64 / 4.0, y1 * k as f64 / 4.0);
+        s.push_str(&format!(
+            "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{x:.0}</text>\n<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{y:.2}</text>\n",
+            px(x),
+            h - pad + 20.0,
+            pad - 6.0,
+            py(y) + 4.0
+        ));
+    }
+    s.push_str(&format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n<text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">{}</text>\n",
+        w / 2.0,
+        h - 16.0,
+        escape(x_label),
+        h / 2.0,
+        h / 2.0,
+        escape(y_label)
+    ));
+    if let Some(m) = mark {
+        s.push_str(&format!(
+            "<line x1=\"{pad}\" y1=\"{y:.1}\" x2=\"{}\" y2=\"{y:.1}\" stroke=\"grey\" stroke-dasharray=\"6 4\"/><text x=\"{}\" y=\"{:.1}\" fill=\"grey\" text-anchor=\"end\">{m}</text>\n",
+            w - pad,
+            w - pad,
+            py(m) - 4.0,
+            y = py(m)
+        ));
+    }
+    for (i, line) in series.iter().enumerate() {
+        let c = PALETTE[i % PALETTE.len()];
+        let path: Vec<String> = line
+            .points
+            .iter()
+            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
+            .collect();
+        s.push_str(&format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"2\"/>\n<text x=\"{}\" y=\"{}\" fill=\"{c}\">{}</text>\n",
+            path.join(" "),
+            pad + 10.0,
+            pad + 16.0 * (i as f64 + 1.0),
+            escape(&line.name)
+        ));
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// Colours of [`curves_svg`]'s series, in order.
+const PALETTE: [&str; 4] = ["#c0392b", "#2471a3", "#239b56", "#8e44ad"];
+
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
@@ -180,5 +260,19 @@ mod tests {
         // Nothing to draw is still a figure, not NaN coordinates.
         let empty = pareto_svg("none", &[], &[]);
         assert!(!empty.contains("NaN"));
+        let c = curves_svg(
+            "shifts <read>",
+            "bins",
+            "share",
+            0.5,
+            Some(0.05),
+            &[Series {
+                name: "anytime".into(),
+                points: vec![(0.0, 0.0), (300.0, 0.03)],
+            }],
+        );
+        assert!(c.contains("shifts &lt;read&gt;") && c.contains("stroke-dasharray"));
+        assert_eq!(c.matches("<polyline").count(), 1);
+        assert!(!curves_svg("none", "x", "y", 0.0, None, &[]).contains("NaN"));
     }
 }

@@ -3,6 +3,7 @@
 //! and Shift (the 20% of windows least likely under the training item-type table: by default
 //! the model's own table, the one the Shift-Aware prior's α reads; see [`ShiftTable`]).
 
+pub mod ab_sim;
 pub mod figure;
 pub mod paired;
 mod report;

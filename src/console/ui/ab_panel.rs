@@ -23,7 +23,7 @@ pub(super) fn with_interval(x: f64, i: Option<(f64, f64)>) -> String {
 /// mode's own bins, labelled as not comparable (see [`crate::line::ab`]). The last row is the
 /// verdict, with the lines that fell behind their feed.
 /// The verdict comes in two wordings, the long one first and one for a narrow panel.
-pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
+pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
     let lines = app.histories();
     let prod = ab::mode_summary(&lines, Mode::Prod);
     let mpc = ab::mode_summary(&lines, Mode::Mpc);
@@ -57,8 +57,8 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
                 format!("{:+.1}", p.mpc.cages_per_1000 - p.prod.cages_per_1000)
             };
             let style = match p.verdict {
-                ab::Verdict::Ahead => app.fg(app.theme.highlight),
-                ab::Verdict::Behind => app.fg(app.theme.alert),
+                ab::Verdict::Ahead { .. } => app.fg(app.theme.highlight),
+                ab::Verdict::Behind { .. } => app.fg(app.theme.alert),
                 _ => Style::default().add_modifier(Modifier::DIM),
             };
             let cols = vec![
@@ -82,7 +82,7 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
                     6,
                 ),
                 fit::Column::new(
-                    "utilization, same parcels, 95%",
+                    "utilization, same parcels, anytime 95%",
                     vec![rp[1].clone(), rm[1].clone(), delta],
                     7,
                 ),
@@ -96,7 +96,7 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
                     2,
                 ),
             ];
-            (cols, [p.verdict_text(), p.verdict_head()], style)
+            (cols, p.wordings(), style)
         }
         _ => {
             let row = |m: &ab::ModeSummary| {
@@ -119,17 +119,18 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
                 fit::Column::new("decision ms", vec![rp[2].clone(), rm[2].clone()], 4),
             ];
             let text = if app.paired {
-                let t = "too few bins: none closed yet";
-                [t.to_string(), t.to_string()]
+                vec!["too few bins: none closed yet".to_string()]
             } else {
                 let short = "not comparable: each line packs its own parcels";
-                [
+                vec![
                     format!("{short} (--same-stream pairs them)"),
                     short.to_string(),
                 ]
             };
-            let text = if mixed > 0 {
-                text.map(|t| format!("{mixed} mixed · {t}"))
+            let text: Vec<String> = if mixed > 0 {
+                text.into_iter()
+                    .map(|t| format!("{mixed} mixed · {t}"))
+                    .collect()
             } else {
                 text
             };
@@ -146,11 +147,12 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, [String; 2], Style) {
     if behind.is_empty() {
         (cols, verdict, style)
     } else {
-        let [long, short] = verdict;
-        let warn = [
-            format!("{long} · ⚠ behind the feed: line {}", behind.join(", ")),
-            format!("{short} ⚠"),
-        ];
+        let short = verdict.last().cloned().unwrap_or_default();
+        let mut warn: Vec<String> = verdict
+            .iter()
+            .map(|w| format!("{w} · ⚠ behind the feed: line {}", behind.join(", ")))
+            .collect();
+        warn.push(format!("{short} ⚠"));
         (cols, warn, app.fg(app.theme.alert))
     }
 }

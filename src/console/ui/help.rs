@@ -11,38 +11,53 @@ use super::super::keys::{self};
 use super::*;
 
 pub(super) fn help(f: &mut Frame, app: &App, area: Rect) {
+    // The footer's row stays in sight below the panel: it says how to scroll and close.
+    let area = Rect {
+        height: area.height.saturating_sub(1),
+        ..area
+    };
     let rows = keys::help(app.screen);
     let mut lines: Vec<TextLine> = rows
         .iter()
         .map(|(k, d)| TextLine::from(format!("{k:<12} {d}")))
         .collect();
-    // What the marks mean, where the terminal has the room (80×24 shows the keys).
-    let width = area.width.saturating_sub(4).min(110);
+    // The keys, then what the marks mean; where the terminal is short, the panel scrolls
+    // (j/k, PgDn/PgUp) and its title says so.
+    lines.push(TextLine::from(""));
+    lines.push(TextLine::from(Span::styled(
+        "on the screen",
+        Style::default().add_modifier(Modifier::BOLD),
+    )));
+    lines.extend(
+        keys::GLOSSARY
+            .iter()
+            .map(|(k, d)| TextLine::from(format!("{k:<12} {d}"))),
+    );
+    let width = area.width.saturating_sub(4).clamp(20, 110);
     let inner = width.saturating_sub(2).max(1) as usize;
-    let rows_of = |t: &str| t.chars().count().div_ceil(inner).max(1);
-    let glossary: Vec<String> = keys::GLOSSARY
+    let total: usize = lines
         .iter()
-        .map(|(k, d)| format!("{k:<12} {d}"))
-        .collect();
-    let keys_rows: usize = lines.iter().map(|l| rows_of(&l.to_string())).sum();
-    let with = keys_rows + 2 + glossary.iter().map(|g| rows_of(g)).sum::<usize>();
-    let (w, height) = if (area.height as usize) >= with + 2 {
-        lines.push(TextLine::from(""));
-        lines.push(TextLine::from(Span::styled(
-            "on the screen",
-            Style::default().add_modifier(Modifier::BOLD),
-        )));
-        lines.extend(glossary.into_iter().map(TextLine::from));
-        (width, with)
+        .map(|l| l.to_string().chars().count().div_ceil(inner).max(1))
+        .sum();
+    let room = area.height.saturating_sub(2).max(1) as usize;
+    let shown = total.min(room);
+    let scroll = (app.help_scroll as usize).min(total - shown);
+    let title = if total > shown {
+        format!(
+            " keys {}–{} of {total} (j/k PgDn/PgUp scroll · Esc close) ",
+            scroll + 1,
+            scroll + shown
+        )
     } else {
-        (64, rows.len())
+        " keys ".to_string()
     };
-    let r = centred(area, w, height as u16 + 2);
+    let r = centred(area, width, shown as u16 + 2);
     f.render_widget(Clear, r);
     f.render_widget(
         Paragraph::new(lines)
             .wrap(Wrap { trim: false })
-            .block(Block::default().borders(Borders::ALL).title(" keys ")),
+            .scroll((scroll as u16, 0))
+            .block(Block::default().borders(Borders::ALL).title(title)),
         r,
     );
 }

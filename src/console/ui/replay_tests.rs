@@ -56,5 +56,6 @@ fn a_long_recording_path_gives_way_to_its_file_name() {
     let text = super::tests::screen(&app, 80, 24);
     let last = text.lines().last().unwrap();
     assert!(last.contains("REC demo.mcap"), "{last}");
-    assert!(last.starts_with("live ×1"), "{last}");
+    assert!(last.starts_with("simulated ×1"), "{last}");
+    assert!(last.ends_with("? help · q quit"), "{last}");
 }

@@ -17,84 +17,109 @@ pub(super) fn status(f: &mut Frame, app: &App, area: Rect) {
         .map(|t| format!("{t:.1}s"))
         .unwrap_or_else(|| "–".into());
     let stale = app.stale(app.selected);
-    let keys = if app.confirm.is_some() {
-        "y confirm · n cancel".to_string()
-    } else if app.help {
-        "Esc close help".to_string()
-    } else if app.may_switch() {
-        keys::hints(app.screen)
+    let room = area.width as usize;
+    // The site's line view keeps its way back to the overview among the essential hints.
+    let back: &[&str] = if app.overview.is_some() && app.screen == Screen::Attached {
+        &["Esc overview"]
     } else {
-        keys::hints_but(app.screen, &[keys::Action::SwitchMode])
+        &[]
     };
-    // The state first (it matters most), then the key hints; where the line is too narrow for
-    // all the hints, the short ones (`?` lists the rest), so no state is ever cut.
-    let state = match &app.replay {
-        Some(pos) => pos.clone(),
+    let denied: &[keys::Action] = if app.may_switch() {
+        &[]
+    } else {
+        &[keys::Action::SwitchMode]
+    };
+    let fixed_keys = if app.confirm.is_some() {
+        Some("y confirm · n cancel · Ctrl-C quit".to_string())
+    } else if app.help {
+        Some("j/k scroll · Esc close · ? help · q quit".to_string())
+    } else {
+        None
+    };
+    // The fewest keys a footer shows: `? help · q quit` (and the way back).
+    let least = fixed_keys
+        .clone()
+        .unwrap_or_else(|| keys::hints_fitting(app.screen, denied, back, 0));
+    // The state first (it matters most), in the longest wording that leaves room for the
+    // least keys; then as many key hints as the rest holds.
+    let states: Vec<String> = match &app.replay {
+        Some(pos) => vec![pos.clone()],
         None => {
-            let pace = if app.screen != Screen::Live {
-                "live".to_string()
+            // Stale data are not live: the pace is not shown beside STALE.
+            let pace = if stale.is_some() {
+                None
+            } else if app.screen != Screen::Live {
+                Some("live".to_string())
             } else if app.paused {
-                format!("PAUSED ×{}", app.speed)
+                Some(format!("PAUSED ×{} (simulated)", app.speed))
             } else {
-                format!("live ×{}", app.speed)
+                Some(format!("simulated ×{}", app.speed))
             };
             let view = app.views.get(app.selected).and_then(|v| v.as_ref());
-            let mut note: Vec<String> = Vec::new();
             // Stale data say so first, with their age (which then is not repeated).
+            let mut first: Vec<String> = Vec::new();
+            let mut why = None;
             if let Some(ns) = stale {
-                note.push(format!("{}, data age {age}", stale_since(ns)));
-                if let crate::console::app::Link::Down { why, .. } = app.link_of(app.selected) {
-                    note.push(why.clone());
+                first.push(format!("{}, data age {age}", stale_since(ns)));
+                if let crate::console::app::Link::Down { why: w, .. } = app.link_of(app.selected) {
+                    why = Some(w.clone());
                 }
             }
-            note.extend(view.and_then(|v| v.note.clone()));
-            // The parts in the order they are given up when the line is narrow: the theme's
-            // name, the data age, then the recording's folder (its file name stays).
-            if let Some(role) = &app.role {
-                note.push(if app.may_switch() {
+            let note = view.and_then(|v| v.note.clone());
+            let role = app.role.as_ref().map(|role| {
+                if app.may_switch() {
                     format!("role {role}")
                 } else {
                     format!("role {role} (no mode switches)")
-                });
-            }
-            let theme = format!("theme {}", app.theme.name);
+                }
+            });
+            // The parts in the order they are given up when the line is narrow: the theme's
+            // name, the data age, the recording's folder (its file name stays), the recording,
+            // the reason a service is down, the role's words, the line's note.
+            let theme = Some(format!("theme {}", app.theme.name));
             let age = stale.is_none().then(|| format!("data age {age}"));
             let short_src = app.source.as_ref().map(|s| short_path(s));
-            let candidates = [
-                vec![
-                    Some(pace.clone()),
-                    age.clone(),
-                    Some(theme),
-                    app.source.clone(),
-                ],
-                vec![Some(pace.clone()), age.clone(), app.source.clone()],
-                vec![Some(pace.clone()), app.source.clone()],
-                vec![Some(pace.clone()), short_src.clone()],
-                vec![Some(pace.clone())],
+            let short_role = app.role.as_ref().map(|r| format!("role {r}"));
+            let none = None;
+            let candidates: [[&Option<String>; 7]; 8] = [
+                [&why, &note, &role, &pace, &age, &theme, &app.source],
+                [&why, &note, &role, &pace, &age, &app.source, &none],
+                [&why, &note, &role, &pace, &app.source, &none, &none],
+                [&why, &note, &role, &pace, &short_src, &none, &none],
+                [&why, &note, &short_role, &pace, &short_src, &none, &none],
+                [&note, &short_role, &pace, &short_src, &none, &none, &none],
+                [&note, &short_role, &pace, &none, &none, &none, &none],
+                [&note, &pace, &none, &none, &none, &none, &none],
             ];
-            let join = |parts: &[Option<String>]| {
-                let mut v: Vec<String> = note.clone();
-                v.extend(parts.iter().flatten().cloned());
-                v.join(" │ ")
-            };
-            let room = area.width as usize;
             candidates
                 .iter()
-                .map(|c| join(c))
-                .find(|s| s.chars().count() <= room)
-                .unwrap_or_else(|| join(&candidates[4]))
+                .map(|c| {
+                    let mut v = first.clone();
+                    v.extend(c.iter().filter_map(|p| (*p).clone()));
+                    v.join(" │ ")
+                })
+                .collect()
         }
     };
     let width = |s: &str| s.chars().count();
-    // Where the words do not fit, the keys alone: every key of the screen stays.
-    let keys = if width(&state) + 3 + width(&keys) <= area.width as usize
-        || app.confirm.is_some()
-        || app.help
-    {
-        keys
-    } else {
-        keys::short_hints(app.screen)
+    let state_room = room.saturating_sub(3 + width(&least));
+    let state = match states.iter().find(|s| width(s) <= state_room) {
+        Some(s) => s.clone(),
+        None => {
+            // Even the shortest wording is too long: it ends in `…`, so that the keys stay.
+            let last = states.last().cloned().unwrap_or_default();
+            let keep = state_room.saturating_sub(1);
+            format!("{}…", last.chars().take(keep).collect::<String>())
+        }
     };
+    let keys = fixed_keys.unwrap_or_else(|| {
+        keys::hints_fitting(
+            app.screen,
+            denied,
+            back,
+            room.saturating_sub(width(&state) + 3),
+        )
+    });
     let emphasis =
         app.paused && app.replay.is_none() || app.views.iter().flatten().any(|v| v.note.is_some());
     let state_style = if stale.is_some() {

@@ -193,7 +193,7 @@ fn the_ab_panel_ends_on_a_verdict() {
         bins(Mode::Mpc, 4, 15, 0.9),
     ];
     let s = screen(&a, 120, 40);
-    assert!(s.contains("too few bins: 6 of 15 compared"), "{s}");
+    assert!(s.contains("too few bins: 6 of 30 compared"), "{s}");
     assert!(s.contains("same parcels"), "{s}");
     a.history = vec![
         bins(Mode::Prod, 30, 10, 0.6),
@@ -203,7 +203,7 @@ fn the_ab_panel_ends_on_a_verdict() {
     ];
     let s = screen(&a, 120, 40);
     assert!(
-        s.contains("MPC ahead: +30.0 pp [+30.0, +30.0], 30 bins"),
+        s.contains("MPC ahead: +30.0 pp [+30.0, +30.0] since bin 30: act on it"),
         "{s}"
     );
     assert!(
