@@ -284,3 +284,60 @@ fn a_full_stdout_is_a_named_error_not_a_panic() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn help_text_has_no_rustdoc_links() {
+    for cmd in commands() {
+        let (ok, text) = packline(&[cmd.as_str(), "--help"]);
+        assert!(ok, "{cmd}");
+        assert!(!text.contains("[`"), "{cmd} --help shows a rustdoc link");
+    }
+}
+
+/// Each bad value of an address is a usage error (exit 2) that names it.
+#[test]
+fn bad_addresses_and_service_names_exit_2() {
+    for (args, says) in [
+        (&["serve", "--listen", "127.0.0.1:nope"][..], "not a number"),
+        (
+            &["serve", "--listen", "127.0.0.1:99999"][..],
+            "not a number",
+        ),
+        (&["serve", "--foxglove", "0.0.0.0:8765"][..], "ssh -L"),
+        (
+            &["console", "--foxglove", "127.0.0.1:x"][..],
+            "not a number",
+        ),
+        (
+            &["console", "--connect", "a=127.0.0.1:99999"][..],
+            "port from 1 to 65535",
+        ),
+        (
+            &["console", "--connect", "a/b=127.0.0.1:7878"][..],
+            "may not hold `/`",
+        ),
+        (
+            &["console", "--connect", "a b=127.0.0.1:7878"][..],
+            "may not hold",
+        ),
+        (
+            &[
+                "console",
+                "--connect",
+                "a=127.0.0.1:1",
+                "--connect",
+                "a=127.0.0.1:2",
+            ][..],
+            "two services are named `a`",
+        ),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_packline"))
+            .args(args)
+            .env("XDG_CONFIG_HOME", "/nonexistent")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}

@@ -618,6 +618,9 @@ fn a_site_console_switches_one_line_of_one_service_and_shows_a_service_down() {
     t.send(&[":mode dock-2/", "Tab"]);
     t.wait_for(&[":mode dock-2/"], SHORT);
     t.send(&["3 prod", "Enter"]);
+    // `:mode` asks as `m` does.
+    t.wait_for(&["dock-2/3: switch to PROD? y/n"], SHORT);
+    t.send(&["y"]);
     let s = t.wait_for(&["dock-2/3       PROD"], LONG);
     for other in [
         "dock-1/3       MPC",
@@ -675,6 +678,8 @@ fn a_service_down_at_the_start_joins_the_site_console_when_it_comes_up() {
     let late = common::Server::start_at(&late_addr, &["--lines", "2"]);
     t.wait_for(&["site: 2 services (2 up), 4 lines", "dock-2/2"], LONG);
     t.send(&[":mode dock-2/2 prod", "Enter"]);
+    t.wait_for(&["switch to PROD? y/n"], SHORT);
+    t.send(&["y"]);
     let s = t.wait_for(&["dock-2/2       PROD"], LONG);
     assert!(
         s.contains("dock-2/1       MPC") && !s.contains("dock-2/*"),

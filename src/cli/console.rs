@@ -32,8 +32,6 @@ fn lines_help() -> String {
 
 #[derive(Args)]
 pub(crate) struct ConsoleArgs {
-    #[command(flatten)]
-    pub(crate) look: LookArgs,
     /// Simulated lines, 1 to 9 (the first half on the production policy, the rest on MPC)
     /// [default: the config file's, else the demo's].
     #[arg(long, value_parser = super::values::console_lines, help = lines_help())]
@@ -76,6 +74,14 @@ pub(crate) struct ConsoleArgs {
     /// `policy` for the others).
     #[arg(long, default_value_t = demo().planner, value_parser = super::values::planner())]
     pub(crate) planner: packline::planner::PlannerKind,
+    /// Stream the simulated lines live to Foxglove: a Foxglove WebSocket server on this
+    /// loopback address (`127.0.0.1:8765`), with the log's topics and schemas (docs/foxglove.md).
+    #[arg(long, value_name = "ADDR", value_parser = super::values::loopback_addr)]
+    pub(crate) foxglove: Option<std::net::SocketAddr>,
+    // The looks come after the console's own flags: a flattened group's heading (`Looks`)
+    // would otherwise file the flags after it under its name.
+    #[command(flatten)]
+    pub(crate) look: LookArgs,
     // How the MPC lines' search values a plan's end past the queue, as `run`'s does.
     #[command(flatten)]
     pub(crate) end: PlanEndArgs,
@@ -111,6 +117,14 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         } else if let Some(addr) = &config.console.connect {
             site.push((addr.parse().map_err(anyhow::Error::msg)?, token.clone()));
         }
+    }
+    let mut names = std::collections::HashSet::new();
+    if let Some(dup) = site.iter().find(|c| !names.insert(c.0.name.clone())) {
+        eprintln!(
+            "packline: two services are named `{}`: give each --connect its own NAME=ADDR",
+            dup.0.name
+        );
+        return Ok(ExitCode::from(2));
     }
     if !site.is_empty() {
         if a.record.is_some() || a.same_stream || a.own_streams {
@@ -188,8 +202,21 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     // SIGTERM, SIGHUP (a dropped ssh session) and SIGINT quit as `q` does: the terminal is
     // restored and the recording finished.
     catch_stop_signals();
+    let live = match a.foxglove {
+        Some(addr) => {
+            let view = packline::record::live::LiveView::start(addr, "packline console", 1.0)?;
+            eprintln!(
+                "foxglove: live view on ws://{}:{} (open \"Foxglove WebSocket\" there)",
+                addr.ip(),
+                view.port()
+            );
+            Some(view)
+        }
+        None => None,
+    };
     let opts = DemoOptions {
         stop: Some(stop_flag()),
+        live,
         ..opts
     };
     let ctx = packline::console::demo_context(

@@ -14,7 +14,7 @@ use super::args::*;
 pub(crate) struct ServeArgs {
     /// Address to listen on (loopback by default; port 0 picks a free port). An address
     /// beyond loopback needs --token-file.
-    #[arg(long, default_value = "127.0.0.1:7878")]
+    #[arg(long, default_value = "127.0.0.1:7878", value_parser = super::values::host_port)]
     pub(crate) listen: String,
     /// The tokens every connection must send in `hello` first: one bare token (it may do
     /// everything), or lines `ROLE NAME TOKEN` with roles viewer (watch, status), operator (also
@@ -77,6 +77,11 @@ pub(crate) struct ServeArgs {
     /// The most a decision timed by the scan interval may search, in ms.
     #[arg(long, default_value_t = packline::line::timing::TimePolicy::default().ceiling_ms, value_parser = super::values::millis)]
     pub(crate) max_decision_ms: f64,
+    /// Stream the lines live to Foxglove: a Foxglove WebSocket server on this loopback address
+    /// (`127.0.0.1:8765`; reach it through `ssh -L 8765:127.0.0.1:8765`), with the log's topics
+    /// and schemas (docs/foxglove.md).
+    #[arg(long, value_name = "ADDR", value_parser = super::values::loopback_addr)]
+    pub(crate) foxglove: Option<std::net::SocketAddr>,
     /// Cores the lines' searches share (earliest deadline first) [default: the machine's].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub(crate) cores: Option<u32>,
@@ -247,18 +252,26 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
         max_unauthenticated: a.max_unauthenticated as usize,
         sync: a.sync,
     };
-    let service = std::sync::Arc::new(
-        packline::serve::Service::new(lines, recorder, limits)
-            .with_history(history)
-            .with_cores(a.cores.map_or_else(
-                || {
-                    std::thread::available_parallelism()
-                        .map(|n| n.get())
-                        .unwrap_or(1)
-                },
-                |n| n as usize,
-            )),
-    );
+    let mut service = packline::serve::Service::new(lines, recorder, limits)
+        .with_history(history)
+        .with_cores(a.cores.map_or_else(
+            || {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            },
+            |n| n as usize,
+        ));
+    if let Some(addr) = a.foxglove {
+        let view = packline::record::live::LiveView::start(addr, "packline serve", a.cell_cm)?;
+        eprintln!(
+            "foxglove: live view on ws://{}:{} (open \"Foxglove WebSocket\" there)",
+            addr.ip(),
+            view.port()
+        );
+        service = service.with_live(view);
+    }
+    let service = std::sync::Arc::new(service);
     // The resume read the whole chain of logs and has let it go; give that memory back to the
     // system, so that a service resumed many times does not hold its history's peak (glibc
     // keeps freed small blocks otherwise).

@@ -311,6 +311,35 @@ pub fn fps(s: &str) -> Result<u32, String> {
     count(s, 120, "redraws per second").map(|v| v as u32)
 }
 
+/// `HOST:PORT` with a port 0–65535 (`--listen`): a host name stays a name (it is resolved when
+/// the service binds), a port that is not a number is a usage error here.
+pub fn host_port(s: &str) -> Result<String, String> {
+    let (host, port) = s
+        .rsplit_once(':')
+        .ok_or_else(|| format!("`{s}`: expected HOST:PORT, e.g. 127.0.0.1:7878"))?;
+    if host.is_empty() {
+        return Err(format!("`{s}`: no host before the port"));
+    }
+    port.parse::<u16>()
+        .map_err(|_| format!("`{s}`: the port `{port}` is not a number from 0 to 65535"))?;
+    Ok(s.to_string())
+}
+
+/// A loopback `IP:PORT` (`--foxglove`): the live Foxglove view has no authentication of its
+/// own, so it is reached through `ssh -L`, never bound beyond this machine.
+pub fn loopback_addr(s: &str) -> Result<std::net::SocketAddr, String> {
+    host_port(s)?;
+    let a: std::net::SocketAddr = s
+        .parse()
+        .map_err(|_| format!("`{s}`: expected IP:PORT, e.g. 127.0.0.1:8765"))?;
+    if !a.ip().is_loopback() {
+        return Err(format!(
+            "`{s}`: the Foxglove view has no authentication; bind it to 127.0.0.1 and reach it through `ssh -L PORT:127.0.0.1:PORT`"
+        ));
+    }
+    Ok(a)
+}
+
 #[cfg(test)]
 mod tests {
 
@@ -367,3 +396,4 @@ mod tests {
         );
     }
 }
+

@@ -557,7 +557,7 @@ pub const GLOSSARY: &[(&str, &str)] = &[
     ),
     (
         "SHIFT",
-        "shift alarm: the mean α of the last 20 decisions is under 0.3 (cleared at 0.4)",
+        "shift alarm: the mean α of the last 20 decisions is under 0.3 (cleared at 0.4; each state holds at least 60 decisions)",
     ),
     (
         "P@(x,y)oK",

@@ -127,6 +127,8 @@ pub struct DemoOptions {
     pub planner: PlannerKind,
     /// How the MPC lines' search values a plan's end ([`SearchOptions::end`]).
     pub end: PlanEndOptions,
+    /// The live Foxglove view the lines stream to (`console --foxglove`).
+    pub live: Option<Arc<crate::record::live::LiveView>>,
 }
 
 impl Default for DemoOptions {
@@ -149,6 +151,7 @@ impl Default for DemoOptions {
             stop: None,
             planner: PlannerKind::Mpc,
             end: PlanEndOptions::default(),
+            live: None,
         }
     }
 }
@@ -285,6 +288,7 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
                 tx.clone(),
                 opts.rate,
                 recorder.as_ref().map(|r| r.1.clone()),
+                opts.live.clone(),
             )
         })
         .collect();

@@ -44,6 +44,8 @@ struct Runner {
     line: Line,
     ui: Sender<Update>,
     recorder: Option<SharedRecorder>,
+    /// The live Foxglove view (`console --foxglove`), sent the same events.
+    live: Option<Arc<crate::record::live::LiveView>>,
     tally: Tally,
     paused: bool,
     speed: f64,
@@ -58,8 +60,13 @@ struct Runner {
 impl Runner {
     /// Records `events`; a recording that fails stops recording this line and says so on screen.
     fn record(&mut self, events: &[Event]) {
-        let Some(r) = &self.recorder else { return };
         let t = crate::record::now_ns();
+        if let Some(v) = &self.live {
+            for e in events {
+                v.publish(e, self.line.bin(), self.line.bin_index(), t);
+            }
+        }
+        let Some(r) = &self.recorder else { return };
         let res = match r.lock() {
             Ok(mut r) => events
                 .iter()
@@ -181,6 +188,7 @@ pub fn spawn_line(
     ui: Sender<Update>,
     rate: f64,
     recorder: Option<SharedRecorder>,
+    live: Option<Arc<crate::record::live::LiveView>>,
 ) -> Worker {
     let (tx, rx) = channel();
     let name = line.cfg.name.clone();
@@ -188,6 +196,7 @@ pub fn spawn_line(
         line,
         ui,
         recorder,
+        live,
         tally: Tally::default(),
         paused: false,
         speed: 1.0,

@@ -14,11 +14,18 @@ pub const SHIFT_CLEAR_ALPHA: f64 = 0.4;
 /// The decisions whose mean familiarity the shift alarm watches.
 pub const SHIFT_ALARM_PARCELS: usize = 20;
 
+/// Decisions an alarm's state holds before it may change again (raised, it stays at least this
+/// long; cleared, it is not raised again sooner): an operator sees an alarm long enough to read
+/// it, and a mean that crosses both thresholds within a few parcels does not flash.
+pub const SHIFT_ALARM_DWELL: u64 = 60;
+
 /// The familiarity of the last decisions, for the shift alarm.
 #[derive(Clone, Debug, Default)]
 pub(super) struct ShiftWatch {
     on: bool,
     last: VecDeque<f64>,
+    /// The step of the last change, if there was one.
+    changed_at: Option<u64>,
 }
 
 impl ShiftWatch {
@@ -37,10 +44,14 @@ impl ShiftWatch {
         } else {
             mean < SHIFT_ALARM_ALPHA
         };
-        if low == self.on {
+        let dwelt = self
+            .changed_at
+            .is_none_or(|at| step.saturating_sub(at) >= SHIFT_ALARM_DWELL);
+        if low == self.on || !dwelt {
             return None;
         }
         self.on = low;
+        self.changed_at = Some(step);
         Some(ShiftAlarm {
             line,
             step,
@@ -53,5 +64,28 @@ impl ShiftWatch {
                 SHIFT_CLEAR_ALPHA
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_alarm_holds_for_its_dwell_before_it_clears() {
+        let mut w = ShiftWatch::default();
+        let mut changes = Vec::new();
+        // 20 unusual parcels raise it; usual ones at once would clear it after a few.
+        for step in 0..200u64 {
+            let alpha = if (20..45).contains(&step) { 0.0 } else { 1.0 };
+            if let Some(a) = w.observe(1, step, alpha) {
+                changes.push((step, a.on));
+            }
+        }
+        assert_eq!(changes.len(), 2, "{changes:?}");
+        let ((up, true), (down, false)) = (changes[0], changes[1]) else {
+            panic!("{changes:?}")
+        };
+        assert!(down - up >= SHIFT_ALARM_DWELL, "{changes:?}");
     }
 }

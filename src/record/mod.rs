@@ -13,11 +13,13 @@
 //! and the full configuration.
 
 mod layout;
+pub mod live;
 mod numbering;
 mod reader;
 pub mod scan;
 pub mod schemas;
 mod stream;
+pub mod telemetry;
 mod topic;
 mod writer;
 

@@ -30,8 +30,18 @@ impl std::str::FromStr for Controller {
             Some(_) => return Err(format!("`{s}`: expected NAME=ADDR or ADDR")),
             None => (s, s),
         };
-        if !addr.contains(':') {
+        if let Some(bad) = name.chars().find(|c| *c == '/' || c.is_whitespace()) {
+            return Err(format!(
+                "`{name}`: a service's name may not hold `{bad}` (its lines are shown as NAME/K)"
+            ));
+        }
+        let Some((host, port)) = addr.rsplit_once(':') else {
             return Err(format!("`{addr}`: expected HOST:PORT"));
+        };
+        if host.is_empty() || !matches!(port.parse::<u16>(), Ok(p) if p > 0) {
+            return Err(format!(
+                "`{addr}`: expected HOST:PORT with a port from 1 to 65535"
+            ));
         }
         Ok(Controller {
             name: name.to_string(),
@@ -94,6 +104,25 @@ impl LineRow {
             state: format!("down: {why}"),
             ..LineRow::default()
         }
+    }
+
+    /// Whether the row says something new against `before`: its state, mode, bins (and so its
+    /// utilization), alarm or lateness. The step count and the queue's familiarity move with
+    /// every decision, so `site watch` does not print a row for them alone.
+    pub fn news_since(&self, before: &LineRow) -> bool {
+        (
+            &self.state,
+            self.mode,
+            self.bins,
+            self.shift_alarm,
+            self.late,
+        ) != (
+            &before.state,
+            before.mode,
+            before.bins,
+            before.shift_alarm,
+            before.late,
+        )
     }
 
     /// The row as text, in the columns of [`header`].
@@ -244,7 +273,7 @@ pub fn watch(
                             Err(_) => continue,
                             Ok(Ok(Message::View(v))) => {
                                 let row = LineRow::of(&c.name, &v);
-                                if last.get(&v.id) != Some(&row) {
+                                if last.get(&v.id).is_none_or(|l| row.news_since(l)) {
                                     if emit(&row).is_err() {
                                         return;
                                     }
@@ -275,6 +304,53 @@ pub fn watch(
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_row_is_news_when_its_meaning_changes_not_its_step() {
+        let row = LineRow {
+            controller: "a".into(),
+            line: "a/1".into(),
+            state: "up".into(),
+            mode: Some(Mode::Mpc),
+            bins: Some(3),
+            utilization: Some(0.6),
+            familiarity: Some(0.8),
+            steps: Some(100),
+            late: Some(false),
+            shift_alarm: None,
+        };
+        let next = LineRow {
+            steps: Some(101),
+            familiarity: Some(0.7),
+            ..row.clone()
+        };
+        assert!(!next.news_since(&row));
+        for changed in [
+            LineRow {
+                bins: Some(4),
+                ..next.clone()
+            },
+            LineRow {
+                mode: Some(Mode::Prod),
+                ..next.clone()
+            },
+            LineRow {
+                shift_alarm: Some(101),
+                ..next.clone()
+            },
+            LineRow {
+                late: Some(true),
+                ..next.clone()
+            },
+            LineRow {
+                state: "down: x".into(),
+                ..next.clone()
+            },
+        ] {
+            assert!(changed.news_since(&row), "{changed:?}");
+        }
+    }
+
     use super::*;
 
     #[test]

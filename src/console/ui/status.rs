@@ -74,8 +74,8 @@ pub(super) fn status(f: &mut Frame, app: &App, area: Rect) {
                 }
             });
             // The parts in the order they are given up when the line is narrow: the theme's
-            // name, the data age, the recording's folder (its file name stays), the recording,
-            // the reason a service is down, the role's words, the line's note.
+            // name, the data age, the recording's folder (its file name stays), the role's
+            // words, the source, the reason a service is down, the role.
             let theme = Some(format!("theme {}", app.theme.name));
             let age = stale.is_none().then(|| format!("data age {age}"));
             let short_src = app.source.as_ref().map(|s| short_path(s));
@@ -87,7 +87,7 @@ pub(super) fn status(f: &mut Frame, app: &App, area: Rect) {
                 [&why, &note, &role, &pace, &app.source, &none, &none],
                 [&why, &note, &role, &pace, &short_src, &none, &none],
                 [&why, &note, &short_role, &pace, &short_src, &none, &none],
-                [&note, &short_role, &pace, &short_src, &none, &none, &none],
+                [&why, &note, &short_role, &pace, &none, &none, &none],
                 [&note, &short_role, &pace, &none, &none, &none, &none],
                 [&note, &pace, &none, &none, &none, &none, &none],
             ];

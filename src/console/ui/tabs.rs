@@ -17,19 +17,27 @@ pub(super) fn tabs(f: &mut Frame, app: &App, area: Rect) {
         let util = v
             .map(|v| format!("{:.0}%", v.utilization * 100.0))
             .unwrap_or_default();
-        let warn = if app.stale(i).is_some() {
-            " STALE"
-        } else if v.is_some_and(|v| v.behind || v.behind_feed > 0) {
-            " ⚠"
-        } else {
-            ""
+        // A line slower than its feed says how far behind it is; one whose last decision ran
+        // past its budget, that it was late.
+        let (warn, warn_short) = match v {
+            _ if app.stale(i).is_some() => (" STALE".to_string(), " STALE".to_string()),
+            Some(v) if v.behind_feed > 0 => (
+                format!(" ⚠ {} behind", v.behind_feed),
+                format!(" ⚠{}", v.behind_feed),
+            ),
+            Some(v) if v.behind => (" ⚠ late".to_string(), " ⚠".to_string()),
+            _ => (String::new(), String::new()),
         };
         let shift = v.is_some_and(|v| v.shift_alarm.is_some());
         let (alarm, alarm_short) = if shift { (" SHIFT", "!") } else { ("", "") };
         match level {
             0 => format!("{} {name} {mode} {util}{alarm}{warn}", i + 1),
-            1 => format!("{} {mode} {util}{alarm}{warn}", i + 1),
-            2 => format!("{} {short} {util}{alarm_short}", i + 1),
+            1 => format!("{} {mode} {util}{alarm}{warn_short}", i + 1),
+            2 => format!(
+                "{} {short} {util}{alarm_short}{}",
+                i + 1,
+                if warn.is_empty() { "" } else { "⚠" }
+            ),
             _ => format!("{}{short}{alarm_short}", i + 1),
         }
     };

@@ -32,7 +32,7 @@ pub enum PlanEnd {
     Forecast,
     /// The forecast where this stream's parcels have come in runs lately, the paper's value
     /// where not: `F` when the share `p` of the recent consecutive pairs (history and queue)
-    /// that repeat a size ([`Recent::run_share`]) is at least [`RUN_GATE`], else `V(s_N)`.
+    /// that repeat a size (`Recent::run_share`) is at least `RUN_GATE` (0.125), else `V(s_N)`.
     /// `p` is about 0.03 on the PCT benchmark's i.i.d. parcels, 0.3 on the case-pick log and
     /// 0.6 on the jd-like stream.
     Run,
@@ -40,7 +40,7 @@ pub enum PlanEnd {
     Blend,
     /// The mean over S continuations of K parcels drawn from the short-term mix: each parcel is
     /// one of the recent parcels (history and queue) with probability ½, else a size drawn from
-    /// the training table (its type's representative, [`crate::data::ItemTypes::representatives`]).
+    /// the training table (its type's representative, `ItemTypes::representatives`).
     Mix,
 }
 

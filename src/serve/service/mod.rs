@@ -73,6 +73,8 @@ pub struct Service {
     unauthed: AtomicUsize,
     /// Refusals logged lately, per line and kind ([`Bursts`]).
     refusals: Mutex<Bursts>,
+    /// The live Foxglove view (`serve --foxglove`): the log's messages, streamed.
+    live: Option<Arc<crate::record::live::LiveView>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -116,12 +118,19 @@ impl Service {
             open: AtomicUsize::new(0),
             unauthed: AtomicUsize::new(0),
             refusals: Mutex::new(Bursts::default()),
+            live: None,
         }
     }
 
     /// The searches share `n` cores instead of the machine's (`serve --cores`).
     pub fn with_cores(mut self, n: usize) -> Self {
         self.cores = Cores::new(n);
+        self
+    }
+
+    /// Streams every event the log records to a live Foxglove view too.
+    pub fn with_live(mut self, view: Arc<crate::record::live::LiveView>) -> Self {
+        self.live = Some(view);
         self
     }
 
@@ -186,6 +195,14 @@ impl Service {
     /// Counts `e` and logs it.
     fn record(&self, st: &mut LineState, e: &Event) {
         Self::observe(st, std::slice::from_ref(e));
+        if let Some(v) = &self.live {
+            v.publish(
+                e,
+                st.line.bin(),
+                st.line.bin_index(),
+                crate::record::now_ns(),
+            );
+        }
         self.write_log(st, |r, st, t| {
             r.record(e, st.line.bin(), st.line.bin_index(), t)
         });
