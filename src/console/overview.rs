@@ -24,15 +24,7 @@ use crate::serve::site::LineRow;
 
 /// The overview's columns, in order (what `s` cycles through).
 pub const COLUMNS: [&str; 9] = [
-    "line",
-    "mode",
-    "bins",
-    "util",
-    "Δ vs PROD",
-    "alpha",
-    "shift",
-    "plans",
-    "link",
+    "line", "mode", "bins", "util", "Δ pp", "alpha", "shift", "plans", "link",
 ];
 
 /// What the operator is typing at the bottom of the overview.
@@ -91,7 +83,7 @@ pub fn site_ab_wordings(app: &App) -> Vec<String> {
     if app.paired {
         return site_paired(app);
     }
-    vec![site_ab(app)]
+    site_ab(app)
 }
 
 fn service_lines(app: &App, c: usize) -> Vec<&[crate::line::ClosedBin]> {
@@ -144,9 +136,9 @@ fn site_paired(app: &App) -> Vec<String> {
     ]
 }
 
-/// The site's A/B of lines that pack their own parcels: MPC − PROD stratified by service, no
-/// verdict (see [`site_ab_wordings`]).
-pub fn site_ab(app: &App) -> String {
+/// The site's A/B of lines that pack their own parcels, longest wording first: MPC − PROD
+/// stratified by service, no verdict (see [`site_ab_wordings`]).
+pub fn site_ab(app: &App) -> Vec<String> {
     let (mut sum, mut weight, mut services, mut mixed) = (0.0, 0.0, 0, 0);
     for c in 0..app.links.len() {
         let hist = service_lines(app, c);
@@ -168,13 +160,22 @@ pub fn site_ab(app: &App) -> String {
         String::new()
     };
     if services == 0 {
-        return format!("site A/B: no service has closed bins in both modes yet{mixed}");
+        return vec![
+            format!("site A/B: no service has closed bins in both modes yet{mixed}"),
+            "site A/B: no service has both modes yet".to_string(),
+        ];
     }
-    format!(
-        "site A/B: MPC − PROD {:+.1} pp, stratified over {services} service{} with both modes · unp.: unpaired, not comparable: each line packs its own parcels, no verdict{mixed}",
-        100.0 * sum / weight,
-        if services == 1 { "" } else { "s" }
-    )
+    let d = 100.0 * sum / weight;
+    let s = if services == 1 { "" } else { "s" };
+    vec![
+        format!(
+            "site A/B: MPC − PROD {d:+.1} pp, stratified over {services} service{s} with both modes · Δ pp*: unpaired, each line packs its own parcels: not comparable, no verdict{mixed}"
+        ),
+        format!(
+            "site A/B: MPC − PROD {d:+.1} pp over {services} service{s} · *: unpaired, no verdict"
+        ),
+        format!("A/B {d:+.1} pp, * unpaired"),
+    ]
 }
 
 /// How long a command's answer stays in the footer before the keys come back.
@@ -454,7 +455,7 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
             };
             let delta = match r.delta {
                 Some((d, paired)) => {
-                    format!("{:+.1} pp{}", d * 100.0, if paired { "" } else { " unp." })
+                    format!("{:+.1}{}", d * 100.0, if paired { "" } else { "*" })
                 }
                 None => "–".to_string(),
             };
@@ -502,11 +503,11 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
         Constraint::Length(5),
         Constraint::Length(5),
         Constraint::Length(6),
-        Constraint::Length(13),
+        Constraint::Length(6),
         Constraint::Length(6),
         Constraint::Length(11),
         Constraint::Length(5),
-        Constraint::Min(20),
+        Constraint::Min(6),
     ];
     // The selected row stays in sight however many rows there are (the table scrolls to it).
     let mut state =
@@ -748,14 +749,14 @@ mod tests {
             ms_median: 1.0,
         };
         let mut a = site();
-        assert!(site_ab(&a).contains("no service has closed bins in both modes"));
+        assert!(site_ab(&a)[0].contains("no service has closed bins in both modes"));
         // dock-1: PROD 0.50 ×2, MPC 0.60 ×2 (+10 pp, weight 4); dock-2: PROD 0.70, MPC 0.65
         // and a mixed bin (−5 pp, weight 2). Stratified: (4·10 − 2·5) / 6 = +5.0 pp.
         a.history[0] = vec![bin(Mode::Prod, 0.5, false), bin(Mode::Prod, 0.5, false)];
         a.history[1] = vec![bin(Mode::Mpc, 0.6, false), bin(Mode::Mpc, 0.6, false)];
         a.history[2] = vec![bin(Mode::Prod, 0.7, false)];
         a.history[3] = vec![bin(Mode::Mpc, 0.65, false), bin(Mode::Mpc, 0.1, true)];
-        let t = site_ab(&a);
+        let t = site_ab(&a)[0].clone();
         assert!(
             t.contains("MPC − PROD +5.0 pp, stratified over 2 services"),
             "{t}"

@@ -12,25 +12,49 @@ use super::super::heightmap::{HeightMapWidget, SHADES};
 use crate::line::LineView;
 
 pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area: Rect) {
+    // The line's name as the console lists it (`dock-2/1` in a site, not the service's own
+    // `line 1`).
+    let name = |v: &LineView| {
+        app.names
+            .get(app.selected)
+            .cloned()
+            .unwrap_or_else(|| v.name.clone())
+    };
     let titles = match view {
         Some(v) => vec![
             format!(
                 " height map: {} bin {} ({}×{}×{} cm; y ↓ from the top edge) ",
-                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+                name(v),
+                v.bin_index,
+                v.bin.l,
+                v.bin.w,
+                v.bin.h
             ),
             format!(
                 " height map: {} bin {} ({}×{}×{} cm, y↓) ",
-                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+                name(v),
+                v.bin_index,
+                v.bin.l,
+                v.bin.w,
+                v.bin.h
             ),
             format!(
                 " height map: {} bin {} ({}×{}×{} cm) ",
-                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+                name(v),
+                v.bin_index,
+                v.bin.l,
+                v.bin.w,
+                v.bin.h
             ),
             format!(
                 " {} bin {} ({}×{}×{}) ",
-                v.name, v.bin_index, v.bin.l, v.bin.w, v.bin.h
+                name(v),
+                v.bin_index,
+                v.bin.l,
+                v.bin.w,
+                v.bin.h
             ),
-            format!(" {} bin {} ", v.name, v.bin_index),
+            format!(" {} bin {} ", name(v), v.bin_index),
             " height map ".into(),
         ],
         None => vec![" height map ".into()],

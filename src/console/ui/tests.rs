@@ -278,3 +278,76 @@ fn line_switch_mode_confirmation_and_help() {
     a.key(key(KeyCode::Char('?')));
     insta::assert_snapshot!("help", screen(&a, 80, 24));
 }
+
+/// Every screen an operator meets, at 80×24 and 120×40: its footer keeps `? help` and `q quit`
+/// (the lower hints go first), and the capture is a snapshot (the replay's are in
+/// `replay_tests.rs`).
+#[test]
+fn every_screen_keeps_help_and_quit_at_80x24_and_120x40() {
+    use super::super::keys::Screen;
+    let demo = app_with(4);
+    let mut connected = app_with(4);
+    connected.screen = Screen::Attached;
+    connected.source = Some("service 127.0.0.1:7878".into());
+    connected.role = Some("operator".into());
+    let mut viewer = app_with(4);
+    viewer.screen = Screen::Attached;
+    viewer.source = Some("service 127.0.0.1:7878".into());
+    viewer.role = Some("viewer".into());
+    let site_app = || {
+        let mut site = app_with(4);
+        site.names = ["dock-1/1", "dock-1/2", "dock-2/1", "dock-2/2"]
+            .map(String::from)
+            .to_vec();
+        site.set_controllers(
+            vec!["dock-1".into(), "dock-2".into()],
+            vec![0, 0, 1, 1],
+            vec![0, 2],
+        );
+        site.role = Some("operator".into());
+        site
+    };
+    let site = site_app();
+    let mut site_line = site_app();
+    site_line.screen = Screen::Attached;
+    site_line.selected = 2;
+    let mut help = app_with(4);
+    help.help = true;
+    let mut help_scrolled = app_with(4);
+    help_scrolled.help = true;
+    help_scrolled.help_scroll = 12;
+    for (name, a) in [
+        ("demo", &demo),
+        ("connected", &connected),
+        ("viewer", &viewer),
+        ("site", &site),
+        ("site_line", &site_line),
+        ("help", &help),
+        ("help_scrolled", &help_scrolled),
+    ] {
+        for (w, h) in [(80, 24), (120, 40)] {
+            let s = screen(a, w, h);
+            let last = s.lines().last().unwrap_or_default();
+            assert!(
+                last.contains("? help") && last.contains("q quit"),
+                "{name} {w}x{h}: {last}"
+            );
+            insta::assert_snapshot!(format!("screen_{name}_{w}x{h}"), s);
+        }
+    }
+    // The viewer is not offered `m`; the site's line view offers its way back.
+    assert!(
+        !screen(&viewer, 120, 40)
+            .lines()
+            .last()
+            .unwrap()
+            .contains("m mode")
+    );
+    assert!(
+        screen(&site_line, 120, 40)
+            .lines()
+            .last()
+            .unwrap()
+            .contains("Esc overview")
+    );
+}
