@@ -728,3 +728,49 @@ fn site_status_lists_every_line_of_every_controller_with_its_mode() {
         "{table}"
     );
 }
+
+/// A feed stopped by Ctrl-C (SIGINT) or SIGTERM stops as at the end of its duration: it prints
+/// its report and exits 0.
+#[test]
+fn a_feed_stopped_by_a_signal_still_reports() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s.csv");
+    let g = packline(&["gen", "--preset", "jd-like", "--n", "3000", "--seed", "4"]);
+    std::fs::write(&s, &g.stdout).unwrap();
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let server = Server::start(&["--planner", "policy"]);
+        let feed = Command::new(bin())
+            .args([
+                "feed",
+                "--stream",
+                s.to_str().unwrap(),
+                "--connect",
+                &server.addr,
+            ])
+            .args(["--rate", "50"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut c = Conn::open(&server.addr);
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        while c.call(json!({"type": "status"}))["steps"].as_u64().unwrap() <= 5 {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the feed placed nothing"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // SAFETY: a signal to the child this test started.
+        unsafe {
+            libc::kill(feed.id() as i32, signal);
+        }
+        let out = feed.wait_with_output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{signal}: {text}");
+        assert!(
+            text.contains("all lines:") && text.contains("(stream not finished)"),
+            "{signal}: {text}"
+        );
+        drop(server);
+    }
+}

@@ -65,7 +65,10 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
         max_placements: a.max_placements,
         reconnect: (a.reconnect_s > 0.0).then(|| std::time::Duration::from_secs_f64(a.reconnect_s)),
         token: a.token_file.as_deref().map(read_token).transpose()?,
+        stop: Some(super::args::stop_flag()),
     };
+    // Ctrl-C, SIGTERM and SIGHUP stop the feed as its duration's end does: the report follows.
+    super::args::catch_stop_signals();
     let lines: Vec<u32> = match a.line {
         Some(l) => vec![l],
         None => (1..=a.lines as u32).collect(),

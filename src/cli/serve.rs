@@ -283,7 +283,11 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     service
         .run(listener, stop_flag())
         .context("serving the lines")?;
-    eprintln!("stopped by a signal; the log is finished");
+    if a.record.is_some() {
+        eprintln!("stopped by a signal; the log is finished");
+    } else {
+        eprintln!("stopped by a signal (no log was recorded)");
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -257,6 +257,19 @@ pub struct FeedOptions {
     pub reconnect: Option<Duration>,
     /// The service's token (`serve --token-file`), sent in `hello`.
     pub token: Option<String>,
+    /// Set (by a signal handler) when the feed must stop as at the end of its duration, so
+    /// that a feed stopped by Ctrl-C or SIGTERM still reports what it did.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
+}
+
+impl FeedOptions {
+    /// The feed's time is over: its duration has passed, or it was told to stop.
+    fn over(&self, start: Instant) -> bool {
+        self.duration.is_some_and(|d| start.elapsed() >= d)
+            || self
+                .stop
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    }
 }
 
 /// What a feed did on one line.
@@ -326,8 +339,7 @@ pub async fn feed_line(
                 let lost = Instant::now();
                 let mut back = Duration::from_millis(100);
                 loop {
-                    let ended = opts.duration.is_some_and(|d| start.elapsed() >= d);
-                    if ended {
+                    if opts.over(start) {
                         return Ok(r);
                     }
                     if lost.elapsed() >= window {
@@ -406,9 +418,7 @@ async fn feed_once(
     }
     let period = opts.rate.map(|x| Duration::from_secs_f64(1.0 / x));
     loop {
-        if opts.duration.is_some_and(|d| start.elapsed() >= d)
-            || opts.max_placements.is_some_and(|m| r.placed >= m)
-        {
+        if opts.over(start) || opts.max_placements.is_some_and(|m| r.placed >= m) {
             return Ok(());
         }
         let t0 = Instant::now();
