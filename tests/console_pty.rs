@@ -690,3 +690,37 @@ fn a_service_down_at_the_start_joins_the_site_console_when_it_comes_up() {
     assert!(late.stop().status.success());
     assert!(up.stop().status.success());
 }
+
+/// A site console whose services are all down opens on their `NAME/*` rows, retrying each, and
+/// `q` quits it as usual (it does not exit 1 at the start).
+#[test]
+fn a_site_console_with_every_service_down_shows_their_rows() {
+    let free = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let (a, b) = (
+        format!("dock-1=127.0.0.1:{}", free()),
+        format!("dock-2=127.0.0.1:{}", free()),
+    );
+    let mut t = Term::start(
+        env!("CARGO_BIN_EXE_packline"),
+        &["console", "--connect", &a, "--connect", &b],
+        120,
+        40,
+    );
+    t.wait_for(
+        &[
+            "site: 2 services (0 up), 2 lines",
+            "dock-1/*",
+            "dock-2/*",
+            "down",
+        ],
+        LONG,
+    );
+    t.send(&["q"]);
+    assert_eq!(t.wait_exit(LONG), Some(0));
+}

@@ -85,6 +85,9 @@ pub struct ConsoleEvent {
     pub alert: bool,
 }
 
+/// How long a key's answer ([`App::flash`]) stays in the footer.
+pub const FLASH_FOR: Duration = Duration::from_secs(10);
+
 pub struct App {
     pub names: Vec<String>,
     pub views: Vec<Option<LineView>>,
@@ -126,6 +129,9 @@ pub struct App {
     pub role: Option<String>,
     /// Mouse capture is on (`M` turns it off, giving the terminal its text selection back).
     pub mouse_on: bool,
+    /// A key's answer for the footer (a refusal, the mouse's new state), and when: shown for
+    /// [`FLASH_FOR`].
+    pub flash: Option<(String, Instant)>,
     /// In replay: where the cursor stands, for the status bar.
     pub replay: Option<String>,
     /// Every line packs the same parcels: the A/B panel adds the paired difference.
@@ -160,6 +166,7 @@ impl App {
             confirm: None,
             help: false,
             help_scroll: 0,
+            flash: None,
             paused: false,
             speed: 1.0,
             color: ColorMode::auto() != ColorMode::None,
@@ -208,6 +215,14 @@ impl App {
     }
 
     /// Whether the console's token may switch a line's mode (a `viewer` may not).
+    /// The key's answer while it is fresh.
+    pub fn flash_text(&self) -> Option<&str> {
+        self.flash
+            .as_ref()
+            .filter(|(_, at)| at.elapsed() < FLASH_FOR)
+            .map(|(t, _)| t.as_str())
+    }
+
     pub fn may_switch(&self) -> bool {
         self.role.as_deref() != Some("viewer")
     }
@@ -593,11 +608,9 @@ impl App {
             }
             Action::SwitchMode if !self.may_switch() => {
                 let role = self.role.clone().unwrap_or_default();
-                self.event(
-                    Some(self.selected),
-                    format!("m: this console's token (role {role}) may not switch modes"),
-                    true,
-                );
+                let said = format!("m: this console's token (role {role}) may not switch modes");
+                self.event(Some(self.selected), said.clone(), true);
+                self.flash = Some((said, Instant::now()));
                 vec![]
             }
             Action::SwitchMode => {
@@ -646,6 +659,12 @@ impl App {
             }
             Action::Mouse => {
                 self.mouse_on = !self.mouse_on;
+                let said = if self.mouse_on {
+                    "mouse on: clicks pick tabs and rows (M: off)"
+                } else {
+                    "mouse off: the terminal selects text again (M: on)"
+                };
+                self.flash = Some((said.to_string(), Instant::now()));
                 vec![Command::Mouse(self.mouse_on)]
             }
             Action::Redraw => vec![Command::Redraw],

@@ -272,6 +272,8 @@ pub enum SiteCommand {
     Open(usize),
     /// Switch line k to the mode.
     Mode(usize, Mode),
+    /// Quit the console (`:q`, as in vi).
+    Quit,
 }
 
 /// Parses `:line NAME` and `:mode NAME prod|mpc` against the console's line names.
@@ -285,6 +287,7 @@ pub fn parse(names: &[String], text: &str) -> Result<SiteCommand, String> {
             .ok_or_else(|| format!("no line `{w}` (Tab completes a name)"))
     };
     match words.first().copied() {
+        Some("q" | "quit") if words.len() == 1 => Ok(SiteCommand::Quit),
         Some("line" | "l") if words.len() == 2 => Ok(SiteCommand::Open(line(words.get(1))?)),
         Some("mode" | "m") if words.len() == 3 => {
             let mode = match words[2].to_lowercase().as_str() {
@@ -297,9 +300,9 @@ pub fn parse(names: &[String], text: &str) -> Result<SiteCommand, String> {
         Some("line" | "l") => Err("usage: line NAME".into()),
         Some("mode" | "m") => Err("usage: mode NAME prod|mpc".into()),
         Some(w) => Err(format!(
-            "unknown command `{w}`: line NAME, mode NAME prod|mpc"
+            "unknown command `{w}`: line NAME, mode NAME prod|mpc, q"
         )),
-        None => Err("line NAME, mode NAME prod|mpc".into()),
+        None => Err("line NAME, mode NAME prod|mpc, q".into()),
     }
 }
 
@@ -347,7 +350,16 @@ impl App {
                         Some((h, l)) => (format!("{h} "), l.to_string()),
                         None => (String::new(), text.clone()),
                     };
-                    let done = complete(&self.names, &last).unwrap_or(last);
+                    // What the word at this place may be: a command, a line's name, a mode.
+                    let place = head.split_whitespace().count();
+                    let choices: Vec<String> = match place {
+                        0 => ["line", "mode", "quit"].map(String::from).to_vec(),
+                        2 if head.trim_start().starts_with('m') => {
+                            ["prod", "mpc"].map(String::from).to_vec()
+                        }
+                        _ => self.names.clone(),
+                    };
+                    let done = complete(&choices, &last).unwrap_or(last);
                     o.prompt = again(format!("{head}{done}"));
                 }
                 KeyCode::Char(c) => {
@@ -395,6 +407,7 @@ impl App {
 
     fn run_command(&mut self, o: &mut Overview, text: &str) -> Vec<Command> {
         match parse(&self.names, text) {
+            Ok(SiteCommand::Quit) => vec![Command::Quit],
             Ok(SiteCommand::Open(i)) => {
                 o.said = None;
                 self.open_line(i);
@@ -490,13 +503,16 @@ pub fn draw(f: &mut Frame, app: &App, area: Rect) {
             Row::new(cells).style(style)
         })
         .collect();
+    // The sorted column says so in its header (▲ smallest first, ▼ largest first), as well as
+    // underlined: an underline alone is lost in 16 colours and under NO_COLOR.
     let header = Row::new(COLUMNS.iter().enumerate().map(|(i, c)| {
         let s = Style::default().add_modifier(Modifier::BOLD);
-        Cell::from(*c).style(if i == o.sort {
-            s.add_modifier(Modifier::UNDERLINED)
+        if i == o.sort {
+            let mark = if o.reverse { "▼" } else { "▲" };
+            Cell::from(format!("{c}{mark}")).style(s.add_modifier(Modifier::UNDERLINED))
         } else {
-            s
-        })
+            Cell::from(*c).style(s)
+        }
     }));
     let widths = [
         Constraint::Length(14),
@@ -765,6 +781,27 @@ mod tests {
             t.contains("1 mixed bins left out") && t.contains("no verdict"),
             "{t}"
         );
+    }
+
+    #[test]
+    fn tab_completes_commands_and_modes_and_q_quits() {
+        let mut a = site();
+        let typed = |a: &mut App, t: &str| {
+            for c in t.chars() {
+                a.key(key(KeyCode::Char(c)));
+            }
+        };
+        typed(&mut a, ":mo");
+        a.key(key(KeyCode::Tab));
+        typed(&mut a, " dock-1/1 m");
+        a.key(key(KeyCode::Tab));
+        assert_eq!(
+            a.overview.as_ref().unwrap().prompt,
+            Some(Prompt::Command("mode dock-1/1 mpc".into()))
+        );
+        a.key(key(KeyCode::Esc));
+        typed(&mut a, ":q");
+        assert_eq!(a.key(key(KeyCode::Enter)), vec![Command::Quit]);
     }
 
     #[test]

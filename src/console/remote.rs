@@ -247,7 +247,9 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
             controller_of.push(c);
         }
     }
-    if down.len() == site.len() {
+    // One service that does not answer is an error (there is nothing to show); a site whose
+    // services are all down opens on their `NAME/*` rows, each retried until it answers.
+    if down.len() == site.len() && !named {
         return Err(io::Error::other(errors.join("; ")));
     }
     for (c, why) in down {

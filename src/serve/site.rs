@@ -60,6 +60,8 @@ pub struct LineRow {
     pub state: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mode: Option<Mode>,
+    /// Closed bins in the line's current mode (bins of the other mode and mixed ones are not
+    /// counted: the row's utilization is this mode's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bins: Option<u32>,
     /// Mean utilization of the line's recent closed bins that count for its mode.
@@ -88,7 +90,12 @@ impl LineRow {
             line: format!("{controller}/{}", v.id),
             state: "up".into(),
             mode: Some(v.mode),
-            bins: Some(v.totals.bins()),
+            // The bins and the utilization of one mode, the line's current one (after a switch
+            // the other mode's bins are the A/B's, not this row's).
+            bins: Some(match v.mode {
+                Mode::Prod => v.totals.prod,
+                Mode::Mpc => v.totals.mpc,
+            }),
             utilization: (s.bins > 0).then_some(s.utilization),
             familiarity: alpha,
             shift_alarm: v.shift_alarm,

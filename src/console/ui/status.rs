@@ -57,7 +57,7 @@ pub(super) fn status(f: &mut Frame, app: &App, area: Rect) {
             };
             let view = app.views.get(app.selected).and_then(|v| v.as_ref());
             // Stale data say so first, with their age (which then is not repeated).
-            let mut first: Vec<String> = Vec::new();
+            let mut first: Vec<String> = app.flash_text().map(str::to_string).into_iter().collect();
             let mut why = None;
             if let Some(ns) = stale {
                 first.push(format!("{}, data age {age}", stale_since(ns)));

@@ -351,3 +351,20 @@ fn every_screen_keeps_help_and_quit_at_80x24_and_120x40() {
             .contains("Esc overview")
     );
 }
+
+/// A viewer who presses `m` sees the refusal in the footer, and `M` says the mouse's new state.
+#[test]
+fn a_refused_key_and_the_mouse_toggle_answer_in_the_footer() {
+    let mut a = app_with(2);
+    a.role = Some("viewer".into());
+    a.screen = super::super::keys::Screen::Attached;
+    a.key(key(KeyCode::Char('m')));
+    assert_eq!(a.confirm, None);
+    let s = screen(&a, 120, 40);
+    let last = s.lines().last().unwrap();
+    assert!(last.contains("may not switch modes"), "{last}");
+    assert!(last.ends_with("? help · q quit"), "{last}");
+    a.key(key(KeyCode::Char('M')));
+    let s = screen(&a, 120, 40);
+    assert!(s.lines().last().unwrap().contains("mouse "), "{s}");
+}
