@@ -304,6 +304,7 @@ fn bad_addresses_and_service_names_exit_2() {
             "not a number",
         ),
         (&["serve", "--foxglove", "0.0.0.0:8765"][..], "ssh -L"),
+        (&["console", "--planner", "mcp"][..], "did you mean `mpc`?"),
         (
             &["console", "--foxglove", "127.0.0.1:x"][..],
             "not a number",

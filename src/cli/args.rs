@@ -427,6 +427,7 @@ pub(crate) struct PlanArgs {
 /// the console alike. Each flag not given is the model set's (`plan_end` in a set named by
 /// `--model`), else the default's.
 #[derive(Args, Clone, Copy, Debug)]
+#[command(next_help_heading = "The plan's end")]
 pub(crate) struct PlanEndArgs {
     /// How the searches value a plan's end past the queue: `paper` (Σ r′ + V, the paper's
     /// formula), `forecast` (K copies of the queue's last parcel, then V), `run` (the forecast

@@ -14,10 +14,55 @@ pub fn planner_name() -> clap::builder::PossibleValuesParser {
     )
 }
 
-/// A planner, parsed as [`planner_name`] checks it.
-pub fn planner() -> impl clap::builder::TypedValueParser<Value = PlannerKind> {
-    use clap::builder::TypedValueParser;
-    planner_name().try_map(|s| s.parse::<PlannerKind>())
+/// A planner, parsed as [`planner_name`] checks it; a name that is not one suggests the
+/// nearest by edits with swapped letters counted as one (`mcp` is `mpc`, not `mcts`).
+pub fn planner() -> PlannerParser {
+    PlannerParser
+}
+
+/// The `--planner` value parser: [`planner_name`]'s names and completions, with its own
+/// suggestion.
+#[derive(Clone)]
+pub struct PlannerParser;
+
+impl clap::builder::TypedValueParser for PlannerParser {
+    type Value = PlannerKind;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<PlannerKind, clap::Error> {
+        let text = value.to_string_lossy();
+        if let Ok(p) = text.parse::<PlannerKind>() {
+            return Ok(p);
+        }
+        let nearest = PlannerKind::all()
+            .map(|p| (strsim::damerau_levenshtein(&text, p.name()), p.name()))
+            .min();
+        let flag = arg.map_or("--planner".to_string(), |a| a.to_string());
+        let hint = match nearest {
+            Some((d, name)) if d <= 2 => format!("; did you mean `{name}`?"),
+            _ => String::new(),
+        };
+        let names: Vec<&str> = PlannerKind::all().map(|p| p.name()).collect();
+        Err(cmd.clone().error(
+            clap::error::ErrorKind::InvalidValue,
+            format!(
+                "invalid value '{text}' for '{flag}'{hint}\n  [possible values: {}]",
+                names.join(", ")
+            ),
+        ))
+    }
+
+    fn possible_values(
+        &self,
+    ) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(PlannerKind::all().map(|p| {
+            clap::builder::PossibleValue::new(p.name()).help(p.about())
+        })))
+    }
 }
 
 /// A theme name (`--theme`): the shipped themes and the user's
