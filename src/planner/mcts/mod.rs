@@ -297,26 +297,16 @@ impl Planner for MctsPlanner {
             trials
         };
         let cut_short = budget.cap_binds() || (trials == u32::MAX && deadline.is_some());
-        if cut_short && !was_reused && done < floor.div_ceil(4) && !tree[ROOT].terminal {
-            // Cut off by the cap (or the time) before a quarter of its trials (or of the
-            // floor), in a fresh tree: a search that young ranks its moves on a visit or two
-            // each, so the policy's move is the better answer.
-            return self.fallback(
-                bin,
-                queue,
-                alpha,
-                (done, plan_ends, budget_ms),
-                was_reused,
-                start,
-            );
-        }
         let mut ranked: Vec<NodeId> = tree
             .children(ROOT)
             .filter(|&k| tree[k].visits > 0)
             .collect();
         ranked.sort_by(|&a, &b| tree.better(b, a, self.opts.choose));
-        let Some(&chosen) = ranked.first() else {
-            // Out of time before any trial reached a child: the policy's move.
+        // Cut off by the cap (or the time) before a quarter of its trials (or of the floor), in
+        // a fresh tree: a search that young ranks its moves on a visit or two each, so the
+        // policy's move is the better answer; so it is when no trial reached a child at all.
+        let young = cut_short && !was_reused && done < floor.div_ceil(4) && !tree[ROOT].terminal;
+        let Some(&chosen) = ranked.first().filter(|_| !young) else {
             return self.fallback(
                 bin,
                 queue,
