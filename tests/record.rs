@@ -543,6 +543,18 @@ fn inspect_json_summarises_a_log() {
     );
     assert_eq!(v["frames"]["line1"], serde_json::json!([0.0, 0.0, 0.0]));
     assert_eq!(v["damaged"], serde_json::json!([]));
+    // Per line: each mode's bins as the A/B counts them, the switch and the alarms.
+    let line = &v["per_line"][0];
+    assert_eq!(line["line"], 1);
+    assert_eq!(line["bins_closed"], 8);
+    assert_eq!(line["modes"]["PROD"]["bins"], 6);
+    assert_eq!(line["modes"]["MPC"]["bins"], 0);
+    assert_eq!(line["mixed"][0]["bin"], 6);
+    assert_eq!(line["cut_short"][0]["reason"], "end of stream");
+    assert_eq!(line["mode_changes"][0]["to"], "MPC");
+    assert_eq!(line["mode_changes"][0]["step"], 150);
+    assert_eq!(line["alarms"].as_array().unwrap().len(), 2);
+    assert_eq!(line["searches"]["decisions"], 150);
 }
 
 #[test]

@@ -139,10 +139,11 @@ fn site_paired(app: &App) -> Vec<String> {
 /// The site's A/B of lines that pack their own parcels, longest wording first: MPC − PROD
 /// stratified by service, no verdict (see [`site_ab_wordings`]).
 pub fn site_ab(app: &App) -> Vec<String> {
-    let (mut sum, mut weight, mut services, mut mixed) = (0.0, 0.0, 0, 0);
+    let (mut sum, mut weight, mut services, mut mixed, mut cut) = (0.0, 0.0, 0, 0, 0);
     for c in 0..app.links.len() {
         let hist = service_lines(app, c);
-        mixed += ab::mixed(&hist);
+        let (m, c) = ab::left_out(&hist);
+        (mixed, cut) = (mixed + m, cut + c);
         let (prod, mpc) = (
             ab::mode_summary(&hist, Mode::Prod),
             ab::mode_summary(&hist, Mode::Mpc),
@@ -154,8 +155,8 @@ pub fn site_ab(app: &App) -> Vec<String> {
             services += 1;
         }
     }
-    let mixed = if mixed > 0 {
-        format!(" · {mixed} mixed bins left out")
+    let mixed = if mixed + cut > 0 {
+        format!(" · {} bins left out", ab::left_out_words((mixed, cut)))
     } else {
         String::new()
     };
@@ -759,6 +760,7 @@ mod tests {
             bin: 0,
             mode,
             mixed,
+            full: true,
             first: 0,
             utilization,
             items: 10,
@@ -814,6 +816,7 @@ mod tests {
                     bin: i as u32,
                     mode,
                     mixed: false,
+                    full: true,
                     first: (i * items) as u64,
                     utilization: u,
                     items,

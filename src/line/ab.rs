@@ -445,7 +445,7 @@ pub struct ModeSummary {
     pub interval: Option<(f64, f64)>,
     /// Mean items per bin.
     pub items: f64,
-    /// Mean of the bins' median decision ms.
+    /// The median over the bins of their median decision ms.
     pub ms: f64,
 }
 
@@ -464,17 +464,34 @@ pub fn mode_summary(lines: &[&[ClosedBin]], mode: Mode) -> ModeSummary {
         utilization: m,
         interval: (bins.len() >= MIN_BINS).then(|| ((m - h).max(0.0), (m + h).min(1.0))),
         items: bins.iter().map(|b| b.items as f64).sum::<f64>() / n,
-        ms: bins.iter().map(|b| b.ms_median).sum::<f64>() / n,
+        ms: {
+            let mut ms: Vec<f64> = bins.iter().map(|b| b.ms_median).collect();
+            ms.sort_by(f64::total_cmp);
+            super::stats::quantile(&ms, 0.5)
+        },
     }
 }
 
-/// Bins that count for neither mode, over all lines.
-pub fn mixed(lines: &[&[ClosedBin]]) -> usize {
-    lines
-        .iter()
-        .flat_map(|l| l.iter())
-        .filter(|c| c.mixed)
-        .count()
+/// `2 mixed · 1 cut short` for what [`left_out`] counts; empty when it counts none.
+pub fn left_out_words((mixed, cut): (usize, usize)) -> String {
+    let mut w = Vec::new();
+    if mixed > 0 {
+        w.push(format!("{mixed} mixed"));
+    }
+    if cut > 0 {
+        w.push(format!("{cut} cut short"));
+    }
+    w.join(" · ")
+}
+
+/// Bins that count for neither mode, over all lines: `(mixed, cut short)` (a mixed bin cut
+/// short counts as mixed).
+pub fn left_out(lines: &[&[ClosedBin]]) -> (usize, usize) {
+    let all = || lines.iter().flat_map(|l| l.iter());
+    (
+        all().filter(|c| c.mixed).count(),
+        all().filter(|c| !c.mixed && !c.full).count(),
+    )
 }
 
 #[cfg(test)]
@@ -491,6 +508,7 @@ mod tests {
                     bin: i as u32,
                     mode,
                     mixed: false,
+                    full: true,
                     first,
                     utilization,
                     items,
@@ -622,7 +640,7 @@ mod tests {
         let s = mode_summary(&[&prod, &mpc], Mode::Prod);
         assert_eq!(s.bins, 14);
         assert_eq!(mode_summary(&[&prod, &mpc], Mode::Mpc).bins, 10);
-        assert_eq!(mixed(&[&prod, &mpc]), 1);
+        assert_eq!(left_out(&[&prod, &mpc]), (1, 0));
         // The reference (PROD, 15 bins) still gives the grid; its block with the mixed bin
         // has no PROD line, so it is left out.
         let p = paired(&[&prod, &mpc]).unwrap();

@@ -691,18 +691,18 @@ pub(crate) mod tests {
         assert_eq!(closed[0].counts_for(), Some(Mode::Prod));
         assert!(closed[1].mixed, "{:?}", closed[1]);
         assert_eq!(closed[1].counts_for(), None);
-        assert!(
-            closed[2..]
-                .iter()
-                .all(|c| c.counts_for() == Some(Mode::Mpc))
-        );
+        // The last bin, closed by the end of the stream, is cut short: it counts for neither.
+        let (last, middle) = closed[2..].split_last().unwrap();
+        assert!(middle.iter().all(|c| c.counts_for() == Some(Mode::Mpc)));
+        assert!(!last.full && !last.mixed && last.counts_for().is_none());
+        assert_eq!(tally.totals.cut, 1);
         assert_eq!(tally.totals.mixed, 1);
         assert_eq!(tally.totals.prod, 1);
         // Each bin starts where the last one ended.
         assert!(closed.windows(2).all(|w| w[1].first == w[0].end()));
         let lines = [&closed[..]];
         assert_eq!(ab::mode_summary(&lines, Mode::Prod).bins, 1);
-        assert_eq!(ab::mixed(&lines), 1);
+        assert_eq!(ab::left_out(&lines), (1, 1));
     }
 
     #[test]

@@ -28,6 +28,11 @@ pub struct ClosedBin {
     /// Decisions were taken in both modes (a switch while it was open): it counts for neither.
     #[serde(default)]
     pub mixed: bool,
+    /// Closed because the next parcel did not fit (`full`). A bin cut short (the end of the
+    /// stream, taken away by the controller, a lost cage) counts for neither mode: its
+    /// utilization says when it was cut, not how well it was packed.
+    #[serde(default = "yes")]
+    pub full: bool,
     /// Parcels the line placed in its bins before this one (where it starts in the stream).
     #[serde(default)]
     pub first: u64,
@@ -44,6 +49,7 @@ impl ClosedBin {
             bin: b.bin,
             mode: b.mode,
             mixed: b.prod_decisions > 0 && b.mpc_decisions > 0,
+            full: b.reason == "full",
             first,
             utilization: b.utilization,
             items: b.items,
@@ -51,9 +57,9 @@ impl ClosedBin {
         }
     }
 
-    /// The mode the bin counts for in the A/B: `None` for a `mixed` one.
+    /// The mode the bin counts for in the A/B: `None` for a `mixed` one or one cut short.
     pub fn counts_for(&self) -> Option<Mode> {
-        (!self.mixed).then_some(self.mode)
+        (!self.mixed && self.full).then_some(self.mode)
     }
 
     /// One past its last parcel's place in the stream.
@@ -62,19 +68,26 @@ impl ClosedBin {
     }
 }
 
+fn yes() -> bool {
+    true
+}
+
 /// The closed bins of a line, all of them: how many, and in which mode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BinTotals {
     pub prod: u32,
     pub mpc: u32,
     pub mixed: u32,
+    /// Bins cut short (not `full`; see [`ClosedBin::full`]).
+    #[serde(default)]
+    pub cut: u32,
     /// Parcels placed in closed bins.
     pub parcels: u64,
 }
 
 impl BinTotals {
     pub fn bins(&self) -> u32 {
-        self.prod + self.mpc + self.mixed
+        self.prod + self.mpc + self.mixed + self.cut
     }
 }
 
@@ -205,6 +218,7 @@ impl Tally {
         match c.counts_for() {
             Some(Mode::Prod) => self.totals.prod += 1,
             Some(Mode::Mpc) => self.totals.mpc += 1,
+            None if !c.full => self.totals.cut += 1,
             None => self.totals.mixed += 1,
         }
         if self.closed.len() == RECENT_BINS {

@@ -19,6 +19,7 @@ mod reader;
 pub mod scan;
 pub mod schemas;
 mod stream;
+mod summary;
 pub mod telemetry;
 mod topic;
 mod writer;
@@ -26,9 +27,10 @@ mod writer;
 pub use layout::foxglove_layout;
 pub use numbering::{Gap, Numbering, gaps};
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, Torn, frames, inspect, inspect_json, parcels_of_line,
+    LogContents, LogMessage, Replay, Stop, Torn, frames, parcels_of_line,
     read_bytes, read_log, recover,
 };
+pub use summary::{LineSummary, Searches, inspect, inspect_json};
 pub use scan::Damage;
 pub use stream::{StreamChoice, StreamError, is_log, logged_line};
 pub use topic::Topic;

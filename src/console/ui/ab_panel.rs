@@ -27,7 +27,7 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
     let lines = app.histories();
     let prod = ab::mode_summary(&lines, Mode::Prod);
     let mpc = ab::mode_summary(&lines, Mode::Mpc);
-    let mixed = ab::mixed(&lines);
+    let left_out = ab::left_out_words(ab::left_out(&lines));
     let (cols, verdict, style) = match app.paired.then(|| ab::paired(&lines)).flatten() {
         Some(p) => {
             let row = |r: &ab::ModeRow| {
@@ -68,8 +68,8 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
                     vec![
                         prod.bins.to_string(),
                         mpc.bins.to_string(),
-                        if mixed > 0 {
-                            format!("{} paired, {mixed} mixed", p.bins)
+                        if !left_out.is_empty() {
+                            format!("{} paired, {left_out}", p.bins)
                         } else {
                             format!("{} paired", p.bins)
                         },
@@ -87,7 +87,7 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
                     7,
                 ),
                 fit::Column::new(
-                    "ms",
+                    "ms median",
                     vec![
                         format!("{:.2}", prod.ms),
                         format!("{:.2}", mpc.ms),
@@ -116,7 +116,7 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
                 fit::Column::new("bins", vec![prod.bins.to_string(), mpc.bins.to_string()], 8),
                 fit::Column::new("utilization 95%", vec![rp[0].clone(), rm[0].clone()], 7),
                 fit::Column::new("items/bin", vec![rp[1].clone(), rm[1].clone()], 5),
-                fit::Column::new("decision ms", vec![rp[2].clone(), rm[2].clone()], 4),
+                fit::Column::new("ms median", vec![rp[2].clone(), rm[2].clone()], 4),
             ];
             let text = if app.paired {
                 vec!["too few bins: none closed yet".to_string()]
@@ -127,9 +127,9 @@ pub(super) fn ab_rows(app: &App) -> (Vec<fit::Column>, Vec<String>, Style) {
                     short.to_string(),
                 ]
             };
-            let text: Vec<String> = if mixed > 0 {
+            let text: Vec<String> = if !left_out.is_empty() {
                 text.into_iter()
-                    .map(|t| format!("{mixed} mixed · {t}"))
+                    .map(|t| format!("{left_out} · {t}"))
                     .collect()
             } else {
                 text

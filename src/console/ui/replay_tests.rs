@@ -59,3 +59,34 @@ fn a_long_recording_path_gives_way_to_its_file_name() {
     assert!(last.starts_with("simulated ×1"), "{last}");
     assert!(last.ends_with("? help · q quit"), "{last}");
 }
+
+/// `inspect` and the replay's A/B count one log's bins alike: the bin packed across the switch
+/// is mixed in both, the end-of-stream bin is cut short in both, and neither counts it for MPC.
+#[test]
+fn the_replay_and_inspect_count_the_same_bins() {
+    use crate::line::{Mode, ab};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sample-logs")
+        .join("jd-policy-then-mpc.mcap");
+    let contents = crate::record::read_log(&path).unwrap();
+    let log = ReplayLog::from_contents(&contents);
+    let end = log.view(0, 299).unwrap();
+    let summary = crate::record::LineSummary::of(&contents, 1);
+    let lines = [&end.closed[..]];
+    for mode in [Mode::Prod, Mode::Mpc] {
+        assert_eq!(
+            ab::mode_summary(&lines, mode).bins,
+            summary.mode(mode).bins,
+            "{mode:?}"
+        );
+    }
+    assert_eq!(ab::left_out(&lines), (1, 1));
+    assert_eq!(summary.mode(Mode::Prod).bins, 6);
+    assert_eq!(summary.mode(Mode::Mpc).bins, 0);
+    let text = crate::record::inspect(&contents).0;
+    assert!(
+        text.contains("line 1 mixed, counted for neither mode: bin 6"),
+        "{text}"
+    );
+    assert!(!text.contains("line 1 MPC:"), "{text}");
+}

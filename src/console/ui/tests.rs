@@ -172,6 +172,7 @@ fn bins(mode: Mode, n: usize, items: usize, u: f64) -> Vec<ClosedBin> {
             bin: i as u32,
             mode,
             mixed: false,
+            full: true,
             first: (i * items) as u64,
             utilization: u,
             items,
