@@ -9,8 +9,9 @@ use ratatui::widgets::Widget;
 
 use crate::packing::{BinSpec, Placement};
 
-/// Shade glyphs for the bands when there is no colour.
-pub const SHADES: [char; 6] = [' ', '░', '▒', '▓', '█', '█'];
+/// Shade glyphs for the bands when there is no colour, one per band: the floor blank, then
+/// denser as the stack rises.
+pub const SHADES: [char; 6] = [' ', '·', '░', '▒', '▓', '█'];
 
 pub struct HeightMapWidget<'a> {
     pub bin: BinSpec,

@@ -172,6 +172,39 @@ impl Theme {
     }
 }
 
+/// The height bands in 16 colours, low to high: the nearest ANSI colour of each band would
+/// merge neighbours (two cyans, two yellows, a black floor on a black terminal), so 16 colours
+/// get a ramp of their own, one distinct colour per band.
+const BANDS16: [Color; 8] = [
+    Color::DarkGray,
+    Color::Blue,
+    Color::Cyan,
+    Color::Green,
+    Color::Yellow,
+    Color::Red,
+    Color::Magenta,
+    Color::White,
+];
+
+impl Theme {
+    /// The height bands as this terminal can show them, low to high (empty when it shows no
+    /// colour: the map then draws shade glyphs).
+    pub fn band_colors(&self, mode: ColorMode) -> Vec<Color> {
+        match mode {
+            _ if self.mono => Vec::new(),
+            ColorMode::None => Vec::new(),
+            ColorMode::C16 => (0..self.bands.len())
+                .map(|i| BANDS16[i.min(BANDS16.len() - 1)])
+                .collect(),
+            _ => self
+                .bands
+                .iter()
+                .filter_map(|c| self.color(*c, mode))
+                .collect(),
+        }
+    }
+}
+
 /// A TOML error in `text` of `file` (the themes and the config), with its line and column.
 pub(crate) fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> ConfigError {
     let at = e.span().map(|s| {
@@ -254,6 +287,26 @@ mod tests {
                 .starts_with("themes/x.toml")
         );
         assert_eq!(nearest16([250, 10, 10]), Color::LightRed);
+        // Every band its own colour at every depth, and its own glyph without colour.
+        for (name, _) in THEMES {
+            let t = Theme::by_name(name).unwrap();
+            for mode in [ColorMode::TrueColor, ColorMode::C256, ColorMode::C16] {
+                let b = t.band_colors(mode);
+                let distinct: std::collections::HashSet<String> =
+                    b.iter().map(|c| format!("{c:?}")).collect();
+                assert_eq!(distinct.len(), b.len(), "{name} {mode:?}: {b:?}");
+                assert_eq!(b.is_empty(), t.mono, "{name} {mode:?}");
+            }
+            assert!(t.band_colors(ColorMode::None).is_empty());
+        }
+        let shades: std::collections::HashSet<char> =
+            crate::console::heightmap::SHADES.into_iter().collect();
+        assert_eq!(shades.len(), crate::console::heightmap::SHADES.len());
+        assert_ne!(
+            Theme::by_name("dark").unwrap().band_colors(ColorMode::C16)[0],
+            Color::Black,
+            "the floor shows on a black terminal"
+        );
         assert_eq!(
             Theme::by_name("dark").unwrap().color(
                 ThemeColor {

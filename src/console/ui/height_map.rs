@@ -67,7 +67,7 @@ pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area:
         f.render_widget(Paragraph::new("waiting for the first decision…"), inner);
         return;
     };
-    let parts = Layout::default()
+    let rows = Layout::default()
         .direction(Direction::Vertical)
         .constraints([
             Constraint::Min(3),
@@ -75,6 +75,35 @@ pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area:
             Constraint::Length(1),
         ])
         .split(inner);
+    // The y scale left of the map: 0 at the top edge, the cage's width at the bottom, where
+    // there is room for it beside a map of at least 20 columns.
+    let map_rows = v.bin.w.div_ceil(2).min(rows[0].height);
+    let labels = ["0".to_string(), "y↓".to_string(), v.bin.w.to_string()];
+    let gutter = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u16 + 1;
+    let gutter = if map_rows >= 3 && rows[0].width >= gutter + 20 {
+        gutter
+    } else {
+        0
+    };
+    let cols = Layout::default()
+        .direction(Direction::Horizontal)
+        .constraints([Constraint::Length(gutter), Constraint::Min(1)])
+        .split(rows[0]);
+    let below = |r: Rect| Rect {
+        x: r.x + gutter,
+        width: r.width.saturating_sub(gutter),
+        ..r
+    };
+    let parts = [cols[1], below(rows[1]), rows[2]];
+    if gutter > 0 {
+        let dim = Style::default().add_modifier(Modifier::DIM);
+        let mut scale = vec![TextLine::from(""); map_rows as usize];
+        let g = gutter as usize - 1;
+        scale[0] = TextLine::styled(format!("{:>g$}", labels[0]), dim);
+        scale[map_rows as usize / 2] = TextLine::styled(format!("{:>g$}", labels[1]), dim);
+        scale[map_rows as usize - 1] = TextLine::styled(format!("{:>g$}", labels[2]), dim);
+        f.render_widget(Paragraph::new(scale), cols[0]);
+    }
     let marks = v
         .decision
         .as_ref()
@@ -87,11 +116,7 @@ pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area:
         })
         .unwrap_or_default();
     let bands: Vec<Color> = if app.color {
-        app.theme
-            .bands
-            .iter()
-            .filter_map(|c| app.theme.color(*c, app.color_mode))
-            .collect()
+        app.theme.band_colors(app.color_mode)
     } else {
         Vec::new()
     };
