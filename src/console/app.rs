@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use crossterm::event::{KeyCode, KeyEvent, MouseButton, MouseEvent, MouseEventKind};
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseButton, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
 
 use super::keys::{self, Action, Screen};
@@ -123,8 +123,14 @@ pub struct App {
     pub overview: Option<super::overview::Overview>,
     /// What happened, oldest first (at most [`EVENTS_KEPT`]).
     pub events: std::collections::VecDeque<ConsoleEvent>,
-    /// The events list is open, scrolled this many events back from the latest.
+    /// The events list is open, scrolled this many events back from the latest (of those the
+    /// search matches).
     pub events_open: Option<usize>,
+    /// The events list shows only the events that hold this text (any case); `/` in the list
+    /// types it, Enter keeps it, Esc clears it.
+    pub events_search: String,
+    /// `/` was pressed in the events list: keys go to `events_search`.
+    pub events_typing: bool,
     /// The role the service gave the console's token (`None`: demo lines, or no token).
     pub role: Option<String>,
     /// Mouse capture is on (`M` turns it off, giving the terminal its text selection back).
@@ -183,6 +189,8 @@ impl App {
             overview: None,
             events: Default::default(),
             events_open: None,
+            events_search: String::new(),
+            events_typing: false,
             mouse_on: true,
             role: None,
             replay: None,
@@ -522,6 +530,49 @@ impl App {
             .unwrap_or(Mode::Prod)
     }
 
+    /// The events the list shows: those that hold [`App::events_search`] (any case), oldest
+    /// first.
+    pub fn events_shown(&self) -> Vec<&ConsoleEvent> {
+        let needle = self.events_search.to_lowercase();
+        self.events
+            .iter()
+            .filter(|e| needle.is_empty() || e.what.to_lowercase().contains(&needle))
+            .collect()
+    }
+
+    /// A key in the open events list that the search takes: `/` starts it, and while it is
+    /// typed every key edits it (Enter keeps it, Esc clears it). `false` for the others.
+    fn events_key(&mut self, k: &KeyEvent) -> bool {
+        if !self.events_typing {
+            if k.code == KeyCode::Char('/')
+                && !k
+                    .modifiers
+                    .intersects(KeyModifiers::CONTROL | KeyModifiers::ALT)
+            {
+                self.events_typing = true;
+                return true;
+            }
+            return false;
+        }
+        if k.modifiers.contains(KeyModifiers::CONTROL) {
+            return false;
+        }
+        match k.code {
+            KeyCode::Enter => self.events_typing = false,
+            KeyCode::Esc => {
+                self.events_typing = false;
+                self.events_search.clear();
+            }
+            KeyCode::Backspace => {
+                self.events_search.pop();
+            }
+            KeyCode::Char(c) => self.events_search.push(c),
+            _ => return false,
+        }
+        self.events_open = Some(0);
+        true
+    }
+
     /// Handles one key by the key table ([`super::keys`]) of the current screen; returns what
     /// the console loop must do.
     pub fn key(&mut self, k: KeyEvent) -> Vec<Command> {
@@ -529,6 +580,9 @@ impl App {
             && let Some(done) = self.overview_key(k)
         {
             return done;
+        }
+        if self.events_open.is_some() && self.events_key(&k) {
+            return vec![];
         }
         let n = self.names.len().max(1);
         let Some(action) = keys::action(self.screen, &k) else {
@@ -549,9 +603,13 @@ impl App {
             };
         }
         if let Some(back) = self.events_open {
-            let last = self.events.len().saturating_sub(1);
+            let last = self.events_shown().len().saturating_sub(1);
             match action {
                 Action::Quit => return vec![Command::Quit],
+                Action::No if !self.events_search.is_empty() => {
+                    self.events_search.clear();
+                    self.events_open = Some(0);
+                }
                 Action::No | Action::Events => self.events_open = None,
                 Action::NextCandidate => self.events_open = Some(back.saturating_sub(1)),
                 Action::PrevCandidate => self.events_open = Some((back + 1).min(last)),
@@ -655,6 +713,7 @@ impl App {
             | Action::Last => vec![Command::Replay(action)],
             Action::Events => {
                 self.events_open = Some(0);
+                self.events_search.clear();
                 vec![]
             }
             Action::Mouse => {
@@ -723,5 +782,42 @@ mod tests {
             a.key(key(KeyCode::Char(' '))),
             vec![Command::ToAll(WorkerCommand::Pause(true))]
         );
+    }
+
+    /// `/` in the events list searches it: each key narrows it, Esc clears the search, and a
+    /// second Esc closes the list.
+    #[test]
+    fn the_events_list_searches_as_typed() {
+        let mut a = App::new(vec!["line 1".into(), "line 2".into()]);
+        a.event(Some(0), "line 1: switching to MPC".into(), false);
+        a.event(Some(1), "line 2: shift alarm raised".into(), true);
+        a.event(Some(0), "line 1: shift alarm cleared".into(), false);
+        a.key(key(KeyCode::Char('e')));
+        assert_eq!(a.events_open, Some(0));
+        a.key(key(KeyCode::Char('/')));
+        assert!(a.events_typing);
+        for c in "ALARM".chars() {
+            a.key(key(KeyCode::Char(c)));
+        }
+        let shown: Vec<&str> = a.events_shown().iter().map(|e| e.what.as_str()).collect();
+        assert_eq!(
+            shown,
+            ["line 2: shift alarm raised", "line 1: shift alarm cleared"]
+        );
+        // `q` while typing is a letter of the search, not quit.
+        assert!(a.key(key(KeyCode::Char('q'))).is_empty());
+        assert!(a.events_shown().is_empty());
+        a.key(key(KeyCode::Backspace));
+        a.key(key(KeyCode::Enter));
+        assert!(!a.events_typing);
+        assert_eq!(a.events_search, "ALARM");
+        let text = super::super::ui::tests::screen(&a, 100, 30);
+        assert!(text.contains("events holding \"ALARM\": 2 of 3"), "{text}");
+        assert!(!text.contains("switching to MPC"), "{text}");
+        a.key(key(KeyCode::Esc));
+        assert!(a.events_search.is_empty());
+        assert_eq!(a.events_open, Some(0));
+        a.key(key(KeyCode::Esc));
+        assert_eq!(a.events_open, None);
     }
 }

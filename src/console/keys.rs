@@ -299,7 +299,7 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "space",
         hint: Some("space play"),
-        what: "play / stop (two decisions a second at ×1)",
+        what: "play / stop (×1 plays on the log's own clock, pauses over 5 s cut to 5 s)",
         codes: &[KeyCode::Char(' ')],
         ctrl: &[],
         action: Action::Pause,
@@ -409,7 +409,7 @@ pub const KEYS: &[Binding] = &[
     Binding {
         keys: "e",
         hint: Some("e events"),
-        what: "events: switches, reconnects, fallbacks, late plans, alarms (j/k scroll)",
+        what: "events: switches, reconnects, fallbacks, late plans, alarms (j/k scroll, / search)",
         codes: &[KeyCode::Char('e')],
         ctrl: &[],
         action: Action::Events,

@@ -200,7 +200,7 @@ impl ReplayLog {
         let state = if app.paused {
             "stopped".to_string()
         } else {
-            format!("PLAYING ×{}", app.speed)
+            format!("PLAYING ×{} log time", app.speed)
         };
         format!(
             "replay: decision {}/{} · bin {} · {} · {state}",
@@ -209,6 +209,18 @@ impl ReplayLog {
             d.map_or(0, |d| d.1.bin),
             d.map_or_else(|| "–".to_string(), |d| utc(d.0)),
         )
+    }
+
+    /// How long the replay waits after decision `k` of line `li` before the next, at `speed`:
+    /// the log's own time between them (×1 plays at the line's pace), at most [`MAX_PAUSE`]
+    /// (a line that stood for an hour replays its pause in seconds) and at least
+    /// [`MIN_STEP`] (a log written faster than a screen shows still steps visibly).
+    pub fn pause(&self, li: usize, k: usize, speed: f64) -> Duration {
+        let d = self.lines.get(li).map(|l| &l.decisions);
+        let gap_ns = d
+            .and_then(|d| Some(d.get(k + 1)?.0.saturating_sub(d.get(k)?.0)))
+            .unwrap_or(0);
+        Duration::from_secs_f64(gap_ns as f64 / 1e9 / speed.max(1e-3)).clamp(MIN_STEP, MAX_PAUSE)
     }
 
     /// Where replay step `step` (a replay key's action) goes from decision `k` of line `li`.
@@ -273,6 +285,11 @@ pub fn utc(t_ns: u64) -> String {
     )
 }
 
+/// The longest the replay waits between two decisions, whatever the log's clock says.
+pub const MAX_PAUSE: Duration = Duration::from_secs(5);
+/// The shortest: a screen redrawn faster shows nothing more.
+pub const MIN_STEP: Duration = Duration::from_millis(20);
+
 /// Replays `log` in the console until the operator quits.
 pub fn run(
     log: ReplayLog,
@@ -293,7 +310,7 @@ pub fn run(
             app.update(v);
         }
     }
-    // A replay starts stopped; space plays it at two decisions a second times the speed.
+    // A replay starts stopped; space plays it on the log's own clock times the speed.
     app.paused = true;
     let _guard = TerminalGuard::enter()?;
     let mut terminal = super::screen()?;
@@ -310,7 +327,7 @@ pub fn run(
                 Err(e)
             };
         }
-        let period = Duration::from_secs_f64(0.5 / app.speed);
+        let period = log.pause(li, pos.get(li).copied().unwrap_or(0), app.speed);
         let wait = if app.paused {
             Duration::from_millis(500)
         } else {
@@ -373,6 +390,15 @@ mod tests {
         assert_eq!(v.steps, 10);
         assert!((Bin::new(log.spec).utilization() - 0.0).abs() < 1e-12);
         assert!(v.heights.iter().any(|&h| h > 0));
+        // ×1 plays on the log's clock (a decision every 4 s there), ×8 eight times as fast;
+        // the last decision has no next one and waits the least.
+        let d = &log.lines[0].decisions;
+        let gap = Duration::from_nanos(d[11].0 - d[10].0);
+        assert_eq!(gap, Duration::from_secs(4));
+        assert_eq!(log.pause(0, 10, 1.0), gap);
+        assert_eq!(log.pause(0, 10, 8.0), gap / 8);
+        assert_eq!(log.pause(0, 10, 1.0 / 16.0), MAX_PAUSE);
+        assert_eq!(log.pause(0, n - 1, 1.0), MIN_STEP);
         // The mode switch is visible at step 150.
         assert_eq!(log.view(0, 149).unwrap().mode, Mode::Prod);
         assert_eq!(log.view(0, 150).unwrap().mode, Mode::Mpc);

@@ -27,12 +27,12 @@ mod writer;
 pub use layout::foxglove_layout;
 pub use numbering::{Gap, Numbering, gaps};
 pub use reader::{
-    LogContents, LogMessage, Replay, Stop, Torn, frames, parcels_of_line,
-    read_bytes, read_log, recover,
+    LogContents, LogMessage, Replay, Stop, Torn, frames, parcels_of_line, read_bytes, read_log,
+    recover,
 };
-pub use summary::{LineSummary, Searches, inspect, inspect_json};
 pub use scan::Damage;
 pub use stream::{StreamChoice, StreamError, is_log, logged_line};
+pub use summary::{LineSummary, Searches, inspect, inspect_json};
 pub use topic::Topic;
 pub use writer::{END_RECORD, Recorder, base64};
 

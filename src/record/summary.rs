@@ -435,4 +435,3 @@ pub fn inspect(c: &LogContents) -> (String, bool) {
     }
     (s, c.stopped.is_none() && c.damaged.is_empty())
 }
-

@@ -12,7 +12,7 @@ mod replay_tests;
 mod status;
 mod tabs;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
@@ -62,7 +62,7 @@ pub fn draw(f: &mut Frame, app: &App) {
             Layout::vertical([Constraint::Min(6), Constraint::Length(events_rows)]).areas(area);
         super::overview::draw(f, app, table);
         if events_rows > 0 {
-            events(f, app, ev, 0, " events ");
+            events(f, app, ev, 0, " events ", false);
         }
         overlays(f, app, area);
         return;
@@ -111,7 +111,7 @@ pub fn draw(f: &mut Frame, app: &App) {
         }
     }
     if events_rows > 0 {
-        events(f, app, rows[3], 0, " events ");
+        events(f, app, rows[3], 0, " events ", false);
     }
     status(f, app, rows[4]);
     overlays(f, app, area);
@@ -126,13 +126,30 @@ pub(super) fn overlays(f: &mut Frame, app: &App, area: Rect) {
             area.height.saturating_sub(4),
         );
         f.render_widget(Clear, r);
-        events(
-            f,
-            app,
-            r,
-            back,
-            " events (j/k PgUp/PgDn scroll · e or Esc close) ",
-        );
+        let search = printable(&app.events_search);
+        let titles = if app.events_typing {
+            vec![
+                format!(" events: search /{search}▏ (Enter keeps · Esc clears) "),
+                format!(" events /{search}▏ "),
+            ]
+        } else if !search.is_empty() {
+            let n = app.events_shown().len();
+            vec![
+                format!(
+                    " events holding \"{search}\": {n} of {} (/ search · Esc clears · e close) ",
+                    app.events.len()
+                ),
+                format!(" events \"{search}\": {n} (Esc clears) "),
+            ]
+        } else {
+            vec![
+                " events (j/k PgUp/PgDn scroll · / search · e or Esc close) ".to_string(),
+                " events (j/k scroll · / search · Esc close) ".to_string(),
+                " events (Esc close) ".to_string(),
+            ]
+        };
+        let title = super::fit::title(&titles, r.width.saturating_sub(2));
+        events(f, app, r, back, &title, true);
     }
     if app.help {
         help(f, app, area);

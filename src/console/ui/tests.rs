@@ -145,7 +145,7 @@ fn ids_are_drawn_without_control_characters() {
 }
 
 /// `app` drawn on a `w × h` screen, one line per row.
-pub(super) fn screen(app: &App, w: u16, h: u16) -> String {
+pub(crate) fn screen(app: &App, w: u16, h: u16) -> String {
     let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
     t.draw(|f| draw(f, app)).unwrap();
     let buf = t.backend().buffer().clone();
