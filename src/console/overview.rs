@@ -438,9 +438,32 @@ impl App {
 /// Draws the overview in `area`.
 pub fn draw(f: &mut Frame, app: &App, area: Rect) {
     let Some(o) = &app.overview else { return };
-    let [table_area, foot] =
-        Layout::vertical([Constraint::Min(3), Constraint::Length(2)]).areas(area);
     let rows = rows(app, o);
+    // The selected row's whole state where the table's last column cuts it (a service down,
+    // and why), wrapped under the table.
+    let why = rows
+        .get(o.row)
+        .filter(|r| r.row.state != "up")
+        .map(|r| format!("{}: {}", r.name, r.row.state));
+    let why_rows = why.as_ref().map_or(0, |w| {
+        (w.chars().count() as u16)
+            .div_ceil(area.width.max(1))
+            .clamp(1, 3)
+    });
+    let [table_area, why_area, foot] = Layout::vertical([
+        Constraint::Min(3),
+        Constraint::Length(why_rows),
+        Constraint::Length(2),
+    ])
+    .areas(area);
+    if let Some(w) = &why {
+        f.render_widget(
+            Paragraph::new(super::ui::printable(w))
+                .style(app.fg(app.theme.alert))
+                .wrap(ratatui::widgets::Wrap { trim: false }),
+            why_area,
+        );
+    }
     let up = app.links.iter().filter(|l| **l == Link::Up).count();
     let title = format!(
         " site: {} services ({} up), {} lines{} · sorted by {}{} ",
@@ -694,7 +717,8 @@ mod tests {
         let shown: Vec<String> = rows(&a, &o).into_iter().map(|r| r.name).collect();
         assert_eq!(shown, ["dock-2/3", "dock-2/1", "dock-1/2", "dock-1/1"]);
         // A service that goes down: its lines say so.
-        a.apply(super::super::app::Update::Lost(1, "dock-2 lost".into()));
+        let long = "connection to 127.0.0.1:17940 lost; reconnecting (refused: is it running?)";
+        a.apply(super::super::app::Update::Lost(1, long.into()));
         let rows = rows(&a, &o);
         assert!(
             rows.iter()
@@ -705,6 +729,24 @@ mod tests {
             rows.iter()
                 .filter(|r| r.name.starts_with("dock-1"))
                 .all(|r| !r.row.state.starts_with("down"))
+        );
+        // The selected row (dock-2/3 first) shows why it is down in full, under the table,
+        // at 80 columns as well, where its cell cuts it.
+        let backend = ratatui::backend::TestBackend::new(80, 24);
+        let mut t = ratatui::Terminal::new(backend).unwrap();
+        t.draw(|f| draw(f, &a, f.area())).unwrap();
+        let text: String = t
+            .backend()
+            .buffer()
+            .content
+            .chunks(80)
+            .map(|r| r.iter().map(|c| c.symbol()).collect::<String>())
+            .collect();
+        // Wrapped at a word: the rows, read one after the other, hold all of it.
+        assert!(
+            text.contains("dock-2/3: down: connection to 127.0.0.1:17940 lost; reconnecting")
+                && text.contains("running?)"),
+            "{text}"
         );
     }
 

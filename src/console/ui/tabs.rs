@@ -30,14 +30,15 @@ pub(super) fn tabs(f: &mut Frame, app: &App, area: Rect) {
         };
         let shift = v.is_some_and(|v| v.shift_alarm.is_some());
         let (alarm, alarm_short) = if shift { (" SHIFT", "!") } else { ("", "") };
+        let flag = if warn.is_empty() { "" } else { "⚠" };
+        // The name goes last: a site's `dock-2/1` is what tells its lines apart.
         match level {
             0 => format!("{} {name} {mode} {util}{alarm}{warn}", i + 1),
-            1 => format!("{} {mode} {util}{alarm}{warn_short}", i + 1),
-            2 => format!(
-                "{} {short} {util}{alarm_short}{}",
-                i + 1,
-                if warn.is_empty() { "" } else { "⚠" }
-            ),
+            1 => format!("{} {name} {mode} {util}{alarm}{warn_short}", i + 1),
+            2 => format!("{} {name} {short} {util}{alarm_short}{flag}", i + 1),
+            3 => format!("{} {name} {short}{alarm_short}{flag}", i + 1),
+            4 => format!("{} {mode} {util}{alarm}{warn_short}", i + 1),
+            5 => format!("{} {short} {util}{alarm_short}{flag}", i + 1),
             _ => format!("{}{short}{alarm_short}", i + 1),
         }
     };
@@ -50,7 +51,16 @@ pub(super) fn tabs(f: &mut Frame, app: &App, area: Rect) {
             .sum();
         w.saturating_sub(1) <= area.width as usize
     };
-    let level = (0..3).find(|&l| fits(l)).unwrap_or(3);
+    // Names that only repeat the tab's number (`line 3`) are not worth the room of a figure.
+    let named = app
+        .names
+        .iter()
+        .enumerate()
+        .any(|(i, n)| *n != format!("line {}", i + 1));
+    let level = (0..6)
+        .filter(|&l| named || !(1..=3).contains(&l))
+        .find(|&l| fits(l))
+        .unwrap_or(6);
     let titles: Vec<TextLine> = app
         .names
         .iter()
