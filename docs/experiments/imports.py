@@ -3,8 +3,10 @@
 
     python3 docs/experiments/imports.py [--room policy] [--dot]
 
-Reads every `use` (and `pub use`) of src/ outside test modules, resolves `crate::`, `super::`
-and `self::` paths to the module they name, and draws one edge per (module, imported module):
+Reads every `use` (and `pub use`) of src/ outside test modules, and every path written in the
+code itself (`crate::eval::quantile(..)`, a field's `super::overview::Overview`), comments left
+out; resolves `crate::`, `super::` and `self::` paths to the module they name, and draws one edge
+per (module, imported module):
 between the top-level rooms (packing, data, policy, planner, eval, line, record, serve,
 console, cli), or, with `--room R`, between the modules inside room R. It prints the edges and
 every strongly connected component of more than one node (a circle), and exits 1 if there is
@@ -47,6 +49,22 @@ def uses(text):
     return out
 
 
+def without_comments(text):
+    """The text with `//` comments (doc comments too) and string literals blanked."""
+    text = re.sub(r'"(?:[^"\\\n]|\\.)*"', '""', text)
+    return re.sub(r"//[^\n]*", "", text)
+
+
+def paths(text):
+    """Every `crate::…`, `super::…`, `self::…` and `packline::…` path written outside `use`
+    statements."""
+    code = re.sub(r"^\s*(?:pub(?:\([^)]*\))?\s+)?use\s+[^;]+;", "", text, flags=re.M)
+    return [
+        m.group(0)
+        for m in re.finditer(r"\b(?:crate|super|self|packline)(?:::\w+)+", code)
+    ]
+
+
 def resolve(module, path, is_dir_module):
     """The module path `path` (as written in `module`) names, or None if outside the crate."""
     segs = path.split("::")
@@ -72,6 +90,26 @@ def main():
     ap.add_argument("--dot", action="store_true", help="print Graphviz dot instead of edges")
     a = ap.parse_args()
     modules = {tuple(module_of(p)): p for p in SRC.rglob("*.rs")}
+    # What each module re-exports from its children: {module: {item: child}}.
+    reexports = {}
+    for mod, path in modules.items():
+        text = without_comments(without_tests(path.read_text()))
+        for m in re.finditer(r"^\s*pub(?:\([^)]*\))?\s+use\s+(\w+)::([^;]+);", text, re.M):
+            child, rest = m.group(1), m.group(2).strip()
+            if mod + (child,) not in modules:
+                continue
+            names = rest.strip("{}").split(",") if rest.startswith("{") else [rest]
+            for n in names:
+                n = n.split(" as ")[-1].split("::")[-1].strip()
+                if n and n != "*":
+                    reexports.setdefault(mod, {})[n] = child
+    # Modules their parent declares under `#[cfg(test)]` (`mod replay_tests;`) are tests.
+    test_only = set()
+    for mod, path in modules.items():
+        for m in re.finditer(
+            r"#\[cfg\(test\)\]\s*(?:pub(?:\([^)]*\))?\s+)?mod\s+(\w+)\s*;", path.read_text()
+        ):
+            test_only.add(mod + (m.group(1),))
     depth = 1 if a.room is None else 2
 
     def node(m):
@@ -83,16 +121,25 @@ def main():
 
     edges = set()
     for mod, path in modules.items():
+        if any(mod[: i + 1] in test_only for i in range(len(mod))):
+            continue
         src = node(list(mod))
         if src is None or (a.room is None and src in ("lib", "main")):
             continue
-        for u in uses(without_tests(path.read_text())):
+        text = without_comments(without_tests(path.read_text()))
+        for u in uses(text) + paths(text):
             target = resolve(list(mod), u, path.name == "mod.rs")
             if target is None:
                 continue
-            # The longest prefix of the path that is a module.
+            # The longest prefix of the path that is a module; an item a module re-exports
+            # from its child (`pub use greedy::Greedy` in planner/mod.rs) is the child's.
+            full = target
             while target and tuple(target) not in modules:
                 target = target[:-1]
+            item = full[len(target)] if len(full) > len(target) else None
+            child = reexports.get(tuple(target), {}).get(item)
+            if child:
+                target = target + [child]
             dst = node(target[:depth] if a.room is None else target)
             if dst and dst != src:
                 edges.add((src, dst))

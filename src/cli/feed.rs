@@ -129,8 +129,8 @@ pub(crate) fn exec(a: FeedArgs) -> Result<ExitCode> {
     let total = format!(
         "all lines: {} plans, round trip ms p50 {:.3} p99 {:.3} max {:.3}, {} past the deadline; {}",
         all_ms.len(),
-        packline::eval::quantile(&all_ms, 0.5),
-        packline::eval::quantile(&all_ms, 0.99),
+        packline::line::stats::quantile(&all_ms, 0.5),
+        packline::line::stats::quantile(&all_ms, 0.99),
         all_ms.last().copied().unwrap_or(0.0),
         missed,
         packline::serve::client::search_counts(&trials, &ends, &used)

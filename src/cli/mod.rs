@@ -10,7 +10,6 @@ mod console;
 mod eval;
 mod feed;
 mod fit;
-mod fit_report;
 mod generate;
 mod inspect;
 mod layout;

@@ -124,6 +124,20 @@ pub fn whole_items(items: &[String], sep: &str, width: u16) -> String {
     out
 }
 
+/// `s` with control characters written as escapes (`\u{0}`), so an id from a log or a CSV can
+/// never move the cursor or ring the terminal.
+pub fn printable(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

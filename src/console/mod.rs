@@ -10,7 +10,7 @@ mod fit;
 mod heightmap;
 mod input;
 pub mod keys;
-pub mod overview;
+mod message;
 mod remote;
 pub mod replay;
 pub mod theme;
@@ -18,11 +18,12 @@ mod ui;
 mod worker;
 
 pub use crate::line::LineView;
-pub use app::{App, Command as UiCommand, Confirm, Link, Update};
+pub use app::{App, Command as UiCommand, Confirm, Link};
 pub use heightmap::HeightMapWidget;
 pub use input::{Gone, Input, detach_if_hung_up};
+pub use message::{Update, WorkerCommand};
 pub use remote::{Watched, connect_site};
-pub use worker::{SharedRecorder, Worker, WorkerCommand, spawn_line};
+pub use worker::{SharedRecorder, Worker, spawn_line};
 
 use std::io;
 use std::sync::mpsc::{self, Receiver, Sender};

@@ -13,7 +13,7 @@ use std::time::Duration;
 use serde_json::Value;
 use tokio::sync::{mpsc, watch};
 
-use super::worker::WorkerCommand;
+use super::message::WorkerCommand;
 use super::{Links, Update};
 use crate::line::{LineView, Mode};
 use crate::serve::site::Controller;

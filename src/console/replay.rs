@@ -124,10 +124,12 @@ impl ReplayLog {
         let first = lost.first()?;
         let n: usize = lost.iter().map(|g| g.missing.len()).sum();
         let end = lost.last().and_then(|g| g.before_ns).unwrap_or(*t);
-        let from = first.after_ns.map_or("the log's start".to_string(), utc);
+        let from = first
+            .after_ns
+            .map_or("the log's start".to_string(), crate::record::utc);
         Some(format!(
             "the log lost {n} messages between {from} and {}: this bin may lack placements",
-            utc(end.min(*t))
+            crate::record::utc(end.min(*t))
         ))
     }
 
@@ -207,7 +209,7 @@ impl ReplayLog {
             if total == 0 { 0 } else { k + 1 },
             total,
             d.map_or(0, |d| d.1.bin),
-            d.map_or_else(|| "–".to_string(), |d| utc(d.0)),
+            d.map_or_else(|| "–".to_string(), |d| crate::record::utc(d.0)),
         )
     }
 
@@ -260,29 +262,6 @@ impl ReplayLog {
             }
         }
     }
-}
-
-/// A log time (ns since the Unix epoch) as `YYYY-MM-DD HH:MM:SS.mmm` UTC.
-pub fn utc(t_ns: u64) -> String {
-    let secs = (t_ns / 1_000_000_000) as i64;
-    let ms = (t_ns / 1_000_000) % 1000;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02}.{ms:03}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }
 
 /// The longest the replay waits between two decisions, whatever the log's clock says.
@@ -462,13 +441,6 @@ mod tests {
             log.view(0, 0).unwrap().note.is_none(),
             "a bin before the loss is not"
         );
-    }
-
-    #[test]
-    fn log_times_read_as_utc() {
-        assert_eq!(utc(0), "1970-01-01 00:00:00.000");
-        assert_eq!(utc(1_797_427_137_625_834_823), "2026-12-16 13:18:57.625");
-        assert_eq!(utc(951_782_400_000_000_000), "2000-02-29 00:00:00.000");
     }
 
     /// The replay's keys go through `App::key` and the key table, as the replay loop sends them.

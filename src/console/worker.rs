@@ -11,19 +11,9 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::Update;
-use crate::line::{Event, Line, LineView, Mode, Tally};
+use super::message::{Update, WorkerCommand};
+use crate::line::{Event, Line, LineView, Tally};
 use crate::record::Recorder;
-
-/// Commands from the UI to a line.
-#[derive(Clone, Debug, PartialEq)]
-pub enum WorkerCommand {
-    SetMode(Mode),
-    Pause(bool),
-    /// Speed factor over the base rate.
-    Speed(f64),
-    Quit,
-}
 
 /// Parcels a line may lag its feed by before its view says it is behind (a lookahead's worth:
 /// the conveyor holds them).

@@ -259,8 +259,8 @@ impl Line {
             utilization: self.bin.utilization(),
             prod_decisions: self.bin_modes[0],
             mpc_decisions: self.bin_modes[1],
-            ms_median: crate::eval::quantile(&ms, 0.5),
-            ms_p99: crate::eval::quantile(&ms, 0.99),
+            ms_median: stats::quantile(&ms, 0.5),
+            ms_p99: stats::quantile(&ms, 0.99),
             reason: reason.to_string(),
         };
         self.bin = Bin::new(self.cfg.pack.bin);

@@ -13,6 +13,7 @@ mod config;
 mod ems;
 mod envelope;
 pub mod geometry;
+mod placement;
 mod positions;
 mod stability;
 mod verify;

@@ -12,8 +12,8 @@ use std::ops::Range;
 
 use nalgebra::{Point2, Vector2};
 
-use super::bin::PlacedBox;
 use super::geometry::{HullScratch, Polygon, Rect, convex_contains, support_polygon_into};
+use super::placement::PlacedBox;
 
 /// The share of a support polygon removed towards its centroid (PCT Setting 1 uses 10%).
 pub const HULL_SHRINK: f64 = 0.1;

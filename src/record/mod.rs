@@ -33,8 +33,9 @@ pub use reader::{
 pub use scan::Damage;
 pub use stream::{StreamChoice, StreamError, is_log, logged_line};
 pub use summary::{LineSummary, Searches, inspect, inspect_json};
+pub use telemetry::base64;
 pub use topic::Topic;
-pub use writer::{END_RECORD, Recorder, base64};
+pub use writer::{END_RECORD, Recorder};
 
 /// The JSON schemas of what we write, by schema name.
 pub const SCHEMAS: [(&str, &str); 9] = [
@@ -111,6 +112,29 @@ pub fn now_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// A log time (ns since the Unix epoch) as `YYYY-MM-DD HH:MM:SS.mmm` UTC.
+pub fn utc(t_ns: u64) -> String {
+    let secs = (t_ns / 1_000_000_000) as i64;
+    let ms = (t_ns / 1_000_000) % 1000;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02}.{ms:03}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 /// The `config` a log's metadata holds: the packing configuration, with what the run adds
 /// (`run` must be a JSON object: planner, budget, source, …).
 pub fn log_config(pack: &crate::packing::PackConfig, run: serde_json::Value) -> serde_json::Value {
@@ -139,4 +163,16 @@ pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
         cause = c.source();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_times_read_as_utc() {
+        assert_eq!(utc(0), "1970-01-01 00:00:00.000");
+        assert_eq!(utc(1_797_427_137_625_834_823), "2026-12-16 13:18:57.625");
+        assert_eq!(utc(951_782_400_000_000_000), "2000-02-29 00:00:00.000");
+    }
 }

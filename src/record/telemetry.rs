@@ -11,9 +11,15 @@ use std::collections::{HashMap, HashSet};
 
 use serde_json::json;
 
-use super::{Topic, base64};
+use super::Topic;
 use crate::line::Event;
 use crate::packing::Bin;
+
+/// Standard base64 (RFC 4648, with padding), for `bytes` fields in JSON messages.
+pub fn base64(data: &[u8]) -> String {
+    use base64::Engine;
+    base64::engine::general_purpose::STANDARD.encode(data)
+}
 
 /// One message: its line (0 for `/tf` and `/log`), its topic, and its JSON body.
 #[derive(Clone, Debug, PartialEq)]
@@ -272,4 +278,24 @@ fn cage_edges(bin: &Bin, m: f64) -> Vec<serde_json::Value> {
         }
     }
     points
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_rfc_4648_vectors() {
+        for (raw, enc) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(raw.as_bytes()), enc);
+        }
+    }
 }

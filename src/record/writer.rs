@@ -20,12 +20,6 @@ fn schema_index(topic: Topic) -> usize {
         .expect("every topic's schema is in SCHEMAS (the test in topic.rs)")
 }
 
-/// Standard base64 (RFC 4648, with padding), for `bytes` fields in JSON messages.
-pub fn base64(data: &[u8]) -> String {
-    use base64::Engine;
-    base64::engine::general_purpose::STANDARD.encode(data)
-}
-
 /// The name of the metadata record a finished log ends with: `messages`, the count of messages
 /// the writer numbered (0 to count − 1).
 pub const END_RECORD: &str = "packline-end";
@@ -318,26 +312,5 @@ impl Recorder {
 impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.finish();
-    }
-}
-
-/// The 12 edges of the cage, as point pairs (a LINE_LIST), in metres.
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn base64_matches_rfc_4648_vectors() {
-        for (raw, enc) in [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ] {
-            assert_eq!(base64(raw.as_bytes()), enc);
-        }
     }
 }

@@ -37,6 +37,7 @@ use serde_json::{Value, json};
 use super::args::*;
 use packline::data::split::{self, Shares};
 
+mod markdown;
 mod prior;
 mod report;
 mod settings;

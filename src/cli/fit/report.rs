@@ -110,7 +110,7 @@ pub(super) fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
         .filter_map(|s| f.done(s))
         .chain(std::iter::once(rec.clone()))
         .collect();
-    let md = super::super::fit_report::markdown(&super::super::fit_report::Inputs {
+    let md = super::markdown::markdown(&super::markdown::Inputs {
         log: &a.log,
         setting: &a.pack.setting.to_string(),
         bin: &a.pack.bin.to_string(),
@@ -129,7 +129,7 @@ pub(super) fn stage_report(f: &mut Fit, a: &FitArgs) -> Result<()> {
     std::fs::write(f.dir.join("report.md"), md)?;
     std::fs::write(
         f.dir.join("report.svg"),
-        super::super::fit_report::svg(&lines, &curve, &a.pack.setting.to_string()),
+        super::markdown::svg(&lines, &curve, &a.pack.setting.to_string()),
     )?;
     f.mark(&rec)
 }

@@ -28,7 +28,7 @@ pub(super) fn events(f: &mut Frame, app: &App, area: Rect, back: usize, title: &
     let lines: Vec<TextLine> = shown[start..end]
         .iter()
         .map(|e| {
-            let at = &crate::console::replay::utc(e.at_ns)[11..19];
+            let at = &crate::record::utc(e.at_ns)[11..19];
             let style = if e.alert {
                 app.fg(app.theme.alert)
             } else {

@@ -9,6 +9,7 @@ mod help;
 mod lookahead;
 #[cfg(test)]
 mod replay_tests;
+pub(crate) mod site;
 mod status;
 mod tabs;
 #[cfg(test)]
@@ -21,6 +22,7 @@ use ratatui::text::Span;
 use ratatui::widgets::{Block, Borders, Clear, Paragraph, Wrap};
 
 use super::app::{App, Confirm};
+pub use super::fit::printable;
 use super::keys::Screen;
 use ab_panel::*;
 use candidates::*;
@@ -60,7 +62,7 @@ pub fn draw(f: &mut Frame, app: &App) {
     if app.screen == Screen::Site {
         let [table, ev] =
             Layout::vertical([Constraint::Min(6), Constraint::Length(events_rows)]).areas(area);
-        super::overview::draw(f, app, table);
+        site::draw(f, app, table);
         if events_rows > 0 {
             events(f, app, ev, 0, " events ", false);
         }
@@ -168,22 +170,8 @@ pub(super) fn overlays(f: &mut Frame, app: &App, area: Rect) {
 
 /// `STALE since 12:34:56 UTC`: the wall-clock time of day of `ns` since the Unix epoch.
 pub(super) fn stale_since(ns: u64) -> String {
-    let day = super::replay::utc(ns);
+    let day = crate::record::utc(ns);
     format!("STALE since {} UTC", &day[11..19])
-}
-
-/// `s` with control characters written as escapes (`\u{0}`), so an id from a log or a CSV can
-/// never move the cursor or ring the terminal.
-pub fn printable(s: &str) -> String {
-    s.chars()
-        .map(|c| {
-            if c.is_control() {
-                c.escape_unicode().to_string()
-            } else {
-                c.to_string()
-            }
-        })
-        .collect()
 }
 
 pub(super) fn centred(area: Rect, w: u16, h: u16) -> Rect {

@@ -1,11 +1,11 @@
-//! `packline fit`'s report: report.md (the sealed tail's table, what was chosen on dev and
+//! `packline fit`'s report files: report.md (the sealed tail's table, what was chosen on dev and
 //! each stage's time) and report.svg (utilization against decision time on the sealed tail).
 
 use std::path::Path;
 
 use packline::eval::paired::{Gain, blocks_of, gain};
 
-use super::fit::{
+use super::{
     Measured as FitMeasured, MethodLine as FitMethodLine, PerWindow, StageRecord as FitStage,
 };
 

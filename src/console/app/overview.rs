@@ -11,14 +11,9 @@
 //! name. Enter opens the selected row's line; Esc there comes back.
 
 use crossterm::event::{KeyCode, KeyEvent};
-use ratatui::Frame;
-use ratatui::layout::{Constraint, Layout, Rect};
-use ratatui::style::{Modifier, Style};
-use ratatui::text::{Line as TextLine, Span};
-use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
-use super::app::{App, Command, Link};
-use super::keys::Action;
+use super::{App, Command, Link};
+use crate::console::keys::Action;
 use crate::line::{Mode, ab};
 use crate::serve::site::LineRow;
 
@@ -187,9 +182,10 @@ fn said(text: String) -> (String, std::time::Instant) {
 }
 
 /// The last command's answer while it is fresh, with `? help · q quit` after it.
-fn shown_said(o: &Overview) -> Option<String> {
+pub fn shown_said(o: &Overview) -> Option<String> {
     let (text, at) = o.said.as_ref()?;
-    (at.elapsed() < SAID_FOR).then(|| format!("{text} · {}", super::keys::ESSENTIAL.join(" · ")))
+    (at.elapsed() < SAID_FOR)
+        .then(|| format!("{text} · {}", crate::console::keys::ESSENTIAL.join(" · ")))
 }
 
 /// Every line's row, filtered and sorted as `o` says.
@@ -379,7 +375,7 @@ impl App {
             return None;
         }
         let shown = rows(self, o).len();
-        match super::keys::action(super::keys::Screen::Site, &k)? {
+        match crate::console::keys::action(crate::console::keys::Screen::Site, &k)? {
             Action::Filter => o.prompt = Some(Prompt::Filter(o.filter.clone())),
             Action::CommandLine => o.prompt = Some(Prompt::Command(String::new())),
             Action::Sort => o.sort = (o.sort + 1) % COLUMNS.len(),
@@ -403,7 +399,7 @@ impl App {
     fn open_line(&mut self, i: usize) {
         self.selected = i;
         self.candidate = None;
-        self.screen = super::keys::Screen::Attached;
+        self.screen = crate::console::keys::Screen::Attached;
     }
 
     fn run_command(&mut self, o: &mut Overview, text: &str) -> Vec<Command> {
@@ -424,7 +420,7 @@ impl App {
             Ok(SiteCommand::Mode(i, m)) => {
                 // The same question `m` asks: the switch waits for `y`.
                 o.said = Some(said(format!("{}: switch to {m}? y/n", self.names[i])));
-                self.confirm = Some(super::app::Confirm::Mode { line: i, to: m });
+                self.confirm = Some(super::Confirm::Mode { line: i, to: m });
                 vec![]
             }
             Err(e) => {
@@ -435,164 +431,10 @@ impl App {
     }
 }
 
-/// Draws the overview in `area`.
-pub fn draw(f: &mut Frame, app: &App, area: Rect) {
-    let Some(o) = &app.overview else { return };
-    let rows = rows(app, o);
-    // The selected row's whole state where the table's last column cuts it (a service down,
-    // and why), wrapped under the table.
-    let why = rows
-        .get(o.row)
-        .filter(|r| r.row.state != "up")
-        .map(|r| format!("{}: {}", r.name, r.row.state));
-    let why_rows = why.as_ref().map_or(0, |w| {
-        (w.chars().count() as u16)
-            .div_ceil(area.width.max(1))
-            .clamp(1, 3)
-    });
-    let [table_area, why_area, foot] = Layout::vertical([
-        Constraint::Min(3),
-        Constraint::Length(why_rows),
-        Constraint::Length(2),
-    ])
-    .areas(area);
-    if let Some(w) = &why {
-        f.render_widget(
-            Paragraph::new(super::ui::printable(w))
-                .style(app.fg(app.theme.alert))
-                .wrap(ratatui::widgets::Wrap { trim: false }),
-            why_area,
-        );
-    }
-    let up = app.links.iter().filter(|l| **l == Link::Up).count();
-    let title = format!(
-        " site: {} services ({} up), {} lines{} · sorted by {}{} ",
-        app.links.len(),
-        up,
-        app.retired.iter().filter(|r| !**r).count(),
-        if o.filter.is_empty() {
-            String::new()
-        } else {
-            format!(", {} shown (/{})", rows.len(), o.filter)
-        },
-        COLUMNS[o.sort],
-        if o.reverse { " ↓" } else { "" }
-    );
-    let f3 = |x: Option<f64>| x.map_or("–".to_string(), |x| format!("{x:.3}"));
-    let body: Vec<Row> = rows
-        .iter()
-        .enumerate()
-        .map(|(k, r)| {
-            let link = match (&r.row.state[..], r.age) {
-                ("up", Some(a)) if r.stale => format!("STALE {a:.0}s"),
-                ("up", Some(a)) => format!("up {a:.0}s"),
-                ("up", None) => "up".to_string(),
-                (s, Some(a)) => format!("STALE {a:.0}s · {s}"),
-                (s, None) => s.to_string(),
-            };
-            let delta = match r.delta {
-                Some((d, paired)) => {
-                    format!("{:+.1}{}", d * 100.0, if paired { "" } else { "*" })
-                }
-                None => "–".to_string(),
-            };
-            let cells = vec![
-                Cell::from(r.name.clone()),
-                Cell::from(r.row.mode.map_or("–", |m| m.label())),
-                Cell::from(r.row.bins.map_or("–".to_string(), |b| b.to_string())),
-                Cell::from(f3(r.row.utilization)),
-                Cell::from(delta),
-                Cell::from(f3(r.row.familiarity)),
-                Cell::from(
-                    r.row
-                        .shift_alarm
-                        .map_or("–".to_string(), |s| format!("SHIFT {s}")),
-                ),
-                Cell::from(match r.row.late {
-                    Some(true) => "late",
-                    Some(false) => "ok",
-                    None => "–",
-                }),
-                Cell::from(link),
-            ];
-            let mut style = Style::default();
-            if r.stale || r.row.state != "up" {
-                style = app.fg(app.theme.alert);
-            } else if r.row.shift_alarm.is_some() || r.row.late == Some(true) {
-                style = app.fg(app.theme.warn);
-            }
-            if k == o.row {
-                style = style.add_modifier(Modifier::REVERSED);
-            }
-            Row::new(cells).style(style)
-        })
-        .collect();
-    // The sorted column says so in its header (▲ smallest first, ▼ largest first), as well as
-    // underlined: an underline alone is lost in 16 colours and under NO_COLOR.
-    let header = Row::new(COLUMNS.iter().enumerate().map(|(i, c)| {
-        let s = Style::default().add_modifier(Modifier::BOLD);
-        if i == o.sort {
-            let mark = if o.reverse { "▼" } else { "▲" };
-            Cell::from(format!("{c}{mark}")).style(s.add_modifier(Modifier::UNDERLINED))
-        } else {
-            Cell::from(*c).style(s)
-        }
-    }));
-    let widths = [
-        Constraint::Length(14),
-        Constraint::Length(5),
-        Constraint::Length(5),
-        Constraint::Length(6),
-        Constraint::Length(6),
-        Constraint::Length(6),
-        Constraint::Length(11),
-        Constraint::Length(5),
-        Constraint::Min(6),
-    ];
-    // The selected row stays in sight however many rows there are (the table scrolls to it).
-    let mut state =
-        TableState::default().with_selected(Some(o.row.min(rows.len().saturating_sub(1))));
-    f.render_stateful_widget(
-        Table::new(body, widths)
-            .header(header)
-            .block(Block::default().borders(Borders::ALL).title(title)),
-        table_area,
-        &mut state,
-    );
-    let prompt = match &o.prompt {
-        Some(Prompt::Filter(t)) => format!("/{t}▏"),
-        Some(Prompt::Command(t)) => format!(":{t}▏"),
-        None => shown_said(o).unwrap_or_else(|| {
-            // A viewer's token may not switch modes: `:mode` is not offered.
-            let mut rest = vec!["Enter open", "s/S sort", "/ filter", ":line NAME"];
-            if app.may_switch() {
-                rest.push(":mode NAME prod|mpc");
-            }
-            rest.push("e events");
-            let role = app.role.as_ref().map(|r| format!("role {r}"));
-            let mut tail: Vec<&str> = super::keys::ESSENTIAL.to_vec();
-            if let Some(r) = &role {
-                tail.push(r);
-            }
-            super::keys::fit_hints(rest, &tail, foot.width as usize)
-        }),
-    };
-    f.render_widget(
-        Paragraph::new(vec![
-            TextLine::from(Span::raw(super::fit::title(
-                &site_ab_wordings(app),
-                foot.width,
-            ))),
-            TextLine::from(Span::raw(prompt)),
-        ]),
-        foot,
-    );
-}
-
 #[cfg(test)]
 mod tests {
-    use super::super::worker::WorkerCommand;
     use super::*;
+    use crate::console::message::WorkerCommand;
     use crossterm::event::KeyModifiers;
 
     fn names() -> Vec<String> {
@@ -648,7 +490,7 @@ mod tests {
     #[test]
     fn typing_a_mode_command_with_tab_switches_that_line() {
         let mut a = site();
-        assert_eq!(a.screen, super::super::keys::Screen::Site);
+        assert_eq!(a.screen, crate::console::keys::Screen::Site);
         let mut sent = Vec::new();
         for k in [
             ":", "m", "o", "d", "e", " ", "d", "o", "c", "k", "-", "2", "/", "3",
@@ -678,11 +520,11 @@ mod tests {
         a.key(key(KeyCode::Enter));
         assert_eq!(
             (a.selected, a.screen),
-            (1, super::super::keys::Screen::Attached)
+            (1, crate::console::keys::Screen::Attached)
         );
         // Esc goes back to the overview.
         a.key(key(KeyCode::Esc));
-        assert_eq!(a.screen, super::super::keys::Screen::Site);
+        assert_eq!(a.screen, crate::console::keys::Screen::Site);
         // A viewer's :mode is refused, and nothing is sent.
         a.role = Some("viewer".into());
         for c in ":mode dock-1/1 mpc".chars() {
@@ -718,7 +560,7 @@ mod tests {
         assert_eq!(shown, ["dock-2/3", "dock-2/1", "dock-1/2", "dock-1/1"]);
         // A service that goes down: its lines say so.
         let long = "connection to 127.0.0.1:17940 lost; reconnecting (refused: is it running?)";
-        a.apply(super::super::app::Update::Lost(1, long.into()));
+        a.apply(super::super::Update::Lost(1, long.into()));
         let rows = rows(&a, &o);
         assert!(
             rows.iter()
@@ -734,7 +576,8 @@ mod tests {
         // at 80 columns as well, where its cell cuts it.
         let backend = ratatui::backend::TestBackend::new(80, 24);
         let mut t = ratatui::Terminal::new(backend).unwrap();
-        t.draw(|f| draw(f, &a, f.area())).unwrap();
+        t.draw(|f| crate::console::ui::site::draw(f, &a, f.area()))
+            .unwrap();
         let text: String = t
             .backend()
             .buffer()
@@ -754,7 +597,8 @@ mod tests {
     fn render(a: &App) -> String {
         let backend = ratatui::backend::TestBackend::new(120, 40);
         let mut t = ratatui::Terminal::new(backend).unwrap();
-        t.draw(|f| draw(f, a, f.area())).unwrap();
+        t.draw(|f| crate::console::ui::site::draw(f, a, f.area()))
+            .unwrap();
         t.backend()
             .buffer()
             .content()
@@ -889,7 +733,7 @@ mod tests {
 
     #[test]
     fn a_service_down_at_the_start_joins_with_its_lines_when_it_answers() {
-        use super::super::app::Update;
+        use super::super::Update;
         // dock-1 has two lines; dock-2 was down at the start: one row, dock-2/*.
         let mut a = App::new(vec![
             "dock-1/1".into(),

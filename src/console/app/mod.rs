@@ -5,9 +5,11 @@ use std::time::{Duration, Instant};
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers, MouseButton, MouseEvent, MouseEventKind};
 use ratatui::layout::Rect;
 
+pub mod overview;
+
 use super::keys::{self, Action, Screen};
+use super::message::{Update, WorkerCommand};
 use super::theme::{ColorMode, Theme};
-use super::worker::WorkerCommand;
 use crate::line::{ClosedBin, LineView, Mode, merge_closed};
 
 /// A simulated line that has sent nothing for this long, while it runs, is shown as stale.
@@ -16,27 +18,6 @@ pub const STALE_AFTER: Duration = Duration::from_secs(5);
 /// Closed bins the console keeps per line for the A/B (the latest; a line closes one about
 /// every 30 parcels, so this is days of a line at its rate).
 pub const HISTORY_BINS: usize = 100_000;
-
-/// What reaches the console from its lines.
-#[derive(Clone, Debug)]
-pub enum Update {
-    /// A line's view, after a change.
-    View(Box<LineView>),
-    /// A view from service `c` (a site console's), with the service's own line id.
-    ViewOf(usize, Box<LineView>),
-    /// A service that was down at the start answers: its lines, named, and where each line's
-    /// commands go. They take the place of its one `NAME/*` row.
-    Joined {
-        controller: usize,
-        names: Vec<String>,
-        commands: Vec<std::sync::mpsc::Sender<WorkerCommand>>,
-    },
-    /// The connection to a service (the index of [`App::controllers`]; 0 with one) is lost,
-    /// with why, and being retried.
-    Lost(usize, String),
-    /// It is back.
-    Back(usize),
-}
 
 /// The connection to a service's lines (simulated lines are always `Up`).
 #[derive(Clone, Debug, PartialEq)]
@@ -120,7 +101,7 @@ pub struct App {
     /// lines: not shown.
     pub retired: Vec<bool>,
     /// The site overview, when the console watches more than one service.
-    pub overview: Option<super::overview::Overview>,
+    pub overview: Option<overview::Overview>,
     /// What happened, oldest first (at most [`EVENTS_KEPT`]).
     pub events: std::collections::VecDeque<ConsoleEvent>,
     /// The events list is open, scrolled this many events back from the latest (of those the
@@ -450,7 +431,7 @@ impl App {
     ) {
         self.links = vec![Link::Up; controllers.len().max(1)];
         if controllers.len() > 1 {
-            self.overview = Some(super::overview::Overview::default());
+            self.overview = Some(overview::Overview::default());
             self.screen = Screen::Site;
         }
         self.controllers = controllers;
