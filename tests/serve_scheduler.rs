@@ -110,7 +110,8 @@ fn eight_lines_on_one_core_with_a_slow_search_meet_every_deadline() {
                         .expect(&request::plan(id, Some(DEADLINE_MS)))
                         .await
                         .unwrap();
-                    let placement = v["placement"].as_object().unwrap().clone();
+                    let placement: packline::packing::Placement =
+                        serde_json::from_value(v["placement"].clone()).unwrap();
                     let parcel = v["parcel"].as_str().unwrap().to_string();
                     c.expect(&request::placed(id, &parcel, &placement))
                         .await

@@ -11,7 +11,8 @@
 //!
 //! Departure: the random numbers come from our seeded ChaCha8, not the 1995 paper's generator, so
 //! the instances follow the same procedure and distribution but are not the published numbers.
-//! `gen --preset br --br-file ../shared/data/br-instances.csv` reads the published table.
+//! `gen --preset br --br-file br-instances.csv` reads the published table (a CSV of its rows,
+//! as the project's development data holds it).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -6,58 +6,79 @@
 use std::io;
 use std::time::{Duration, Instant};
 
-use serde_json::{Value, json};
+use serde_json::Value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
 
+use super::protocol::{Envelope, Request, type_name};
 use crate::line::{LineView, Mode};
+use crate::packing::Placement;
 use crate::parcel::Parcel;
 
-/// The requests a client sends, one constructor per type (`docs/protocol.md`).
+/// The requests a client sends, one constructor per type (`docs/protocol.md`), all of them the
+/// service's own [`Request`] type.
 pub mod request {
     use super::*;
 
-    pub fn hello(token: &str) -> Value {
-        json!({"type": "hello", "token": token})
+    pub fn hello(token: &str) -> Envelope {
+        Envelope::to(
+            1,
+            Request::Hello {
+                token: token.to_string(),
+            },
+        )
     }
-    pub fn watch() -> Value {
-        json!({"type": "watch"})
+    pub fn watch() -> Envelope {
+        Envelope::to(1, Request::Watch)
     }
-    pub fn status(line: u32) -> Value {
-        json!({"type": "status", "line": line})
+    pub fn status(line: u32) -> Envelope {
+        Envelope::to(line, Request::Status)
     }
     /// A scanned parcel, with its grasp point and weight when the scanner gave them.
-    pub fn scan(line: u32, p: &Parcel) -> Value {
-        let mut v = json!({"type": "scan", "line": line, "id": p.id, "dims": [p.dims.l, p.dims.w, p.dims.h]});
-        if let Some(g) = p.grasp {
-            v["grasp"] = json!(g);
-        }
-        if let Some(w) = p.weight_kg {
-            v["weight_kg"] = json!(w);
-        }
-        v
+    pub fn scan(line: u32, p: &Parcel) -> Envelope {
+        Envelope::to(
+            line,
+            Request::Scan {
+                id: p.id.clone(),
+                dims: p.dims,
+                grasp: p.grasp,
+                weight_kg: p.weight_kg,
+            },
+        )
     }
-    pub fn plan(line: u32, deadline_ms: Option<f64>) -> Value {
-        let mut v = json!({"type": "plan", "line": line});
-        if let Some(d) = deadline_ms {
-            v["deadline_ms"] = json!(d);
-        }
-        v
+    pub fn plan(line: u32, deadline_ms: Option<f64>) -> Envelope {
+        Envelope::to(line, Request::Plan { deadline_ms })
     }
-    /// The arm placed parcel `id` where `placement` (a plan's `placement` object) says.
-    pub fn placed(line: u32, id: &str, placement: &serde_json::Map<String, Value>) -> Value {
-        json!({
-            "type": "placed", "line": line, "id": id,
-            "x": placement["x"], "y": placement["y"], "z": placement["z"],
-            "orientation": placement["orientation"],
-        })
+    /// The arm placed parcel `id` where `placement` (a plan's `placement`) says.
+    pub fn placed(line: u32, id: &str, placement: &Placement) -> Envelope {
+        Envelope::to(
+            line,
+            Request::Placed {
+                id: id.to_string(),
+                x: placement.x,
+                y: placement.y,
+                z: Some(placement.z),
+                orientation: placement.orientation,
+            },
+        )
     }
-    pub fn bin_closed(line: u32, reason: &str) -> Value {
-        json!({"type": "bin_closed", "line": line, "reason": reason})
+    pub fn bin_closed(line: u32, reason: &str) -> Envelope {
+        Envelope::to(
+            line,
+            Request::BinClosed {
+                reason: reason.to_string(),
+            },
+        )
     }
-    pub fn mode(line: u32, mode: Mode, by: &str) -> Value {
-        json!({"type": "mode", "line": line, "mode": mode, "by": by})
+    pub fn mode(line: u32, mode: Mode, by: &str) -> Envelope {
+        Envelope::to(
+            line,
+            Request::Mode {
+                mode,
+                by: by.to_string(),
+            },
+        )
     }
 }
 
@@ -143,8 +164,9 @@ impl Client {
     }
 
     /// Sends `request` without waiting for its reply.
-    pub async fn send(&mut self, request: &Value) -> io::Result<()> {
-        self.send_raw(&request.to_string()).await
+    pub async fn send(&mut self, request: &Envelope) -> io::Result<()> {
+        let line = serde_json::to_string(request).map_err(io::Error::other)?;
+        self.send_raw(&line).await
     }
 
     /// Sets the longest line this client takes (default [`MAX_REPLY_LINE`]).
@@ -222,7 +244,7 @@ impl Client {
     }
 
     /// Sends `request` and returns its reply (skipping `view` messages).
-    pub async fn call(&mut self, request: &Value) -> io::Result<Value> {
+    pub async fn call(&mut self, request: &Envelope) -> io::Result<Value> {
         self.send(request).await?;
         loop {
             if let Message::Reply(v) = self.read().await? {
@@ -232,10 +254,10 @@ impl Client {
     }
 
     /// Sends `request`; an `error` reply becomes an error naming its code and field.
-    pub async fn expect(&mut self, request: &Value) -> io::Result<Value> {
+    pub async fn expect(&mut self, request: &Envelope) -> io::Result<Value> {
         let v = self.call(request).await?;
         if v["type"] == "error" {
-            return Err(refusal(request["type"].as_str().unwrap_or("request"), &v));
+            return Err(refusal(type_name(&request.request), &v));
         }
         Ok(v)
     }
@@ -464,13 +486,19 @@ async fn feed_once(
         {
             r.used.push(ms / b);
         }
-        let Some(p) = v["placement"].as_object() else {
+        if v["placement"].is_null() {
             let v = c.expect(&request::bin_closed(line, "full")).await?;
             r.bins.push(v["bin"].clone());
             continue;
-        };
+        }
+        let p: Placement = serde_json::from_value(v["placement"].clone()).map_err(|e| {
+            proto(format!(
+                "line {line}: the plan's placement is not one: {e} ({})",
+                v["placement"]
+            ))
+        })?;
         let id = v["parcel"].as_str().unwrap_or_default().to_string();
-        c.expect(&request::placed(line, &id, p)).await?;
+        c.expect(&request::placed(line, &id, &p)).await?;
         queue.retain(|q| *q != id);
         r.placed += 1;
         if let Some(p) = period {
@@ -554,6 +582,7 @@ impl FeedReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
     use tokio::net::TcpListener;
 
     /// A stand-in service that writes `chunks` and then keeps the connection open.

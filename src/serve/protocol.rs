@@ -3,6 +3,7 @@
 //! gets `view` messages as its lines change. `docs/protocol.md` documents it, with a JSON schema
 //! per message under `schemas/protocol/`.
 
+use serde::Serialize;
 use serde_json::{Map, Value, json};
 
 use crate::line::Mode;
@@ -17,23 +18,34 @@ pub const MAX_ID: usize = 128;
 /// The longest `deadline_ms` a `plan` may ask for: 10 minutes.
 pub const MAX_DEADLINE_MS: f64 = 600_000.0;
 
-/// A request from a line controller (or a console).
-#[derive(Clone, Debug, PartialEq)]
+/// A request from a line controller (or a console). Both ends use this one type: a client
+/// serializes it (`serde`, tagged by `type`), the service reads it with [`parse`], which checks
+/// every field's range and names the field at fault. The test `every_request_round_trips` holds
+/// the two to each other.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
 pub enum Request {
     /// A parcel joins the line's queue.
     Scan {
         id: String,
+        #[serde(serialize_with = "dims_as_array")]
         dims: Dims,
+        #[serde(skip_serializing_if = "Option::is_none")]
         grasp: Option<[f32; 2]>,
+        #[serde(skip_serializing_if = "Option::is_none")]
         weight_kg: Option<f32>,
     },
     /// Plan the placement of the front parcel, answering within `deadline_ms` if given.
-    Plan { deadline_ms: Option<f64> },
+    Plan {
+        #[serde(skip_serializing_if = "Option::is_none")]
+        deadline_ms: Option<f64>,
+    },
     /// What the arm did with parcel `id`.
     Placed {
         id: String,
         x: u16,
         y: u16,
+        #[serde(skip_serializing_if = "Option::is_none")]
         z: Option<u16>,
         orientation: u8,
     },
@@ -49,6 +61,11 @@ pub enum Request {
     Hello { token: String },
 }
 
+/// `dims` on the wire: `[l, w, h]`.
+fn dims_as_array<S: serde::Serializer>(d: &Dims, s: S) -> Result<S::Ok, S::Error> {
+    [d.l, d.w, d.h].serialize(s)
+}
+
 /// A request with what every request carries.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Envelope {
@@ -56,6 +73,31 @@ pub struct Envelope {
     /// Echoed in the reply, so a client can match replies to requests.
     pub req: Option<Value>,
     pub request: Request,
+}
+
+impl Envelope {
+    /// `request` to line `line`, with no `req`.
+    pub fn to(line: u32, request: Request) -> Envelope {
+        Envelope {
+            line,
+            req: None,
+            request,
+        }
+    }
+}
+
+/// On the wire: the request's fields beside `type`, `line` and (if any) `req`.
+impl Serialize for Envelope {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut v = serde_json::to_value(&self.request).map_err(serde::ser::Error::custom)?;
+        if let Value::Object(o) = &mut v {
+            o.insert("line".into(), json!(self.line));
+            if let Some(r) = &self.req {
+                o.insert("req".into(), r.clone());
+            }
+        }
+        v.serialize(s)
+    }
 }
 
 /// Why a request was refused: a code a program can act on, the field at fault and a message.
@@ -462,5 +504,73 @@ mod tests {
         let e = err(r#"{"type":"mode","mode":"fast"}"#);
         assert_eq!(e.field.as_deref(), Some("mode"));
         assert!(e.to_string().contains("PROD or MPC"), "{e}");
+    }
+
+    /// What a client serializes is what the service parses, for every request type.
+    #[test]
+    fn every_request_round_trips() {
+        let requests = [
+            Request::Scan {
+                id: "A1".into(),
+                dims: Dims::new(30, 20, 10),
+                grasp: Some([15.0, 10.5]),
+                weight_kg: Some(2.5),
+            },
+            Request::Scan {
+                id: "B".into(),
+                dims: Dims::new(1, 2, 3),
+                grasp: None,
+                weight_kg: None,
+            },
+            Request::Plan {
+                deadline_ms: Some(80.0),
+            },
+            Request::Plan { deadline_ms: None },
+            Request::Placed {
+                id: "A1".into(),
+                x: 3,
+                y: 4,
+                z: Some(5),
+                orientation: 2,
+            },
+            Request::Placed {
+                id: "A1".into(),
+                x: 0,
+                y: 0,
+                z: None,
+                orientation: 0,
+            },
+            Request::BinClosed {
+                reason: "shipped".into(),
+            },
+            Request::Mode {
+                mode: Mode::Mpc,
+                by: "console operator".into(),
+            },
+            Request::Status,
+            Request::Watch,
+            Request::Hello {
+                token: "s3cret".into(),
+            },
+        ];
+        let types: std::collections::BTreeSet<&str> = requests.iter().map(type_name).collect();
+        assert_eq!(types.len(), 8, "every type: {types:?}");
+        for (i, request) in requests.into_iter().enumerate() {
+            let mut e = Envelope::to(1 + i as u32, request);
+            if i % 2 == 0 {
+                e.req = Some(json!(i));
+            }
+            let wire = serde_json::to_vec(&e).unwrap();
+            assert_eq!(
+                parse(&wire).unwrap(),
+                e,
+                "{}",
+                String::from_utf8_lossy(&wire)
+            );
+            assert_eq!(
+                serde_json::from_slice::<Value>(&wire).unwrap()["type"],
+                type_name(&e.request)
+            );
+        }
     }
 }
