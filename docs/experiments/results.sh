@@ -417,7 +417,7 @@ for stage in "$@"; do
       $T "$B" cp-t2.md -- $cp --limit "$CP_LIMIT" --methods "$t2"
       ;;
     jd-sweeps)
-      PACKLINE=$B bash "$repo/docs/scalability.sh" jd-shift.csv "$M/default.json" sweeps --limit "$SWEEP_LIMIT" --threads "$TH"
+      PACKLINE=$B bash "$repo/docs/experiments/scalability.sh" jd-shift.csv "$M/default.json" sweeps --limit "$SWEEP_LIMIT" --threads "$TH"
       ;;
     gen)
       # GOPT's generalisation: the 10^3 models on other bins (--allow-other-bin).

@@ -145,7 +145,7 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Check a parcel CSV against a bin: rows, parcels, sizes, and every row that is bad.
     Check(check::CheckArgs),
-    /// Serve lines to a line controller over TCP (newline-delimited JSON, docs/protocol.md).
+    /// Serve lines to a line controller over TCP (newline-delimited JSON, docs/reference/protocol.md).
     Serve(serve::ServeArgs),
     /// A line-controller stand-in: play a CSV stream into a `packline serve`.
     Feed(feed::FeedArgs),

@@ -397,7 +397,7 @@ fn show(
         }
         // Waiting on the keyboard, look at the lines every few ms: a change is drawn at the
         // next frame, not a whole frame after it came (a site's overview within 100 ms of a
-        // change, `docs/site_scale.py`).
+        // change, `docs/experiments/site_scale.py`).
         let wait = if dirty {
             frame.saturating_sub(last_draw.elapsed())
         } else {

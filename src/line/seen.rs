@@ -5,7 +5,7 @@
 //! string: a set and an order of plain numbers are a few large allocations, where a string an id
 //! was one small allocation each, and a resume allocates those among the whole chain of logs it
 //! decodes. Each id left standing when the chain is freed kept a page from going back to the
-//! system: the soak's RSS (`docs/soak.py`) grew 0.7 MB a resume, while the ids themselves were
+//! system: the soak's RSS (`docs/experiments/soak.py`) grew 0.7 MB a resume, while the ids themselves were
 //! 0.1 MB of it. Two different ids share a digest with probability about n²/2¹²⁹ for n ids (n =
 //! [`SEEN_IDS`]: 10⁻²⁹), so a duplicate is never refused in error in practice. About 40 bytes an
 //! id; at [`SEEN_IDS`] a line holds under 1 MB.

@@ -16,7 +16,7 @@ use crate::line::{LineView, Mode};
 use crate::packing::Placement;
 use crate::parcel::Parcel;
 
-/// The requests a client sends, one constructor per type (`docs/protocol.md`), all of them the
+/// The requests a client sends, one constructor per type (`docs/reference/protocol.md`), all of them the
 /// service's own [`Request`] type.
 pub mod request {
     use super::*;

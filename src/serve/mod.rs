@@ -1,5 +1,5 @@
 //! The live line feed: `packline serve` runs lines for a real line controller over TCP
-//! (newline-delimited JSON, see `docs/protocol.md`), and the client side that `packline feed`
+//! (newline-delimited JSON, see `docs/reference/protocol.md`), and the client side that `packline feed`
 //! and `packline console --connect` use.
 
 pub mod client;

@@ -1,6 +1,6 @@
 //! The line-controller protocol: newline-delimited JSON, one object per line. Every request
 //! gets exactly one reply (`ack`, `placement` or `error`); a connection that sent `watch` also
-//! gets `view` messages as its lines change. `docs/protocol.md` documents it, with a JSON schema
+//! gets `view` messages as its lines change. `docs/reference/protocol.md` documents it, with a JSON schema
 //! per message under `schemas/protocol/`.
 
 use serde::Serialize;

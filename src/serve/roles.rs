@@ -221,7 +221,7 @@ pub fn require_tokens_beyond_loopback(listen: &str, tokens: Option<&Tokens>) -> 
     let loopback = !addrs.is_empty() && addrs.iter().all(|x| x.ip().is_loopback());
     if !loopback && tokens.is_none() {
         return Err(format!(
-            "--listen {listen} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/protocol.md)"
+            "--listen {listen} is reachable beyond this machine: give --token-file F, so that every connection must send `hello` with its token first (see docs/reference/protocol.md)"
         ));
     }
     Ok(())

@@ -3,13 +3,13 @@
 # A real arm places about one parcel every 2 s (0.5 parcels/s); 10× is 5 parcels/s per line.
 # Beside it, IDLE connections (200) are held open and silent, as forgotten consoles and half-dead
 # controllers would be.
-# Usage: docs/load-test.sh [LINES=8] [SECONDS=60] [DEADLINE_MS=50] [IDLE=200]  (prints the feed's report)
+# Usage: docs/experiments/load-test.sh [LINES=8] [SECONDS=60] [DEADLINE_MS=50] [IDLE=200]  (prints the feed's report)
 set -euo pipefail
 lines=${1:-8}
 secs=${2:-60}
 deadline=${3:-50}
 idle=${4:-200}
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 cargo build --release -q
 bin=target/release/packline
 tmp=$(mktemp -d)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Table and plot of docs/scalability.sh's results: python3 docs/plot_scalability.py OUT_DIR PNG."""
+"""Table and plot of docs/experiments/scalability.sh's results: python3 docs/experiments/plot_scalability.py OUT_DIR PNG."""
 import json
 import sys
 from pathlib import Path

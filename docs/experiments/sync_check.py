@@ -2,7 +2,7 @@
 """What `serve --sync` costs and what it keeps (issue "Faults that lose nothing silently", item 7),
 standard library only:
 
-    python3 docs/sync_check.py [PACKLINE] [--sync]
+    python3 docs/experiments/sync_check.py [PACKLINE] [--sync]
 
 `serve --record` on one line; 200 parcels of 10 cm scanned and placed one by one (no bin
 closes, which flush the log anyway), each `placed` round trip timed; then SIGKILL right after

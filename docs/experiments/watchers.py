@@ -2,7 +2,7 @@
 """The watcher benchmark (issue "Faults that lose nothing silently", item 3), standard library
 only:
 
-    python3 docs/watchers.py [PACKLINE] [--bins 10000] [--calls 300]
+    python3 docs/experiments/watchers.py [PACKLINE] [--bins 10000] [--calls 300]
 
 1. `packline serve --lines 1`; a controller closes BINS bins (one cage-sized parcel each:
    scan, placed, bin_closed, pipelined), with no watcher attached.

@@ -2,7 +2,7 @@
 """The site console at scale (issue "The site console", item 5). A benchmark, not a test.
 Standard library only.
 
-    python3 docs/site_scale.py [PACKLINE] [--services 20] [--lines 8] [--rate 1] [--seconds 30]
+    python3 docs/experiments/site_scale.py [PACKLINE] [--services 20] [--lines 8] [--rate 1] [--seconds 30]
                                [--fps 10]
 
 Starts SERVICES `packline serve --lines LINES --trials 1` on this machine, a `packline feed

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What `packline serve` must survive, measured (standard library only):
 
-    python3 docs/service_checks.py [PACKLINE]      # default target/release/packline
+    python3 docs/experiments/service_checks.py [PACKLINE]      # default target/release/packline
 
 1. A slow plan on line 1 (--budget-ms 3000): the round trip of a `status` of line 1, and of a
    second `plan` with deadline 50 ms, while the search runs.

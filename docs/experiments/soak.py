@@ -2,7 +2,7 @@
 """The soak benchmark (issue "Faults that lose nothing silently", item 8). Not a test: it runs
 for minutes. Standard library only.
 
-    python3 docs/soak.py [PACKLINE] [--minutes 30] [--lines 8] [--sync] [--seed 1]
+    python3 docs/experiments/soak.py [PACKLINE] [--minutes 30] [--lines 8] [--sync] [--seed 1]
 
 Sessions of `packline serve --lines L --record sK.mcap --resume s(K-1).mcap` (`--trials 20`),
 each killed with SIGKILL after a random 20 to 60 s (a tenth of that, at least 8 s, below 3
