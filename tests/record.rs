@@ -625,3 +625,85 @@ fn a_line_runs_the_plan_end_it_is_given_and_logs_it() {
         );
     }
 }
+
+/// The configuration a log records is the one its line ran (both come from one `LineSpec`):
+/// its trials are each searched decision's (the set's 35 by default, `--trials` when given,
+/// `null` under a time alone, where the decisions say their budget), and its plan end, λ and
+/// critics are the run's; the configuration read back rebuilds the same budget.
+#[test]
+fn a_log_records_the_trials_its_line_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = stream(dir.path(), 60);
+    let run = |flags: &[&str]| {
+        let log = dir.path().join(format!("spec-{}.mcap", flags.join("-")));
+        let mut args = vec![
+            "run",
+            "--stream",
+            s.to_str().unwrap(),
+            "--planner",
+            "mpc",
+            "--record",
+            log.to_str().unwrap(),
+            "--force",
+        ];
+        args.extend_from_slice(flags);
+        let out = packline(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let contents = packline::record::read_log(&log).unwrap();
+        let config = contents.config().unwrap();
+        let decisions: Vec<serde_json::Value> = contents
+            .messages
+            .iter()
+            .filter(|m| m.kind() == Some(Topic::Decision))
+            .map(|m| m.json().unwrap())
+            .filter(|d| d["decision"]["explanation"]["trials"].as_u64() > Some(0))
+            .collect();
+        assert!(!decisions.is_empty());
+        (config, decisions)
+    };
+    for (flags, trials) in [(&[][..], 35u64), (&["--trials", "12"][..], 12)] {
+        let (config, decisions) = run(flags);
+        assert_eq!(config["trials"], trials, "{flags:?}: {config}");
+        assert_eq!(config["trial_floor"], 35);
+        assert_eq!(config["planner"], "mpc");
+        assert_eq!(config["lookahead"], 4);
+        assert!(config["budget_ms"].is_null());
+        for d in &decisions {
+            let e = &d["decision"]["explanation"];
+            // A search that ran to its count (none fell back to the policy here).
+            assert_eq!(e["trials"], trials, "{flags:?}: {e}");
+        }
+        // The plan end the log names is the search's.
+        assert_eq!(
+            config["plan_end"],
+            serde_json::to_value(packline::planner::PlanEndOptions::default()).unwrap()["plan_end"]
+        );
+    }
+    // A time alone: no fixed count (the set's 35 a floor), and the budget is logged.
+    let (config, decisions) = run(&["--budget-ms", "3"]);
+    assert!(config["trials"].is_null(), "{config}");
+    assert_eq!(config["budget_ms"], 3.0);
+    assert!(
+        decisions
+            .iter()
+            .all(|d| d["decision"]["explanation"]["budget_ms"] == 3.0),
+        "{:?}",
+        decisions.first()
+    );
+    // Read back, the configuration rebuilds the budget that ran.
+    let back = packline::planner::Budget {
+        trials: config["trials"].as_u64().map(|t| t as u32),
+        time: config["budget_ms"]
+            .as_f64()
+            .map(|ms| std::time::Duration::from_secs_f64(ms / 1e3)),
+        cap: None,
+    };
+    assert_eq!(
+        back.trials_run(config["trial_floor"].as_u64().unwrap() as u32),
+        None
+    );
+}

@@ -484,15 +484,6 @@ fn plan_end_name(p: PlanEnd) -> String {
         .unwrap_or_default()
 }
 
-/// Adds the plan end a run resolved to a recording's configuration (`config`, a JSON object),
-/// each setting under its field's name.
-pub(crate) fn log_plan_end(config: &mut serde_json::Value, end: &PlanEndOptions) {
-    let end = serde_json::to_value(end);
-    if let (Some(fields), Ok(serde_json::Value::Object(end))) = (config.as_object_mut(), end) {
-        fields.extend(end);
-    }
-}
-
 impl PlanArgs {
     pub(crate) fn budget(&self) -> packline::planner::Budget {
         budget_of(self.trials, self.budget_ms)
@@ -516,12 +507,47 @@ impl PlanArgs {
         }
     }
 
-    /// The trials per decision this command's searches run where it names no time budget:
-    /// `--trials`, else the model set's, else the search's default (`None` under --budget-ms
-    /// alone: as many as the time allows).
-    pub(crate) fn trials_run(&self, search: &SearchOptions) -> Option<u32> {
-        self.trials
-            .or(self.budget_ms.is_none().then_some(search.default_trials))
+    /// The one resolution of a line ([`packline::line::LineSpec`]): the planner `planner` on
+    /// `pack`, with `models`, this command's budget, search and lookahead, and the item types
+    /// of the model's training table (else of `stream`, the parcels the line will pack; else
+    /// none). `controller_timed`: a controller times each decision (`serve`).
+    pub(crate) fn spec(
+        &self,
+        planner: &str,
+        pack: PackConfig,
+        models: &packline::eval::Models,
+        stream: Option<&[packline::parcel::Parcel]>,
+        timing: packline::line::timing::TimePolicy,
+        controller_timed: bool,
+    ) -> packline::line::LineSpec {
+        use std::sync::Arc;
+        let (types, known) = match (&models.policy, stream) {
+            (Ok(m), _) => (
+                m.item_types.clone(),
+                packline::eval::known_sizes(&m.item_types),
+            ),
+            (Err(_), Some(s)) => packline::eval::training_tables(s, &pack),
+            (Err(_), None) => packline::eval::training_tables(&[], &pack),
+        };
+        packline::line::LineSpec {
+            pack,
+            planner: planner.to_string(),
+            seed: self.seed,
+            lookahead: self.lookahead.max(1),
+            budget: self.budget(),
+            timing,
+            controller_timed,
+            search: self.search(pack.setting, models),
+            models: packline::line::SpecModels {
+                policy: models.policy.clone(),
+                lookahead: models.lookahead.clone(),
+                gopt: models.gopt.clone(),
+                critics: models.critics.clone(),
+                critic_source: models.critic_source.clone(),
+            },
+            item_types: Arc::new(types),
+            known_items: known,
+        }
     }
 }
 

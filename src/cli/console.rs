@@ -179,20 +179,42 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
     if let Some(path) = &a.record {
         new_log(path, a.force)?;
     }
+    // The demo's line, resolved once: its planners, the log's configuration and α's table
+    // (that of the model the MPC lines' search runs on) all come from it.
+    let types = match opts.planner.needs_model() {
+        Some(packline::policy::BackboneKind::Gopt) => models.gopt.clone(),
+        _ => models.policy.clone(),
+    }
+    .map(|m| m.item_types.clone())
+    .unwrap_or_else(|_| model.item_types.clone());
+    let spec = packline::line::LineSpec {
+        pack: opts.pack,
+        planner: a.planner.name().to_string(),
+        seed: opts.seed,
+        lookahead: 4,
+        budget: opts.budget,
+        timing: Default::default(),
+        controller_timed: false,
+        search: SearchOptions {
+            end: opts.end,
+            ..SearchOptions::for_setting(opts.pack.setting)
+        },
+        models: packline::line::SpecModels {
+            policy: models.policy.clone(),
+            lookahead: None,
+            gopt: models.gopt.clone(),
+            critics: models.critics.clone(),
+            critic_source: models.critic_source.clone(),
+        },
+        known_items: packline::eval::known_sizes(&types),
+        item_types: std::sync::Arc::new(types),
+    };
     let record = a.record.as_ref().map(|path| {
-        let mut own = serde_json::json!({
-                "source": "console demo (jd-like generator)",
-                "lines": opts.lines,
-                "same_stream": opts.same_stream,
-                "seed": opts.seed,
-                "trials": opts.budget.trials,
-                "budget_ms": a.budget_ms,
-                "planner": a.planner.name(),
-                "model_hash": model.hash(),
-                "critic": models.critic_source.clone(),
-                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-        });
-        log_plan_end(&mut own, &opts.end);
+        let mut own = spec.log_fields();
+        own["source"] = serde_json::json!("console demo (jd-like generator)");
+        own["lines"] = serde_json::json!(opts.lines);
+        own["same_stream"] = serde_json::json!(opts.same_stream);
+        own["seed"] = serde_json::json!(opts.seed);
         RecordTo {
             path: path.clone(),
             config: packline::record::log_config(&opts.pack, own),
@@ -219,13 +241,7 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
         live,
         ..opts
     };
-    let ctx = packline::console::demo_context(
-        models.policy.clone(),
-        models.gopt.clone(),
-        models.critics.clone(),
-        &opts,
-    );
-    let lines = demo_lines(&ctx, &opts)?;
+    let lines = demo_lines(&spec, &opts)?;
     let links = start(lines, &opts, record).with_context(|| match &a.record {
         Some(p) => format!("starting the lines, recording to {}", p.display()),
         None => "starting the lines".to_string(),

@@ -74,57 +74,25 @@ pub(crate) fn run_stream(a: &RunArgs, pack: &PackConfig) -> Result<Vec<packline:
 }
 
 pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
-    use packline::line::{Event, Line, LineConfig, VecSource};
-    use packline::planner::PlannerContext;
+    use packline::line::{Event, VecSource};
     let pack = a.pack.config()?;
     let stream = run_stream(&a, &pack)?;
     let models = a.models.load_for(pack.bin)?;
-    // br-rule's known sizes: the model's training table's, as the familiarity's; the stream's
-    // own only without a model.
-    let known = match &models.policy {
-        Ok(m) => packline::eval::known_sizes(&m.item_types),
-        Err(_) => packline::eval::training_tables(&stream, &pack).1,
-    };
-    let ctx = PlannerContext {
-        cfg: pack,
-        seed: a.plan.seed,
-        known_items: known,
-        model: models.policy.clone(),
-        lookahead_model: models.lookahead.clone(),
-        gopt_model: models.gopt.clone(),
-        critics: models.critics.clone(),
-        search: a.plan.search(pack.setting, &models),
-        lookahead: a.plan.lookahead.max(1),
-    };
-    let (mode, prod_p, mpc_p) = packline::line::planners(&a.planner, &ctx)?;
-    let types = match &models.policy {
-        Ok(m) => std::sync::Arc::new(m.item_types.clone()),
-        Err(_) => std::sync::Arc::new(packline::eval::training_tables(&stream, &pack).0),
-    };
-    let cfg = LineConfig {
-        id: 1,
-        name: "line 1".into(),
+    // br-rule's known sizes and α's table: the model's training table's; the stream's own only
+    // without a model.
+    let spec = a.plan.spec(
+        &a.planner,
         pack,
-        lookahead: a.plan.lookahead.max(1),
-        budget: a.plan.budget(),
-        timing: Default::default(),
-        alpha_window: ctx.search.window,
-        alpha: ctx.search.alpha,
-    };
+        &models,
+        Some(&stream),
+        Default::default(),
+        false,
+    );
     let mut recorder = match &a.record {
         Some(path) => {
             new_log(path, a.force)?;
-            let mut own = serde_json::json!({
-                "planner": a.planner,
-                "lookahead": cfg.lookahead,
-                "trials": a.plan.trials_run(&ctx.search),
-                "budget_ms": a.plan.budget_ms,
-                "stream": a.stream.display().to_string(),
-                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                "critic": models.critic_source.clone(),
-                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-            });
-            log_plan_end(&mut own, &ctx.search.end);
+            let mut own = spec.log_fields();
+            own["stream"] = serde_json::json!(a.stream.display().to_string());
             let config = packline::record::log_config(&pack, own);
             catch_stop_signals();
             Some(packline::record::Recorder::create(
@@ -135,14 +103,8 @@ pub(crate) fn exec(a: RunArgs) -> Result<ExitCode> {
         }
         None => None,
     };
-    let mut line = Line::new(
-        cfg,
-        Box::new(VecSource::new(stream)),
-        prod_p,
-        mpc_p,
-        mode,
-        types,
-    );
+    let mut line = spec.line(1, Box::new(VecSource::new(stream)))?;
+    let mode = line.mode();
     let how = packline::line::headless::Drive {
         switch_at: a.switch_at,
         period: a

@@ -104,47 +104,15 @@ impl ServeArgs {
 }
 
 pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
-    use packline::line::{Line, LineConfig, VecSource};
-    use packline::planner::PlannerContext;
+    use packline::line::VecSource;
     let pack = a.pack.config()?;
     let models = a.models.load_for(pack.bin)?;
-    let budget = a.plan.budget();
-    let search = a.plan.search(pack.setting, &models);
-    let types = std::sync::Arc::new(match &models.policy {
-        Ok(m) => m.item_types.clone(),
-        Err(_) => packline::data::ItemTypes::from_parcels(&[], 5),
-    });
+    let spec = a
+        .plan
+        .spec(&a.planner, pack, &models, None, a.timing(), true);
     let mut lines = Vec::new();
     for id in 1..=a.lines as u32 {
-        let ctx = PlannerContext {
-            cfg: pack,
-            seed: a.plan.seed,
-            known_items: packline::eval::known_sizes(&types),
-            model: models.policy.clone(),
-            lookahead_model: models.lookahead.clone(),
-            gopt_model: models.gopt.clone(),
-            critics: models.critics.clone(),
-            search,
-            lookahead: a.plan.lookahead.max(1),
-        };
-        let (mode, prod, mpc) = packline::line::planners(&a.planner, &ctx)?;
-        lines.push(Line::new(
-            LineConfig {
-                id,
-                name: format!("line {id}"),
-                pack,
-                lookahead: a.plan.lookahead.max(1),
-                budget,
-                timing: a.timing(),
-                alpha_window: ctx.search.window,
-                alpha: ctx.search.alpha,
-            },
-            Box::new(VecSource::new(Vec::new())),
-            prod,
-            mpc,
-            mode,
-            types.clone(),
-        ));
+        lines.push(spec.line(id, Box::new(VecSource::new(Vec::new())))?);
     }
     let token = security(&a)?;
     let mut history = Vec::new();
@@ -195,27 +163,24 @@ pub(crate) fn exec(a: ServeArgs) -> Result<ExitCode> {
     let recorder = match &a.record {
         Some(path) => {
             new_log(path, a.force)?;
-            let mut own = serde_json::json!({
-                "source": "packline serve",
-                "listen": a.listen,
-                "lines": a.lines,
-                "planner": a.planner,
-                "lookahead": a.plan.lookahead,
-                // A line's time (`line::timing`): --trials fixes a count (else `null`: anytime
-                // search, the set's trials a floor).
-                "trials": a.plan.trials,
-                "trial_floor": search.default_trials,
-                "budget_ms": a.plan.budget_ms,
-                "scan_share": a.scan_share,
-                "max_decision_ms": a.max_decision_ms,
-                "cores": a.cores,
-                "model_hash": models.policy.as_ref().map(|m| m.hash()).unwrap_or_default(),
-                "critic": models.critic_source.clone(),
-                "critic_hashes": models.critics.iter().map(|m| m.hash()).collect::<Vec<_>>(),
-                "resumed_from": resumed_from,
-                "accepted_loss": lost.is_some(),
-            });
-            log_plan_end(&mut own, &search.end);
+            let mut own = spec.log_fields();
+            if let Some(o) = own.as_object_mut() {
+                o.extend(
+                    serde_json::json!({
+                        "source": "packline serve",
+                        "listen": a.listen,
+                        "lines": a.lines,
+                        "scan_share": a.scan_share,
+                        "max_decision_ms": a.max_decision_ms,
+                        "cores": a.cores,
+                        "resumed_from": resumed_from,
+                        "accepted_loss": lost.is_some(),
+                    })
+                    .as_object()
+                    .cloned()
+                    .unwrap_or_default(),
+                );
+            }
             let config = packline::record::log_config(&pack, own);
             let mut r = packline::record::Recorder::create(path, &config, a.cell_cm)?;
             r.declare_lines(a.lines as u32)?;

@@ -39,12 +39,11 @@ use ratatui::Terminal;
 use ratatui::backend::CrosstermBackend;
 
 use crate::data::Preset;
-use crate::line::{GeneratorSource, Line, LineConfig, Mode};
+use crate::line::{GeneratorSource, Line, LineSpec, Mode};
 use crate::packing::PackConfig;
 use crate::planner::{
-    Budget, PlanEndOptions, PlannerContext, PlannerError, PlannerKind, SearchOptions, build_kind,
+    Budget, PlanEndOptions, PlannerError, PlannerKind, SearchOptions, build_kind,
 };
-use crate::policy::ModelSlot;
 
 /// Mouse capture on or off: clicks (1000) and drags (1002) in SGR coordinates (1006), never
 /// any-motion tracking (1003), so that the terminal's own selection works with Shift held
@@ -157,14 +156,14 @@ impl Default for DemoOptions {
     }
 }
 
-/// Builds the demo lines: fed by the `jd-like` generator (each its own stream, or all the same
-/// one with `same_stream`), the first half on the production policy, the rest on the search
-/// `opts.planner` (`mpc` by default; its own policy, e.g. `gopt` for `mpc-gopt`, is PROD).
-/// Fails when a planner cannot be built (e.g. `mpc-gopt` without a GOPT model).
-pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>, PlannerError> {
+/// Builds the demo lines from `spec` (its planner the search the MPC lines run): fed by the
+/// `jd-like` generator (each its own stream, or all the same one with `same_stream`), the first
+/// half on the production policy, the rest on the search (`mpc` by default; its own policy,
+/// e.g. `gopt` for `mpc-gopt`, is PROD). Fails when a planner cannot be built (e.g. `mpc-gopt`
+/// without a GOPT model).
+pub fn demo_lines(spec: &LineSpec, opts: &DemoOptions) -> Result<Vec<Line>, PlannerError> {
+    let ctx = spec.context();
     let search = opts.planner;
-    let model = ctx.model_for(search.name(), search.needs_model())?;
-    let types = Arc::new(model.item_types.clone());
     (0..opts.lines)
         .map(|i| {
             let id = i as u32 + 1;
@@ -173,19 +172,10 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
             } else {
                 Mode::Mpc
             };
-            let prod = build_kind(search.partner(), ctx)?;
-            let mpc = build_kind(search, ctx)?;
+            let prod = build_kind(search.partner(), &ctx)?;
+            let mpc = build_kind(search, &ctx)?;
             Ok(Line::new(
-                LineConfig {
-                    id,
-                    name: format!("line {id}"),
-                    pack: opts.pack,
-                    lookahead: ctx.lookahead,
-                    budget: opts.budget,
-                    timing: Default::default(),
-                    alpha_window: ctx.search.window,
-                    alpha: ctx.search.alpha,
-                },
+                spec.config(id),
                 Box::new(GeneratorSource::new(
                     Preset::JdLike,
                     if opts.same_stream {
@@ -197,34 +187,10 @@ pub fn demo_lines(ctx: &PlannerContext, opts: &DemoOptions) -> Result<Vec<Line>,
                 prod,
                 mpc,
                 mode,
-                types.clone(),
+                spec.item_types.clone(),
             ))
         })
         .collect()
-}
-
-/// The planner context of the demo: the default (or given) models, default search settings
-/// but for the plan end.
-pub fn demo_context(
-    model: ModelSlot,
-    gopt_model: ModelSlot,
-    critics: Vec<Arc<crate::policy::Model>>,
-    opts: &DemoOptions,
-) -> PlannerContext {
-    PlannerContext {
-        cfg: opts.pack,
-        seed: opts.seed,
-        known_items: Vec::new(),
-        model,
-        lookahead_model: None,
-        gopt_model,
-        search: SearchOptions {
-            end: opts.end,
-            ..SearchOptions::for_setting(opts.pack.setting)
-        },
-        lookahead: 4,
-        critics,
-    }
 }
 
 /// The lines a console shows, wherever they run: simulated on this machine's threads, or in a

@@ -19,6 +19,7 @@ mod search;
 mod seen;
 mod shift;
 mod source;
+mod spec;
 pub mod stats;
 pub mod timing;
 mod view;
@@ -29,6 +30,7 @@ pub use search::*;
 use seen::SeenIds;
 pub use shift::*;
 pub use source::*;
+pub use spec::{LineSpec, SpecModels};
 pub use view::{BinTotals, ClosedBin, LineView, RECENT_BINS, Tally, merge_closed};
 
 /// Parcels per second a real line's arm places: 900 an hour (`run`'s conveyor clock).

@@ -42,10 +42,17 @@ impl Budget {
     /// The trials a search runs: those asked for; unbounded under a time budget alone;
     /// `default` when the budget says neither.
     pub fn trials_or(&self, default: u32) -> u32 {
+        self.trials_run(default).unwrap_or(u32::MAX)
+    }
+
+    /// The trials a search runs as a count: those asked for, `default` when the budget says
+    /// neither trials nor time, and `None` under a time alone (until the time is up). What the
+    /// search runs ([`Budget::trials_or`]) and what a log records are both this.
+    pub fn trials_run(&self, default: u32) -> Option<u32> {
         match (self.trials, self.time) {
-            (Some(t), _) => t,
-            (None, Some(_)) => u32::MAX,
-            (None, None) => default,
+            (Some(t), _) => Some(t),
+            (None, Some(_)) => None,
+            (None, None) => Some(default),
         }
     }
 
