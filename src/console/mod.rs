@@ -21,12 +21,12 @@ pub use crate::line::LineView;
 pub use app::{App, Command as UiCommand, Confirm, Link};
 pub use heightmap::HeightMapWidget;
 pub use input::{Gone, Input, detach_if_hung_up};
-pub use message::{Update, WorkerCommand};
+pub use message::{LineTx, Update, WorkerCommand};
 pub use remote::{Watched, connect_site};
 pub use worker::{SharedRecorder, Worker, spawn_line};
 
 use std::io;
-use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -198,7 +198,7 @@ pub fn demo_lines(spec: &LineSpec, opts: &DemoOptions) -> Result<Vec<Line>, Plan
 pub struct Links {
     pub names: Vec<String>,
     /// Where each line's commands go (index = line index).
-    pub commands: Vec<Sender<WorkerCommand>>,
+    pub commands: Vec<LineTx>,
     /// The lines' views, and news of the connection to them.
     pub views: Receiver<Update>,
     /// Shown in the status bar: what is being recorded, or where the lines are.
@@ -261,7 +261,10 @@ pub fn start(lines: Vec<Line>, opts: &DemoOptions, record: Option<RecordTo>) -> 
         .collect();
     let names: Vec<String> = workers.iter().map(|w| w.name.clone()).collect();
     let n = names.len();
-    let commands = workers.iter().map(|w| w.tx.clone()).collect();
+    let commands = workers
+        .iter()
+        .map(|w| LineTx::Worker(w.tx.clone()))
+        .collect();
     let status = recorder.as_ref().map(|(p, _)| format!("REC {p}"));
     let finish = Box::new(move || {
         for w in &workers {
@@ -330,7 +333,7 @@ const TICK: Duration = Duration::from_millis(500);
 fn show(
     app: &mut App,
     rx: &Receiver<Update>,
-    mut commands: Vec<Sender<WorkerCommand>>,
+    mut commands: Vec<LineTx>,
     fps: u32,
     stop: Option<&'static std::sync::atomic::AtomicBool>,
 ) -> io::Result<()> {

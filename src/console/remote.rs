@@ -13,7 +13,7 @@ use std::time::Duration;
 use serde_json::Value;
 use tokio::sync::{mpsc, watch};
 
-use super::message::WorkerCommand;
+use super::message::LineTx;
 use super::{Links, Update};
 use crate::line::{LineView, Mode};
 use crate::serve::site::Controller;
@@ -76,7 +76,10 @@ impl Session {
                         .collect(),
                     commands: lines
                         .iter()
-                        .map(|(id, _)| switch_forwarder(*id, self.switch_tx.clone()))
+                        .map(|(id, _)| LineTx::Service {
+                            id: *id,
+                            switches: self.switch_tx.clone(),
+                        })
                         .collect(),
                 };
                 if self.views.send(joined).is_err()
@@ -231,8 +234,7 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
                 None => "*".to_string(),
             });
             controller_of.push(c);
-            let (ctx, _) = channel::<WorkerCommand>();
-            commands.push(ctx);
+            commands.push(LineTx::Nowhere);
             down.push((c, errors.last().cloned().unwrap_or_default()));
             rt.spawn(session.join());
             continue;
@@ -242,7 +244,10 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
         }
         rt.spawn(session.run(client));
         for (id, n) in &lines {
-            commands.push(switch_forwarder(*id, switch_tx.clone()));
+            commands.push(LineTx::Service {
+                id: *id,
+                switches: switch_tx.clone(),
+            });
             names.push(line_name(name.as_deref(), *id, n));
             controller_of.push(c);
         }
@@ -258,7 +263,6 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
             format!("{}: down at the start ({why})", site[c].0.name),
         ));
     }
-    let finish_cmds = commands.clone();
     let status = if named {
         format!("site of {} services", site.len())
     } else {
@@ -277,9 +281,6 @@ pub fn connect_site(site: &[Watched]) -> io::Result<Links> {
         offsets,
         finish: Box::new(move || {
             let _ = stop_tx.send(true);
-            for c in &finish_cmds {
-                let _ = c.send(WorkerCommand::Quit);
-            }
             rt.shutdown_timeout(Duration::from_secs(1));
             Ok(())
         }),
@@ -292,26 +293,4 @@ fn line_name(service: Option<&str>, id: u32, own: &str) -> String {
         Some(s) => format!("{s}/{id}"),
         None => own.to_string(),
     }
-}
-
-/// The channel the UI sends line `id`'s commands on: a thread turns them into mode switches for
-/// the connection's task (the line controller sets a real line's pace, so pause and speed do
-/// nothing).
-fn switch_forwarder(
-    id: u32,
-    switches: mpsc::UnboundedSender<(u32, Mode)>,
-) -> std::sync::mpsc::Sender<WorkerCommand> {
-    let (ctx, crx) = channel::<WorkerCommand>();
-    std::thread::spawn(move || {
-        for c in crx {
-            match c {
-                WorkerCommand::SetMode(m) => {
-                    let _ = switches.send((id, m));
-                }
-                WorkerCommand::Quit => return,
-                WorkerCommand::Pause(_) | WorkerCommand::Speed(_) => {}
-            }
-        }
-    });
-    ctx
 }
