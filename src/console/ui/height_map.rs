@@ -175,9 +175,18 @@ pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area:
         ])),
         parts[1],
     );
+    f.render_widget(
+        Paragraph::new(TextLine::from(legend(v, &bands, parts[2].width))),
+        parts[2],
+    );
+}
+
+/// The heights legend: every band with its label, never some (spaced where `width` has room,
+/// packed where not); `bands` empty: shade glyphs.
+fn legend(v: &LineView, bands: &[Color], width: u16) -> Vec<Span<'static>> {
     let step = v.bin.h as usize / (SHADES.len() - 1);
     // Every band with its label, never some: spaced where there is room, packed where not.
-    let room = parts[2].width as usize;
+    let room = width as usize;
     let swatch = |i: usize| match bands.get(i) {
         Some(c) => Span::styled("██", Style::default().fg(*c)),
         None => Span::raw(SHADES[i].to_string().repeat(2)),
@@ -209,7 +218,7 @@ pub(super) fn heightmap(f: &mut Frame, app: &App, view: Option<&LineView>, area:
         legend.push(sw);
         legend.push(Span::raw(label));
     }
-    f.render_widget(Paragraph::new(TextLine::from(legend)), parts[2]);
+    legend
 }
 
 /// Familiarity α below which a parcel is shown in the theme's `warn` colour (the shift alarm's
