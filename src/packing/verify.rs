@@ -49,11 +49,10 @@ pub fn verify(cfg: &PackConfig, placed: &[(PlacedBox, &Parcel)]) -> VerifyReport
         mass: Vec::with_capacity(placed.len()),
         moment: Vec::with_capacity(placed.len()),
     };
-    for i in 0..placed.len() {
+    for (i, (b, _)) in placed.iter().enumerate() {
         c.shape(i);
         let patches = c.contacts(i);
         c.stability(i, &patches);
-        let (b, _) = placed[i];
         let own = b.volume() as f64;
         c.mass.push(own);
         c.moment.push(b.footprint().centre().coords * own);
