@@ -18,7 +18,7 @@
 //! | [`policy`] | heuristics, the learned policy P(a\|s) and critic V(s) in two backbones (PCT-style graph attention; GOPT's transformer), features, training | search |
 //! | [`planner`] | MPC-3D-BP (MCTS with SA-PUCT and the wasted-space penalty), the alternative searches (BFS, random walk, RTDP, plain MCTS), reorder and lookahead baselines, the decision's explanation, the planner table ([`planner::PlannerKind`]) | draw, log |
 //! | [`eval`] | the paper's protocol: sliding windows, Overall/Shift, tables, JSON | — |
-//! | [`line`] | one packing line over time: queue, planner calls under a budget, bin cycling, telemetry events | know about the terminal |
+//! | [`line`] | one packing line over time: queue, planner calls under a budget, bin cycling, telemetry events; `LineSpec`, the one builder of a line | know about the terminal |
 //! | [`record`] | MCAP schemas, the crash-safe writer, the damage-tolerant reader | — |
 //! | [`serve`] | the line-controller protocol: connections, limits, the lines' state | hold a line's lock during a search |
 //! | [`console`] | the ratatui app: state, actions, widgets, themes, keymap | plan itself |
