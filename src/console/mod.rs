@@ -162,8 +162,9 @@ impl Default for DemoOptions {
 /// e.g. `gopt` for `mpc-gopt`, is PROD). Fails when a planner cannot be built (e.g. `mpc-gopt`
 /// without a GOPT model).
 pub fn demo_lines(spec: &LineSpec, opts: &DemoOptions) -> Result<Vec<Line>, PlannerError> {
-    let ctx = spec.context();
-    let search = opts.planner;
+    // A search planner's PROD partner must build here (`line::planners` would fall back to a
+    // heuristic): the demo's PROD lines are that policy's.
+    build_kind(opts.planner.partner(), &spec.context())?;
     (0..opts.lines)
         .map(|i| {
             let id = i as u32 + 1;
@@ -172,23 +173,16 @@ pub fn demo_lines(spec: &LineSpec, opts: &DemoOptions) -> Result<Vec<Line>, Plan
             } else {
                 Mode::Mpc
             };
-            let prod = build_kind(search.partner(), &ctx)?;
-            let mpc = build_kind(search, &ctx)?;
-            Ok(Line::new(
-                spec.config(id),
-                Box::new(GeneratorSource::new(
-                    Preset::JdLike,
-                    if opts.same_stream {
-                        opts.seed
-                    } else {
-                        opts.seed.wrapping_add(id as u64 * 7919)
-                    },
-                )),
-                prod,
-                mpc,
-                mode,
-                spec.item_types.clone(),
-            ))
+            let seed = if opts.same_stream {
+                opts.seed
+            } else {
+                opts.seed.wrapping_add(id as u64 * 7919)
+            };
+            spec.line_in(
+                id,
+                Box::new(GeneratorSource::new(Preset::JdLike, seed)),
+                Some(mode),
+            )
         })
         .collect()
 }

@@ -92,13 +92,24 @@ impl LineSpec {
     /// Line `id`, fed by `source`, with the planners [`super::planners`] gives for the spec's
     /// planner.
     pub fn line(&self, id: u32, source: Box<dyn ParcelSource>) -> Result<Line, PlannerError> {
-        let (mode, prod, mpc) = super::planners(&self.planner, &self.context())?;
+        self.line_in(id, source, None)
+    }
+
+    /// [`LineSpec::line`], starting in `mode` where given (the console's demo starts half its
+    /// lines on each) instead of the planner's own.
+    pub fn line_in(
+        &self,
+        id: u32,
+        source: Box<dyn ParcelSource>,
+        mode: Option<super::Mode>,
+    ) -> Result<Line, PlannerError> {
+        let (own, prod, mpc) = super::planners(&self.planner, &self.context())?;
         Ok(Line::new(
             self.config(id),
             source,
             prod,
             mpc,
-            mode,
+            mode.unwrap_or(own),
             self.item_types.clone(),
         ))
     }
