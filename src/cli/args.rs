@@ -538,13 +538,7 @@ impl PlanArgs {
             timing,
             controller_timed,
             search: self.search(pack.setting, models),
-            models: packline::line::SpecModels {
-                policy: models.policy.clone(),
-                lookahead: models.lookahead.clone(),
-                gopt: models.gopt.clone(),
-                critics: models.critics.clone(),
-                critic_source: models.critic_source.clone(),
-            },
+            models: models.spec_models(),
             item_types: Arc::new(types),
             known_items: known,
         }

@@ -199,12 +199,10 @@ pub(crate) fn exec(a: ConsoleArgs) -> Result<ExitCode> {
             end: opts.end,
             ..SearchOptions::for_setting(opts.pack.setting)
         },
+        // The demo runs no `policy-lookahead`.
         models: packline::line::SpecModels {
-            policy: models.policy.clone(),
             lookahead: None,
-            gopt: models.gopt.clone(),
-            critics: models.critics.clone(),
-            critic_source: models.critic_source.clone(),
+            ..models.spec_models()
         },
         known_items: packline::eval::known_sizes(&types),
         item_types: std::sync::Arc::new(types),

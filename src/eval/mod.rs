@@ -52,6 +52,19 @@ pub struct Models {
     pub lambda: Option<f64>,
 }
 
+impl Models {
+    /// The models as a line's spec holds them.
+    pub fn spec_models(&self) -> crate::line::SpecModels {
+        crate::line::SpecModels {
+            policy: self.policy.clone(),
+            lookahead: self.lookahead.clone(),
+            gopt: self.gopt.clone(),
+            critics: self.critics.clone(),
+            critic_source: self.critic_source.clone(),
+        }
+    }
+}
+
 /// The item-type table the Shift split ranks windows by, and where it came from.
 #[derive(Clone, Debug)]
 pub struct ShiftTable {
@@ -416,17 +429,22 @@ pub fn evaluate(
     let starts = window_starts(stream.len(), cfg.window, cfg.stride, cfg.limit);
     let known = known.to_vec();
     let shift = shift_windows(stream, &starts, cfg.window, &table.types, cfg.shift_share);
-    let context = |seed: u64| PlannerContext {
-        cfg: cfg.pack,
-        seed,
-        known_items: known.clone(),
-        model: models.policy.clone(),
-        lookahead_model: models.lookahead.clone(),
-        gopt_model: models.gopt.clone(),
-        critics: models.critics.clone(),
-        search: cfg.search,
+    // The planners of every window come from one LineSpec, as a line's do; each window seeds
+    // its own.
+    let spec = crate::line::LineSpec {
+        pack: cfg.pack,
+        planner: String::new(),
+        seed: cfg.seed,
         lookahead: cfg.lookahead,
+        budget: cfg.budget,
+        timing: Default::default(),
+        controller_timed: false,
+        search: cfg.search,
+        models: models.spec_models(),
+        item_types: Arc::new(table.types.clone()),
+        known_items: known,
     };
+    let context = |seed: u64| spec.context_seeded(seed);
     // Fail on an unknown name before any work.
     let probe = context(cfg.seed);
     for m in methods {

@@ -62,9 +62,15 @@ pub struct LineSpec {
 impl LineSpec {
     /// The planner context of the line's planners.
     pub fn context(&self) -> PlannerContext {
+        self.context_seeded(self.seed)
+    }
+
+    /// [`LineSpec::context`] with its random choices seeded by `seed` (`eval` seeds each
+    /// window's planners from the window).
+    pub fn context_seeded(&self, seed: u64) -> PlannerContext {
         PlannerContext {
             cfg: self.pack,
-            seed: self.seed,
+            seed,
             known_items: self.known_items.clone(),
             model: self.models.policy.clone(),
             lookahead_model: self.models.lookahead.clone(),
