@@ -557,34 +557,43 @@ fn inspect_json_summarises_a_log() {
     assert_eq!(line["searches"]["decisions"], 150);
 }
 
+/// `packline run --stream S --planner mpc --record LOG --force` with `flags`, into `dir`; the log
+/// it wrote, read back.
+fn run_recorded(
+    dir: &std::path::Path,
+    s: &std::path::Path,
+    name: &str,
+    flags: &[&str],
+) -> packline::record::LogContents {
+    let log = dir.join(format!("{name}-{}.mcap", flags.join("-")));
+    let mut args = vec![
+        "run",
+        "--stream",
+        s.to_str().unwrap(),
+        "--planner",
+        "mpc",
+        "--record",
+        log.to_str().unwrap(),
+        "--force",
+    ];
+    args.extend_from_slice(flags);
+    let out = packline(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    packline::record::read_log(&log).unwrap()
+}
+
 #[test]
 fn a_line_runs_the_plan_end_it_is_given_and_logs_it() {
     let dir = tempfile::tempdir().unwrap();
     let s = stream(dir.path(), 200);
     let run = |flags: &[&str]| {
-        let log = dir
-            .path()
-            .join(format!("plan-end-{}.mcap", flags.join("-")));
-        let mut args = vec![
-            "run",
-            "--stream",
-            s.to_str().unwrap(),
-            "--planner",
-            "mpc",
-            "--trials",
-            "10",
-            "--record",
-            log.to_str().unwrap(),
-            "--force",
-        ];
-        args.extend_from_slice(flags);
-        let out = packline(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let contents = packline::record::read_log(&log).unwrap();
+        let mut all = vec!["--trials", "10"];
+        all.extend_from_slice(flags);
+        let contents = run_recorded(dir.path(), &s, "plan-end", &all);
         let config = contents.config().unwrap();
         for pair in flags.chunks(2) {
             let key = pair[0].trim_start_matches("--").replace('-', "_");
@@ -635,25 +644,7 @@ fn a_log_records_the_trials_its_line_ran() {
     let dir = tempfile::tempdir().unwrap();
     let s = stream(dir.path(), 60);
     let run = |flags: &[&str]| {
-        let log = dir.path().join(format!("spec-{}.mcap", flags.join("-")));
-        let mut args = vec![
-            "run",
-            "--stream",
-            s.to_str().unwrap(),
-            "--planner",
-            "mpc",
-            "--record",
-            log.to_str().unwrap(),
-            "--force",
-        ];
-        args.extend_from_slice(flags);
-        let out = packline(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let contents = packline::record::read_log(&log).unwrap();
+        let contents = run_recorded(dir.path(), &s, "spec", flags);
         let config = contents.config().unwrap();
         let decisions: Vec<serde_json::Value> = contents
             .messages

@@ -20,6 +20,18 @@ pub struct PlacedBox {
 }
 
 impl PlacedBox {
+    /// Parcel `seq` placed at `p`.
+    pub fn at(seq: u32, p: &Placement) -> PlacedBox {
+        PlacedBox {
+            parcel: seq,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            dx: p.dx,
+            dy: p.dy,
+            dz: p.dz,
+        }
+    }
     pub fn top(&self) -> u16 {
         self.z + self.dz
     }

@@ -476,15 +476,7 @@ impl Bin {
     /// the rewards it earned.
     pub fn place(&mut self, parcel: &Parcel, p: &Placement) -> Rewards {
         let rewards = self.rewards(p);
-        let placed = PlacedBox {
-            parcel: parcel.seq,
-            x: p.x,
-            y: p.y,
-            z: p.z,
-            dx: p.dx,
-            dy: p.dy,
-            dz: p.dz,
-        };
+        let placed = PlacedBox::at(parcel.seq, p);
         Scratch::with(|scratch| {
             // Commit the load this box passes down (computed the same way the rule checks it).
             self.supported(placed.footprint(), p.z, placed.volume() as f64, scratch);

@@ -51,19 +51,7 @@ impl LookaheadPlanner {
                 let best = argmax(&probs);
                 let p = free[best];
                 g += self.shaped(&earlier, &p);
-                placed.push((
-                    i,
-                    PlacedBox {
-                        parcel: queue[i].seq,
-                        x: p.x,
-                        y: p.y,
-                        z: p.z,
-                        dx: p.dx,
-                        dy: p.dy,
-                        dz: p.dz,
-                    },
-                    p,
-                ));
+                placed.push((i, PlacedBox::at(queue[i].seq, &p), p));
             }
             let Some(first) = placed.iter().find(|x| x.0 == 0).map(|x| x.2) else {
                 continue;
